@@ -1,0 +1,1 @@
+"""Sliding-mode controllers (numpy only): one composable controller, thesis laws as factories."""

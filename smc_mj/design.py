@@ -1,0 +1,281 @@
+"""Design helpers built on python-control and scipy (nothing hand-written).
+
+* :func:`place` / :func:`observer_gain`: pole placement (``control.place``,
+  ``control.acker`` for repeated poles of single-input pairs).
+* :func:`design_observer`: gains of the composite observers of chapters 3-6 from
+  a pole set such as the thesis' ``[-10, -20, -30]`` or ``[-20, -30, -50]``.
+* :func:`check_eid_exists`: Assumption 4.1 (controllable, observable, no
+  invariant zeros), raising a :class:`DesignError` that names what fails.
+* Ultimate bounds (2.47)-(2.48), (3.67)-(3.74), (4.49)-(4.61), (5.46)-(5.58),
+  (6.71) from the Lyapunov solution ``P`` (``control.lyap``).
+
+The rule for "tau derived from the observer poles" (chapters 4 and 5). Given
+``n + m`` poles for an ``n``-state, ``m``-input plant, the first-order composite
+matrix ``[[A - L C, B], [-B^+ L C / tau, 0]]`` (4.16) is placed exactly by
+pole placement on the augmented pair ``(H, G)``: this yields ``K = [L; K_1]`` and
+``tau = (B^+ L) / K_1`` (a scalar for a single input; for several outputs ``K_1``
+must be parallel to ``B^+ L``, else a DesignError advises the DO). A k-th order
+filter then keeps the *same* ``L`` and ``tau`` (the thesis' "without changing
+the pole locations of observer or gains") and its composite eigenvalues are
+reported in :attr:`ObserverDesign.eigenvalues`. Given ``n + k m`` poles instead,
+all of them are placed exactly: a DO gets ``J_i = K_i L^+`` and a low-pass EID
+gets the generalised filter ``1 - s^k / q(s)`` with ``q``'s coefficients
+``c_i = K_i / (B^+ L)``. In the delta domain (chapter 6) the same holds with
+``alpha = (1 - e^(-T/tau))/T`` in place of ``1/tau``.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from math import log
+
+import control
+import numpy as np
+import scipy.linalg
+
+from smc_mj.errors import DesignError
+from smc_mj.estimators.eid import lowpass_chain_gains
+from smc_mj.estimators.lowpass import binomial_gains
+from smc_mj.estimators.observers import (
+    as_input_matrix,
+    augmented_pair,
+    error_matrix,
+    stack_gains,
+)
+from smc_mj.sampled import TIME_BASES
+
+
+def place(A, B, poles) -> np.ndarray:
+    """State-feedback ``K`` with ``eig(A - B K) = poles``."""
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = as_input_matrix(B)
+    poles = np.asarray(poles, dtype=complex if np.iscomplexobj(poles) else float)
+    if poles.size != A.shape[0]:
+        raise DesignError(f"poles: need {A.shape[0]} poles for this pair, got {poles.size}")
+    if np.linalg.matrix_rank(control.ctrb(A, B)) < A.shape[0]:
+        raise DesignError("poles: the pair is not controllable/observable, the poles cannot be placed")
+    most = max(Counter(np.round(poles, 9).tolist()).values())
+    if most > np.linalg.matrix_rank(B):
+        if B.shape[1] != 1:
+            raise DesignError("poles: repeated poles beyond rank(B) need a single-input pair")
+        return np.atleast_2d(control.acker(A, B, poles))
+    return np.atleast_2d(control.place(A, B, poles))
+
+
+def observer_gain(A, C, poles) -> np.ndarray:
+    """Observer gain ``L`` ``(n, p)`` with ``eig(A - L C) = poles``."""
+    return place(np.asarray(A, dtype=float).T, np.atleast_2d(C).T, poles).T
+
+
+@dataclass(frozen=True)
+class ObserverDesign:
+    """Gains of a composite observer and the resulting error matrix.
+
+    Attributes:
+      L: ``(n, p)`` state-observer gain.
+      K_chain: ``(k, m, p)`` chain gains.
+      chain: ``(k,)`` filter coefficients ``c_i`` (low-pass) or ``None`` (DO).
+      J: ``(k, m, n)`` DO gains or ``None``.
+      tau: filter time constant [s] when the filter is (4.26), else ``None``.
+      error_matrix: ``H - K G``.
+      eigenvalues: eigenvalues of ``error_matrix`` (sorted).
+      poles_placed: ``True`` when ``eigenvalues`` are the requested poles.
+    """
+
+    L: np.ndarray
+    K_chain: np.ndarray
+    chain: np.ndarray | None
+    J: np.ndarray | None
+    tau: float | None
+    error_matrix: np.ndarray
+    eigenvalues: np.ndarray
+    poles_placed: bool
+
+
+def _tau_from_rate(rate: float, period: float | None, time_base: str) -> float:
+    if rate <= 0:
+        raise DesignError(f"poles: the derived filter rate {rate:g} is not positive; choose other poles")
+    if time_base == "continuous":
+        return 1.0 / rate
+    if period is None:
+        raise DesignError("period: the delta-domain design needs the sampling period")
+    if rate * period >= 1:
+        raise DesignError(f"poles: alpha*T = {rate * period:g} >= 1 has no tau; choose slower poles")
+    return -period / log(1.0 - rate * period)
+
+
+def _chain_ratio(BpL, K_i) -> float:
+    """``c`` with ``K_i = c B^+ L``; a DesignError if the two are not parallel."""
+    BpL, K_i = BpL.reshape(-1), K_i.reshape(-1)
+    scale = float(BpL @ BpL)
+    if scale == 0:
+        raise DesignError("poles: B^+ L = 0, the low-pass EID cannot be built; use the DO")
+    c = float(BpL @ K_i) / scale
+    if np.linalg.norm(K_i - c * BpL) > 1e-8 * max(np.linalg.norm(K_i), 1.0):
+        raise DesignError("poles: the placed chain gain is not parallel to B^+ L (several outputs); "
+                          "use kind='do'")
+    return c
+
+
+def design_observer(A, B, C, poles, *, order: int = 1, kind: str = "lowpass",
+                    period: float | None = None, time_base: str = "continuous") -> ObserverDesign:
+    """Gains of a k-th order composite observer (see module docstring for the rule).
+
+    Args:
+      A, B, C: nominal model, ``(n, n)``, ``(n, m)``, ``(p, n)`` (delta-domain
+        matrices when ``time_base="delta"``).
+      poles: ``n + m`` poles (first-order design, tau derived) or ``n + k m``.
+      order: chain order k >= 1.
+      kind: ``"lowpass"`` (EID by filter, ch. 3/4/6 UDE observer) or ``"do"`` (ch. 5).
+      period: sampling period [s], needed in the delta domain.
+      time_base: ``"continuous"`` or ``"delta"``.
+    """
+    if kind not in ("lowpass", "do"):
+        raise DesignError(f"kind: unknown {kind!r}; valid: lowpass, do")
+    if time_base not in TIME_BASES:
+        raise DesignError(f"time_base: unknown {time_base!r}; valid: {', '.join(TIME_BASES)}")
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = as_input_matrix(B)
+    C = np.atleast_2d(np.asarray(C, dtype=float))
+    n, m = B.shape
+    p = C.shape[0]
+    poles = np.sort_complex(np.asarray(poles).reshape(-1))
+    BpL_of = lambda L: np.linalg.pinv(B) @ L  # noqa: E731  (m, p)
+    if poles.size == n + order * m:
+        H, G, _ = augmented_pair(A, B, C, order)
+        K = place(H.T, G.T, poles).T
+        L, K_chain = K[:n], K[n:].reshape(order, m, p)
+        if kind == "do":
+            if np.linalg.matrix_rank(L) < p:
+                raise DesignError("poles: L is rank deficient, J_i L = K_i has no solution")
+            J = K_chain @ np.linalg.pinv(L)
+            chain, tau = None, None
+        else:
+            if m != 1:
+                raise DesignError("kind: the low-pass EID design needs a single input; use kind='do'")
+            chain = np.array([_chain_ratio(BpL_of(L), K_chain[i]) for i in range(order)])
+            J = None
+            binom = binomial_gains(order, chain[0] / order)
+            tau = _tau_from_rate(chain[0] / order, period, time_base) if np.allclose(chain, binom) else None
+    elif poles.size == n + m:
+        first = design_observer(A, B, C, poles, order=1, kind="lowpass", period=period,
+                                time_base=time_base) if m == 1 else None
+        if first is None:
+            raise DesignError("poles: deriving tau needs a single input; give n + k m poles instead")
+        L, tau = first.L, first.tau
+        chain = binomial_gains(order, first.chain[0])
+        K_chain = lowpass_chain_gains(B, L, chain)
+        J = chain.reshape(-1, 1, 1) * np.linalg.pinv(B)[None] if kind == "do" else None
+        if kind == "do":
+            chain = None
+    else:
+        raise DesignError(f"poles: need n + m = {n + m} poles (first order, tau derived) or "
+                          f"n + k m = {n + order * m}, got {poles.size}")
+    M = error_matrix(A, B, C, L, K_chain)
+    eig = np.sort_complex(np.linalg.eigvals(M))
+    placed = eig.size == poles.size and np.allclose(eig, poles, rtol=1e-6, atol=1e-8)
+    return ObserverDesign(L=L, K_chain=K_chain, chain=chain, J=J, tau=tau, error_matrix=M,
+                          eigenvalues=eig, poles_placed=bool(placed))
+
+
+# --------------------------------------------------------------------------- EID existence
+
+def invariant_zeros(A, B, C, D=None, *, tol: float = 1e-8) -> np.ndarray:
+    """Invariant zeros of ``(A, B, C, D)``: the finite ``lambda`` where the Rosenbrock
+    matrix ``[[lambda I - A, -B], [C, D]]`` loses rank.
+
+    Square systems: finite generalised eigenvalues of the pencil (``scipy.linalg.eig``).
+    Non-square: candidates from a random square projection, kept only where the
+    full Rosenbrock matrix is rank deficient.
+    """
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = as_input_matrix(B)
+    C = np.atleast_2d(np.asarray(C, dtype=float))
+    n, m = B.shape
+    p = C.shape[0]
+    D = np.zeros((p, m)) if D is None else np.atleast_2d(np.asarray(D, dtype=float))
+
+    def pencil_zeros(Bs, Cs, Ds):
+        M = np.block([[A, Bs], [Cs, Ds]])
+        N = np.zeros_like(M)
+        N[:n, :n] = np.eye(n)
+        w = scipy.linalg.eigvals(M, N)
+        return w[np.isfinite(w) & (np.abs(w) < 1e12)]
+
+    if p == m:
+        return np.sort_complex(pencil_zeros(B, C, D))
+    rng = np.random.default_rng(0)
+    if p > m:
+        W = rng.standard_normal((m, p))
+        cand = pencil_zeros(B, W @ C, W @ D)
+    else:
+        V = rng.standard_normal((m, p))
+        cand = pencil_zeros(B @ V, C, D @ V)
+    rank_full = min(n + p, n + m)
+    keep = []
+    for lam in cand:
+        R = np.block([[lam * np.eye(n) - A, -B], [C, D]])
+        s = np.linalg.svd(R, compute_uv=False)
+        if np.sum(s > tol * max(s[0], 1.0)) < rank_full:
+            keep.append(lam)
+    return np.sort_complex(np.array(keep, dtype=complex))
+
+
+def check_eid_exists(A, B, C, *, name: str = "plant") -> None:
+    """Raise :class:`DesignError` unless Assumption 4.1 holds for ``(A, B, C)``."""
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = as_input_matrix(B)
+    C = np.atleast_2d(np.asarray(C, dtype=float))
+    n = A.shape[0]
+    if np.linalg.matrix_rank(control.ctrb(A, B)) < n:
+        raise DesignError(f"{name}: (A, B) is not controllable, so no EID exists (Assumption 4.1.1)")
+    if np.linalg.matrix_rank(control.obsv(A, C)) < n:
+        raise DesignError(f"{name}: (A, C) is not observable, so no EID exists (Assumption 4.1.2); "
+                          "choose another output")
+    z = invariant_zeros(A, B, C)
+    if z.size:
+        zs = ", ".join(f"{v.real:.4g}{v.imag:+.4g}j" if abs(v.imag) > 1e-12 else f"{v.real:.4g}"
+                       for v in z)
+        raise DesignError(f"{name}: (A, C, B) has invariant zeros at {zs}, so no EID exists "
+                          "(Assumption 4.1.3); choose another output")
+
+
+# --------------------------------------------------------------------------- ultimate bounds
+
+def ude_bounds(sb: float, k: float, tau: float, mu: float) -> tuple[float, float]:
+    """``(|e_tilde|, |sigma|)`` ultimate bounds of (2.47)-(2.48) for ``|e'| <= mu``."""
+    gap = 1.0 / tau - abs(sb) / 2.0
+    if gap <= 0 or k - abs(sb) / 2 <= 0:
+        raise DesignError("tau, k: (2.47)-(2.48) need 1/tau > |sb|/2 and k > |sb|/2")
+    return mu / gap, abs(sb) * mu / (k * gap)
+
+
+def lyapunov_bound(M, E, mu: float, *, Q=None) -> float:
+    """``2 ||P E|| mu / lambda_min(Q)`` with ``P M + M^T P = -Q`` ((3.67), (4.49), (5.46), (6.71)).
+
+    ``M`` is the composite error matrix and ``E`` the input of the k-th derivative
+    of the uncertainty (bounded by ``mu``). In the delta domain (6.68)-(6.70) the
+    thesis uses the same continuous-type Lyapunov equation, neglecting the
+    ``T (delta w)^T P (delta w)`` term.
+    """
+    M = np.atleast_2d(np.asarray(M, dtype=float))
+    if np.max(np.linalg.eigvals(M).real) >= 0:
+        raise DesignError("poles: the error matrix is not Hurwitz, no ultimate bound exists")
+    Q = np.eye(M.shape[0]) if Q is None else np.asarray(Q, dtype=float)
+    P = control.lyap(M.T, Q)
+    lam = float(np.min(np.linalg.eigvalsh(Q)))
+    return 2.0 * float(np.linalg.norm(P @ np.asarray(E, dtype=float), 2)) * mu / lam
+
+
+def observer_sigma_bound(B, J, C, k: float, lambda1: float) -> float:
+    """``|B^T J C| lambda_1 / k`` of (3.74)."""
+    gain = np.linalg.norm(as_input_matrix(B).T @ np.atleast_2d(J) @ np.atleast_2d(C), 2)
+    return float(gain) * lambda1 / k
+
+
+def eid_sigma_bound(C, L, k_l: float, k_s: float, eps: float, lambda1: float) -> float:
+    """``lambda_3 = max((zeta - k_s)/k_l, zeta/(k_l + k_s/eps))``, ``zeta = |C L C| lambda_1`` (4.61)."""
+    C = np.atleast_2d(C)
+    zeta = float(np.linalg.norm(C @ np.atleast_2d(L) @ C, 2)) * lambda1
+    return max((zeta - k_s) / k_l, zeta / (k_l + k_s / eps), 0.0)

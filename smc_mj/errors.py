@@ -1,0 +1,64 @@
+"""The project's own exceptions.
+
+Every error that reaches a user is one of these. Their messages are one line
+that names the offending file or object, the field, and the fix, so the CLI can
+print ``str(err)`` and exit with code 2 (bad input) or 1 (a run failed).
+"""
+
+from __future__ import annotations
+
+
+class SmcMjError(Exception):
+    """Base class of every smc_mj error."""
+
+    exit_code = 2
+
+
+class ConfigError(SmcMjError, ValueError):
+    """A parameter, scenario field or registry name is invalid."""
+
+
+class ShapeError(ConfigError):
+    """An array does not have the shape a component expects."""
+
+
+class DesignError(ConfigError):
+    """A control design step is impossible (e.g. an EID does not exist)."""
+
+
+class ModelError(SmcMjError):
+    """An MJCF model is malformed, or a name does not exist in it."""
+
+
+class PlantDiverged(SmcMjError):
+    """The simulation produced NaN/Inf or MuJoCo raised a warning.
+
+    Attributes:
+      time: simulation time [s] at which the divergence was detected.
+      joint: name of the first offending joint (or ``None`` if unknown).
+    """
+
+    exit_code = 1
+
+    def __init__(self, message: str, *, time: float, joint: str | None = None):
+        super().__init__(message)
+        self.time = float(time)
+        self.joint = joint
+
+
+def check_shape(name: str, array, expected: tuple[int | None, ...]):
+    """Return ``array`` as float ndarray after checking its shape.
+
+    ``None`` in ``expected`` matches any size. Raises :class:`ShapeError`
+    naming the array, the expected and the actual shape.
+    """
+    import numpy as np
+
+    arr = np.asarray(array, dtype=float)
+    ok = arr.ndim == len(expected) and all(
+        e is None or e == s for e, s in zip(expected, arr.shape)
+    )
+    if not ok:
+        want = "(" + ", ".join("any" if e is None else str(e) for e in expected) + ")"
+        raise ShapeError(f"{name}: expected shape {want}, got {arr.shape}")
+    return arr

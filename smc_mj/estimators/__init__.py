@@ -1,0 +1,1 @@
+"""Uncertainty, disturbance and state estimators (numpy/scipy only)."""

@@ -1,0 +1,418 @@
+"""The thesis' nominal analytic plants as plain ODE right-hand sides (numpy only).
+
+Controllers are designed on these models and the MuJoCo plants are checked
+against them. Every model is a frozen dataclass of parameters (SI units) with
+``rhs(t, x, u, ...)`` taking batched ``x`` ``(batch, n)`` and ``u`` ``(batch,)``
+and, where the thesis gives one, the linear model ``(A, B, C)``.
+
+Discrepancies found in the printed equations (the physics here follows the
+derivation, and each is tested):
+
+* Flexible joint (2.50)-(2.56): ``F_2`` must contain the gearbox ratio ``K_g``
+  (torque = ``eta_m eta_g K_t K_g V_m / R_m``), not ``K_m``; the ``A`` of (2.54)
+  puts ``F_3`` in its last row, but (2.53) (and the physics) has
+  ``K_stiff/J_eq``; (2.56) prints ``B_4 = 10007``, which is the ``A_42`` entry
+  again: from the parameters ``B_4 = K_stiff F_2 / J_arm = 1.762e4``. ``B_eq``
+  is not printed; 0.004 N m s/rad reproduces ``F_1 = 28`` (and ``A_42 = -10007``,
+  ``A_43 = -837``). ``K_m`` is not printed; the Quanser value 0.00767 V s/rad is used.
+* ECP 220 (6.76): ``C_r = C_1 + C_2 gr^-2`` reflects ``C_2`` through the gear
+  train, so ``C_2`` acts at the load disk and ``C_1`` at the drive (Table 6.1
+  swaps the labels); it evaluates to 4.0087e-3, printed as 4.08e-3.
+* Bicycle (5.76): ``C_12`` must read ``(-l_f C_f + l_r C_r)/(m v_x)``
+  (``a_y = v_x (beta' + psi')``); the slip-angle signs of (5.61)-(5.63) are
+  inconsistent with (5.76), which is the standard model and is used.
+* Chapter 3 example (3.81): ``g`` is read as ``[0, 1/(2/3 + cos x_1)]``, the
+  denominator of ``f``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import comb, cos, pi, radians, sin  # noqa: F401  (cos/sin used in docs)
+
+import numpy as np
+
+
+def rk4_step(rhs, t: float, x, u, dt: float, *args):
+    """One classical Runge-Kutta step of ``x' = rhs(t, x, u, *args)`` with ``u`` held."""
+    k1 = rhs(t, x, u, *args)
+    k2 = rhs(t + dt / 2, x + dt / 2 * k1, u, *args)
+    k3 = rhs(t + dt / 2, x + dt / 2 * k2, u, *args)
+    k4 = rhs(t + dt, x + dt * k3, u, *args)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def simulate_sampled(rhs, x0, controller, *, period: float, duration: float,
+                     substeps: int = 1, t0: float = 0.0):
+    """Reference sampled-data simulation of an analytic plant.
+
+    ``controller(k, t, x) -> u`` is called once per period and its output held
+    (ZOH) over ``substeps`` RK4 steps. Returns ``(t (N,), x (N, batch, n), u (N, batch))``
+    with the state at each sample and the control applied from it.
+    """
+    x = np.atleast_2d(np.asarray(x0, dtype=float)).copy()
+    n_steps = int(round(duration / period))
+    ts = t0 + period * np.arange(n_steps)
+    xs = np.empty((n_steps,) + x.shape)
+    us = np.empty((n_steps, x.shape[0]))
+    h = period / substeps
+    for k, t in enumerate(ts):
+        xs[k] = x
+        u = np.broadcast_to(controller(k, t, x), (x.shape[0],))
+        us[k] = u
+        for j in range(substeps):
+            x = rk4_step(rhs, t + j * h, x, u, h)
+    return ts, xs, us
+
+
+# --------------------------------------------------------------------------- chapter 2
+
+@dataclass(frozen=True)
+class Ch2Example:
+    """The uncertain plant (2.49): ``x' = (A + dA) x + (b + db) u + b v(t)``.
+
+    ``perturbed=False`` gives the nominal ``A, b``. The disturbance ``v`` is matched.
+    """
+
+    A: np.ndarray = field(default_factory=lambda: np.array([[0.0, 1.0], [-2.0, -3.0]]))
+    b: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0]))
+    dA: np.ndarray = field(default_factory=lambda: np.array([[0.0, 0.0], [-1.0, -2.0]]))
+    db: np.ndarray = field(default_factory=lambda: np.array([0.0, -0.4]))
+    perturbed: bool = True
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(A + dA, b + db)`` (or the nominal pair)."""
+        if self.perturbed:
+            return self.A + self.dA, self.b + self.db
+        return self.A, self.b
+
+    def rhs(self, t, x, u, v=0.0):
+        Ap, bp = self.matrices()
+        return x @ Ap.T + np.multiply.outer(u, bp) + np.multiply.outer(np.broadcast_to(v, np.shape(u)), self.b)
+
+    def lumped_uncertainty(self, x, u, v=0.0):
+        """``e = D x + E u + v`` with ``dA = b D``, ``db = b E`` (2.2)-(2.4)."""
+        D, E = self.dA[1], self.db[1]
+        return (x @ D + E * u + v) if self.perturbed else np.broadcast_to(v, np.shape(u))
+
+
+@dataclass(frozen=True)
+class FlexibleJoint:
+    """Quanser rotary flexible joint (section 2.8).
+
+    Physical coordinates ``q = [theta, alpha]`` (hub angle, arm deflection
+    relative to the hub), state ``[theta, alpha, theta', alpha']``, input the
+    motor voltage ``V_m``.
+    """
+
+    K_stiff: float = 1.248  # N m / rad
+    eta_m: float = 0.69
+    eta_g: float = 0.9
+    K_t: float = 0.00767  # N m / A
+    K_m: float = 0.00767  # V s / rad (not printed; Quanser value)
+    K_g: float = 70.0
+    R_m: float = 2.6  # ohm
+    J_eq: float = 0.00258  # kg m^2
+    J_arm: float = 0.00352  # kg m^2
+    B_eq: float = 0.004  # N m s / rad (not printed; reproduces F_1 = 28)
+
+    @property
+    def motor_gain(self) -> float:
+        """Torque per volt at stall, ``eta_m eta_g K_t K_g / R_m`` [N m / V]."""
+        return self.eta_m * self.eta_g * self.K_t * self.K_g / self.R_m
+
+    @property
+    def F1(self) -> float:
+        return (self.eta_m * self.eta_g * self.K_t * self.K_m * self.K_g**2
+                + self.B_eq * self.R_m) / (self.J_eq * self.R_m)
+
+    @property
+    def F2(self) -> float:
+        return self.motor_gain / self.J_eq
+
+    def physical_ss(self):
+        """``(A, B)`` in ``[theta, alpha, theta', alpha']``."""
+        k, Je, Ja, F1, F2 = self.K_stiff, self.J_eq, self.J_arm, self.F1, self.F2
+        A = np.zeros((4, 4))
+        A[0, 2] = A[1, 3] = 1.0
+        A[2] = [0.0, k / Je, -F1, 0.0]  # theta'' = k alpha / J_eq - F1 theta' + F2 V
+        A[3] = [0.0, -k / Je - k / Ja, F1, 0.0]  # alpha'' = -k alpha/J_arm - theta''
+        B = np.array([0.0, 0.0, F2, -F2])
+        return A, B
+
+    def thesis_ss(self):
+        """``(A, B)`` of (2.53) in ``x = [y, y', theta, theta']``, ``y = theta + alpha``."""
+        k, Je, Ja, F1, F2 = self.K_stiff, self.J_eq, self.J_arm, self.F1, self.F2
+        A = np.array([[0, 1, 0, 0], [-k / Ja, 0, k / Ja, 0], [0, 0, 0, 1],
+                      [k / Je, 0, -k / Je, -F1]], dtype=float)
+        return A, np.array([0.0, 0.0, 0.0, F2])
+
+    def phase_ss(self):
+        """``(A, B)`` of the phase-variable form (2.55), ``z = [y, y', y'', y''']``."""
+        k, Je, Ja, F1, F2 = self.K_stiff, self.J_eq, self.J_arm, self.F1, self.F2
+        A = np.eye(4, 4, 1)
+        A[3] = [0.0, -k * F1 / Ja, -k * (Je + Ja) / (Je * Ja), -F1]
+        return A, np.array([0.0, 0.0, 0.0, k * F2 / Ja])
+
+    def rhs(self, t, x, u, tau_arm=0.0):
+        """Physical state derivative; ``tau_arm`` is an extra torque on the arm [N m]."""
+        A, B = self.physical_ss()
+        dx = x @ A.T + np.multiply.outer(u, B)
+        if np.any(tau_arm):
+            dx[..., 3] += tau_arm / self.J_arm
+        return dx
+
+
+# --------------------------------------------------------------------------- chapter 3
+
+@dataclass(frozen=True)
+class Ch3Example:
+    """The nonlinear example (3.79)-(3.84) (Chang and Lee, 1994).
+
+    ``g_uncertainty`` is the amplitude of ``dg_2 = a sin x_2`` (0.1 in case 1,
+    0.6 in case 2); ``disturbance_rate`` is the frequency of (3.84) (1 or 10 rad/s).
+    """
+
+    g_uncertainty: float = 0.1
+    disturbance_rate: float = 1.0
+    perturbed: bool = True
+
+    @staticmethod
+    def f(x):
+        x1, x2 = x[..., 0], x[..., 1]
+        den = 2.0 / 3.0 + np.cos(x1)
+        return np.stack([x2, (2 * x2 * np.sin(x1) * x1 + np.cos(x1) * x2) / den], axis=-1)
+
+    @staticmethod
+    def g(x):
+        x1 = x[..., 0]
+        return np.stack([np.zeros_like(x1), 1.0 / (2.0 / 3.0 + np.cos(x1))], axis=-1)
+
+    def rhs(self, t, x, u):
+        dx = self.f(x) + self.g(x) * np.asarray(u)[..., None]
+        if self.perturbed:
+            x1, x2 = x[..., 0], x[..., 1]
+            w = self.disturbance_rate
+            dx[..., 1] += (0.2 * np.sin(x2) * x1 + 0.1 * np.cos(x2) * x2
+                           + self.g_uncertainty * np.sin(x2) * u
+                           + x1**2 * np.sin(w * t) + x2 * np.cos(w * t) + 1.0)
+        return dx
+
+
+@dataclass(frozen=True)
+class InvertedPendulum:
+    """The pole dynamics (3.85): ``x = [angle, rate]`` [rad, rad/s], ``u`` cart force [N]."""
+
+    m_c: float = 1.0
+    m: float = 0.1
+    l: float = 0.5  # half length [m]
+    g_acc: float = 9.81
+
+    def _den(self, x1):
+        return self.l * (4.0 / 3.0 - self.m * np.cos(x1) ** 2 / (self.m_c + self.m))
+
+    def f(self, x):
+        x1, x2 = x[..., 0], x[..., 1]
+        num = (self.g_acc * np.sin(x1)
+               - self.m * self.l * x2**2 * np.cos(x1) * np.sin(x1) / (self.m_c + self.m))
+        return np.stack([x2, num / self._den(x1)], axis=-1)
+
+    def g(self, x):
+        x1 = x[..., 0]
+        return np.stack([np.zeros_like(x1),
+                         np.cos(x1) / (self.m_c + self.m) / self._den(x1)], axis=-1)
+
+    def rhs(self, t, x, u, d=0.0):
+        dx = self.f(x) + self.g(x) * np.asarray(u)[..., None]
+        dx[..., 1] += d
+        return dx
+
+    def linear(self):
+        """``(A, b)`` of (3.85) linearised upright."""
+        den = self.l * (4.0 / 3.0 - self.m / (self.m_c + self.m))
+        A = np.array([[0.0, 1.0], [self.g_acc / den, 0.0]])
+        return A, np.array([0.0, 1.0 / (self.m_c + self.m) / den])
+
+
+# --------------------------------------------------------------------------- chapter 4
+
+def inteco_friction(lam, *, scale: float = 1.0):
+    """Inteco road-adhesion curve (4.68)/(4.86), coefficients scaled by ``scale``."""
+    a, p, w1, w2, w3, w4 = 2.5e-4, 2.099, -0.042, 0.29e-9, 0.035, 0.406
+    lam = np.asarray(lam, dtype=float)
+    lp = np.abs(lam) ** p
+    return scale * (w4 * lp / (a + lp) + w3 * lam**3 + w2 * lam**2 + w1 * lam)
+
+
+@dataclass(frozen=True)
+class ABSRig:
+    """Inteco two-wheel ABS rig (4.62)-(4.76), Table 4.1.
+
+    State ``[z_1, z_2, T_b]``: upper (car) wheel and lower (road) wheel speeds
+    [rad/s] and the brake torque [N m]; input the brake command ``u``.
+    """
+
+    r1: float = 9.95e-2
+    r2: float = 9.90e-2
+    J1: float = 7.53e-3
+    J2: float = 2.56e-2
+    q1: float = 1.18e-4
+    q2: float = 2.14e-4
+    M10: float = 3.2e-3
+    M20: float = 9.25e-2
+    Mg: float = 19.62
+    L: float = 0.370
+    phi_deg: float = 65.61
+    c31: float = 20.37
+    b1: float = 15.264
+    b2: float = -6.21
+    u0: float = 0.415
+
+    def slip(self, z1, z2):
+        """Wheel slip (4.69)."""
+        return (self.r2 * z2 - self.r1 * z1) / (self.r2 * z2)
+
+    def brake_target(self, u):
+        """``b(u)`` of (4.74): dead zone below ``u_0``."""
+        u = np.asarray(u, dtype=float)
+        return np.where(u >= self.u0, self.b1 * u + self.b2, 0.0)
+
+    def normal_force(self, z1, z2, Tb, mu):
+        """``F_n`` of (4.64) given the friction coefficient ``mu``."""
+        phi = radians(self.phi_deg)
+        S = np.sign(self.r2 * z2 - self.r1 * z1)
+        s1 = np.sign(z1)
+        return (self.Mg + s1 * Tb + s1 * self.M10 + self.q1 * z1) / (
+            self.L * (np.sin(phi) - S * mu * np.cos(phi)))
+
+    def rhs(self, t, x, u, friction=inteco_friction):
+        z1, z2, Tb = x[..., 0], x[..., 1], x[..., 2]
+        mu = friction(self.slip(z1, z2))
+        S = np.sign(self.r2 * z2 - self.r1 * z1)
+        s1, s2 = np.sign(z1), np.sign(z2)
+        Fn = self.normal_force(z1, z2, Tb, mu)
+        dz1 = (Fn * self.r1 * S * mu - self.q1 * z1 - s1 * self.M10 - s1 * Tb) / self.J1
+        dz2 = (-Fn * self.r2 * S * mu - self.q2 * z2 - s2 * self.M20) / self.J2
+        dTb = self.c31 * (self.brake_target(u) - Tb)
+        return np.stack([dz1, dz2, dTb], axis=-1)
+
+    def slip_rate(self, x, u, friction=inteco_friction):
+        """``lambda'`` (4.70) by the chain rule on (4.69) and the wheel dynamics."""
+        z1, z2 = x[..., 0], x[..., 1]
+        dz = self.rhs(0.0, x, u, friction)
+        # lambda = 1 - r1 z1 / (r2 z2)
+        return -self.r1 / self.r2 * (dz[..., 0] / z2 - z1 * dz[..., 1] / z2**2)
+
+    def control_model(self):
+        """``(A, B, C)`` of (4.81), ``x = [lambda, T_b]``, ``b = c31 b1``."""
+        A = np.array([[0.0, 1.0], [0.0, 0.0]])
+        return A, np.array([0.0, self.c31 * self.b1]), np.array([[1.0, 0.0]])
+
+
+# --------------------------------------------------------------------------- chapter 5
+
+@dataclass(frozen=True)
+class Bicycle:
+    """Single-track vehicle (5.59)-(5.78), Table 5.1. State ``[beta, psi']``, input ``delta``."""
+
+    m: float = 1430.0
+    J: float = 2430.0
+    l_f: float = 1.1
+    l_r: float = 1.4
+    C_f: float = 40000.0
+    C_r: float = 42503.0
+    a_f: float = 0.75
+    a_r: float = 0.75
+
+    def matrices(self, v_x: float, mu: float = 1.0):
+        """``(A, B, C, D)`` of (5.76) at speed ``v_x`` [m/s] and adhesion ``mu``."""
+        m, J, lf, lr = self.m, self.J, self.l_f, self.l_r
+        Cf, Cr = mu * self.C_f, mu * self.C_r
+        A = np.array([[(-Cf - Cr) / (m * v_x), (-lf * Cf + lr * Cr) / (m * v_x**2) - 1.0],
+                      [(-lf * Cf + lr * Cr) / J, (-lf**2 * Cf - lr**2 * Cr) / (J * v_x)]])
+        B = np.array([Cf / (m * v_x), lf * Cf / J])
+        C = np.array([[(-Cf - Cr) / m, (-lf * Cf + lr * Cr) / (m * v_x)], [0.0, 1.0]])
+        D = np.array([Cf / m, 0.0])
+        return A, B, C, D
+
+    def understeer(self) -> float:
+        """``K_u`` of (5.78) [s^2/m]."""
+        l = self.l_f + self.l_r
+        return self.m * (self.l_r * self.C_r - self.l_f * self.C_f) / (l * self.C_f * self.C_r)
+
+    def reference_yaw_rate(self, delta, v_x: float):
+        """``psi'_d = v_x delta / (l + K_u v_x^2)`` (5.77), with ``beta_d = 0``."""
+        return v_x * np.asarray(delta) / (self.l_f + self.l_r + self.understeer() * v_x**2)
+
+    def rhs(self, t, x, u, v_x: float = 40.0, mu: float = 1.0, F_w=0.0, l_w: float = 0.0):
+        """Linear-tyre single-track dynamics with a lateral wind force ``F_w`` at ``l_w``."""
+        A, B, *_ = self.matrices(v_x, mu)
+        dx = x @ A.T + np.multiply.outer(u, B)
+        dx[..., 0] -= F_w / (self.m * v_x)
+        dx[..., 1] += l_w * F_w / self.J
+        return dx
+
+
+# --------------------------------------------------------------------------- chapter 6
+
+@dataclass(frozen=True)
+class ECP220:
+    """ECP 220 industrial plant emulator (6.72)-(6.83), Table 6.1."""
+
+    C1: float = 0.004  # N m s/rad, at the drive (see module notes)
+    C2: float = 0.005  # N m s/rad, at the load
+    n_pd: int = 72
+    n_pl: int = 18
+    J_dd: float = 4e-4
+    m_wd: float = 0.0
+    r_wd: float = 0.0
+    J_wd0: float = 0.0
+    J_pd: float = 5.5e-4
+    J_pl: float = 0.03e-4
+    J_pbl: float = 0.31e-4
+    J_dl: float = 65e-4
+    m_wl: float = 2.0
+    r_wl: float = 0.1
+    r_wl0: float = 0.025
+    k_hw: float = 5.81
+
+    @property
+    def gr(self) -> float:
+        return 6.0 * self.n_pd / self.n_pl
+
+    @property
+    def gr_prime(self) -> float:
+        return self.n_pd / 12.0
+
+    @property
+    def J_d(self) -> float:
+        return self.J_dd + self.m_wd * self.r_wd**2 + self.J_wd0
+
+    @property
+    def J_p(self) -> float:
+        return self.J_pd + self.J_pl + self.J_pbl
+
+    @property
+    def J_wl0(self) -> float:
+        return 0.5 * self.m_wl * self.r_wl0**2
+
+    @property
+    def J_l(self) -> float:
+        return self.J_dl + self.m_wl * self.r_wl**2 + self.J_wl0
+
+    @property
+    def J_r(self) -> float:
+        return self.J_d + self.J_p / self.gr_prime**2 + self.J_l / self.gr**2
+
+    @property
+    def C_r(self) -> float:
+        return self.C1 + self.C2 / self.gr**2
+
+    def matrices(self):
+        """``(A, B, C)`` of (6.74)-(6.75)."""
+        A = np.array([[0.0, 1.0], [0.0, -self.C_r / self.J_r]])
+        return A, np.array([0.0, self.k_hw / self.J_r]), np.array([[1.0, 0.0]])
+
+    def rhs(self, t, x, u):
+        A, B, _ = self.matrices()
+        return x @ A.T + np.multiply.outer(u, B)

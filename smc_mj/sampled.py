@@ -1,0 +1,97 @@
+"""Sampled linear blocks: the one stepping mechanism every controller state uses.
+
+A continuous-time linear system ``z' = F z + G v`` whose input ``v`` is held
+constant over each control period ``T`` (zero-order hold) is advanced *exactly*
+by ``z[k+1] = Phi z[k] + Gamma v[k]`` with ``Phi = e^{F T}`` and
+``Gamma = int_0^T e^{F s} ds G`` (``scipy.signal.cont2discrete``, method
+``"zoh"``). This is the ``time_base="continuous"`` scheme used for every
+UDE filter, observer and auxiliary variable of chapters 2-5: the linear part is
+never forward-Euler integrated.
+
+A delta-operator system (chapter 6) ``delta z[k] = F z[k] + G v[k]`` with
+``delta z[k] = (z[k+1] - z[k]) / T`` is advanced by ``Phi = I + T F`` and
+``Gamma = T G`` (``time_base="delta"``); that recursion *is* the discrete
+model, so it is exact too.
+
+States carry a leading batch dimension: ``state`` has shape ``(batch, nz)``
+and inputs ``(batch, nv)``, so many runs advance in one numpy call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+
+from smc_mj.errors import ConfigError, check_shape
+
+TIME_BASES = ("continuous", "delta")
+
+
+def discretize(F, G, period: float, time_base: str) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(Phi, Gamma)`` advancing ``(F, G)`` by one period.
+
+    Args:
+      F: ``(nz, nz)`` state matrix (continuous time or delta domain).
+      G: ``(nz, nv)`` input matrix.
+      period: control period ``T`` [s], > 0.
+      time_base: ``"continuous"`` (exact ZOH) or ``"delta"``.
+    """
+    F = np.atleast_2d(np.asarray(F, dtype=float))
+    nz = F.shape[0]
+    G = check_shape("G", np.asarray(G, dtype=float).reshape(nz, -1), (nz, None))
+    if not period > 0:
+        raise ConfigError(f"period: must be > 0 s, got {period!r}")
+    if time_base == "continuous":
+        nv = G.shape[1]
+        phi, gamma, *_ = scipy.signal.cont2discrete(
+            (F, G, np.zeros((1, nz)), np.zeros((1, nv))), period, method="zoh"
+        )
+        return np.asarray(phi), np.asarray(gamma)
+    if time_base == "delta":
+        return np.eye(nz) + period * F, period * G
+    raise ConfigError(f"time_base: unknown {time_base!r}; valid: {', '.join(TIME_BASES)}")
+
+
+class SampledLTI:
+    """State of a sampled linear block, advanced once per control period.
+
+    Args:
+      F: ``(nz, nz)`` state matrix.
+      G: ``(nz, nv)`` input matrix.
+      period: control period ``T`` [s].
+      time_base: ``"continuous"`` or ``"delta"`` (see module docstring).
+      batch: number of runs advanced together.
+    """
+
+    def __init__(self, F, G, *, period: float, time_base: str = "continuous", batch: int = 1):
+        phi, gamma = discretize(F, G, period, time_base)
+        self.period = float(period)
+        self.time_base = time_base
+        self.nz, self.nv = gamma.shape
+        self.batch = int(batch)
+        if self.batch < 1:
+            raise ConfigError(f"batch: must be >= 1, got {batch!r}")
+        self.phi, self.gamma = phi, gamma
+        # One matmul per step: [z, v] @ [Phi^T; Gamma^T], into preallocated buffers.
+        self._stacked = np.vstack([phi.T, gamma.T])
+        self._buf = np.zeros((self.batch, self.nz + self.nv))
+        self.state = np.zeros((self.batch, self.nz))
+
+    def reset(self, z0=None) -> None:
+        """Set the state; ``z0`` is ``(nz,)``, ``(batch, nz)`` or ``None`` (zeros)."""
+        if z0 is None:
+            self.state[...] = 0.0
+        else:
+            z0 = np.asarray(z0, dtype=float)
+            if z0.shape not in ((self.nz,), (self.batch, self.nz)):
+                raise ConfigError(
+                    f"z0: expected shape ({self.nz},) or ({self.batch}, {self.nz}), got {z0.shape}"
+                )
+            self.state[...] = z0
+
+    def update(self, v) -> np.ndarray:
+        """Advance one period with input ``v`` ``(batch, nv)`` held; return the new state."""
+        self._buf[:, : self.nz] = self.state
+        self._buf[:, self.nz :] = v
+        np.matmul(self._buf, self._stacked, out=self.state)
+        return self.state
