@@ -76,11 +76,14 @@ class SlidingModeController:
                                                 batch=batch)
         self.telemetry: ControlTelemetry | None = None
 
-    def reset(self, t0: float, measurement0, ref0=None, *, x_hat0=None) -> None:
+    def reset(self, t0: float, measurement0, ref0=None, *, x_hat0=None,
+              literal_ude_start: bool = False) -> None:
         """Start at ``t0`` with the first measurement and reference.
 
         With an observer, ``x_hat0`` is its initial estimate (default zeros) and the
         surface starts on it; otherwise the surface starts on ``measurement0``.
+        ``literal_ude_start`` starts the UDE as the thesis' closed forms do (see
+        :meth:`smc_mj.estimators.ude.UDE.reset`).
         """
         if self.observer is not None:
             self.observer.reset(x_hat0)
@@ -90,7 +93,8 @@ class SlidingModeController:
                                                                np.shape(measurement0)[-1]))
         self.surface.reset(t0, x0, ref0)
         if self.ude is not None:
-            self.ude.reset(self.surface.evaluate(t0, x0, ref0)[0].reshape(-1, 1))
+            self.ude.reset(self.surface.evaluate(t0, x0, ref0)[0].reshape(-1, 1),
+                           literal=literal_ude_start)
 
     def update(self, t: float, measurement, ref=None) -> np.ndarray:
         """Control ``u`` ``(batch,)`` at time ``t`` [s]; advances all states one period.

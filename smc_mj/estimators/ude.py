@@ -102,10 +102,20 @@ class UDE:
         self._v = np.zeros((batch, 2 * self.m))
         self._xi = np.zeros((batch, F.shape[0]))
 
-    def reset(self, w0, xi0=None) -> None:
-        """Start with estimate ``xi0`` (default zeros) given the initial ``w0`` ``(batch, m)``."""
+    def reset(self, w0, xi0=None, *, literal: bool = False) -> None:
+        """Start given the initial ``w0`` ``(batch, m)``.
+
+        By default the estimate starts at ``xi0`` (zeros if ``None``): no kick at
+        ``t = 0``. ``literal=True`` starts the filter state ``eta`` at zero instead,
+        which is the initial condition of the thesis' closed forms (all integrals
+        of sigma zero): ``e_hat(0) = c_1 sigma(0) / beta`` (``sigma(0)/tau`` for k = 1),
+        the large initial control that the modified surface (2.26) removes.
+        """
         w0 = np.broadcast_to(np.asarray(w0, dtype=float).reshape(-1, self.m),
                              (self._block.batch, self.m))
+        if literal:
+            self._block.reset(None)
+            return
         xi0 = np.zeros_like(self._xi) if xi0 is None else np.asarray(xi0, dtype=float)
         self._block.reset(xi0 - w0 @ self._c.T)
 

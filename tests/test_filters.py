@@ -1,0 +1,124 @@
+"""Filter realisations against python-control / scipy transfer functions."""
+
+import control
+import numpy as np
+import pytest
+
+from smc_mj.delta import delta_model
+from smc_mj.estimators.lowpass import binomial_gains, chain_matrices, delta_rate, lowpass_tf
+from smc_mj.estimators.ude import UDE, UDEParams, ude_realisation
+
+FREQS = np.logspace(-1, 5, 25)  # rad/s, >= 20 frequencies
+TAU = 1e-3
+
+
+def _rel_err(a, b):
+    return np.max(np.abs(a - b) / np.abs(b))
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
+def test_chain_realises_lowpass_tf(k):
+    F, c = chain_matrices(binomial_gains(k, 1 / TAU))
+    C1 = np.eye(k)[:1]
+    resp = control.ss(F, c, C1, 0).frequency_response(FREQS)
+    num, den = lowpass_tf(k, TAU)
+    ref = control.tf(num, den).frequency_response(FREQS)
+    assert _rel_err(resp.complex.ravel(), ref.complex.ravel()) < 1e-9
+    assert control.tf(num, den).dcgain() == pytest.approx(1.0, abs=1e-12)
+    assert control.ss(F, c, C1, 0).dcgain() == pytest.approx(1.0, abs=1e-9)
+
+
+def test_thesis_first_and_second_order_filters():
+    num, den = lowpass_tf(1, TAU)  # (2.22)
+    np.testing.assert_allclose(num, [1.0])
+    np.testing.assert_allclose(den, [TAU, 1.0])
+    num, den = lowpass_tf(2, TAU)  # (2.32)
+    np.testing.assert_allclose(num, [2 * TAU, 1.0])
+    np.testing.assert_allclose(den, [TAU**2, 2 * TAU, 1.0])
+
+
+def test_binomial_gains_differ_from_printed_427_for_k4():
+    # (4.27) prints k/tau^i; the filter (4.26) needs C(k,i)/tau^i.
+    np.testing.assert_allclose(binomial_gains(4, 10.0), [40.0, 600.0, 4000.0, 1e4])
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
+def test_ude_realisation_transfer_functions(k):
+    F, G, C, D = ude_realisation(binomial_gains(k, 1 / TAU))
+    sys = control.ss(F, G, C[:1], D[:1])
+    resp = sys.frequency_response(FREQS).complex  # (1, 2, N)
+    s = 1j * FREQS
+    num, den = lowpass_tf(k, TAU)
+    gf = np.polyval(num, s) / np.polyval(den, s)
+    assert _rel_err(resp[0, 0], s * gf) < 1e-9  # w -> q_hat is s G_f(s)
+    assert _rel_err(resp[0, 1], -gf) < 1e-9  # v -> q_hat is -G_f(s)
+    # w -> q_hat has no pure derivative: the realisation is proper (finite at high frequency)
+    assert np.isfinite(D).all()
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_sampled_ude_matches_scipy_zoh_discretisation(k):
+    T = 1e-4
+    ude = UDE(UDEParams(TAU, k), period=T)
+    F, G, C, D = ude_realisation(ude.gains)
+    dsys = control.c2d(control.ss(F, G, C[:1], D[:1]), T, method="zoh")
+    rng = np.random.default_rng(1)
+    w, v = rng.standard_normal(200), rng.standard_normal(200)
+    ude.reset(0.0, literal=True)  # filter state eta = 0, as the z-domain response assumes
+    ours = []
+    for wk, vk in zip(w, v):
+        ours.append(ude.estimate([[wk]])[0, 0, 0])
+        ude.update([wk], [vk])
+    ref = np.asarray(control.forced_response(dsys, U=np.vstack([w, v])).outputs).ravel()
+    np.testing.assert_allclose(ours, ref, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_delta_ude_converges_to_continuous_as_T_to_0(k):
+    """The delta-domain filter 1 - gamma^k/(gamma + alpha)^k tends to G_f(s)."""
+    num, den = lowpass_tf(k, TAU)
+    s = 1j * FREQS[:12]
+    gf = np.polyval(num, s) / np.polyval(den, s)
+    errs = []
+    for T in [1e-4, 1e-5, 1e-6]:
+        # evaluate the delta transfer function at gamma = (e^{sT} - 1)/T
+        gamma = (np.exp(s * T) - 1) / T
+        alpha = delta_rate(TAU, T)
+        gd = 1 - gamma**k / (gamma + alpha) ** k
+        errs.append(np.max(np.abs(gd - gf)))
+    assert errs[0] < 0.1 and errs[1] < errs[0] / 5 and errs[2] < errs[1] / 5
+    assert delta_rate(TAU, 1e-7) == pytest.approx(1 / TAU, rel=1e-3)
+
+
+def test_delta_ude_time_response_converges():
+    """The sampled delta-UDE response to a chirp approaches the continuous UDE's."""
+    t_end = 0.05
+
+    def run(T, time_base):
+        ude = UDE(UDEParams(TAU, 2), period=T, time_base=time_base)
+        ts = np.arange(0, t_end, T)
+        w = np.sin(200 * ts + 3000 * ts**2)
+        ude.reset(w[0])
+        out = []
+        for wk in w:
+            out.append(ude.estimate([[wk]])[0, 0, 0])
+            ude.update([wk], [0.0])
+        return ts, np.array(out)
+
+    ts_ref, ref = run(1e-6, "continuous")
+    errs = []
+    for T in [1e-4, 1e-5]:
+        ts, out = run(T, "delta")
+        errs.append(np.max(np.abs(out - np.interp(ts, ts_ref, ref))))
+    assert errs[1] < errs[0] / 4
+
+
+@pytest.mark.parametrize("T", [1e-2, 1e-3, 1e-4])
+def test_delta_model_converges_with_order_T(T):
+    A = np.array([[0.0, 1.0], [-2.0, -3.0]])
+    B = np.array([[0.0], [1.0]])
+    Ad, Bd = delta_model(A, B, T)
+    # first-order term: A_d = A + A^2 T/2 + O(T^2), B_d = B + A B T/2 + O(T^2)
+    np.testing.assert_allclose(Ad, A + A @ A * T / 2, atol=2 * T**2 * 10)
+    np.testing.assert_allclose(Bd, B + A @ B * T / 2, atol=2 * T**2 * 10)
+    assert np.linalg.norm(Ad - A) == pytest.approx(np.linalg.norm(A @ A) * T / 2, rel=0.05)
