@@ -1,0 +1,62 @@
+"""The chapter 2 numerical example (2.49), in one place for every test that uses it.
+
+The thesis leaves these unstated; they are chosen here:
+
+* rho = 20 (switching magnitude; |e| stays below it from x0 = [1, 0]),
+* alpha = 10 1/s (modified surface (2.26), UDE runs only; the sat baseline of
+  Case 1 uses the plain surface as the thesis does),
+* disturbances (matched, entering as b v): sinusoidal v = sin(t); sawtooth
+  v = 2 frac(t / 2) - 1 (amplitude 1, period 2 s),
+* control period T = 0.1 ms, run length 6 s, RMS window t in [2 s, 6 s].
+
+Fixed by the thesis: x0 = [1, 0], sigma = 4 x1 + x2, k = 5, eps = 0.02,
+tau = 1 ms unless a table varies it.
+"""
+
+import numpy as np
+
+from smc_mj.controllers.laws import boundary_layer_smc
+from smc_mj.estimators.ude import UDEParams
+from smc_mj.plants.analytic import Ch2Example, simulate_sampled
+
+RHO, ALPHA, K, S = 20.0, 10.0, 5.0, np.array([4.0, 1.0])
+EPS, TAU = 0.02, 1e-3
+PERIOD, DURATION, WINDOW = 1e-4, 6.0, (2.0, 6.0)
+X0 = np.array([1.0, 0.0])
+PLANT = Ch2Example()
+
+
+def disturbances(t):
+    """``[sinusoidal, sawtooth]`` at time ``t``, the batch order of :func:`run`."""
+    return np.array([np.sin(t), 2.0 * ((t / 2.0) % 1.0) - 1.0])
+
+
+def run(inner: str, *, eps: float = EPS, tau: float = TAU, order: int = 1,
+        modified: bool | None = None, duration: float = DURATION, literal_start: bool = False):
+    """Both disturbances in one batch; returns a dict of recorded arrays."""
+    modified = inner == "ude" if modified is None else modified
+    ctl = boundary_layer_smc(S, PLANT.A, PLANT.b, k=K, rho=RHO, eps=eps, period=PERIOD,
+                             inner=inner, ude=UDEParams(tau, order),
+                             alpha=ALPHA if modified else None, batch=2)
+    x0 = np.tile(X0, (2, 1))
+    ctl.reset(0.0, x0, literal_ude_start=literal_start)
+    rec = {"e_hat": [], "inside": [], "e": []}
+
+    def law(k, t, x):
+        u = ctl.update(t, x)
+        rec["e_hat"].append(ctl.telemetry.e_hat.copy())
+        rec["inside"].append(ctl.telemetry.inside.copy())
+        rec["e"].append(PLANT.lumped_uncertainty(x, u, disturbances(t)))
+        return u
+
+    rhs = lambda t, x, u: PLANT.rhs(t, x, u, disturbances(t))  # noqa: E731
+    ts, xs, us = simulate_sampled(rhs, x0, law, period=PERIOD, duration=duration)
+    out = {k: np.array(v) for k, v in rec.items()}
+    out.update(t=ts, x=xs, u=us, sigma=xs @ S)
+    return out
+
+
+def rms_sigma(rec) -> np.ndarray:
+    """RMS of sigma = s x over the window, ``[sinusoidal, sawtooth]``."""
+    m = (rec["t"] >= WINDOW[0]) & (rec["t"] <= WINDOW[1])
+    return np.sqrt(np.mean(rec["sigma"][m] ** 2, axis=0))

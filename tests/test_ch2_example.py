@@ -1,0 +1,83 @@
+"""Chapter 2 example (2.49): the orderings of Tables 2.1-2.3 and bumpless switching."""
+
+import numpy as np
+import pytest
+
+import ch2_example as ex
+from smc_mj.design import ude_bounds
+
+
+@pytest.fixture(scope="module")
+def baseline():
+    return {"sat": ex.run("sat"), "ude1": ex.run("ude", order=1), "ude2": ex.run("ude", order=2)}
+
+
+def test_table_2_3_ranking(baseline):
+    r = {k: ex.rms_sigma(v) for k, v in baseline.items()}
+    for i in (0, 1):  # sinusoidal and sawtooth
+        assert r["sat"][i] > r["ude1"][i] > r["ude2"][i]
+    # the sinusoidal improvements are substantial, as in Table 2.3 (2.3x and 3x there)
+    assert r["sat"][0] / r["ude1"][0] > 2.0
+    assert r["ude1"][0] / r["ude2"][0] > 3.0
+
+
+def test_table_2_1_sat_rms_grows_with_eps(baseline):
+    r = [ex.rms_sigma(baseline["sat"])] + [ex.rms_sigma(ex.run("sat", eps=e)) for e in (0.2, 2.0)]
+    r = np.array(r)
+    assert np.all(np.diff(r, axis=0) > 0), r
+
+
+def test_table_2_2_ude_rms_grows_with_tau(baseline):
+    r = [ex.rms_sigma(baseline["ude1"])] + [ex.rms_sigma(ex.run("ude", tau=t)) for t in (0.01, 0.1)]
+    r = np.array(r)
+    assert np.all(np.diff(r, axis=0) > 0), r
+
+
+def test_ude_stays_within_its_ultimate_bound(baseline):
+    """(2.47): |e_tilde| <= mu / (1/tau - |sb|/2) with mu = sup |e'| measured in the run."""
+    rec = baseline["ude1"]
+    m = rec["t"] >= ex.WINDOW[0]
+    e = rec["e"][:, 0]  # sinusoidal: e is smooth
+    mu = np.max(np.abs(np.diff(e[m]) / ex.PERIOD))
+    bound_e, bound_sigma = ude_bounds(1.0, ex.K, ex.TAU, mu)
+    et = np.abs(e - rec["e_hat"][:, 0])[m]
+    assert et.max() <= bound_e * 1.05  # 5 %: the bound is evaluated on sampled data
+    assert np.abs(rec["sigma"][m, 0]).max() <= bound_sigma * 1.05 + 1e-4
+
+
+def test_modified_surface_removes_the_initial_control_kick():
+    """Fig. 2.3: the UDE law (2.23) on the plain surface starts with -sigma(0)/tau; on
+    the modified surface (2.31) sigma*(0) = 0. (The layer is made wide so that the UDE
+    law acts from t = 0, as in the figure.)"""
+    plain = ex.run("ude", eps=1e6, modified=False, duration=0.05, literal_start=True)
+    modified = ex.run("ude", eps=1e6, modified=True, duration=0.05, literal_start=True)
+    sigma0 = ex.S @ ex.X0
+    assert abs(plain["u"][0, 0]) > 0.5 * sigma0 / ex.TAU  # thousands
+    assert abs(modified["u"][0, 0]) < 50.0
+    assert np.abs(modified["u"][:, 0]).max() < 0.05 * np.abs(plain["u"][:, 0]).max()
+
+
+def test_bumpless_entry_into_the_boundary_layer():
+    """Plain surface, UDE inside the layer: sigma(0) = 4 starts outside. The UDE state
+    runs during reaching, so at entry e_hat already equals e and the control jumps by
+    exactly the thesis law's own step rho sgn(sigma) - e (bound: 5 % of rho); the
+    literal closed form (2.38), integrating sigma during reaching, would jump by
+    (sigma + k int sigma)/tau, over 50 times more."""
+    rec = ex.run("ude", modified=False, duration=1.0)
+    inside = rec["inside"][:, 0]
+    k = int(np.argmax(inside))
+    assert k > 0 and not inside[k - 1]
+    jump = rec["u"][k, 0] - rec["u"][k - 1, 0]
+    e_entry = rec["e"][k - 1, 0]
+    expected = ex.RHO * np.sign(rec["sigma"][k - 1, 0]) - e_entry
+    assert abs(jump - expected) < 0.05 * ex.RHO
+    # e_hat tracked e up to entry and is itself continuous there (e jumps by E * jump,
+    # since e = D x + E u + v contains the input)
+    assert abs(rec["e_hat"][k - 1, 0] - e_entry) < 0.05 * ex.RHO
+    assert abs(rec["e_hat"][k, 0] - rec["e_hat"][k - 1, 0]) < 0.01 * ex.RHO
+    # the literal closed form's estimate at entry
+    sig = rec["sigma"][: k + 1, 0]
+    literal = (sig[-1] + ex.K * np.sum(sig[:-1]) * ex.PERIOD) / ex.TAU
+    assert abs(literal) > 50 * abs(jump)
+    # after entry the controller stays in the layer (no wind-up exit)
+    assert inside[k:].all()
