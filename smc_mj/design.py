@@ -16,7 +16,9 @@ pole placement on the augmented pair ``(H, G)``: this yields ``K = [L; K_1]`` an
 ``tau = (B^+ L) / K_1`` (a scalar for a single input; for several outputs ``K_1``
 must be parallel to ``B^+ L``, else a DesignError advises the DO). A k-th order
 filter then keeps the *same* ``L`` and ``tau`` (the thesis' "without changing
-the pole locations of observer or gains") and its composite eigenvalues are
+the pole locations of observer or gains"): ``K_i = C(k, i) tau^(1-i) K_1``, which
+is (4.26)'s binomial chain; for a DO, ``tau`` is the least-squares ratio of
+``B^+ L`` to ``K_1`` and ``J_i = K_i L^+``. Its composite eigenvalues are
 reported in :attr:`ObserverDesign.eigenvalues`. Given ``n + k m`` poles instead,
 all of them are placed exactly: a DO gets ``J_i = K_i L^+`` and a low-pass EID
 gets the generalised filter ``1 - s^k / q(s)`` with ``q``'s coefficients
@@ -159,16 +161,22 @@ def design_observer(A, B, C, poles, *, order: int = 1, kind: str = "lowpass",
             binom = binomial_gains(order, chain[0] / order)
             tau = _tau_from_rate(chain[0] / order, period, time_base) if np.allclose(chain, binom) else None
     elif poles.size == n + m:
-        first = design_observer(A, B, C, poles, order=1, kind="lowpass", period=period,
-                                time_base=time_base) if m == 1 else None
-        if first is None:
-            raise DesignError("poles: deriving tau needs a single input; give n + k m poles instead")
-        L, tau = first.L, first.tau
-        chain = binomial_gains(order, first.chain[0])
-        K_chain = lowpass_chain_gains(B, L, chain)
-        J = chain.reshape(-1, 1, 1) * np.linalg.pinv(B)[None] if kind == "do" else None
-        if kind == "do":
-            chain = None
+        # first order placed exactly, then the chain extended with the same rate:
+        # K_i = C(k, i) r^(i-1) K_1, which for the low-pass EID is c_i B^+ L with the
+        # binomial c_i of (4.26) and r = 1/tau (alpha in the delta domain).
+        first = design_observer(A, B, C, poles, order=1, kind=kind, period=period,
+                                time_base=time_base)
+        L, K1 = first.L, first.K_chain[0]
+        if kind == "lowpass":
+            rate = float(first.chain[0])
+        else:
+            BpL = BpL_of(L).reshape(-1)
+            rate = float(BpL @ K1.reshape(-1)) / float(BpL @ BpL)
+        tau = _tau_from_rate(rate, period, time_base)
+        scale = binomial_gains(order, rate) / rate  # C(k, i) r^(i-1)
+        K_chain = scale.reshape(-1, 1, 1) * K1[None]
+        chain = binomial_gains(order, rate) if kind == "lowpass" else None
+        J = K_chain @ np.linalg.pinv(L) if kind == "do" else None
     else:
         raise DesignError(f"poles: need n + m = {n + m} poles (first order, tau derived) or "
                           f"n + k m = {n + order * m}, got {poles.size}")
@@ -274,8 +282,11 @@ def observer_sigma_bound(B, J, C, k: float, lambda1: float) -> float:
     return float(gain) * lambda1 / k
 
 
-def eid_sigma_bound(C, L, k_l: float, k_s: float, eps: float, lambda1: float) -> float:
-    """``lambda_3 = max((zeta - k_s)/k_l, zeta/(k_l + k_s/eps))``, ``zeta = |C L C| lambda_1`` (4.61)."""
-    C = np.atleast_2d(C)
-    zeta = float(np.linalg.norm(C @ np.atleast_2d(L) @ C, 2)) * lambda1
+def eid_sigma_bound(S, L, C, k_l: float, k_s: float, eps: float, lambda1: float) -> float:
+    """``lambda_3 = max((zeta - k_s)/k_l, zeta/(k_l + k_s/eps))`` of (4.61)/(5.58).
+
+    ``zeta = |S L C| lambda_1``: the thesis' ``|C L C|`` with the surface row ``S``
+    (``= C`` there) and the measured output matrix ``C`` kept apart.
+    """
+    zeta = float(np.linalg.norm(np.atleast_2d(S) @ np.atleast_2d(L) @ np.atleast_2d(C), 2)) * lambda1
     return max((zeta - k_s) / k_l, zeta / (k_l + k_s / eps), 0.0)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-import ch2_example as ex
+from smc_mj import reproduce as ex
 from smc_mj.design import ude_bounds
 
 

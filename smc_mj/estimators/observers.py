@@ -106,7 +106,8 @@ class AugmentedObserver:
         m = B.shape[1]
         C = check_shape("C", np.atleast_2d(np.asarray(C, dtype=float)), (None, n))
         p = C.shape[0]
-        L = check_shape("L", np.asarray(L, dtype=float).reshape(n, -1), (n, p))
+        L = np.asarray(L, dtype=float)
+        L = check_shape("L", L.reshape(-1, 1) if L.ndim == 1 else L, (n, p))
         K_chain = np.asarray(K_chain, dtype=float)
         order = 0 if K_chain.size == 0 else K_chain.shape[0]
         if order:

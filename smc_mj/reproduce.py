@@ -1,4 +1,7 @@
-"""The chapter 2 numerical example (2.49), in one place for every test that uses it.
+"""Reproduction of the chapter 2 numerical example (2.49) on its analytic plant.
+
+One place for the example's settings, used by ``smc-mj validate`` and the tests,
+and the thesis' own figures for Tables 2.1-2.3 beside ours.
 
 The thesis leaves these unstated; they are chosen here:
 
@@ -12,6 +15,9 @@ The thesis leaves these unstated; they are chosen here:
 Fixed by the thesis: x0 = [1, 0], sigma = 4 x1 + x2, k = 5, eps = 0.02,
 tau = 1 ms unless a table varies it.
 """
+
+import json
+from importlib import resources
 
 import numpy as np
 
@@ -60,3 +66,28 @@ def rms_sigma(rec) -> np.ndarray:
     """RMS of sigma = s x over the window, ``[sinusoidal, sawtooth]``."""
     m = (rec["t"] >= WINDOW[0]) & (rec["t"] <= WINDOW[1])
     return np.sqrt(np.mean(rec["sigma"][m] ** 2, axis=0))
+
+
+def thesis_tables() -> dict:
+    """The thesis' result tables (a copy shipped with the package)."""
+    return json.loads(resources.files("smc_mj").joinpath("data/thesis_tables.json").read_text())
+
+
+def ch2_tables() -> dict:
+    """Our Tables 2.1-2.3 beside the thesis' figures.
+
+    Returns ``{"table_2_1": rows, ...}`` where each row is
+    ``(label, ours_sin, ours_saw, thesis_sin, thesis_saw)`` (Table 2.3: sinusoidal only),
+    plus ``"orderings_hold"``: whether every ordering the thesis reports holds here.
+    """
+    th = thesis_tables()
+    t21 = [(e, *rms_sigma(run("sat", eps=e)), s, w) for e, s, w in th["table_2_1"]["rows"]]
+    t22 = [(t, *rms_sigma(run("ude", tau=t)), s, w) for t, s, w in th["table_2_2"]["rows"]]
+    ude2 = rms_sigma(run("ude", order=2))
+    t23 = [("sat", t21[0][1], None, th["table_2_3"]["rows"][0][1], None),
+           ("ude1", t22[0][1], None, th["table_2_3"]["rows"][1][1], None),
+           ("ude2", ude2[0], None, th["table_2_3"]["rows"][2][1], None)]
+    grows = lambda rows: all(rows[i + 1][j] > rows[i][j] for i in range(2) for j in (1, 2))  # noqa: E731
+    ranks = t23[0][1] > t23[1][1] > t23[2][1]
+    return {"table_2_1": t21, "table_2_2": t22, "table_2_3": t23,
+            "orderings_hold": bool(grows(t21) and grows(t22) and ranks)}
