@@ -1,0 +1,225 @@
+"""The MuJoCo plant wrapper: load an MJCF, resolve names once, step with ZOH input.
+
+Physics (masses, inertias, timestep, gears, damping) lives in the MJCF; this
+class only reads it. Every name a caller uses is resolved at construction and
+an unknown name raises :class:`ModelError` listing the valid ones.
+
+After every control period the wrapper checks ``qpos``, ``qvel`` and ``qacc``
+for NaN/Inf and MuJoCo's warning counters (``data.warning``; MuJoCo silently
+resets the data on a bad ``qacc``), and raises :class:`PlantDiverged` naming the
+time and the joint instead of letting a reset pass unnoticed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from smc_mj.errors import ConfigError, ModelError, PlantDiverged
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+
+_OBJ = {
+    "joint": mujoco.mjtObj.mjOBJ_JOINT,
+    "actuator": mujoco.mjtObj.mjOBJ_ACTUATOR,
+    "sensor": mujoco.mjtObj.mjOBJ_SENSOR,
+    "body": mujoco.mjtObj.mjOBJ_BODY,
+    "site": mujoco.mjtObj.mjOBJ_SITE,
+    "equality": mujoco.mjtObj.mjOBJ_EQUALITY,
+    "tendon": mujoco.mjtObj.mjOBJ_TENDON,
+}
+_COUNT = {"joint": "njnt", "actuator": "nu", "sensor": "nsensor", "body": "nbody",
+          "site": "nsite", "equality": "neq", "tendon": "ntendon"}
+_WATCHED = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+            mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL,
+            mujoco.mjtWarning.mjWARN_INERTIA)
+
+
+def model_path(name: str | Path) -> Path:
+    """A model file: an existing path, or a name under ``models/`` (``"msd"``, ``"msd.xml"``)."""
+    p = Path(name)
+    if p.exists():
+        return p
+    cand = MODELS_DIR / (p.name if p.suffix else f"{p.name}.xml")
+    if cand.exists():
+        return cand
+    valid = sorted(f.stem for f in MODELS_DIR.glob("*.xml") if f.stem != "common")
+    raise ModelError(f"{name}: no such model file; valid models: {', '.join(valid)}")
+
+
+def load_model(source: str | Path | mujoco.MjModel) -> mujoco.MjModel:
+    """Compile an MJCF file (or pass a compiled model through) with one-line errors."""
+    if isinstance(source, mujoco.MjModel):
+        return source
+    path = model_path(source)
+    try:
+        return mujoco.MjModel.from_xml_path(str(path))
+    except ValueError as err:
+        msg = " ".join(str(err).split())
+        raise ModelError(f"{path}: malformed MJCF: {msg}") from None
+
+
+def names_of(model: mujoco.MjModel, kind: str) -> list[str]:
+    """All names of one object kind (``"joint"``, ``"actuator"``, ...)."""
+    return [mujoco.mj_id2name(model, _OBJ[kind], i) or "" for i in range(getattr(model, _COUNT[kind]))]
+
+
+def resolve(model: mujoco.MjModel, kind: str, name: str, *, where: str = "model") -> int:
+    """Id of a named object; :class:`ModelError` listing the valid names if unknown."""
+    i = mujoco.mj_name2id(model, _OBJ[kind], name)
+    if i < 0:
+        valid = [n for n in names_of(model, kind) if n]
+        raise ModelError(f"{where}: unknown {kind} {name!r}; valid {kind}s: {', '.join(valid)}")
+    return i
+
+
+@dataclass(frozen=True)
+class StateView:
+    """A linear state of the plant in some model's coordinates.
+
+    ``x = Sq qpos + Sv qvel`` and, for hinge/slide joints, ``x' = Sq qvel + Sv qacc``.
+    ``lift`` maps ``x`` back to ``(qpos, qvel)`` (``Lq``, ``Lv``), for initial
+    states and linearisation. ``A, B`` is the nominal analytic model in these
+    coordinates (``B`` per actuator in ``inputs``).
+    """
+
+    name: str
+    names: tuple[str, ...]
+    Sq: np.ndarray
+    Sv: np.ndarray
+    Lq: np.ndarray
+    Lv: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    inputs: tuple[str, ...]
+
+    def state(self, data) -> np.ndarray:
+        return self.Sq @ data.qpos + self.Sv @ data.qvel
+
+    def rate(self, data) -> np.ndarray:
+        return self.Sq @ data.qvel + self.Sv @ data.qacc
+
+    def lift(self, x) -> tuple[np.ndarray, np.ndarray]:
+        x = np.asarray(x, dtype=float)
+        return self.Lq @ x, self.Lv @ x
+
+
+class MujocoPlant:
+    """One MuJoCo model stepped at a control period with zero-order-hold input.
+
+    Args:
+      source: MJCF path or model name under ``models/``, or a compiled ``MjModel``.
+      control_period: [s], a whole multiple of the MJCF timestep.
+      actuators: the actuator names driven by ``u`` (default: all, in model order).
+    """
+
+    def __init__(self, source, *, control_period: float, actuators: tuple[str, ...] | None = None):
+        self.model = load_model(source)
+        self.data = mujoco.MjData(self.model)
+        self.where = getattr(source, "name", None) or str(source)
+        dt = float(self.model.opt.timestep)
+        ratio = control_period / dt
+        if not control_period > 0 or abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1) or round(ratio) < 1:
+            raise ConfigError(f"control_period: {control_period!r} s is not a whole multiple of the "
+                              f"MJCF timestep {dt:g} s; use e.g. {max(round(ratio), 1) * dt:g}")
+        self.timestep, self.control_period, self.substeps = dt, float(control_period), int(round(ratio))
+        names = actuators if actuators is not None else tuple(names_of(self.model, "actuator"))
+        self.actuators = tuple(names)
+        self.act_ids = np.array([self.actuator_id(n) for n in names], dtype=int)
+        self._jnt_of_dof = self.model.dof_jntid.copy()
+        self._warn0 = np.zeros(len(_WATCHED), dtype=int)
+
+    # ------------------------------------------------------------------ names
+    def joint_id(self, name: str) -> int:
+        return resolve(self.model, "joint", name, where=self.where)
+
+    def actuator_id(self, name: str) -> int:
+        return resolve(self.model, "actuator", name, where=self.where)
+
+    def body_id(self, name: str) -> int:
+        return resolve(self.model, "body", name, where=self.where)
+
+    def site_id(self, name: str) -> int:
+        return resolve(self.model, "site", name, where=self.where)
+
+    def dof_of(self, joint: str) -> int:
+        """The first dof address of a named joint."""
+        return int(self.model.jnt_dofadr[self.joint_id(joint)])
+
+    def sensor_slice(self, name: str) -> slice:
+        i = resolve(self.model, "sensor", name, where=self.where)
+        adr, dim = int(self.model.sensor_adr[i]), int(self.model.sensor_dim[i])
+        return slice(adr, adr + dim)
+
+    def sensor_index(self, names) -> np.ndarray:
+        """Indices into ``sensordata`` for the named sensors, concatenated."""
+        return np.concatenate([np.arange(s.start, s.stop) for s in map(self.sensor_slice, names)])
+
+    # ------------------------------------------------------------------ state
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def reset(self, qpos=None, qvel=None) -> None:
+        """Reset to ``qpos0`` (or the given ``qpos``/``qvel``) and run ``mj_forward``."""
+        mujoco.mj_resetData(self.model, self.data)
+        if qpos is not None:
+            self.data.qpos[:] = qpos
+        if qvel is not None:
+            self.data.qvel[:] = qvel
+        mujoco.mj_forward(self.model, self.data)
+        self._warn0[:] = [self.data.warning[w].number for w in _WATCHED]
+
+    def set_control(self, u) -> None:
+        """Write ``u`` (one value per driven actuator) into ``ctrl``."""
+        self.data.ctrl[self.act_ids] = u
+
+    def forward(self) -> None:
+        """``mj_forward``: accelerations and sensors for the current state and inputs."""
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, per_step: Callable[[mujoco.MjData], None] | None = None) -> None:
+        """Advance one control period (``substeps`` physics steps, input held).
+
+        ``per_step(data)`` is called before every physics step, e.g. to write
+        time-varying applied forces afresh. Checks for divergence at the end.
+        """
+        if per_step is None:
+            mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        else:
+            for _ in range(self.substeps):
+                per_step(self.data)
+                mujoco.mj_step(self.model, self.data)
+        self.check()
+
+    def check(self) -> None:
+        """Raise :class:`PlantDiverged` on NaN/Inf or a new MuJoCo warning."""
+        d = self.data
+        bad_dof = None
+        for w_i, w in enumerate(_WATCHED):
+            if d.warning[w].number > self._warn0[w_i]:
+                info = int(d.warning[w].lastinfo)
+                bad_dof = info if 0 <= info < self.model.nv else 0
+                what = mujoco.mjtWarning(w).name
+                raise PlantDiverged(self._diverged_msg(what, bad_dof), time=d.time,
+                                    joint=self._joint_name(bad_dof))
+        for arr, what in ((d.qacc, "qacc"), (d.qvel, "qvel")):
+            finite = np.isfinite(arr)
+            if not finite.all():
+                bad_dof = int(np.argmin(finite))
+                raise PlantDiverged(self._diverged_msg(f"non-finite {what}", bad_dof), time=d.time,
+                                    joint=self._joint_name(bad_dof))
+        if not np.isfinite(d.qpos).all():
+            raise PlantDiverged(f"{self.where}: non-finite qpos at t = {d.time:.6g} s",
+                                time=d.time, joint=None)
+
+    def _joint_name(self, dof: int) -> str:
+        return names_of(self.model, "joint")[int(self._jnt_of_dof[dof])]
+
+    def _diverged_msg(self, what: str, dof: int) -> str:
+        return (f"{self.where}: plant diverged at t = {self.data.time:.6g} s in joint "
+                f"{self._joint_name(dof)!r} ({what})")
