@@ -5,4 +5,6 @@ The control maths (``surfaces``, ``estimators``, ``controllers``, ``delta``,
 python-control only; MuJoCo enters through ``smc_mj.plants`` wrappers.
 """
 
+from smc_mj import gl as _gl  # noqa: F401  (MUJOCO_GL is chosen before mujoco loads)
+
 __version__ = "0.1.0"

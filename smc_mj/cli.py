@@ -34,11 +34,27 @@ def cmd_validate(args) -> int:
     return 0 if ok else 1
 
 
+def cmd_check_models(args) -> int:
+    """MJCF models against the thesis' analytic models, as a pass/fail table."""
+    from smc_mj.crosscheck import run_checks
+
+    rows = run_checks()
+    print(f"{'model':<16} {'check':<40} {'error':>10} {'tolerance':>10}  result")
+    for r in rows:
+        print(f"{r.model:<16} {r.check:<40} {r.error:>10.3g} {r.tolerance:>10.3g}  "
+              f"{'pass' if r.ok else 'FAIL'}")
+    failed = sum(not r.ok for r in rows)
+    print(f"{len(rows) - failed} passed, {failed} failed")
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smc-mj", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("validate", help="reproduce the thesis' chapter 2 tables and check orderings")
     p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("check-models", help="cross-check every MJCF model against its analytic model")
+    p.set_defaults(func=cmd_check_models)
     return parser
 
 

@@ -113,7 +113,6 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
     y0 = corrupt(measure())
     ref_of = reference if reference is not None else (lambda t: None)
     controller.reset(0.0, y0.reshape(1, -1), ref_of(0.0), **(controller_reset or {}))
-    corrupt.reset()
 
     p = y0.size
     ref0 = ref_of(0.0)
@@ -128,7 +127,7 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
     for k in range(n_steps):
         t = d.time
         x = v.state(d)
-        y = corrupt(measure())
+        y = y0 if k == 0 else corrupt(measure())  # the reset's measurement is sample 0
         ref = ref_of(t)
         u = np.asarray(controller.update(t, y.reshape(1, -1), ref), dtype=float).reshape(-1)
         dist.set_state(x.reshape(1, -1))

@@ -125,3 +125,23 @@ def test_ecp220_open_loop_matches_674():
     rec = run_closed_loop(p, OpenLoop(u), duration=2.0, x0=[0.0, 1.0])
     ref = _analytic_run(analytic.ECP220().rhs, [[0.0, 1.0]], u, 1e-2, 2.0)
     assert _rel(rec.x, ref) < 0.01
+
+
+def test_runner_records_the_true_lumped_uncertainty():
+    """e = B^+ (x' - A x - B u) from MuJoCo equals (2.2)-(2.4)'s e = D x + E u + v."""
+    from smc_mj.controllers.laws import boundary_layer_smc
+    from smc_mj.disturbances import JointForce, build_signal
+    from smc_mj.estimators.ude import UDEParams
+
+    p = MSD(control_period=1e-3)
+    apply_perturbations(p.model, CH2_PERTURBED)
+    v = p.view()
+    ctl = boundary_layer_smc([4.0, 1.0], v.A, v.B[:, 0], k=5.0, rho=20.0, eps=0.02,
+                             period=1e-3, ude=UDEParams(1e-2, 2), alpha=10.0)
+    rec = run_closed_loop(p, ctl, duration=2.0, x0=[1.0, 0.0],
+                          disturbances=[JointForce("x", build_signal({"type": "sine"}), label="v")])
+    e_ref = analytic.Ch2Example().lumped_uncertainty(rec.x, rec.u[:, 0], rec.disturbances["v"])
+    np.testing.assert_allclose(rec.e[:, 0], e_ref, rtol=1e-9, atol=1e-9)
+    # and the estimator is scored against it: the UDE converges after the transient
+    late = rec.t >= 1.0
+    assert np.abs(rec.e[late, 0] - rec.e_hat[late]).max() < 0.05
