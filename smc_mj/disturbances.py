@@ -102,14 +102,10 @@ class Sine(Signal):
 
 
 @dataclass(frozen=True)
-class Square(Signal):
+class Square(Sine):
     """``bias + amplitude sgn(sin(frequency t + phase))`` (+amplitude at the zero crossing)."""
 
     kind: ClassVar[str] = "square"
-    amplitude: float = 1.0
-    frequency: float = 1.0
-    phase: float = 0.0
-    bias: float = 0.0
 
     def __call__(self, t, x=None):
         s = np.sin(self.frequency * t + self.phase)

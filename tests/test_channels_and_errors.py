@@ -218,3 +218,28 @@ def test_same_scenario_and_seed_is_bit_identical_in_process_and_in_a_fresh_proce
                            capture_output=True, text=True, check=True)
     assert other.stdout.strip() != outs[0]
     assert len(outs[0]) == len(hashlib.sha256().hexdigest())
+
+
+def test_gravity_tilt_and_actuator_gain_perturbations():
+    from smc_mj.plants.perturb import Perturbation, apply_perturbations
+    p = MSD(control_period=1e-3)
+    apply_perturbations(p.model, [Perturbation("gravity_angle", "y", value=0.2),
+                                  Perturbation("joint_stiffness", "x", value=0.0)])
+    p.reset()
+    # a 0.2 rad road gradient: the slide axis now carries g sin(0.2)
+    assert abs(p.data.qacc[0]) == pytest.approx(9.81 * np.sin(0.2), rel=1e-9)
+    q = CartPole(control_period=1e-3)
+    apply_perturbations(q.model, [Perturbation("actuator_gear", "force", scale=2.0)])
+    q.reset()
+    q.data.ctrl[0] = 1.0
+    mujoco.mj_forward(q.model, q.data)
+    assert q.data.qfrc_actuator[q.dof_of("slider")] == pytest.approx(2.0)  # gear x ctrl
+    with pytest.raises(ConfigError, match="target: unknown 'mass'; valid: body_mass"):
+        Perturbation("mass", "pole", scale=1.5)
+    with pytest.raises(ModelError, match="unknown body 'rod'; valid bodies: world, cart, pole"):
+        apply_perturbations(q.model, [Perturbation("body_mass", "rod", scale=1.5)])
+
+
+def test_cli_check_models_passes():
+    from smc_mj.cli import main
+    assert main(["check-models"]) == 0

@@ -73,7 +73,8 @@ def resolve(model: mujoco.MjModel, kind: str, name: str, *, where: str = "model"
     i = mujoco.mj_name2id(model, _OBJ[kind], name)
     if i < 0:
         valid = [n for n in names_of(model, kind) if n]
-        raise ModelError(f"{where}: unknown {kind} {name!r}; valid {kind}s: {', '.join(valid)}")
+        plural = "bodies" if kind == "body" else f"{kind}s"
+        raise ModelError(f"{where}: unknown {kind} {name!r}; valid {plural}: {', '.join(valid)}")
     return i
 
 
