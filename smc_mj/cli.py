@@ -48,14 +48,160 @@ def cmd_check_models(args) -> int:
     return 1 if failed else 0
 
 
+def _progress(label: str):
+    import time
+
+    start = time.perf_counter()
+
+    def show(k, n):
+        if not sys.stderr.isatty() and k not in (n,):
+            return
+        frac = k / n
+        el = time.perf_counter() - start
+        eta = el / frac - el if frac > 0 else 0.0
+        bar = "#" * int(30 * frac)
+        print(f"\r{label} [{bar:<30}] {100 * frac:5.1f} %  ETA {eta:5.1f} s", end="",
+              file=sys.stderr)
+        if k == n:
+            print(file=sys.stderr)
+    return show
+
+
+def cmd_list(args) -> int:
+    """The shipped scenarios and models."""
+    from smc_mj.plants.models import PLANTS
+    from smc_mj.scenario import list_scenarios
+
+    print("scenarios:")
+    for name, desc in list_scenarios():
+        print(f"  {name:<34} {desc}")
+    print("models:")
+    for name, cls in PLANTS.items():
+        print(f"  {name:<34} {(cls.__doc__ or '').strip().splitlines()[0]}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    """Run one scenario and write its outputs."""
+    import hashlib
+    import json
+    from importlib import metadata
+    from pathlib import Path
+
+    import numpy as np
+
+    from smc_mj import metrics as metrics_mod
+    from smc_mj.errors import PlantDiverged
+    from smc_mj.runner import run_closed_loop
+    from smc_mj.scenario import bound_for, build, load_scenario, model_states, tracking_error
+
+    overrides = list(args.set or [])
+    if args.seed is not None:
+        overrides.append(f"seed={args.seed}")
+    spec, path = load_scenario(args.scenario, overrides=overrides)
+    built = build(spec, where=str(path))
+    out = Path(args.out or Path("renders") / path.stem)
+    out.mkdir(parents=True, exist_ok=True)
+    manifest = {
+        "scenario": str(path), "scenario_sha256": hashlib.sha256(
+            json.dumps(spec.model_dump(mode="json"), sort_keys=True).encode()).hexdigest(),
+        "seed": spec.seed, "overrides": overrides,
+        "versions": {p: metadata.version(p) for p in ("smc_mj", "mujoco", "numpy", "control",
+                                                       "scipy", "dm-control")},
+        "gl_backend": None, "ffmpeg": None, "disturbance_labels": built.labels,
+    }
+    status = "ok"
+    try:
+        rec = run_closed_loop(built.plant, built.controller, progress=_progress(path.stem),
+                              **built.run_kwargs)
+    except PlantDiverged as err:
+        print(f"smc-mj: {err}", file=sys.stderr)
+        manifest["status"] = f"diverged: {err}"
+        (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
+        return 1
+    arrays = rec.arrays()
+    xm = model_states(built, rec.t, rec.ref)
+    if xm is not None:
+        arrays["x_model"] = xm
+    np.savez(out / "trajectory.npz", **arrays)
+    track = tracking_error(built, rec)
+    m = metrics_mod.compute(rec, window=spec.metrics.window, tracking=track, bound=bound_for(built))
+    checks = metrics_mod.evaluate_checks(m, spec.metrics.checks)
+    result = {"scenario": path.stem, "description": spec.description, "metrics": m,
+              "checks": [{"check": c, "passed": ok, "value": v} for c, ok, v in checks],
+              "disturbances": built.labels,
+              "thesis": {"table": spec.metrics.thesis_table, "row": spec.metrics.thesis_row,
+                         "column": spec.metrics.thesis_column,
+                         "metric": spec.metrics.thesis_metric}}
+    from smc_mj.plots import plot_run
+
+    plot_run(arrays, out, state_names=built.view.names, model_states=xm, title=spec.description)
+    if args.render:
+        from smc_mj.gl import BACKEND
+        from smc_mj.render import RenderUnavailable, render_run
+
+        manifest["gl_backend"] = BACKEND
+        forces = [(ch.label, built.plant.body_id(ch.body), ch.point, ch.force)
+                  for ch in built.run_kwargs["disturbances"] if hasattr(ch, "body")]
+        try:
+            result["video"] = render_run(built.plant, arrays, out / "video.mp4", forces=forces)
+            from smc_mj.render import ffmpeg_path
+            manifest["ffmpeg"] = ffmpeg_path()
+        except RenderUnavailable as err:
+            print(f"smc-mj: render skipped: {err}", file=sys.stderr)
+    (out / "metrics.json").write_text(json.dumps(result, indent=2, default=float))
+    manifest["status"] = status
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
+    for k in ("rms_sigma", "ub_sigma", "rms_tracking", "rms_e_tilde", "ub_e_tilde", "rms_u",
+              "initial_u", "chattering"):
+        print(f"  {k:<14} {m[k]:.4g}")
+    for c, ok, v in checks:
+        print(f"  check {c:<28} {'pass' if ok else 'FAIL'} ({v:.4g})")
+    print(f"wrote {out}")
+    return 0 if all(ok for _, ok, _ in checks) else 1
+
+
+def cmd_report(args) -> int:
+    """One static HTML page for run directories."""
+    from pathlib import Path
+
+    from smc_mj.report import write_report
+
+    path = write_report([Path(d) for d in args.dirs], Path(args.out))
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="smc-mj", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="smc-mj", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("validate", help="reproduce the thesis' chapter 2 tables and check orderings")
     p.set_defaults(func=cmd_validate)
     p = sub.add_parser("check-models", help="cross-check every MJCF model against its analytic model")
     p.set_defaults(func=cmd_check_models)
+    p = sub.add_parser("list", help="the scenarios and models")
+    p.set_defaults(func=cmd_list)
+    p = sub.add_parser("run", help="run one scenario")
+    p.add_argument("scenario", help="a scenario name under scenarios/ or a TOML path")
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
+                   help="override a dotted scenario field (value in TOML syntax)")
+    p.add_argument("--out", help="output directory (default renders/<scenario>/)")
+    p.add_argument("--render", action="store_true", help="also write an off-screen mp4")
+    p.add_argument("--seed", type=int, help="override the scenario's seed")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("report", help="one HTML page for run directories")
+    p.add_argument("dirs", nargs="+", help="run directories written by smc-mj run")
+    p.add_argument("--out", default="renders/report.html", help="the HTML file to write")
+    p.set_defaults(func=cmd_report)
     return parser
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit code 2."""
+
+    def error(self, message):
+        print(f"smc-mj: {message}", file=sys.stderr)
+        raise SystemExit(2)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -32,7 +32,7 @@ class Record:
     ``t (N,)``, ``x (N, n)`` true state in the view, ``x_dot (N, n)``, ``x_hat (N, n)``,
     ``y (N, p)`` corrupted measurement, ``u (N, m)``, ``sigma (N,)``, ``e (N, m)``
     true lumped uncertainty, ``e_hat (N,)``, ``ref (N, q)``, and
-    ``disturbances[label] (N,)``.
+    ``disturbances[label] (N,)``, and ``qpos (N, nq)`` for replaying the run.
     """
 
     t: np.ndarray
@@ -45,12 +45,13 @@ class Record:
     e: np.ndarray
     e_hat: np.ndarray
     ref: np.ndarray
+    qpos: np.ndarray
     disturbances: dict = field(default_factory=dict)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Flat ``name -> array`` mapping (disturbances as ``dist_<label>``)."""
         out = {k: getattr(self, k) for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e",
-                                             "e_hat", "ref")}
+                                             "e_hat", "ref", "qpos")}
         out.update({f"dist_{k}": v for k, v in self.disturbances.items()})
         return out
 
@@ -58,7 +59,7 @@ class Record:
 def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None = None,
                     sensors=None, reference: Callable[[float], np.ndarray] | None = None,
                     disturbances=(), corruptions=(), seed: int = 0,
-                    controller_reset: dict | None = None) -> Record:
+                    controller_reset: dict | None = None, progress=None, truth=None) -> Record:
     """Run ``controller`` on ``plant`` for ``duration`` seconds.
 
     Args:
@@ -74,6 +75,9 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
       corruptions: :class:`~smc_mj.disturbances.SensorCorruption` entries.
       seed: the run's seed; one ``numpy.random.Generator`` drives all randomness.
       controller_reset: extra keyword arguments for ``controller.reset``.
+      progress: ``callback(k, n)`` called about a hundred times over the run.
+      truth: ``(x, x_dot, u) -> e`` for a nominal model that is not the view's linear
+        ``(A, B)`` (e.g. the nonlinear ``f, g`` of chapter 3); default ``B^+ (x' - A x - B u)``.
     """
     rng = np.random.default_rng(seed)
     v = plant.view(view)
@@ -121,7 +125,7 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
                  x_hat=np.full((n_steps, n), np.nan), y=np.empty((n_steps, p)),
                  u=np.empty((n_steps, m)), sigma=np.full(n_steps, np.nan),
                  e=np.empty((n_steps, m)), e_hat=np.full(n_steps, np.nan),
-                 ref=np.empty((n_steps, q)),
+                 ref=np.empty((n_steps, q)), qpos=np.empty((n_steps, plant.model.nq)),
                  disturbances={k: np.empty(n_steps) for k in dist.labels})
     per_step = dist.per_step
     for k in range(n_steps):
@@ -137,7 +141,8 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
         mujoco.mj_forward(plant.model, d)  # ground truth x' with this sample's inputs
         xd = v.rate(d)
         rec.t[k], rec.x[k], rec.x_dot[k], rec.y[k], rec.u[k] = t, x, xd, y, u
-        rec.e[k] = Bpinv @ (xd - v.A @ x - v.B @ u)
+        rec.qpos[k] = d.qpos
+        rec.e[k] = Bpinv @ (xd - v.A @ x - v.B @ u) if truth is None else truth(x, xd, u)
         if q:
             rec.ref[k] = np.asarray(ref).reshape(-1)
         tel = getattr(controller, "telemetry", None)
@@ -148,4 +153,6 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
         for label in dist.labels:
             rec.disturbances[label][k] = dist.values[label]
         plant.step(per_step)
+        if progress is not None and (k % max(n_steps // 100, 1) == 0 or k == n_steps - 1):
+            progress(k + 1, n_steps)
     return rec

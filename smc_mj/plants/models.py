@@ -119,8 +119,10 @@ class CartPole(ModelPlant):
 class FlexibleJoint(ModelPlant):
     """Quanser flexible joint on ``models/flexible_joint.xml``.
 
-    Views: ``"physical"`` ``[theta, alpha, theta', alpha']`` and ``"thesis"``, the
-    state of (2.53) ``[y, y', theta, theta']`` with ``y = theta + alpha``.
+    Views: ``"physical"`` ``[theta, alpha, theta', alpha']``; ``"thesis"``, the
+    state of (2.53) ``[y, y', theta, theta']`` with ``y = theta + alpha``; and
+    ``"phase"``, the phase variables of (2.55) ``[y, y', y'', y''']`` with
+    ``y'' = -K_stiff alpha / J_arm`` and ``y''' = -K_stiff alpha' / J_arm``.
     """
 
     MODEL = "flexible_joint"
@@ -130,6 +132,7 @@ class FlexibleJoint(ModelPlant):
         a = self.analytic
         Ap, Bp = a.physical_ss()
         At, Bt = a.thesis_ss()
+        kj = a.K_stiff / a.J_arm
         return {
             "physical": _view(self, "physical", ("theta", "alpha", "theta_rate", "alpha_rate"),
                               {0: [("theta", 1.0)], 1: [("alpha", 1.0)]},
@@ -138,6 +141,10 @@ class FlexibleJoint(ModelPlant):
                             {0: [("theta", 1.0), ("alpha", 1.0)], 2: [("theta", 1.0)]},
                             {1: [("theta", 1.0), ("alpha", 1.0)], 3: [("theta", 1.0)]},
                             At, Bt, ("motor",)),
+            "phase": _view(self, "phase", ("y", "y_rate", "y_acc", "y_jerk"),
+                           {0: [("theta", 1.0), ("alpha", 1.0)], 2: [("alpha", -kj)]},
+                           {1: [("theta", 1.0), ("alpha", 1.0)], 3: [("alpha", -kj)]},
+                           *a.phase_ss(), ("motor",)),
         }
 
 

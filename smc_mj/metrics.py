@@ -1,0 +1,110 @@
+"""Metrics of one run, from its record (numpy only).
+
+Over the metric window (default: the second half of the run):
+
+* ``rms_sigma``, ``ub_sigma`` - RMS and ultimate bound (max of |.|) of sigma;
+* ``rms_tracking``, ``ub_tracking`` - of the tracking / model-following error
+  (the first state against the reference model, or the surface reference);
+* ``rms_e_tilde``, ``ub_e_tilde`` - of ``e - e_hat`` (true lumped uncertainty from
+  MuJoCo against the estimate);
+* ``rms_x_tilde``, ``ub_x_tilde`` - of ``||x - x_hat||`` (observer runs);
+* ``rms_u``, ``peak_u`` over the window, ``initial_u`` = ``|u(0)|``,
+  ``peak_u_all`` over the whole run;
+* ``chattering`` - total variation of u per second over the window;
+* ``reaching_time`` - first time |sigma| enters and stays below ``band``
+  (default 5 % of the peak |sigma|, at least 1e-9);
+* ``bound_e_tilde`` and ``within_bound`` - the theoretical ultimate bound on
+  ``e - e_hat`` from the design helpers with ``mu`` measured in the run, and
+  whether the run stayed inside it (NaN/None when no bound applies).
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+CHECK_RE = re.compile(r"^\s*([a-z_0-9]+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
+METRIC_NAMES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde",
+                "ub_e_tilde", "rms_x_tilde", "ub_x_tilde", "rms_u", "peak_u", "peak_u_all",
+                "initial_u", "chattering", "reaching_time", "bound_e_tilde", "mu")
+
+
+def _rms(v) -> float:
+    v = np.asarray(v, dtype=float)
+    v = v[np.isfinite(v)] if v.ndim == 1 else v
+    return float(np.sqrt(np.mean(v**2))) if v.size else float("nan")
+
+
+def _ub(v) -> float:
+    v = np.abs(np.asarray(v, dtype=float))
+    return float(np.nanmax(v)) if v.size and np.isfinite(v).any() else float("nan")
+
+
+def window_mask(t, window=None):
+    """Samples in ``[t0, t1]`` (default: the second half of the run)."""
+    t = np.asarray(t)
+    t0, t1 = window if window is not None else (t[-1] / 2, t[-1])
+    return (t >= t0) & (t <= t1 + 1e-12)
+
+
+def reaching_time(t, sigma, band: float | None = None) -> float:
+    """First time after which |sigma| stays below ``band``."""
+    s = np.abs(np.asarray(sigma, dtype=float))
+    if not np.isfinite(s).any():
+        return float("nan")
+    band = max(0.05 * np.nanmax(s), 1e-9) if band is None else band
+    outside = np.nonzero(~(s <= band))[0]
+    if outside.size == 0:
+        return float(t[0])
+    k = outside[-1] + 1
+    return float(t[k]) if k < len(t) else float("nan")
+
+
+def compute(record, *, window=None, tracking=None, bound=None) -> dict:
+    """Metrics of a :class:`~smc_mj.runner.Record`.
+
+    Args:
+      window: ``(t0, t1)`` [s].
+      tracking: tracking error per sample ``(N,)`` (or ``None``).
+      bound: ``callable(mu) -> bound on |e - e_hat|`` and the derivative order it needs,
+        as ``(order, callable)``, or ``None``.
+    """
+    t = record.t
+    m = window_mask(t, window)
+    u = record.u[:, 0]
+    e_tilde = record.e[:, 0] - record.e_hat
+    x_tilde = np.linalg.norm(record.x - record.x_hat, axis=1)
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    span = max(float(t[m][-1] - t[m][0]), dt) if m.any() else dt
+    out = {
+        "rms_sigma": _rms(record.sigma[m]), "ub_sigma": _ub(record.sigma[m]),
+        "rms_tracking": _rms(tracking[m]) if tracking is not None else float("nan"),
+        "ub_tracking": _ub(tracking[m]) if tracking is not None else float("nan"),
+        "rms_e_tilde": _rms(e_tilde[m]), "ub_e_tilde": _ub(e_tilde[m]),
+        "rms_x_tilde": _rms(x_tilde[m]), "ub_x_tilde": _ub(x_tilde[m]),
+        "rms_u": _rms(u[m]), "peak_u": _ub(u[m]), "peak_u_all": _ub(u),
+        "initial_u": float(abs(u[0])),
+        "chattering": float(np.sum(np.abs(np.diff(u[m])))) / span,
+        "reaching_time": reaching_time(t, record.sigma),
+        "bound_e_tilde": float("nan"), "mu": float("nan"), "within_bound": None,
+    }
+    if bound is not None:
+        order, fn = bound
+        e = record.e[m, 0]
+        deriv = np.diff(e, n=order) / dt**order if e.size > order else np.array([np.nan])
+        mu = float(np.nanmax(np.abs(deriv)))
+        b = float(fn(mu))
+        out.update(mu=mu, bound_e_tilde=b, within_bound=bool(out["ub_e_tilde"] <= b * 1.05))
+    return out
+
+
+def evaluate_checks(metrics: dict, checks) -> list[tuple[str, bool, float]]:
+    """``(check, passed, value)`` for checks like ``"rms_sigma < 5e-4"``."""
+    ops = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal}
+    out = []
+    for c in checks:
+        name, op, val = CHECK_RE.match(c).groups()
+        v = metrics[name]
+        out.append((c, bool(np.isfinite(v) and ops[op](v, float(val))), v))
+    return out

@@ -1,0 +1,74 @@
+"""PNG plots of one run in the style of the thesis figures (matplotlib, Agg).
+
+``states.png`` (states against the reference model or reference), ``control.png``,
+``sigma.png``, ``estimation.png`` (e against e_hat) and, for observer runs,
+``state_error.png`` (x - x_hat).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_run(arrays: dict, out: Path, *, state_names, model_states=None, title: str = "") -> list[Path]:
+    """Write the PNGs for a run's arrays (as saved in ``trajectory.npz``); returns the paths."""
+    out = Path(out)
+    t = arrays["t"]
+    paths = []
+    x = arrays["x"]
+    fig, axes = plt.subplots(x.shape[1], 1, figsize=(7, 1.8 * x.shape[1] + 0.6), sharex=True,
+                             squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
+        ax.plot(t, x[:, i], label="plant", lw=1.2)
+        if model_states is not None:
+            ax.plot(t, model_states[:, i], "--", label="model", lw=1.0)
+        ax.set_ylabel(state_names[i])
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[0, 0].set_title(title or "states")
+    axes[-1, 0].set_xlabel("t [s]")
+    paths.append(_save(fig, out / "states.png"))
+
+    for key, name, ylabel in (("u", "control.png", "u"), ("sigma", "sigma.png", "sigma")):
+        fig, ax = plt.subplots(figsize=(7, 2.6))
+        ax.plot(t, np.asarray(arrays[key]).reshape(len(t), -1)[:, 0], lw=1.0)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        paths.append(_save(fig, out / name))
+
+    fig, axes = plt.subplots(2, 1, figsize=(7, 4.2), sharex=True)
+    axes[0].plot(t, arrays["e"][:, 0], label="e (MuJoCo)", lw=1.2)
+    axes[0].plot(t, arrays["e_hat"], "--", label="e_hat", lw=1.0)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_ylabel("e")
+    axes[1].plot(t, arrays["e"][:, 0] - arrays["e_hat"], lw=1.0)
+    axes[1].set_ylabel("e - e_hat")
+    axes[1].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    paths.append(_save(fig, out / "estimation.png"))
+
+    if np.isfinite(arrays["x_hat"]).any() and np.nanmax(np.abs(x - arrays["x_hat"])) > 0:
+        fig, ax = plt.subplots(figsize=(7, 2.8))
+        for i in range(x.shape[1]):
+            ax.plot(t, x[:, i] - arrays["x_hat"][:, i], lw=1.0, label=state_names[i])
+        ax.legend(loc="upper right", fontsize=8)
+        ax.set_ylabel("x - x_hat")
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+        paths.append(_save(fig, out / "state_error.png"))
+    return paths

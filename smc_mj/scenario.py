@@ -1,0 +1,562 @@
+"""The strict scenario schema (TOML data, validated with pydantic, ``extra="forbid"``).
+
+A scenario names a model and state view, the initial state, the control
+period, the reference, the controller and its estimator, the disturbances per
+channel, measurement corruption, parameter perturbations, the duration, the
+seed and the metric checks. ``extends = "base.toml"`` merges a base file
+(tables merge recursively, lists and values are replaced); ``--set a.b=value``
+overrides a dotted field, with the value parsed as TOML. Every error is one
+line ``FILE: dotted.field: message`` that names the valid choices.
+
+:func:`build` turns a validated scenario into the plant, the controller and
+the keyword arguments of :func:`smc_mj.runner.run_closed_loop`.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from smc_mj.errors import ConfigError, SmcMjError
+
+SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegFloat = Annotated[float, Field(ge=0)]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+class SignalSpec(Strict):
+    """A signal table, checked by :func:`smc_mj.disturbances.build_signal`."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    type: str
+
+    @model_validator(mode="after")
+    def _check(self):
+        from smc_mj.disturbances import build_signal
+        try:
+            build_signal(self.as_dict(), where="signal")
+        except ConfigError as err:
+            raise ValueError(str(err).removeprefix("signal").lstrip(".: ")) from None
+        return self
+
+    def as_dict(self) -> dict:
+        return {"type": self.type, **(self.model_extra or {})}
+
+    def build(self):
+        from smc_mj.disturbances import build_signal
+        return build_signal(self.as_dict())
+
+
+class UDESpec(Strict):
+    tau: PositiveFloat
+    order: Annotated[int, Field(ge=1, le=8)] = 1
+
+
+class ObserverSpec(Strict):
+    """Composite observer: ``poles`` (n + 1, tau derived; or n + k m), ``order`` k,
+    ``kind`` lowpass (EID filter / UDE observer) or do; ``C`` the measured output rows
+    (in the view's coordinates); ``A`` optional observer model (default: the view's A)."""
+
+    poles: list[float]
+    order: Annotated[int, Field(ge=0, le=8)] = 1
+    kind: Literal["lowpass", "do"] = "lowpass"
+    C: list[list[float]]
+    A: list[list[float]] | None = None
+    tau: PositiveFloat | None = None
+
+
+class ModelSpec(Strict):
+    """Reference model: ``A_m``/``b_m`` given, or the second-order ``zeta``/``wn`` of
+    (3.82)/(6.84) completed to the view's dimension in companion form."""
+
+    zeta: PositiveFloat | None = None
+    wn: PositiveFloat | None = None
+    A_m: list[list[float]] | None = None
+    b_m: list[float] | None = None
+    x0: list[float] | None = None
+
+    @model_validator(mode="after")
+    def _one_form(self):
+        if (self.A_m is None) == (self.zeta is None or self.wn is None):
+            raise ValueError("give either A_m and b_m, or zeta and wn")
+        if self.A_m is not None and self.b_m is None:
+            raise ValueError("b_m is required with A_m")
+        return self
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.A_m is not None:
+            return np.array(self.A_m, dtype=float), np.array(self.b_m, dtype=float)
+        w, z = self.wn, self.zeta
+        return np.array([[0.0, 1.0], [-w * w, -2 * z * w]]), np.array([0.0, w * w])
+
+
+class BoundaryLayerSpec(Strict):
+    type: Literal["boundary_layer"]
+    s: list[float]
+    k: PositiveFloat
+    rho: PositiveFloat
+    eps: PositiveFloat
+    inner: Literal["sat", "ude"] = "ude"
+    alpha: PositiveFloat | None = None
+    ude: UDESpec | None = None
+    literal_start: bool = False
+
+
+class ModelFollowingSpec(Strict):
+    """Model following (3.9)-(3.21): ``b`` the surface direction; ``nominal`` picks the
+    analytic ``f, g`` (``"linear"``: the view's ``A, B``). With an ``observer`` it is the
+    observer-controller (3.52)-(3.55) and only ``observer.C`` is measured."""
+
+    type: Literal["model_following"]
+    b: list[float]
+    model: ModelSpec
+    k: PositiveFloat
+    nominal: Literal["linear", "pendulum", "ch3"] = "linear"
+    ude: UDESpec | None = None
+    observer: ObserverSpec | None = None
+
+
+class SMCEIDSpec(Strict):
+    """SMC + EID (4.39)/(5.36) on the observer's ``x_hat``; ``S`` the surface row (default
+    C's first row). The reference signal is the surface reference ``r(t)``; its
+    derivative is taken numerically. ``observer.order = 0`` is plain SMC."""
+
+    type: Literal["smc_eid"]
+    S: list[float] | None = None
+    k_l: PositiveFloat
+    k_s: NonNegFloat = 0.0
+    eps: PositiveFloat = 1.0
+    alpha: PositiveFloat | None = None
+    observer: ObserverSpec
+
+
+class DeltaSpec(Strict):
+    """Discrete model following in the delta domain (6.20)-(6.25), T = control period."""
+
+    type: Literal["delta_model_following"]
+    model: ModelSpec
+    k: PositiveFloat
+    ude: UDESpec | None = None
+    observer: ObserverSpec | None = None
+
+
+ControllerSpec = Annotated[Union[BoundaryLayerSpec, ModelFollowingSpec, SMCEIDSpec, DeltaSpec],
+                           Field(discriminator="type")]
+
+
+class DisturbanceSpec(Strict):
+    channel: Literal["matched", "joint", "body"]
+    target: str
+    signal: SignalSpec
+    force: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    label: str = ""
+
+
+class CorruptionSpec(Strict):
+    sensors: list[str]
+    noise_std: NonNegFloat = 0.0
+    bias: float = 0.0
+    quantum: NonNegFloat = 0.0
+    delay: Annotated[int, Field(ge=0)] = 0
+
+
+class PerturbationSpec(Strict):
+    target: Literal["body_mass", "body_inertia", "joint_stiffness", "joint_damping",
+                    "joint_frictionloss", "actuator_gear", "actuator_gain", "gravity_angle"]
+    name: str
+    scale: NonNegFloat | None = None
+    value: float | None = None
+
+
+class VariantSpec(Strict):
+    """ECP 220 structural options (:func:`smc_mj.plants.variants.ecp220_variant`)."""
+
+    belt: Literal["rigid", "compliant"] = "rigid"
+    belt_stiffness: PositiveFloat = 5.0
+    belt_damping: NonNegFloat = 0.01
+    backlash: PositiveFloat | None = None
+    weights: Annotated[int, Field(ge=0, le=4)] = 4
+    weight_radius: NonNegFloat = 0.1
+    brake_friction: NonNegFloat = 0.0
+
+
+class MetricsSpec(Strict):
+    window: tuple[float, float] | None = None
+    checks: list[str] = []
+    thesis_table: str | None = None
+    thesis_row: str | None = None
+    thesis_column: str | None = None
+    thesis_metric: str = "rms_sigma"
+
+    @field_validator("checks")
+    @classmethod
+    def _checks(cls, v):
+        from smc_mj.metrics import CHECK_RE, METRIC_NAMES
+        for c in v:
+            m = CHECK_RE.match(c)
+            if not m:
+                raise ValueError(f"check {c!r}: write 'metric < value' (<, <=, >, >=)")
+            if m.group(1) not in METRIC_NAMES:
+                raise ValueError(f"check {c!r}: unknown metric {m.group(1)!r}; valid: "
+                                 f"{', '.join(METRIC_NAMES)}")
+        return v
+
+
+class Scenario(Strict):
+    description: str
+    model: Literal["msd", "cartpole", "flexible_joint", "ecp220"]
+    view: str | None = None
+    x0: list[float]
+    duration: PositiveFloat
+    control_period: PositiveFloat
+    seed: Annotated[int, Field(ge=0)] = 0
+    controller: ControllerSpec
+    reference: SignalSpec | None = None
+    sensors: list[str] = []
+    disturbances: list[DisturbanceSpec] = []
+    measurement: list[CorruptionSpec] = []
+    perturbations: list[PerturbationSpec] = []
+    variant: VariantSpec | None = None
+    metrics: MetricsSpec = MetricsSpec()
+    extends: str | None = None
+
+
+# ----------------------------------------------------------------------------- loading
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _read_toml(path: Path, seen=()) -> dict:
+    if path in seen:
+        raise ConfigError(f"{path}: extends: circular chain {' -> '.join(map(str, seen + (path,)))}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such scenario file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    if "extends" in data:
+        base = path.parent / str(data["extends"])
+        data = _merge(_read_toml(base, seen + (path,)), {k: v for k, v in data.items() if k != "extends"})
+    return data
+
+
+def _set(data: dict, assignment: str, where: str) -> None:
+    if "=" not in assignment:
+        raise ConfigError(f"{where}: --set {assignment!r}: write field.path=value")
+    key, raw = assignment.split("=", 1)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word is a string
+    node = data
+    parts = key.strip().split(".")
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise ConfigError(f"{where}: --set {key}: {part!r} is not a table")
+    node[parts[-1]] = value
+
+
+def scenario_path(name: str | Path) -> Path:
+    """A scenario file: an existing path or a name under ``scenarios/``."""
+    p = Path(name)
+    if p.exists():
+        return p
+    cand = SCENARIOS_DIR / (p.name if p.suffix == ".toml" else f"{p.name}.toml")
+    if cand.exists():
+        return cand
+    valid = sorted(f.stem for f in SCENARIOS_DIR.glob("*.toml") if not f.stem.startswith("_"))
+    raise ConfigError(f"{name}: no such scenario; valid: {', '.join(valid)}")
+
+
+def _one_line(err: ValidationError, where: str) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p.endswith("Spec")))
+    msg = e["msg"]
+    if e["type"] == "extra_forbidden":
+        msg = "unknown field"
+    elif e["type"] == "union_tag_invalid":
+        msg = f"unknown type {e['input'].get('type') if isinstance(e['input'], dict) else e['input']!r}; " \
+              f"valid: {e['ctx']['expected_tags']}"
+    return f"{where}: {loc or '(top)'}: {msg}"
+
+
+def load_scenario(name: str | Path, *, overrides=()) -> tuple[Scenario, Path]:
+    """Read, merge ``extends``, apply ``--set`` overrides and validate a scenario."""
+    path = scenario_path(name)
+    data = _read_toml(path)
+    for a in overrides:
+        _set(data, a, str(path))
+    data.pop("extends", None)
+    try:
+        return Scenario.model_validate(data), path
+    except ValidationError as err:
+        raise ConfigError(_one_line(err, str(path))) from None
+
+
+def list_scenarios() -> list[tuple[str, str]]:
+    """``(name, description)`` of every shipped scenario."""
+    out = []
+    for f in sorted(SCENARIOS_DIR.glob("*.toml")):
+        if f.stem.startswith("_"):
+            continue
+        try:
+            out.append((f.stem, load_scenario(f)[0].description))
+        except SmcMjError as err:
+            out.append((f.stem, f"INVALID: {err}"))
+    return out
+
+
+# ----------------------------------------------------------------------------- building
+
+class Built:
+    """What :func:`build` makes of a scenario: ``plant``, ``controller``, ``run_kwargs``
+    for :func:`smc_mj.runner.run_closed_loop`, the reference ``model`` ``(A_m, b_m,
+    x_m0, time_base)`` if any, ``bound_inputs`` for the theoretical bounds, and the
+    matched/mismatched label of every disturbance (:func:`classify_disturbances`)."""
+
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+
+
+def _reference_fn(spec: Scenario, kind: str):
+    if spec.reference is None:
+        return None
+    sig = spec.reference.build()
+    if kind == "model_input":
+        return lambda t: np.array([float(sig(t))])
+    h = 1e-6
+
+    def surface_ref(t):
+        return np.array([[float(sig(t)), (float(sig(t + h)) - float(sig(max(t - h, 0.0)))) /
+                          (t + h - max(t - h, 0.0))]])
+    return surface_ref
+
+
+def _observer(spec: ObserverSpec, A, B, T, time_base):
+    from smc_mj.design import design_observer
+    from smc_mj.estimators.eid import lowpass_eid
+    from smc_mj.estimators.dob import disturbance_observer
+    from smc_mj.estimators.observers import AugmentedObserver
+    A = np.array(spec.A, dtype=float) if spec.A is not None else A
+    C = np.array(spec.C, dtype=float)
+    if spec.order == 0:
+        from smc_mj.design import observer_gain
+        L = observer_gain(A, C, spec.poles)
+        return AugmentedObserver(A, B, C, L, np.empty((0, 1, C.shape[0])), period=T,
+                                 time_base=time_base), None
+    d = design_observer(A, B, C, spec.poles, order=spec.order, kind=spec.kind, period=T,
+                        time_base=time_base)
+    if spec.kind == "do":
+        return disturbance_observer(A, B, C, d.L, d.J, period=T, time_base=time_base), d
+    tau = spec.tau or d.tau
+    return lowpass_eid(A, B, C, d.L, tau=tau, order=spec.order, period=T, time_base=time_base,
+                       chain=None if (spec.tau or d.tau) else d.chain), d
+
+
+def build(spec: Scenario, *, where: str = "scenario") -> Built:
+    """Plant, controller and run arguments of a validated scenario."""
+    from smc_mj.controllers import laws
+    from smc_mj.delta import delta_model
+    from smc_mj.disturbances import BodyWrench, JointForce, Matched, SensorCorruption
+    from smc_mj.estimators.ude import UDEParams
+    from smc_mj.plants import analytic
+    from smc_mj.plants.models import make_plant
+    from smc_mj.plants.perturb import Perturbation, apply_perturbations
+    from smc_mj.plants.variants import ecp220_variant
+
+    source = None
+    if spec.variant is not None:
+        if spec.model != "ecp220":
+            raise ConfigError(f"{where}: variant: only the ecp220 has variants")
+        source = ecp220_variant(**spec.variant.model_dump())
+    plant = make_plant(spec.model, control_period=spec.control_period, source=source)
+    apply_perturbations(plant.model, [Perturbation(**p.model_dump()) for p in spec.perturbations],
+                        where=where)
+    view = plant.view(spec.view)
+    if len(spec.x0) != len(view.names):
+        raise ConfigError(f"{where}: x0: {len(spec.x0)} values for the {len(view.names)} states "
+                          f"{', '.join(view.names)} of view {view.name!r}")
+    A, B = view.A, view.B[:, 0]
+    T = spec.control_period
+    c = spec.controller
+    ude = lambda u: None if u is None else UDEParams(u.tau, u.order)  # noqa: E731
+    model = None
+    truth = None
+    sensors = list(spec.sensors)
+    design = None
+    reset_kw = {}
+    if isinstance(c, BoundaryLayerSpec):
+        ctl = laws.boundary_layer_smc(c.s, A, B, k=c.k, rho=c.rho, eps=c.eps, period=T,
+                                      inner=c.inner, ude=ude(c.ude), alpha=c.alpha)
+        reset_kw["literal_ude_start"] = c.literal_start
+        ref_kind = None
+    elif isinstance(c, ModelFollowingSpec):
+        A_m, b_m = c.model.matrices()
+        model = (A_m, b_m, c.model.x0, "continuous")
+        if c.observer is not None:
+            obs, design = _observer(c.observer, A, B, T, "continuous")
+            ctl = laws.observer_model_following(obs, A_m, b_m, k=c.k, period=T)
+        else:
+            if c.ude is None:
+                raise ConfigError(f"{where}: controller.ude: model following needs a UDE or an observer")
+            if c.nominal == "linear":
+                f = lambda x: x @ A.T  # noqa: E731
+                g = lambda x: np.broadcast_to(B, x.shape)  # noqa: E731
+            else:
+                nom = analytic.InvertedPendulum() if c.nominal == "pendulum" else analytic.Ch3Example()
+                f, g = nom.f, nom.g
+                bvec = np.asarray(c.b, dtype=float)
+
+                def truth(x, xd, u, f=f, g=g, bvec=bvec):
+                    """e of (3.5): b^T (x' - f - g u) / (b^T g)."""
+                    gb = float(g(x) @ bvec)
+                    return np.array([float((xd - f(x) - g(x) * u[0]) @ bvec) / gb])
+            ctl = laws.model_following_ude(c.b, A_m, b_m, f=f, g=g, k=c.k, ude=ude(c.ude), period=T)
+        ref_kind = "model_input"
+    elif isinstance(c, SMCEIDSpec):
+        obs, design = _observer(c.observer, A, B, T, "continuous")
+        ctl = laws.smc_with_eid(obs, c.S, k_l=c.k_l, k_s=c.k_s, eps=c.eps, alpha=c.alpha, period=T)
+        ref_kind = "surface"
+    else:
+        A_m, b_m = c.model.matrices()
+        Ad, Bd = delta_model(A, B, T)
+        Amd, bmd = delta_model(A_m, b_m, T)
+        model = (Amd, bmd[:, 0], c.model.x0, "delta")
+        obs = None
+        if c.observer is not None:
+            obs, design = _observer(c.observer, Ad, Bd[:, 0], T, "delta")
+        ctl = laws.delta_model_following(Ad, Bd[:, 0], Amd, bmd[:, 0], k=c.k, period=T,
+                                         ude=ude(c.ude), observer=obs)
+        ref_kind = "model_input"
+    if getattr(ctl, "observer", None) is not None:
+        if not sensors:
+            raise ConfigError(f"{where}: sensors: an observer-based controller needs the measured "
+                              "sensors (the rows of observer.C in order)")
+        reset_kw["x_hat0"] = np.zeros(len(view.names))
+    chan = []
+    for i, dsp in enumerate(spec.disturbances):
+        sig = dsp.signal.build()
+        label = dsp.label or f"{dsp.channel}_{dsp.target}_{i}"
+        if dsp.channel == "matched":
+            chan.append(Matched(dsp.target, sig, label=label))
+        elif dsp.channel == "joint":
+            chan.append(JointForce(dsp.target, sig, label=label))
+        else:
+            chan.append(BodyWrench(dsp.target, sig, force=dsp.force, torque=dsp.torque,
+                                   point=dsp.point, label=label))
+    run_kwargs = dict(duration=spec.duration, x0=np.array(spec.x0, dtype=float), view=view.name,
+                      sensors=sensors or None, reference=_reference_fn(spec, ref_kind),
+                      disturbances=chan,
+                      corruptions=[SensorCorruption(tuple(m.sensors), m.noise_std, m.bias,
+                                                    m.quantum, m.delay) for m in spec.measurement],
+                      seed=spec.seed, controller_reset=reset_kw, truth=truth)
+    return Built(plant=plant, view=view, controller=ctl, run_kwargs=run_kwargs, model=model,
+                 design=design, spec=spec,
+                 labels=classify_disturbances(plant, view, chan))
+
+
+def classify_disturbances(plant, view, channels) -> dict[str, str]:
+    """Label each disturbance matched or mismatched *relative to the control model*:
+    its input direction in the view (the change of ``x'`` that a unit value causes in
+    MuJoCo) against range(B). A disturbance with no direct effect on the view's ``x'``
+    (it acts through dynamics the model leaves out) is mismatched."""
+    import mujoco
+
+    from smc_mj.disturbances import DisturbanceSet
+
+    out = {}
+    B = view.B
+    P = B @ np.linalg.pinv(B)  # projector on range(B)
+    for ch in channels:
+        d = mujoco.MjData(plant.model)
+        d.qpos[:], d.qvel[:] = view.lift(np.zeros(len(view.names)))
+        unit = type(ch)(**{**ch.__dict__, "signal": _Unit()})
+        ds = DisturbanceSet(plant, [unit], rng=np.random.default_rng(0))
+        ds.set_state(np.zeros((1, len(view.names))))
+        mujoco.mj_forward(plant.model, d)
+        base = view.rate(d).copy()
+        ds.write_control(d, 0.0, np.zeros(len(plant.act_ids)))
+        ds.apply_forces(d)
+        mujoco.mj_forward(plant.model, d)
+        direction = view.rate(d) - base
+        norm = np.linalg.norm(direction)
+        residual = np.linalg.norm(direction - P @ direction)
+        out[ch.label] = "matched" if norm > 0 and residual <= 1e-6 * norm else "mismatched"
+    return out
+
+
+class _Unit:
+    """A unit signal for probing a channel's input direction."""
+
+    def bind(self, rng):
+        return self
+
+    def __call__(self, t, x=None):
+        return 1.0
+
+
+def model_states(built: Built, t, ref) -> np.ndarray | None:
+    """States of the reference model driven by the recorded ``u_m`` (``ref (N, 1)``).
+
+    Continuous models are advanced exactly under ZOH; delta-domain models by their
+    own recursion. ``None`` when the scenario has no reference model.
+    """
+    if built.model is None:
+        return None
+    from smc_mj.sampled import SampledLTI
+
+    A_m, b_m, x0, time_base = built.model
+    blk = SampledLTI(A_m, np.asarray(b_m).reshape(-1, 1), period=built.spec.control_period,
+                     time_base=time_base)
+    blk.reset(None if x0 is None else np.asarray(x0, dtype=float))
+    out = np.empty((len(t), A_m.shape[0]))
+    for k in range(len(t)):
+        out[k] = blk.state[0]
+        blk.update(np.asarray(ref[k]).reshape(1, -1))
+    return out
+
+
+def tracking_error(built: Built, rec) -> np.ndarray | None:
+    """The tracking error the scenario is judged by: first state minus the reference
+    model's (model following), the true ``S x - r`` (SMC + EID), or ``None``."""
+    xm = model_states(built, rec.t, rec.ref)
+    if xm is not None:
+        return rec.x[:, 0] - xm[:, 0]
+    c = built.spec.controller
+    if isinstance(c, SMCEIDSpec):
+        S = np.asarray(c.S if c.S is not None else c.observer.C[0], dtype=float)
+        return rec.x @ S - rec.ref[:, 0]
+    return None
+
+
+def bound_for(built: Built):
+    """``(derivative order, mu -> bound on |e - e_hat|)`` from the design helpers, or ``None``."""
+    from smc_mj.design import lyapunov_bound, ude_bounds
+    from smc_mj.estimators.observers import augmented_pair
+
+    c = built.spec.controller
+    if isinstance(c, BoundaryLayerSpec) and c.inner == "ude" and c.ude and c.ude.order == 1:
+        sb = float(np.asarray(c.s) @ built.view.B[:, 0])
+        return 1, lambda mu: ude_bounds(sb, c.k, c.ude.tau, mu)[0]
+    if built.design is not None:
+        obs = built.controller.observer
+        _, _, E = augmented_pair(obs.A, obs.B, obs.C, obs.order)
+        return obs.order, lambda mu: lyapunov_bound(built.design.error_matrix, E, mu)
+    return None
