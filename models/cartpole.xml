@@ -23,6 +23,14 @@
       </body>
     </body>
   </worldbody>
+  <tendon>
+    <!-- x_cart - (4/3) l angle: the linearised flat output (the pole's centre of
+         percussion). A measurement only: no stiffness, no limit, no effect on the dynamics. -->
+    <fixed name="flat_output">
+      <joint joint="slider" coef="1"/>
+      <joint joint="hinge" coef="-0.6666666666666666"/>
+    </fixed>
+  </tendon>
   <actuator>
     <motor name="force" joint="slider" gear="1"/>
   </actuator>
@@ -31,5 +39,6 @@
     <jointvel name="cart_vel" joint="slider"/>
     <jointpos name="pole_angle" joint="hinge"/>
     <jointvel name="pole_rate" joint="hinge"/>
+    <tendonpos name="flat_pos" tendon="flat_output"/>
   </sensor>
 </mujoco>

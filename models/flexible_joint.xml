@@ -27,6 +27,13 @@
       </body>
     </body>
   </worldbody>
+  <tendon>
+    <!-- the tip angle y = theta + alpha of (2.51), for its sensor; no effect on the dynamics -->
+    <fixed name="tip_angle">
+      <joint joint="theta" coef="1"/>
+      <joint joint="alpha" coef="1"/>
+    </fixed>
+  </tendon>
   <actuator>
     <general name="motor" joint="theta" gaintype="fixed" gainprm="0.12823523076923077"
              biastype="affine" biasprm="0 0 -0.06885089411538462"/>
@@ -36,5 +43,6 @@
     <jointvel name="theta_vel" joint="theta"/>
     <jointpos name="alpha_pos" joint="alpha"/>
     <jointvel name="alpha_vel" joint="alpha"/>
+    <tendonpos name="tip_pos" tendon="tip_angle"/>
   </sensor>
 </mujoco>

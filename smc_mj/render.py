@@ -81,7 +81,8 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
             f"no OpenGL: MUJOCO_GL={BACKEND} could not create a context ({' '.join(str(err).split())}); "
             "fix: install Mesa EGL (libegl1) or OSMesa (libosmesa6) or set MUJOCO_GL") from None
     t = arrays["t"]
-    n_frames = max(int(round((t[-1] - t[0]) * fps)) + 1, 1)
+    span = t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0)  # the run's length [s]
+    n_frames = max(int(round(span * fps)), 1)
     idx = np.searchsorted(t, t[0] + np.arange(n_frames) / fps).clip(0, len(t) - 1)
     cam = camera if camera is not None else (
         mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) if model.ncam else -1)

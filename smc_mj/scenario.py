@@ -72,6 +72,7 @@ class ObserverSpec(Strict):
     C: list[list[float]]
     A: list[list[float]] | None = None
     tau: PositiveFloat | None = None
+    x_hat0: list[float] | None = None
 
 
 class ModelSpec(Strict):
@@ -198,6 +199,7 @@ class MetricsSpec(Strict):
     thesis_row: str | None = None
     thesis_column: str | None = None
     thesis_metric: str = "rms_sigma"
+    tracking_output: list[float] | None = None
 
     @field_validator("checks")
     @classmethod
@@ -337,7 +339,7 @@ class Built:
 
 def _reference_fn(spec: Scenario, kind: str):
     if spec.reference is None:
-        return None
+        return (lambda t: np.zeros((1, 2))) if kind == "surface" else None
     sig = spec.reference.build()
     if kind == "model_input":
         return lambda t: np.array([float(sig(t))])
@@ -449,7 +451,9 @@ def build(spec: Scenario, *, where: str = "scenario") -> Built:
         if not sensors:
             raise ConfigError(f"{where}: sensors: an observer-based controller needs the measured "
                               "sensors (the rows of observer.C in order)")
-        reset_kw["x_hat0"] = np.zeros(len(view.names))
+        ospec = c.observer
+        reset_kw["x_hat0"] = (np.zeros(len(view.names)) if ospec.x_hat0 is None
+                              else np.asarray(ospec.x_hat0, dtype=float))
     chan = []
     for i, dsp in enumerate(spec.disturbances):
         sig = dsp.signal.build()
@@ -535,7 +539,14 @@ def model_states(built: Built, t, ref) -> np.ndarray | None:
 
 def tracking_error(built: Built, rec) -> np.ndarray | None:
     """The tracking error the scenario is judged by: first state minus the reference
-    model's (model following), the true ``S x - r`` (SMC + EID), or ``None``."""
+    model's (model following), the true ``S x - r`` (SMC + EID), or ``None``; a
+    scenario's ``metrics.tracking_output`` row ``c`` makes it the regulated output
+    ``c x`` instead."""
+    row = built.spec.metrics.tracking_output
+    if row is not None:
+        if len(row) != rec.x.shape[1]:
+            raise ConfigError(f"metrics.tracking_output: {len(row)} values for {rec.x.shape[1]} states")
+        return rec.x @ np.asarray(row, dtype=float)
     xm = model_states(built, rec.t, rec.ref)
     if xm is not None:
         return rec.x[:, 0] - xm[:, 0]

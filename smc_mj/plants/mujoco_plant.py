@@ -189,6 +189,7 @@ class MujocoPlant:
         ``per_step(data)`` is called before every physics step, e.g. to write
         time-varying applied forces afresh. Checks for divergence at the end.
         """
+        self._t_start = self.data.time
         if per_step is None:
             mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         else:
@@ -198,29 +199,34 @@ class MujocoPlant:
         self.check()
 
     def check(self) -> None:
-        """Raise :class:`PlantDiverged` on NaN/Inf or a new MuJoCo warning."""
+        """Raise :class:`PlantDiverged` on NaN/Inf or a new MuJoCo warning.
+
+        MuJoCo resets the data (and its clock) on a bad ``qacc``, so the time reported
+        is the end of the control period in which it happened.
+        """
         d = self.data
+        t_fail = getattr(self, "_t_start", d.time) + self.control_period
         bad_dof = None
         for w_i, w in enumerate(_WATCHED):
             if d.warning[w].number > self._warn0[w_i]:
                 info = int(d.warning[w].lastinfo)
                 bad_dof = info if 0 <= info < self.model.nv else 0
                 what = mujoco.mjtWarning(w).name
-                raise PlantDiverged(self._diverged_msg(what, bad_dof), time=d.time,
+                raise PlantDiverged(self._diverged_msg(what, bad_dof, t_fail), time=t_fail,
                                     joint=self._joint_name(bad_dof))
         for arr, what in ((d.qacc, "qacc"), (d.qvel, "qvel")):
             finite = np.isfinite(arr)
             if not finite.all():
                 bad_dof = int(np.argmin(finite))
-                raise PlantDiverged(self._diverged_msg(f"non-finite {what}", bad_dof), time=d.time,
-                                    joint=self._joint_name(bad_dof))
+                raise PlantDiverged(self._diverged_msg(f"non-finite {what}", bad_dof, t_fail),
+                                    time=t_fail, joint=self._joint_name(bad_dof))
         if not np.isfinite(d.qpos).all():
-            raise PlantDiverged(f"{self.where}: non-finite qpos at t = {d.time:.6g} s",
-                                time=d.time, joint=None)
+            raise PlantDiverged(f"{self.where}: non-finite qpos at t = {t_fail:.6g} s",
+                                time=t_fail, joint=None)
 
     def _joint_name(self, dof: int) -> str:
         return names_of(self.model, "joint")[int(self._jnt_of_dof[dof])]
 
-    def _diverged_msg(self, what: str, dof: int) -> str:
-        return (f"{self.where}: plant diverged at t = {self.data.time:.6g} s in joint "
+    def _diverged_msg(self, what: str, dof: int, t: float) -> str:
+        return (f"{self.where}: plant diverged at t = {t:.6g} s in joint "
                 f"{self._joint_name(dof)!r} ({what})")

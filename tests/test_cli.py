@@ -1,0 +1,171 @@
+"""End-to-end tests of the smc-mj command line, through the shipped scenarios."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from smc_mj.cli import main
+
+
+def _run(name, out, *extra):
+    code = main(["run", name, "--out", str(out), *extra])
+    return code, json.loads((out / "metrics.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Every scenario the assertions below need, run once through the CLI."""
+    root = tmp_path_factory.mktemp("runs")
+    names = [f"ch2_sat_{d}_eps{e}" for d in ("sin", "saw") for e in ("0p02", "0p2", "2p0")]
+    names += [f"ch2_ude1_{d}_tau{t}" for d in ("sin", "saw") for t in ("1ms", "10ms", "100ms")]
+    names += ["ch2_ude2_sin", "ch2_ude2_saw", "ch3_pendulum_ude1", "ch3_pendulum_ude1_dist",
+              "ch3_pendulum_ude2_dist", "ch6_ecp220_T20ms_order1", "ch6_ecp220_T20ms_order2",
+              "ch2_fig2_3_plain_surface", "ch2_fig2_3_modified_surface"]
+    names += [f"mm_{m}_{c}" for m in ("cartpole", "flexible_joint", "ecp220") for c in ("smc", "ude", "eid")]
+    out = {}
+    for n in names:
+        code, res = _run(n, root / n)
+        out[n] = (code, res, root / n)
+    return out
+
+
+def _m(runs, name, key):
+    return runs[name][1]["metrics"][key]
+
+
+def test_every_run_wrote_its_outputs(runs):
+    for name, (code, res, d) in runs.items():
+        assert code == 0, name
+        for f in ("trajectory.npz", "metrics.json", "manifest.json", "states.png", "control.png",
+                  "sigma.png", "estimation.png"):
+            assert (d / f).exists(), (name, f)
+        arrays = np.load(d / "trajectory.npz", allow_pickle=False)
+        assert {"t", "x", "x_hat", "y", "u", "sigma", "e", "e_hat", "ref", "qpos"} <= set(arrays.files)
+        man = json.loads((d / "manifest.json").read_text())
+        assert man["seed"] == 0 and len(man["scenario_sha256"]) == 64
+        assert {"mujoco", "numpy", "control", "smc_mj"} <= set(man["versions"])
+
+
+@pytest.mark.parametrize("dist", ["sin", "saw"])
+def test_ch2_tables_2_1_to_2_3_orderings_through_the_cli(runs, dist):
+    sat = [_m(runs, f"ch2_sat_{dist}_eps{e}", "rms_sigma") for e in ("0p02", "0p2", "2p0")]
+    ude = [_m(runs, f"ch2_ude1_{dist}_tau{t}", "rms_sigma") for t in ("1ms", "10ms", "100ms")]
+    assert sat[0] < sat[1] < sat[2]  # Table 2.1
+    assert ude[0] < ude[1] < ude[2]  # Table 2.2
+    assert sat[0] > ude[0] > _m(runs, f"ch2_ude2_{dist}", "rms_sigma")  # Table 2.3
+
+
+def test_fig_2_3_modified_surface_initial_control(runs):
+    assert _m(runs, "ch2_fig2_3_plain_surface", "initial_u") > 2000
+    assert _m(runs, "ch2_fig2_3_modified_surface", "initial_u") < 50
+
+
+def test_ch3_pendulum_tracks_and_second_order_lowers_the_e_tilde_bound(runs):
+    """Tracking RMS below 3 mrad with and without d = 20 sin 2 pi t; the second-order
+    UDE lowers the e_tilde bound (Fig. 3.8) by more than 10x."""
+    for n in ("ch3_pendulum_ude1", "ch3_pendulum_ude1_dist", "ch3_pendulum_ude2_dist"):
+        assert _m(runs, n, "rms_tracking") < 3e-3
+    assert _m(runs, "ch3_pendulum_ude2_dist", "ub_e_tilde") < 0.1 * _m(runs, "ch3_pendulum_ude1_dist", "ub_e_tilde")
+    assert runs["ch3_pendulum_ude1_dist"][1]["disturbances"] == {"d": "matched"}
+
+
+def test_ch6_sigma_bounded_at_20ms_and_second_order_narrows_the_band(runs):
+    b1 = _m(runs, "ch6_ecp220_T20ms_order1", "ub_sigma")
+    b2 = _m(runs, "ch6_ecp220_T20ms_order2", "ub_sigma")
+    assert np.isfinite(b1) and b2 < 0.5 * b1
+    assert _m(runs, "ch6_ecp220_T20ms_order2", "rms_tracking") < 0.05
+
+
+@pytest.mark.parametrize("model", ["cartpole", "flexible_joint", "ecp220"])
+def test_mismatched_smc_eid_halves_the_output_error(runs, model):
+    plain = _m(runs, f"mm_{model}_smc", "rms_tracking")
+    eid = _m(runs, f"mm_{model}_eid", "rms_tracking")
+    assert eid < 0.5 * plain
+    for c in ("smc", "ude", "eid"):
+        labels = runs[f"mm_{model}_{c}"][1]["disturbances"]
+        assert set(labels.values()) == {"mismatched"}
+
+
+def test_report_puts_thesis_numbers_beside_ours(runs, tmp_path):
+    dirs = [str(runs[n][2]) for n in ("ch2_sat_sin_eps0p02", "ch2_ude1_sin_tau1ms", "ch2_ude2_sin")]
+    out = tmp_path / "report.html"
+    assert main(["report", *dirs, "--out", str(out)]) == 0
+    page = out.read_text()
+    assert "Thesis tables beside ours" in page
+    assert "0.0004524" in page and "0.0001926" in page and "6.475e-05" in page
+    assert "states.png" in page
+
+
+def test_list_and_check_models(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "ch3_pendulum_ude2_dist" in out and "cartpole" in out and "INVALID" not in out
+
+
+def test_two_second_render_is_a_playable_mp4(tmp_path):
+    from smc_mj.render import read_video_info
+    code, res = _run("ch3_pendulum_ude1_dist", tmp_path, "--render", "--set", "duration=2.0")
+    assert code in (0, 1)  # the 6 s checks do not apply to a 2 s run
+    info = read_video_info(tmp_path / "video.mp4")
+    assert info["width"] == 640 and info["height"] == 480
+    assert info["frames"] == res["video"]["frames"] == 60
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "smc_mj.cli", *args], capture_output=True,
+                          text=True)
+
+
+@pytest.mark.parametrize("body, match", [
+    ('extends = "ch2_ude2_sin.toml"\nfoo = 1\n', r"\.toml: foo: unknown field"),
+    ('extends = "ch2_ude2_sin.toml"\nduration = "long"\n', r"duration: Input should be a valid number"),
+    ('extends = "ch2_ude2_sin.toml"\nmodel = "segway"\n', r"model: Input should be 'msd', 'cartpole', 'flexible_joint' or 'ecp220'"),
+    ('extends = "ch2_ude2_sin.toml"\n[controller]\ntype = "pid"\n', r"controller: unknown type 'pid'; valid: 'boundary_layer', 'model_following', 'smc_eid', 'delta_model_following'"),
+    ('extends = "ch2_ude2_sin.toml"\n[controller]\nk = -5.0\n', r"controller\.boundary_layer\.k: Input should be greater than 0"),
+    ('extends = "ch2_ude2_sin.toml"\n[controller.ude]\norder = 20\n', r"controller\.boundary_layer\.ude\.order: Input should be less than or equal to 8"),
+    ('extends = "ch2_ude2_sin.toml"\n[[disturbances]]\nchannel = "joint"\ntarget = "x"\nsignal = { type = "sinus" }\n', r"disturbances\.0\.signal: .*unknown signal 'sinus'; valid: constant, step"),
+    ('extends = "ch2_ude2_sin.toml"\n[metrics]\nchecks = ["rms_sigmaa < 1"]\n', r"unknown metric 'rms_sigmaa'; valid: rms_sigma"),
+])
+def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, body, match):
+    import re
+    from smc_mj.scenario import SCENARIOS_DIR
+    f = SCENARIOS_DIR / f"_test_bad_{abs(hash(body))}.toml"
+    f.write_text(body)
+    try:
+        res = _cli("run", str(f), "--out", str(tmp_path))
+    finally:
+        f.unlink()
+    assert res.returncode == 2, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
+    assert re.search(match, lines[0]), lines[0]
+    assert str(f) in lines[0]
+
+
+@pytest.mark.parametrize("args, match", [
+    (["run", "ch2_ude9"], "ch2_ude9: no such scenario; valid: ch2_fig2_3_modified_surface"),
+    (["run", "ch2_ude2_sin", "--set", "controller.eps=-1"], r"controller\.boundary_layer\.eps: Input should be greater than 0"),
+    (["run", "ch2_ude2_sin", "--set", "controller.kk=1"], r"controller\.boundary_layer\.kk: unknown field"),
+    (["run", "ch2_ude2_sin", "--set", "x0=[1.0]"], r"x0: 1 values for the 2 states x1, x2 of view 'ch2'"),
+    (["run", "ch2_ude2_sin", "--set", 'perturbations=[{target = "joint_damping", name = "y", value = 1.0}]'], r"unknown joint 'y'; valid joints: x"),
+    (["frobnicate"], "invalid choice: 'frobnicate'"),
+])
+def test_bad_command_lines_give_one_line_and_exit_2(tmp_path, args, match):
+    import re
+    if args[0] == "run":
+        args = [*args, "--out", str(tmp_path)]
+    res = _cli(*args)
+    assert res.returncode == 2, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
+    assert re.search(match, lines[0]), lines[0]
+
+
+def test_failed_check_and_divergence_exit_1(tmp_path):
+    code, res = _run("ch2_ude2_sin", tmp_path / "a", "--set", 'metrics.checks=["rms_sigma < 1e-12"]')
+    assert code == 1 and res["checks"][0]["passed"] is False
+    res = _cli("run", "ch2_ude2_sin", "--out", str(tmp_path / "b"), "--set", "controller.k=1e9")
+    assert res.returncode == 1 and "diverged at t = " in res.stderr and "Traceback" not in res.stderr
