@@ -138,11 +138,10 @@ def cmd_run(args) -> int:
     plot_run(arrays, out, state_names=built.view.names, model_states=xm, title=spec.description)
     if args.render:
         from smc_mj.gl import BACKEND
-        from smc_mj.render import RenderUnavailable, render_run
+        from smc_mj.render import RenderUnavailable, force_arrows, render_run
 
         manifest["gl_backend"] = BACKEND
-        forces = [(ch.label, built.plant.body_id(ch.body), ch.point, ch.force)
-                  for ch in built.run_kwargs["disturbances"] if hasattr(ch, "body")]
+        forces = force_arrows(built.plant, built.run_kwargs["disturbances"])
         try:
             result["video"] = render_run(built.plant, arrays, out / "video.mp4", forces=forces)
             from smc_mj.render import ffmpeg_path

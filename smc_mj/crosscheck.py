@@ -11,12 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from smc_mj.controllers.openloop import OpenLoop
 from smc_mj.plants import analytic
 from smc_mj.plants.linearize import linearize
 from smc_mj.plants.models import ECP220, MSD, CartPole, FlexibleJoint
 from smc_mj.plants.perturb import Perturbation, apply_perturbations
-from smc_mj.runner import run_closed_loop
 
 CH2_PERTURBED = (Perturbation("joint_stiffness", "x", value=3.0),
                  Perturbation("joint_damping", "x", value=5.0),
@@ -45,13 +43,26 @@ def _lin_row(name, plant, view, tol=0.02):
     return CheckRow(name, f"linearisation {v.name} vs A, B", max(_rel(A, v.A), _rel(B, v.B)), tol)
 
 
+def open_loop(plant, view: str, x0, u, duration: float) -> np.ndarray:
+    """The view state at each control sample under the open-loop input ``u(t)`` (ZOH)."""
+    v = plant.view(view)
+    plant.reset_view(x0, view)
+    n = int(round(duration / plant.control_period))
+    xs = np.empty((n, len(v.names)))
+    for k in range(n):
+        xs[k] = v.state(plant.data)
+        plant.set_control([u(plant.time)])
+        plant.step()
+    return xs
+
+
 def _open_loop_row(name, plant, view, rhs, x0, u, duration, tol):
-    rec = run_closed_loop(plant, OpenLoop(u), duration=duration, x0=x0, view=view)
+    x_mj = open_loop(plant, view, x0, u, duration)
     _, xs, _ = analytic.simulate_sampled(rhs, np.atleast_2d(x0),
                                          lambda k, t, x: np.array([u(t)]),
                                          period=plant.control_period, duration=duration,
                                          substeps=10)
-    return CheckRow(name, f"open loop {duration:g} s vs ODE", _rel(rec.x, xs[:, 0]), tol)
+    return CheckRow(name, f"open loop {duration:g} s vs ODE", _rel(x_mj, xs[:, 0]), tol)
 
 
 def run_checks() -> list[CheckRow]:

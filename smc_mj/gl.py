@@ -1,8 +1,11 @@
 """Choose MuJoCo's OpenGL backend before mujoco is imported.
 
-Headless machines: EGL (Mesa) first, OSMesa as the fallback. An explicit
-``MUJOCO_GL`` in the environment is respected. Import this module before any
-``import mujoco`` (the plant package does).
+Headless machines: EGL (Mesa) first, OSMesa as the fallback. A ``MUJOCO_GL``
+already in the environment is kept when its library exists. When neither
+library can be found the backend is ``disable``: mujoco still imports (a
+missing GL library would otherwise break ``import mujoco`` itself), every
+numeric result is still produced, and rendering reports one line with the fix.
+``smc_mj`` imports this module first, so it runs before any ``import mujoco``.
 """
 
 from __future__ import annotations
@@ -10,20 +13,30 @@ from __future__ import annotations
 import ctypes.util
 import os
 
+_LIBS = {"egl": "EGL", "osmesa": "OSMesa"}
+NOTE = ""
+
+
+def _available(backend: str) -> bool:
+    lib = _LIBS.get(backend)
+    return lib is None or ctypes.util.find_library(lib) is not None
+
 
 def choose_backend() -> str:
-    """Set ``MUJOCO_GL`` (and ``PYOPENGL_PLATFORM``) if unset; return the backend."""
-    backend = os.environ.get("MUJOCO_GL")
-    if not backend:
-        if ctypes.util.find_library("EGL"):
-            backend = "egl"
-        elif ctypes.util.find_library("OSMesa"):
-            backend = "osmesa"
-        else:
-            backend = "egl"  # rendering will report one clear line if it fails
-        os.environ["MUJOCO_GL"] = backend
-    if backend in ("egl", "osmesa"):
-        os.environ.setdefault("PYOPENGL_PLATFORM", backend)
+    """Set ``MUJOCO_GL`` (and ``PYOPENGL_PLATFORM``); return the backend chosen."""
+    global NOTE
+    asked = os.environ.get("MUJOCO_GL", "").lower().strip()
+    tried = [asked] if asked else []
+    if asked and _available(asked):
+        backend = asked
+    else:
+        backend = next((b for b in ("egl", "osmesa") if _available(b)), "disable")
+        tried += [b for b in ("egl", "osmesa") if b not in tried]
+        if asked or backend == "disable":
+            NOTE = f"tried MUJOCO_GL={', '.join(tried)}; using {backend}"
+    os.environ["MUJOCO_GL"] = backend
+    if backend in _LIBS:
+        os.environ["PYOPENGL_PLATFORM"] = backend
     return backend
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from smc_mj.gl import BACKEND
+from smc_mj.gl import BACKEND, NOTE
 
 
 class RenderUnavailable(RuntimeError):
@@ -61,11 +61,13 @@ def _add_arrow(scene, start, vec, rgba, scale: float) -> None:
 
 
 def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fps: int = 30,
-               width: int = 640, height: int = 480, forces=(), force_scale: float = 0.2) -> dict:
+               width: int = 640, height: int = 480, forces=(), arrow_length: float = 0.3) -> dict:
     """Replay ``arrays["qpos"]`` into ``path`` (mp4).
 
-    ``forces`` lists ``(label, body_id, point_body, direction)`` of injected wrenches whose
-    magnitude ``arrays["dist_<label>"]`` is drawn as an arrow. Returns frame count and size.
+    ``forces`` lists ``(label, body_id, point_body, direction, in_body_frame)`` of injected
+    forces (a wrench: world direction; a joint force or torque: the joint axis in the body
+    frame) whose value ``arrays["dist_<label>"]`` is drawn as an arrow. Returns frame count
+    and size. Each arrow is ``arrow_length`` [m] at its run's peak value.
     """
     exe = ffmpeg_path()
     import mediapy
@@ -74,12 +76,15 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
     data = mujoco.MjData(model)
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+    fix = "fix: install Mesa EGL (apt-get install libegl1) or OSMesa (libosmesa6)"
+    if BACKEND == "disable" or not hasattr(mujoco, "Renderer"):
+        raise RenderUnavailable(f"no OpenGL ({NOTE or 'MUJOCO_GL=' + BACKEND}); {fix}")
     try:
         renderer = mujoco.Renderer(model, height, width)
     except Exception as err:  # noqa: BLE001 - GL context creation failed
         raise RenderUnavailable(
-            f"no OpenGL: MUJOCO_GL={BACKEND} could not create a context ({' '.join(str(err).split())}); "
-            "fix: install Mesa EGL (libegl1) or OSMesa (libosmesa6) or set MUJOCO_GL") from None
+            f"no OpenGL: MUJOCO_GL={BACKEND} could not create a context "
+            f"({' '.join(str(err).split())}); {fix}") from None
     t = arrays["t"]
     span = t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0)  # the run's length [s]
     n_frames = max(int(round(span * fps)), 1)
@@ -92,11 +97,14 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
             data.qpos[:] = arrays["qpos"][k]
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=cam)
-            for label, bid, point, direction in forces:
-                mag = float(arrays.get(f"dist_{label}", np.zeros(len(t)))[k])
-                start = data.xpos[bid] + data.xmat[bid].reshape(3, 3) @ np.asarray(point)
-                _add_arrow(renderer.scene, start, mag * np.asarray(direction), (0.9, 0.1, 0.1, 1),
-                           force_scale)
+            for label, bid, point, direction, in_body in forces:
+                series = np.asarray(arrays.get(f"dist_{label}", np.zeros(len(t))))
+                peak = float(np.max(np.abs(series))) or 1.0
+                mag = float(series[k]) / peak
+                R = data.xmat[bid].reshape(3, 3)
+                start = data.xpos[bid] + R @ np.asarray(point)
+                vec = (R @ np.asarray(direction)) if in_body else np.asarray(direction)
+                _add_arrow(renderer.scene, start, mag * vec, (0.9, 0.1, 0.1, 1), arrow_length)
             frame = renderer.render()
             lines = [f"t = {t[k]:6.3f} s", f"sigma = {arrays['sigma'][k]: .4g}",
                      f"u = {np.asarray(arrays['u'])[k, 0]: .4g}"]
@@ -118,3 +126,16 @@ def read_video_info(path: Path) -> dict:
     n = sum(1 for _ in reader)
     w, h = meta["size"]
     return {"frames": n, "width": w, "height": h, "fps": meta.get("fps")}
+
+
+def force_arrows(plant, channels) -> list[tuple]:
+    """Arrow specifications for :func:`render_run` from disturbance channels."""
+    out = []
+    for ch in channels:
+        if hasattr(ch, "body"):
+            out.append((ch.label, plant.body_id(ch.body), ch.point, ch.force, False))
+        elif hasattr(ch, "joint"):
+            j = plant.joint_id(ch.joint)
+            out.append((ch.label, int(plant.model.jnt_bodyid[j]), plant.model.jnt_pos[j].copy(),
+                        plant.model.jnt_axis[j].copy(), True))
+    return out

@@ -169,3 +169,32 @@ def test_failed_check_and_divergence_exit_1(tmp_path):
     assert code == 1 and res["checks"][0]["passed"] is False
     res = _cli("run", "ch2_ude2_sin", "--out", str(tmp_path / "b"), "--set", "controller.k=1e9")
     assert res.returncode == 1 and "diverged at t = " in res.stderr and "Traceback" not in res.stderr
+
+
+def test_missing_gl_prints_one_line_and_still_writes_the_numbers(tmp_path):
+    import os
+    env = {**os.environ, "MUJOCO_GL": "disable"}
+    res = subprocess.run([sys.executable, "-m", "smc_mj.cli", "run", "ch2_ude2_sin", "--render",
+                          "--set", "duration=0.3", "--out", str(tmp_path)], capture_output=True,
+                         text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    skipped = [ln for ln in res.stderr.splitlines() if "render skipped" in ln]
+    assert len(skipped) == 1 and "no OpenGL" in skipped[0] and "fix:" in skipped[0]
+    assert (tmp_path / "metrics.json").exists() and (tmp_path / "trajectory.npz").exists()
+    assert not (tmp_path / "video.mp4").exists()
+
+
+def test_missing_ffmpeg_prints_one_line_and_still_writes_the_numbers(tmp_path, monkeypatch, capsys):
+    import imageio_ffmpeg
+
+    def no_ffmpeg():
+        raise RuntimeError("No ffmpeg exe could be found")
+
+    monkeypatch.setattr(imageio_ffmpeg, "get_ffmpeg_exe", no_ffmpeg)
+    code, res = _run("ch2_ude2_sin", tmp_path, "--render", "--set", "duration=0.3",
+                     "--set", "metrics.checks=[]")
+    err = capsys.readouterr().err
+    assert code == 0 and "video" not in res
+    line = [ln for ln in err.splitlines() if "render skipped" in ln]
+    assert len(line) == 1 and "no ffmpeg" in line[0] and "pip install imageio-ffmpeg" in line[0]
+    assert (tmp_path / "metrics.json").exists()
