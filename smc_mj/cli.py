@@ -92,7 +92,7 @@ def cmd_run(args) -> int:
 
     from smc_mj import metrics as metrics_mod
     from smc_mj.errors import PlantDiverged
-    from smc_mj.runner import run_closed_loop
+    from smc_mj.runner import run_analytic, run_closed_loop
     from smc_mj.scenario import bound_for, build, load_scenario, model_states, tracking_error
 
     overrides = list(args.set or [])
@@ -112,8 +112,8 @@ def cmd_run(args) -> int:
     }
     status = "ok"
     try:
-        rec = run_closed_loop(built.plant, built.controller, progress=_progress(path.stem),
-                              **built.run_kwargs)
+        run = run_analytic if built.analytic else run_closed_loop
+        rec = run(built.plant, built.controller, progress=_progress(path.stem), **built.run_kwargs)
     except PlantDiverged as err:
         print(f"smc-mj: {err}", file=sys.stderr)
         manifest["status"] = f"diverged: {err}"
@@ -136,7 +136,10 @@ def cmd_run(args) -> int:
     from smc_mj.plots import plot_run
 
     plot_run(arrays, out, state_names=built.view.names, model_states=xm, title=spec.description)
-    if args.render:
+    if args.render and built.analytic:
+        print(f"smc-mj: render skipped: {spec.model} is an analytic model with nothing to show",
+              file=sys.stderr)
+    elif args.render:
         from smc_mj.gl import BACKEND
         from smc_mj.render import RenderUnavailable, force_arrows, render_run
 

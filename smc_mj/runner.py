@@ -82,66 +82,153 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
     rng = np.random.default_rng(seed)
     v = plant.view(view)
     dist = DisturbanceSet(plant, list(disturbances), rng=rng)
-    if sensors:
-        sidx = plant.sensor_index(sensors)
-        offsets, pos = {}, 0
-        for name in sensors:
-            sl = plant.sensor_slice(name)
-            offsets[name] = np.arange(pos, pos + sl.stop - sl.start)
-            pos += sl.stop - sl.start
+    backend = _MujocoBackend(plant, v, sensors, dist)
+    return _loop(backend, v, controller, duration=duration, control_period=plant.control_period,
+                 x0=x0, view=view, reference=reference, corruptions=corruptions, rng=rng,
+                 controller_reset=controller_reset, progress=progress, truth=truth, dist=dist)
 
-        def index_of(name):
-            if name not in offsets:
-                raise ConfigError(f"measurement.sensors: {name!r} is not measured; measured: "
-                                  f"{', '.join(sensors)}")
-            return offsets[name]
-    else:
-        sidx = None
 
-        def index_of(name):
-            if name not in v.names:
-                raise ConfigError(f"measurement.sensors: unknown state {name!r}; valid: "
-                                  f"{', '.join(v.names)}")
-            return np.array([v.names.index(name)])
-    corrupt = Corruptor(index_of, list(corruptions), rng=rng)
+def run_analytic(plant, controller, *, duration: float, x0, sensors=None,
+                 reference: Callable[[float], np.ndarray] | None = None, corruptions=(),
+                 seed: int = 0, controller_reset: dict | None = None, progress=None,
+                 truth=None) -> Record:
+    """The same closed loop on an analytic plant (:class:`~smc_mj.plants.analytic.AnalyticPlant`),
+    for the thesis cases that have no physical model (the chapter 3 example). Its
+    disturbances are part of the plant's ODE; ``sensors`` name state components."""
+    rng = np.random.default_rng(seed)
+    v = plant.view()
+    backend = _AnalyticBackend(plant, v, sensors, None)
+    return _loop(backend, v, controller, duration=duration, control_period=plant.control_period,
+                 x0=x0, view=None, reference=reference, corruptions=corruptions, rng=rng,
+                 controller_reset=controller_reset, progress=progress, truth=truth, dist=None)
 
-    n_steps = int(round(duration / plant.control_period))
+
+def _index_of_factory(names_and_sizes, what: str):
+    offsets, pos = {}, 0
+    for name, size in names_and_sizes:
+        offsets[name] = np.arange(pos, pos + size)
+        pos += size
+
+    def index_of(name):
+        if name not in offsets:
+            raise ConfigError(f"measurement.sensors: {name!r} is not {what}; valid: "
+                              f"{', '.join(offsets)}")
+        return offsets[name]
+    return index_of
+
+
+class _MujocoBackend:
+    """The runner's access to a MuJoCo plant: state, measurement, inputs, truth, stepping."""
+
+    def __init__(self, plant, view, sensors, dist):
+        self.plant, self.v, self.d, self.dist = plant, view, plant.data, dist
+        self.nq = plant.model.nq
+        if sensors:
+            self.sidx = plant.sensor_index(sensors)
+            sizes = [(s, plant.sensor_slice(s).stop - plant.sensor_slice(s).start) for s in sensors]
+            self.index_of = _index_of_factory(sizes, "measured")
+        else:
+            self.sidx = None
+            self.index_of = _index_of_factory([(n, 1) for n in view.names], "a state")
+        self.per_step = dist.per_step
+
+    def reset(self, x0, view_name):
+        self.plant.reset_view(x0, view_name)
+
+    @property
+    def time(self):
+        return self.d.time
+
+    def state(self):
+        return self.v.state(self.d)
+
+    def measure(self):
+        return (self.d.sensordata[self.sidx] if self.sidx is not None else self.v.state(self.d)).copy()
+
+    def apply(self, t, x, u):
+        """Write this sample's input and disturbances; return the true x' (``mj_forward``)."""
+        self.dist.set_state(x.reshape(1, -1))
+        self.dist.write_control(self.d, t, u)
+        if self.per_step is not None:
+            self.per_step(self.d)
+        mujoco.mj_forward(self.plant.model, self.d)
+        return self.v.rate(self.d)
+
+    def qpos(self):
+        return self.d.qpos
+
+    def step(self):
+        self.plant.step(self.per_step)
+
+
+class _AnalyticBackend:
+    """The same access to an :class:`~smc_mj.plants.analytic.AnalyticPlant` (RK4, ZOH input)."""
+
+    nq = 0
+
+    def __init__(self, plant, view, sensors, dist):
+        self.plant, self.v = plant, view
+        names = list(sensors) if sensors else list(view.names)
+        unknown = [s for s in names if s not in view.names]
+        if unknown:
+            raise ConfigError(f"sensors: unknown state {unknown[0]!r}; valid: {', '.join(view.names)}")
+        self.sidx = np.array([view.names.index(s) for s in names])
+        self.index_of = _index_of_factory([(n, 1) for n in names], "measured")
+        self._u = None
+
+    def reset(self, x0, view_name):
+        self.plant.reset(x0)
+
+    @property
+    def time(self):
+        return self.plant.time
+
+    def state(self):
+        return self.plant.x.copy()
+
+    def measure(self):
+        return self.plant.x[self.sidx].copy()
+
+    def apply(self, t, x, u):
+        self._u = u
+        return self.plant.rate(u)
+
+    def qpos(self):
+        return np.empty(0)
+
+    def step(self):
+        self.plant.step(self._u)
+
+
+def _loop(backend, v, controller, *, duration, control_period, x0, view, reference, corruptions,
+          rng, controller_reset, progress, truth, dist) -> Record:
+    corrupt = Corruptor(backend.index_of, list(corruptions), rng=rng)
+    n_steps = int(round(duration / control_period))
     n, m = len(v.names), v.B.shape[1]
     Bpinv = np.linalg.pinv(v.B)
-    d = plant.data
-    plant.reset_view(x0, view)
-
-    def measure():
-        return (d.sensordata[sidx] if sidx is not None else v.state(d)).copy()
-
-    y0 = corrupt(measure())
+    backend.reset(x0, view)
+    y0 = corrupt(backend.measure())
     ref_of = reference if reference is not None else (lambda t: None)
     controller.reset(0.0, y0.reshape(1, -1), ref_of(0.0), **(controller_reset or {}))
-
     p = y0.size
     ref0 = ref_of(0.0)
     q = 0 if ref0 is None else np.asarray(ref0).size
+    labels = dist.labels if dist is not None else []
     rec = Record(t=np.empty(n_steps), x=np.empty((n_steps, n)), x_dot=np.empty((n_steps, n)),
                  x_hat=np.full((n_steps, n), np.nan), y=np.empty((n_steps, p)),
                  u=np.empty((n_steps, m)), sigma=np.full(n_steps, np.nan),
                  e=np.empty((n_steps, m)), e_hat=np.full(n_steps, np.nan),
-                 ref=np.empty((n_steps, q)), qpos=np.empty((n_steps, plant.model.nq)),
-                 disturbances={k: np.empty(n_steps) for k in dist.labels})
-    per_step = dist.per_step
+                 ref=np.empty((n_steps, q)), qpos=np.empty((n_steps, backend.nq)),
+                 disturbances={k: np.empty(n_steps) for k in labels})
     for k in range(n_steps):
-        t = d.time
-        x = v.state(d)
-        y = y0 if k == 0 else corrupt(measure())  # the reset's measurement is sample 0
+        t = backend.time
+        x = backend.state()
+        y = y0 if k == 0 else corrupt(backend.measure())  # the reset's measurement is sample 0
         ref = ref_of(t)
         u = np.asarray(controller.update(t, y.reshape(1, -1), ref), dtype=float).reshape(-1)
-        dist.set_state(x.reshape(1, -1))
-        dist.write_control(d, t, u)
-        if per_step is not None:
-            per_step(d)
-        mujoco.mj_forward(plant.model, d)  # ground truth x' with this sample's inputs
-        xd = v.rate(d)
+        xd = backend.apply(t, x, u)  # ground truth x' with this sample's inputs
         rec.t[k], rec.x[k], rec.x_dot[k], rec.y[k], rec.u[k] = t, x, xd, y, u
-        rec.qpos[k] = d.qpos
+        rec.qpos[k] = backend.qpos()
         rec.e[k] = Bpinv @ (xd - v.A @ x - v.B @ u) if truth is None else truth(x, xd, u)
         if q:
             rec.ref[k] = np.asarray(ref).reshape(-1)
@@ -150,9 +237,9 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
             rec.sigma[k], rec.e_hat[k] = tel.sigma[0], tel.e_hat[0]
             if tel.x_hat.shape[-1] == n:
                 rec.x_hat[k] = tel.x_hat[0]
-        for label in dist.labels:
+        for label in labels:
             rec.disturbances[label][k] = dist.values[label]
-        plant.step(per_step)
+        backend.step()
         if progress is not None and (k % max(n_steps // 100, 1) == 0 or k == n_steps - 1):
             progress(k + 1, n_steps)
     return rec

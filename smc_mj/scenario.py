@@ -71,6 +71,7 @@ class ObserverSpec(Strict):
     kind: Literal["lowpass", "do"] = "lowpass"
     C: list[list[float]]
     A: list[list[float]] | None = None
+    B: list[float] | None = None
     tau: PositiveFloat | None = None
     x_hat0: list[float] | None = None
 
@@ -215,9 +216,22 @@ class MetricsSpec(Strict):
         return v
 
 
+class AnalyticSpec(Strict):
+    """Options of the analytic chapter 3 example (3.79)-(3.84): the amplitude of
+    ``dg_2 = a sin x_2`` (0.1 case 1, 0.6 case 2) and the disturbance rate (1 or 10 rad/s)."""
+
+    g_uncertainty: float = 0.1
+    disturbance_rate: PositiveFloat = 1.0
+    perturbed: bool = True
+
+
+ANALYTIC_MODELS = ("ch3_example",)
+
+
 class Scenario(Strict):
     description: str
-    model: Literal["msd", "cartpole", "flexible_joint", "ecp220"]
+    model: Literal["msd", "cartpole", "flexible_joint", "ecp220", "ch3_example"]
+    analytic: AnalyticSpec | None = None
     view: str | None = None
     x0: list[float]
     duration: PositiveFloat
@@ -357,6 +371,7 @@ def _observer(spec: ObserverSpec, A, B, T, time_base):
     from smc_mj.estimators.dob import disturbance_observer
     from smc_mj.estimators.observers import AugmentedObserver
     A = np.array(spec.A, dtype=float) if spec.A is not None else A
+    B = np.array(spec.B, dtype=float) if spec.B is not None else B
     C = np.array(spec.C, dtype=float)
     if spec.order == 0:
         from smc_mj.design import observer_gain
@@ -384,13 +399,25 @@ def build(spec: Scenario, *, where: str = "scenario") -> Built:
     from smc_mj.plants.variants import ecp220_variant
 
     source = None
-    if spec.variant is not None:
-        if spec.model != "ecp220":
-            raise ConfigError(f"{where}: variant: only the ecp220 has variants")
-        source = ecp220_variant(**spec.variant.model_dump())
-    plant = make_plant(spec.model, control_period=spec.control_period, source=source)
-    apply_perturbations(plant.model, [Perturbation(**p.model_dump()) for p in spec.perturbations],
-                        where=where)
+    analytic_run = spec.model in ANALYTIC_MODELS
+    if analytic_run:
+        for field in ("variant", "perturbations", "disturbances"):
+            if getattr(spec, field):
+                raise ConfigError(f"{where}: {field}: the analytic {spec.model} has its uncertainty "
+                                  "and disturbance in its equations; use the analytic table")
+        plant = analytic.ch3_example_plant(control_period=spec.control_period,
+                                           **(spec.analytic or AnalyticSpec()).model_dump())
+    else:
+        if spec.analytic is not None:
+            raise ConfigError(f"{where}: analytic: only for the analytic models "
+                              f"({', '.join(ANALYTIC_MODELS)})")
+        if spec.variant is not None:
+            if spec.model != "ecp220":
+                raise ConfigError(f"{where}: variant: only the ecp220 has variants")
+            source = ecp220_variant(**spec.variant.model_dump())
+        plant = make_plant(spec.model, control_period=spec.control_period, source=source)
+        apply_perturbations(plant.model, [Perturbation(**p.model_dump()) for p in spec.perturbations],
+                            where=where)
     view = plant.view(spec.view)
     if len(spec.x0) != len(view.names):
         raise ConfigError(f"{where}: x0: {len(spec.x0)} values for the {len(view.names)} states "
@@ -447,7 +474,14 @@ def build(spec: Scenario, *, where: str = "scenario") -> Built:
         ctl = laws.delta_model_following(Ad, Bd[:, 0], Amd, bmd[:, 0], k=c.k, period=T,
                                          ude=ude(c.ude), observer=obs)
         ref_kind = "model_input"
-    if getattr(ctl, "observer", None) is not None:
+    obs_used = getattr(ctl, "observer", None)
+    if obs_used is not None and truth is None and not isinstance(c, DeltaSpec):
+        Ao, Bo_pinv, Bo = obs_used.A, np.linalg.pinv(obs_used.B), obs_used.B
+
+        def truth(x, xd, u, Ao=Ao, Bo=Bo, Bo_pinv=Bo_pinv):
+            """e of the observer's own model (3.43)/(4.3): B^+ (x' - A x - B u)."""
+            return Bo_pinv @ (xd - Ao @ x - Bo @ u)
+    if obs_used is not None:
         if not sensors:
             raise ConfigError(f"{where}: sensors: an observer-based controller needs the measured "
                               "sensors (the rows of observer.C in order)")
@@ -465,15 +499,16 @@ def build(spec: Scenario, *, where: str = "scenario") -> Built:
         else:
             chan.append(BodyWrench(dsp.target, sig, force=dsp.force, torque=dsp.torque,
                                    point=dsp.point, label=label))
-    run_kwargs = dict(duration=spec.duration, x0=np.array(spec.x0, dtype=float), view=view.name,
+    run_kwargs = dict(duration=spec.duration, x0=np.array(spec.x0, dtype=float),
                       sensors=sensors or None, reference=_reference_fn(spec, ref_kind),
-                      disturbances=chan,
                       corruptions=[SensorCorruption(tuple(m.sensors), m.noise_std, m.bias,
                                                     m.quantum, m.delay) for m in spec.measurement],
                       seed=spec.seed, controller_reset=reset_kw, truth=truth)
+    if not analytic_run:
+        run_kwargs.update(view=view.name, disturbances=chan)
     return Built(plant=plant, view=view, controller=ctl, run_kwargs=run_kwargs, model=model,
-                 design=design, spec=spec,
-                 labels=classify_disturbances(plant, view, chan))
+                 design=design, spec=spec, analytic=analytic_run,
+                 labels={} if analytic_run else classify_disturbances(plant, view, chan))
 
 
 def classify_disturbances(plant, view, channels) -> dict[str, str]:

@@ -25,6 +25,8 @@ def runs(tmp_path_factory):
               "ch3_pendulum_ude2_dist", "ch6_ecp220_T20ms_order1", "ch6_ecp220_T20ms_order2",
               "ch2_fig2_3_plain_surface", "ch2_fig2_3_modified_surface"]
     names += [f"mm_{m}_{c}" for m in ("cartpole", "flexible_joint", "ecp220") for c in ("smc", "ude", "eid")]
+    names += ["ch3_example_case1", "ch3_example_case2_g", "ch3_example_case2_fast",
+              "ch3_example_case3", "ch3_example_observer"]
     out = {}
     for n in names:
         code, res = _run(n, root / n)
@@ -43,6 +45,7 @@ def test_every_run_wrote_its_outputs(runs):
                   "sigma.png", "estimation.png"):
             assert (d / f).exists(), (name, f)
         arrays = np.load(d / "trajectory.npz", allow_pickle=False)
+        assert np.isfinite(arrays["x"]).all()
         assert {"t", "x", "x_hat", "y", "u", "sigma", "e", "e_hat", "ref", "qpos"} <= set(arrays.files)
         man = json.loads((d / "manifest.json").read_text())
         assert man["seed"] == 0 and len(man["scenario_sha256"]) == 64
@@ -70,6 +73,17 @@ def test_ch3_pendulum_tracks_and_second_order_lowers_the_e_tilde_bound(runs):
         assert _m(runs, n, "rms_tracking") < 3e-3
     assert _m(runs, "ch3_pendulum_ude2_dist", "ub_e_tilde") < 0.1 * _m(runs, "ch3_pendulum_ude1_dist", "ub_e_tilde")
     assert runs["ch3_pendulum_ude1_dist"][1]["disturbances"] == {"d": "matched"}
+
+
+def test_ch3_example_cases_on_the_analytic_plant(runs):
+    """Cases 1-3 track the model; the second-order UDE cuts the sigma bound by ~10x
+    (Fig. 3.5); the observer-controller keeps x_tilde bounded with only x1 measured."""
+    for n in ("ch3_example_case1", "ch3_example_case2_g", "ch3_example_case2_fast",
+              "ch3_example_case3", "ch3_example_observer"):
+        assert all(c["passed"] for c in runs[n][1]["checks"]), n
+    assert _m(runs, "ch3_example_case3", "rms_sigma") < 0.12 * _m(runs, "ch3_example_case1", "rms_sigma")
+    assert _m(runs, "ch3_example_case3", "ub_sigma") < 0.15 * _m(runs, "ch3_example_case1", "ub_sigma")
+    assert _m(runs, "ch3_example_observer", "ub_x_tilde") < 0.05
 
 
 def test_ch6_sigma_bounded_at_20ms_and_second_order_narrows_the_band(runs):
@@ -122,7 +136,7 @@ def _cli(*args):
 @pytest.mark.parametrize("body, match", [
     ('extends = "ch2_ude2_sin.toml"\nfoo = 1\n', r"\.toml: foo: unknown field"),
     ('extends = "ch2_ude2_sin.toml"\nduration = "long"\n', r"duration: Input should be a valid number"),
-    ('extends = "ch2_ude2_sin.toml"\nmodel = "segway"\n', r"model: Input should be 'msd', 'cartpole', 'flexible_joint' or 'ecp220'"),
+    ('extends = "ch2_ude2_sin.toml"\nmodel = "segway"\n', r"model: Input should be 'msd', 'cartpole', 'flexible_joint', 'ecp220' or 'ch3_example'"),
     ('extends = "ch2_ude2_sin.toml"\n[controller]\ntype = "pid"\n', r"controller: unknown type 'pid'; valid: 'boundary_layer', 'model_following', 'smc_eid', 'delta_model_following'"),
     ('extends = "ch2_ude2_sin.toml"\n[controller]\nk = -5.0\n', r"controller\.boundary_layer\.k: Input should be greater than 0"),
     ('extends = "ch2_ude2_sin.toml"\n[controller.ude]\norder = 20\n', r"controller\.boundary_layer\.ude\.order: Input should be less than or equal to 8"),

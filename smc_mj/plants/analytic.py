@@ -32,6 +32,8 @@ from math import comb, cos, pi, radians, sin  # noqa: F401  (cos/sin used in doc
 
 import numpy as np
 
+from smc_mj.errors import PlantDiverged
+
 
 def rk4_step(rhs, t: float, x, u, dt: float, *args):
     """One classical Runge-Kutta step of ``x' = rhs(t, x, u, *args)`` with ``u`` held."""
@@ -416,3 +418,65 @@ class ECP220:
     def rhs(self, t, x, u):
         A, B, _ = self.matrices()
         return x @ A.T + np.multiply.outer(u, B)
+
+
+# --------------------------------------------------------------------------- sampled plant
+
+@dataclass(frozen=True)
+class LinearView:
+    """Names and the nominal linear ``(A, B)`` of an analytic plant's state."""
+
+    name: str
+    names: tuple
+    A: np.ndarray
+    B: np.ndarray
+
+
+class AnalyticPlant:
+    """An analytic model stepped at a control period with ZOH input (RK4 substeps).
+
+    Args:
+      model: an object with ``rhs(t, x, u)`` on batched ``x`` ``(1, n)`` and ``u`` ``(1,)``.
+      names: state names.
+      A, B: the nominal linear model in these coordinates (``B`` ``(n, 1)``).
+      control_period: [s]; substeps: RK4 steps per period.
+    """
+
+    def __init__(self, model, *, names, A, B, control_period: float, substeps: int = 10):
+        self.model = model
+        self._view = LinearView("analytic", tuple(names), np.asarray(A, dtype=float),
+                                np.asarray(B, dtype=float).reshape(len(names), -1))
+        self.control_period, self.substeps = float(control_period), int(substeps)
+        self.time, self.x = 0.0, np.zeros(len(names))
+
+    def view(self, name=None) -> LinearView:
+        return self._view
+
+    def reset(self, x0) -> None:
+        self.time, self.x = 0.0, np.array(x0, dtype=float)
+
+    def rate(self, u) -> np.ndarray:
+        return self.model.rhs(self.time, self.x[None], np.atleast_1d(u))[0]
+
+    def step(self, u) -> None:
+        h = self.control_period / self.substeps
+        x = self.x[None]
+        u = np.atleast_1d(u)
+        for j in range(self.substeps):
+            x = rk4_step(self.model.rhs, self.time + j * h, x, u, h)
+        self.x = x[0]
+        self.time += self.control_period
+        if not np.all(np.isfinite(self.x)):
+            raise PlantDiverged(f"analytic plant diverged at t = {self.time:.6g} s",
+                                time=self.time, joint=None)
+
+
+def ch3_example_plant(*, control_period: float, g_uncertainty: float = 0.1,
+                      disturbance_rate: float = 1.0, perturbed: bool = True) -> AnalyticPlant:
+    """The chapter 3 example (3.79)-(3.84) as a sampled plant; its nominal linear model
+    is the linearisation of ``f, g`` at the origin."""
+    A = np.array([[0.0, 1.0], [0.0, 0.6]])
+    B = np.array([0.0, 0.6])
+    return AnalyticPlant(Ch3Example(g_uncertainty=g_uncertainty, disturbance_rate=disturbance_rate,
+                                    perturbed=perturbed), names=("x1", "x2"), A=A, B=B,
+                         control_period=control_period, substeps=2)
