@@ -109,6 +109,7 @@ def cmd_run(args) -> int:
         "versions": {p: metadata.version(p) for p in ("smc_mj", "mujoco", "numpy", "control",
                                                        "scipy", "dm-control")},
         "gl_backend": None, "ffmpeg": None, "disturbance_labels": built.labels,
+        "plant": "analytic" if built.analytic else "mujoco",
     }
     status = "ok"
     try:
