@@ -164,6 +164,43 @@ def cmd_run(args) -> int:
     return 0 if all(ok for _, ok, _ in checks) else 1
 
 
+def cmd_golden(args) -> int:
+    """Compare every shipped scenario's metrics with its golden band (``--update`` rewrites)."""
+    import contextlib
+    import io
+    import json
+    import tempfile
+    from importlib import metadata
+    from pathlib import Path
+
+    from smc_mj import golden
+    from smc_mj.scenario import list_scenarios
+
+    names = args.scenarios or [n for n, _ in list_scenarios()]
+    failed = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            out = Path(tmp) / name
+            with contextlib.redirect_stdout(io.StringIO()):
+                cmd_run(argparse.Namespace(scenario=name, set=list(args.set or []), seed=None,
+                                           out=str(out), render=False))
+            metrics = json.loads((out / "metrics.json").read_text())["metrics"]
+            if args.update:
+                path = golden.save(name, golden.make_golden(metrics,
+                                                            mujoco_version=metadata.version("mujoco")))
+                print(f"{name:<34} wrote {path}")
+                continue
+            rows = golden.compare(metrics, golden.load(name))
+            bad = [r for r in rows if not r[3]]
+            failed += bool(bad)
+            print(f"{name:<34} {'ok' if not bad else 'OUT OF BAND'}")
+            for metric, v, g, _ in bad:
+                print(f"    {metric:<14} {v:.6g} vs golden {g:.6g}")
+    if not args.update:
+        print(f"{len(names) - failed} passed, {failed} failed")
+    return 1 if failed else 0
+
+
 def cmd_report(args) -> int:
     """One static HTML page for run directories."""
     from pathlib import Path
@@ -192,6 +229,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--render", action="store_true", help="also write an off-screen mp4")
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("golden", help="check (or --update) the golden metrics of the scenarios")
+    p.add_argument("scenarios", nargs="*", help="scenario names (default: all shipped)")
+    p.add_argument("--update", action="store_true", help="rewrite tests/golden/ (review the diff)")
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
+                   help="override a field in every scenario (to probe the bands)")
+    p.set_defaults(func=cmd_golden)
     p = sub.add_parser("report", help="one HTML page for run directories")
     p.add_argument("dirs", nargs="+", help="run directories written by smc-mj run")
     p.add_argument("--out", default="renders/report.html", help="the HTML file to write")
