@@ -201,6 +201,64 @@ def cmd_golden(args) -> int:
     return 1 if failed else 0
 
 
+BENCH_CASES = (("msd", "ch2_ude2_sin"), ("cartpole", "ch3_pendulum_ude2_dist"),
+               ("flexible_joint", "ch2_flexible_joint_tau1ms"), ("ecp220", "ch6_ecp220_T10ms_order2"),
+               ("cartpole (EID)", "mm_cartpole_eid"))
+
+
+def cmd_bench(args) -> int:
+    """Closed-loop throughput against bare C stepping, and render throughput, in one run."""
+    import json
+    from pathlib import Path
+
+    from smc_mj import bench
+    from smc_mj.runner import run_closed_loop
+    from smc_mj.scenario import build, load_scenario
+
+    rows = []
+    for label, scen in BENCH_CASES:
+        spec, path = load_scenario(scen)
+        dt = build(spec).plant.timestep
+        for every, key in ((10, "every_10"), (1, "every_1")):
+            spec, _ = load_scenario(scen, overrides=[f"control_period={every * dt!r}"])
+            nstep = int(args.steps)
+            duration = nstep * dt
+            built = build(spec)
+            kwargs = {**built.run_kwargs, "duration": duration}
+
+            def loop(built=built, kwargs=kwargs):
+                b = build(spec)  # fresh controller state for every repetition
+                run_closed_loop(b.plant, b.controller, **{**kwargs, "x0": built.run_kwargs["x0"]})
+            t_loop = bench.best_of(loop, 2)
+            t_bare = bench.bare_stepping_time(built.plant.model, nstep)
+            ratio = t_bare / t_loop
+            rows.append({"model": label, "scenario": scen, "control_every": every,
+                         "loop_us_per_step": 1e6 * t_loop / nstep,
+                         "bare_us_per_step": 1e6 * t_bare / nstep, "ratio": ratio,
+                         "target": bench.TARGETS[key],
+                         "shortfall": max(bench.TARGETS[key] / ratio, 1.0)})
+    print(bench.table(rows, ["model", "control_every", "loop_us_per_step", "bare_us_per_step",
+                             "ratio", "target", "shortfall"]))
+    result = {"closed_loop": rows}
+    try:
+        from smc_mj.plants.models import make_plant
+        result["render"] = bench.render_throughput(make_plant("cartpole", control_period=1e-3).model)
+        print(f"render 640x480: {result['render']['frames_per_s']:.1f} frames/s, encode "
+              f"{1e3 * result['render']['encode_s_per_frame']:.2f} ms/frame")
+    except Exception as err:  # noqa: BLE001 - reported, the numbers above stand
+        print(f"smc-mj: render benchmark skipped: {' '.join(str(err).split())}", file=sys.stderr)
+    missed = [r for r in rows if r["ratio"] < r["target"]]
+    for r in missed:
+        print(f"target missed: {r['model']} control every {r['control_every']} step(s): ratio "
+              f"{r['ratio']:.3g} < {r['target']} (x{r['shortfall']:.1f} short); the per-sample Python "
+              "controller and the ground-truth mj_forward dominate")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=2))
+    print(f"wrote {out}")
+    return 0
+
+
 def cmd_report(args) -> int:
     """One static HTML page for run directories."""
     from pathlib import Path
@@ -235,6 +293,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="FIELD=VALUE",
                    help="override a field in every scenario (to probe the bands)")
     p.set_defaults(func=cmd_golden)
+    p = sub.add_parser("bench", help="closed-loop and render throughput as ratios (one run)")
+    p.add_argument("--steps", type=int, default=20000, help="physics steps per timing")
+    p.add_argument("--out", default="renders/bench.json", help="the JSON file to write")
+    p.set_defaults(func=cmd_bench)
     p = sub.add_parser("report", help="one HTML page for run directories")
     p.add_argument("dirs", nargs="+", help="run directories written by smc-mj run")
     p.add_argument("--out", default="renders/report.html", help="the HTML file to write")

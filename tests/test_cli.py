@@ -212,3 +212,15 @@ def test_missing_ffmpeg_prints_one_line_and_still_writes_the_numbers(tmp_path, m
     line = [ln for ln in err.splitlines() if "render skipped" in ln]
     assert len(line) == 1 and "no ffmpeg" in line[0] and "pip install imageio-ffmpeg" in line[0]
     assert (tmp_path / "metrics.json").exists()
+
+
+def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
+    """The benchmark command runs end to end; its figures are ratios measured in one
+    run (no timing is asserted here)."""
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--steps", "300", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    rows = data["closed_loop"]
+    assert {r["control_every"] for r in rows} == {1, 10}
+    assert all(r["ratio"] > 0 and r["bare_us_per_step"] > 0 for r in rows)
+    assert "ratio" in capsys.readouterr().out

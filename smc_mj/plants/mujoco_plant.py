@@ -133,6 +133,7 @@ class MujocoPlant:
         self.act_ids = np.array([self.actuator_id(n) for n in names], dtype=int)
         self._jnt_of_dof = self.model.dof_jntid.copy()
         self._warn0 = np.zeros(len(_WATCHED), dtype=int)
+        self._watch_idx = np.array([int(w) for w in _WATCHED])
 
     # ------------------------------------------------------------------ names
     def joint_id(self, name: str) -> int:
@@ -173,7 +174,7 @@ class MujocoPlant:
         if qvel is not None:
             self.data.qvel[:] = qvel
         mujoco.mj_forward(self.model, self.data)
-        self._warn0[:] = [self.data.warning[w].number for w in _WATCHED]
+        self._warn0[:] = self.data.warning.number[self._watch_idx]
 
     def set_control(self, u) -> None:
         """Write ``u`` (one value per driven actuator) into ``ctrl``."""
@@ -205,6 +206,10 @@ class MujocoPlant:
         is the end of the control period in which it happened.
         """
         d = self.data
+        # fast path: no new warning and every sum finite (a NaN or Inf makes the sum so)
+        if (np.array_equal(d.warning.number[self._watch_idx], self._warn0)
+                and np.isfinite(d.qacc.sum() + d.qvel.sum() + d.qpos.sum())):
+            return
         t_fail = getattr(self, "_t_start", d.time) + self.control_period
         bad_dof = None
         for w_i, w in enumerate(_WATCHED):
