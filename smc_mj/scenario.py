@@ -22,7 +22,7 @@ from typing import Annotated, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from smc_mj.errors import ConfigError, SmcMjError
+from smc_mj.errors import ConfigError, ModelError, SmcMjError
 
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 PositiveFloat = Annotated[float, Field(gt=0)]
@@ -388,7 +388,19 @@ def _observer(spec: ObserverSpec, A, B, T, time_base):
 
 
 def build(spec: Scenario, *, where: str = "scenario") -> Built:
-    """Plant, controller and run arguments of a validated scenario."""
+    """Plant, controller and run arguments of a validated scenario.
+
+    Errors raised while building (a surface with no input gain, an impossible pole
+    set, an unknown joint...) are one line prefixed with ``where``.
+    """
+    try:
+        return _build(spec, where)
+    except (ConfigError, ModelError) as err:
+        msg = str(err)
+        raise type(err)(msg if msg.startswith(where) else f"{where}: {msg}") from None
+
+
+def _build(spec: Scenario, where: str) -> Built:
     from smc_mj.controllers import laws
     from smc_mj.delta import delta_model
     from smc_mj.disturbances import BodyWrench, JointForce, Matched, SensorCorruption
@@ -439,6 +451,9 @@ def build(spec: Scenario, *, where: str = "scenario") -> Built:
     elif isinstance(c, ModelFollowingSpec):
         A_m, b_m = c.model.matrices()
         model = (A_m, b_m, c.model.x0, "continuous")
+        if c.observer is not None and c.ude is not None:
+            raise ConfigError(f"{where}: controller: give ude (state feedback) or observer "
+                              "(estimated states), not both")
         if c.observer is not None:
             obs, design = _observer(c.observer, A, B, T, "continuous")
             ctl = laws.observer_model_following(obs, A_m, b_m, k=c.k, period=T)
