@@ -201,6 +201,70 @@ def cmd_golden(args) -> int:
     return 1 if failed else 0
 
 
+def sweep_worker(scenario: str, overrides: list[str], traj_dir: str | None) -> dict:
+    """One sweep run: ``{"status", "reason", metrics..., checks_passed}`` (picklable, top level)."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from smc_mj import metrics as metrics_mod
+    from smc_mj.errors import PlantDiverged
+    from smc_mj.runner import run_analytic, run_closed_loop
+    from smc_mj.scenario import bound_for, build, load_scenario, tracking_error
+
+    row = {"status": "ok", "reason": ""}
+    try:
+        spec, path = load_scenario(scenario, overrides=overrides)
+        built = build(spec, where=str(path))
+        run = run_analytic if built.analytic else run_closed_loop
+        rec = run(built.plant, built.controller, **built.run_kwargs)
+    except PlantDiverged as err:
+        return {"status": "diverged", "reason": str(err), "diverged_at": err.time}
+    except Exception as err:  # noqa: BLE001 - a failing run is recorded, the sweep goes on
+        return {"status": "failed", "reason": " ".join(f"{type(err).__name__}: {err}".split())}
+    m = metrics_mod.compute(rec, window=spec.metrics.window, tracking=tracking_error(built, rec),
+                            bound=bound_for(built))
+    checks = metrics_mod.evaluate_checks(m, spec.metrics.checks)
+    row.update({k: v for k, v in m.items() if k != "within_bound"})
+    row["within_bound"] = "" if m["within_bound"] is None else m["within_bound"]
+    row["checks_passed"] = all(ok for _, ok, _ in checks)
+    if traj_dir:
+        Path(traj_dir).mkdir(parents=True, exist_ok=True)
+        np.savez(Path(traj_dir) / "trajectory.npz", **rec.arrays())
+    return row
+
+
+def cmd_sweep(args) -> int:
+    """Grid or Monte-Carlo sweep of one scenario."""
+    from pathlib import Path
+
+    from smc_mj import sweep
+    from smc_mj.scenario import load_scenario
+
+    load_scenario(args.scenario, overrides=list(args.set or []))  # a bad scenario fails here, once
+    varies = [sweep.parse_vary(v) for v in args.vary]
+    points = sweep.expand(varies, samples=args.samples, seed=args.seed)
+    out = Path(args.out)
+
+    def progress(k, n, elapsed, new):
+        rate = elapsed / new if new else 0.0
+        eta = rate * (n - k)
+        bar = "#" * int(30 * k / n)
+        print(f"\rsweep [{bar:<30}] {k}/{n}  ETA {eta:6.1f} s", end="", file=sys.stderr)
+        if k == n:
+            print(file=sys.stderr)
+
+    table = sweep.run_sweep(sweep_worker, args.scenario, points, out=out, workers=args.workers,
+                            base_overrides=list(args.set or []),
+                            backend=args.backend, scheduler=args.scheduler,
+                            trajectories=args.trajectories, progress=progress)
+    rows = sweep.read_table(table)
+    status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "failed")}
+    print(f"{len(rows)} runs: " + ", ".join(f"{v} {k}" for k, v in status.items()))
+    print(f"wrote {table}")
+    return 0
+
+
 BENCH_CASES = (("msd", "ch2_ude2_sin"), ("cartpole", "ch3_pendulum_ude2_dist"),
                ("flexible_joint", "ch2_flexible_joint_tau1ms"), ("ecp220", "ch6_ecp220_T10ms_order2"),
                ("cartpole (EID)", "mm_cartpole_eid"))
@@ -293,6 +357,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="FIELD=VALUE",
                    help="override a field in every scenario (to probe the bands)")
     p.set_defaults(func=cmd_golden)
+    p = sub.add_parser("sweep", help="grid or Monte-Carlo robustness sweep of one scenario")
+    p.add_argument("scenario")
+    p.add_argument("--vary", action="append", required=True, metavar="FIELD=SPEC",
+                   help="values a,b,c | linspace(a,b,n) | logspace(a,b,n) | uniform(a,b) | "
+                        "loguniform(a,b) | normal(mu,sd)")
+    p.add_argument("--samples", type=int, default=1, help="draws per grid point for random fields")
+    p.add_argument("--seed", type=int, default=0, help="seed of the Monte-Carlo draws")
+    p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    p.add_argument("--backend", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--trajectories", action="store_true", help="also keep every run's trajectory")
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
+                   help="override a field in every run of the sweep")
+    p.add_argument("--out", required=True, help="the sweep directory")
+    p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("bench", help="closed-loop and render throughput as ratios (one run)")
     p.add_argument("--steps", type=int, default=20000, help="physics steps per timing")
     p.add_argument("--out", default="renders/bench.json", help="the JSON file to write")

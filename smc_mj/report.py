@@ -13,6 +13,7 @@ import json
 import os
 from pathlib import Path
 
+from smc_mj.errors import ConfigError
 from smc_mj.reproduce import thesis_tables
 
 PLOTS = ("states.png", "control.png", "sigma.png", "estimation.png", "state_error.png")
@@ -56,11 +57,15 @@ def write_report(dirs: list[Path], out: Path) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tables = thesis_tables()
-    runs = []
+    runs, sweeps = [], []
     for d in dirs:
+        if (d / "results.csv").exists():
+            sweeps.append((d, sweep_plots(d)))
+            continue
         mfile = d / "metrics.json"
         if not mfile.exists():
-            raise FileNotFoundError(f"{d}: no metrics.json (not a run directory written by smc-mj run)")
+            raise ConfigError(f"{d}: no metrics.json or results.csv (not a directory written by "
+                              "smc-mj run or smc-mj sweep)")
         runs.append((d, json.loads(mfile.read_text())))
     comp = []
     for d, r in runs:
@@ -83,6 +88,17 @@ def write_report(dirs: list[Path], out: Path) -> Path:
                          f"<td>{html.escape(str(col))}</td><td>{html.escape(scen)}</td>"
                          f"<td>{_fmt(ours)}</td><td>{_fmt(theirs)}</td></tr>")
         parts.append("</table>")
+    for d, plots in sweeps:
+        meta = json.loads((d / "sweep.json").read_text()) if (d / "sweep.json").exists() else {}
+        from smc_mj.sweep import read_table
+        rows = read_table(d / "results.csv")
+        counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "failed")}
+        npass = sum(r.get("checks_passed") == "True" for r in rows)
+        parts.append(f"<h2>sweep: {html.escape(str(meta.get('scenario', d.name)))}</h2>"
+                     f"<p>{len(rows)} runs: {counts['ok']} ok, {counts['diverged']} diverged, "
+                     f"{counts['failed']} failed; checks pass in {npass}</p>")
+        for p in plots:
+            parts.append(f"<img src='{html.escape(os.path.relpath(p, out.parent))}' alt='{p.name}'>")
     for d, r in runs:
         rel = lambda name: html.escape(os.path.relpath(d / name, out.parent))  # noqa: E731
         parts.append(f"<h2>{html.escape(r['scenario'])}</h2><p>{html.escape(r['description'])}</p>")
@@ -103,3 +119,84 @@ def write_report(dirs: list[Path], out: Path) -> Path:
     parts.append("</body></html>")
     out.write_text("\n".join(parts))
     return out
+
+
+def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_tilde", "rms_u")) -> list[Path]:
+    """Robustness plots of a sweep: each metric against each varied field, with the
+    worst case and the 10-90 % percentile band per value (binned for random fields),
+    runs whose checks pass in green, failing in red, diverged marked on the axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from smc_mj.sweep import read_table
+
+    rows = read_table(sweep_dir / "results.csv")
+    fields = [k for k in rows[0] if k.startswith("in:")] if rows else []
+    paths = []
+    for field in fields:
+        xs_all = np.array([_num(r[field]) for r in rows])
+        ok = np.array([r["status"] == "ok" for r in rows])
+        passed = np.array([r.get("checks_passed") == "True" for r in rows])
+        shown = [m for m in metrics if any(_num(r.get(m, "nan")) == _num(r.get(m, "nan")) for r in rows if r["status"] == "ok")]
+        if not shown or not np.isfinite(xs_all).any():
+            continue
+        fig, axes = plt.subplots(len(shown), 1, figsize=(7, 2.3 * len(shown)), sharex=True, squeeze=False)
+        for ax, m in zip(axes[:, 0], shown):
+            ys = np.array([_num(r.get(m, "nan")) for r in rows])
+            ax.scatter(xs_all[ok & passed], ys[ok & passed], s=12, c="tab:green", label="checks pass")
+            ax.scatter(xs_all[ok & ~passed], ys[ok & ~passed], s=12, c="tab:red", label="checks fail")
+            if (~ok).any():
+                ax.scatter(xs_all[~ok], np.full((~ok).sum(), np.nanmin(ys[ok]) if ok.any() else 0),
+                           marker="x", c="k", label="diverged/failed")
+            centers, lo, hi, worst = _bands(xs_all[ok], ys[ok])
+            if len(centers) > 1:
+                ax.fill_between(centers, lo, hi, alpha=0.2, color="tab:blue", label="10-90 %")
+                ax.plot(centers, worst, "--", color="tab:blue", lw=1, label="worst case")
+            ax.set_ylabel(m)
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(fontsize=7, loc="best")
+        axes[-1, 0].set_xlabel(field[3:])
+        fig.tight_layout()
+        path = sweep_dir / f"sweep_{field[3:].replace('.', '_')}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def _num(text) -> float:
+    try:
+        return float(json.loads(text)) if isinstance(text, str) else float(text)
+    except (ValueError, TypeError):
+        return float("nan")
+
+
+def _bands(x, y, nbins: int = 12):
+    import numpy as np
+
+    good = np.isfinite(x) & np.isfinite(y)
+    x, y = x[good], y[good]
+    if x.size == 0:
+        return [], [], [], []
+    uniq = np.unique(x)
+    edges = uniq if uniq.size <= nbins else np.linspace(x.min(), x.max(), nbins + 1)
+    centers, lo, hi, worst = [], [], [], []
+    if uniq.size <= nbins:
+        for u in uniq:
+            sel = y[x == u]
+            centers.append(u)
+            lo.append(np.percentile(sel, 10))
+            hi.append(np.percentile(sel, 90))
+            worst.append(sel.max())
+    else:
+        for a, b in zip(edges[:-1], edges[1:]):
+            sel = y[(x >= a) & (x <= b)]
+            if sel.size:
+                centers.append(0.5 * (a + b))
+                lo.append(np.percentile(sel, 10))
+                hi.append(np.percentile(sel, 90))
+                worst.append(sel.max())
+    return centers, lo, hi, worst

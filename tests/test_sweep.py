@@ -1,0 +1,79 @@
+"""Robustness sweeps: expansion, recording of diverged runs, resume, dask, report."""
+
+import numpy as np
+import pytest
+
+from smc_mj import sweep
+from smc_mj.cli import main, sweep_worker
+from smc_mj.errors import ConfigError
+
+BASE = ["--set", "duration=0.6", "--set", "metrics.window=[0.2,0.6]"]
+
+
+def test_parse_and_expand():
+    g = sweep.parse_vary("controller.k=4.0,5.0,6.0")
+    assert g.kind == "grid" and g.values == (4.0, 5.0, 6.0)
+    assert sweep.parse_vary("a.b=linspace(0,1,5)").values == (0.0, 0.25, 0.5, 0.75, 1.0)
+    assert sweep.parse_vary("x0=[1.0,0.0],[0.5,0.0]").values == ([1.0, 0.0], [0.5, 0.0])
+    u = sweep.parse_vary("controller.ude.tau=uniform(0.001,0.01)")
+    pts = sweep.expand([g, u], samples=4, seed=3)
+    assert len(pts) == 12 and all(0.001 <= p["controller.ude.tau"] <= 0.01 for p in pts)
+    assert pts == sweep.expand([g, u], samples=4, seed=3)  # seeded
+    assert pts != sweep.expand([g, u], samples=4, seed=4)
+    assert len({sweep.run_id(p) for p in pts}) == 12
+    with pytest.raises(ConfigError, match="linspace takes 3 arguments"):
+        sweep.parse_vary("k=linspace(0,1)")
+    with pytest.raises(ConfigError, match="write FIELD=SPEC"):
+        sweep.parse_vary("k")
+
+
+def test_sweep_records_divergence_goes_on_and_resumes(tmp_path, capsys):
+    out = tmp_path / "sw"
+    args = ["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.k=2.0,5.0,1e9",
+            "--workers", "2", "--out", str(out), *BASE]
+    assert main(args) == 0
+    rows = sweep.read_table(out / "results.csv")
+    assert [r["status"] for r in rows] == ["ok", "ok", "diverged"]
+    assert "diverged at t = " in rows[2]["reason"]
+    assert float(rows[0]["rms_sigma"]) > float(rows[1]["rms_sigma"])  # a larger k: smaller sigma
+    # an interrupted sweep resumes: drop the last row, rerun, only that run is redone
+    lines = (out / "results.csv").read_text().splitlines()
+    (out / "results.csv").write_text("\n".join(lines[:-1]) + "\n")
+    capsys.readouterr()
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "3/3" in err
+    rows2 = sweep.read_table(out / "results.csv")
+    assert [r["run_id"] for r in rows2] == [r["run_id"] for r in rows]
+    assert rows2[0] == rows[0]  # finished runs were not redone
+    # the same point gives the same numbers (seeded, bit-identical runs)
+    again = sweep_worker("ch2_ude1_sin_tau1ms", BASE[1::2] + ["controller.k=2.0"], None)
+    assert repr(again["rms_sigma"]) == rows[0]["rms_sigma"]
+
+
+def test_sweep_report_draws_robustness_plots(tmp_path):
+    out = tmp_path / "sw"
+    assert main(["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.ude.tau=loguniform(0.0005,0.005)",
+                 "--samples", "4", "--workers", "2", "--out", str(out), *BASE,
+                 "--set", 'metrics.checks=["rms_sigma < 1e-3"]']) == 0
+    page = tmp_path / "r.html"
+    assert main(["report", str(out), "--out", str(page)]) == 0
+    assert (out / "sweep_controller_ude_tau.png").exists()
+    assert "4 runs: 4 ok" in page.read_text()
+
+
+def test_dask_backend_on_a_local_cluster(tmp_path):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        out = tmp_path / "dask"
+        assert main(["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.k=3.0,5.0",
+                     "--backend", "dask", "--scheduler", cluster.scheduler_address,
+                     "--out", str(out), *BASE]) == 0
+    local = tmp_path / "local"
+    assert main(["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.k=3.0,5.0",
+                 "--workers", "1", "--out", str(local), *BASE]) == 0
+    a, b = sweep.read_table(out / "results.csv"), sweep.read_table(local / "results.csv")
+    assert [r["rms_sigma"] for r in a] == [r["rms_sigma"] for r in b]  # same numbers either way
+    assert np.isfinite(float(a[0]["rms_sigma"]))
