@@ -27,10 +27,11 @@ from smc_mj.errors import ConfigError, ModelError, SmcMjError
 SCENARIOS_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class SignalSpec(Strict):
@@ -159,9 +160,9 @@ class DisturbanceSpec(Strict):
     channel: Literal["matched", "joint", "body"]
     target: str
     signal: SignalSpec
-    force: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    force: Vec3 = [1.0, 0.0, 0.0]
+    torque: Vec3 = [0.0, 0.0, 0.0]
+    point: Vec3 = [0.0, 0.0, 0.0]
     label: str = ""
 
 
@@ -194,7 +195,7 @@ class VariantSpec(Strict):
 
 
 class MetricsSpec(Strict):
-    window: tuple[float, float] | None = None
+    window: Annotated[list[float], Field(min_length=2, max_length=2)] | None = None
     checks: list[str] = []
     thesis_table: str | None = None
     thesis_row: str | None = None
