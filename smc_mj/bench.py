@@ -74,3 +74,89 @@ def _fmt(v) -> str:
     if isinstance(v, float):
         return f"{v:.3g}"
     return str(v)
+
+
+# ----------------------------------------------------------------- other simulators
+# The same sampled closed loop (the ch. 2 plant (2.49) under the boundary-layer SMC
+# with a first-order UDE, control held over each period) integrated by the tools a
+# user might pick instead: scipy's solve_ivp and python-control's
+# input_output_response, each restarted every control period with the input held.
+
+CH2_LOOP = {"period": 1e-3, "duration": 2.0, "tau": 0.01}
+
+
+def ch2_controller():
+    from smc_mj.controllers.laws import boundary_layer_smc
+    from smc_mj.estimators.ude import UDEParams
+    from smc_mj.plants.analytic import Ch2Example
+
+    nominal = Ch2Example(perturbed=False)
+    c = boundary_layer_smc([4.0, 1.0], nominal.A, nominal.b, k=5.0, rho=20.0, eps=0.02,
+                           period=CH2_LOOP["period"], ude=UDEParams(CH2_LOOP["tau"], 1), alpha=10.0)
+    c.reset(0.0, np.array([[1.0, 0.0]]))
+    return c
+
+
+def _ch2_rhs():
+    from smc_mj.plants.analytic import Ch2Example
+
+    p = Ch2Example()
+    Ap, bp = p.matrices()
+    return lambda t, x, u: Ap @ x + bp * u + p.b * np.sin(t)
+
+
+def sampled_loop(tool: str, tol: float) -> np.ndarray:
+    """States at every sample ``(N, 2)`` of the loop integrated by ``tool`` at ``tol``:
+    ``"rk4"`` (fixed step ``tol`` [s], the reference), ``"solve_ivp"`` (RK45, rtol = tol)
+    or ``"python-control"`` (``input_output_response``, rtol = tol)."""
+    import scipy.integrate
+
+    T, n = CH2_LOOP["period"], int(round(CH2_LOOP["duration"] / CH2_LOOP["period"]))
+    ctl = ch2_controller()
+    rhs = _ch2_rhs()
+    x = np.array([1.0, 0.0])
+    xs = np.empty((n, 2))
+    if tool == "python-control":
+        import control
+
+        plant = control.nlsys(lambda t, x, u, params: rhs(t, x, u[0]), None, inputs=1,
+                              outputs=2, states=2, name="ch2")
+    for k in range(n):
+        t0 = k * T
+        xs[k] = x
+        u = float(ctl.update(t0, x[None])[0])
+        if tool == "rk4":
+            m = max(int(round(T / tol)), 1)
+            h = T / m
+            for j in range(m):
+                t = t0 + j * h
+                k1 = rhs(t, x, u)
+                k2 = rhs(t + h / 2, x + h / 2 * k1, u)
+                k3 = rhs(t + h / 2, x + h / 2 * k2, u)
+                k4 = rhs(t + h, x + h * k3, u)
+                x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        elif tool == "solve_ivp":
+            sol = scipy.integrate.solve_ivp(rhs, (t0, t0 + T), x, args=(u,), rtol=tol,
+                                            atol=tol * 1e-3)
+            x = sol.y[:, -1]
+        elif tool == "python-control":
+            res = control.input_output_response(plant, [t0, t0 + T], U=[u, u], X0=x,
+                                                solve_ivp_kwargs={"rtol": tol, "atol": tol * 1e-3})
+            x = np.asarray(res.states)[:, -1]
+        else:
+            raise ValueError(tool)
+    return xs
+
+
+def matched_accuracy(tool: str, reference: np.ndarray, *, target: float = 1e-3) -> dict:
+    """The loosest tolerance of ``tool`` whose states stay within ``target`` of the
+    reference at every sample (stricter than the final state alone, which the
+    regulator drives to ~0 whatever the accuracy), and the wall time at it."""
+    for tol in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
+        t0 = time.perf_counter()
+        x = sampled_loop(tool, tol)
+        wall = time.perf_counter() - t0
+        err = float(np.max(np.abs(x - reference)))  # over all samples
+        if err <= target:
+            return {"tool": tool, "tolerance": tol, "final_error": err, "wall_s": wall}
+    return {"tool": tool, "tolerance": None, "final_error": err, "wall_s": wall}

@@ -275,6 +275,8 @@ def cmd_bench(args) -> int:
     import json
     from pathlib import Path
 
+    import numpy as np
+
     from smc_mj import bench
     from smc_mj.runner import run_closed_loop
     from smc_mj.scenario import build, load_scenario
@@ -311,11 +313,32 @@ def cmd_bench(args) -> int:
               f"{1e3 * result['render']['encode_s_per_frame']:.2f} ms/frame")
     except Exception as err:  # noqa: BLE001 - reported, the numbers above stand
         print(f"smc-mj: render benchmark skipped: {' '.join(str(err).split())}", file=sys.stderr)
+    # the same sampled loop on the analytic plant with other tools, at matched accuracy
+    ref = bench.sampled_loop("rk4", 1e-6)
+    spec, _ = load_scenario("ch2_ude1_sin_tau1ms", overrides=[
+        f"control_period={bench.CH2_LOOP['period']!r}", f"duration={bench.CH2_LOOP['duration']!r}",
+        f"controller.ude.tau={bench.CH2_LOOP['tau']!r}"])
+    holder = {}
+
+    def ours():
+        b = build(spec)
+        holder["rec"] = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+    t_ours = bench.best_of(ours, 2)
+    ours_err = float(np.max(np.abs(holder["rec"].x - ref)))
+    tools = [{"tool": "smc_mj (MuJoCo RK4)", "tolerance": None, "final_error": ours_err,
+              "wall_s": t_ours, "ratio_to_smc_mj": 1.0}]
+    for tool in ("solve_ivp", "python-control"):
+        r = bench.matched_accuracy(tool, ref)
+        r["ratio_to_smc_mj"] = r["wall_s"] / t_ours
+        tools.append(r)
+    print("sampled ch. 2 loop, 2 s at T = 1 ms, all within 1e-3 of an RK4 reference at every sample:")
+    print(bench.table(tools, ["tool", "tolerance", "final_error", "wall_s", "ratio_to_smc_mj"]))
+    result["other_tools"] = tools
     missed = [r for r in rows if r["ratio"] < r["target"]]
     for r in missed:
         print(f"target missed: {r['model']} control every {r['control_every']} step(s): ratio "
-              f"{r['ratio']:.3g} < {r['target']} (x{r['shortfall']:.1f} short); the per-sample Python "
-              "controller and the ground-truth mj_forward dominate")
+              f"{r['ratio']:.3g} < {r['target']} (x{r['shortfall']:.1f} short): per-sample Python work (controller "
+              "update, disturbance writes, recording, the ground-truth mj_forward) dominates")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))

@@ -223,4 +223,7 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     rows = data["closed_loop"]
     assert {r["control_every"] for r in rows} == {1, 10}
     assert all(r["ratio"] > 0 and r["bare_us_per_step"] > 0 for r in rows)
+    tools = {t["tool"]: t for t in data["other_tools"]}
+    assert {"solve_ivp", "python-control"} <= set(tools)
+    assert all(t["final_error"] <= 1e-3 and t["ratio_to_smc_mj"] > 0 for t in tools.values())
     assert "ratio" in capsys.readouterr().out
