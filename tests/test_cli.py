@@ -214,6 +214,7 @@ def test_missing_ffmpeg_prints_one_line_and_still_writes_the_numbers(tmp_path, m
     assert (tmp_path / "metrics.json").exists()
 
 
+@pytest.mark.slow
 def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     """The benchmark command runs end to end; its figures are ratios measured in one
     run (no timing is asserted here)."""
