@@ -143,7 +143,12 @@ class _MujocoBackend:
         return self.v.state(self.d)
 
     def measure(self):
-        return (self.d.sensordata[self.sidx] if self.sidx is not None else self.v.state(self.d)).copy()
+        """The sensors at the current state. After ``mj_step`` MuJoCo's sensordata is one
+        physics step old (computed at the step's start), so sensors are recomputed here."""
+        if self.sidx is None:
+            return self.v.state(self.d).copy()
+        mujoco.mj_forward(self.plant.model, self.d)
+        return self.d.sensordata[self.sidx].copy()
 
     def apply(self, t, x, u):
         """Write this sample's input and disturbances; return the true x' (``mj_forward``)."""

@@ -366,7 +366,7 @@ def _reference_fn(spec: Scenario, kind: str):
     return surface_ref
 
 
-def _observer(spec: ObserverSpec, A, B, T, time_base):
+def _observer(spec: ObserverSpec, A, B, T, time_base, batch=1):
     from smc_mj.design import design_observer
     from smc_mj.estimators.eid import lowpass_eid
     from smc_mj.estimators.dob import disturbance_observer
@@ -378,30 +378,32 @@ def _observer(spec: ObserverSpec, A, B, T, time_base):
         from smc_mj.design import observer_gain
         L = observer_gain(A, C, spec.poles)
         return AugmentedObserver(A, B, C, L, np.empty((0, 1, C.shape[0])), period=T,
-                                 time_base=time_base), None
+                                 time_base=time_base, batch=batch), None
     d = design_observer(A, B, C, spec.poles, order=spec.order, kind=spec.kind, period=T,
                         time_base=time_base)
     if spec.kind == "do":
-        return disturbance_observer(A, B, C, d.L, d.J, period=T, time_base=time_base), d
+        return disturbance_observer(A, B, C, d.L, d.J, period=T, time_base=time_base,
+                                    batch=batch), d
     tau = spec.tau or d.tau
     return lowpass_eid(A, B, C, d.L, tau=tau, order=spec.order, period=T, time_base=time_base,
-                       chain=None if (spec.tau or d.tau) else d.chain), d
+                       chain=None if (spec.tau or d.tau) else d.chain, batch=batch), d
 
 
-def build(spec: Scenario, *, where: str = "scenario") -> Built:
+def build(spec: Scenario, *, where: str = "scenario", batch: int = 1) -> Built:
     """Plant, controller and run arguments of a validated scenario.
 
     Errors raised while building (a surface with no input gain, an impossible pole
-    set, an unknown joint...) are one line prefixed with ``where``.
+    set, an unknown joint...) are one line prefixed with ``where``. ``batch`` sizes the
+    controller for that many runs advanced together (:func:`smc_mj.runner.run_batched`).
     """
     try:
-        return _build(spec, where)
+        return _build(spec, where, batch)
     except (ConfigError, ModelError) as err:
         msg = str(err)
         raise type(err)(msg if msg.startswith(where) else f"{where}: {msg}") from None
 
 
-def _build(spec: Scenario, where: str) -> Built:
+def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
     from smc_mj.controllers import laws
     from smc_mj.delta import delta_model
     from smc_mj.disturbances import BodyWrench, JointForce, Matched, SensorCorruption
@@ -446,7 +448,7 @@ def _build(spec: Scenario, where: str) -> Built:
     reset_kw = {}
     if isinstance(c, BoundaryLayerSpec):
         ctl = laws.boundary_layer_smc(c.s, A, B, k=c.k, rho=c.rho, eps=c.eps, period=T,
-                                      inner=c.inner, ude=ude(c.ude), alpha=c.alpha)
+                                      inner=c.inner, ude=ude(c.ude), alpha=c.alpha, batch=batch)
         reset_kw["literal_ude_start"] = c.literal_start
         ref_kind = None
     elif isinstance(c, ModelFollowingSpec):
@@ -456,8 +458,8 @@ def _build(spec: Scenario, where: str) -> Built:
             raise ConfigError(f"{where}: controller: give ude (state feedback) or observer "
                               "(estimated states), not both")
         if c.observer is not None:
-            obs, design = _observer(c.observer, A, B, T, "continuous")
-            ctl = laws.observer_model_following(obs, A_m, b_m, k=c.k, period=T)
+            obs, design = _observer(c.observer, A, B, T, "continuous", batch)
+            ctl = laws.observer_model_following(obs, A_m, b_m, k=c.k, period=T, batch=batch)
         else:
             if c.ude is None:
                 raise ConfigError(f"{where}: controller.ude: model following needs a UDE or an observer")
@@ -473,11 +475,13 @@ def _build(spec: Scenario, where: str) -> Built:
                     """e of (3.5): b^T (x' - f - g u) / (b^T g)."""
                     gb = float(g(x) @ bvec)
                     return np.array([float((xd - f(x) - g(x) * u[0]) @ bvec) / gb])
-            ctl = laws.model_following_ude(c.b, A_m, b_m, f=f, g=g, k=c.k, ude=ude(c.ude), period=T)
+            ctl = laws.model_following_ude(c.b, A_m, b_m, f=f, g=g, k=c.k, ude=ude(c.ude), period=T,
+                                           batch=batch)
         ref_kind = "model_input"
     elif isinstance(c, SMCEIDSpec):
-        obs, design = _observer(c.observer, A, B, T, "continuous")
-        ctl = laws.smc_with_eid(obs, c.S, k_l=c.k_l, k_s=c.k_s, eps=c.eps, alpha=c.alpha, period=T)
+        obs, design = _observer(c.observer, A, B, T, "continuous", batch)
+        ctl = laws.smc_with_eid(obs, c.S, k_l=c.k_l, k_s=c.k_s, eps=c.eps, alpha=c.alpha, period=T,
+                                batch=batch)
         ref_kind = "surface"
     else:
         A_m, b_m = c.model.matrices()
@@ -486,9 +490,9 @@ def _build(spec: Scenario, where: str) -> Built:
         model = (Amd, bmd[:, 0], c.model.x0, "delta")
         obs = None
         if c.observer is not None:
-            obs, design = _observer(c.observer, Ad, Bd[:, 0], T, "delta")
+            obs, design = _observer(c.observer, Ad, Bd[:, 0], T, "delta", batch)
         ctl = laws.delta_model_following(Ad, Bd[:, 0], Amd, bmd[:, 0], k=c.k, period=T,
-                                         ude=ude(c.ude), observer=obs)
+                                         ude=ude(c.ude), observer=obs, batch=batch)
         ref_kind = "model_input"
     obs_used = getattr(ctl, "observer", None)
     if obs_used is not None and truth is None and not isinstance(c, DeltaSpec):

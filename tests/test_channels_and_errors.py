@@ -243,3 +243,11 @@ def test_gravity_tilt_and_actuator_gain_perturbations():
 def test_cli_check_models_passes():
     from smc_mj.cli import main
     assert main(["check-models"]) == 0
+
+
+def test_sensor_measurements_are_current_not_one_physics_step_old():
+    """MuJoCo's sensordata after mj_step describes the state at the step's start; the
+    runner recomputes it, so with no corruption the measurement is the true state."""
+    rec = run_closed_loop(MSD(control_period=1e-4), OpenLoop(lambda t: np.sin(20 * t)),
+                          duration=0.05, x0=[1.0, 0.0], sensors=["x_pos", "x_vel"])
+    np.testing.assert_array_equal(rec.y, rec.x)
