@@ -234,6 +234,56 @@ def sweep_worker(scenario: str, overrides: list[str], traj_dir: str | None) -> d
     return row
 
 
+BATCHABLE = ("perturbations", "x0", "disturbances", "seed", "measurement", "description")
+
+
+def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs) -> list[dict]:
+    """Runs of one scenario that differ only in plant parameters, initial state,
+    disturbances, seed or measurement, advanced together on ``mujoco.batch``."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from smc_mj import metrics as metrics_mod
+    from smc_mj.errors import ConfigError, PlantDiverged
+    from smc_mj.runner import run_batched
+    from smc_mj.scenario import bound_for, build, load_scenario, tracking_error
+
+    specs = [load_scenario(scenario, overrides=o)[0] for o in overrides_list]
+    ref = {k: v for k, v in specs[0].model_dump().items() if k not in BATCHABLE}
+    for sp in specs[1:]:
+        for k, v in sp.model_dump().items():
+            if k not in BATCHABLE and v != ref[k]:
+                raise ConfigError(f"--batch: field {k!r} differs between runs; a batch may vary only "
+                                  f"{', '.join(BATCHABLE[:-1])} (use the process pool otherwise)")
+    builts = [build(sp, batch=len(specs)) for sp in specs]
+    b0 = builts[0]
+    if b0.analytic:
+        raise ConfigError("--batch: analytic plants are not batched; use the process pool")
+    kw = b0.run_kwargs
+    try:
+        recs = run_batched([b.plant for b in builts], b0.controller, duration=kw["duration"],
+                           x0s=[b.run_kwargs["x0"] for b in builts], view=kw["view"],
+                           sensors=kw["sensors"], reference=kw["reference"],
+                           disturbances=[b.run_kwargs["disturbances"] for b in builts],
+                           corruptions=kw["corruptions"], seeds=[sp.seed for sp in specs],
+                           controller_reset=kw["controller_reset"], truth=kw["truth"])
+    except PlantDiverged as err:
+        return [{"status": "diverged", "reason": str(err), "diverged_at": err.time} for _ in specs]
+    rows = []
+    for b, sp, rec, tdir in zip(builts, specs, recs, traj_dirs):
+        m = metrics_mod.compute(rec, window=sp.metrics.window, tracking=tracking_error(b, rec),
+                                bound=bound_for(b))
+        row = {"status": "ok", "reason": "", **{k: v for k, v in m.items() if k != "within_bound"}}
+        row["within_bound"] = "" if m["within_bound"] is None else m["within_bound"]
+        row["checks_passed"] = all(ok for _, ok, _ in metrics_mod.evaluate_checks(m, sp.metrics.checks))
+        if tdir:
+            Path(tdir).mkdir(parents=True, exist_ok=True)
+            np.savez(Path(tdir) / "trajectory.npz", **rec.arrays())
+        rows.append(row)
+    return rows
+
+
 def cmd_sweep(args) -> int:
     """Grid or Monte-Carlo sweep of one scenario."""
     from pathlib import Path
@@ -255,7 +305,8 @@ def cmd_sweep(args) -> int:
             print(file=sys.stderr)
 
     table = sweep.run_sweep(sweep_worker, args.scenario, points, out=out, workers=args.workers,
-                            base_overrides=list(args.set or []),
+                            base_overrides=list(args.set or []), batch=args.batch,
+                            batch_worker=sweep_batch_worker,
                             backend=args.backend, scheduler=args.scheduler,
                             trajectories=args.trajectories, progress=progress)
     rows = sweep.read_table(table)
@@ -393,6 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectories", action="store_true", help="also keep every run's trajectory")
     p.add_argument("--set", action="append", metavar="FIELD=VALUE",
                    help="override a field in every run of the sweep")
+    p.add_argument("--batch", type=int, default=0, metavar="N",
+                   help="advance up to N runs of the same model together on mujoco.batch (runs may "
+                        "differ only in perturbations, x0, disturbances, seed, measurement)")
     p.add_argument("--out", required=True, help="the sweep directory")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("bench", help="closed-loop and render throughput as ratios (one run)")

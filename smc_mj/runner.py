@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from smc_mj.disturbances import Corruptor, DisturbanceSet
-from smc_mj.errors import ConfigError
+from smc_mj.errors import ConfigError, PlantDiverged
 
 
 @dataclass
@@ -248,3 +248,132 @@ def _loop(backend, v, controller, *, duration, control_period, x0, view, referen
         if progress is not None and (k % max(n_steps // 100, 1) == 0 or k == n_steps - 1):
             progress(k + 1, n_steps)
     return rec
+
+
+class _SimData:
+    """One simulation's rows of a ``mujoco.batch.Batch``'s bound arrays, with the MjData
+    attribute names :class:`~smc_mj.disturbances.DisturbanceSet` writes and reads."""
+
+    def __init__(self, fields: dict, i: int):
+        self._f, self._i = fields, i
+
+    def __getattr__(self, name):
+        arr = self.__dict__["_f"][name]
+        return arr[self.__dict__["_i"]]
+
+
+BATCH_FIELDS = ("time", "qpos", "qvel", "qacc", "ctrl", "qfrc_applied", "xfrc_applied", "xpos",
+                "xmat", "xipos", "sensordata")
+
+
+def run_batched(plants, controller, *, duration: float, x0s, view: str | None = None,
+                sensors=None, reference=None, disturbances=None, corruptions=(), seeds=None,
+                controller_reset: dict | None = None, truth=None, nthread: int = 0,
+                progress=None) -> list[Record]:
+    """Many runs of one model advanced together on ``mujoco.batch.Batch``.
+
+    Each run has its own compiled model (``plants[i].model``: same structure, other
+    parameters, through ``Batch.set_models``), initial state, disturbances and seed;
+    the controller is one batch-capable object (``batch = len(plants)``) doing one
+    numpy call per control step for all runs. Physics steps on ``nthread`` threads
+    (0: all cores) with no Python in between unless a force channel has to be written
+    before every physics step. Returns one :class:`Record` per run, the same as
+    :func:`run_closed_loop` gives for that run.
+    """
+    from mujoco import batch as mjbatch
+
+    B = len(plants)
+    p0 = plants[0]
+    v = p0.view(view)
+    n, m = len(v.names), v.B.shape[1]
+    seeds = list(range(B)) if seeds is None else list(seeds)
+    disturbances = disturbances if disturbances is not None else [[] for _ in range(B)]
+    rngs = [np.random.default_rng(s) for s in seeds]
+    dists = [DisturbanceSet(p, list(ch), rng=r) for p, ch, r in zip(plants, disturbances, rngs)]
+    bat = mjbatch.Batch(p0.model, nsim=B, nthread=nthread)
+    if any(p.model is not p0.model for p in plants):
+        bat.set_models([p.model for p in plants])
+    f = {name: bat.bind(name) for name in BATCH_FIELDS}
+    sims = [_SimData(f, i) for i in range(B)]
+    x0s = np.asarray(x0s, dtype=float).reshape(B, n)
+    bat.reset()
+    for i in range(B):
+        f["qpos"][i], f["qvel"][i] = v.lift(x0s[i])
+    bat.forward()
+    sidx = p0.sensor_index(sensors) if sensors else None
+    if sensors:
+        sizes = [(s, p0.sensor_slice(s).stop - p0.sensor_slice(s).start) for s in sensors]
+        index_of = _index_of_factory(sizes, "measured")
+    else:
+        index_of = _index_of_factory([(nm, 1) for nm in v.names], "a state")
+    corrupt = [Corruptor(index_of, list(corruptions), rng=r) for r in rngs]
+
+    def states():
+        return f["qpos"] @ v.Sq.T + f["qvel"] @ v.Sv.T
+
+    def measure(i_list=range(B)):
+        base = f["sensordata"][:, sidx] if sidx is not None else states()
+        return np.stack([corrupt[i](base[i]) for i in i_list])
+
+    n_steps = int(round(duration / p0.control_period))
+    ref_of = reference if reference is not None else (lambda t: None)
+    y0 = measure()
+    controller.reset(0.0, y0, ref_of(0.0), **(controller_reset or {}))
+    ref0 = ref_of(0.0)
+    q = 0 if ref0 is None else np.asarray(ref0).size
+    Bpinv = np.linalg.pinv(v.B)
+    recs = [Record(t=np.empty(n_steps), x=np.empty((n_steps, n)), x_dot=np.empty((n_steps, n)),
+                   x_hat=np.full((n_steps, n), np.nan), y=np.empty((n_steps, y0.shape[1])),
+                   u=np.empty((n_steps, m)), sigma=np.full(n_steps, np.nan),
+                   e=np.empty((n_steps, m)), e_hat=np.full(n_steps, np.nan),
+                   ref=np.empty((n_steps, q)), qpos=np.empty((n_steps, p0.model.nq)),
+                   disturbances={k: np.empty(n_steps) for k in d.labels}) for d in dists]
+    per_step = [d.per_step for d in dists]
+    any_forces = any(ps is not None for ps in per_step)
+    for k in range(n_steps):
+        t = float(f["time"][0])
+        x = states()
+        if k == 0:
+            y = y0
+        else:
+            if sidx is not None:
+                bat.forward()  # sensordata after a step is one physics step old
+            y = measure()
+        ref = ref_of(t)
+        u = np.asarray(controller.update(t, y, ref), dtype=float).reshape(B, -1)
+        for i, d in enumerate(dists):
+            d.set_state(x[i:i + 1])
+            d.write_control(sims[i], t, u[i])
+            if per_step[i] is not None:
+                per_step[i](sims[i])
+        bat.forward()  # ground truth x' with this sample's inputs, every run at once
+        xd = f["qvel"] @ v.Sq.T + f["qacc"] @ v.Sv.T
+        tel = getattr(controller, "telemetry", None)
+        for i, rec in enumerate(recs):
+            rec.t[k], rec.x[k], rec.x_dot[k], rec.y[k], rec.u[k] = t, x[i], xd[i], y[i], u[i]
+            rec.qpos[k] = f["qpos"][i]
+            rec.e[k] = Bpinv @ (xd[i] - v.A @ x[i] - v.B @ u[i]) if truth is None else truth(x[i], xd[i], u[i])
+            if q:
+                rec.ref[k] = np.asarray(ref).reshape(-1)
+            if tel is not None:
+                rec.sigma[k], rec.e_hat[k] = tel.sigma[i], tel.e_hat[i]
+                if tel.x_hat.shape[-1] == n:
+                    rec.x_hat[k] = tel.x_hat[i]
+            for label in dists[i].labels:
+                rec.disturbances[label][k] = dists[i].values[label]
+        if any_forces:
+            for j in range(p0.substeps):
+                if j:
+                    for i, ps in enumerate(per_step):
+                        if ps is not None:
+                            ps(sims[i])
+                bat.step()
+        else:
+            bat.step(nstep=p0.substeps)
+        if not np.isfinite(f["qpos"]).all():
+            bad = int(np.argmin(np.isfinite(f["qpos"]).all(axis=1)))
+            raise PlantDiverged(f"batch simulation {bad} diverged at t = {t + p0.control_period:.6g} s",
+                                time=t + p0.control_period, joint=None)
+        if progress is not None and (k % max(n_steps // 100, 1) == 0 or k == n_steps - 1):
+            progress(k + 1, n_steps)
+    return recs

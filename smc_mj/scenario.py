@@ -284,10 +284,25 @@ def _set(data: dict, assignment: str, where: str) -> None:
     node = data
     parts = key.strip().split(".")
     for part in parts[:-1]:
-        node = node.setdefault(part, {})
-        if not isinstance(node, dict):
-            raise ConfigError(f"{where}: --set {key}: {part!r} is not a table")
-    node[parts[-1]] = value
+        if isinstance(node, list):
+            node = _list_item(node, part, key, where)
+        else:
+            node = node.setdefault(part, {})
+        if not isinstance(node, (dict, list)):
+            raise ConfigError(f"{where}: --set {key}: {part!r} is not a table or a list")
+    if isinstance(node, list):
+        _list_item(node, parts[-1], key, where)
+        node[int(parts[-1])] = value
+    else:
+        node[parts[-1]] = value
+
+
+def _list_item(node: list, part: str, key: str, where: str):
+    """``node[int(part)]`` for a dotted path through a list (``perturbations.0.scale``)."""
+    if not part.isdigit() or int(part) >= len(node):
+        raise ConfigError(f"{where}: --set {key}: {part!r} is not an index of a list of "
+                          f"{len(node)} entries")
+    return node[int(part)]
 
 
 def scenario_path(name: str | Path) -> Path:

@@ -124,9 +124,24 @@ def expand(varies: list[Vary], *, samples: int = 1, seed: int = 0) -> list[dict]
     return points
 
 
+def toml_value(v) -> str:
+    """A TOML literal for a plain value (number, bool, string, list, table)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
+    raise ConfigError(f"--vary: cannot write {v!r} as TOML")
+
+
 def overrides_of(point: dict) -> list[str]:
     """``--set`` strings for a point (values written as TOML)."""
-    return [f"{k}={json.dumps(v)}" for k, v in point.items()]
+    return [f"{k}={toml_value(v)}" for k, v in point.items()]
 
 
 def run_id(point: dict) -> str:
@@ -140,10 +155,13 @@ def _single_thread():
 
 def run_sweep(worker, scenario: str, points: list[dict], *, out: Path, workers: int = 0,
               backend: str = "local", scheduler: str | None = None, trajectories: bool = False,
-              base_overrides=(), progress=None) -> Path:
+              base_overrides=(), batch: int = 0, batch_worker=None, progress=None) -> Path:
     """Run ``worker(scenario, overrides, traj_dir) -> row dict`` for every point not yet in
     ``out/results.csv``; append each row as it finishes. ``base_overrides`` apply to every
-    run before the point's own. Returns the CSV path."""
+    run before the point's own. With ``batch > 0`` the runs are grouped in chunks of up to
+    ``batch`` and each chunk goes to ``batch_worker(scenario, [overrides...], [traj_dir...])
+    -> [row...]`` (one process per chunk, the physics of a chunk on a thread pool).
+    Returns the CSV path."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     table = out / "results.csv"
@@ -170,7 +188,17 @@ def run_sweep(worker, scenario: str, points: list[dict], *, out: Path, workers: 
         if progress is not None:
             progress(n_done, n_total, time.perf_counter() - start, n_done - len(done))
 
-    if backend == "local":
+    if batch and backend == "local":
+        chunks = [jobs[i:i + batch] for i in range(0, len(jobs), batch)]
+        workers = workers or os.cpu_count() or 1
+        with ProcessPoolExecutor(max_workers=min(workers, max(len(chunks), 1)),
+                                 initializer=_single_thread) as pool:
+            futs = {pool.submit(batch_worker, scenario, [o for _, o, _, _ in ch],
+                                [t for _, _, t, _ in ch]): ch for ch in chunks}
+            for fut in as_completed(futs):
+                for (_, _, _, p), row in zip(futs[fut], fut.result()):
+                    record(p, row)
+    elif backend == "local":
         workers = workers or os.cpu_count() or 1
         with ProcessPoolExecutor(max_workers=workers, initializer=_single_thread) as pool:
             futs = {pool.submit(worker, s, o, t): p for s, o, t, p in jobs}

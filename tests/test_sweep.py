@@ -77,3 +77,35 @@ def test_dask_backend_on_a_local_cluster(tmp_path):
     a, b = sweep.read_table(out / "results.csv"), sweep.read_table(local / "results.csv")
     assert [r["rms_sigma"] for r in a] == [r["rms_sigma"] for r in b]  # same numbers either way
     assert np.isfinite(float(a[0]["rms_sigma"]))
+
+
+def test_batched_sweep_on_mujoco_batch_matches_the_process_pool(tmp_path):
+    common = ["--vary", "perturbations.0.scale=1.0,1.5,2.0", "--vary", "x0=[0.2,0.0],[0.1,0.0]",
+              "--set", "duration=0.6", "--set", "metrics.window=[0.2,0.6]"]
+    assert main(["sweep", "ch3_pendulum_ude1_dist", "--batch", "6", "--out", str(tmp_path / "b"),
+                 *common]) == 0
+    assert main(["sweep", "ch3_pendulum_ude1_dist", "--workers", "2", "--out", str(tmp_path / "p"),
+                 *common]) == 0
+    a = sweep.read_table(tmp_path / "b" / "results.csv")
+    b = sweep.read_table(tmp_path / "p" / "results.csv")
+    assert [r["run_id"] for r in a] == [r["run_id"] for r in b] and len(a) == 6
+    for ra, rb in zip(a, b):
+        for key in ("rms_sigma", "rms_tracking", "ub_e_tilde", "rms_u"):
+            assert float(ra[key]) == pytest.approx(float(rb[key]), rel=1e-9)
+    # a heavier pole is harder to track: the sweep sees it
+    assert float(a[4]["rms_tracking"]) != float(a[0]["rms_tracking"])
+
+
+def test_batch_refuses_runs_that_differ_in_the_controller(tmp_path):
+    with pytest.raises(ConfigError, match="field 'controller' differs between runs"):
+        from smc_mj.cli import sweep_batch_worker
+        sweep_batch_worker("ch2_ude1_sin_tau1ms", [["controller.k=4.0"], ["controller.k=5.0"]],
+                           [None, None])
+
+
+def test_set_reaches_into_lists():
+    from smc_mj.scenario import load_scenario
+    spec, _ = load_scenario("ch3_pendulum_ude1", overrides=["perturbations.0.scale=2.0"])
+    assert spec.perturbations[0].scale == 2.0
+    with pytest.raises(ConfigError, match="'3' is not an index of a list of 1 entries"):
+        load_scenario("ch3_pendulum_ude1", overrides=["perturbations.3.scale=2.0"])
