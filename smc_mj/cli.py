@@ -385,6 +385,38 @@ def cmd_bench(args) -> int:
     print("sampled ch. 2 loop, 2 s at T = 1 ms, all within 1e-3 of an RK4 reference at every sample:")
     print(bench.table(tools, ["tool", "tolerance", "final_error", "wall_s", "ratio_to_smc_mj"]))
     result["other_tools"] = tools
+    # per-run cost against batch size (mujoco.batch), and process-pool scaling
+    import os
+    import tempfile
+    import time as _time
+
+    from smc_mj import sweep as sweep_mod
+
+    base = [f"duration={args.sweep_duration!r}", "metrics.window=[0.0,1e9]"]
+    per_run = []
+    for size in (1, 4, 16):
+        overrides = [[*base, f"perturbations.0.scale={1.0 + 0.01 * i!r}"] for i in range(size)]
+        t = bench.best_of(lambda o=overrides: sweep_batch_worker("ch3_pendulum_ude1_dist", o,
+                                                                 [None] * len(o)), 1)
+        per_run.append({"batch": size, "s_per_run": t / size})
+    for r in per_run:
+        r["relative_to_batch_1"] = r["s_per_run"] / per_run[0]["s_per_run"]
+    print("per-run cost against batch size (mujoco.batch):")
+    print(bench.table(per_run, ["batch", "s_per_run", "relative_to_batch_1"]))
+    scaling = {}
+    points = [{"perturbations.0.scale": 1.0 + 0.05 * i} for i in range(8)]
+    for w in (1, os.cpu_count() or 1):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = _time.perf_counter()
+            sweep_mod.run_sweep(sweep_worker, "ch3_pendulum_ude1_dist", points, out=Path(tmp),
+                                workers=w, base_overrides=base)
+            scaling[w] = _time.perf_counter() - t0
+    ws = sorted(scaling)
+    ratio_w = scaling[ws[0]] / scaling[ws[-1]]
+    print(f"sweep of {len(points)} runs: {scaling[ws[0]]:.2f} s on 1 worker, {scaling[ws[-1]]:.2f} s on "
+          f"{ws[-1]}: scaling {ratio_w:.2f}x (target 1.8x on 2 cores)")
+    result["batch"] = per_run
+    result["sweep_scaling"] = {"seconds": scaling, "ratio": ratio_w, "target": 1.8}
     missed = [r for r in rows if r["ratio"] < r["target"]]
     for r in missed:
         print(f"target missed: {r['model']} control every {r['control_every']} step(s): ratio "
@@ -451,6 +483,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("bench", help="closed-loop and render throughput as ratios (one run)")
     p.add_argument("--steps", type=int, default=20000, help="physics steps per timing")
+    p.add_argument("--sweep-duration", type=float, default=2.0,
+                   help="simulated seconds of each run in the batch and sweep timings")
     p.add_argument("--out", default="renders/bench.json", help="the JSON file to write")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser("report", help="one HTML page for run directories")

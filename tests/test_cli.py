@@ -219,7 +219,7 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     """The benchmark command runs end to end; its figures are ratios measured in one
     run (no timing is asserted here)."""
     out = tmp_path / "bench.json"
-    assert main(["bench", "--steps", "300", "--out", str(out)]) == 0
+    assert main(["bench", "--steps", "300", "--sweep-duration", "0.2", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     rows = data["closed_loop"]
     assert {r["control_every"] for r in rows} == {1, 10}
@@ -227,4 +227,6 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     tools = {t["tool"]: t for t in data["other_tools"]}
     assert {"solve_ivp", "python-control"} <= set(tools)
     assert all(t["final_error"] <= 1e-3 and t["ratio_to_smc_mj"] > 0 for t in tools.values())
+    assert [b["batch"] for b in data["batch"]] == [1, 4, 16]
+    assert data["sweep_scaling"]["ratio"] > 0
     assert "ratio" in capsys.readouterr().out
