@@ -203,16 +203,10 @@ def cmd_golden(args) -> int:
 
 def sweep_worker(scenario: str, overrides: list[str], traj_dir: str | None) -> dict:
     """One sweep run: ``{"status", "reason", metrics..., checks_passed}`` (picklable, top level)."""
-    from pathlib import Path
-
-    import numpy as np
-
-    from smc_mj import metrics as metrics_mod
     from smc_mj.errors import PlantDiverged
     from smc_mj.runner import run_analytic, run_closed_loop
-    from smc_mj.scenario import bound_for, build, load_scenario, tracking_error
+    from smc_mj.scenario import build, load_scenario
 
-    row = {"status": "ok", "reason": ""}
     try:
         spec, path = load_scenario(scenario, overrides=overrides)
         built = build(spec, where=str(path))
@@ -222,12 +216,24 @@ def sweep_worker(scenario: str, overrides: list[str], traj_dir: str | None) -> d
         return {"status": "diverged", "reason": str(err), "diverged_at": err.time}
     except Exception as err:  # noqa: BLE001 - a failing run is recorded, the sweep goes on
         return {"status": "failed", "reason": " ".join(f"{type(err).__name__}: {err}".split())}
+    return _sweep_row(built, spec, rec, traj_dir)
+
+
+def _sweep_row(built, spec, rec, traj_dir) -> dict:
+    """The results-table row of one finished run (metrics, bound flag, checks), and its
+    trajectory if asked for."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from smc_mj import metrics as metrics_mod
+    from smc_mj.scenario import bound_for, tracking_error
+
     m = metrics_mod.compute(rec, window=spec.metrics.window, tracking=tracking_error(built, rec),
                             bound=bound_for(built))
-    checks = metrics_mod.evaluate_checks(m, spec.metrics.checks)
-    row.update({k: v for k, v in m.items() if k != "within_bound"})
+    row = {"status": "ok", "reason": "", **{k: v for k, v in m.items() if k != "within_bound"}}
     row["within_bound"] = "" if m["within_bound"] is None else m["within_bound"]
-    row["checks_passed"] = all(ok for _, ok, _ in checks)
+    row["checks_passed"] = all(ok for _, ok, _ in metrics_mod.evaluate_checks(m, spec.metrics.checks))
     if traj_dir:
         Path(traj_dir).mkdir(parents=True, exist_ok=True)
         np.savez(Path(traj_dir) / "trajectory.npz", **rec.arrays())
@@ -240,14 +246,9 @@ BATCHABLE = ("perturbations", "x0", "disturbances", "seed", "measurement", "desc
 def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs) -> list[dict]:
     """Runs of one scenario that differ only in plant parameters, initial state,
     disturbances, seed or measurement, advanced together on ``mujoco.batch``."""
-    from pathlib import Path
-
-    import numpy as np
-
-    from smc_mj import metrics as metrics_mod
     from smc_mj.errors import ConfigError, PlantDiverged
     from smc_mj.runner import run_batched
-    from smc_mj.scenario import bound_for, build, load_scenario, tracking_error
+    from smc_mj.scenario import build, load_scenario
 
     specs = [load_scenario(scenario, overrides=o)[0] for o in overrides_list]
     ref = {k: v for k, v in specs[0].model_dump().items() if k not in BATCHABLE}
@@ -270,18 +271,7 @@ def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs
                            controller_reset=kw["controller_reset"], truth=kw["truth"])
     except PlantDiverged as err:
         return [{"status": "diverged", "reason": str(err), "diverged_at": err.time} for _ in specs]
-    rows = []
-    for b, sp, rec, tdir in zip(builts, specs, recs, traj_dirs):
-        m = metrics_mod.compute(rec, window=sp.metrics.window, tracking=tracking_error(b, rec),
-                                bound=bound_for(b))
-        row = {"status": "ok", "reason": "", **{k: v for k, v in m.items() if k != "within_bound"}}
-        row["within_bound"] = "" if m["within_bound"] is None else m["within_bound"]
-        row["checks_passed"] = all(ok for _, ok, _ in metrics_mod.evaluate_checks(m, sp.metrics.checks))
-        if tdir:
-            Path(tdir).mkdir(parents=True, exist_ok=True)
-            np.savez(Path(tdir) / "trajectory.npz", **rec.arrays())
-        rows.append(row)
-    return rows
+    return [_sweep_row(b, sp, rec, tdir) for b, sp, rec, tdir in zip(builts, specs, recs, traj_dirs)]
 
 
 def cmd_sweep(args) -> int:
