@@ -276,6 +276,7 @@ def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs
 
 def cmd_sweep(args) -> int:
     """Grid or Monte-Carlo sweep of one scenario."""
+    import os
     from pathlib import Path
 
     from smc_mj import sweep
@@ -294,8 +295,15 @@ def cmd_sweep(args) -> int:
         if k == n:
             print(file=sys.stderr)
 
+    batch = args.batch
+    if batch is None:  # the default: batch runs of one model, pool anything structural
+        spec0, _ = load_scenario(args.scenario, overrides=list(args.set or []))
+        fields = {v.field.split(".")[0] for v in varies}
+        batchable = fields <= set(BATCHABLE) and spec0.model not in ("ch3_example",)
+        workers = args.workers or os.cpu_count() or 1
+        batch = -(-len(points) // workers) if batchable and args.backend == "local" else 0
     table = sweep.run_sweep(sweep_worker, args.scenario, points, out=out, workers=args.workers,
-                            base_overrides=list(args.set or []), batch=args.batch,
+                            base_overrides=list(args.set or []), batch=batch,
                             batch_worker=sweep_batch_worker,
                             backend=args.backend, scheduler=args.scheduler,
                             trajectories=args.trajectories, progress=progress)
@@ -466,9 +474,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trajectories", action="store_true", help="also keep every run's trajectory")
     p.add_argument("--set", action="append", metavar="FIELD=VALUE",
                    help="override a field in every run of the sweep")
-    p.add_argument("--batch", type=int, default=0, metavar="N",
-                   help="advance up to N runs of the same model together on mujoco.batch (runs may "
-                        "differ only in perturbations, x0, disturbances, seed, measurement)")
+    p.add_argument("--batch", type=int, default=None, metavar="N",
+                   help="runs advanced together on mujoco.batch per process (default: when the "
+                        "varied fields are only perturbations, x0, disturbances, seed or "
+                        "measurement, the runs split evenly over the workers; otherwise, and "
+                        "with 0, one run per process)")
     p.add_argument("--out", required=True, help="the sweep directory")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("bench", help="closed-loop and render throughput as ratios (one run)")

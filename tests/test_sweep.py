@@ -109,3 +109,21 @@ def test_set_reaches_into_lists():
     assert spec.perturbations[0].scale == 2.0
     with pytest.raises(ConfigError, match="'3' is not an index of a list of 1 entries"):
         load_scenario("ch3_pendulum_ude1", overrides=["perturbations.3.scale=2.0"])
+
+
+@pytest.mark.parametrize("vary, batched", [("perturbations.0.scale=1.0,1.5", True),
+                                          ("controller.k=4.0,5.0", False)])
+def test_default_batches_runs_of_one_model_and_pools_the_rest(monkeypatch, tmp_path, vary, batched):
+    seen = {}
+
+    def fake_run_sweep(worker, scenario, points, **kw):
+        seen.update(kw)
+        out = kw["out"]
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "results.csv").write_text("run_id,status\nx,ok\n")
+        return out / "results.csv"
+
+    monkeypatch.setattr(sweep, "run_sweep", fake_run_sweep)
+    assert main(["sweep", "ch3_pendulum_ude1_dist", "--vary", vary, "--workers", "2",
+                 "--out", str(tmp_path)]) == 0
+    assert (seen["batch"] > 0) is batched
