@@ -23,7 +23,10 @@ from smc_mj.disturbances import Corruptor, DisturbanceSet
 
 
 class DisturbedPhysics(dm_mujoco.Physics):
-    """``Physics`` that calls ``per_step(data)`` before every physics step."""
+    """``Physics`` that calls ``per_step(data)`` before every physics step, and recomputes
+    the derived quantities afterwards (after ``mj_step`` MuJoCo's sensordata describes the
+    state at the step's start), so observations are of the current state, as the
+    runner's measurements are."""
 
     per_step = None
 
@@ -33,6 +36,7 @@ class DisturbedPhysics(dm_mujoco.Physics):
                 if self.per_step is not None:
                     self.per_step(self.data.ptr)
                 mujoco.mj_step(self.model.ptr, self.data.ptr)
+            mujoco.mj_forward(self.model.ptr, self.data.ptr)
 
 
 class PlantTask(control.Task):
