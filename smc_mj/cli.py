@@ -268,7 +268,8 @@ def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs
                            sensors=kw["sensors"], reference=kw["reference"],
                            disturbances=[b.run_kwargs["disturbances"] for b in builts],
                            corruptions=kw["corruptions"], seeds=[sp.seed for sp in specs],
-                           controller_reset=kw["controller_reset"], truth=kw["truth"])
+                           controller_reset=kw["controller_reset"], truth=kw["truth"],
+                           nthread=1)  # the process pool is the parallelism: no oversubscription
     except PlantDiverged as err:
         return [{"status": "diverged", "reason": str(err), "diverged_at": err.time} for _ in specs]
     return [_sweep_row(b, sp, rec, tdir) for b, sp, rec, tdir in zip(builts, specs, recs, traj_dirs)]

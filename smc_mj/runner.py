@@ -322,14 +322,18 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
     ref0 = ref_of(0.0)
     q = 0 if ref0 is None else np.asarray(ref0).size
     Bpinv = np.linalg.pinv(v.B)
-    recs = [Record(t=np.empty(n_steps), x=np.empty((n_steps, n)), x_dot=np.empty((n_steps, n)),
-                   x_hat=np.full((n_steps, n), np.nan), y=np.empty((n_steps, y0.shape[1])),
-                   u=np.empty((n_steps, m)), sigma=np.full(n_steps, np.nan),
-                   e=np.empty((n_steps, m)), e_hat=np.full(n_steps, np.nan),
-                   ref=np.empty((n_steps, q)), qpos=np.empty((n_steps, p0.model.nq)),
-                   disturbances={k: np.empty(n_steps) for k in d.labels}) for d in dists]
+    # the whole batch is recorded in (n_steps, B, ...) arrays, one vectorised write per
+    # sample; they are split into one Record per run at the end
+    T_ = np.empty(n_steps)
+    X, XD = np.empty((n_steps, B, n)), np.empty((n_steps, B, n))
+    XH = np.full((n_steps, B, n), np.nan)
+    Y, U, E = np.empty((n_steps, B, y0.shape[1])), np.empty((n_steps, B, m)), np.empty((n_steps, B, m))
+    SIG, EH = np.full((n_steps, B), np.nan), np.full((n_steps, B), np.nan)
+    REF, QP = np.empty((n_steps, q)), np.empty((n_steps, B, p0.model.nq))
+    DIST = [{k: np.empty(n_steps) for k in d.labels} for d in dists]
     per_step = [d.per_step for d in dists]
     any_forces = any(ps is not None for ps in per_step)
+    any_dist = any(d.labels for d in dists)
     for k in range(n_steps):
         t = float(f["time"][0])
         x = states()
@@ -341,26 +345,32 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
             y = measure()
         ref = ref_of(t)
         u = np.asarray(controller.update(t, y, ref), dtype=float).reshape(B, -1)
-        for i, d in enumerate(dists):
-            d.set_state(x[i:i + 1])
-            d.write_control(sims[i], t, u[i])
-            if per_step[i] is not None:
-                per_step[i](sims[i])
+        if any_dist:
+            for i, d in enumerate(dists):
+                d.set_state(x[i:i + 1])
+                d.write_control(sims[i], t, u[i])
+                if per_step[i] is not None:
+                    per_step[i](sims[i])
+        else:
+            f["ctrl"][:] = 0.0
+            f["ctrl"][:, p0.act_ids] = u
         bat.forward()  # ground truth x' with this sample's inputs, every run at once
         xd = f["qvel"] @ v.Sq.T + f["qacc"] @ v.Sv.T
+        T_[k], X[k], XD[k], Y[k], U[k], QP[k] = t, x, xd, y, u, f["qpos"]
+        if truth is None:
+            E[k] = (xd - x @ v.A.T - u @ v.B.T) @ Bpinv.T
+        else:
+            E[k] = [truth(x[i], xd[i], u[i]) for i in range(B)]
+        if q:
+            REF[k] = np.asarray(ref).reshape(-1)
         tel = getattr(controller, "telemetry", None)
-        for i, rec in enumerate(recs):
-            rec.t[k], rec.x[k], rec.x_dot[k], rec.y[k], rec.u[k] = t, x[i], xd[i], y[i], u[i]
-            rec.qpos[k] = f["qpos"][i]
-            rec.e[k] = Bpinv @ (xd[i] - v.A @ x[i] - v.B @ u[i]) if truth is None else truth(x[i], xd[i], u[i])
-            if q:
-                rec.ref[k] = np.asarray(ref).reshape(-1)
-            if tel is not None:
-                rec.sigma[k], rec.e_hat[k] = tel.sigma[i], tel.e_hat[i]
-                if tel.x_hat.shape[-1] == n:
-                    rec.x_hat[k] = tel.x_hat[i]
-            for label in dists[i].labels:
-                rec.disturbances[label][k] = dists[i].values[label]
+        if tel is not None:
+            SIG[k], EH[k] = tel.sigma, tel.e_hat
+            if tel.x_hat.shape[-1] == n:
+                XH[k] = tel.x_hat
+        for i, d in enumerate(dists):
+            for label in d.labels:
+                DIST[i][label][k] = d.values[label]
         if any_forces:
             for j in range(p0.substeps):
                 if j:
@@ -376,4 +386,7 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
                                 time=t + p0.control_period, joint=None)
         if progress is not None and (k % max(n_steps // 100, 1) == 0 or k == n_steps - 1):
             progress(k + 1, n_steps)
-    return recs
+    return [Record(t=T_.copy(), x=X[:, i].copy(), x_dot=XD[:, i].copy(), x_hat=XH[:, i].copy(),
+                   y=Y[:, i].copy(), u=U[:, i].copy(), sigma=SIG[:, i].copy(), e=E[:, i].copy(),
+                   e_hat=EH[:, i].copy(), ref=REF.copy(), qpos=QP[:, i].copy(),
+                   disturbances=DIST[i]) for i in range(B)]
