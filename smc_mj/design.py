@@ -37,13 +37,11 @@ import numpy as np
 import scipy.linalg
 
 from smc_mj.errors import DesignError
-from smc_mj.estimators.eid import lowpass_chain_gains
 from smc_mj.estimators.lowpass import binomial_gains
 from smc_mj.estimators.observers import (
     as_input_matrix,
     augmented_pair,
     error_matrix,
-    stack_gains,
 )
 from smc_mj.sampled import TIME_BASES
 
