@@ -69,14 +69,14 @@ def _progress(label: str):
 
 def cmd_list(args) -> int:
     """The shipped scenarios and models."""
-    from smc_mj.plants.models import PLANTS
+    from smc_mj.plants.models import plant_classes
     from smc_mj.scenario import list_scenarios
 
     print("scenarios:")
     for name, desc in list_scenarios():
         print(f"  {name:<34} {desc}")
     print("models:")
-    for name, cls in PLANTS.items():
+    for name, cls in plant_classes().items():
         print(f"  {name:<34} {(cls.__doc__ or '').strip().splitlines()[0]}")
     return 0
 
@@ -93,7 +93,7 @@ def cmd_run(args) -> int:
     from smc_mj import metrics as metrics_mod
     from smc_mj.errors import PlantDiverged
     from smc_mj.runner import run_analytic, run_closed_loop
-    from smc_mj.scenario import bound_for, build, load_scenario, model_states, tracking_error
+    from smc_mj.scenario import build, load_scenario, model_states, run_metrics
 
     overrides = list(args.set or [])
     if args.seed is not None:
@@ -125,15 +125,15 @@ def cmd_run(args) -> int:
     if xm is not None:
         arrays["x_model"] = xm
     np.savez(out / "trajectory.npz", **arrays)
-    track = tracking_error(built, rec)
-    m = metrics_mod.compute(rec, window=spec.metrics.window, tracking=track, bound=bound_for(built))
+    m = run_metrics(built, rec)
     checks = metrics_mod.evaluate_checks(m, spec.metrics.checks)
     result = {"scenario": path.stem, "description": spec.description, "metrics": m,
               "checks": [{"check": c, "passed": ok, "value": v} for c, ok, v in checks],
               "disturbances": built.labels,
               "thesis": {"table": spec.metrics.thesis_table, "row": spec.metrics.thesis_row,
                          "column": spec.metrics.thesis_column,
-                         "metric": spec.metrics.thesis_metric}}
+                         "metric": spec.metrics.thesis_metric,
+                         "columns": spec.metrics.thesis_columns}}
     from smc_mj.plots import plot_run
 
     plot_run(arrays, out, state_names=built.view.names, model_states=xm, title=spec.description)
@@ -147,7 +147,8 @@ def cmd_run(args) -> int:
         manifest["gl_backend"] = BACKEND
         forces = force_arrows(built.plant, built.run_kwargs["disturbances"])
         try:
-            result["video"] = render_run(built.plant, arrays, out / "video.mp4", forces=forces)
+            result["video"] = render_run(built.plant, arrays, out / "video.mp4", forces=forces,
+                                         **built.plant.render_options(arrays))
             from smc_mj.render import ffmpeg_path
             manifest["ffmpeg"] = ffmpeg_path()
         except RenderUnavailable as err:
@@ -227,10 +228,9 @@ def _sweep_row(built, spec, rec, traj_dir) -> dict:
     import numpy as np
 
     from smc_mj import metrics as metrics_mod
-    from smc_mj.scenario import bound_for, tracking_error
+    from smc_mj.scenario import run_metrics
 
-    m = metrics_mod.compute(rec, window=spec.metrics.window, tracking=tracking_error(built, rec),
-                            bound=bound_for(built))
+    m = run_metrics(built, rec)
     row = {"status": "ok", "reason": "", **{k: v for k, v in m.items() if k != "within_bound"}}
     row["within_bound"] = "" if m["within_bound"] is None else m["within_bound"]
     row["checks_passed"] = all(ok for _, ok, _ in metrics_mod.evaluate_checks(m, spec.metrics.checks))
@@ -240,6 +240,8 @@ def _sweep_row(built, spec, rec, traj_dir) -> dict:
     return row
 
 
+# models with their own per-step force laws (or no MuJoCo model) run on the process pool
+UNBATCHABLE_MODELS = ("ch3_example", "abs_rig", "vehicle")
 BATCHABLE = ("perturbations", "x0", "disturbances", "seed", "measurement", "description")
 
 
@@ -300,7 +302,7 @@ def cmd_sweep(args) -> int:
     if batch is None:  # the default: batch runs of one model, pool anything structural
         spec0, _ = load_scenario(args.scenario, overrides=list(args.set or []))
         fields = {v.field.split(".")[0] for v in varies}
-        batchable = fields <= set(BATCHABLE) and spec0.model not in ("ch3_example",)
+        batchable = fields <= set(BATCHABLE) and spec0.model not in UNBATCHABLE_MODELS
         workers = args.workers or os.cpu_count() or 1
         batch = -(-len(points) // workers) if batchable and args.backend == "local" else 0
     table = sweep.run_sweep(sweep_worker, args.scenario, points, out=out, workers=args.workers,

@@ -336,23 +336,26 @@ class DisturbanceSet:
     def write_control(self, data: mujoco.MjData, t: float, u) -> None:
         """``ctrl``: ``u`` on the driven actuators plus the matched disturbances."""
         data.ctrl[:] = 0.0
-        data.ctrl[self.plant.act_ids] = np.asarray(u, dtype=float).reshape(-1)
+        data.ctrl[self.plant.act_ids] = self.plant.ctrl_of(u)
         for aid, sig, label in self.matched:
             v = float(np.asarray(sig(t, self._x)).reshape(-1)[0])
             self.values[label] = v
             data.ctrl[aid] += v
 
-    def apply_forces(self, data: mujoco.MjData) -> None:
-        """Write ``qfrc_applied``/``xfrc_applied`` afresh for the current physics step."""
+    def apply_forces(self, data: mujoco.MjData, *, clear: bool = True) -> None:
+        """Write ``qfrc_applied``/``xfrc_applied`` for the current physics step (afresh, or
+        added to the plant's own forces with ``clear=False``)."""
         t = data.time
         if self.joint:
-            data.qfrc_applied[:] = 0.0
+            if clear:
+                data.qfrc_applied[:] = 0.0
             for dof, sig, label in self.joint:
                 v = float(np.asarray(sig(t, self._x)).reshape(-1)[0])
                 self.values[label] = v
                 data.qfrc_applied[dof] += v
         if self.wrench:
-            data.xfrc_applied[:] = 0.0
+            if clear:
+                data.xfrc_applied[:] = 0.0
             for bid, sig, f, tq, point, label in self.wrench:
                 v = float(np.asarray(sig(t, self._x)).reshape(-1)[0])
                 self.values[label] = v

@@ -13,6 +13,11 @@ Over the metric window (default: the second half of the run):
 * ``chattering`` - total variation of u per second over the window;
 * ``reaching_time`` - first time |sigma| enters and stays below ``band``
   (default 5 % of the peak |sigma|, at least 1e-9);
+* ``rms_x1_error``, ``ub_x1_error`` - of the first state less its set point (the slip
+  error of the ABS tables, the side slip of the steering tables);
+* ``rms_y_tilde`` - of the output estimation error ``y - C x_hat`` (all outputs);
+* plant results (``stopping_time``, ``stopping_distance``, ``peak_lateral_offset``),
+  NaN for plants that have none;
 * ``bound_e_tilde`` and ``within_bound`` - the theoretical ultimate bound on
   ``e - e_hat`` from the design helpers with ``mu`` measured in the run, and
   whether the run stayed inside it (NaN/None when no bound applies).
@@ -27,7 +32,10 @@ import numpy as np
 CHECK_RE = re.compile(r"^\s*([a-z_0-9]+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
 METRIC_NAMES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde",
                 "ub_e_tilde", "rms_x_tilde", "ub_x_tilde", "rms_u", "peak_u", "peak_u_all",
-                "initial_u", "chattering", "reaching_time", "bound_e_tilde", "mu")
+                "initial_u", "chattering", "reaching_time", "bound_e_tilde", "mu",
+                "rms_x1_error", "ub_x1_error", "rms_y_tilde", "stopping_time",
+                "stopping_distance", "peak_lateral_offset")
+PLANT_METRICS = ("stopping_time", "stopping_distance", "peak_lateral_offset")
 
 
 def _rms(v) -> float:
@@ -61,7 +69,8 @@ def reaching_time(t, sigma, band: float | None = None) -> float:
     return float(t[k]) if k < len(t) else float("nan")
 
 
-def compute(record, *, window=None, tracking=None, bound=None) -> dict:
+def compute(record, *, window=None, tracking=None, bound=None, x1_reference: float = 0.0,
+            y_tilde=None, plant_metrics: dict | None = None) -> dict:
     """Metrics of a :class:`~smc_mj.runner.Record`.
 
     Args:
@@ -69,6 +78,9 @@ def compute(record, *, window=None, tracking=None, bound=None) -> dict:
       tracking: tracking error per sample ``(N,)`` (or ``None``).
       bound: ``callable(mu) -> bound on |e - e_hat|`` and the derivative order it needs,
         as ``(order, callable)``, or ``None``.
+      x1_reference: set point of the first state.
+      y_tilde: output estimation error per sample ``(N, p)`` (or ``None``).
+      plant_metrics: the plant's own results (:data:`PLANT_METRICS`).
     """
     t = record.t
     m = window_mask(t, window)
@@ -88,7 +100,12 @@ def compute(record, *, window=None, tracking=None, bound=None) -> dict:
         "chattering": float(np.sum(np.abs(np.diff(u[m])))) / span,
         "reaching_time": reaching_time(t, record.sigma),
         "bound_e_tilde": float("nan"), "mu": float("nan"), "within_bound": None,
+        "rms_x1_error": _rms(record.x[m, 0] - x1_reference),
+        "ub_x1_error": _ub(record.x[m, 0] - x1_reference),
+        "rms_y_tilde": _rms(np.linalg.norm(y_tilde[m], axis=1)) if y_tilde is not None else float("nan"),
     }
+    out.update({k: float("nan") for k in PLANT_METRICS})
+    out.update(plant_metrics or {})
     if bound is not None:
         order, fn = bound
         e = record.e[m, 0]

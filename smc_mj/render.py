@@ -48,6 +48,33 @@ def _overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
     return np.asarray(img)
 
 
+def _gauge(frame: np.ndarray, label: str, value: float, lo: float, hi: float,
+           target: float | None) -> np.ndarray:
+    """A horizontal bar gauge (bottom left) showing ``value`` on ``[lo, hi]``."""
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img)
+    x0, y0, w, h = 10, frame.shape[0] - 40, 240, 16
+    frac = lambda v: float(np.clip((v - lo) / (hi - lo), 0.0, 1.0))  # noqa: E731
+    draw.rectangle([x0 - 2, y0 - 16, x0 + w + 2, y0 + h + 2], fill=(0, 0, 0))
+    draw.rectangle([x0, y0, x0 + int(w * frac(value)), y0 + h], fill=(230, 160, 30))
+    if target is not None:
+        xt = x0 + int(w * frac(target))
+        draw.line([xt, y0 - 3, xt, y0 + h + 3], fill=(80, 220, 80), width=2)
+    draw.text((x0, y0 - 14), f"{label} = {value:.3f}  [{lo:g}, {hi:g}]", fill=(255, 255, 255))
+    return np.asarray(img)
+
+
+def _add_marker(scene, pos, rgba, size: float) -> None:
+    if scene.ngeom >= scene.maxgeom:
+        return
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([size, size, size]),
+                        np.asarray(pos, float), np.eye(3).reshape(-1), np.asarray(rgba, np.float32))
+    scene.ngeom += 1
+
+
 def _add_arrow(scene, start, vec, rgba, scale: float) -> None:
     n = float(np.linalg.norm(vec))
     if n < 1e-12 or scene.ngeom >= scene.maxgeom:
@@ -61,8 +88,13 @@ def _add_arrow(scene, start, vec, rgba, scale: float) -> None:
 
 
 def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fps: int = 30,
-               width: int = 640, height: int = 480, forces=(), arrow_length: float = 0.3) -> dict:
+               width: int = 640, height: int = 480, forces=(), arrow_length: float = 0.3,
+               gauge=None, trail_body: int | None = None, trail_every: float = 0.1) -> dict:
     """Replay ``arrays["qpos"]`` into ``path`` (mp4).
+
+    ``gauge`` is ``(label, series (N,), lo, hi, target)`` drawn as a bar (the ABS slip);
+    ``trail_body`` a body whose path so far is drawn as dots every ``trail_every`` s
+    (the vehicle seen from above).
 
     ``forces`` lists ``(label, body_id, point_body, direction, in_body_frame)`` of injected
     forces (a wrench: world direction; a joint force or torque: the joint axis in the body
@@ -92,11 +124,21 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
     cam = camera if camera is not None else (
         mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) if model.ncam else -1)
     frames = []
+    trail = []
+    if trail_body is not None:  # the body's positions along the run, one per trail_every
+        tdata = mujoco.MjData(model)
+        for k in np.searchsorted(t, np.arange(t[0], t[-1], trail_every)).clip(0, len(t) - 1):
+            tdata.qpos[:] = arrays["qpos"][k]
+            mujoco.mj_kinematics(model, tdata)
+            trail.append((t[k], tdata.xpos[trail_body].copy()))
     try:
         for k in idx:
             data.qpos[:] = arrays["qpos"][k]
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=cam)
+            for tk, pos in trail:
+                if tk <= t[k]:
+                    _add_marker(renderer.scene, pos, (1.0, 0.9, 0.1, 1.0), 0.25)
             for label, bid, point, direction, in_body in forces:
                 series = np.asarray(arrays.get(f"dist_{label}", np.zeros(len(t))))
                 peak = float(np.max(np.abs(series))) or 1.0
@@ -108,7 +150,11 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
             frame = renderer.render()
             lines = [f"t = {t[k]:6.3f} s", f"sigma = {arrays['sigma'][k]: .4g}",
                      f"u = {np.asarray(arrays['u'])[k, 0]: .4g}"]
-            frames.append(_overlay(frame, lines))
+            frame = _overlay(frame, lines)
+            if gauge is not None:
+                label, series, lo, hi, target = gauge
+                frame = _gauge(frame, label, float(series[k]), lo, hi, target)
+            frames.append(frame)
     finally:
         renderer.close()
     path = Path(path)

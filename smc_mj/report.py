@@ -39,10 +39,17 @@ def thesis_value(tables: dict, table: str, row: str, column: str | None):
     cols = t["columns"]
     j = cols.index(column) if column in cols else 1
     for r in t["rows"]:
-        if str(r[0]) == str(row) or (isinstance(r[0], (int, float)) and row is not None
-                                      and _same_number(r[0], row)):
-            return r[j]
+        labels = [r[0]] + ([r[1]] if isinstance(r[1], str) else [])  # "case, uncertainty" tables
+        for lab in labels:
+            if str(lab) == str(row) or (isinstance(lab, (int, float)) and row is not None
+                                        and _same_number(lab, row)):
+                return r[j] * _unit(cols[j]) if isinstance(r[j], (int, float)) else r[j]
     return None
+
+
+def _unit(column: str) -> float:
+    """The thesis prints some columns scaled (``..._e-3`` is in units of 1e-3)."""
+    return 1e-3 if column.endswith("_e-3") else 1.0
 
 
 def _same_number(a, b) -> bool:
@@ -71,9 +78,11 @@ def write_report(dirs: list[Path], out: Path) -> Path:
     for d, r in runs:
         th = r.get("thesis") or {}
         if th.get("table"):
-            ours = r["metrics"].get(th.get("metric") or "rms_sigma")
-            comp.append((th["table"], th.get("row"), th.get("column"), r["scenario"], ours,
-                         thesis_value(tables, th["table"], th.get("row"), th.get("column"))))
+            columns = th.get("columns") or {th.get("column"): th.get("metric") or "rms_sigma"}
+            for col, metric in columns.items():
+                comp.append((th["table"], th.get("row"), col, r["scenario"],
+                             r["metrics"].get(metric),
+                             thesis_value(tables, th["table"], th.get("row"), col)))
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>smc_mj validation report</title>",
              "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
              "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:2px 6px;font-size:13px}"

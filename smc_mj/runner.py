@@ -48,6 +48,12 @@ class Record:
     qpos: np.ndarray
     disturbances: dict = field(default_factory=dict)
 
+    def truncated(self, n: int) -> "Record":
+        """The first ``n`` samples (a run that ended early, e.g. the ABS wheel stopped)."""
+        cut = {k: getattr(self, k)[:n] for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma",
+                                                 "e", "e_hat", "ref", "qpos")}
+        return Record(**cut, disturbances={k: v[:n] for k, v in self.disturbances.items()})
+
     def arrays(self) -> dict[str, np.ndarray]:
         """Flat ``name -> array`` mapping (disturbances as ``dist_<label>``)."""
         out = {k: getattr(self, k) for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e",
@@ -124,13 +130,12 @@ class _MujocoBackend:
         self.plant, self.v, self.d, self.dist = plant, view, plant.data, dist
         self.nq = plant.model.nq
         if sensors:
-            self.sidx = plant.sensor_index(sensors)
-            sizes = [(s, plant.sensor_slice(s).stop - plant.sensor_slice(s).start) for s in sensors]
+            self.read, sizes = plant.measurement(list(sensors))
             self.index_of = _index_of_factory(sizes, "measured")
         else:
-            self.sidx = None
+            self.read = None
             self.index_of = _index_of_factory([(n, 1) for n in view.names], "a state")
-        self.per_step = dist.per_step
+        self.per_step = plant.force_callback(dist.per_step)
 
     def reset(self, x0, view_name):
         self.plant.reset_view(x0, view_name)
@@ -145,10 +150,12 @@ class _MujocoBackend:
     def measure(self):
         """The sensors at the current state. After ``mj_step`` MuJoCo's sensordata is one
         physics step old (computed at the step's start), so sensors are recomputed here."""
-        if self.sidx is None:
+        if self.read is None:
             return self.v.state(self.d).copy()
+        if self.per_step is not None:
+            self.per_step(self.d)  # accelerometers see this instant's applied forces
         mujoco.mj_forward(self.plant.model, self.d)
-        return self.d.sensordata[self.sidx].copy()
+        return self.read(self.d)
 
     def apply(self, t, x, u):
         """Write this sample's input and disturbances; return the true x' (``mj_forward``)."""
@@ -164,6 +171,9 @@ class _MujocoBackend:
 
     def step(self):
         self.plant.step(self.per_step)
+
+    def finished(self):
+        return self.plant.finished()
 
 
 class _AnalyticBackend:
@@ -203,6 +213,9 @@ class _AnalyticBackend:
 
     def step(self):
         self.plant.step(self._u)
+
+    def finished(self):
+        return False
 
 
 def _loop(backend, v, controller, *, duration, control_period, x0, view, reference, corruptions,
@@ -247,6 +260,8 @@ def _loop(backend, v, controller, *, duration, control_period, x0, view, referen
         backend.step()
         if progress is not None and (k % max(n_steps // 100, 1) == 0 or k == n_steps - 1):
             progress(k + 1, n_steps)
+        if backend.finished():
+            return rec.truncated(k + 1)
     return rec
 
 

@@ -75,6 +75,7 @@ class ObserverSpec(Strict):
     B: list[float] | None = None
     tau: PositiveFloat | None = None
     x_hat0: list[float] | None = None
+    d_hat0: list[float] | None = None
 
 
 class ModelSpec(Strict):
@@ -194,14 +195,87 @@ class VariantSpec(Strict):
     brake_friction: NonNegFloat = 0.0
 
 
+class ABSSpec(Strict):
+    """ABS rig cases (:class:`smc_mj.plants.abs_rig.ABSOptions`): the friction model and
+    its coefficient scale, the vehicle-mass change (fraction), the road gradient [deg],
+    the initial speed [rpm] and the car-wheel rim speed [m/s] that ends the run."""
+
+    friction: Literal["inteco", "magic_formula", "burckhardt"] = "inteco"
+    friction_scale: PositiveFloat = 1.0
+    mass_change: float = 0.0
+    grade_deg: float = 0.0
+    initial_rpm: PositiveFloat = 1700.0
+    stop_speed: PositiveFloat = 0.5
+
+    def options(self):
+        from smc_mj.plants.abs_rig import ABSOptions
+        from smc_mj.plants.friction import make_friction
+        return ABSOptions(friction=make_friction(self.friction, scale=self.friction_scale),
+                          mass_change=self.mass_change, grade_deg=self.grade_deg,
+                          initial_rpm=self.initial_rpm, stop_speed=self.stop_speed)
+
+
+class SpeedSpec(Strict):
+    bias: PositiveFloat = 40.0
+    amplitude: NonNegFloat = 0.0
+    frequency: NonNegFloat = 0.05
+
+
+class ManoeuvreSpec(Strict):
+    kind: Literal["slc", "dlc", "none"] = "dlc"
+    amplitude: float = 0.02
+    period: PositiveFloat = 3.0
+    start: NonNegFloat = 1.0
+    hold: NonNegFloat = 1.0
+
+
+class VehicleSpec(Strict):
+    """Active-steering cases (:class:`smc_mj.plants.vehicle.VehicleOptions`)."""
+
+    mu: PositiveFloat = 1.0
+    mass_change: float = 0.0
+    speed: SpeedSpec = SpeedSpec()
+    manoeuvre: ManoeuvreSpec = ManoeuvreSpec()
+    tyre: Literal["linear", "magic_formula"] = "linear"
+    speed_gain: PositiveFloat = 5.0
+    design_speed: PositiveFloat = 40.0
+    design_mu: PositiveFloat = 1.0
+
+    def options(self):
+        from smc_mj.plants.vehicle import Manoeuvre, SpeedProfile, VehicleOptions
+        d = self.model_dump()
+        d["speed"] = SpeedProfile(**d["speed"])
+        d["manoeuvre"] = Manoeuvre(**d["manoeuvre"])
+        return VehicleOptions(**d)
+
+
+PLANT_OPTIONS = {"abs_rig": "abs", "vehicle": "vehicle"}
+
+
 class MetricsSpec(Strict):
+    """``thesis_columns`` maps a thesis table's columns to our metrics, for tables
+    reproduced column by column (the row is ``thesis_row``); ``x1_reference`` is the
+    set point of the first state for ``rms_x1_error``."""
+
     window: Annotated[list[float], Field(min_length=2, max_length=2)] | None = None
     checks: list[str] = []
     thesis_table: str | None = None
     thesis_row: str | None = None
     thesis_column: str | None = None
     thesis_metric: str = "rms_sigma"
+    thesis_columns: dict[str, str] | None = None
     tracking_output: list[float] | None = None
+    x1_reference: float = 0.0
+
+    @field_validator("thesis_columns")
+    @classmethod
+    def _columns(cls, v):
+        from smc_mj.metrics import METRIC_NAMES
+        for col, metric in (v or {}).items():
+            if metric not in METRIC_NAMES:
+                raise ValueError(f"thesis_columns.{col}: unknown metric {metric!r}; valid: "
+                                 f"{', '.join(METRIC_NAMES)}")
+        return v
 
     @field_validator("checks")
     @classmethod
@@ -231,8 +305,11 @@ ANALYTIC_MODELS = ("ch3_example",)
 
 class Scenario(Strict):
     description: str
-    model: Literal["msd", "cartpole", "flexible_joint", "ecp220", "ch3_example"]
+    model: Literal["msd", "cartpole", "flexible_joint", "ecp220", "abs_rig", "vehicle",
+                   "ch3_example"]
     analytic: AnalyticSpec | None = None
+    abs: ABSSpec | None = None
+    vehicle: VehicleSpec | None = None
     view: str | None = None
     x0: list[float]
     duration: PositiveFloat
@@ -367,10 +444,13 @@ class Built:
         self.__dict__.update(kw)
 
 
-def _reference_fn(spec: Scenario, kind: str):
-    if spec.reference is None:
+def _reference_fn(spec: Scenario, kind: str, plant=None):
+    """The controller's reference ``t -> ref``. With no ``reference`` table a plant that
+    defines its own (the vehicle's desired yaw rate (5.77)) supplies it."""
+    plant_ref = getattr(plant, "reference", None)
+    if spec.reference is None and not (kind == "surface" and plant_ref is not None):
         return (lambda t: np.zeros((1, 2))) if kind == "surface" else None
-    sig = spec.reference.build()
+    sig = spec.reference.build() if spec.reference is not None else (lambda t, x=None: plant_ref(t))
     if kind == "model_input":
         return lambda t: np.array([float(sig(t))])
     h = 1e-6
@@ -445,7 +525,14 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
             if spec.model != "ecp220":
                 raise ConfigError(f"{where}: variant: only the ecp220 has variants")
             source = ecp220_variant(**spec.variant.model_dump())
-        plant = make_plant(spec.model, control_period=spec.control_period, source=source)
+        plant_kw = {}
+        for model_name, field in PLANT_OPTIONS.items():
+            opts = getattr(spec, field)
+            if opts is not None and spec.model != model_name:
+                raise ConfigError(f"{where}: {field}: only for model {model_name!r}")
+            if spec.model == model_name:
+                plant_kw["options"] = opts.options() if opts is not None else None
+        plant = make_plant(spec.model, control_period=spec.control_period, source=source, **plant_kw)
         apply_perturbations(plant.model, [Perturbation(**p.model_dump()) for p in spec.perturbations],
                             where=where)
     view = plant.view(spec.view)
@@ -523,6 +610,11 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         ospec = c.observer
         reset_kw["x_hat0"] = (np.zeros(len(view.names)) if ospec.x_hat0 is None
                               else np.asarray(ospec.x_hat0, dtype=float))
+        if ospec.d_hat0 is not None:
+            if len(ospec.d_hat0) != obs_used.order * obs_used.m:
+                raise ConfigError(f"{where}: controller.observer.d_hat0: {len(ospec.d_hat0)} values "
+                                  f"for a chain of order {obs_used.order} with {obs_used.m} input(s)")
+            reset_kw["d_hat0"] = np.asarray(ospec.d_hat0, dtype=float)
     chan = []
     for i, dsp in enumerate(spec.disturbances):
         sig = dsp.signal.build()
@@ -535,7 +627,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
             chan.append(BodyWrench(dsp.target, sig, force=dsp.force, torque=dsp.torque,
                                    point=dsp.point, label=label))
     run_kwargs = dict(duration=spec.duration, x0=np.array(spec.x0, dtype=float),
-                      sensors=sensors or None, reference=_reference_fn(spec, ref_kind),
+                      sensors=sensors or None, reference=_reference_fn(spec, ref_kind, plant),
                       corruptions=[SensorCorruption(tuple(m.sensors), m.noise_std, m.bias,
                                                     m.quantum, m.delay) for m in spec.measurement],
                       seed=spec.seed, controller_reset=reset_kw, truth=truth)
@@ -543,10 +635,10 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         run_kwargs.update(view=view.name, disturbances=chan)
     return Built(plant=plant, view=view, controller=ctl, run_kwargs=run_kwargs, model=model,
                  design=design, spec=spec, analytic=analytic_run,
-                 labels={} if analytic_run else classify_disturbances(plant, view, chan))
+                 labels={} if analytic_run else classify_disturbances(plant, view, chan, x0=spec.x0))
 
 
-def classify_disturbances(plant, view, channels) -> dict[str, str]:
+def classify_disturbances(plant, view, channels, *, x0=None) -> dict[str, str]:
     """Label each disturbance matched or mismatched *relative to the control model*:
     its input direction in the view (the change of ``x'`` that a unit value causes in
     MuJoCo) against range(B). A disturbance with no direct effect on the view's ``x'``
@@ -559,8 +651,12 @@ def classify_disturbances(plant, view, channels) -> dict[str, str]:
     B = view.B
     P = B @ np.linalg.pinv(B)  # projector on range(B)
     for ch in channels:
-        d = mujoco.MjData(plant.model)
-        d.qpos[:], d.qvel[:] = view.lift(np.zeros(len(view.names)))
+        if hasattr(view, "Sq"):
+            d = mujoco.MjData(plant.model)
+            d.qpos[:], d.qvel[:] = view.lift(np.zeros(len(view.names)))
+        else:  # a nonlinear view: the plant's own initial state at x0
+            plant.reset_view(np.zeros(len(view.names)) if x0 is None else x0)
+            d = copy.copy(plant.data)
         unit = type(ch)(**{**ch.__dict__, "signal": _Unit()})
         ds = DisturbanceSet(plant, [unit], rng=np.random.default_rng(0))
         ds.set_state(np.zeros((1, len(view.names))))
@@ -641,3 +737,21 @@ def bound_for(built: Built):
         _, _, E = augmented_pair(obs.A, obs.B, obs.C, obs.order)
         return obs.order, lambda mu: lyapunov_bound(built.design.error_matrix, E, mu)
     return None
+
+
+def run_metrics(built: Built, rec) -> dict:
+    """The metrics of a finished run of ``built`` (:func:`smc_mj.metrics.compute` with the
+    scenario's window, tracking error, bound, set point, output estimation error and
+    the plant's own results)."""
+    from smc_mj import metrics as metrics_mod
+
+    obs = getattr(built.controller, "observer", None)
+    y_tilde = None
+    if obs is not None and rec.y.shape[1] == obs.C.shape[0] and np.isfinite(rec.x_hat).all():
+        y_tilde = rec.y - rec.x_hat @ obs.C.T
+    plant_m = {} if built.analytic else built.plant.run_metrics(rec)
+    return metrics_mod.compute(rec, window=built.spec.metrics.window,
+                               tracking=tracking_error(built, rec), bound=bound_for(built),
+                               x1_reference=built.spec.metrics.x1_reference, y_tilde=y_tilde,
+                               plant_metrics={k: v for k, v in plant_m.items()
+                                              if k in metrics_mod.PLANT_METRICS})

@@ -76,17 +76,18 @@ class SlidingModeController:
                                                 batch=batch)
         self.telemetry: ControlTelemetry | None = None
 
-    def reset(self, t0: float, measurement0, ref0=None, *, x_hat0=None,
+    def reset(self, t0: float, measurement0, ref0=None, *, x_hat0=None, d_hat0=None,
               literal_ude_start: bool = False) -> None:
         """Start at ``t0`` with the first measurement and reference.
 
-        With an observer, ``x_hat0`` is its initial estimate (default zeros) and the
-        surface starts on it; otherwise the surface starts on ``measurement0``.
+        With an observer, ``x_hat0`` is its initial estimate (default zeros), ``d_hat0``
+        the initial disturbance chain ``(k, m)`` (default zeros) and the surface starts on
+        ``x_hat0``; otherwise the surface starts on ``measurement0``.
         ``literal_ude_start`` starts the UDE as the thesis' closed forms do (see
         :meth:`smc_mj.estimators.ude.UDE.reset`).
         """
         if self.observer is not None:
-            self.observer.reset(x_hat0)
+            self.observer.reset(x_hat0, d_hat0)
             x0 = self.observer.x_hat.copy()
         else:
             x0 = np.broadcast_to(np.atleast_2d(measurement0), (self.batch,

@@ -33,6 +33,7 @@ from math import comb, cos, pi, radians, sin  # noqa: F401  (cos/sin used in doc
 import numpy as np
 
 from smc_mj.errors import PlantDiverged
+from smc_mj.plants.friction import Inteco
 
 
 def rk4_step(rhs, t: float, x, u, dt: float, *args):
@@ -238,12 +239,7 @@ class InvertedPendulum:
 
 # --------------------------------------------------------------------------- chapter 4
 
-def inteco_friction(lam, *, scale: float = 1.0):
-    """Inteco road-adhesion curve (4.68)/(4.86), coefficients scaled by ``scale``."""
-    a, p, w1, w2, w3, w4 = 2.5e-4, 2.099, -0.042, 0.29e-9, 0.035, 0.406
-    lam = np.asarray(lam, dtype=float)
-    lp = np.abs(lam) ** p
-    return scale * (w4 * lp / (a + lp) + w3 * lam**3 + w2 * lam**2 + w1 * lam)
+_INTECO = Inteco()
 
 
 @dataclass(frozen=True)
@@ -279,15 +275,24 @@ class ABSRig:
         u = np.asarray(u, dtype=float)
         return np.where(u >= self.u0, self.b1 * u + self.b2, 0.0)
 
+    #: Height of the tangential force's line above the lever's moment reference,
+    #: subtracted from ``L cos(phi)``. 0 is the thesis' (4.64); ``r1`` is the rigid-body
+    #: balance of the lever alone, which carries the contact force through the car
+    #: wheel's axle (arm ``L cos(phi) - r1``) and the bearing torques ``T_b``, ``M_10``,
+    #: ``q_1 z_1``. (4.64) adds the brake reaction *and* takes the tangential force's
+    #: moment at the contact point, counting ``mu F_n r_1`` twice whenever the car wheel
+    #: accelerates; MuJoCo's lever obeys the rigid-body form to 1e-3 N m.
+    tangential_arm_offset: float = 0.0
+
     def normal_force(self, z1, z2, Tb, mu):
         """``F_n`` of (4.64) given the friction coefficient ``mu``."""
         phi = radians(self.phi_deg)
         S = np.sign(self.r2 * z2 - self.r1 * z1)
         s1 = np.sign(z1)
         return (self.Mg + s1 * Tb + s1 * self.M10 + self.q1 * z1) / (
-            self.L * (np.sin(phi) - S * mu * np.cos(phi)))
+            self.L * np.sin(phi) - S * mu * (self.L * np.cos(phi) - self.tangential_arm_offset))
 
-    def rhs(self, t, x, u, friction=inteco_friction):
+    def rhs(self, t, x, u, friction=_INTECO):
         z1, z2, Tb = x[..., 0], x[..., 1], x[..., 2]
         mu = friction(self.slip(z1, z2))
         S = np.sign(self.r2 * z2 - self.r1 * z1)
@@ -298,7 +303,7 @@ class ABSRig:
         dTb = self.c31 * (self.brake_target(u) - Tb)
         return np.stack([dz1, dz2, dTb], axis=-1)
 
-    def slip_rate(self, x, u, friction=inteco_friction):
+    def slip_rate(self, x, u, friction=_INTECO):
         """``lambda'`` (4.70) by the chain rule on (4.69) and the wheel dynamics."""
         z1, z2 = x[..., 0], x[..., 1]
         dz = self.rhs(0.0, x, u, friction)

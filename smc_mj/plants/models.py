@@ -168,11 +168,17 @@ class ECP220(ModelPlant):
                                          "load": (0, 1, 1.0 / g)})}
 
 
-PLANTS = {cls.MODEL: cls for cls in (MSD, CartPole, FlexibleJoint, ECP220)}
+def plant_classes() -> dict:
+    """Every shipped plant class by model name."""
+    from smc_mj.plants.abs_rig import ABSRigPlant
+    from smc_mj.plants.vehicle import VehiclePlant
+    return {cls.MODEL: cls for cls in (MSD, CartPole, FlexibleJoint, ECP220, ABSRigPlant,
+                                       VehiclePlant)}
 
 
 def make_plant(name: str, *, control_period: float, **kwargs) -> ModelPlant:
     """A shipped plant by model name."""
-    if name not in PLANTS:
-        raise ConfigError(f"model: unknown {name!r}; valid: {', '.join(PLANTS)}")
-    return PLANTS[name](control_period=control_period, **kwargs)
+    plants = plant_classes()
+    if name not in plants:
+        raise ConfigError(f"model: unknown {name!r}; valid: {', '.join(plants)}")
+    return plants[name](control_period=control_period, **kwargs)

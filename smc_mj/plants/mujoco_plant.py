@@ -31,9 +31,12 @@ _OBJ = {
     "site": mujoco.mjtObj.mjOBJ_SITE,
     "equality": mujoco.mjtObj.mjOBJ_EQUALITY,
     "tendon": mujoco.mjtObj.mjOBJ_TENDON,
+    "geom": mujoco.mjtObj.mjOBJ_GEOM,
+    "numeric": mujoco.mjtObj.mjOBJ_NUMERIC,
 }
 _COUNT = {"joint": "njnt", "actuator": "nu", "sensor": "nsensor", "body": "nbody",
-          "site": "nsite", "equality": "neq", "tendon": "ntendon"}
+          "site": "nsite", "equality": "neq", "tendon": "ntendon",
+          "geom": "ngeom", "numeric": "nnumeric"}
 _WATCHED = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
             mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL,
             mujoco.mjtWarning.mjWARN_INERTIA)
@@ -148,6 +151,14 @@ class MujocoPlant:
     def site_id(self, name: str) -> int:
         return resolve(self.model, "site", name, where=self.where)
 
+    def geom_id(self, name: str) -> int:
+        return resolve(self.model, "geom", name, where=self.where)
+
+    def numeric(self, name: str) -> float:
+        """A ``<custom><numeric>`` value of the MJCF (a physical constant kept there)."""
+        i = resolve(self.model, "numeric", name, where=self.where)
+        return float(self.model.numeric_data[self.model.numeric_adr[i]])
+
     def dof_of(self, joint: str) -> int:
         """The first dof address of a named joint."""
         return int(self.model.jnt_dofadr[self.joint_id(joint)])
@@ -178,7 +189,54 @@ class MujocoPlant:
 
     def set_control(self, u) -> None:
         """Write ``u`` (one value per driven actuator) into ``ctrl``."""
-        self.data.ctrl[self.act_ids] = u
+        self.data.ctrl[self.act_ids] = self.ctrl_of(u)
+
+    # ------------------------------------------------------------------ plant hooks
+    # Plants with their own force laws (tyre and wheel forces), input maps (a dead
+    # zone), derived measurements or an end condition override these.
+
+    internal_forces: Callable[[mujoco.MjData], None] | None = None
+    """``f(data)`` adding the plant's own applied forces before every physics step."""
+
+    def ctrl_of(self, u) -> np.ndarray:
+        """The ``ctrl`` values of the driven actuators for the command ``u``."""
+        return np.asarray(u, dtype=float).reshape(-1)
+
+    def force_callback(self, extra=None):
+        """The per-physics-step writer of applied forces, or ``None`` if there are none.
+
+        It clears ``qfrc_applied``/``xfrc_applied``, adds :attr:`internal_forces`, then
+        ``extra(data, clear=False)`` (the disturbance channels).
+        """
+        own = self.internal_forces
+        if own is None:
+            return extra
+
+        def write(data):
+            data.qfrc_applied[:] = 0.0
+            data.xfrc_applied[:] = 0.0
+            own(data)
+            if extra is not None:
+                extra(data, clear=False)
+        return write
+
+    def measurement(self, names) -> tuple[Callable[[mujoco.MjData], np.ndarray], list]:
+        """``(read(data) -> y, [(name, size), ...])`` for the named sensors."""
+        idx = self.sensor_index(names)
+        sizes = [(s, self.sensor_slice(s).stop - self.sensor_slice(s).start) for s in names]
+        return (lambda data: data.sensordata[idx].copy()), sizes
+
+    def finished(self) -> bool:
+        """True when the run should end early (e.g. the ABS wheel has stopped)."""
+        return False
+
+    def run_metrics(self, record) -> dict:
+        """Plant-specific results of a finished run (e.g. stopping distance)."""
+        return {}
+
+    def render_options(self, arrays: dict) -> dict:
+        """Extra keyword arguments of :func:`smc_mj.render.render_run` for this plant."""
+        return {}
 
     def forward(self) -> None:
         """``mj_forward``: accelerations and sensors for the current state and inputs."""

@@ -1,0 +1,257 @@
+"""The Inteco ABS rig on ``models/abs_rig.xml`` (section 4.7).
+
+What MuJoCo does: the three hinges (road wheel, balance lever, car wheel), their
+viscous and dry bearing friction, the brake actuator's first-order dynamics
+(4.73) and the normal force F_n between the wheels (frictionless contact, the
+lever pressed down by its weight M_g, the brake reaction and the tangential
+force: (4.64) is not coded, it comes out of the physics).
+
+What this module adds before every physics step: the tangential force
+``mu(lambda) F_n`` at the contact point, +x on the car wheel and -x on the road
+wheel (4.62)-(4.63), with F_n the contact's normal force from the last
+``mj_forward``/``mj_step`` (one physics step, 0.1 ms, old - the tangential force
+needs F_n and F_n depends on it, (4.64)), and the road-gradient torque. The
+command map ``u -> b(u)`` (4.74) is :meth:`ABSRigPlant.ctrl_of`.
+
+Vehicle mass and road gradient (the thesis' cases 2 and 3), mapped onto the rig:
+
+* the road wheel's inertia J_2 stands for the vehicle's mass (m_eq = J_2 / r_2^2
+  on the rim) and the lever's weight for the wheel load: a mass change
+  ``dm`` scales J_2 and the lever mass (hence M_g and F_n) by ``1 + dm``;
+* a gradient ``theta`` (uphill positive) scales the wheel load by ``cos theta``
+  and adds the slope force ``m_eq g sin theta`` on the rim as a torque
+  ``-J_2 g sin(theta) / r_2`` on the road wheel.
+
+Why the car wheel collides as a sphere. With two cylinders MuJoCo's general convex
+collider returns a normal tilted by about +-3e-3 rad, alternating from one step to
+the next; the normal force stays steady (58.2 N, 0.04 N swing) until the tangential
+force is fed back from it, when the swing grows to 43-83 N every step (the 59/78 N
+of the issue). The sphere-cylinder pair is collided analytically (normal along the
+line of centres) and the same loop is steady to 1e-3 N step to step. The test
+``test_abs_normal_force_is_steady`` keeps it so.
+
+The control state (4.77)-(4.78) is ``x = [lambda, T_b]``: the slip (4.69) of the
+wheel speeds (the car wheel's absolute rate, bearing plus lever) and the brake
+actuator's activation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from smc_mj.errors import ConfigError
+from smc_mj.plants import analytic
+from smc_mj.plants.friction import Inteco
+from smc_mj.plants.models import ModelPlant
+
+G = 9.81
+
+
+@dataclass(frozen=True)
+class ABSOptions:
+    """Case settings of the rig.
+
+    ``friction``: a :mod:`~smc_mj.plants.friction` model; ``mass_change`` (fraction,
+    e.g. 0.2 for +20 %); ``grade_deg`` [deg, uphill positive]; ``initial_rpm`` of both
+    wheels' rims (the car wheel starts at the slip ``x0[0]``); ``stop_speed`` [m/s]: the
+    run ends when the car wheel's rim speed falls below it (slip is undefined at rest).
+    """
+
+    friction: object = Inteco()
+    mass_change: float = 0.0
+    grade_deg: float = 0.0
+    initial_rpm: float = 1700.0
+    stop_speed: float = 0.5
+
+    def __post_init__(self):
+        if not -0.9 < self.mass_change < 5.0:
+            raise ConfigError(f"abs.mass_change: {self.mass_change!r} must lie in (-0.9, 5)")
+        if not -80.0 < self.grade_deg < 80.0:
+            raise ConfigError(f"abs.grade_deg: {self.grade_deg!r} must lie in (-80, 80)")
+        if not self.initial_rpm > 0 or not self.stop_speed > 0:
+            raise ConfigError("abs: initial_rpm and stop_speed must be > 0")
+
+
+class SlipView:
+    """``x = [lambda, T_b]`` of (4.77)-(4.78) with the nominal ``(A, B)`` of (4.81)."""
+
+    name = "slip"
+    names = ("slip", "brake_torque")
+    inputs = ("brake",)
+
+    def __init__(self, plant: "ABSRigPlant"):
+        self.p = plant
+        A, b, _ = plant.analytic.control_model()
+        self.A, self.B = A, b.reshape(2, 1)
+
+    def state(self, data) -> np.ndarray:
+        z1, z2 = self.p.speeds(data)
+        return np.array([1.0 - self.p.r1 * z1 / (self.p.r2 * z2), data.act[self.p.act_adr]])
+
+    def rate(self, data) -> np.ndarray:
+        p = self.p
+        z1, z2 = p.speeds(data)
+        a1 = data.qacc[p.dof_wheel] - data.qacc[p.dof_lever]
+        a2 = data.qacc[p.dof_road]
+        lam_dot = -p.r1 / p.r2 * (a1 / z2 - z1 * a2 / z2**2)
+        return np.array([lam_dot, data.act_dot[p.act_adr]])
+
+    def lift(self, x):
+        raise ConfigError("slip view: the rig's state is set by reset_view (wheel speeds, lever "
+                          "at rest on the road wheel, brake torque)")
+
+
+class ABSRigPlant(ModelPlant):
+    """The two-wheel ABS rig; the only view is ``"slip"`` (:class:`SlipView`)."""
+
+    MODEL = "abs_rig"
+    analytic = analytic.ABSRig()
+
+    def __init__(self, *, control_period: float, source=None, options: ABSOptions | None = None):
+        self.options = options or ABSOptions()
+        super().__init__(control_period=control_period, source=source, actuators=("brake",))
+        m = self.model
+        o = self.options
+        self.dof_road, self.dof_lever, self.dof_wheel = (self.dof_of(j) for j in ("road", "lever", "wheel"))
+        self.qpos_road = int(m.jnt_qposadr[self.joint_id("road")])
+        self.qpos_lever = int(m.jnt_qposadr[self.joint_id("lever")])
+        self.b_road, self.b_wheel = self.body_id("road_wheel"), self.body_id("car_wheel")
+        self.b_lever = self.body_id("lever_arm")
+        self.g_road = self.geom_id("road_contact")
+        self.g_wheel = self.geom_id("wheel_contact")
+        self.r2 = float(m.geom_size[self.geom_id("road_geom"), 0])
+        self.r1 = float(m.geom_size[self.geom_id("wheel_geom"), 0])
+        self.act_adr = int(m.actuator_actadr[self.act_ids[0]])
+        self.b1, self.b2, self.u0 = (self.numeric(n) for n in ("brake_b1", "brake_b2", "brake_u0"))
+        # case edits: vehicle mass (road-wheel inertia, wheel load) and gradient
+        theta = np.radians(o.grade_deg)
+        m.body_inertia[self.b_road] *= 1.0 + o.mass_change
+        m.body_mass[self.b_lever] *= (1.0 + o.mass_change) * np.cos(theta)
+        self.grade_torque = float(m.body_inertia[self.b_road, 1]) * G * np.sin(theta) / self.r2
+        self.friction = o.friction
+        self.views = {"slip": SlipView(self)}
+        self._f = np.zeros(6)
+        self._zero3 = np.zeros(3)
+        self.normal_force = 0.0
+
+    def _build_views(self):
+        return {}  # built after the names are resolved (see __init__)
+
+    # ------------------------------------------------------------------ physics
+    def speeds(self, data) -> tuple[float, float]:
+        """``(z_1, z_2)`` [rad/s]: car wheel (absolute) and road wheel."""
+        return (float(data.qvel[self.dof_wheel] - data.qvel[self.dof_lever]),
+                float(data.qvel[self.dof_road]))
+
+    def contact_normal_force(self, data) -> float:
+        """Sum of the normal forces [N] of the wheel-wheel contacts in ``data``."""
+        total = 0.0
+        for i in range(data.ncon):
+            c = data.contact[i]
+            if {int(c.geom1), int(c.geom2)} == {self.g_road, self.g_wheel}:
+                mujoco.mj_contactForce(self.model, data, i, self._f)
+                total += self._f[0]
+        return total
+
+    def _forces(self, data) -> None:
+        z1, z2 = self.speeds(data)
+        fn = self.contact_normal_force(data)
+        self.normal_force = fn
+        lam = 1.0 - self.r1 * z1 / (self.r2 * z2) if z2 > 1e-9 else 0.0
+        ft = float(self.friction(lam)) * fn
+        point = data.xpos[self.b_road] + np.array([0.0, 0.0, self.r2])
+        force = np.array([ft, 0.0, 0.0])
+        mujoco.mj_applyFT(self.model, data, force, self._zero3, point, self.b_wheel, data.qfrc_applied)
+        mujoco.mj_applyFT(self.model, data, -force, self._zero3, point, self.b_road, data.qfrc_applied)
+        data.qfrc_applied[self.dof_road] -= self.grade_torque
+
+    @property
+    def internal_forces(self):
+        return self._forces
+
+    def ctrl_of(self, u) -> np.ndarray:
+        """``b(u)`` of (4.74): ``b1 u + b2`` above the dead zone ``u0``, else 0."""
+        u = np.asarray(u, dtype=float).reshape(-1)
+        return np.where(u >= self.u0, self.b1 * u + self.b2, 0.0)
+
+    # ------------------------------------------------------------------ state
+    def reset_view(self, x0, view: str | None = None) -> None:
+        """Wheels at ``options.initial_rpm`` (road) and slip ``x0[0]``, brake torque
+        ``x0[1]``, the lever at rest on the road wheel (its static contact penetration)."""
+        self.view(view)
+        lam0, tb0 = (float(v) for v in np.asarray(x0, dtype=float).reshape(-1))
+        z2 = self.options.initial_rpm * 2.0 * np.pi / 60.0
+        z1 = (1.0 - lam0) * self.r2 * z2 / self.r1
+        qvel = np.zeros(self.model.nv)
+        qvel[self.dof_road], qvel[self.dof_wheel] = z2, z1
+        self.reset(None, qvel)
+        self.data.act[self.act_adr] = tb0
+        self._settle_lever()
+
+    def _settle_lever(self) -> None:
+        """Lever angle with zero lever acceleration (secant iterations on ``qacc``)."""
+        d, m = self.data, self.model
+        q = [d.qpos[self.qpos_lever], d.qpos[self.qpos_lever] - 1e-4]
+        acc = []
+        for q_try in q:
+            d.qpos[self.qpos_lever] = q_try
+            self._forward_with_forces()
+            acc.append(d.qacc[self.dof_lever])
+        for _ in range(30):
+            if abs(acc[-1]) < 1e-6 or acc[-1] == acc[-2]:
+                break
+            q_new = q[-1] - acc[-1] * (q[-1] - q[-2]) / (acc[-1] - acc[-2])
+            d.qpos[self.qpos_lever] = q_new
+            self._forward_with_forces()
+            q.append(q_new)
+            acc.append(d.qacc[self.dof_lever])
+        self._warn0[:] = d.warning.number[self._watch_idx]
+
+    def _forward_with_forces(self) -> None:
+        for _ in range(2):  # F_n, then the tangential force from it
+            self.force_callback()(self.data)
+            mujoco.mj_forward(self.model, self.data)
+
+    # ------------------------------------------------------------------ runs
+    def measurement(self, names):
+        """``"slip"`` (4.69) from the wheel-speed sensors, or any MJCF sensor."""
+        names = list(names)
+        if "slip" not in names:
+            return super().measurement(names)
+        others = [n for n in names if n != "slip"]
+        read_other, sizes_other = super().measurement(others) if others else (None, [])
+        i1, i2, il = (self.sensor_index([n])[0] for n in ("car_speed", "road_speed", "lever_rate"))
+        r12 = self.r1 / self.r2
+
+        def read(data):
+            s = data.sensordata
+            lam = 1.0 - r12 * (s[i1] - s[il]) / s[i2]
+            vals = {"slip": np.array([lam])}
+            if read_other is not None:
+                flat = read_other(data)
+                pos = 0
+                for n, size in sizes_other:
+                    vals[n] = flat[pos:pos + size]
+                    pos += size
+            return np.concatenate([vals[n] for n in names])
+        sizes = dict(sizes_other, slip=1)
+        return read, [(n, sizes[n]) for n in names]
+
+    def finished(self) -> bool:
+        z1, _ = self.speeds(self.data)
+        return self.r1 * z1 < self.options.stop_speed
+
+    def run_metrics(self, record) -> dict:
+        """Stopping time [s] and distance [m] (road-wheel rim travel) of the run."""
+        t_end = float(record.t[-1] + self.control_period)
+        q = record.qpos[:, self.qpos_road]
+        dist = self.r2 * float(self.data.qpos[self.qpos_road] - q[0])
+        return {"stopping_time": t_end, "stopping_distance": dist,
+                "stopped": bool(self.finished())}
+
+    def render_options(self, arrays: dict) -> dict:
+        """The front camera and a slip gauge (target lambda_d = 0.2)."""
+        return {"camera": "front", "gauge": ("slip", np.asarray(arrays["x"])[:, 0], 0.0, 1.0, 0.2)}

@@ -1,0 +1,272 @@
+"""The single-track vehicle on ``models/vehicle.xml`` (section 5.7).
+
+MuJoCo integrates the planar rigid body (x, y, yaw). Before every physics step this
+module computes and applies at the axles, in the body frame:
+
+* the lateral tyre forces from the slip angles ``alpha_f = delta - atan((v_y + l_f r)/v_x)``,
+  ``alpha_r = -atan((v_y - l_r r)/v_x)`` (the exact form of (5.62)-(5.63), with the sign
+  that gives the thesis' own (5.76)), ``F_ss = mu C alpha`` (linear) or the saturating
+  ``mu F_z sin(c atan(B alpha))`` with ``B c F_z = C`` (same cornering stiffness, peak
+  ``mu F_z``), lagged by the relaxation length: ``F' = (v_x / a)(F_ss - F)`` (exact over a
+  physics step). The front force acts along the steered wheel's lateral axis
+  (``F cos(delta)`` lateral as in (5.59)-(5.60), ``-F sin(delta)`` longitudinal);
+* the speed loop's longitudinal force, ``m (v_ref' + k_v (v_ref - v_x) - v_y r) + F_f sin(delta)``
+  at the centre of gravity, so ``v_x`` follows the speed profile (constant, or a sinusoid
+  as in case 3).
+
+The front-wheel angle is ``delta = driver(t) + u`` (the controller's ``u``; actuator
+"steer"). The control state is ``x = [beta, r]`` (side slip ``atan(v_y/v_x)`` and yaw
+rate); the nominal model is (5.76) at the design speed and adhesion.
+
+Driver manoeuvres (front-wheel angle profiles, after ISO 3888, whose tracks are cone
+lanes rather than steering inputs; these are the open-loop steering inputs of a lane
+change at highway speed):
+
+* ``slc`` single lane change: one full sine period of amplitude ``A`` and length ``T``
+  starting at ``t0`` (A = 0.02 rad, T = 3 s, t0 = 1 s: at 40 m/s the car, under the
+  reference yaw rate (5.77), moves one 3.5 m lane over and returns to its heading);
+* ``dlc`` double lane change: the same sine, a hold of ``hold`` s, then the opposite sine
+  (out and back, as ISO 3888-1's obstacle avoidance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from smc_mj.errors import ConfigError
+from smc_mj.plants import analytic
+from smc_mj.plants.models import ModelPlant
+
+
+@dataclass(frozen=True)
+class Manoeuvre:
+    """Driver front-wheel angle [rad] over time [s] (see module docstring)."""
+
+    kind: str = "dlc"
+    amplitude: float = 0.02
+    period: float = 3.0
+    start: float = 1.0
+    hold: float = 1.0
+
+    def __post_init__(self):
+        if self.kind not in ("slc", "dlc", "none"):
+            raise ConfigError(f"vehicle.manoeuvre: unknown {self.kind!r}; valid: slc, dlc, none")
+
+    def _sine(self, t, t0):
+        s = (t - t0) / self.period
+        return np.where((s >= 0) & (s <= 1), self.amplitude * np.sin(2 * np.pi * s), 0.0)
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        if self.kind == "none":
+            return np.zeros_like(t)
+        out = self._sine(t, self.start)
+        if self.kind == "dlc":
+            out = out - self._sine(t, self.start + self.period + self.hold)
+        return out
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """``v_x(t) = bias + amplitude sin(2 pi frequency t)`` [m/s] (constant: amplitude 0)."""
+
+    bias: float = 40.0
+    amplitude: float = 0.0
+    frequency: float = 0.05
+
+    def __call__(self, t):
+        return self.bias + self.amplitude * np.sin(2 * np.pi * self.frequency * t)
+
+    def rate(self, t):
+        w = 2 * np.pi * self.frequency
+        return self.amplitude * w * np.cos(w * t)
+
+
+@dataclass(frozen=True)
+class VehicleOptions:
+    """Case settings: adhesion ``mu``; ``mass_change`` scales m and J (fraction); the
+    speed profile; the manoeuvre; ``tyre`` ``"linear"`` or ``"magic_formula"``; the
+    speed loop gain ``speed_gain`` [1/s]; the design point of the nominal model."""
+
+    mu: float = 1.0
+    mass_change: float = 0.0
+    speed: SpeedProfile = SpeedProfile()
+    manoeuvre: Manoeuvre = Manoeuvre()
+    tyre: str = "linear"
+    speed_gain: float = 5.0
+    design_speed: float = 40.0
+    design_mu: float = 1.0
+
+    def __post_init__(self):
+        if self.tyre not in ("linear", "magic_formula"):
+            raise ConfigError(f"vehicle.tyre: unknown {self.tyre!r}; valid: linear, magic_formula")
+        if not self.mu > 0 or not -0.9 < self.mass_change < 5:
+            raise ConfigError("vehicle: mu must be > 0 and mass_change in (-0.9, 5)")
+
+
+class LateralView:
+    """``x = [beta, r]`` with the nominal ``(A, B)`` of (5.76) at the design point."""
+
+    name = "lateral"
+    names = ("beta", "yaw_rate")
+    inputs = ("steer",)
+
+    def __init__(self, plant: "VehiclePlant"):
+        self.p = plant
+        A, B, C, D = plant.nominal.matrices(plant.options.design_speed, plant.options.design_mu)
+        self.A, self.B, self.C, self.D = A, B.reshape(2, 1), C, D
+
+    def body_velocity(self, data):
+        p = self.p
+        c, s = np.cos(data.qpos[p.q_yaw]), np.sin(data.qpos[p.q_yaw])
+        xd, yd = data.qvel[p.d_x], data.qvel[p.d_y]
+        return c * xd + s * yd, -s * xd + c * yd, float(data.qvel[p.d_yaw])
+
+    def state(self, data) -> np.ndarray:
+        vx, vy, r = self.body_velocity(data)
+        return np.array([np.arctan2(vy, vx), r])
+
+    def rate(self, data) -> np.ndarray:
+        p = self.p
+        vx, vy, r = self.body_velocity(data)
+        c, s = np.cos(data.qpos[p.q_yaw]), np.sin(data.qpos[p.q_yaw])
+        ax, ay = data.qacc[p.d_x], data.qacc[p.d_y]
+        vxd = c * ax + s * ay + r * vy
+        vyd = -s * ax + c * ay - r * vx
+        return np.array([(vx * vyd - vy * vxd) / (vx * vx + vy * vy), float(data.qacc[p.d_yaw])])
+
+    def lift(self, x):
+        raise ConfigError("lateral view: the vehicle's state is set by reset_view")
+
+
+class VehiclePlant(ModelPlant):
+    """Single-track vehicle; the only view is ``"lateral"`` (:class:`LateralView`)."""
+
+    MODEL = "vehicle"
+
+    def __init__(self, *, control_period: float, source=None, options: VehicleOptions | None = None):
+        self.options = o = options or VehicleOptions()
+        super().__init__(control_period=control_period, source=source, actuators=("steer",))
+        m = self.model
+        self.q_yaw = int(m.jnt_qposadr[self.joint_id("yaw")])
+        self.d_x, self.d_y, self.d_yaw = (self.dof_of(j) for j in ("x", "y", "yaw"))
+        self.body = self.body_id("chassis")
+        self.l_f = float(m.site_pos[self.site_id("front_axle"), 0])
+        self.l_r = -float(m.site_pos[self.site_id("rear_axle"), 0])
+        self.C_f, self.C_r = self.numeric("C_f"), self.numeric("C_r")
+        self.a_f, self.a_r = self.numeric("relaxation_f"), self.numeric("relaxation_r")
+        self.shape = self.numeric("tyre_shape")
+        # nominal (design) model from the MJCF's own numbers, before the case edits
+        self.nominal = analytic.Bicycle(m=float(m.body_mass[self.body]),
+                                        J=float(m.body_inertia[self.body, 2]), l_f=self.l_f,
+                                        l_r=self.l_r, C_f=self.C_f, C_r=self.C_r,
+                                        a_f=self.a_f, a_r=self.a_r)
+        m.body_mass[self.body] *= 1.0 + o.mass_change
+        m.body_inertia[self.body] *= 1.0 + o.mass_change
+        self.mass = float(m.body_mass[self.body])
+        l = self.l_f + self.l_r
+        g = -float(m.opt.gravity[2])
+        self.F_z = (self.mass * g * self.l_r / l, self.mass * g * self.l_f / l)
+        self.steer_id = int(self.act_ids[0])
+        self.views = {"lateral": LateralView(self)}
+        self.tyre_forces = np.zeros(2)
+        self._t_tyre = 0.0
+        self._u = 0.0
+
+    def _build_views(self):
+        return {}  # built after the names are resolved (see __init__)
+
+    # ------------------------------------------------------------------ inputs
+    def ctrl_of(self, u) -> np.ndarray:
+        """``delta = driver(t) + u`` [rad] for the steering actuator."""
+        u = np.asarray(u, dtype=float).reshape(-1)
+        return u + self.options.manoeuvre(self.data.time)
+
+    def steady_force(self, alpha, axle: int) -> float:
+        C = (self.C_f, self.C_r)[axle]
+        if self.options.tyre == "linear":
+            return self.options.mu * C * alpha
+        Fz = self.F_z[axle]
+        B = C / (self.shape * Fz)
+        return self.options.mu * Fz * np.sin(self.shape * np.arctan(B * alpha))
+
+    def _forces(self, data) -> None:
+        o = self.options
+        vx, vy, r = self.views["lateral"].body_velocity(data)
+        delta = float(data.ctrl[self.steer_id])
+        vxa = max(abs(vx), 0.5)
+        alpha_f = delta - np.arctan2(vy + self.l_f * r, vxa)
+        alpha_r = -np.arctan2(vy - self.l_r * r, vxa)
+        h = data.time - self._t_tyre
+        if h > 0:  # the tyre lag advances once per physics step (idempotent within one)
+            for i, (alpha, a) in enumerate(((alpha_f, self.a_f), (alpha_r, self.a_r))):
+                k = 1.0 - np.exp(-h * vxa / a)
+                self.tyre_forces[i] += k * (self.steady_force(alpha, i) - self.tyre_forces[i])
+            self._t_tyre = data.time
+        Ff, Fr = self.tyre_forces
+        t = data.time
+        v_ref = o.speed(t)
+        fx = self.mass * (o.speed.rate(t) + o.speed_gain * (v_ref - vx) - vy * r) + Ff * np.sin(delta)
+        fbx = fx - Ff * np.sin(delta)
+        fby = Ff * np.cos(delta) + Fr
+        c, s = np.cos(data.qpos[self.q_yaw]), np.sin(data.qpos[self.q_yaw])
+        data.xfrc_applied[self.body, 0] += c * fbx - s * fby
+        data.xfrc_applied[self.body, 1] += s * fbx + c * fby
+        data.xfrc_applied[self.body, 5] += self.l_f * Ff * np.cos(delta) - self.l_r * Fr
+
+    @property
+    def internal_forces(self):
+        return self._forces
+
+    # ------------------------------------------------------------------ state
+    def reset_view(self, x0, view: str | None = None) -> None:
+        """Speed ``v_x(0)`` of the profile, side slip ``x0[0]``, yaw rate ``x0[1]``, heading 0,
+        tyres unloaded."""
+        self.view(view)
+        beta, r = (float(v) for v in np.asarray(x0, dtype=float).reshape(-1))
+        vx = float(self.options.speed(0.0))
+        qvel = np.zeros(self.model.nv)
+        qvel[self.d_x], qvel[self.d_y], qvel[self.d_yaw] = vx, vx * np.tan(beta), r
+        self.tyre_forces[:] = 0.0
+        self._t_tyre = 0.0
+        self.reset(None, qvel)
+
+    def reference(self, t) -> float:
+        """Desired yaw rate (5.77) [rad/s] from the driver's angle and the speed profile, with
+        the nominal understeer gradient (5.78); ``beta_d = 0``."""
+        return float(self.nominal.reference_yaw_rate(self.options.manoeuvre(t), self.options.speed(t)))
+
+    def measurement(self, names):
+        """MJCF sensors, or ``"lateral_acc"`` (IMU y), ``"yaw_rate"`` (IMU z), ``"steer_angle"``
+        and ``"lateral_acc_state"``: ``a_y - D delta``, the lateral acceleration less the
+        nominal direct feedthrough of (5.75), which is what ``y = C x`` of the observer sees."""
+        names = list(names)
+        derived = ("lateral_acc", "yaw_rate", "steer_angle", "lateral_acc_state")
+        if not any(n in derived for n in names):
+            return super().measurement(names)
+        unknown = [n for n in names if n not in derived]
+        if unknown:
+            raise ConfigError(f"sensors: {unknown[0]!r} cannot be mixed with the derived vehicle "
+                              f"sensors; valid: {', '.join(derived)}")
+        acc, gyro = self.sensor_slice("imu_acc"), self.sensor_slice("imu_gyro")
+        D = float(self.views["lateral"].D[0])
+        sid = self.steer_id
+
+        def read(data):
+            s = data.sensordata
+            ay, r, delta = s[acc.start + 1], s[gyro.start + 2], data.ctrl[sid]
+            vals = {"lateral_acc": ay, "yaw_rate": r, "steer_angle": delta,
+                    "lateral_acc_state": ay - D * delta}
+            return np.array([vals[n] for n in names])
+        return read, [(n, 1) for n in names]
+
+    def run_metrics(self, record) -> dict:
+        """Peak lateral offset [m] of the path."""
+        q_y = int(self.model.jnt_qposadr[self.joint_id("y")])
+        return {"peak_lateral_offset": float(np.max(np.abs(record.qpos[:, q_y])))}
+
+    def render_options(self, arrays: dict) -> dict:
+        """The top camera following the car, and its path so far."""
+        return {"camera": "top", "trail_body": self.body}
