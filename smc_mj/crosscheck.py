@@ -65,6 +65,41 @@ def _open_loop_row(name, plant, view, rhs, x0, u, duration, tol):
     return CheckRow(name, f"open loop {duration:g} s vs ODE", _rel(x_mj, xs[:, 0]), tol)
 
 
+def abs_open_loop(plant, u_of, seconds: float) -> np.ndarray:
+    """Brake the ABS rig open loop with ``u_of(t)``: per control period
+    ``[z_1, z_2, T_b, F_n]`` ``(N, 4)``."""
+    plant.reset_view([0.0, 0.0])
+    write = plant.force_callback()
+    out = []
+    for k in range(int(round(seconds / plant.control_period))):
+        plant.set_control([u_of(k * plant.control_period)])
+        plant.step(write)
+        out.append((*plant.speeds(plant.data), plant.data.act[plant.act_adr], plant.normal_force))
+    return np.array(out)
+
+
+def abs_comparison(seconds: float = 0.8):
+    """The MuJoCo rig against (4.62)-(4.74) (RK4, lever arm of the rigid-body balance) under
+    ``u = 0.55 + 0.2 sin 6t``: ``(mujoco (N, 4), analytic [z1, z2, T_b] (N, 3), slip of
+    each (N,), (N,))``."""
+    from smc_mj.plants.abs_rig import ABSRigPlant
+
+    plant = ABSRigPlant(control_period=1e-3)
+    u_of = lambda t: 0.55 + 0.2 * np.sin(6 * t)  # noqa: E731  (slip rises to ~0.3 and back)
+    mj = abs_open_loop(plant, u_of, seconds)
+    ref = analytic.ABSRig(tangential_arm_offset=plant.r1)
+    z2 = plant.options.initial_rpm * np.pi / 30
+    x = np.array([[plant.r2 * z2 / plant.r1, z2, 0.0]])
+    traj = []
+    for k in range(len(mj)):
+        t = k * 1e-3
+        for j in range(10):
+            x = analytic.rk4_step(ref.rhs, t + j * 1e-4, x, np.array([u_of(t)]), 1e-4)
+        traj.append(x[0].copy())
+    traj = np.array(traj)
+    return mj, traj, 1 - plant.r1 * mj[:, 0] / (plant.r2 * mj[:, 1]), ref.slip(traj[:, 0], traj[:, 1])
+
+
 def run_checks() -> list[CheckRow]:
     """All cross-checks, as rows."""
     rows = []
@@ -96,4 +131,13 @@ def run_checks() -> list[CheckRow]:
     rows.append(_lin_row("ecp220", ecp, "reflected"))
     rows.append(_open_loop_row("ecp220", ecp, "reflected", analytic.ECP220().rhs, [0.0, 1.0],
                                lambda t: 2e-3 * np.sin(2.0 * t), 2.0, 0.01))
+    from smc_mj.plants.vehicle import VehiclePlant
+    car = VehiclePlant(control_period=2e-3)
+    A, B = linearize(car, car.view())
+    At, Bt, _, _ = analytic.Bicycle().matrices(40.0, 1.0)
+    rows.append(CheckRow("vehicle", "linearisation vs (5.76) at 40 m/s", max(_rel(A, At),
+                                                                         _rel(B[:, 0], Bt)), 1e-6))
+    _, _, slip_mj, slip_ref = abs_comparison()
+    rows.append(CheckRow("abs_rig", "open-loop slip vs (4.62)-(4.74), 0.8 s",
+                         float(np.max(np.abs(slip_mj - slip_ref))), 1e-3))
     return rows

@@ -21,7 +21,8 @@ GOLDEN_DIR = Path(__file__).resolve().parents[1] / "tests" / "golden"
 # peaks and the chattering index of a switching law less so
 RTOL = {"rms_sigma": 0.02, "rms_tracking": 0.02, "rms_e_tilde": 0.02, "rms_x_tilde": 0.02,
         "rms_u": 0.02, "ub_sigma": 0.04, "ub_tracking": 0.04, "ub_e_tilde": 0.04,
-        "ub_x_tilde": 0.04, "peak_u": 0.04, "initial_u": 1e-6}
+        "ub_x_tilde": 0.04, "peak_u": 0.04, "initial_u": 1e-6, "rms_y_tilde": 0.02, "rms_x1_error": 0.02,
+        "stopping_time": 0.01, "stopping_distance": 0.01}
 ATOL = 1e-12
 
 

@@ -46,8 +46,9 @@ from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
 from smc_mj.plants.friction import Inteco
 from smc_mj.plants.models import ModelPlant
+from smc_mj.plants.mujoco_plant import NonlinearView
 
-G = 9.81
+G = 9.81  # m/s^2, for the gradient torque (the lever's weight uses the MJCF's gravity)
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,7 @@ class ABSOptions:
             raise ConfigError("abs: initial_rpm and stop_speed must be > 0")
 
 
-class SlipView:
+class SlipView(NonlinearView):
     """``x = [lambda, T_b]`` of (4.77)-(4.78) with the nominal ``(A, B)`` of (4.81)."""
 
     name = "slip"
@@ -98,10 +99,6 @@ class SlipView:
         a2 = data.qacc[p.dof_road]
         lam_dot = -p.r1 / p.r2 * (a1 / z2 - z1 * a2 / z2**2)
         return np.array([lam_dot, data.act_dot[p.act_adr]])
-
-    def lift(self, x):
-        raise ConfigError("slip view: the rig's state is set by reset_view (wheel speeds, lever "
-                          "at rest on the road wheel, brake torque)")
 
 
 class ABSRigPlant(ModelPlant):
@@ -193,7 +190,7 @@ class ABSRigPlant(ModelPlant):
 
     def _settle_lever(self) -> None:
         """Lever angle with zero lever acceleration (secant iterations on ``qacc``)."""
-        d, m = self.data, self.model
+        d = self.data
         q = [d.qpos[self.qpos_lever], d.qpos[self.qpos_lever] - 1e-4]
         acc = []
         for q_try in q:

@@ -32,11 +32,8 @@ class Inteco:
     scale: float = 1.0
 
     def __call__(self, lam):
-        lam = np.asarray(lam, dtype=float)
-        s, x = np.sign(lam), np.abs(lam)
-        xp = x**self.p
-        return self.scale * s * (self.w4 * xp / (self.a + xp) + self.w3 * x**3
-                                 + self.w2 * x**2 + self.w1 * x)
+        return self.scale * _odd(lambda x: self.w4 * x**self.p / (self.a + x**self.p)
+                                 + self.w3 * x**3 + self.w2 * x**2 + self.w1 * x, lam)
 
 
 @dataclass(frozen=True)
@@ -68,9 +65,13 @@ class Burckhardt:
     scale: float = 1.0
 
     def __call__(self, lam):
-        lam = np.asarray(lam, dtype=float)
-        s, x = np.sign(lam), np.abs(lam)
-        return self.scale * s * (self.c1 * (1.0 - np.exp(-self.c2 * x)) - self.c3 * x)
+        return self.scale * _odd(lambda x: self.c1 * (1.0 - np.exp(-self.c2 * x)) - self.c3 * x, lam)
+
+
+def _odd(curve, lam):
+    """``sign(lam) curve(|lam|)``: the curve for either sign of the slip."""
+    lam = np.asarray(lam, dtype=float)
+    return np.sign(lam) * curve(np.abs(lam))
 
 
 FRICTION_MODELS = {"inteco": Inteco, "magic_formula": MagicFormula, "burckhardt": Burckhardt}

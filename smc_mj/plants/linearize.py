@@ -4,6 +4,10 @@
 matrices; here ``A = d x'/d x`` and ``B = d x'/d u`` are central differences of
 ``mj_forward``'s ``qacc`` (through the view's lift and rate maps), valid for any
 integrator and directly comparable with the thesis' continuous ``A, B``.
+
+Plants with a nonlinear view (the vehicle) set the state through ``reset_view`` and
+their own internal states (tyre lag) to the quasi-static values of the thesis'
+model (``quasi_static``), then write their per-step forces before ``mj_forward``.
 """
 
 from __future__ import annotations
@@ -28,6 +32,19 @@ def linearize(plant: MujocoPlant, view: StateView, x0=None, u0=None, *, eps: flo
         d.ctrl[act] = u
         mujoco.mj_forward(m, d)
         return view.rate(d)
+
+    if not isinstance(view, StateView):  # a nonlinear view: the plant sets its own state
+        def rate(x, u):  # noqa: F811
+            plant.reset_view(x)
+            pd = plant.data
+            pd.ctrl[:] = 0.0
+            pd.ctrl[act] = u
+            plant.quasi_static()
+            write = plant.force_callback()
+            if write is not None:
+                write(pd)
+            mujoco.mj_forward(m, pd)
+            return view.rate(pd)
 
     A = np.empty((n, n))
     B = np.empty((n, act.size))

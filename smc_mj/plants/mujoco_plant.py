@@ -112,6 +112,20 @@ class StateView:
         return self.Lq @ x, self.Lv @ x
 
 
+class NonlinearView:
+    """A plant state that is not linear in ``(qpos, qvel)`` (the ABS slip, the vehicle's
+    side slip). Subclasses set ``name``, ``names``, ``inputs``, the nominal ``A``, ``B``
+    and define ``state(data)`` and ``rate(data)``; the plant sets the state itself
+    (``reset_view``), so there is no ``lift``. Such plants run on the single-run loop."""
+
+    name: str = ""
+    names: tuple[str, ...] = ()
+    inputs: tuple[str, ...] = ()
+
+    def lift(self, x):
+        raise ConfigError(f"view {self.name!r}: the plant sets this state itself (reset_view)")
+
+
 class MujocoPlant:
     """One MuJoCo model stepped at a control period with zero-order-hold input.
 
@@ -233,6 +247,9 @@ class MujocoPlant:
     def run_metrics(self, record) -> dict:
         """Plant-specific results of a finished run (e.g. stopping distance)."""
         return {}
+
+    def quasi_static(self) -> None:
+        """Set internal states outside MjData to their quasi-static values (none here)."""
 
     def render_options(self, arrays: dict) -> dict:
         """Extra keyword arguments of :func:`smc_mj.render.render_run` for this plant."""

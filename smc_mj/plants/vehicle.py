@@ -38,6 +38,7 @@ import numpy as np
 from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
 from smc_mj.plants.models import ModelPlant
+from smc_mj.plants.mujoco_plant import NonlinearView
 
 
 @dataclass(frozen=True)
@@ -106,7 +107,7 @@ class VehicleOptions:
             raise ConfigError("vehicle: mu must be > 0 and mass_change in (-0.9, 5)")
 
 
-class LateralView:
+class LateralView(NonlinearView):
     """``x = [beta, r]`` with the nominal ``(A, B)`` of (5.76) at the design point."""
 
     name = "lateral"
@@ -137,8 +138,6 @@ class LateralView:
         vyd = -s * ax + c * ay - r * vx
         return np.array([(vx * vyd - vy * vxd) / (vx * vx + vy * vy), float(data.qacc[p.d_yaw])])
 
-    def lift(self, x):
-        raise ConfigError("lateral view: the vehicle's state is set by reset_view")
 
 
 class VehiclePlant(ModelPlant):
@@ -196,9 +195,7 @@ class VehiclePlant(ModelPlant):
         o = self.options
         vx, vy, r = self.views["lateral"].body_velocity(data)
         delta = float(data.ctrl[self.steer_id])
-        vxa = max(abs(vx), 0.5)
-        alpha_f = delta - np.arctan2(vy + self.l_f * r, vxa)
-        alpha_r = -np.arctan2(vy - self.l_r * r, vxa)
+        vxa, alpha_f, alpha_r = self.slip_angles(data)
         h = data.time - self._t_tyre
         if h > 0:  # the tyre lag advances once per physics step (idempotent within one)
             for i, (alpha, a) in enumerate(((alpha_f, self.a_f), (alpha_r, self.a_r))):
@@ -232,6 +229,21 @@ class VehiclePlant(ModelPlant):
         self.tyre_forces[:] = 0.0
         self._t_tyre = 0.0
         self.reset(None, qvel)
+
+    def quasi_static(self) -> None:
+        """Tyre forces at their steady values for the current state (no relaxation lag),
+        as the thesis' model (5.61) assumes; used for the linearisation."""
+        _, alpha_f, alpha_r = self.slip_angles(self.data)
+        self.tyre_forces[:] = self.steady_force(alpha_f, 0), self.steady_force(alpha_r, 1)
+        self._t_tyre = self.data.time
+
+    def slip_angles(self, data) -> tuple[float, float, float]:
+        """``(|v_x|, alpha_f, alpha_r)``: speed (at least 0.5 m/s) and slip angles [rad]."""
+        vx, vy, r = self.views["lateral"].body_velocity(data)
+        delta = float(data.ctrl[self.steer_id])
+        vxa = max(abs(vx), 0.5)
+        return (vxa, delta - np.arctan2(vy + self.l_f * r, vxa),
+                -np.arctan2(vy - self.l_r * r, vxa))
 
     def reference(self, t) -> float:
         """Desired yaw rate (5.77) [rad/s] from the driver's angle and the speed profile, with

@@ -1,0 +1,227 @@
+"""Chapters 4-5 in physics: the ABS rig and the single-track vehicle (issue 5)."""
+
+import json
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from smc_mj.crosscheck import abs_comparison, abs_open_loop
+from smc_mj.errors import ConfigError
+from smc_mj.plants import analytic
+from smc_mj.plants.abs_rig import ABSOptions, ABSRigPlant
+from smc_mj.plants.friction import Burckhardt, Inteco, MagicFormula, make_friction
+from smc_mj.plants.linearize import linearize
+from smc_mj.plants.vehicle import Manoeuvre, VehicleOptions, VehiclePlant
+from smc_mj.runner import run_closed_loop
+from smc_mj.scenario import build, list_scenarios, load_scenario, run_metrics
+
+# ------------------------------------------------------------------ friction models
+
+
+@pytest.mark.parametrize("lam", [0.0, 0.01, 0.05, 0.1, 0.2, 0.35, 0.6, 1.0])
+def test_friction_models_match_their_formulas(lam):
+    a, p, w1, w2, w3, w4 = 2.5e-4, 2.099, -0.042, 0.29e-9, 0.035, 0.406
+    inteco = w4 * lam**p / (a + lam**p) + w3 * lam**3 + w2 * lam**2 + w1 * lam  # (4.86)
+    B, C, D, E = 10.38, 1.65, 0.5, 0.65663
+    magic = D * math.sin(C * math.atan(B * lam - E * (B * lam - math.atan(B * lam))))  # (4.87)
+    burck = 0.4004 * (1 - math.exp(-33.708 * lam)) - 0.1204 * lam  # (4.88)
+    for model, ref in ((Inteco(), inteco), (MagicFormula(), magic), (Burckhardt(), burck)):
+        assert float(model(lam)) == pytest.approx(ref, rel=1e-12, abs=1e-15)
+        for scale in (0.75, 1.25):  # the +-25 % coefficient scale of case 4
+            assert float(type(model)(scale=scale)(lam)) == pytest.approx(scale * ref, rel=1e-12,
+                                                                          abs=1e-15)
+        assert float(model(-lam)) == pytest.approx(-ref, abs=1e-15)  # odd in the slip
+
+
+def test_friction_curves_have_their_peaks_where_the_literature_puts_them():
+    lam = np.linspace(0, 1, 10001)
+    assert lam[np.argmax(MagicFormula()(lam))] == pytest.approx(0.19, abs=0.01)
+    assert np.max(MagicFormula()(lam)) == pytest.approx(0.5, rel=1e-6)
+    assert lam[np.argmax(Burckhardt()(lam))] == pytest.approx(math.log(0.4004 * 33.708 / 0.1204) / 33.708,
+                                                              abs=1e-3)
+
+
+def test_unknown_friction_model_lists_the_valid_ones():
+    with pytest.raises(ConfigError, match="valid: inteco, magic_formula, burckhardt"):
+        make_friction("coulomb")
+
+
+# ------------------------------------------------------------------ ABS rig physics
+
+
+def test_abs_rig_matches_the_analytic_wheel_and_slip_dynamics_open_loop():
+    mj, traj, slip_mj, slip_ref = abs_comparison(0.8)
+    assert np.max(np.abs(mj[:, 2] - traj[:, 2])) < 1e-6  # brake actuator (4.73)
+    assert np.max(np.abs(mj[:, :2] - traj[:, :2])) < 0.05  # rad/s, of 90-180
+    assert slip_ref.max() > 0.25
+    assert np.max(np.abs(slip_mj - slip_ref)) < 5e-4
+
+
+def test_abs_lever_balance_differs_from_464_by_exactly_mu_fn_r1():
+    """MuJoCo's lever carries the tangential force through the axle: the residual of
+    (4.64) is -mu F_n r_1 (the thesis counts it twice)."""
+    plant = ABSRigPlant(control_period=1e-3)
+    a = plant.analytic
+    phi = math.radians(a.phi_deg)
+    abs_open_loop(plant, lambda t: 0.7, 0.3)
+    d = plant.data
+    plant.force_callback()(d)
+    mujoco.mj_forward(plant.model, d)
+    z1, _ = plant.speeds(d)
+    lam = plant.view().state(d)[0]
+    mu, fn, tb = float(Inteco()(lam)), plant.contact_normal_force(d), d.act[plant.act_adr]
+    residual = fn * a.L * (math.sin(phi) - mu * math.cos(phi)) - (a.Mg + tb + a.M10 + a.q1 * z1)
+    assert residual == pytest.approx(-mu * fn * a.r1, rel=2e-3)
+    thesis_fn = float(a.normal_force(z1, 1e3, tb, mu))  # (4.64), S = +1 (braking)
+    rigid_fn = float(analytic.ABSRig(tangential_arm_offset=a.r1).normal_force(z1, 1e3, tb, mu))
+    assert fn == pytest.approx(rigid_fn, rel=2e-3) and thesis_fn > 1.1 * fn
+    static = ABSRigPlant(control_period=1e-3)
+    static.reset_view([0.0, 0.0])
+    assert static.contact_normal_force(static.data) == pytest.approx(
+        (a.Mg + a.M10 + a.q1 * static.speeds(static.data)[0]) / (a.L * math.sin(phi)), rel=2e-3)
+
+
+def test_abs_normal_force_is_steady_step_to_step():
+    plant = ABSRigPlant(control_period=1e-4)
+    fn = abs_open_loop(plant, lambda t: 0.7, 0.3)[:, 3]
+    assert np.std(np.diff(fn[1000:])) < 0.01  # N; cylinder-cylinder contact swings ~20 N
+
+
+def test_abs_brake_map_has_the_dead_zone_of_474():
+    plant = ABSRigPlant(control_period=1e-3)
+    np.testing.assert_allclose(plant.ctrl_of([0.0, 0.41, 0.415, 0.7, 1.0]),
+                               [0, 0, 15.264 * 0.415 - 6.21, 15.264 * 0.7 - 6.21, 9.054])
+
+
+def test_abs_mass_and_grade_map_onto_the_rig():
+    base = ABSRigPlant(control_period=1e-3)
+    p = ABSRigPlant(control_period=1e-3, options=ABSOptions(mass_change=0.3, grade_deg=30.0))
+    lever = base.body_id("lever_arm")
+    assert p.model.body_inertia[p.b_road, 1] == pytest.approx(1.3 * 2.56e-2)
+    assert p.model.body_mass[lever] == pytest.approx(1.3 * math.cos(math.radians(30)) *
+                                                     base.model.body_mass[lever])
+    assert p.grade_torque == pytest.approx(1.3 * 2.56e-2 * 9.81 * 0.5 / 0.099)
+    with pytest.raises(ConfigError, match="mass_change"):
+        ABSOptions(mass_change=-0.95)
+
+
+# ------------------------------------------------------------------ vehicle physics
+
+
+@pytest.mark.parametrize("mu", [1.0, 0.5, 0.3])
+def test_vehicle_linearisation_is_576_at_40_m_s(mu):
+    p = VehiclePlant(control_period=2e-3, options=VehicleOptions(mu=mu))
+    A, B = linearize(p, p.view())
+    At, Bt, _, _ = analytic.Bicycle().matrices(40.0, mu)
+    np.testing.assert_allclose(A, At, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(B[:, 0], Bt, rtol=1e-8)
+
+
+def test_vehicle_speed_loop_follows_the_profile_and_tyres_lag():
+    from smc_mj.plants.vehicle import SpeedProfile
+    prof = SpeedProfile(bias=50.0, amplitude=40.0, frequency=0.05)
+    p = VehiclePlant(control_period=2e-3, options=VehicleOptions(speed=prof,
+                                                                 manoeuvre=Manoeuvre("slc")))
+    p.reset_view([0.0, 0.0])
+    write = p.force_callback()
+    errs = []
+    for k in range(2500):
+        p.set_control([0.0])
+        p.step(write)
+        vx = p.view().body_velocity(p.data)[0]
+        errs.append(vx - prof(p.time))
+    assert np.max(np.abs(errs)) < 0.05  # m/s, of 10-90
+    # the tyre force lags its steady value with time constant a/v_x
+    q = VehiclePlant(control_period=5e-4, options=VehicleOptions(manoeuvre=Manoeuvre("none")))
+    q.reset_view([0.0, 0.0])
+    q.data.ctrl[q.steer_id] = 0.01
+    w = q.force_callback()
+    tau = 0.75 / 40.0
+    for _ in range(int(round(tau / 5e-4))):
+        w(q.data)
+        mujoco.mj_step(q.model, q.data)
+    assert q.tyre_forces[0] / (40000 * 0.01) == pytest.approx(1 - math.exp(-1), abs=0.03)
+
+
+def test_manoeuvres_are_the_documented_sines():
+    slc, dlc = Manoeuvre("slc"), Manoeuvre("dlc")
+    assert float(slc(1.75)) == pytest.approx(0.02)  # quarter period after the 1 s start
+    assert float(slc(5.0)) == 0.0 and float(slc(0.5)) == 0.0
+    assert float(dlc(5.0 + 0.75)) == pytest.approx(-0.02)  # the return sine after the 1 s hold
+    with pytest.raises(ConfigError, match="valid: slc, dlc, none"):
+        Manoeuvre("moose")
+
+
+# ------------------------------------------------------------------ closed loop (scenarios)
+
+_RUNS = {}
+
+
+def _run(name):
+    if name not in _RUNS:
+        spec, path = load_scenario(name)
+        built = build(spec, where=str(path))
+        rec = run_closed_loop(built.plant, built.controller, **built.run_kwargs)
+        _RUNS[name] = (built, rec, run_metrics(built, rec))
+    return _RUNS[name]
+
+
+ABS_CASES = [n for n, _ in list_scenarios() if n.startswith("ch4_abs_case") and "grade" not in n]
+STEERING = [n for n, _ in list_scenarios() if n.startswith("ch5_steering_")]
+
+
+def test_every_abs_and_steering_case_has_a_scenario():
+    assert len(ABS_CASES) == 1 + 6 + 4 and len(STEERING) == 14
+    assert sum("grade" in n for n, _ in list_scenarios()) == 5
+
+
+@pytest.mark.parametrize("name", ABS_CASES)
+def test_abs_holds_the_slip_near_its_set_point_after_the_transient(name):
+    built, rec, m = _run(name)
+    after = rec.t >= 0.8
+    assert after.sum() > 300  # the run lasts beyond the transient
+    assert np.max(np.abs(rec.x[after, 0] - 0.2)) < 0.025  # the stated bound
+    assert m["stopping_time"] < 2.5 and 10.0 < m["stopping_distance"] < 22.0
+    assert rec.t[-1] < built.spec.duration - 1.0  # ended at the stop speed, not the clock
+    z1 = built.plant.speeds(built.plant.data)[0]
+    assert built.plant.r1 * z1 < 0.5
+
+
+@pytest.mark.parametrize("name", STEERING)
+def test_steering_keeps_the_yaw_rate_error_bounded(name):
+    built, rec, m = _run(name)
+    assert m["ub_tracking"] < 0.012  # rad/s, whole run (the stated bound)
+    assert m["rms_tracking"] < 0.0035
+    assert abs(rec.x[:, 0]).max() < 0.1  # side slip stays small
+
+
+@pytest.mark.parametrize("man", ["dlc", "slc"])
+def test_second_order_do_lowers_the_yaw_rate_error_in_case_3(man):
+    first = _run(f"ch5_steering_{man}_case3_varying_speed")[2]
+    second = _run(f"ch5_steering_{man}_case4_do2")[2]
+    assert second["rms_tracking"] < 0.75 * first["rms_tracking"]
+    assert second["ub_tracking"] < first["ub_tracking"]
+
+
+def test_plant_options_are_checked():
+    with pytest.raises(ConfigError, match="abs: only for model 'abs_rig'"):
+        build(load_scenario("ch5_steering_dlc_case1_mu0p5", overrides=["abs.grade_deg=10.0"])[0])
+    with pytest.raises(ConfigError, match="friction"):
+        load_scenario("ch4_abs_case1_nominal", overrides=["abs.friction=coulomb"])
+
+
+def test_report_puts_tables_43_and_52_beside_the_thesis(tmp_path):
+    from smc_mj.cli import main
+    for name in ("ch4_abs_case2_mass_p20", "ch5_steering_dlc_case1_mu0p5"):
+        assert main(["run", name, "--out", str(tmp_path / name)]) == 0
+    m = json.loads((tmp_path / "ch4_abs_case2_mass_p20" / "metrics.json").read_text())
+    assert m["thesis"]["columns"]["slip_error"] == "rms_x1_error"
+    out = tmp_path / "report.html"
+    assert main(["report", str(tmp_path / "ch4_abs_case2_mass_p20"),
+                 str(tmp_path / "ch5_steering_dlc_case1_mu0p5"), "--out", str(out)]) == 0
+    html = out.read_text()
+    for thesis_number in ("0.7296", "0.1115", "0.0016", "0.0455",  # Table 4.3, +20 %
+                          "0.00937", "0.00066", "0.3821"):  # Table 5.2, mu = 0.5 (x 1e-3 cols)
+        assert thesis_number in html
