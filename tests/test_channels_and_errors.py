@@ -174,7 +174,7 @@ def test_unknown_names_list_the_valid_ones():
         p.joint_id("hinj")
     with pytest.raises(ModelError, match="unknown sensor 'angle'; valid sensors: cart_pos"):
         p.sensor_slice("angle")
-    with pytest.raises(ModelError, match="valid models: cartpole, ecp220, flexible_joint, msd"):
+    with pytest.raises(ModelError, match="valid models: abs_rig, cartpole, ecp220, flexible_joint, msd, vehicle"):
         MujocoPlant("segway", control_period=1e-3)
 
 
