@@ -15,6 +15,11 @@
      the road wheel, and the normal force F_n is MuJoCo's contact force (4.64 is then a
      consequence, not an input).
 
+     Vehicle mass and road gradient (cases 2-3 of the thesis): the road wheel's inertia
+     stands for the vehicle's mass and the lever's weight for the wheel load; a mass
+     change scales both, an uphill gradient theta scales the load by cos(theta) and adds
+     a torque -J2 g sin(theta) / r2 on the road wheel (smc_mj.plants.abs_rig applies these).
+
      Contact: frictionless (condim 1); the tangential force mu(lambda) F_n is applied
      to both wheels each physics step by smc_mj.plants.abs_rig. The car wheel's
      collision geom is a sphere of radius r1 (the visual is the cylinder): MuJoCo

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes.util
 import os
+import sys
 
 _LIBS = {"egl": "EGL", "osmesa": "OSMesa"}
 NOTE = ""
@@ -40,4 +41,10 @@ def choose_backend() -> str:
     return backend
 
 
+#: mujoco was imported before smc_mj, with MUJOCO_GL as it was then (unset: GLFW, which
+#: needs a display); the render error names this instead of blaming the GL libraries
+LATE = "mujoco" in sys.modules and os.environ.get("MUJOCO_GL", "") == ""
 BACKEND = choose_backend()
+if LATE:
+    NOTE = ("mujoco was imported before smc_mj with MUJOCO_GL unset (it then uses GLFW, which "
+            "needs a display); import smc_mj first or export MUJOCO_GL=egl")

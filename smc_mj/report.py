@@ -13,6 +13,8 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
+
 from smc_mj.errors import ConfigError
 from smc_mj.reproduce import thesis_tables
 
@@ -20,6 +22,8 @@ PLOTS = ("states.png", "control.png", "sigma.png", "estimation.png", "state_erro
 SHOWN = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde", "ub_e_tilde",
          "rms_x_tilde", "rms_u", "peak_u", "initial_u", "chattering", "reaching_time",
          "bound_e_tilde", "within_bound")
+PLANT_SHOWN = ("rms_x1_error", "rms_y_tilde", "stopping_time", "stopping_distance",
+               "peak_lateral_offset")
 
 
 def _fmt(v) -> str:
@@ -52,6 +56,13 @@ def _unit(column: str) -> float:
     return 1e-3 if column.endswith("_e-3") else 1.0
 
 
+def _finite(v) -> bool:
+    try:
+        return bool(np.isfinite(float(v)))
+    except (TypeError, ValueError):
+        return False
+
+
 def _same_number(a, b) -> bool:
     try:
         return abs(float(a) - float(b)) <= 1e-12 * max(abs(float(a)), 1.0)
@@ -74,20 +85,23 @@ def write_report(dirs: list[Path], out: Path) -> Path:
             raise ConfigError(f"{d}: no metrics.json or results.csv (not a directory written by "
                               "smc-mj run or smc-mj sweep)")
         runs.append((d, json.loads(mfile.read_text())))
-    comp = []
+    comp, whole = [], {}
     for d, r in runs:
         th = r.get("thesis") or {}
-        if th.get("table"):
-            columns = th.get("columns") or {th.get("column"): th.get("metric") or "rms_sigma"}
-            for col, metric in columns.items():
-                comp.append((th["table"], th.get("row"), col, r["scenario"],
-                             r["metrics"].get(metric),
-                             thesis_value(tables, th["table"], th.get("row"), col)))
+        if th.get("table") and th.get("columns"):  # reproduced column by column
+            whole.setdefault(th["table"], {})[str(th.get("row"))] = r
+        elif th.get("table"):
+            metric = th.get("metric") or "rms_sigma"
+            comp.append((th["table"], th.get("row"), th.get("column"), r["scenario"],
+                         r["metrics"].get(metric),
+                         thesis_value(tables, th["table"], th.get("row"), th.get("column"))))
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>smc_mj validation report</title>",
              "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
              "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:2px 6px;font-size:13px}"
              "img{max-width:520px}.fail{color:#b00}.pass{color:#070}</style></head><body>",
              "<h1>smc_mj validation report</h1>"]
+    for key in sorted(whole):
+        parts.append(table_html(key, tables.get(key), whole[key]))
     if comp:
         parts.append("<h2>Thesis tables beside ours</h2><table><tr><th>table</th><th>row</th>"
                      "<th>column</th><th>scenario</th><th>ours</th><th>thesis</th></tr>")
@@ -114,8 +128,9 @@ def write_report(dirs: list[Path], out: Path) -> Path:
         if r.get("disturbances"):
             parts.append("<p>disturbances: " + ", ".join(
                 f"{html.escape(k)} ({html.escape(v)})" for k, v in r["disturbances"].items()) + "</p>")
-        parts.append("<table><tr>" + "".join(f"<th>{k}</th>" for k in SHOWN) + "</tr><tr>"
-                     + "".join(f"<td>{_fmt(r['metrics'].get(k))}</td>" for k in SHOWN) + "</tr></table>")
+        shown = SHOWN + tuple(k for k in PLANT_SHOWN if _finite(r["metrics"].get(k)))
+        parts.append("<table><tr>" + "".join(f"<th>{k}</th>" for k in shown) + "</tr><tr>"
+                     + "".join(f"<td>{_fmt(r['metrics'].get(k))}</td>" for k in shown) + "</tr></table>")
         for c in r.get("checks", []):
             cls = "pass" if c["passed"] else "fail"
             parts.append(f"<div class='{cls}'>{html.escape(c['check'])}: "
@@ -128,6 +143,38 @@ def write_report(dirs: list[Path], out: Path) -> Path:
     parts.append("</body></html>")
     out.write_text("\n".join(parts))
     return out
+
+
+def table_html(key: str, table: dict | None, runs_by_row: dict) -> str:
+    """One thesis table in its own rows and columns, each value cell ``ours`` over the
+    thesis' figure; rows no run reproduced show a dash for ours. The columns a run's
+    scenario maps (``metrics.thesis_columns``) decide which of our metrics fills each."""
+    if table is None:
+        return f"<h2>{html.escape(key)}</h2><p>(not a thesis table)</p>"
+    cols = table["columns"]
+    nlab = 2 if table["rows"] and isinstance(table["rows"][0][1], str) else 1
+    extra = ("stopping_time", "stopping_distance")
+    show_extra = any(_finite(r["metrics"].get(k)) for r in runs_by_row.values() for k in extra)
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+    head += "<th>scenario</th>" + ("".join(f"<th>{k} (ours)</th>" for k in extra) if show_extra else "")
+    out = [f"<h2>{html.escape(key)}: {html.escape(table.get('title', ''))}</h2>",
+           "<p>each cell: ours / thesis (columns marked e-3 converted to plain units)</p>",
+           f"<table><tr>{head}</tr>"]
+    for row in table["rows"]:
+        label = str(row[nlab - 1])
+        run = runs_by_row.get(label) or (runs_by_row.get(str(row[0])) if nlab == 2 else None)
+        cells = [f"<td>{html.escape(str(v))}</td>" for v in row[:nlab]]
+        mapping = (run or {}).get("thesis", {}).get("columns") or {}
+        for j, col in enumerate(cols[nlab:], start=nlab):
+            theirs = thesis_value({key: table}, key, label, col)
+            ours = run["metrics"].get(mapping[col]) if run and col in mapping else None
+            cells.append(f"<td>{_fmt(ours) if ours is not None else '&ndash;'} / {_fmt(theirs)}</td>")
+        cells.append(f"<td>{html.escape(run['scenario']) if run else '&ndash;'}</td>")
+        if show_extra:
+            cells += [f"<td>{_fmt(run['metrics'].get(k)) if run else '&ndash;'}</td>" for k in extra]
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</table>")
+    return "\n".join(out)
 
 
 def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_tilde", "rms_u")) -> list[Path]:

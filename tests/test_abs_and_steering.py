@@ -3,10 +3,11 @@
 import json
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
+import smc_mj  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
+import mujoco  # noqa: E402, I001
 from smc_mj.crosscheck import abs_comparison, abs_open_loop
 from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
@@ -225,3 +226,54 @@ def test_report_puts_tables_43_and_52_beside_the_thesis(tmp_path):
     for thesis_number in ("0.7296", "0.1115", "0.0016", "0.0455",  # Table 4.3, +20 %
                           "0.00937", "0.00066", "0.3821"):  # Table 5.2, mu = 0.5 (x 1e-3 cols)
         assert thesis_number in html
+
+
+def test_videos_of_the_rig_and_the_car_render(tmp_path):
+    from smc_mj.cli import main
+    from smc_mj.gl import BACKEND
+    from smc_mj.render import read_video_info
+
+    if BACKEND == "disable":
+        pytest.skip("no OpenGL here")
+    assert main(["run", "ch4_abs_case1_nominal", "--render", "--out", str(tmp_path / "abs")]) == 0
+    m = json.loads((tmp_path / "abs" / "metrics.json").read_text())
+    info = read_video_info(tmp_path / "abs" / "video.mp4")
+    assert info["frames"] == pytest.approx(30 * m["metrics"]["stopping_time"], abs=2)
+    assert main(["run", "ch5_steering_slc_case1_mu0p5", "--render", "--set", "duration=1.0",
+                 "--out", str(tmp_path / "car")]) == 0
+    assert read_video_info(tmp_path / "car" / "video.mp4")["frames"] == 30
+
+
+def test_render_options_name_the_cameras_gauge_and_trail():
+    rig = ABSRigPlant(control_period=1e-3)
+    opts = rig.render_options({"x": np.array([[0.1, 0.0], [0.2, 1.0]])})
+    assert opts["camera"] == "front" and opts["gauge"][0] == "slip" and opts["gauge"][4] == 0.2
+    np.testing.assert_allclose(opts["gauge"][1], [0.1, 0.2])
+    car = VehiclePlant(control_period=2e-3)
+    assert car.render_options({}) == {"camera": "top", "trail_body": car.body_id("chassis")}
+
+
+def test_importing_mujoco_first_is_named_as_the_render_failure(tmp_path):
+    import os
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    code = ("import mujoco\nfrom smc_mj.cli import main\n"
+            f"main(['run', 'ch4_abs_case1_nominal', '--render', '--out', {str(tmp_path)!r}])")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         timeout=300)
+    skipped = [ln for ln in res.stderr.splitlines() if "render skipped" in ln]
+    assert len(skipped) == 1 and "import smc_mj first or export MUJOCO_GL=egl" in skipped[0]
+    assert (tmp_path / "metrics.json").exists()  # the numbers are still written
+
+
+def test_magic_formula_tyre_has_the_cornering_stiffness_and_saturates_at_mu_fz():
+    lin = VehiclePlant(control_period=2e-3, options=VehicleOptions(mu=0.5))
+    mf = VehiclePlant(control_period=2e-3, options=VehicleOptions(mu=0.5, tyre="magic_formula"))
+    A_lin, B_lin = linearize(lin, lin.view())
+    A_mf, B_mf = linearize(mf, mf.view())
+    np.testing.assert_allclose(A_mf, A_lin, rtol=1e-6)
+    np.testing.assert_allclose(B_mf, B_lin, rtol=1e-6)
+    peak = max(abs(mf.steady_force(a, 0)) for a in np.linspace(0, 1.5, 6001))
+    assert peak == pytest.approx(0.5 * mf.F_z[0], rel=1e-4)  # mu F_z of the front axle
+    assert mf.F_z[0] + mf.F_z[1] == pytest.approx(1430 * 9.81)
