@@ -336,7 +336,7 @@ class DisturbanceSet:
     def write_control(self, data: mujoco.MjData, t: float, u) -> None:
         """``ctrl``: ``u`` on the driven actuators plus the matched disturbances."""
         data.ctrl[:] = 0.0
-        data.ctrl[self.plant.act_ids] = self.plant.ctrl_of(u)
+        data.ctrl[self.plant.act_ids] = self.plant.ctrl_of(u, time=t)
         for aid, sig, label in self.matched:
             v = float(np.asarray(sig(t, self._x)).reshape(-1)[0])
             self.values[label] = v

@@ -92,7 +92,7 @@ def test_abs_normal_force_is_steady_step_to_step():
 
 def test_abs_brake_map_has_the_dead_zone_of_474():
     plant = ABSRigPlant(control_period=1e-3)
-    np.testing.assert_allclose(plant.ctrl_of([0.0, 0.41, 0.415, 0.7, 1.0]),
+    np.testing.assert_allclose(plant.ctrl_of([0.0, 0.41, 0.415, 0.7, 1.0], time=0.0),
                                [0, 0, 15.264 * 0.415 - 6.21, 15.264 * 0.7 - 6.21, 9.054])
 
 
@@ -277,3 +277,21 @@ def test_magic_formula_tyre_has_the_cornering_stiffness_and_saturates_at_mu_fz()
     peak = max(abs(mf.steady_force(a, 0)) for a in np.linspace(0, 1.5, 6001))
     assert peak == pytest.approx(0.5 * mf.F_z[0], rel=1e-4)  # mu F_z of the front axle
     assert mf.F_z[0] + mf.F_z[1] == pytest.approx(1430 * 9.81)
+
+
+def test_dm_env_of_the_rig_and_the_car_steps_the_same_physics():
+    from smc_mj.plants.env import make_env
+    rig = ABSRigPlant(control_period=1e-3)
+    ref = abs_open_loop(ABSRigPlant(control_period=1e-3), lambda t: 0.7, 0.3)
+    env = make_env(rig, time_limit=0.3, x0=[0.0, 0.0], view="slip")
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(np.array([0.7]))
+    z1, z2 = ts.observation["car_speed"][0] - ts.observation["lever_rate"][0], ts.observation["road_speed"][0]
+    np.testing.assert_allclose([z1, z2], ref[-1, :2], rtol=1e-6)
+    car = VehiclePlant(control_period=2e-3, options=VehicleOptions(manoeuvre=Manoeuvre("slc")))
+    env = make_env(car, time_limit=2.0, x0=[0.0, 0.0], view="lateral")
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(np.array([0.0]))
+    assert abs(ts.observation["imu_gyro"][2]) > 0.03  # the driver's sine steers the car

@@ -169,7 +169,7 @@ class ABSRigPlant(ModelPlant):
     def internal_forces(self):
         return self._forces
 
-    def ctrl_of(self, u) -> np.ndarray:
+    def ctrl_of(self, u, *, time: float) -> np.ndarray:
         """``b(u)`` of (4.74): ``b1 u + b2`` above the dead zone ``u0``, else 0."""
         u = np.asarray(u, dtype=float).reshape(-1)
         return np.where(u >= self.u0, self.b1 * u + self.b2, 0.0)

@@ -20,6 +20,7 @@ from dm_control.rl import control
 from dm_env import specs
 
 from smc_mj.disturbances import Corruptor, DisturbanceSet
+from smc_mj.plants.mujoco_plant import NonlinearView
 
 
 class DisturbedPhysics(dm_mujoco.Physics):
@@ -76,11 +77,19 @@ class PlantTask(control.Task):
 
     def initialize_episode(self, physics):
         self._new_episode_state()
-        qpos, qvel = self.view.lift(self.x0)
-        with physics.reset_context():
-            physics.data.qpos[:] = qpos
-            physics.data.qvel[:] = qvel
-        physics.per_step = self.dist.per_step
+        if isinstance(self.view, NonlinearView):  # the plant sets the state (and its own)
+            self.plant.reset_view(self.x0, self.view.name)
+            src = self.plant.data
+            with physics.reset_context():
+                physics.data.qpos[:], physics.data.qvel[:] = src.qpos, src.qvel
+                physics.data.act[:] = src.act
+        else:
+            qpos, qvel = self.view.lift(self.x0)
+            with physics.reset_context():
+                physics.data.qpos[:] = qpos
+                physics.data.qvel[:] = qvel
+        # the plant's own force law (ABS wheel forces, tyres), then the disturbance channels
+        physics.per_step = self.plant.force_callback(self.dist.per_step)
 
     def action_spec(self, physics):
         ids = self.plant.act_ids

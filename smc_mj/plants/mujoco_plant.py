@@ -203,7 +203,7 @@ class MujocoPlant:
 
     def set_control(self, u) -> None:
         """Write ``u`` (one value per driven actuator) into ``ctrl``."""
-        self.data.ctrl[self.act_ids] = self.ctrl_of(u)
+        self.data.ctrl[self.act_ids] = self.ctrl_of(u, time=self.data.time)
 
     # ------------------------------------------------------------------ plant hooks
     # Plants with their own force laws (tyre and wheel forces), input maps (a dead
@@ -212,8 +212,8 @@ class MujocoPlant:
     internal_forces: Callable[[mujoco.MjData], None] | None = None
     """``f(data)`` adding the plant's own applied forces before every physics step."""
 
-    def ctrl_of(self, u) -> np.ndarray:
-        """The ``ctrl`` values of the driven actuators for the command ``u``."""
+    def ctrl_of(self, u, *, time: float) -> np.ndarray:
+        """The ``ctrl`` values of the driven actuators for the command ``u`` at ``time`` [s]."""
         return np.asarray(u, dtype=float).reshape(-1)
 
     def force_callback(self, extra=None):

@@ -178,10 +178,10 @@ class VehiclePlant(ModelPlant):
         return {}  # built after the names are resolved (see __init__)
 
     # ------------------------------------------------------------------ inputs
-    def ctrl_of(self, u) -> np.ndarray:
-        """``delta = driver(t) + u`` [rad] for the steering actuator."""
+    def ctrl_of(self, u, *, time: float) -> np.ndarray:
+        """``delta = driver(time) + u`` [rad] for the steering actuator."""
         u = np.asarray(u, dtype=float).reshape(-1)
-        return u + self.options.manoeuvre(self.data.time)
+        return u + self.options.manoeuvre(time)
 
     def steady_force(self, alpha, axle: int) -> float:
         C = (self.C_f, self.C_r)[axle]
