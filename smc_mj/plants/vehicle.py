@@ -205,8 +205,9 @@ class VehiclePlant(ModelPlant):
         Ff, Fr = self.tyre_forces
         t = data.time
         v_ref = o.speed(t)
-        fx = self.mass * (o.speed.rate(t) + o.speed_gain * (v_ref - vx) - vy * r) + Ff * np.sin(delta)
-        fbx = fx - Ff * np.sin(delta)
+        # the speed loop's drive force F_x = m (v_ref' + k_v (v_ref - v_x) - v_y r) + F_f sin(delta)
+        # cancels the front tyre's longitudinal component -F_f sin(delta): the net body-x force
+        fbx = self.mass * (o.speed.rate(t) + o.speed_gain * (v_ref - vx) - vy * r)
         fby = Ff * np.cos(delta) + Fr
         c, s = np.cos(data.qpos[self.q_yaw]), np.sin(data.qpos[self.q_yaw])
         data.xfrc_applied[self.body, 0] += c * fbx - s * fby
