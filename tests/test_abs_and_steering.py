@@ -295,3 +295,37 @@ def test_dm_env_of_the_rig_and_the_car_steps_the_same_physics():
     while not ts.last():
         ts = env.step(np.array([0.0]))
     assert abs(ts.observation["imu_gyro"][2]) > 0.03  # the driver's sine steers the car
+
+
+def _contact_force_swing(tmp_path, collider: str, speed_ratio: float) -> float:
+    """Step-to-step std [N] of the wheel-wheel normal force with the wheel speeds held
+    (car wheel at ``speed_ratio`` of rolling) and no tangential force applied."""
+    import shutil
+    from smc_mj.plants.mujoco_plant import MODELS_DIR
+    xml = (MODELS_DIR / "abs_rig.xml").read_text()
+    if collider == "cylinder":
+        xml = xml.replace('name="wheel_contact" class="contact" type="sphere" size="0.0995"',
+                          'name="wheel_contact" class="contact" type="cylinder" size="0.0995 0.02" '
+                          'euler="1.5707963 0 0"')
+    shutil.copy(MODELS_DIR / "common.xml", tmp_path / "common.xml")
+    (tmp_path / f"rig_{collider}.xml").write_text(xml)
+    plant = ABSRigPlant(control_period=1e-3, source=tmp_path / f"rig_{collider}.xml")
+    plant.reset_view([1.0 - speed_ratio, 0.0])
+    d, qv = plant.data, plant.data.qvel.copy()
+    forces = []
+    for k in range(3000):
+        d.qvel[plant.dof_road], d.qvel[plant.dof_wheel] = qv[plant.dof_road], qv[plant.dof_wheel]
+        mujoco.mj_step(plant.model, d)
+        if k >= 1000:
+            forces.append(plant.contact_normal_force(d))
+    return float(np.std(np.diff(forces)))
+
+
+def test_cause_of_the_noisy_wheel_contact_is_the_cylinder_normal_under_slip(tmp_path):
+    """Cylinder-cylinder: the convex collider's normal tilts +-3e-3 rad step to step; the
+    slip velocity between the surfaces projected on it is a spurious normal velocity the
+    contact damping turns into force. No slip, no swing; the sphere has neither."""
+    rolling = _contact_force_swing(tmp_path, "cylinder", 1.0)
+    slipping = _contact_force_swing(tmp_path, "cylinder", 0.8)
+    assert rolling < 0.1 and slipping > 3.0  # N: 0.04 vs 8 here
+    assert _contact_force_swing(tmp_path, "sphere", 0.8) < 0.01
