@@ -25,8 +25,9 @@
      collision geom is a sphere of radius r1 (the visual is the cylinder): MuJoCo
      collides sphere-cylinder analytically, with the normal along the line of centres,
      while cylinder-cylinder goes through the general convex collider, whose normal
-     tilts step to step (+-3e-3 rad here); fed back through the tangential force, that
-     made F_n alternate between about 43 and 83 N every step (see abs_rig.py).
+     tilts step to step (+-3e-3 rad here); the slip velocity projected on that normal
+     is a spurious normal velocity the contact damping turns into a force swing every
+     step (8 N at 20 % slip, 43-83 N with the tangential force; see abs_rig.py).
 
      Brake: first-order actuator (4.73), T_b' = c31 (b(u) - T_b), c31 = 20.37 1/s
      (filterexact, time constant 1/c31); ctrl is b(u) of (4.74), computed by the plant

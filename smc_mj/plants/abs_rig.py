@@ -23,12 +23,16 @@ Vehicle mass and road gradient (the thesis' cases 2 and 3), mapped onto the rig:
   ``-J_2 g sin(theta) / r_2`` on the road wheel.
 
 Why the car wheel collides as a sphere. With two cylinders MuJoCo's general convex
-collider returns a normal tilted by about +-3e-3 rad, alternating from one step to
-the next; the normal force stays steady (58.2 N, 0.04 N swing) until the tangential
-force is fed back from it, when the swing grows to 43-83 N every step (the 59/78 N
-of the issue). The sphere-cylinder pair is collided analytically (normal along the
-line of centres) and the same loop is steady to 1e-3 N step to step. The test
-``test_abs_normal_force_is_steady`` keeps it so.
+collider returns a normal tilted by about +-3e-3 rad, alternating from one step to the
+next. The surfaces slide past each other at the slip velocity (``lambda r_2 z_2``,
+3.5 m/s at lambda = 0.2); projected on the tilted normal that is a spurious normal
+velocity of +-1 cm/s, reversing every step, which the soft contact's damping turns
+into force: with the wheel speeds held and no tangential force, the step-to-step
+swing of F_n is 0.04 N at pure rolling, 2 N at 5 % slip and 8 N at 20 % slip; with the
+tangential force acting on the lever it reaches 43-83 N (the 59/78 N of the issue).
+The sphere-cylinder pair is collided analytically (normal along the line of centres):
+1e-3 N step to step in every case. The tests ``test_cause_of_the_noisy_wheel_contact_*``
+and ``test_abs_normal_force_is_steady_step_to_step`` keep both facts.
 
 The control state (4.77)-(4.78) is ``x = [lambda, T_b]``: the slip (4.69) of the
 wheel speeds (the car wheel's absolute rate, bearing plus lever) and the brake
