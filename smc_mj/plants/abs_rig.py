@@ -52,8 +52,6 @@ from smc_mj.plants.friction import Inteco
 from smc_mj.plants.models import ModelPlant
 from smc_mj.plants.mujoco_plant import NonlinearView
 
-G = 9.81  # m/s^2, for the gradient torque (the lever's weight uses the MJCF's gravity)
-
 
 @dataclass(frozen=True)
 class ABSOptions:
@@ -131,7 +129,8 @@ class ABSRigPlant(ModelPlant):
         theta = np.radians(o.grade_deg)
         m.body_inertia[self.b_road] *= 1.0 + o.mass_change
         m.body_mass[self.b_lever] *= (1.0 + o.mass_change) * np.cos(theta)
-        self.grade_torque = float(m.body_inertia[self.b_road, 1]) * G * np.sin(theta) / self.r2
+        g = -float(m.opt.gravity[2])  # the MJCF's gravity, as the lever's weight
+        self.grade_torque = float(m.body_inertia[self.b_road, 1]) * g * np.sin(theta) / self.r2
         self.friction = o.friction
         self.views = {"slip": SlipView(self)}
         self._f = np.zeros(6)
