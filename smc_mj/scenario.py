@@ -657,6 +657,7 @@ def classify_disturbances(plant, view, channels, *, x0=None) -> dict[str, str]:
         else:  # a nonlinear view: the plant's own initial state at x0
             plant.reset_view(np.zeros(len(view.names)) if x0 is None else x0)
             d = copy.copy(plant.data)
+            d.qfrc_applied[:], d.xfrc_applied[:] = 0.0, 0.0  # the channel's effect alone
         unit = type(ch)(**{**ch.__dict__, "signal": _Unit()})
         ds = DisturbanceSet(plant, [unit], rng=np.random.default_rng(0))
         ds.set_state(np.zeros((1, len(view.names))))
