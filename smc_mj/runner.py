@@ -300,8 +300,9 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
     B = len(plants)
     p0 = plants[0]
     if p0.internal_forces is not None:
-        raise ConfigError(f"{p0.MODEL if hasattr(p0, 'MODEL') else p0.where}: its own per-step force "
-                          "law runs in Python; run it with run_closed_loop (the process pool)")
+        raise ConfigError(f"{getattr(p0, 'MODEL', p0.where)}: its own per-step force law runs in "
+                          "Python, so it cannot run on mujoco.batch; use run_closed_loop (in a "
+                          "sweep: --batch 0, the process pool)")
     v = p0.view(view)
     n, m = len(v.names), v.B.shape[1]
     seeds = list(range(B)) if seeds is None else list(seeds)
