@@ -329,3 +329,11 @@ def test_cause_of_the_noisy_wheel_contact_is_the_cylinder_normal_under_slip(tmp_
     slipping = _contact_force_swing(tmp_path, "cylinder", 0.8)
     assert rolling < 0.1 and slipping > 3.0  # N: 0.04 vs 8 here
     assert _contact_force_swing(tmp_path, "sphere", 0.8) < 0.01
+
+
+def test_batched_runner_refuses_plants_with_their_own_force_law():
+    from smc_mj.runner import run_batched
+    spec, path = load_scenario("ch4_abs_case1_nominal")
+    built = build(spec, where=str(path), batch=2)
+    with pytest.raises(ConfigError, match="--batch 0"):
+        run_batched([built.plant, built.plant], built.controller, duration=0.1, x0s=[[0, 0], [0, 0]])
