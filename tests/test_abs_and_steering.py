@@ -337,3 +337,14 @@ def test_batched_runner_refuses_plants_with_their_own_force_law():
     built = build(spec, where=str(path), batch=2)
     with pytest.raises(ConfigError, match="--batch 0"):
         run_batched([built.plant, built.plant], built.controller, duration=0.1, x0s=[[0, 0], [0, 0]])
+
+
+@pytest.mark.parametrize("name", ["ch4_abs_case4_magic_formula", "ch5_steering_dlc_case3_varying_speed"])
+def test_same_scenario_same_seed_is_bit_identical(name):
+    recs = []
+    for _ in range(2):
+        spec, path = load_scenario(name, overrides=["duration=0.6"])
+        built = build(spec, where=str(path))
+        recs.append(run_closed_loop(built.plant, built.controller, **built.run_kwargs))
+    for k, v in recs[0].arrays().items():
+        np.testing.assert_array_equal(v, recs[1].arrays()[k], err_msg=k)
