@@ -228,17 +228,30 @@ def test_report_puts_tables_43_and_52_beside_the_thesis(tmp_path):
         assert thesis_number in html
 
 
+def _frame(path, index: int) -> np.ndarray:
+    import imageio_ffmpeg
+    reader = imageio_ffmpeg.read_frames(str(path))
+    w, h = next(reader)["size"]
+    for i, raw in enumerate(reader):
+        if i == index:
+            return np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 3)
+    raise AssertionError(f"{path} has fewer than {index + 1} frames")
+
+
 def test_videos_of_the_rig_and_the_car_render(tmp_path):
     from smc_mj.cli import main
-    from smc_mj.gl import BACKEND
     from smc_mj.render import read_video_info
 
-    if BACKEND == "disable":
-        pytest.skip("no OpenGL here")
     assert main(["run", "ch4_abs_case1_nominal", "--render", "--out", str(tmp_path / "abs")]) == 0
     m = json.loads((tmp_path / "abs" / "metrics.json").read_text())
     info = read_video_info(tmp_path / "abs" / "video.mp4")
     assert info["frames"] == pytest.approx(30 * m["metrics"]["stopping_time"], abs=2)
+    # the slip gauge: an orange bar (230, 160, 30) in the bottom-left box, about 0.2 of its
+    # 240 px width once the slip has settled
+    gauge = _frame(tmp_path / "abs" / "video.mp4", 40)[-40:-24, 10:250].astype(int)
+    orange = (abs(gauge[..., 0] - 230) < 40) & (abs(gauge[..., 1] - 160) < 40) & (gauge[..., 2] < 90)
+    filled = orange.any(axis=0).sum()
+    assert 35 < filled < 65
     assert main(["run", "ch5_steering_slc_case1_mu0p5", "--render", "--set", "duration=1.0",
                  "--out", str(tmp_path / "car")]) == 0
     assert read_video_info(tmp_path / "car" / "video.mp4")["frames"] == 30
