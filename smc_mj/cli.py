@@ -240,8 +240,6 @@ def _sweep_row(built, spec, rec, traj_dir) -> dict:
     return row
 
 
-# models with their own per-step force laws (or no MuJoCo model) run on the process pool
-UNBATCHABLE_MODELS = ("ch3_example", "abs_rig", "vehicle")
 BATCHABLE = ("perturbations", "x0", "disturbances", "seed", "measurement", "description")
 
 
@@ -302,7 +300,10 @@ def cmd_sweep(args) -> int:
     if batch is None:  # the default: batch runs of one model, pool anything structural
         spec0, _ = load_scenario(args.scenario, overrides=list(args.set or []))
         fields = {v.field.split(".")[0] for v in varies}
-        batchable = fields <= set(BATCHABLE) and spec0.model not in UNBATCHABLE_MODELS
+        from smc_mj.plants.models import plant_classes
+        # analytic models and plants with their own Python force law run on the process pool
+        plant_cls = plant_classes().get(spec0.model)
+        batchable = fields <= set(BATCHABLE) and plant_cls is not None and plant_cls.BATCHABLE
         workers = args.workers or os.cpu_count() or 1
         batch = -(-len(points) // workers) if batchable and args.backend == "local" else 0
     table = sweep.run_sweep(sweep_worker, args.scenario, points, out=out, workers=args.workers,

@@ -299,7 +299,7 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
 
     B = len(plants)
     p0 = plants[0]
-    if p0.internal_forces is not None:
+    if not p0.BATCHABLE:
         raise ConfigError(f"{getattr(p0, 'MODEL', p0.where)}: its own per-step force law runs in "
                           "Python, so it cannot run on mujoco.batch; use run_closed_loop (in a "
                           "sweep: --batch 0, the process pool)")

@@ -107,6 +107,7 @@ class ABSRigPlant(ModelPlant):
     """The two-wheel ABS rig; the only view is ``"slip"`` (:class:`SlipView`)."""
 
     MODEL = "abs_rig"
+    BATCHABLE = False  # the wheel forces are written in Python every physics step
     analytic = analytic.ABSRig()
 
     def __init__(self, *, control_period: float, source=None, options: ABSOptions | None = None):

@@ -212,6 +212,9 @@ class MujocoPlant:
     internal_forces: Callable[[mujoco.MjData], None] | None = None
     """``f(data)`` adding the plant's own applied forces before every physics step."""
 
+    BATCHABLE: bool = True
+    """Whether runs can advance together on ``mujoco.batch`` (no Python force law of its own)."""
+
     def ctrl_of(self, u, *, time: float) -> np.ndarray:
         """The ``ctrl`` values of the driven actuators for the command ``u`` at ``time`` [s]."""
         return np.asarray(u, dtype=float).reshape(-1)
