@@ -215,12 +215,6 @@ class ABSSpec(Strict):
                           initial_rpm=self.initial_rpm, stop_speed=self.stop_speed)
 
 
-class SpeedSpec(Strict):
-    bias: PositiveFloat = 40.0
-    amplitude: NonNegFloat = 0.0
-    frequency: NonNegFloat = 0.05
-
-
 class ManoeuvreSpec(Strict):
     kind: Literal["slc", "dlc", "none"] = "dlc"
     amplitude: float = 0.02
@@ -230,11 +224,13 @@ class ManoeuvreSpec(Strict):
 
 
 class VehicleSpec(Strict):
-    """Active-steering cases (:class:`smc_mj.plants.vehicle.VehicleOptions`)."""
+    """Active-steering cases (:class:`smc_mj.plants.vehicle.VehicleOptions`); ``speed`` is
+    a constant [m/s] or a signal table (e.g. ``{ type = "sine", bias = 50, amplitude = 40,
+    frequency = 0.314 }``, frequency in rad/s as every signal)."""
 
     mu: PositiveFloat = 1.0
     mass_change: float = 0.0
-    speed: SpeedSpec = SpeedSpec()
+    speed: PositiveFloat | SignalSpec = 40.0
     manoeuvre: ManoeuvreSpec = ManoeuvreSpec()
     tyre: Literal["linear", "magic_formula"] = "linear"
     speed_gain: PositiveFloat = 5.0
@@ -242,9 +238,9 @@ class VehicleSpec(Strict):
     design_mu: PositiveFloat = 1.0
 
     def options(self):
-        from smc_mj.plants.vehicle import Manoeuvre, SpeedProfile, VehicleOptions
+        from smc_mj.plants.vehicle import Manoeuvre, VehicleOptions
         d = self.model_dump()
-        d["speed"] = SpeedProfile(**d["speed"])
+        d["speed"] = self.speed if isinstance(self.speed, float) else self.speed.build()
         d["manoeuvre"] = Manoeuvre(**d["manoeuvre"])
         return VehicleOptions(**d)
 

@@ -121,8 +121,8 @@ def test_vehicle_linearisation_is_576_at_40_m_s(mu):
 
 
 def test_vehicle_speed_loop_follows_the_profile_and_tyres_lag():
-    from smc_mj.plants.vehicle import SpeedProfile
-    prof = SpeedProfile(bias=50.0, amplitude=40.0, frequency=0.05)
+    from smc_mj.disturbances import Sine
+    prof = Sine(bias=50.0, amplitude=40.0, frequency=2 * np.pi * 0.05)
     p = VehiclePlant(control_period=2e-3, options=VehicleOptions(speed=prof,
                                                                  manoeuvre=Manoeuvre("slc")))
     p.reset_view([0.0, 0.0])

@@ -32,6 +32,7 @@ change at highway speed):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -70,30 +71,15 @@ class Manoeuvre:
 
 
 @dataclass(frozen=True)
-class SpeedProfile:
-    """``v_x(t) = bias + amplitude sin(2 pi frequency t)`` [m/s] (constant: amplitude 0)."""
-
-    bias: float = 40.0
-    amplitude: float = 0.0
-    frequency: float = 0.05
-
-    def __call__(self, t):
-        return self.bias + self.amplitude * np.sin(2 * np.pi * self.frequency * t)
-
-    def rate(self, t):
-        w = 2 * np.pi * self.frequency
-        return self.amplitude * w * np.cos(w * t)
-
-
-@dataclass(frozen=True)
 class VehicleOptions:
     """Case settings: adhesion ``mu``; ``mass_change`` scales m and J (fraction); the
-    speed profile; the manoeuvre; ``tyre`` ``"linear"`` or ``"magic_formula"``; the
+    speed profile ``speed`` [m/s], a constant or any ``t -> v_x`` (e.g. a sine signal of
+    :mod:`smc_mj.disturbances`); the manoeuvre; ``tyre`` ``"linear"`` or ``"magic_formula"``; the
     speed loop gain ``speed_gain`` [1/s]; the design point of the nominal model."""
 
     mu: float = 1.0
     mass_change: float = 0.0
-    speed: SpeedProfile = SpeedProfile()
+    speed: float | Callable[[float], float] = 40.0
     manoeuvre: Manoeuvre = Manoeuvre()
     tyre: str = "linear"
     speed_gain: float = 5.0
@@ -144,6 +130,7 @@ class VehiclePlant(ModelPlant):
     """Single-track vehicle; the only view is ``"lateral"`` (:class:`LateralView`)."""
 
     MODEL = "vehicle"
+    BATCHABLE = False  # the tyre forces are written in Python every physics step
 
     def __init__(self, *, control_period: float, source=None, options: VehicleOptions | None = None):
         self.options = o = options or VehicleOptions()
@@ -204,10 +191,10 @@ class VehiclePlant(ModelPlant):
             self._t_tyre = data.time
         Ff, Fr = self.tyre_forces
         t = data.time
-        v_ref = o.speed(t)
+        v_ref = self.speed(t)
         # the speed loop's drive force F_x = m (v_ref' + k_v (v_ref - v_x) - v_y r) + F_f sin(delta)
         # cancels the front tyre's longitudinal component -F_f sin(delta): the net body-x force
-        fbx = self.mass * (o.speed.rate(t) + o.speed_gain * (v_ref - vx) - vy * r)
+        fbx = self.mass * (self.speed_rate(t) + o.speed_gain * (v_ref - vx) - vy * r)
         fby = Ff * np.cos(delta) + Fr
         c, s = np.cos(data.qpos[self.q_yaw]), np.sin(data.qpos[self.q_yaw])
         data.xfrc_applied[self.body, 0] += c * fbx - s * fby
@@ -224,12 +211,23 @@ class VehiclePlant(ModelPlant):
         tyres unloaded."""
         self.view(view)
         beta, r = (float(v) for v in np.asarray(x0, dtype=float).reshape(-1))
-        vx = float(self.options.speed(0.0))
+        vx = self.speed(0.0)
         qvel = np.zeros(self.model.nv)
         qvel[self.d_x], qvel[self.d_y], qvel[self.d_yaw] = vx, vx * np.tan(beta), r
         self.tyre_forces[:] = 0.0
         self._t_tyre = 0.0
         self.reset(None, qvel)
+
+    def speed(self, t: float) -> float:
+        """The speed profile ``v_x(t)`` [m/s]."""
+        s = self.options.speed
+        return float(s(t)) if callable(s) else float(s)
+
+    def speed_rate(self, t: float, h: float = 1e-6) -> float:
+        """``v_x'(t)`` [m/s^2] of the profile (central difference; 0 for a constant)."""
+        if not callable(self.options.speed):
+            return 0.0
+        return (self.speed(t + h) - self.speed(t - h)) / (2.0 * h)
 
     def quasi_static(self) -> None:
         """Tyre forces at their steady values for the current state (no relaxation lag),
@@ -249,7 +247,7 @@ class VehiclePlant(ModelPlant):
     def reference(self, t) -> float:
         """Desired yaw rate (5.77) [rad/s] from the driver's angle and the speed profile, with
         the nominal understeer gradient (5.78); ``beta_d = 0``."""
-        return float(self.nominal.reference_yaw_rate(self.options.manoeuvre(t), self.options.speed(t)))
+        return float(self.nominal.reference_yaw_rate(self.options.manoeuvre(t), self.speed(t)))
 
     def measurement(self, names):
         """MJCF sensors, or ``"lateral_acc"`` (IMU y), ``"yaw_rate"`` (IMU z), ``"steer_angle"``
