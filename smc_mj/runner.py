@@ -170,7 +170,7 @@ class _MujocoBackend:
         return self.d.qpos
 
     def step(self):
-        self.plant.step(self.per_step)
+        self.plant.step(self.per_step, written=True)  # apply() wrote this instant's forces
 
     def finished(self):
         return self.plant.finished()

@@ -262,18 +262,22 @@ class MujocoPlant:
         """``mj_forward``: accelerations and sensors for the current state and inputs."""
         mujoco.mj_forward(self.model, self.data)
 
-    def step(self, per_step: Callable[[mujoco.MjData], None] | None = None) -> None:
+    def step(self, per_step: Callable[[mujoco.MjData], None] | None = None, *,
+             written: bool = False) -> None:
         """Advance one control period (``substeps`` physics steps, input held).
 
         ``per_step(data)`` is called before every physics step, e.g. to write
-        time-varying applied forces afresh. Checks for divergence at the end.
+        time-varying applied forces afresh; ``written`` says they were already written
+        for this instant (the runner's ground-truth ``mj_forward`` did), so the first
+        physics step uses them as they are. Checks for divergence at the end.
         """
         self._t_start = self.data.time
         if per_step is None:
             mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         else:
-            for _ in range(self.substeps):
-                per_step(self.data)
+            for j in range(self.substeps):
+                if j or not written:
+                    per_step(self.data)
                 mujoco.mj_step(self.model, self.data)
         self.check()
 
