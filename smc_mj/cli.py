@@ -132,7 +132,7 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
     from smc_mj.errors import ConfigError, ModelError, PlantDiverged
     from smc_mj.plots import plot_run
     from smc_mj.runner import run_analytic, run_closed_loop
-    from smc_mj.scenario import model_states, run_metrics
+    from smc_mj.scenario import model_states, run_metrics, run_units
 
     manifest = {
         "scenario": str(path), "scenario_sha256": hashlib.sha256(
@@ -161,6 +161,10 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         raise type(err)(f"{path}: {err}") from None
     _close_bar()
     lines = []
+    from smc_mj.scenario import bound_for
+
+    bnd = bound_for(built)  # once: for the metrics and for the report's bound block
+    units = run_units(built, bnd)
     arrays = rec.arrays() if rec is not None else None
     xm = model_states(built, rec.t, rec.ref) if rec is not None else None
     if xm is not None:
@@ -172,7 +176,9 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
 
             write_record(arrays, out, args.format, state_names=tuple(built.view.names))
         mt = spec.metrics
-        plot_run(arrays, out, state_names=built.view.names, model_states=xm, title=spec.description,
+        plot_run(arrays, out, state_names=built.view.names, state_units=built.view.units,
+                 input_unit=units["rms_u"], sigma_unit=units["rms_sigma"], model_states=xm,
+                 title=spec.description,
                  set_point=mt.x1_reference if "x1_reference" in mt.model_fields_set else None)
     if diverged is not None:
         print(f"smc-mj: {diverged}", file=sys.stderr)
@@ -183,13 +189,11 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         write_json(out / "metrics.json", result)
         write_json(out / "manifest.json", manifest)
         return 1, lines
-    from smc_mj.scenario import bound_for
-
-    bnd = bound_for(built)  # once: for the metrics and for the report's bound block
     with np.errstate(all="ignore"):
         m = run_metrics(built, rec, bound=bnd)
     checks = metrics_mod.evaluate_checks(m, spec.metrics.checks)
-    result["metrics"] = m
+    result["metrics"] = metrics_mod.applicable(m)  # NaN: the metric does not apply to the run
+    result["units"] = {k: units[k] for k in result["metrics"] if k in units}
     result["checks"] = [{"check": c, "passed": ok, "value": v} for c, ok, v in checks]
     if bnd is not None:
         result["bound"] = {"source": bnd.source, "order": bnd.order, "allowance": bnd.allowance,
@@ -225,8 +229,8 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
     write_json(out / "manifest.json", manifest)
     for k in ("rms_sigma", "ub_sigma", "rms_tracking", "rms_e_tilde", "ub_e_tilde", "rms_u",
               "initial_u", "chattering"):
-        if np.isfinite(m[k]):
-            lines.append(f"  {k:<14} {m[k]:.4g}")
+        if k in result["metrics"]:
+            lines.append(f"  {k:<14} {metrics_mod.with_unit(m[k], units[k])}")
     if bnd is not None:
         sig = f", |sigma| {m['margin_sigma']:.3g}" if np.isfinite(m["margin_sigma"]) else ""
         lines.append(f"  bound {bnd.source}: |e~| at {m['margin_e_tilde']:.3g}{sig} of the bound "
@@ -234,7 +238,8 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
                      f"{'inside' if m['within_bound'] else 'OUTSIDE'}")
     if m.get("within_limits") is not None:
         act = result["actuators"]
-        lines.append(f"  actuators {act['mode']}: demand peak {m['peak_u_demand']:.4g} in range "
+        lines.append(f"  actuators {act['mode']}: demand peak "
+                     f"{metrics_mod.with_unit(m['peak_u_demand'], units['rms_u'])} in range "
                      f"{act['range']}: {'within' if m['within_limits'] else 'OUTSIDE'} "
                      f"({100 * m['limit_fraction']:.3g} % of samples past the limit)")
     for c, ok, v in checks:

@@ -53,6 +53,121 @@ PLANT_METRICS = ("stopping_time", "stopping_distance", "peak_lateral_offset", "s
 
 
 @dataclass(frozen=True)
+class MetricInfo:
+    """A metric's unit and one-line description.
+
+    ``unit`` is SI or a placeholder resolved per run by :func:`metric_units`: ``{x1}``
+    (the first state's unit), ``{sigma}`` (the surface's), ``{u}`` (the input's; the
+    lumped uncertainty ``e`` of ``u_n = -e_hat`` is in the input's unit too), ``{x}``
+    (the state error norm's: the states' common unit, or ``mixed``), ``{y}`` (the
+    outputs'), ``{mu}`` (``{u}`` per second to the bound's order).
+    """
+
+    unit: str
+    description: str
+
+
+METRICS: dict[str, MetricInfo] = {
+    "rms_sigma": MetricInfo("{sigma}", "RMS of the sliding variable sigma over the window"),
+    "ub_sigma": MetricInfo("{sigma}", "ultimate bound (max |sigma|) over the window"),
+    "rms_tracking": MetricInfo("{x1}", "RMS of the tracking / model-following error"),
+    "ub_tracking": MetricInfo("{x1}", "max |tracking error| over the window"),
+    "rms_e_tilde": MetricInfo("{u}", "RMS of e - e_hat (true lumped uncertainty less its estimate)"),
+    "ub_e_tilde": MetricInfo("{u}", "max |e - e_hat| over the window"),
+    "rms_x_tilde": MetricInfo("{x}", "RMS of ||x - x_hat|| (state observer error)"),
+    "ub_x_tilde": MetricInfo("{x}", "max ||x - x_hat|| over the window"),
+    "rms_u": MetricInfo("{u}", "RMS of the applied input over the window"),
+    "peak_u": MetricInfo("{u}", "max |u| over the window"),
+    "peak_u_all": MetricInfo("{u}", "max |u| over the whole run"),
+    "initial_u": MetricInfo("{u}", "|u(0)|, the input at the first sample"),
+    "chattering": MetricInfo("{u}/s", "total variation of u per second over the window"),
+    "reaching_time": MetricInfo("s", "first time after which |sigma| stays in the 5 % band"),
+    "bound_e_tilde": MetricInfo("{u}", "the theorem's ultimate bound on |e - e_hat|"),
+    "mu": MetricInfo("{mu}", "bound on the j-th derivative of e that the theorem assumes"),
+    "mu_measured": MetricInfo("{mu}", "largest |d^j e/dt^j| measured in the window"),
+    "bound_sigma": MetricInfo("{sigma}", "the theorem's ultimate bound on |sigma|"),
+    "margin_e_tilde": MetricInfo("1", "ub_e_tilde / bound_e_tilde (below 1: inside)"),
+    "margin_sigma": MetricInfo("1", "ub_sigma / bound_sigma (below 1: inside)"),
+    "within_bound": MetricInfo("", "both margins within 1 + the sampling allowance"),
+    "rms_x1_error": MetricInfo("{x1}", "RMS of the first state less its set point"),
+    "ub_x1_error": MetricInfo("{x1}", "max |first state - set point| over the window"),
+    "rms_y_tilde": MetricInfo("{y}", "RMS of ||y - C x_hat|| (output estimation error)"),
+    "stopping_time": MetricInfo("s", "time to stop (ABS rig: road wheel below the stop speed)"),
+    "stopping_distance": MetricInfo("m", "distance covered until the stop"),
+    "peak_lateral_offset": MetricInfo("m", "largest lateral offset of the vehicle"),
+    "steer_rate_limited": MetricInfo("1", "share of samples at the steering rate limit"),
+    "peak_u_demand": MetricInfo("{u}", "max |demanded input| (before the actuator range)"),
+    "limit_fraction": MetricInfo("1", "share of samples whose demand lay outside the range"),
+    "limit_excess": MetricInfo("{u}", "largest amount by which the demand passed the range"),
+    "within_limits": MetricInfo("", "the demand never left the actuator range"),
+}
+
+
+def weighted_unit(weights, units) -> str:
+    """The unit of ``w @ x`` for states in ``units``: the unit of the state with the last
+    nonzero weight, with that weight when it is not 1 (``"rad/s (weight 1.46)"``: the
+    sum's other terms are in that unit too when the combination is a sliding variable)."""
+    w = np.asarray(weights, dtype=float).reshape(-1)
+    if w.size != len(units) or not np.any(w):
+        return "1"
+    k = int(np.flatnonzero(w)[-1])
+    return units[k] if w[k] == 1.0 else f"{units[k]} (weight {w[k]:.3g})"
+
+
+def surface_weights(surface):
+    """``S`` of ``sigma = S x`` (a modified surface: its base's), ``b`` of the
+    model-following ``sigma = b^T x + z`` (3.9), or ``None``."""
+    while surface is not None and not hasattr(surface, "s") and hasattr(surface, "base"):
+        surface = surface.base
+    return getattr(surface, "s", getattr(surface, "b", None))
+
+
+def metric_units(view, *, sigma_weights=None, tracking_weights=None,
+                 bound_order: int | None = None) -> dict[str, str]:
+    """Each metric's unit for a run on ``view`` (its ``units``/``input_units``).
+
+    ``sigma_weights``: the surface's weights (:func:`surface_weights`); sigma's unit is
+    :func:`weighted_unit` of them. ``tracking_weights``: the weights of the tracking error
+    when it is a combination of the states (the SMC + EID ``S x - r``, a declared output
+    row), ``None`` when it is the first state's error. ``bound_order``: j of the run's
+    bound (the unit of ``mu``).
+    """
+    units = tuple(getattr(view, "units", ()) or ()) or ("1",) * len(view.names)
+    u = (tuple(getattr(view, "input_units", ()) or ()) or ("1",))[0]
+    sigma = "1" if sigma_weights is None else weighted_unit(sigma_weights, units)
+    x1 = units[0] if tracking_weights is None else weighted_unit(tracking_weights, units)
+    common = units[0] if len(set(units)) == 1 else "mixed"
+    mu = {None: f"{u}/s^j", 0: u, 1: f"{u}/s"}.get(bound_order, f"{u}/s^{bound_order}")
+    subs = {"{x1}": units[0], "{sigma}": sigma, "{u}": u, "{x}": common, "{y}": units[0],
+            "{mu}": mu}
+    out = {}
+    for name, info in METRICS.items():
+        unit = info.unit
+        for k, v in subs.items():
+            unit = unit.replace(k, v)
+        out[name] = unit
+    out["rms_tracking"] = out["ub_tracking"] = x1
+    return out
+
+
+def applicable(metrics: dict) -> dict:
+    """The metrics that apply to a run: those with a finite number or a truth value (the
+    others, NaN or None, are omitted from metrics.json, the console and the report)."""
+    out = {}
+    for k, v in metrics.items():
+        if isinstance(v, bool) or (v is not None and np.isfinite(float(v))):
+            out[k] = v
+    return out
+
+
+def with_unit(value, unit: str) -> str:
+    """``value`` with its unit for display (``"0.0123 rad"``; no unit for ``1`` or "")."""
+    text = f"{value:.4g}" if not isinstance(value, bool) else str(value)
+    return text if unit in ("", "1") else f"{text} {unit}"
+
+
+
+@dataclass(frozen=True)
 class Bound:
     """A theorem's ultimate bounds for one run.
 

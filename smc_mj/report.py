@@ -12,8 +12,8 @@ contents links every section.
 
 from __future__ import annotations
 
-import html
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -23,20 +23,61 @@ from smc_mj.ledger import thesis_value
 from smc_mj.reproduce import thesis_tables
 
 PLOTS = ("states.png", "control.png", "sigma.png", "estimation.png", "state_error.png")
+# The run table's metrics in this order, each shown only where the run has it (a metric
+# that does not apply to a run is not in its metrics.json).
 SHOWN = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde", "ub_e_tilde",
          "rms_x_tilde", "rms_u", "peak_u", "initial_u", "chattering", "reaching_time",
-         "bound_e_tilde", "margin_e_tilde", "bound_sigma", "margin_sigma", "within_bound")
-PLANT_SHOWN = ("rms_x1_error", "rms_y_tilde", "stopping_time", "stopping_distance",
-               "peak_lateral_offset")
+         "bound_e_tilde", "margin_e_tilde", "bound_sigma", "margin_sigma", "within_bound",
+         "rms_x1_error", "rms_y_tilde", "stopping_time", "stopping_distance",
+         "peak_lateral_offset", "peak_u_demand", "limit_fraction", "within_limits")
+DASH = "\u2013"
+
+
+@dataclass
+class Cell:
+    """One table cell: its text, a CSS class (``pass``/``fail``) and a tooltip."""
+
+    text: str
+    cls: str = ""
+    title: str = ""
+
+
+@dataclass
+class Table:
+    columns: list[str]
+    rows: list[list[Cell]] = field(default_factory=list)
+    caption: str = ""
+
+    def add(self, *cells) -> None:
+        """A row of cells (plain values become :class:`Cell` of their text)."""
+        self.rows.append([c if isinstance(c, Cell) else Cell(_text(c)) for c in cells])
+
+
+@dataclass
+class Section:
+    """One ``<h2>`` section of the page: paragraphs, tables, check lines, plots, videos."""
+
+    id: str
+    title: str
+    status: str = ""
+    paras: list[Cell] = field(default_factory=list)
+    tables: list[Table] = field(default_factory=list)
+    checks: list[Cell] = field(default_factory=list)
+    images: list[dict] = field(default_factory=list)
+    videos: list[dict] = field(default_factory=list)
 
 
 def _fmt(v) -> str:
     if isinstance(v, bool) or v is None:
-        return html.escape(str(v))
+        return str(v)
     try:
         return f"{float(v):.4g}"
     except (TypeError, ValueError):
-        return html.escape(str(v))
+        return str(v)
+
+
+def _text(v) -> str:
+    return v if isinstance(v, str) else _fmt(v)
 
 
 def _finite(v) -> bool:
@@ -46,8 +87,18 @@ def _finite(v) -> bool:
         return False
 
 
+def _verdict(ok: bool, yes: str, no: str) -> Cell:
+    return Cell(yes if ok else no, "pass" if ok else "fail")
+
+
+def _unit_label(name: str, units: dict) -> str:
+    u = units.get(name, "")
+    return name if u in ("", "1") else f"{name} [{u}]"
+
+
 def write_report(dirs: list[Path], out: Path) -> Path:
-    """Write the report to ``out`` and return it (paths to plots/videos are relative)."""
+    """Write the report to ``out`` and return it: one HTML page (a Jinja2 template,
+    autoescaped) with the plots inlined and the videos copied into ``<out>_assets/``."""
     from smc_mj.atomic import prepare_parent, write_bytes
 
     out = Path(out)
@@ -63,88 +114,34 @@ def write_report(dirs: list[Path], out: Path) -> Path:
         if not d.is_dir():
             raise ConfigError(f"{d}: is a file, not a run directory")
         if (d / "results.csv").exists():
-            sweeps.append((d, sweep_plots(d)))
+            sweeps.append(d)
             continue
         mfile = d / "metrics.json"
         if not mfile.exists():
             raise ConfigError(f"{d}: no metrics.json or results.csv (not a directory written by "
                               "smc-mj run or smc-mj sweep)")
         runs.append((d, json.loads(mfile.read_text())))
-    comp, whole = [], {}
-    for d, r in runs:
-        th = r.get("thesis") or {}
-        if th.get("table") and th.get("columns"):  # reproduced column by column
-            whole.setdefault(th["table"], {})[str(th.get("row"))] = r
-        elif th.get("table"):
-            metric = th.get("metric") or "rms_sigma"
-            comp.append((th["table"], th.get("row"), th.get("column"), r["scenario"],
-                         r["metrics"].get(metric),
-                         thesis_value(tables, th["table"], th.get("row"), th.get("column"))))
-    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>smc_mj validation report</title>",
-             "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}"
-             "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:2px 6px;font-size:13px}"
-             "img{max-width:520px}.fail{color:#b00}.pass{color:#070}</style></head><body>",
-             "<h1>smc_mj validation report</h1>"]
-    for key in sorted(whole):
-        parts.append(table_html(key, tables.get(key), whole[key]))
-    if comp:
-        parts.append("<h2>Thesis tables beside ours</h2><table><tr><th>table</th><th>row</th>"
-                     "<th>column</th><th>scenario</th><th>ours</th><th>thesis</th></tr>")
-        for tab, row, col, scen, ours, theirs in sorted(comp, key=lambda c: (c[0], str(c[1]))):
-            title = html.escape(tables.get(tab, {}).get("title", tab))
-            parts.append(f"<tr><td title='{title}'>{html.escape(tab)}</td><td>{_fmt(row)}</td>"
-                         f"<td>{html.escape(str(col))}</td><td>{html.escape(scen)}</td>"
-                         f"<td>{_fmt(ours)}</td><td>{_fmt(theirs)}</td></tr>")
-        parts.append("</table>")
-    parts.extend(ledger_html(runs, tables))
-    parts.extend(twins_html(runs))
-    parts.extend(limits_html(runs))
-    for d, plots in sweeps:
-        meta = json.loads((d / "sweep.json").read_text()) if (d / "sweep.json").exists() else {}
-        from smc_mj.sweep import read_table
-        rows = read_table(d / "results.csv")
-        counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "failed")}
-        npass = sum(r.get("checks_passed") == "True" for r in rows)
-        parts.append(f"<h2>sweep: {html.escape(str(meta.get('scenario', d.name)))}</h2>"
-                     f"<p>{len(rows)} runs: {counts['ok']} ok, {counts['diverged']} diverged, "
-                     f"{counts['failed']} failed; checks pass in {npass}</p>")
-        for p in plots:
-            parts.append(f"<img src='{_data_uri(p)}' alt='{html.escape(p.name)}'>")
     assets = out.parent / f"{out.stem}_assets"
-    for d, r in runs:
-        status = r.get("status", "ok")
-        parts.append(f"<h2>{html.escape(r['scenario'])} <span class='status-{status.replace(' ', '-')}'>"
-                     f"[{html.escape(status)}]</span></h2><p>{html.escape(r['description'])}</p>")
-        if status == "diverged":
-            dv = r.get("diverged") or {}
-            parts.append(f"<p class='fail'>diverged at t = {_fmt(dv.get('time'))} s"
-                         f"{' in joint ' + html.escape(str(dv['joint'])) if dv.get('joint') else ''}: "
-                         f"{html.escape(str(dv.get('message', '')))}; the plots show the run up to "
-                         "the divergence</p>")
-        if r.get("disturbances"):
-            parts.append("<p>disturbances: " + ", ".join(
-                f"{html.escape(k)} ({html.escape(v)})" for k, v in r["disturbances"].items()) + "</p>")
-        shown = SHOWN + tuple(k for k in PLANT_SHOWN if _finite(r["metrics"].get(k)))
-        if r["metrics"]:
-            parts.append("<table><tr>" + "".join(f"<th>{k}</th>" for k in shown) + "</tr><tr>"
-                         + "".join(f"<td>{_fmt(r['metrics'].get(k))}</td>" for k in shown)
-                         + "</tr></table>")
-        for c in r.get("checks", []):
-            cls = "pass" if c["passed"] else "fail"
-            parts.append(f"<div class='{cls}'>{html.escape(c['check'])}: "
-                         f"{'pass' if c['passed'] else 'FAIL'} ({_fmt(c['value'])})</div>")
-        for p in PLOTS:
-            if (d / p).exists():
-                parts.append(f"<img src='{_data_uri(d / p)}' alt='{r['scenario']}: {p}'>")
-        if (d / "video.mp4").exists():
-            copy = assets / f"{r['scenario']}.mp4"
-            prepare_parent(copy, what="report --out")
-            write_bytes(copy, (d / "video.mp4").read_bytes())
-            parts.append(f"<div><video controls preload='metadata' width='640' "
-                         f"src='{html.escape(f'{assets.name}/{copy.name}')}'></video></div>")
-    parts.append("</body></html>")
-    write_bytes(out, _with_contents(parts).encode())
+    sections = [*thesis_sections(runs, tables), *ledger_sections(runs, tables), *twins_sections(runs),
+                *limits_sections(runs), *(sweep_section(d) for d in sweeps),
+                *(run_section(d, r, assets) for d, r in runs)]
+    for i, s in enumerate(sections):
+        s.id = f"s{i}"
+    status = [r.get("status", "ok") for _, r in runs]
+    summary = (f"{len(runs)} runs ({status.count('ok')} ok, {status.count('check failed')} "
+               f"check failed, {status.count('diverged')} diverged), {len(sweeps)} sweeps")
+    page = _template().render(title="smc_mj validation report", summary=summary,
+                              sections=sections)
+    write_bytes(out, page.encode())
     return out
+
+
+def _template():
+    import jinja2
+
+    env = jinja2.Environment(loader=jinja2.PackageLoader("smc_mj", "templates"),
+                             autoescape=True, undefined=jinja2.StrictUndefined)
+    return env.get_template("report.html.j2")
 
 
 def _data_uri(path: Path) -> str:
@@ -154,23 +151,72 @@ def _data_uri(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(Path(path).read_bytes()).decode("ascii")
 
 
-def _with_contents(parts: list[str]) -> str:
-    """The page with an id on every section heading and a table of contents after the
-    title."""
-    import re
+def run_section(d: Path, r: dict, assets: Path) -> Section:
+    """One run: description, status, disturbances, its metrics with units, checks, the
+    plots and the video (copied into ``assets``)."""
+    from smc_mj.atomic import prepare_parent, write_bytes
+    from smc_mj.metrics import METRICS
 
-    heads = []
+    status = r.get("status", "ok")
+    s = Section("", r["scenario"], status=status, paras=[Cell(r["description"])])
+    if status == "diverged":
+        dv = r.get("diverged") or {}
+        joint = f" in joint {dv['joint']}" if dv.get("joint") else ""
+        s.paras.append(Cell(f"diverged at t = {_fmt(dv.get('time'))} s{joint}: "
+                            f"{dv.get('message', '')}; the plots show the run up to the divergence",
+                            "fail"))
+    if r.get("disturbances"):
+        s.paras.append(Cell("disturbances: " + ", ".join(f"{k} ({v})" for k, v in
+                                                        r["disturbances"].items())))
+    m, units = r.get("metrics") or {}, r.get("units") or {}
+    shown = [k for k in SHOWN if k in m and (isinstance(m[k], bool) or _finite(m[k]))]
+    if shown:
+        tab = Table(["metric", "value", "unit", "what it is"])
+        for k in shown:
+            info = METRICS.get(k)
+            tab.add(k, m[k], units.get(k, "") if units.get(k) != "1" else "-",
+                    info.description if info else "")
+        s.tables.append(tab)
+    for c in r.get("checks", []):
+        s.checks.append(Cell(f"{c['check']}: {'pass' if c['passed'] else 'FAIL'} ({_fmt(c['value'])})",
+                             "pass" if c["passed"] else "fail"))
+    s.images = [{"src": _data_uri(d / p), "alt": f"{r['scenario']}: {p}"} for p in PLOTS
+                if (d / p).exists()]
+    if (d / "video.mp4").exists():
+        copy = assets / f"{r['scenario']}.mp4"
+        prepare_parent(copy, what="report --out")
+        write_bytes(copy, (d / "video.mp4").read_bytes())
+        v = r.get("video") or {}
+        dur = v["frames"] / v["fps"] if v.get("frames") and v.get("fps") else ""
+        s.videos.append({"src": f"{assets.name}/{copy.name}", "duration": dur})
+    return s
 
-    def anchor(m):
-        heads.append((f"s{len(heads)}", re.sub(r"<[^>]+>", "", m.group(1))))
-        return f"<h2 id='{heads[-1][0]}'>{m.group(1)}</h2>"
-    body = re.sub(r"<h2>(.*?)</h2>", anchor, "\n".join(parts[3:]), flags=re.S)
-    toc = "<nav><h2>Contents</h2><ol>" + "".join(
-        f"<li><a href='#{i}'>{t}</a></li>" for i, t in heads) + "</ol></nav>"
-    return "\n".join([*parts[:3], toc, body])
+
+def thesis_sections(runs, tables) -> list[Section]:
+    """The thesis tables a run reproduces: whole tables (runs mapping columns) in the
+    thesis' rows and columns, and single cells beside ours."""
+    comp, whole = [], {}
+    for _, r in runs:
+        th = r.get("thesis") or {}
+        if th.get("table") and th.get("columns"):  # reproduced column by column
+            whole.setdefault(th["table"], {})[str(th.get("row"))] = r
+        elif th.get("table"):
+            metric = th.get("metric") or "rms_sigma"
+            comp.append((th["table"], th.get("row"), th.get("column"), r["scenario"],
+                         (r.get("metrics") or {}).get(metric),
+                         thesis_value(tables, th["table"], th.get("row"), th.get("column")),
+                         _unit_label(metric, r.get("units") or {})))
+    out = [table_section(key, tables.get(key), whole[key]) for key in sorted(whole)]
+    if comp:
+        tab = Table(["table", "row", "column", "scenario", "ours", "thesis", "metric"])
+        for tab_key, row, col, scen, ours, theirs, metric in sorted(comp, key=lambda c: (c[0], str(c[1]))):
+            tab.add(Cell(tab_key, title=tables.get(tab_key, {}).get("title", tab_key)), row,
+                    str(col), scen, ours, theirs, metric)
+        out.append(Section("", "Thesis tables beside ours", tables=[tab]))
+    return out
 
 
-def ledger_html(runs, tables) -> list[str]:
+def ledger_sections(runs, tables) -> list[Section]:
     """The thesis ledger for the cells these runs reproduce: ours, the thesis', the ratio,
     the verdict and the reason; then the thesis' orderings and whether ours follows."""
     from smc_mj import ledger
@@ -181,41 +227,34 @@ def ledger_html(runs, tables) -> list[str]:
     if not rows:
         return []
     counts = {v: sum(r.verdict == v for r in rows) for v in ledger.VERDICTS}
-    out = ["<h2>Thesis ledger</h2>",
-           "<p>" + ", ".join(f"{n} {html.escape(v)}" for v, n in counts.items()) + "</p>",
-           "<table><tr><th>table</th><th>row</th><th>column</th><th>scenario</th><th>ours</th>"
-           "<th>thesis</th><th>ratio</th><th>verdict</th><th>reason</th></tr>"]
+    s = Section("", "Thesis ledger", paras=[Cell(", ".join(f"{n} {v}" for v, n in counts.items()))])
+    tab = Table(["table", "row", "column", "scenario", "ours", "thesis", "ratio", "verdict",
+                 "reason"])
     for r in rows:
         c = r.cell
         cls = {"within factor": "pass", "unexplained": "fail"}.get(r.verdict, "")
-        out.append(f"<tr><td>{html.escape(c.table)}</td><td>{html.escape(c.row)}</td>"
-                   f"<td>{html.escape(c.column)}</td><td>{html.escape(c.scenario)}</td>"
-                   f"<td>{_fmt(r.ours)}</td><td>{_fmt(r.thesis)}</td><td>{_fmt(r.ratio)}</td>"
-                   f"<td class='{cls}'>{html.escape(r.verdict)}</td>"
-                   f"<td>{html.escape(c.reason)}</td></tr>")
-    out.append("</table>")
+        tab.add(c.table, c.row, c.column, c.scenario, r.ours, r.thesis, r.ratio,
+                Cell(r.verdict, cls), c.reason)
+    s.tables.append(tab)
     shown = [t for t in trends
              if all(c.scenario in by_name for c in cells
                     if c.table == t.table and c.column == t.column and c.row in t.rows)]
     if shown:
-        out.append("<table><tr><th>table</th><th>column</th><th>thesis</th><th>ours</th>"
-                   "<th>why not</th></tr>")
+        tt = Table(["table", "column", "thesis", "ours", "why not"])
         for t in shown:
             ok = ledger.trend_holds(t, ledger.trend_value_of(cells, by_name.get, t))
-            out.append(f"<tr><td>{html.escape(t.table)}</td><td>{html.escape(t.column)}</td>"
-                       f"<td>{'rises' if t.direction == 'up' else 'falls'} along "
-                       f"{html.escape(', '.join(t.rows))}</td>"
-                       f"<td class='{'pass' if ok else 'fail'}'>{'follows' if ok else 'does not'}</td>"
-                       f"<td>{html.escape('' if ok else t.reason)}</td></tr>")
-        out.append("</table>")
-    return out
+            tt.add(t.table, t.column,
+                   f"{'rises' if t.direction == 'up' else 'falls'} along {', '.join(t.rows)}",
+                   _verdict(ok, "follows", "does not"), "" if ok else t.reason)
+        s.tables.append(tt)
+    return [s]
 
 
 TWIN_METRICS = ("rms_tracking", "ub_tracking", "rms_e_tilde", "ub_e_tilde", "rms_x_tilde",
                 "rms_u", "peak_u")
 
 
-def twins_html(runs) -> list[str]:
+def twins_sections(runs) -> list[Section]:
     """Each MuJoCo run beside its analytic twin (the scenario ``NAME_analytic``: the same
     design on the thesis' own model), metric by metric with the ratio physics / model."""
     by_name = {r["scenario"]: r for _, r in runs}
@@ -223,19 +262,19 @@ def twins_html(runs) -> list[str]:
              if n.endswith("_analytic") and n.removesuffix("_analytic") in by_name]
     if not pairs:
         return []
-    out = ["<h2>Physics beside the thesis' model</h2>",
-           "<p>The same design on the MuJoCo plant and on the thesis' analytic model "
-           "(its twin scenario); ratio = MuJoCo / analytic.</p>",
-           "<table><tr><th>scenario</th><th>metric</th><th>MuJoCo</th><th>analytic</th>"
-           "<th>ratio</th></tr>"]
+    tab = Table(["scenario", "metric", "MuJoCo", "analytic", "ratio"],
+                caption="The same design on the MuJoCo plant and on the thesis' analytic model "
+                        "(its twin scenario); ratio = MuJoCo / analytic.")
     for mj, an in pairs:
         for k in TWIN_METRICS:
-            a, b = mj["metrics"].get(k), an["metrics"].get(k)
+            a, b = (mj.get("metrics") or {}).get(k), (an.get("metrics") or {}).get(k)
+            if a is None and b is None:
+                continue
             ratio = a / b if _finite(a) and _finite(b) and b != 0 else None
-            out.append(f"<tr><td>{html.escape(mj['scenario'])}</td><td>{k}</td><td>{_fmt(a)}</td>"
-                       f"<td>{_fmt(b)}</td><td>{_fmt(ratio)}</td></tr>")
-    out.append("</table>")
-    return out
+            tab.add(mj["scenario"], _unit_label(k, mj.get("units") or {}),
+                    DASH if a is None else a, DASH if b is None else b,
+                    DASH if ratio is None else ratio)
+    return [Section("", "Physics beside the thesis' model", tables=[tab])]
 
 
 # Where the thesis claims that its control stays within (practical) limits.
@@ -246,7 +285,7 @@ LIMIT_CLAIMS = {
 }
 
 
-def limits_html(runs) -> list[str]:
+def limits_sections(runs) -> list[Section]:
     """The "control within limits" table: per run with a hardware range, the actuator
     mode, the range, the peak demand, the share of samples past the limit and the verdict,
     grouped by chapter beside the thesis' claim."""
@@ -254,70 +293,99 @@ def limits_html(runs) -> list[str]:
             if (r.get("metrics") or {}).get("within_limits") is not None]
     if not rows:
         return []
-    out = ["<h2>Control within limits: the thesis' claim on the hardware ranges</h2>",
-           "<p>The demand is the controller's input before the actuator range; under "
-           "<em>hardware</em> actuators the applied input is clipped to the range, under "
-           "<em>ideal</em> ones (a thesis simulation reproduced unconstrained) it is not, and the "
-           "verdict says whether the hardware would have clipped it.</p>",
-           "<table><tr><th>chapter</th><th>thesis' claim</th><th>scenario</th><th>actuators</th>"
-           "<th>range</th><th>peak demand</th><th>% samples past</th><th>verdict</th></tr>"]
+    tab = Table(["chapter", "thesis' claim", "scenario", "actuators", "range", "peak demand",
+                 "% samples past", "verdict"],
+                caption="The demand is the controller's input before the actuator range; under "
+                        "hardware actuators the applied input is clipped to the range, under ideal "
+                        "ones (a thesis simulation reproduced unconstrained) it is not, and the "
+                        "verdict says whether the hardware would have clipped it.")
     for ch, r in sorted(rows, key=lambda c: (c[0], c[1]["scenario"])):
         m, act = r["metrics"], r.get("actuators") or {}
-        ok = bool(m["within_limits"])
+        unit = (r.get("units") or {}).get("peak_u_demand", "")
         rng = "; ".join(f"[{_fmt(a)}, {_fmt(b)}]" for a, b in (act.get("range") or []))
         if act.get("moves_with_driver"):
             rng += " less the driver's angle"
-        out.append(f"<tr><td>{html.escape(ch)}</td><td>{html.escape(LIMIT_CLAIMS.get(ch, '-'))}</td>"
-                   f"<td>{html.escape(r['scenario'])}</td><td>{html.escape(str(act.get('mode')))}</td>"
-                   f"<td>{html.escape(rng)}</td><td>{_fmt(m['peak_u_demand'])}</td>"
-                   f"<td>{_fmt(100 * m['limit_fraction'])}</td>"
-                   f"<td class='{'pass' if ok else 'fail'}'>{'within' if ok else 'exceeds'}</td></tr>")
-    out.append("</table>")
-    return out
+        tab.add(ch, LIMIT_CLAIMS.get(ch, "-"), r["scenario"], str(act.get("mode")),
+                f"{rng} {unit}".strip(), f"{_fmt(m['peak_u_demand'])} {unit}".strip(),
+                100 * m["limit_fraction"], _verdict(bool(m["within_limits"]), "within", "exceeds"))
+    return [Section("", "Control within limits: the thesis' claim on the hardware ranges",
+                    tables=[tab])]
 
 
-def table_html(key: str, table: dict | None, runs_by_row: dict) -> str:
+def table_section(key: str, table: dict | None, runs_by_row: dict) -> Section:
     """One thesis table in its own rows and columns, each value cell ``ours`` over the
     thesis' figure; rows no run reproduced show a dash for ours. The columns a run's
     scenario maps (``metrics.thesis_columns``) decide which of our metrics fills each."""
     if table is None:
-        return f"<h2>{html.escape(key)}</h2><p>(not a thesis table)</p>"
+        return Section("", key, paras=[Cell("(not a thesis table)")])
     cols = table["columns"]
     nlab = 2 if table["rows"] and isinstance(table["rows"][0][1], str) else 1
     extra = ("stopping_time", "stopping_distance")
-    show_extra = any(_finite(r["metrics"].get(k)) for r in runs_by_row.values() for k in extra)
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
-    head += "<th>scenario</th>" + ("".join(f"<th>{k} (ours)</th>" for k in extra) if show_extra else "")
-    out = [f"<h2>{html.escape(key)}: {html.escape(table.get('title', ''))}</h2>",
-           "<p>each cell: ours / thesis (columns marked e-3 converted to plain units)</p>",
-           f"<table><tr>{head}</tr>"]
+    show_extra = any(_finite((r.get("metrics") or {}).get(k)) for r in runs_by_row.values()
+                     for k in extra)
+    tab = Table([*cols, "scenario", *(f"{k} (ours) [{'s' if k == 'stopping_time' else 'm'}]"
+                                      for k in extra if show_extra)],
+                caption="each cell: ours / thesis (columns marked e-3 converted to plain units)")
     for row in table["rows"]:
         label = str(row[nlab - 1])
         run = runs_by_row.get(label) or (runs_by_row.get(str(row[0])) if nlab == 2 else None)
-        cells = [f"<td>{html.escape(str(v))}</td>" for v in row[:nlab]]
+        metrics = (run or {}).get("metrics") or {}
         mapping = (run or {}).get("thesis", {}).get("columns") or {}
-        for j, col in enumerate(cols[nlab:], start=nlab):
+        cells = [str(v) for v in row[:nlab]]
+        for col in cols[nlab:]:
             theirs = thesis_value({key: table}, key, label, col)
-            ours = run["metrics"].get(mapping[col]) if run and col in mapping else None
-            cells.append(f"<td>{_fmt(ours) if ours is not None else '&ndash;'} / {_fmt(theirs)}</td>")
-        cells.append(f"<td>{html.escape(run['scenario']) if run else '&ndash;'}</td>")
+            ours = metrics.get(mapping[col]) if col in mapping else None
+            cells.append(f"{_fmt(ours) if ours is not None else DASH} / {_fmt(theirs)}")
+        cells.append(run["scenario"] if run else DASH)
         if show_extra:
-            cells += [f"<td>{_fmt(run['metrics'].get(k)) if run else '&ndash;'}</td>" for k in extra]
-        out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</table>")
-    return "\n".join(out)
+            cells += [_fmt(metrics[k]) if k in metrics else DASH for k in extra]
+        tab.add(*cells)
+    return Section("", f"{key}: {table.get('title', '')}", tables=[tab])
 
 
-def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_tilde", "rms_u")) -> list[Path]:
-    """Robustness plots of a sweep: each metric against each varied field, with the
-    worst case and the 10-90 % percentile band per value (binned for random fields),
-    runs whose checks pass in green, failing in red, diverged marked on the axis."""
+def sweep_section(d: Path) -> Section:
+    """A sweep's run counts and its robustness plots."""
+    from smc_mj.sweep import read_table
+
+    meta = json.loads((d / "sweep.json").read_text()) if (d / "sweep.json").exists() else {}
+    rows = read_table(d / "results.csv")
+    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "failed")}
+    npass = sum(r.get("checks_passed") == "True" for r in rows)
+    s = Section("", f"sweep: {meta.get('scenario', d.name)}",
+                paras=[Cell(f"{len(rows)} runs: {counts['ok']} ok, {counts['diverged']} diverged, "
+                            f"{counts['failed']} failed; checks pass in {npass}")])
+    s.images = [{"src": _data_uri(p), "alt": p.name} for p in sweep_plots(d, units=sweep_units(meta))]
+    return s
+
+
+def sweep_units(meta: dict) -> dict:
+    """The metric units of a sweep's scenario (built once with its base ``--set``
+    overrides); empty when the scenario can no longer be built here."""
+    from smc_mj.errors import SmcMjError
+    from smc_mj.scenario import build, bound_for, load_scenario, run_units
+
+    try:
+        spec, path = load_scenario(meta["scenario"], overrides=list(
+            (meta.get("definition") or {}).get("base_overrides") or []))
+        built = build(spec, where=str(path))
+        return run_units(built, bound_for(built))
+    except (KeyError, TypeError, SmcMjError):
+        return {}
+
+
+def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_tilde", "rms_u"),
+                units: dict | None = None) -> list[Path]:
+    """Robustness plots of a sweep: each metric (with its unit from ``units``) against each
+    varied field, with the worst case and the 10-90 % percentile band per value (binned
+    for random fields), runs whose checks pass in green, failing in red, diverged marked
+    on the axis."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from smc_mj.plots import label
     from smc_mj.sweep import read_table
 
     rows = read_table(sweep_dir / "results.csv")
@@ -347,7 +415,7 @@ def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_
             if len(centers) > 1:
                 ax.fill_between(centers, lo, hi, alpha=0.2, color="tab:blue", label="10-90 %")
                 ax.plot(centers, worst, "--", color="tab:blue", lw=1, label="worst case")
-            ax.set_ylabel(m)
+            ax.set_ylabel(label(m, (units or {}).get(m, "")))
             ax.grid(alpha=0.3)
         axes[0, 0].legend(fontsize=7, loc="best")
         if log:

@@ -911,6 +911,20 @@ def tracking_error(built: Built, rec) -> np.ndarray | None:
     return None
 
 
+def run_units(built: Built, bound=None) -> dict[str, str]:
+    """Each metric's unit for this scenario's run (:func:`smc_mj.metrics.metric_units`):
+    sigma's from the controller's surface, the tracking error's from what
+    :func:`tracking_error` measures."""
+    from smc_mj.metrics import metric_units, surface_weights
+
+    row, c = built.spec.metrics.tracking_output, built.spec.controller
+    if row is None and isinstance(c, SMCEIDSpec) and built.model is None:
+        row = c.S if c.S is not None else c.observer.C[0]
+    return metric_units(built.view, sigma_weights=surface_weights(
+        getattr(built.controller, "surface", None)), tracking_weights=row,
+        bound_order=bound.order if bound is not None else None)
+
+
 def bound_for(built: Built):
     """The run's theoretical bounds (:class:`smc_mj.metrics.Bound`) from the design
     helpers, or ``None`` when the thesis proves none for the design: (2.47)-(2.48) for the

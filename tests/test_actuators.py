@@ -171,7 +171,7 @@ def test_report_puts_each_run_beside_the_thesis_claim(tmp_path, capsys):
     assert "ideal" in plain and "[-100, 100]" in plain and "4018" in plain and ">exceeds<" in plain
     assert "hardware" in modified and ">within<" in modified and "Fig. 2.3" in modified
     out = capsys.readouterr().out
-    assert "actuators ideal: demand peak 4018 in range [[-100.0, 100.0]]: OUTSIDE" in out
+    assert "actuators ideal: demand peak 4018 N in range [[-100.0, 100.0]]: OUTSIDE" in out
 
 
 def test_ideal_actuators_lift_the_steering_rate_limit_too():

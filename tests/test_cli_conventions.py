@@ -62,15 +62,15 @@ def test_the_report_is_self_contained_and_can_be_moved(tmp_path, capsys):
     shutil.copytree(out.parent, moved)
     shutil.rmtree(tmp_path / "runs")  # the run directories are gone: the page must not need them
     page = (moved / "rep.html").read_text()
-    srcs = re.findall(r"src='([^']+)'", page)
+    srcs = re.findall(r'src="([^"]+)"', page)
     imgs = [s for s in srcs if s.startswith("data:image/png;base64,")]
     assert len(imgs) == 4  # states, control, sigma, estimation
     for s in srcs:
         assert s.startswith("data:") or (moved / s).is_file(), s
     assert "video" in page and (moved / "rep_assets" / "ch2_ude2_sin.mp4").stat().st_size > 1000
     toc = page.split("<nav>")[1].split("</nav>")[0]
-    ids = re.findall(r"href='#(s\d+)'", toc)
-    assert ids and all(f"<h2 id='{i}'>" in page for i in ids)
+    ids = re.findall(r'href="#(s\d+)"', toc)
+    assert ids and all(f'<h2 id="{i}">' in page for i in ids)
 
 
 def test_sweep_bands_cover_the_sampled_range_and_bin_in_log_space():
@@ -97,3 +97,32 @@ def test_validate_periods_are_checked_before_anything_runs(bad, capsys):
     assert main(["validate", "--periods", bad]) == 2
     err = capsys.readouterr().err
     assert err.startswith("smc-mj: --periods:") and "validate [" not in err  # no run started
+
+
+def test_the_report_is_a_template_that_escapes_and_shows_units(tmp_path):
+    """The page comes from the Jinja2 template with autoescape on: text from a run
+    (a description, a disturbance label) cannot inject markup; every metric row of a run
+    shows its unit and description; a metric the run lacks is not shown at all."""
+    import json
+
+    from smc_mj.report import write_report
+
+    d = tmp_path / "r"
+    d.mkdir()
+    (d / "metrics.json").write_text(json.dumps({
+        "scenario": "r", "description": "<script>alert(1)</script> & co", "status": "check failed",
+        "disturbances": {"<b>push</b>": "matched"},
+        "metrics": {"rms_sigma": 0.5, "rms_u": 2.0, "within_limits": True, "peak_u_demand": 3.0,
+                    "limit_fraction": 0.0},
+        "units": {"rms_sigma": "m/s", "rms_u": "N", "within_limits": "", "peak_u_demand": "N",
+                  "limit_fraction": "1"},
+        "checks": [{"check": "rms_sigma < 0.1", "passed": False, "value": 0.5}]}))
+    page = write_report([d], tmp_path / "rep.html").read_text()
+    assert "<script>" not in page and "&lt;script&gt;alert(1)&lt;/script&gt; &amp; co" in page
+    assert "<b>" not in page and "&lt;b&gt;push&lt;/b&gt; (matched)" in page
+    assert ("<tr><td>rms_sigma</td><td>0.5</td><td>m/s</td>"
+            "<td>RMS of the sliding variable sigma over the window</td></tr>") in page
+    assert "<tr><td>rms_u</td><td>2</td><td>N</td>" in page and "rms_tracking" not in page
+    assert '<span class="status-check-failed">[check failed]</span>' in page
+    assert '<div class="fail">rms_sigma &lt; 0.1: FAIL (0.5)</div>' in page
+    assert "1 runs (0 ok, 1 check failed, 0 diverged)" in page

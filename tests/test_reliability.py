@@ -320,8 +320,11 @@ def test_metrics_and_manifest_are_strict_json_without_nan(tmp_path):
     out = tmp_path / "r"
     assert cli("run", "ch2_ude2_sin", *SHORT, "--out", out).returncode == 0
     m = strict_load(out / "metrics.json")
-    assert m["metrics"]["rms_tracking"] is None  # does not apply: null, not NaN
+    assert "rms_tracking" not in m["metrics"]  # does not apply: omitted, not NaN or null
+    assert None not in m["metrics"].values()
     assert m["metrics"]["rms_sigma"] > 0 and m["status"] == "ok"
+    assert m["units"]["rms_sigma"] == "m/s" and m["units"]["rms_u"] == "N"  # sigma = 4 x + x'
+    assert set(m["units"]) == set(m["metrics"])
     strict_load(out / "manifest.json")
 
 

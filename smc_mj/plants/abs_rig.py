@@ -85,6 +85,8 @@ class SlipView(NonlinearView):
     name = "slip"
     names = ("slip", "brake_torque")
     inputs = ("brake",)
+    units = ("1", "N m")
+    input_units = ("PWM",)  # duty cycle, 0..1
 
     def __init__(self, plant: "ABSRigPlant"):
         self.p = plant

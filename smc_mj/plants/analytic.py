@@ -447,12 +447,14 @@ class ECP220:
 
 @dataclass(frozen=True)
 class LinearView:
-    """Names and the nominal linear ``(A, B)`` of an analytic plant's state."""
+    """Names, units and the nominal linear ``(A, B)`` of an analytic plant's state."""
 
     name: str
     names: tuple
     A: np.ndarray
     B: np.ndarray
+    units: tuple = ()
+    input_units: tuple = ()
 
 
 class AnalyticPlant:
@@ -460,15 +462,17 @@ class AnalyticPlant:
 
     Args:
       model: an object with ``rhs(t, x, u)`` on batched ``x`` ``(1, n)`` and ``u`` ``(1,)``.
-      names: state names.
+      names: state names; units: their units; input_unit: the input's.
       A, B: the nominal linear model in these coordinates (``B`` ``(n, 1)``).
       control_period: [s]; substeps: RK4 steps per period.
     """
 
-    def __init__(self, model, *, names, A, B, control_period: float, substeps: int = 10):
+    def __init__(self, model, *, names, units, input_unit: str, A, B, control_period: float,
+                 substeps: int = 10):
         self.model = model
         self._view = LinearView("analytic", tuple(names), np.asarray(A, dtype=float),
-                                np.asarray(B, dtype=float).reshape(len(names), -1))
+                                np.asarray(B, dtype=float).reshape(len(names), -1),
+                                units=tuple(units), input_units=(input_unit,))
         self.control_period, self.substeps = float(control_period), int(substeps)
         self.time, self.x = 0.0, np.zeros(len(names))
 
@@ -504,8 +508,8 @@ def pendulum_plant(*, control_period: float, pole_mass_scale: float = 1.0,
     A, b = InvertedPendulum().linear()
     return AnalyticPlant(PerturbedPendulum(pole_mass_scale, disturbance_amplitude,
                                            disturbance_frequency),
-                         names=("angle", "rate"), A=A, B=b, control_period=control_period,
-                         substeps=substeps)
+                         names=("angle", "rate"), units=("rad", "rad/s"), input_unit="N", A=A, B=b,
+                         control_period=control_period, substeps=substeps)
 
 
 def ch3_example_plant(*, control_period: float, g_uncertainty: float = 0.1,
@@ -515,5 +519,6 @@ def ch3_example_plant(*, control_period: float, g_uncertainty: float = 0.1,
     A = np.array([[0.0, 1.0], [0.0, 0.6]])
     B = np.array([0.0, 0.6])
     return AnalyticPlant(Ch3Example(g_uncertainty=g_uncertainty, disturbance_rate=disturbance_rate,
-                                    perturbed=perturbed), names=("x1", "x2"), A=A, B=B,
+                                    perturbed=perturbed), names=("x1", "x2"), units=("1", "1/s"),
+                         input_unit="1", A=A, B=B,
                          control_period=control_period, substeps=2)

@@ -16,8 +16,10 @@ from smc_mj.plants import analytic
 from smc_mj.plants.mujoco_plant import MujocoPlant, StateView
 
 
-def _view(plant: MujocoPlant, name, names, pos_terms, vel_terms, A, B, inputs, lift=None):
-    """Build a view from ``{state index: [(joint, coef), ...]}`` position/velocity terms.
+def _view(plant: MujocoPlant, name, names, pos_terms, vel_terms, A, B, inputs, lift=None, *,
+          units, input_units):
+    """Build a view from ``{state index: [(joint, coef), ...]}`` position/velocity terms;
+    ``units`` per state and ``input_units`` per input (SI).
 
     ``lift`` overrides the default lift ``pinv``; it is ``{joint: [(state, coef)]}``
     per coordinate (used where joints are tied by constraints).
@@ -38,7 +40,7 @@ def _view(plant: MujocoPlant, name, names, pos_terms, vel_terms, A, B, inputs, l
             Lv[plant.dof_of(joint), iv] = coef
     return StateView(name=name, names=tuple(names), Sq=Sq, Sv=Sv, Lq=Lq, Lv=Lv,
                      A=np.asarray(A, dtype=float), B=np.asarray(B, dtype=float).reshape(n, -1),
-                     inputs=tuple(inputs))
+                     inputs=tuple(inputs), units=tuple(units), input_units=tuple(input_units))
 
 
 class ModelPlant(MujocoPlant, abc.ABC):
@@ -77,7 +79,7 @@ class MSD(ModelPlant):
     def _build_views(self):
         a = self.analytic
         return {"ch2": _view(self, "ch2", ("x1", "x2"), {0: [("x", 1.0)]}, {1: [("x", 1.0)]},
-                             a.A, a.b, ("force",))}
+                             a.A, a.b, ("force",), units=("m", "m/s"), input_units=("N",))}
 
 
 class CartPole(ModelPlant):
@@ -109,10 +111,12 @@ class CartPole(ModelPlant):
         A4, B4 = self.linear4()
         return {
             "pendulum": _view(self, "pendulum", ("angle", "rate"), {0: [("hinge", 1.0)]},
-                              {1: [("hinge", 1.0)]}, A2, b2, ("force",)),
+                              {1: [("hinge", 1.0)]}, A2, b2, ("force",), units=("rad", "rad/s"),
+                              input_units=("N",)),
             "cartpole": _view(self, "cartpole", ("cart", "angle", "cart_rate", "rate"),
                               {0: [("slider", 1.0)], 1: [("hinge", 1.0)]},
-                              {2: [("slider", 1.0)], 3: [("hinge", 1.0)]}, A4, B4, ("force",)),
+                              {2: [("slider", 1.0)], 3: [("hinge", 1.0)]}, A4, B4, ("force",),
+                              units=("m", "rad", "m/s", "rad/s"), input_units=("N",)),
         }
 
 
@@ -136,15 +140,18 @@ class FlexibleJoint(ModelPlant):
         return {
             "physical": _view(self, "physical", ("theta", "alpha", "theta_rate", "alpha_rate"),
                               {0: [("theta", 1.0)], 1: [("alpha", 1.0)]},
-                              {2: [("theta", 1.0)], 3: [("alpha", 1.0)]}, Ap, Bp, ("motor",)),
+                              {2: [("theta", 1.0)], 3: [("alpha", 1.0)]}, Ap, Bp, ("motor",),
+                              units=("rad", "rad", "rad/s", "rad/s"), input_units=("V",)),
             "thesis": _view(self, "thesis", ("y", "y_rate", "theta", "theta_rate"),
                             {0: [("theta", 1.0), ("alpha", 1.0)], 2: [("theta", 1.0)]},
                             {1: [("theta", 1.0), ("alpha", 1.0)], 3: [("theta", 1.0)]},
-                            At, Bt, ("motor",)),
+                            At, Bt, ("motor",), units=("rad", "rad/s", "rad", "rad/s"),
+                            input_units=("V",)),
             "phase": _view(self, "phase", ("y", "y_rate", "y_acc", "y_jerk"),
                            {0: [("theta", 1.0), ("alpha", 1.0)], 2: [("alpha", -kj)]},
                            {1: [("theta", 1.0), ("alpha", 1.0)], 3: [("alpha", -kj)]},
-                           *a.phase_ss(), ("motor",)),
+                           *a.phase_ss(), ("motor",),
+                           units=("rad", "rad/s", "rad/s^2", "rad/s^3"), input_units=("V",)),
         }
 
 
@@ -165,7 +172,8 @@ class ECP220(ModelPlant):
                                    {0: [("drive", 1.0)]}, {1: [("drive", 1.0)]}, A, B,
                                    ("drive_motor",),
                                    lift={"drive": (0, 1, 1.0), "sr": (0, 1, 1.0 / gp),
-                                         "load": (0, 1, 1.0 / g)})}
+                                         "load": (0, 1, 1.0 / g)},
+                                   units=("rad", "rad/s"), input_units=("V",))}
 
 
 def plant_classes() -> dict:

@@ -90,7 +90,8 @@ class StateView:
     ``x = Sq qpos + Sv qvel`` and, for hinge/slide joints, ``x' = Sq qvel + Sv qacc``.
     ``lift`` maps ``x`` back to ``(qpos, qvel)`` (``Lq``, ``Lv``), for initial
     states and linearisation. ``A, B`` is the nominal analytic model in these
-    coordinates (``B`` per actuator in ``inputs``).
+    coordinates (``B`` per actuator in ``inputs``). ``units`` gives each state's SI
+    unit and ``input_units`` each input's (shown on plots, the console and the report).
     """
 
     name: str
@@ -102,6 +103,8 @@ class StateView:
     A: np.ndarray
     B: np.ndarray
     inputs: tuple[str, ...]
+    units: tuple[str, ...] = ()
+    input_units: tuple[str, ...] = ()
 
     def state(self, data) -> np.ndarray:
         return self.Sq @ data.qpos + self.Sv @ data.qvel
@@ -118,11 +121,14 @@ class NonlinearView:
     """A plant state that is not linear in ``(qpos, qvel)`` (the ABS slip, the vehicle's
     side slip). Subclasses set ``name``, ``names``, ``inputs``, the nominal ``A``, ``B``
     and define ``state(data)`` and ``rate(data)``; the plant sets the state itself
-    (``reset_view``), so there is no ``lift``. Such plants run on the single-run loop."""
+    (``reset_view``), so there is no ``lift``. Such plants run on the single-run loop.
+    ``units``/``input_units`` as for :class:`StateView`."""
 
     name: str = ""
     names: tuple[str, ...] = ()
     inputs: tuple[str, ...] = ()
+    units: tuple[str, ...] = ()
+    input_units: tuple[str, ...] = ()
 
     def lift(self, x):
         raise ConfigError(f"view {self.name!r}: the plant sets this state itself (reset_view)")

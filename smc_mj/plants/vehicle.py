@@ -100,6 +100,8 @@ class LateralView(NonlinearView):
     name = "lateral"
     names = ("beta", "yaw_rate")
     inputs = ("steer",)
+    units = ("rad", "rad/s")
+    input_units = ("rad",)  # road-wheel steering angle
 
     def __init__(self, plant: "VehiclePlant"):
         self.p = plant
