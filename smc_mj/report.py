@@ -202,8 +202,9 @@ def thesis_sections(runs, tables) -> list[Section]:
             whole.setdefault(th["table"], {})[str(th.get("row"))] = r
         elif th.get("table"):
             metric = th.get("metric") or "rms_sigma"
+            ours = (r.get("metrics") or {}).get(metric)
             comp.append((th["table"], th.get("row"), th.get("column"), r["scenario"],
-                         (r.get("metrics") or {}).get(metric),
+                         f"{DASH} ({r.get('status', 'ok')})" if ours is None else ours,
                          thesis_value(tables, th["table"], th.get("row"), th.get("column")),
                          _unit_label(metric, r.get("units") or {})))
     out = [table_section(key, tables.get(key), whole[key]) for key in sorted(whole)]
