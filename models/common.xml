@@ -16,6 +16,8 @@
     <material name="brass" rgba="0.80 0.65 0.25 1"/>
     <material name="rubber" rgba="0.10 0.10 0.10 1"/>
     <material name="marker" rgba="0.90 0.15 0.15 1"/>
+    <material name="plate" rgba="0.30 0.31 0.34 1"/>
+    <material name="belt" rgba="0.08 0.08 0.08 1"/>
   </asset>
   <default>
     <!-- visual-only geoms: inertias are given explicitly by <inertial>, contacts are off -->

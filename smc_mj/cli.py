@@ -217,6 +217,7 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         try:
             result["video"] = render_run(built.plant, arrays, out / "video.mp4", forces=forces,
                                          label=f"render {path.stem}",
+                                         units={"sigma": units["rms_sigma"], "u": units["rms_u"]},
                                          **built.plant.render_options(arrays))
             from smc_mj.render import ffmpeg_path
             manifest["ffmpeg"] = ffmpeg_path()

@@ -36,33 +36,76 @@ def ffmpeg_path() -> str:
                                 "fix: pip install imageio-ffmpeg") from None
 
 
+def _font(height: int):
+    """The overlay font, scaled with the frame (a 480-pixel frame: 17 px)."""
+    from PIL import ImageFont
+
+    return ImageFont.load_default(size=max(11, round(height / 28)))
+
+
 def _overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
+    """Text lines in a dark box at the top left, sized with the frame."""
     from PIL import Image, ImageDraw
 
     img = Image.fromarray(frame)
     draw = ImageDraw.Draw(img)
-    h = 14
-    draw.rectangle([4, 4, 250, 8 + h * len(lines)], fill=(0, 0, 0))
+    font = _font(frame.shape[0])
+    pad, step = font.size // 3, round(font.size * 1.25)
+    width = max(draw.textlength(line, font=font) for line in lines)
+    draw.rectangle([4, 4, 4 + 2 * pad + width, 4 + 2 * pad + step * len(lines)], fill=(0, 0, 0))
     for i, line in enumerate(lines):
-        draw.text((8, 6 + h * i), line, fill=(255, 255, 255))
+        draw.text((4 + pad, 4 + pad + step * i), line, fill=(255, 255, 255), font=font)
+    return np.asarray(img)
+
+
+def _labels(frame: np.ndarray, model, data, camera, labels) -> np.ndarray:
+    """Names written beside bodies: ``labels`` is ``[(text, body_id, offset (3,))]``, each
+    drawn at the image point of the body's position plus ``offset`` [m, world] as seen by
+    ``camera`` (a pinhole projection with the camera's ``fovy``)."""
+    from PIL import Image, ImageDraw
+
+    if not labels or camera in (None, -1):
+        return frame
+    cid = camera if isinstance(camera, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA,
+                                                                 camera)
+    h, w = frame.shape[:2]
+    f = 0.5 * h / np.tan(np.radians(model.cam_fovy[cid]) / 2)
+    R, pos = data.cam_xmat[cid].reshape(3, 3), data.cam_xpos[cid]
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img)
+    font = _font(h)
+    for text, bid, offset in labels:
+        x, y, z = R.T @ (data.xpos[bid] + np.asarray(offset, dtype=float) - pos)
+        if z >= 0:  # behind the camera
+            continue
+        u, v = w / 2 + f * x / -z, h / 2 - f * y / -z
+        tw = draw.textlength(text, font=font)
+        box = [u - tw / 2 - 3, v - font.size / 2 - 2, u + tw / 2 + 3, v + font.size / 2 + 3]
+        draw.rectangle(box, fill=(255, 255, 255))
+        draw.text((u - tw / 2, v - font.size / 2), text, fill=(0, 0, 0), font=font)
     return np.asarray(img)
 
 
 def _gauge(frame: np.ndarray, label: str, value: float, lo: float, hi: float,
            target: float | None) -> np.ndarray:
-    """A horizontal bar gauge (bottom left) showing ``value`` on ``[lo, hi]``."""
+    """A horizontal bar gauge (bottom left) showing ``value`` on ``[lo, hi]``, sized with
+    the frame."""
     from PIL import Image, ImageDraw
 
     img = Image.fromarray(frame)
     draw = ImageDraw.Draw(img)
-    x0, y0, w, h = 10, frame.shape[0] - 40, 240, 16
+    font = _font(frame.shape[0])
+    s = frame.shape[0] / 480
+    x0, w, h = round(10 * s), round(240 * s), round(16 * s)
+    y0 = frame.shape[0] - h - round(24 * s)
     frac = lambda v: float(np.clip((v - lo) / (hi - lo), 0.0, 1.0))  # noqa: E731
-    draw.rectangle([x0 - 2, y0 - 16, x0 + w + 2, y0 + h + 2], fill=(0, 0, 0))
+    draw.rectangle([x0 - 2, y0 - font.size - 4, x0 + w + 2, y0 + h + 2], fill=(0, 0, 0))
     draw.rectangle([x0, y0, x0 + int(w * frac(value)), y0 + h], fill=(230, 160, 30))
     if target is not None:
         xt = x0 + int(w * frac(target))
-        draw.line([xt, y0 - 3, xt, y0 + h + 3], fill=(80, 220, 80), width=2)
-    draw.text((x0, y0 - 14), f"{label} = {value:.3f}  [{lo:g}, {hi:g}]", fill=(255, 255, 255))
+        draw.line([xt, y0 - 3, xt, y0 + h + 3], fill=(80, 220, 80), width=max(2, round(2 * s)))
+    draw.text((x0, y0 - font.size - 2), f"{label} = {value:.3f}  [{lo:g}, {hi:g}]",
+              fill=(255, 255, 255), font=font)
     return np.asarray(img)
 
 
@@ -90,8 +133,12 @@ def _add_arrow(scene, start, vec, rgba, scale: float) -> None:
 def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fps: int = 30,
                width: int = 640, height: int = 480, forces=(), arrow_length: float = 0.3,
                gauge=None, trail_body: int | None = None, trail_every: float = 0.1,
-               label: str = "render") -> dict:
+               labels=(), units: dict | None = None, label: str = "render") -> dict:
     """Replay ``arrays["qpos"]`` into ``path`` (mp4).
+
+    The overlay (time, sigma, u) carries ``units`` (``{"sigma": ..., "u": ...}``) and is
+    sized with the frame; ``labels`` names parts of the plant in the picture
+    (``[(text, body_id, offset)]``, see :func:`_labels`).
 
     ``gauge`` is ``(label, series (N,), lo, hi, target)`` drawn as a bar (the ABS slip);
     ``trail_body`` a body whose path so far is drawn as dots every ``trail_every`` s
@@ -158,9 +205,11 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
                 start = data.xpos[bid] + R @ np.asarray(point)
                 vec = (R @ np.asarray(direction)) if in_body else np.asarray(direction)
                 _add_arrow(renderer.scene, start, mag * vec, (0.9, 0.1, 0.1, 1), arrow_length)
-            frame = renderer.render()
-            lines = [f"t = {t[k]:6.3f} s", f"sigma = {arrays['sigma'][k]: .4g}",
-                     f"u = {np.asarray(arrays['u'])[k, 0]: .4g}"]
+            frame = _labels(renderer.render(), model, data, cam, labels)
+            su, uu = (units or {}).get("sigma", ""), (units or {}).get("u", "")
+            lines = [f"t = {t[k]:6.3f} s",
+                     f"sigma = {arrays['sigma'][k]: .4g}{' ' + su if su not in ('', '1') else ''}",
+                     f"u = {np.asarray(arrays['u'])[k, 0]: .4g}{' ' + uu if uu not in ('', '1') else ''}"]
             frame = _overlay(frame, lines)
             if gauge is not None:
                 label, series, lo, hi, target = gauge

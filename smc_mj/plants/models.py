@@ -175,6 +175,13 @@ class ECP220(ModelPlant):
                                          "load": (0, 1, 1.0 / g)},
                                    units=("rad", "rad/s"), input_units=("V",))}
 
+    def render_options(self, arrays: dict) -> dict:
+        """The top camera with the drive, speed-reduction and load assemblies named."""
+        return {"camera": "top", "labels": [
+            ("drive (motor)", self.body_id("drive_disk"), (0.0, -0.09, 0.0)),
+            ("SR (belts 6:1, 4:1)", self.body_id("sr_pulley"), (0.0, 0.11, 0.0)),
+            ("load", self.body_id("load_disk"), (0.0, -0.17, 0.0))]}
+
 
 def plant_classes() -> dict:
     """Every shipped plant class by model name."""

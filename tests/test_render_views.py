@@ -1,0 +1,81 @@
+"""What the videos show: the ECP 220 drawn as a test-bed (base, shafts, pulleys, belts,
+named assemblies) without touching its physics, and an overlay that scales with the
+frame and carries units."""
+
+import numpy as np
+import pytest
+
+from smc_mj.plants.models import ECP220
+
+BELTS = ("drive_belt_upper", "drive_belt_lower", "load_belt_upper", "load_belt_lower")
+
+
+def test_the_ecp220_belts_pulleys_and_base_are_visual_only():
+    plant = ECP220(control_period=0.01)
+    m = plant.model
+    for name in (*BELTS, "base", "drive_pinion", "sr_pulley_72", "sr_pulley_18", "load_pulley_72",
+                 "drive_shaft", "drive_motor_housing"):
+        g = plant.geom_id(name)
+        assert m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0, name
+    # the reflected inertia is still the thesis' J_r = 4.633e-4 kg m^2 (Table 6.1): the
+    # visual geoms add no mass
+    J = m.body_inertia[[plant.body_id(b) for b in ("drive_disk", "sr_pulley", "load_disk")], 2]
+    loads = sum(m.body_mass[plant.body_id(f"weight_{i}")] * 0.1**2 + 0.00015625 for i in range(1, 5))
+    Jr = J[0] + J[1] / 6**2 + (J[2] + loads) / 24**2
+    assert Jr == pytest.approx(4.633e-4, rel=2e-3)
+
+
+def test_the_belts_join_the_pulleys_at_their_rims():
+    """Each strand runs from one pulley's rim to the next (ratio 6:1 drive -> SR, 4:1 SR ->
+    load, as the equality constraints), at the pulleys' height."""
+    plant = ECP220(control_period=0.01)
+    m, d = plant.model, plant.data
+    import mujoco
+    mujoco.mj_forward(m, d)
+
+    def rim(geom):
+        g = plant.geom_id(geom)
+        return d.geom_xpos[g], m.geom_size[g, 0]
+    for belt, a, b in (("drive_belt", "drive_pinion", "sr_pulley_72"),
+                       ("load_belt", "sr_pulley_18", "load_pulley_72")):
+        (pa, ra), (pb, rb) = rim(a), rim(b)
+        for side, sign in (("upper", 1), ("lower", -1)):
+            g = plant.geom_id(f"{belt}_{side}")
+            half = m.geom_size[g, 1]
+            axis = d.geom_xmat[g].reshape(3, 3)[:, 2]
+            ends = d.geom_xpos[g] + np.outer([-1, 1], axis * half)
+            ends = ends[np.argsort(ends[:, 0])]
+            assert ends[0] == pytest.approx(pa + [0, sign * ra, 0], abs=1e-9)
+            assert ends[1] == pytest.approx(pb + [0, sign * rb, 0], abs=1e-9)
+        assert rb / ra == pytest.approx(6.0 if belt == "drive_belt" else 4.0)
+
+
+def test_labels_name_the_assemblies_where_they_are_seen():
+    import mujoco
+
+    from smc_mj.render import _labels
+
+    plant = ECP220(control_period=0.01)
+    opts = plant.render_options({})
+    assert [t for t, _, _ in opts["labels"]] == ["drive (motor)", "SR (belts 6:1, 4:1)", "load"]
+    m, d = plant.model, plant.data
+    mujoco.mj_forward(m, d)
+    blank = np.zeros((480, 640, 3), np.uint8)
+    drawn = _labels(blank, m, d, opts["camera"], opts["labels"])
+    ys, xs = np.nonzero(drawn.any(axis=2))
+    assert xs.min() > 0 and xs.max() < 639 and ys.min() > 0 and ys.max() < 479  # all in frame
+    assert xs.size > 3 * 500  # three boxes of text drawn
+    # each label's box sits on the projection of its body (+ offset): the drive's left of the load's
+    one = _labels(blank, m, d, opts["camera"], opts["labels"][:1])
+    load = _labels(blank, m, d, opts["camera"], opts["labels"][2:])
+    assert np.nonzero(one.any(axis=2))[1].mean() < np.nonzero(load.any(axis=2))[1].mean() - 150
+
+
+def test_the_overlay_scales_with_the_frame():
+    from smc_mj.render import _font, _overlay
+
+    assert _font(480).size == 17 and _font(960).size == 34 and _font(120).size == 11
+    small = _overlay(np.zeros((480, 640, 3), np.uint8), ["u =  1.5 V"])
+    big = _overlay(np.zeros((960, 1280, 3), np.uint8), ["u =  1.5 V"])
+    ink = lambda f: int((f > 128).any(axis=2).sum())  # noqa: E731 - white text pixels
+    assert 3.0 < ink(big) / ink(small) < 5.0  # text area ~ scale^2 = 4
