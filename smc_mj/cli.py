@@ -417,6 +417,11 @@ def cmd_sweep(args) -> int:
                             backend=args.backend, scheduler=args.scheduler,
                             trajectories=args.trajectories, progress=progress, force=args.force)
     _close_bar()
+    from smc_mj.atomic import write_json
+    from smc_mj.scenario import bound_for, build, run_units
+
+    built0 = build(spec0, where=args.scenario)
+    write_json(out / "units.json", run_units(built0, bound_for(built0)))  # the report's axes
     if args.format:
         from smc_mj.tables import write_sweep_table
 

@@ -121,10 +121,13 @@ def write_report(dirs: list[Path], out: Path) -> Path:
             raise ConfigError(f"{d}: no metrics.json or results.csv (not a directory written by "
                               "smc-mj run or smc-mj sweep)")
         runs.append((d, json.loads(mfile.read_text())))
+    from smc_mj import progress
+
     assets = out.parent / f"{out.stem}_assets"
     sections = [*thesis_sections(runs, tables), *ledger_sections(runs, tables), *twins_sections(runs),
-                *limits_sections(runs), *(sweep_section(d) for d in sweeps),
-                *(run_section(d, r, assets) for d, r in runs)]
+                *limits_sections(runs)]
+    work = [(sweep_section, (d,)) for d in sweeps] + [(run_section, (d, r, assets)) for d, r in runs]
+    sections += [make(*a) for make, a in progress.over(work, "report")]  # plots, videos
     for i, s in enumerate(sections):
         s.id = f"s{i}"
     status = [r.get("status", "ok") for _, r in runs]
@@ -345,7 +348,8 @@ def table_section(key: str, table: dict | None, runs_by_row: dict) -> Section:
 
 
 def sweep_section(d: Path) -> Section:
-    """A sweep's run counts and its robustness plots."""
+    """A sweep's run counts and its robustness plots (axes in the units ``smc-mj sweep``
+    wrote to ``units.json``)."""
     from smc_mj.sweep import read_table
 
     meta = json.loads((d / "sweep.json").read_text()) if (d / "sweep.json").exists() else {}
@@ -355,23 +359,9 @@ def sweep_section(d: Path) -> Section:
     s = Section("", f"sweep: {meta.get('scenario', d.name)}",
                 paras=[Cell(f"{len(rows)} runs: {counts['ok']} ok, {counts['diverged']} diverged, "
                             f"{counts['failed']} failed; checks pass in {npass}")])
-    s.images = [{"src": _data_uri(p), "alt": p.name} for p in sweep_plots(d, units=sweep_units(meta))]
+    units = json.loads((d / "units.json").read_text()) if (d / "units.json").exists() else {}
+    s.images = [{"src": _data_uri(p), "alt": p.name} for p in sweep_plots(d, units=units)]
     return s
-
-
-def sweep_units(meta: dict) -> dict:
-    """The metric units of a sweep's scenario (built once with its base ``--set``
-    overrides); empty when the scenario can no longer be built here."""
-    from smc_mj.errors import SmcMjError
-    from smc_mj.scenario import build, bound_for, load_scenario, run_units
-
-    try:
-        spec, path = load_scenario(meta["scenario"], overrides=list(
-            (meta.get("definition") or {}).get("base_overrides") or []))
-        built = build(spec, where=str(path))
-        return run_units(built, bound_for(built))
-    except (KeyError, TypeError, SmcMjError):
-        return {}
 
 
 def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_tilde", "rms_u"),

@@ -1,5 +1,7 @@
 """Robustness sweeps: expansion, recording of diverged runs, resume, dask, report."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -59,6 +61,8 @@ def test_sweep_report_draws_robustness_plots(tmp_path):
     assert main(["report", str(out), "--out", str(page)]) == 0
     assert (out / "sweep_controller_ude_tau.png").exists()
     assert "4 runs: 4 ok" in page.read_text()
+    units = json.loads((out / "units.json").read_text())  # the plots' axes: rms_sigma [m/s]
+    assert units["rms_sigma"] == "m/s" and units["rms_u"] == "N"
 
 
 def test_dask_backend_on_a_local_cluster(tmp_path):
