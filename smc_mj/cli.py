@@ -50,6 +50,67 @@ def cmd_validate(args) -> int:
     return 0 if ok else 1
 
 
+def cmd_fit(args) -> int:
+    """Search the settings the thesis leaves unstated for the one set that reproduces a
+    table's cells together (:mod:`smc_mj.fit`); print the best set, each cell's ratio and
+    the residual, and which cells no setting brings within the factor."""
+    import os
+
+    from smc_mj import fit
+
+    import functools
+
+    run = {"table_2": fit.fit_ch2, "table_4_3": fit.fit_abs,
+           "table_4": functools.partial(fit.fit_abs, tables=("table_4_3", "table_4_4"))
+           }.get(args.table)
+    if run is None:
+        raise ConfigError(f"fit: unknown table {args.table!r}; valid: {', '.join(fit.TABLES)}")
+    kw = {k: v for k, v in (("trials", args.trials), ("batch", args.batch)) if v is not None}
+    res = run(seed=args.seed, workers=args.workers or os.cpu_count() or 1,
+              progress=_progress("fit"), **kw)
+    _close_bar()
+    d = res.as_dict()
+    what = {"table_2": "Tables 2.1-2.3 together", "table_4_3": "Table 4.3 (ABS rig, MuJoCo)",
+            "table_4": "Tables 4.3-4.4 together (ABS rig, MuJoCo)"}
+    print(f"{what[res.table]}: {res.trials} trials (optuna TPE, seed {res.seed}); "
+          f"objective = RMS log10(ours/thesis) over the fitted cells + 1 per ordering of the "
+          "thesis ours misses")
+    print(f"  {'setting':<15} {'shipped':>10} {'best':>10}")
+    for k, v in d["best"].items():
+        print(f"  {k:<15} {d['shipped'][k]:>10.4g} {v:>10.4g}")
+    print(f"  {'table':<10} {'row':>5} {'column':>23} {'thesis':>10} {'shipped':>10} {'ratio':>7} "
+          f"{'best':>10} {'ratio':>7}")
+    for c in d["cells"]:
+        flag = ("" if 1 / fit.FACTOR <= c["ratio"] <= fit.FACTOR else "  outside") if c["fitted"] \
+            else "  (not fitted)"
+        print(f"  {c['table']:<10} {c['row']:>5} {c['column']:>23} {c['thesis']:>10.4g} "
+              f"{c['shipped']:>10.4g} {c['shipped_ratio']:>7.3g} {c['best']:>10.4g} "
+              f"{c['ratio']:>7.3g}{flag}")
+    print(f"  objective: shipped {res.shipped_residual:.3f}, best {res.residual:.3f}")
+    out = res.outside()
+    if out:
+        print(f"no consistent set within {fit.FACTOR:g}x: {len(out)} of {sum(c['fitted'] for c in d['cells'])} "
+              "fitted cells stay outside at the best set: "
+              + ", ".join(f"{res.cells[i][0]} {res.cells[i][1]} {res.cells[i][2]}" for i in out))
+    else:
+        print(f"consistent: every fitted cell within {fit.FACTOR:g}x at the best set")
+    if res.table == "table_2":
+        th, best = fit.ch2_growth([c[3] for c in res.cells]), fit.ch2_growth(res.values)
+        d["growth"] = {"thesis": th, "best": best, "shipped": fit.ch2_growth(res.shipped_values)}
+        for key, what in (("table_2_1", "eps 0.02 -> 0.2 -> 2"), ("table_2_2", "tau 1 -> 10 -> 100 ms")):
+            print(f"  {key} sinusoidal growth per decade of {what}: thesis "
+                  f"{th[key][0]:.3g}x, {th[key][1]:.3g}x; best {best[key][0]:.3g}x, "
+                  f"{best[key][1]:.3g}x (inside the layer at most 10x)")
+    if args.out:
+        from pathlib import Path
+
+        from smc_mj.atomic import write_json
+
+        write_json(Path(args.out), d)
+        print(f"wrote {args.out}")
+    return 0
+
+
 def cmd_check_models(args) -> int:
     """MJCF models against the thesis' analytic models, as a pass/fail table."""
     from smc_mj.crosscheck import run_checks
@@ -583,6 +644,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also Table 2.3's laws at these control periods [s] (the UDE2 result "
                         "scales with T)")
     p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("fit", help="recover the thesis' unstated settings from its tables",
+                       epilog="example:\n  smc-mj fit table_2 --trials 256 --out renders/fit.json",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("table", help="table_2 (Tables 2.1-2.3 together, analytic plant), "
+                                 "table_4_3 or table_4 (Tables 4.3-4.4: the ABS rig in MuJoCo)")
+    p.add_argument("--trials", type=int, default=None,
+                   help="candidates to simulate (default 256 for table_2, 48 for table_4_3)")
+    p.add_argument("--batch", type=int, default=None,
+                   help="candidates per round, simulated together (default 64, 8)")
+    p.add_argument("--seed", type=int, default=0, help="the search's seed (default 0)")
+    p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
+    p.add_argument("--out", help="also write the result as JSON")
+    p.set_defaults(func=cmd_fit)
     p = sub.add_parser("check-models", help="cross-check every MJCF model against its analytic model", epilog="example:\n  " + 'smc-mj check-models',
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.set_defaults(func=cmd_check_models)

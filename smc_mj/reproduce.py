@@ -10,6 +10,9 @@ The thesis leaves these unstated; they are chosen here:
   Case 1 uses the plain surface as the thesis does),
 * disturbances (matched, entering as b v): sinusoidal v = sin(t); sawtooth
   v = 2 frac(t / 2) - 1 (amplitude 1, period 2 s),
+
+(:class:`Ch2Settings`; ``smc-mj fit table_2`` searches them against the thesis' tables,
+:mod:`smc_mj.fit`)
 * control period T = 0.1 ms, run length 6 s, RMS window t in [2 s, 6 s].
 
 Fixed by the thesis: x0 = [1, 0], sigma = 4 x1 + x2, k = 5, eps = 0.02,
@@ -17,6 +20,7 @@ tau = 1 ms unless a table varies it.
 """
 
 import json
+from dataclasses import dataclass
 from importlib import resources
 
 import numpy as np
@@ -32,22 +36,59 @@ X0 = np.array([1.0, 0.0])
 PLANT = Ch2Example()
 
 
-def disturbances(t):
-    """``[sinusoidal, sawtooth]`` at time ``t``, the batch order of :func:`run`."""
-    return np.array([np.sin(t), 2.0 * ((t / 2.0) % 1.0) - 1.0])
+@dataclass(frozen=True)
+class Ch2Settings:
+    """The settings the thesis leaves unstated for its ch. 2 example (the defaults are
+    the shipped choice, above): ``rho``; ``alpha`` [1/s]; the sinusoid ``v = A sin(2 pi f
+    t)`` (``sin_amplitude``, ``sin_frequency`` [Hz]); the sawtooth ``v = A (2 frac(t/P)
+    - 1)`` (``saw_amplitude``, ``saw_period`` [s]); the RMS window's start [s] (it ends
+    at the run's end, ``DURATION``)."""
+
+    rho: float = RHO
+    alpha: float = ALPHA
+    sin_amplitude: float = 1.0
+    sin_frequency: float = 1.0 / (2.0 * np.pi)
+    saw_amplitude: float = 1.0
+    saw_period: float = 2.0
+    window_start: float = WINDOW[0]
+
+
+SHIPPED = Ch2Settings()
+
+
+def _per_run(settings, name: str) -> np.ndarray:
+    """A setting per run of the batch ``[s0 sin, s0 saw, s1 sin, s1 saw, ...]``."""
+    return np.repeat([getattr(s, name) for s in settings], 2)
+
+
+def disturbances(t, settings=(SHIPPED,)):
+    """``[sinusoidal, sawtooth]`` at time ``t`` for each of ``settings`` (the batch order
+    of :func:`run`)."""
+    out = np.empty(2 * len(settings))
+    for i, s in enumerate(settings):
+        out[2 * i] = s.sin_amplitude * np.sin(2.0 * np.pi * s.sin_frequency * t)
+        out[2 * i + 1] = s.saw_amplitude * (2.0 * ((t / s.saw_period) % 1.0) - 1.0)
+    return out
 
 
 def run(inner: str, *, eps: float = EPS, tau: float = TAU, order: int = 1,
         modified: bool | None = None, duration: float = DURATION, literal_start: bool = False,
-        period: float | None = None):
-    """Both disturbances in one batch; returns a dict of recorded arrays. ``period``
-    defaults to the module's ``PERIOD`` as it is at the call."""
+        period: float | None = None, settings=SHIPPED):
+    """Both disturbances in one batch, for one :class:`Ch2Settings` or a sequence of them
+    (a batch of ``2 len(settings)`` runs: ``[s0 sin, s0 saw, s1 sin, ...]``); returns a
+    dict of recorded arrays. ``period`` defaults to the module's ``PERIOD`` as it is at
+    the call."""
+    settings = (settings,) if isinstance(settings, Ch2Settings) else tuple(settings)
     modified = inner == "ude" if modified is None else modified
     period = PERIOD if period is None else period
-    ctl = boundary_layer_smc(S, PLANT.A, PLANT.b, k=K, rho=RHO, eps=eps, period=period,
+    one = len(settings) == 1
+    rho = settings[0].rho if one else _per_run(settings, "rho")
+    alpha = settings[0].alpha if one else _per_run(settings, "alpha")
+    n = 2 * len(settings)
+    ctl = boundary_layer_smc(S, PLANT.A, PLANT.b, k=K, rho=rho, eps=eps, period=period,
                              inner=inner, ude=UDEParams(tau, order),
-                             alpha=ALPHA if modified else None, batch=2)
-    x0 = np.tile(X0, (2, 1))
+                             alpha=alpha if modified else None, batch=n)
+    x0 = np.tile(X0, (n, 1))
     ctl.reset(0.0, x0, literal_ude_start=literal_start)
     rec = {"e_hat": [], "inside": [], "e": []}
 
@@ -55,20 +96,23 @@ def run(inner: str, *, eps: float = EPS, tau: float = TAU, order: int = 1,
         u = ctl.update(t, x)
         rec["e_hat"].append(ctl.telemetry.e_hat.copy())
         rec["inside"].append(ctl.telemetry.inside.copy())
-        rec["e"].append(PLANT.lumped_uncertainty(x, u, disturbances(t)))
+        rec["e"].append(PLANT.lumped_uncertainty(x, u, disturbances(t, settings)))
         return u
 
-    rhs = lambda t, x, u: PLANT.rhs(t, x, u, disturbances(t))  # noqa: E731
+    rhs = lambda t, x, u: PLANT.rhs(t, x, u, disturbances(t, settings))  # noqa: E731
     ts, xs, us = simulate_sampled(rhs, x0, law, period=period, duration=duration)
     out = {k: np.array(v) for k, v in rec.items()}
-    out.update(t=ts, x=xs, u=us, sigma=xs @ S)
+    out.update(t=ts, x=xs, u=us, sigma=xs @ S, window_start=_per_run(settings, "window_start"))
     return out
 
 
 def rms_sigma(rec) -> np.ndarray:
-    """RMS of sigma = s x over the window, ``[sinusoidal, sawtooth]``."""
-    m = (rec["t"] >= WINDOW[0]) & (rec["t"] <= WINDOW[1])
-    return np.sqrt(np.mean(rec["sigma"][m] ** 2, axis=0))
+    """RMS of sigma = s x over each run's window (from its ``window_start`` to the end),
+    ``[sinusoidal, sawtooth]`` per settings."""
+    t, sig = rec["t"], rec["sigma"]
+    starts = rec.get("window_start", np.full(sig.shape[1], WINDOW[0]))
+    m = (t[:, None] >= starts[None, :]) & (t[:, None] <= WINDOW[1])
+    return np.sqrt(np.sum(np.where(m, sig, 0.0) ** 2, axis=0) / m.sum(axis=0))
 
 
 def thesis_tables() -> dict:

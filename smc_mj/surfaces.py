@@ -79,13 +79,19 @@ class ModifiedSurface:
 
     Args:
       base: the surface to modify.
-      alpha: decay rate [1/s], > 0.
+      alpha: decay rate [1/s], > 0; a scalar or one per run ``(batch,)``.
     """
 
-    def __init__(self, base, alpha: float):
-        if not (isinstance(alpha, (int, float)) and alpha > 0):
-            raise ConfigError(f"alpha: must be > 0 [1/s], got {alpha!r}")
-        self.base, self.alpha = base, float(alpha)
+    def __init__(self, base, alpha):
+        if np.ndim(alpha) == 0:
+            if not (isinstance(alpha, (int, float, np.floating)) and alpha > 0):
+                raise ConfigError(f"alpha: must be > 0 [1/s], got {alpha!r}")
+            alpha = float(alpha)
+        else:
+            alpha = np.asarray(alpha, dtype=float)
+            if alpha.ndim != 1 or not (np.isfinite(alpha).all() and (alpha > 0).all()):
+                raise ConfigError(f"alpha: must be > 0 [1/s], one per run (batch,), got {alpha!r}")
+        self.base, self.alpha = base, alpha
         self.t0 = 0.0
         self.sigma0 = np.zeros(1)
 

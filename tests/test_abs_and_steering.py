@@ -377,3 +377,27 @@ def test_same_scenario_same_seed_is_bit_identical(name):
         recs.append(run_closed_loop(built.plant, built.controller, **built.run_kwargs))
     for k, v in recs[0].arrays().items():
         np.testing.assert_array_equal(v, recs[1].arrays()[k], err_msg=k)
+
+
+def test_the_slip_rise_dominates_the_table_4_4_slip_error_and_uphill_shortens_the_stop():
+    """The ledger's reason why Table 4.4's falling slip error cannot hold here: the rise
+    0 -> 0.2 is nearly all of the slip error's sum of squares, the brake is not
+    saturated during it (the modified surface paces it), and uphill grades shorten the
+    stop, so the RMS over the run is not monotone in the grade."""
+    from smc_mj.runner import run_closed_loop
+    from smc_mj.scenario import build, load_scenario
+
+    out = {}
+    for g in (10, 30, 50):
+        b = build(load_scenario(f"ch4_abs_case3_grade_{g}deg")[0])
+        rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+        err = rec.x[:, 0] - 0.2
+        k = int(np.argmax(rec.x[:, 0] >= 0.19))
+        out[g] = (rec.t[-1], float(np.sum(err[:k] ** 2) / np.sum(err**2)),
+                  float(np.sqrt(np.mean(err**2))), float(np.median(rec.u[:k, 0])),
+                  float(np.mean(rec.u[:k, 0] >= 0.999)))
+    for g, (stop, share, _, u_rise, at_limit) in out.items():
+        # the rise, with the brake mostly unsaturated (at full PWM for < 5 % of it)
+        assert share > 0.99 and u_rise < 0.75 and at_limit < 0.05, (g, share, u_rise, at_limit)
+    assert out[10][0] > out[30][0] > out[50][0] - 0.01  # uphill stops sooner
+    assert out[30][2] > out[10][2] and out[30][2] > out[50][2]  # rises, then falls

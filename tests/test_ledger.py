@@ -43,14 +43,18 @@ def test_every_cell_is_where_the_ledger_says():
     off = [(r.cell.table, r.cell.row, r.cell.column, r.ratio) for r in rows if not r.expected]
     assert not off, off
     counts = {v: sum(r.verdict == v for r in rows) for v in ledger.VERDICTS}
-    assert counts == {"within factor": 22, "explained deviation": 11, "unexplained": 82}, counts
+    # ch. 2: explained by smc-mj fit table_2's evidence; ch. 4: within 2x at the settings
+    # smc-mj fit table_4 recovered (sigma: another definition); ch. 5: not yet traced
+    assert counts == {"within factor": 37, "explained deviation": 24, "unexplained": 54}, counts
+    assert all(r.cell.table.startswith("table_5") for r in rows if r.verdict == "unexplained")
     # an explanation that no longer applies (ours came inside the factor) is stale
     assert all(not (1 / r.cell.factor <= r.ratio <= r.cell.factor) for r in rows if r.cell.explained)
 
 
 def test_a_cell_that_moves_leaves_its_place():
     """The guard bites: a metric 30 % off today's value fails its cell."""
-    c = next(c for c in CELLS if c.reason and not c.explained)
+    c = next(r.cell for r in ledger.evaluate(CELLS, _golden_metrics, TABLES)
+             if r.verdict == "unexplained")
     ours = _golden_metrics(c.scenario)[c.metric]
     moved = ledger.evaluate([c], lambda _: {c.metric: 1.3 * ours}, TABLES)[0]
     assert not moved.expected
@@ -80,7 +84,7 @@ def test_report_shows_the_ledger_for_the_runs_given(tmp_path):
         dirs.append(d)
     page = write_report(dirs, tmp_path / "r.html").read_text()
     part = page.split("Thesis ledger</h2>")[1].split("<h2")[0]
-    assert "6 within factor, 5 explained deviation, 9 unexplained" in part
+    assert "15 within factor, 5 explained deviation, 0 unexplained" in part
     assert part.count("<tr><td>table_4_4</td>") == 20 + 3  # 20 cells, 3 orderings
-    assert ">does not<" in part and "rises to 30 deg" in part  # the slip-error ordering
+    assert ">does not<" in part and "rises to 30 deg then falls" in part  # the slip error
     assert ">follows<" in part  # u falls with the gradient, as in the thesis

@@ -22,7 +22,7 @@ def test_a_run_that_ends_early_says_where_and_closes_its_bar(tmp_path, capsys):
     assert main(["run", "ch4_abs_case1_nominal", "--out", str(tmp_path / "b")]) == 0
     cap = capsys.readouterr()
     last = cap.err.replace("\r", "\n").strip().splitlines()[-1]
-    assert last.startswith("ch4_abs_case1_nominal (ended at 26 %) [#") and cap.err.endswith("\n"), cap.err
+    assert last.startswith("ch4_abs_case1_nominal (ended at 25 %) [#") and cap.err.endswith("\n"), cap.err
     assert cap.out.splitlines()[0].startswith("  rms_sigma")  # results start on their own line
 
 

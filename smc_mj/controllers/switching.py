@@ -35,6 +35,16 @@ def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:
     return float(value)
 
 
+def _positive_per_run(name: str, value):
+    """A positive scalar, or one positive value per run of a batch (``(batch,)``)."""
+    if np.ndim(value) == 0:
+        return _positive(name, value)
+    v = np.asarray(value, dtype=float)
+    if v.ndim != 1 or not (np.isfinite(v).all() and (v > 0).all()):
+        raise ConfigError(f"{name}: must be finite numbers > 0, one per run (batch,), got {value!r}")
+    return v
+
+
 @dataclass(frozen=True)
 class ReachingLaw:
     """``k_l sigma + k_s sat(sigma/eps)``; ``k_s = 0`` is the linear law ``k sigma`` of (2.10).
@@ -68,18 +78,19 @@ class BoundaryLayer:
     estimate ``-e_hat`` (``inner="estimate"``, (2.38)/(2.40)).
 
     Attributes:
-      rho: switching magnitude, bound on ``|e|`` (2.5) [units of u].
-      eps: layer half-width on ``sigma beta``.
+      rho: switching magnitude, bound on ``|e|`` (2.5) [units of u]; a scalar or one per
+        run ``(batch,)`` (a batch of designs, e.g. :mod:`smc_mj.fit`).
+      eps: layer half-width on ``sigma beta``; scalar or ``(batch,)`` likewise.
       inner: ``"sat"`` or ``"estimate"``.
     """
 
-    rho: float
-    eps: float
+    rho: float | np.ndarray
+    eps: float | np.ndarray
     inner: str = "estimate"
 
     def __post_init__(self):
-        _positive("rho", self.rho)
-        _positive("eps", self.eps)
+        object.__setattr__(self, "rho", _positive_per_run("rho", self.rho))
+        object.__setattr__(self, "eps", _positive_per_run("eps", self.eps))
         if self.inner not in ("sat", "estimate"):
             raise ConfigError(f"inner: unknown {self.inner!r}; valid: sat, estimate")
 
