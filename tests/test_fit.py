@@ -126,3 +126,18 @@ def test_no_setting_grows_the_sinusoidal_columns_as_the_thesis_does():
         g = fit.ch2_growth(values)
         assert max(g["table_2_1"] + g["table_2_2"]) < 10.5, g
     assert not r.consistent and {2, 10} <= set(r.outside())  # eps 0.2 and tau 0.1 sinusoidal
+
+
+def test_per_run_design_parameters_are_validated():
+    from smc_mj.controllers.switching import BoundaryLayer
+    from smc_mj.errors import ConfigError
+    from smc_mj.surfaces import LinearSurface, ModifiedSurface
+
+    layer = BoundaryLayer(rho=np.array([1.0, 2.0]), eps=0.1)
+    u, inside = layer(np.array([0.05, 0.5]), np.zeros(2))
+    assert inside.tolist() == [True, False] and u[1] == -2.0  # rho of run 2 outside
+    with pytest.raises(ConfigError, match="rho: must be finite numbers > 0, one per run"):
+        BoundaryLayer(rho=np.array([1.0, -1.0]), eps=0.1)
+    base = LinearSurface([4.0, 1.0], np.zeros((2, 2)), [0.0, 1.0])
+    with pytest.raises(ConfigError, match="alpha: must be > 0"):
+        ModifiedSurface(base, np.array([1.0, 0.0]))
