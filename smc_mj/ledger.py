@@ -12,6 +12,8 @@ Verdicts (:func:`verdict`): ``within factor`` (``1/factor <= ours/thesis <= fact
 ``explained deviation``, ``unexplained``. ``[[trend]]`` entries record the orderings
 the thesis states (a column rising or falling along a list of rows) and whether ours
 follows them (``holds``); a flip either way is a regression the tests catch.
+``[[claim]]`` entries are the figure cases of chapters 3 and 6 (:class:`Claim`): what the
+text says a figure shows, as a ratio between two runs, with whether ours holds it.
 """
 
 from __future__ import annotations
@@ -54,14 +56,73 @@ class Trend:
     reason: str = ""
 
 
+@dataclass(frozen=True)
+class Claim:
+    """A figure case: what the thesis says a figure shows, as a ratio of one metric
+    between two scenarios, ``metric(scenario) / metric(versus)``, that must be ``"<"`` or
+    ``">"`` ``value``, or ``"within"`` ``[lo, hi]``; ``holds`` says whether ours does,
+    ``reason`` why not."""
+
+    figure: str
+    text: str
+    metric: str
+    scenario: str
+    versus: str
+    relation: str
+    value: float | tuple[float, float]
+    holds: bool
+    reason: str = ""
+
+
+RELATIONS = ("<", ">", "within")
+
+
 def load(text: str | None = None) -> tuple[list[Cell], list[Trend]]:
-    """The shipped ledger (or one given as TOML ``text``)."""
+    """The shipped ledger's cells and trends (or those of TOML ``text``); its figure
+    cases are :func:`claims`."""
+    return _load(text)[:2]
+
+
+def claims(text: str | None = None) -> list[Claim]:
+    """The ledger's figure cases (``[[claim]]``)."""
+    return _load(text)[2]
+
+
+def claim_ratio(claim: Claim, metrics_of) -> float | None:
+    """``metric(scenario) / metric(versus)`` from ``metrics_of(scenario) -> dict``."""
+    a, b = metrics_of(claim.scenario), metrics_of(claim.versus)
+    va, vb = (None if m is None else m.get(claim.metric) for m in (a, b))
+    ok = isinstance(va, (int, float)) and isinstance(vb, (int, float)) and vb != 0
+    return float(va) / float(vb) if ok else None
+
+
+def claim_holds(claim: Claim, ratio: float | None) -> bool:
+    if ratio is None:
+        return False
+    if claim.relation == "<":
+        return ratio < claim.value
+    if claim.relation == ">":
+        return ratio > claim.value
+    lo, hi = claim.value
+    return lo <= ratio <= hi
+
+
+def _load(text: str | None):
     if text is None:
         text = resources.files("smc_mj").joinpath("data", "ledger.toml").read_text()
     data = tomllib.loads(text)
-    unknown = sorted(set(data) - {"cell", "trend"})
+    unknown = sorted(set(data) - {"cell", "trend", "claim"})
     if unknown:
-        raise ConfigError(f"ledger: unknown table {unknown[0]!r}; valid: cell, trend")
+        raise ConfigError(f"ledger: unknown table {unknown[0]!r}; valid: cell, trend, claim")
+    out = []
+    for i, c in enumerate(data.get("claim", [])):
+        if c.get("relation") not in RELATIONS:
+            raise ConfigError(f"ledger: claim.{i}.relation: one of {', '.join(RELATIONS)}")
+        try:
+            value = tuple(c["value"]) if c["relation"] == "within" else float(c["value"])
+            out.append(Claim(**{**c, "value": value}))
+        except (TypeError, KeyError, ValueError) as err:
+            raise ConfigError(f"ledger: claim.{i}: {err}") from None
     cells, trends = [], []
     for i, c in enumerate(data.get("cell", [])):
         try:
@@ -75,7 +136,7 @@ def load(text: str | None = None) -> tuple[list[Cell], list[Trend]]:
             trends.append(Trend(**{**t, "rows": tuple(t["rows"])}))
         except TypeError as err:
             raise ConfigError(f"ledger: trend.{i}: {err}") from None
-    return cells, trends
+    return cells, trends, out
 
 
 def verdict(cell: Cell, ratio: float | None) -> str:

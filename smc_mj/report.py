@@ -228,10 +228,23 @@ def ledger_sections(runs, tables) -> list[Section]:
     by_name = {r["scenario"]: r["metrics"] for _, r in runs if r.get("metrics")}
     cells, trends = ledger.load()
     rows = ledger.evaluate([c for c in cells if c.scenario in by_name], by_name.get, tables)
-    if not rows:
+    figures = [c for c in ledger.claims() if c.scenario in by_name and c.versus in by_name]
+    if not rows and not figures:
         return []
     counts = {v: sum(r.verdict == v for r in rows) for v in ledger.VERDICTS}
     s = Section("", "Thesis ledger", paras=[Cell(", ".join(f"{n} {v}" for v, n in counts.items()))])
+    if figures:
+        ft = Table(["figure", "the thesis says", "metric", "ratio", "needed", "ours", "why not"],
+                   caption="Figure cases: the metric of the first run over the second's.")
+        for c in figures:
+            ratio = ledger.claim_ratio(c, by_name.get)
+            ok = ledger.claim_holds(c, ratio)
+            need = (f"in [{c.value[0]:g}, {c.value[1]:g}]" if c.relation == "within"
+                    else f"{c.relation} {c.value:g}")
+            ft.add(c.figure, f"{c.text} ({c.scenario} / {c.versus})", c.metric,
+                   DASH if ratio is None else ratio, need, _verdict(ok, "holds", "does not"),
+                   "" if ok else c.reason)
+        s.tables.append(ft)
     tab = Table(["table", "row", "column", "scenario", "ours", "thesis", "ratio", "verdict",
                  "reason"])
     for r in rows:

@@ -7,6 +7,7 @@ import dataclasses
 import pytest
 
 from smc_mj import golden, ledger
+from smc_mj.errors import ConfigError
 from smc_mj.metrics import METRIC_NAMES
 from smc_mj.reproduce import thesis_tables
 from smc_mj.scenario import list_scenarios, load_scenario
@@ -88,3 +89,50 @@ def test_report_shows_the_ledger_for_the_runs_given(tmp_path):
     assert part.count("<tr><td>table_4_4</td>") == 20 + 3  # 20 cells, 3 orderings
     assert ">does not<" in part and "rises to 30 deg then falls" in part  # the slip error
     assert ">follows<" in part  # u falls with the gradient, as in the thesis
+
+
+CLAIMS = ledger.claims()
+
+
+def test_the_figure_cases_of_chapters_3_and_6_are_in_the_ledger():
+    assert {c.figure for c in CLAIMS} == {"Fig. 3.5", "Fig. 3.8", "Fig. 6.4", "Fig. 6.5", "Sec. 6.8"}
+    for c in CLAIMS:
+        assert c.scenario in NAMES and c.versus in NAMES and c.metric in METRIC_NAMES, c
+        assert c.holds or c.reason, c
+
+
+@pytest.mark.parametrize("claim", CLAIMS, ids=lambda c: f"{c.figure}-{c.metric}-{c.scenario}")
+def test_the_figure_cases_hold_or_fail_as_recorded(claim):
+    ratio = ledger.claim_ratio(claim, _golden_metrics)
+    assert ledger.claim_holds(claim, ratio) == claim.holds, ratio
+
+
+def test_a_figure_case_bites():
+    """The second-order filter's 5.8x improvement of the ch. 6 estimate would fail its
+    claim if the two runs swapped; "consistent" fails at a 2.5x change."""
+    c = next(c for c in CLAIMS if c.figure == "Fig. 6.5")
+    a, b = _golden_metrics(c.scenario), _golden_metrics(c.versus)
+    assert ledger.claim_holds(c, ledger.claim_ratio(c, {c.scenario: a, c.versus: b}.get))
+    assert not ledger.claim_holds(c, ledger.claim_ratio(c, {c.scenario: b, c.versus: a}.get))
+    w = next(c for c in CLAIMS if c.relation == "within")
+    assert not ledger.claim_holds(w, 2.5) and not ledger.claim_holds(w, 0.4)
+    with pytest.raises(ConfigError, match="claim.0.relation"):
+        ledger.claims('[[claim]]\nrelation = "about"')
+
+
+def test_the_report_shows_the_figure_cases(tmp_path):
+    import json
+
+    from smc_mj.report import write_report
+
+    dirs = []
+    for name in ("ch6_ecp220_T10ms_order1", "ch6_ecp220_T10ms_order2"):
+        d = tmp_path / name
+        d.mkdir()
+        (d / "metrics.json").write_text(json.dumps({"scenario": name, "description": name,
+                                                    "status": "ok", "metrics": _golden_metrics(name)}))
+        dirs.append(d)
+    page = write_report(dirs, tmp_path / "r.html").read_text()
+    part = page.split("Figure cases")[1].split("</table>")[0]
+    assert "<td>Fig. 6.5</td>" in part and '<td class="pass">holds</td>' in part
+    assert "0.1743" in part  # ub_e_tilde order 2 / order 1
