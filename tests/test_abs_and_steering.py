@@ -401,3 +401,33 @@ def test_the_slip_rise_dominates_the_table_4_4_slip_error_and_uphill_shortens_th
         assert share > 0.99 and u_rise < 0.75 and at_limit < 0.05, (g, share, u_rise, at_limit)
     assert out[10][0] > out[30][0] > out[50][0] - 0.01  # uphill stops sooner
     assert out[30][2] > out[10][2] and out[30][2] > out[50][2]  # rises, then falls
+
+
+def test_the_steering_output_error_is_the_lateral_acceleration_channel():
+    """The ledger's reason for Tables 5.2-5.3's y - y_hat: ours is the norm over both
+    outputs and a_y [m/s^2] is nearly all of it; the yaw-rate output alone is within a
+    few times the thesis' (Table 5.2, mu = 0.5: 1.62e-3 against 0.66e-3)."""
+    from smc_mj.runner import run_closed_loop
+    from smc_mj.scenario import build, load_scenario
+
+    b = build(load_scenario("ch5_steering_dlc_case1_mu0p5")[0])
+    rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+    yt = rec.y - rec.x_hat @ np.asarray(b.controller.observer.C).T
+    ch = np.sqrt(np.mean(yt**2, axis=0))
+    assert ch[0] ** 2 / np.sum(ch**2) > 0.999  # a_y
+    assert ch[1] / 0.66e-3 == pytest.approx(2.456, rel=0.02)
+
+
+def test_the_thesis_steering_u_column_is_not_one_quantity():
+    """The ledger's reason for the u cells: in the thesis a +20 % mass raises u 10.8x and
+    the second-order DO lowers it 25x; ours moves 1.19x and 1.00x."""
+    from smc_mj import golden
+    from smc_mj.reproduce import thesis_tables
+
+    rows = {r[1]: r[-1] for r in thesis_tables()["table_5_2"]["rows"]}
+    assert rows["dm,dJ=+20%"] / rows["mu=0.5"] == pytest.approx(10.79, rel=1e-3)
+    assert rows["varying vx"] / rows["2nd order filter"] == pytest.approx(25.14, rel=1e-3)
+    u = {n: golden.load(f"ch5_steering_dlc_{n}")["metrics"]["rms_u"]["value"]
+         for n in ("case1_mu0p5", "case2_mass_p20", "case3_varying_speed", "case4_do2")}
+    assert u["case2_mass_p20"] / u["case1_mu0p5"] == pytest.approx(1.19, abs=0.02)
+    assert u["case3_varying_speed"] / u["case4_do2"] == pytest.approx(1.00, abs=0.02)

@@ -45,8 +45,9 @@ def test_every_cell_is_where_the_ledger_says():
     assert not off, off
     counts = {v: sum(r.verdict == v for r in rows) for v in ledger.VERDICTS}
     # ch. 2: explained by smc-mj fit table_2's evidence; ch. 4: within 2x at the settings
-    # smc-mj fit table_4 recovered (sigma: another definition); ch. 5: not yet traced
-    assert counts == {"within factor": 37, "explained deviation": 24, "unexplained": 54}, counts
+    # smc-mj fit table_4 recovered (sigma: another definition); ch. 5: u and y - y_hat
+    # explained where the evidence reaches, its state errors not yet traced
+    assert counts == {"within factor": 37, "explained deviation": 43, "unexplained": 35}, counts
     assert all(r.cell.table.startswith("table_5") for r in rows if r.verdict == "unexplained")
     # an explanation that no longer applies (ours came inside the factor) is stale
     assert all(not (1 / r.cell.factor <= r.ratio <= r.cell.factor) for r in rows if r.cell.explained)
