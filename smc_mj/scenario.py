@@ -280,6 +280,7 @@ class VehicleSpec(Strict):
     speed_gain: PositiveFloat = 5.0
     design_speed: PositiveFloat = 40.0
     design_mu: PositiveFloat = 1.0
+    reference_adhesion: Literal["design", "road"] = "design"
 
     def options(self):
         from smc_mj.plants.vehicle import Manoeuvre, VehicleOptions

@@ -431,3 +431,30 @@ def test_the_thesis_steering_u_column_is_not_one_quantity():
          for n in ("case1_mu0p5", "case2_mass_p20", "case3_varying_speed", "case4_do2")}
     assert u["case2_mass_p20"] / u["case1_mu0p5"] == pytest.approx(1.19, abs=0.02)
     assert u["case3_varying_speed"] / u["case4_do2"] == pytest.approx(1.00, abs=0.02)
+
+
+def test_a_reference_on_the_road_adhesion_gives_the_thesis_side_slip_ordering():
+    """The ledger's finding for Tables 5.2-5.3's mu orderings: with the reference yaw rate
+    (5.77) built on the design adhesion (ours, mu = 1) the side-slip error falls as mu
+    rises; built on the road's (the understeer gradient (5.78) with mu C_f, mu C_r) it
+    rises as in the thesis (111, 116, 119 e-3), while the yaw-rate error still falls."""
+    from smc_mj.golden import metrics_of
+
+    road = ['vehicle.reference_adhesion="road"']
+    beta, yaw = [], []
+    for mu in ("0p3", "0p5", "0p8"):
+        m = metrics_of(f"ch5_steering_dlc_case1_mu{mu}", road)
+        beta.append(m["rms_x1_error"])
+        yaw.append(m["rms_tracking"])
+    assert beta[0] < beta[1] < beta[2]
+    assert yaw[0] > yaw[1] > yaw[2]
+    design = metrics_of("ch5_steering_dlc_case1_mu0p3", [])["rms_x1_error"]
+    assert design > 2 * beta[0]  # the shipped reference: larger and falling
+
+
+def test_the_reference_adhesion_is_validated():
+    from smc_mj.errors import ConfigError
+    from smc_mj.plants.vehicle import VehicleOptions
+
+    with pytest.raises(ConfigError, match="reference_adhesion: unknown 'wet'; valid: design, road"):
+        VehicleOptions(reference_adhesion="wet")

@@ -360,14 +360,16 @@ class Bicycle:
         D = np.array([Cf / m, 0.0])
         return A, B, C, D
 
-    def understeer(self) -> float:
-        """``K_u`` of (5.78) [s^2/m]."""
+    def understeer(self, mu: float = 1.0) -> float:
+        """``K_u`` of (5.78) [s^2/m] with the cornering stiffnesses at adhesion ``mu``."""
         l = self.l_f + self.l_r
-        return self.m * (self.l_r * self.C_r - self.l_f * self.C_f) / (l * self.C_f * self.C_r)
+        Cf, Cr = mu * self.C_f, mu * self.C_r
+        return self.m * (self.l_r * Cr - self.l_f * Cf) / (l * Cf * Cr)
 
-    def reference_yaw_rate(self, delta, v_x: float):
-        """``psi'_d = v_x delta / (l + K_u v_x^2)`` (5.77), with ``beta_d = 0``."""
-        return v_x * np.asarray(delta) / (self.l_f + self.l_r + self.understeer() * v_x**2)
+    def reference_yaw_rate(self, delta, v_x: float, *, mu: float = 1.0):
+        """``psi'_d = v_x delta / (l + K_u v_x^2)`` (5.77), with ``beta_d = 0`` and ``K_u``
+        at adhesion ``mu``."""
+        return v_x * np.asarray(delta) / (self.l_f + self.l_r + self.understeer(mu) * v_x**2)
 
     def rhs(self, t, x, u, v_x: float = 40.0, mu: float = 1.0, F_w=0.0, l_w: float = 0.0):
         """Linear-tyre single-track dynamics with a lateral wind force ``F_w`` at ``l_w``."""

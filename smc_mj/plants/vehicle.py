@@ -76,7 +76,10 @@ class VehicleOptions:
     """Case settings: adhesion ``mu``; ``mass_change`` scales m and J (fraction); the
     speed profile ``speed`` [m/s], a constant or any ``t -> v_x`` (e.g. a sine signal of
     :mod:`smc_mj.disturbances`); the manoeuvre; ``tyre`` ``"linear"`` or ``"magic_formula"``; the
-    speed loop gain ``speed_gain`` [1/s]; the design point of the nominal model."""
+    speed loop gain ``speed_gain`` [1/s]; the design point of the nominal model;
+    ``reference_adhesion``, the adhesion of the understeer gradient (5.78) in the reference
+    yaw rate (5.77): ``"design"`` (the nominal model's, ``design_mu``) or ``"road"`` (the
+    road's ``mu``: a reference that knows the road; the thesis does not say which)."""
 
     mu: float = 1.0
     mass_change: float = 0.0
@@ -86,10 +89,14 @@ class VehicleOptions:
     speed_gain: float = 5.0
     design_speed: float = 40.0
     design_mu: float = 1.0
+    reference_adhesion: str = "design"
 
     def __post_init__(self):
         if self.tyre not in ("linear", "magic_formula"):
             raise ConfigError(f"vehicle.tyre: unknown {self.tyre!r}; valid: linear, magic_formula")
+        if self.reference_adhesion not in ("design", "road"):
+            raise ConfigError(f"vehicle.reference_adhesion: unknown {self.reference_adhesion!r}; "
+                              "valid: design, road")
         if not self.mu > 0 or not -0.9 < self.mass_change < 5:
             raise ConfigError("vehicle: mu must be > 0 and mass_change in (-0.9, 5)")
 
@@ -296,8 +303,10 @@ class VehiclePlant(ModelPlant):
 
     def reference(self, t) -> float:
         """Desired yaw rate (5.77) [rad/s] from the driver's angle and the speed profile, with
-        the nominal understeer gradient (5.78); ``beta_d = 0``."""
-        return float(self.nominal.reference_yaw_rate(self.options.manoeuvre(t), self.speed(t)))
+        the understeer gradient (5.78) at ``options.reference_adhesion``; ``beta_d = 0``."""
+        o = self.options
+        mu = o.mu if o.reference_adhesion == "road" else o.design_mu
+        return float(self.nominal.reference_yaw_rate(o.manoeuvre(t), self.speed(t), mu=mu))
 
     def measurement(self, names):
         """MJCF sensors, or ``"lateral_acc"`` (IMU y), ``"yaw_rate"`` (IMU z), ``"steer_angle"``
