@@ -30,7 +30,8 @@ W = np.pi  # the test's disturbance: sin(pi t), two-second period
 
 @pytest.fixture
 def sine(monkeypatch):
-    monkeypatch.setattr(ex, "disturbances", lambda t: np.array([np.sin(W * t), np.sin(W * t)]))
+    monkeypatch.setattr(ex, "disturbances",
+                        lambda t, settings=(ex.SHIPPED,): np.full(2 * len(settings), np.sin(W * t)))
 
 
 def phasor(t, y, w=W):
