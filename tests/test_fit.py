@@ -116,7 +116,7 @@ def test_no_setting_grows_the_sinusoidal_columns_as_the_thesis_does():
     """The evidence behind the ledger's ch. 2 verdicts: a real (short) search improves
     on the shipped settings, yet at its best, as at the shipped set, the sinusoidal
     columns grow at most ~10x per decade of eps or tau (the layer's bound) where the
-    thesis' grow 80.6x and 88.1x, so those cells stay outside 2x."""
+    thesis' grow 80.6x and 88.1x, so no set brings a whole column within 2x."""
     r = fit.fit_ch2(trials=64, batch=32, seed=0, workers=2)
     assert r.residual < r.shipped_residual - 0.2
     thesis = fit.ch2_growth([c[3] for c in r.cells])
@@ -125,7 +125,10 @@ def test_no_setting_grows_the_sinusoidal_columns_as_the_thesis_does():
     for values in (r.values, r.shipped_values):
         g = fit.ch2_growth(values)
         assert max(g["table_2_1"] + g["table_2_2"]) < 10.5, g
-    assert not r.consistent and {2, 10} <= set(r.outside())  # eps 0.2 and tau 0.1 sinusoidal
+    # each sinusoidal column spans two decades: the thesis' grows 1159x (2.1) and 2569x
+    # (2.2) over them, ours at most ~100x, so at least one cell of each stays outside 2x
+    out = set(r.outside())
+    assert not r.consistent and out & {0, 2, 4} and out & {6, 8, 10}, out
 
 
 def test_per_run_design_parameters_are_validated():
