@@ -100,8 +100,10 @@ def residual(values: np.ndarray, thesis: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class FitResult:
     """The best settings found and the shipped ones (``{name: value}``), their value of
-    each cell, the residuals, the cells outside the factor, the search's size.
-    ``fitted`` marks the cells in the residual (the others are reported only)."""
+    each cell, their objective (``residual``: the RMS log10 ratio over the fitted cells
+    plus 1 per missed ordering, :func:`search`), the cells outside the factor, the
+    search's size. ``fitted`` marks the cells in the objective (the others are reported
+    only)."""
 
     table: str
     cells: tuple[tuple[str, str, str, float], ...]
@@ -130,8 +132,8 @@ class FitResult:
     def as_dict(self) -> dict:
         fitted = self.fitted or (True,) * len(self.cells)
         return {"table": self.table, "trials": self.trials, "seed": self.seed, "factor": FACTOR,
-                "best": self.best, "residual_log10": self.residual, "shipped": self.shipped,
-                "shipped_residual_log10": self.shipped_residual, "consistent": self.consistent,
+                "best": self.best, "objective": self.residual, "shipped": self.shipped,
+                "shipped_objective": self.shipped_residual, "consistent": self.consistent,
                 "cells": [{"table": t, "row": r, "column": c, "thesis": th, "fitted": f,
                            "best": v, "ratio": v / th, "shipped": s, "shipped_ratio": s / th}
                           for (t, r, c, th), v, s, f in zip(self.cells, self.values,
