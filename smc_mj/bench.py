@@ -36,29 +36,36 @@ def bare_stepping_time(model: mujoco.MjModel, nstep: int, *, repeat: int = 3) ->
 
 
 def render_throughput(model: mujoco.MjModel, *, frames: int = 60, width: int = 640,
-                      height: int = 480) -> dict:
-    """Frames per second of off-screen rendering, and mp4 encode time [s]."""
+                      height: int = 480, preset: str = "draft") -> dict:
+    """Frames per second of off-screen rendering at a render ``preset``, the mp4 encode
+    time per frame [s], and both together (``total_frames_per_s``: render + encode)."""
     import mediapy
 
-    from smc_mj.render import ffmpeg_path
+    from smc_mj.render import ffmpeg_path, quality
 
+    look = quality(preset)
     ffmpeg_path()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+    look.apply(model)
     out = []
+    cam = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) if model.ncam else -1
     with mujoco.Renderer(model, height, width) as r:
         def go():
             out.clear()
             for _ in range(frames):
-                r.update_scene(data)
+                r.update_scene(data, camera=cam)
+                look.flags(r.scene)
                 out.append(r.render())
         t_render = best_of(go, 2)
     import tempfile
     with tempfile.TemporaryDirectory() as tmp:
         t_encode = best_of(lambda: mediapy.write_video(f"{tmp}/b.mp4", out, fps=30), 2)
-    return {"frames_per_s": frames / t_render, "encode_s_per_frame": t_encode / frames}
+    return {"preset": preset, "frames_per_s": frames / t_render,
+            "encode_s_per_frame": t_encode / frames,
+            "total_frames_per_s": frames / (t_render + t_encode)}
 
 
 def table(rows: list[dict], keys: list[str]) -> str:

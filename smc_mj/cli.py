@@ -279,6 +279,7 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
             result["video"] = render_run(built.plant, arrays, out / "video.mp4", forces=forces,
                                          label=f"render {path.stem}",
                                          units={"sigma": units["rms_sigma"], "u": units["rms_u"]},
+                                         preset=args.render_quality,
                                          **built.plant.render_options(arrays))
             from smc_mj.render import ffmpeg_path
             manifest["ffmpeg"] = ffmpeg_path()
@@ -542,10 +543,18 @@ def cmd_bench(args) -> int:
                              "ratio", "target", "shortfall"]))
     result = {"closed_loop": rows}
     try:
-        from smc_mj.plants.models import make_plant
-        result["render"] = bench.render_throughput(make_plant("cartpole", control_period=1e-3).model)
-        print(f"render 640x480: {result['render']['frames_per_s']:.1f} frames/s, encode "
-              f"{1e3 * result['render']['encode_s_per_frame']:.2f} ms/frame")
+        from smc_mj.plants.models import make_plant, plant_classes
+        result["render"] = []
+        for model in plant_classes():  # every shipped model, both presets; target: 60 fps
+            for preset in ("draft", "report"):
+                r = bench.render_throughput(make_plant(model, control_period=1e-2).model,
+                                            frames=30, preset=preset)
+                result["render"].append({"model": model, **r})
+                miss = (f"  MISSES 60 frames/s by {60 / r['total_frames_per_s']:.2f}x"
+                        if preset == "draft" and r["total_frames_per_s"] < 60 else "")
+                print(f"render 640x480 {model:<15} {preset:<6}: {r['frames_per_s']:6.1f} frames/s, "
+                      f"encode {1e3 * r['encode_s_per_frame']:.2f} ms/frame, with encoding "
+                      f"{r['total_frames_per_s']:6.1f} frames/s{miss}")
     except Exception as err:  # noqa: BLE001 - reported, the numbers above stand
         print(f"smc-mj: render benchmark skipped: {' '.join(str(err).split())}", file=sys.stderr)
     # the same sampled loop on the analytic plant with other tools, at matched accuracy
@@ -672,6 +681,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a dotted scenario field (value in TOML syntax)")
     p.add_argument("--out", help="output directory (default renders/<scenario>/)")
     p.add_argument("--render", action="store_true", help="also write an off-screen mp4")
+    p.add_argument("--render-quality", choices=("draft", "report"), default="draft",
+                   help="draft (default: no shadows, reflection or anti-aliasing; >= 120 "
+                        "frames/s here) or report (all three; 16-34 frames/s)")
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("golden", help="check (or --update) the golden metrics of the scenarios", epilog="example:\n  " + 'smc-mj golden ch2_ude2_sin\n  smc-mj golden --fast\n  smc-mj golden --update ch4_abs_case1_nominal',

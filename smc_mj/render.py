@@ -9,7 +9,9 @@ for every injected force or torque. When GL or ffmpeg is missing,
 
 from __future__ import annotations
 
+import functools
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -20,6 +22,41 @@ from smc_mj.gl import BACKEND, NOTE
 
 class RenderUnavailable(RuntimeError):
     """Rendering could not run here; the message is one line with the fix."""
+
+
+@dataclass(frozen=True)
+class RenderQuality:
+    """What a frame costs on software GL: ``shadows`` (the shadow map pass, about 2/3 of a
+    frame), the floor ``reflection`` and ``samples`` of multisample anti-aliasing
+    (``vis.quality.offsamples``; each doubles the fill cost here)."""
+
+    shadows: bool
+    reflection: bool
+    samples: int
+
+    def apply(self, model: mujoco.MjModel) -> None:
+        """Set the model's off-screen sample count (before the renderer is made)."""
+        model.vis.quality.offsamples = self.samples
+
+    def flags(self, scene) -> None:
+        """Switch the scene's shadow and reflection passes (after ``update_scene``)."""
+        scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.shadows)
+        scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.reflection)
+
+
+# ``draft`` (the default: >= 120 frames/s for every shipped model at 640x480 here) and
+# ``report`` (shadows, the floor reflection and 4x anti-aliasing: 16-34 frames/s).
+QUALITY = {"draft": RenderQuality(shadows=False, reflection=False, samples=0),
+           "report": RenderQuality(shadows=True, reflection=True, samples=4)}
+
+
+def quality(name: str) -> RenderQuality:
+    """A render preset by name; unknown names list the valid ones."""
+    if name not in QUALITY:
+        from smc_mj.errors import ConfigError
+
+        raise ConfigError(f"--render-quality: unknown {name!r}; valid: {', '.join(QUALITY)}")
+    return QUALITY[name]
 
 
 def ffmpeg_path() -> str:
@@ -36,8 +73,10 @@ def ffmpeg_path() -> str:
                                 "fix: pip install imageio-ffmpeg") from None
 
 
+@functools.lru_cache(maxsize=8)
 def _font(height: int):
-    """The overlay font, scaled with the frame (a 480-pixel frame: 17 px)."""
+    """The overlay font, scaled with the frame (a 480-pixel frame: 17 px); loaded once
+    per size (FreeType loading costs more than drawing a frame's text)."""
     from PIL import ImageFont
 
     return ImageFont.load_default(size=max(11, round(height / 28)))
@@ -133,8 +172,10 @@ def _add_arrow(scene, start, vec, rgba, scale: float) -> None:
 def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fps: int = 30,
                width: int = 640, height: int = 480, forces=(), arrow_length: float = 0.3,
                gauge=None, trail_body: int | None = None, trail_every: float = 0.1,
-               labels=(), units: dict | None = None, label: str = "render") -> dict:
-    """Replay ``arrays["qpos"]`` into ``path`` (mp4).
+               labels=(), units: dict | None = None, label: str = "render",
+               preset: str = "draft") -> dict:
+    """Replay ``arrays["qpos"]`` into ``path`` (mp4), at the render ``preset``
+    (:data:`QUALITY`: ``"draft"`` or ``"report"``).
 
     The overlay (time, sigma, u) carries ``units`` (``{"sigma": ..., "u": ...}``) and is
     sized with the frame; ``labels`` names parts of the plant in the picture
@@ -154,6 +195,7 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
     exe = ffmpeg_path()
     import mediapy
 
+    look = quality(preset)
     model = plant.model
     data = mujoco.MjData(model)
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
@@ -167,9 +209,12 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
         raise RenderUnavailable(f"no OpenGL: {NOTE}")
     if BACKEND == "disable" or not hasattr(mujoco, "Renderer"):
         raise RenderUnavailable(f"no OpenGL ({NOTE or 'MUJOCO_GL=' + BACKEND}); {fix}")
+    samples = model.vis.quality.offsamples
+    look.apply(model)
     try:
         renderer = mujoco.Renderer(model, height, width)
     except Exception as err:  # noqa: BLE001 - GL context creation failed
+        model.vis.quality.offsamples = samples
         raise RenderUnavailable(
             f"no OpenGL: MUJOCO_GL={BACKEND} could not create a context "
             f"({' '.join(str(err).split())}); {fix}") from None
@@ -194,6 +239,7 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
             data.qpos[:] = arrays["qpos"][k]
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=cam)
+            look.flags(renderer.scene)
             for tk, pos in trail:
                 if tk <= t[k]:
                     _add_marker(renderer.scene, pos, (1.0, 0.9, 0.1, 1.0), 0.25)
@@ -217,10 +263,12 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
             frames.append(frame)
     finally:
         renderer.close()
+        model.vis.quality.offsamples = samples  # the plant's model as it was
     path = Path(path)
     os.environ.setdefault("IMAGEIO_FFMPEG_EXE", exe)
     mediapy.write_video(str(path), frames, fps=fps)
-    return {"frames": len(frames), "width": width, "height": height, "fps": fps}
+    return {"frames": len(frames), "width": width, "height": height, "fps": fps,
+            "quality": preset}
 
 
 def read_video_info(path: Path) -> dict:

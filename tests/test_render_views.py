@@ -79,3 +79,33 @@ def test_the_overlay_scales_with_the_frame():
     big = _overlay(np.zeros((960, 1280, 3), np.uint8), ["u =  1.5 V"])
     ink = lambda f: int((f > 128).any(axis=2).sum())  # noqa: E731 - white text pixels
     assert 3.0 < ink(big) / ink(small) < 5.0  # text area ~ scale^2 = 4
+
+
+def test_render_presets_draft_is_the_default_and_report_adds_shadows(tmp_path):
+    """``--render-quality``: draft (no shadows, reflection or anti-aliasing) by default,
+    report with all three; the plant's model is left as it was."""
+    from smc_mj.errors import ConfigError
+    from smc_mj.plants.models import CartPole
+    from smc_mj.render import QUALITY, quality, read_video_info, render_run
+
+    assert QUALITY["draft"].samples == 0 and not QUALITY["draft"].shadows
+    assert QUALITY["report"].shadows and QUALITY["report"].reflection
+    with pytest.raises(ConfigError, match="--render-quality: unknown 'best'; valid: draft, report"):
+        quality("best")
+    plant = CartPole(control_period=0.01)
+    before = int(plant.model.vis.quality.offsamples)
+    n = 10
+    arrays = {"t": np.arange(n) * 0.01, "qpos": np.tile(plant.data.qpos, (n, 1)),
+              "sigma": np.zeros(n), "u": np.zeros((n, 1))}
+    frames = {}
+    for preset in ("draft", "report"):
+        path = tmp_path / f"{preset}.mp4"
+        info = render_run(plant, arrays, path, preset=preset, units={"u": "N"})
+        assert info["quality"] == preset and read_video_info(path)["frames"] == info["frames"] == 3
+        import imageio_ffmpeg
+        reader = imageio_ffmpeg.read_frames(str(path))
+        w, h = next(reader)["size"]
+        frames[preset] = np.frombuffer(next(reader), np.uint8).reshape(h, w, 3).astype(float)
+    assert plant.model.vis.quality.offsamples == before
+    changed = (np.abs(frames["draft"] - frames["report"]).max(axis=2) > 20).mean()
+    assert changed > 0.01, changed  # shadows and reflection move over 1 % of the pixels
