@@ -682,8 +682,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output directory (default renders/<scenario>/)")
     p.add_argument("--render", action="store_true", help="also write an off-screen mp4")
     p.add_argument("--render-quality", choices=("draft", "report"), default="draft",
-                   help="draft (default: no shadows, reflection or anti-aliasing; >= 120 "
-                        "frames/s here) or report (all three; 16-34 frames/s)")
+                   help="draft (default: no shadows, reflection or anti-aliasing; 86-136 "
+                        "frames/s with encoding here) or report (all three; 14-40 frames/s)")
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("golden", help="check (or --update) the golden metrics of the scenarios", epilog="example:\n  " + 'smc-mj golden ch2_ude2_sin\n  smc-mj golden --fast\n  smc-mj golden --update ch4_abs_case1_nominal',

@@ -44,8 +44,9 @@ class RenderQuality:
         scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.reflection)
 
 
-# ``draft`` (the default: >= 120 frames/s for every shipped model at 640x480 here) and
-# ``report`` (shadows, the floor reflection and 4x anti-aliasing: 16-34 frames/s).
+# ``draft`` (the default; measured by smc-mj bench at 640x480 on this 2-core software-GL
+# machine: 125-304 frames/s rendering, 86-136 with encoding, every shipped model) and
+# ``report`` (shadows, the floor reflection and 4x anti-aliasing: 14-40 with encoding).
 QUALITY = {"draft": RenderQuality(shadows=False, reflection=False, samples=0),
            "report": RenderQuality(shadows=True, reflection=True, samples=4)}
 
