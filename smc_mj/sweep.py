@@ -290,9 +290,10 @@ def run_sweep(worker, scenario: str, points: list[dict], *, out: Path, workers: 
     """Run ``worker(scenario, overrides, traj_dir) -> row dict`` for every point not yet
     finished in ``out``; store each row as it finishes (:class:`SweepDir`). ``base_overrides``
     apply to every run before the point's own. With ``batch > 0`` the runs are grouped in
-    chunks of up to ``batch`` and each chunk goes to ``batch_worker(scenario, [overrides...],
-    [traj_dir...]) -> [row...]`` (one process per chunk, the physics of a chunk on a thread
-    pool). A directory holding another sweep is refused unless ``force``. Ctrl-C stops the
+    chunks of up to ``batch`` (smaller when that would leave a worker idle: 32 runs with
+    ``batch`` 32 on 2 workers are 2 chunks of 16) and each chunk goes to
+    ``batch_worker(scenario, [overrides...], [traj_dir...]) -> [row...]`` (one process per
+    chunk, the physics of a chunk on a thread pool). A directory holding another sweep is refused unless ``force``. Ctrl-C stops the
     workers at once and raises :class:`~smc_mj.errors.Interrupted` saying what was kept.
     Returns the CSV path."""
     from smc_mj.atomic import DirLock
@@ -344,8 +345,9 @@ def _run_locked(worker, scenario, points, out, workers, backend, scheduler, traj
 
     if backend == "local":
         workers = workers or os.cpu_count() or 1
-        if batch:
-            chunks = [jobs[i:i + batch] for i in range(0, len(jobs), batch)]
+        if batch:  # chunks of up to `batch`, but never fewer than the workers can take
+            size = max(1, min(batch, -(-len(jobs) // workers)))
+            chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
             calls = [((batch_worker, scenario, [o for _, o, _, _ in ch], [t for _, _, t, _ in ch]),
                       [p for *_, p in ch]) for ch in chunks]
         else:

@@ -135,3 +135,23 @@ def test_default_batches_runs_of_one_model_and_pools_the_rest(monkeypatch, tmp_p
     assert main(["sweep", "ch3_pendulum_ude1_dist", "--vary", vary, "--workers", "2",
                  "--out", str(tmp_path)]) == 0
     assert (seen["batch"] > 0) is batched
+
+
+def test_an_explicit_batch_still_fills_every_worker(tmp_path, monkeypatch):
+    """--batch 32 over 32 runs on 2 workers makes 2 chunks of 16, not one chunk on one
+    core; a batch smaller than the share keeps its size."""
+    seen = []
+
+    def fake_pool(calls, workers, record, *, batched):
+        seen.append((workers, [len(points) for _, points in calls]))
+        for _, points in calls:
+            for p in points:
+                record(p, {"status": "ok", "reason": ""})
+    monkeypatch.setattr(sweep, "_local_pool", fake_pool)
+    points = sweep.expand([sweep.parse_vary("controller.k=" + ",".join(str(3.0 + i) for i in range(32)))],
+                          samples=1, seed=0)
+    for batch, want in ((32, [16, 16]), (8, [8, 8, 8, 8]), (5, [5] * 6 + [2])):
+        out = tmp_path / f"b{batch}"
+        sweep.run_sweep(None, "ch2_ude1_sin_tau1ms", points, out=out, workers=2, batch=batch,
+                        batch_worker=object())
+        assert seen[-1] == (2, want), (batch, seen[-1])
