@@ -2,13 +2,12 @@
 no console errors, every image decoded, every video loads with its run's duration and
 plays, every link resolves; a screenshot is saved under the test's tmp dir.
 
-Slow job. Without Chromium and its driver the test is skipped with the reason; with
-``SMC_MJ_REQUIRE_BROWSER=1`` (set by ``.ci/run``, which installs them) it fails instead,
-so it never skips in CI.
+Slow job only (the default job never collects it, so it passes on a machine without a
+browser). Without Chromium and its driver the test fails with the install line; it never
+skips. ``.ci/run`` installs them when missing.
 """
 
 import json
-import os
 import shutil
 import time
 from pathlib import Path
@@ -32,12 +31,9 @@ def _browser():
         from selenium.webdriver.chrome.service import Service
     except ImportError:
         missing.append("selenium")
-    if missing:
-        why = (f"no {' or '.join(missing)} (apt-get install chromium chromium-driver; "
-               "pip install selenium)")
-        if os.environ.get("SMC_MJ_REQUIRE_BROWSER") == "1":
-            pytest.fail(f"SMC_MJ_REQUIRE_BROWSER=1 but {why}")
-        pytest.skip(why)
+    if missing:  # the slow job needs the browser: a missing one fails, it never skips
+        pytest.fail(f"no {' or '.join(missing)}: apt-get install chromium chromium-driver "
+                    "(.ci/run does this as root); pip install -e '.[test]' for selenium")
     opts = webdriver.ChromeOptions()
     opts.binary_location = CHROMIUM
     for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
