@@ -160,6 +160,12 @@ def applicable(metrics: dict) -> dict:
     return out
 
 
+def label(name: str, unit: str) -> str:
+    """A quantity's name with its unit in brackets, for axes and table heads
+    (``"angle [rad]"``; ``[-]`` for a ratio)."""
+    return f"{name} [{'-' if unit in ('', '1') else unit}]"
+
+
 def with_unit(value, unit: str) -> str:
     """``value`` with its unit for display (``"0.0123 rad"``; no unit for ``1`` or "")."""
     text = f"{value:.4g}" if not isinstance(value, bool) else str(value)

@@ -15,16 +15,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from smc_mj.metrics import label  # noqa: E402
+
 
 def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110)  # the figures use constrained layout: nothing is clipped
     plt.close(fig)
     return path
-
-
-def label(name: str, unit: str) -> str:
-    """An axis label with its unit in brackets (``"angle [rad]"``; ``[-]`` for a ratio)."""
-    return f"{name} [{'-' if unit in ('', '1') else unit}]"
 
 
 def plot_run(arrays: dict, out: Path, *, state_names, state_units, input_unit: str,

@@ -20,6 +20,7 @@ import numpy as np
 
 from smc_mj.errors import ConfigError, OutputError
 from smc_mj.ledger import thesis_value
+from smc_mj.metrics import label
 from smc_mj.reproduce import thesis_tables
 
 PLOTS = ("states.png", "control.png", "sigma.png", "estimation.png", "state_error.png")
@@ -89,11 +90,6 @@ def _finite(v) -> bool:
 
 def _verdict(ok: bool, yes: str, no: str) -> Cell:
     return Cell(yes if ok else no, "pass" if ok else "fail")
-
-
-def _unit_label(name: str, units: dict) -> str:
-    u = units.get(name, "")
-    return name if u in ("", "1") else f"{name} [{u}]"
 
 
 def write_report(dirs: list[Path], out: Path) -> Path:
@@ -209,7 +205,7 @@ def thesis_sections(runs, tables) -> list[Section]:
             comp.append((th["table"], th.get("row"), th.get("column"), r["scenario"],
                          f"{DASH} ({r.get('status', 'ok')})" if ours is None else ours,
                          thesis_value(tables, th["table"], th.get("row"), th.get("column")),
-                         _unit_label(metric, r.get("units") or {})))
+                         label(metric, (r.get("units") or {}).get(metric, ""))))
     out = [table_section(key, tables.get(key), whole[key]) for key in sorted(whole)]
     if comp:
         tab = Table(["table", "row", "column", "scenario", "ours", "thesis", "metric"])
@@ -288,7 +284,7 @@ def twins_sections(runs) -> list[Section]:
             if a is None and b is None:
                 continue
             ratio = a / b if _finite(a) and _finite(b) and b != 0 else None
-            tab.add(mj["scenario"], _unit_label(k, mj.get("units") or {}),
+            tab.add(mj["scenario"], label(k, (mj.get("units") or {}).get(k, "")),
                     DASH if a is None else a, DASH if b is None else b,
                     DASH if ratio is None else ratio)
     return [Section("", "Physics beside the thesis' model", tables=[tab])]
@@ -389,7 +385,6 @@ def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from smc_mj.plots import label
     from smc_mj.sweep import read_table
 
     rows = read_table(sweep_dir / "results.csv")

@@ -61,14 +61,23 @@ def _per_run(settings, name: str) -> np.ndarray:
     return np.repeat([getattr(s, name) for s in settings], 2)
 
 
-def disturbances(t, settings=(SHIPPED,)):
-    """``[sinusoidal, sawtooth]`` at time ``t`` for each of ``settings`` (the batch order
-    of :func:`run`)."""
-    out = np.empty(2 * len(settings))
-    for i, s in enumerate(settings):
-        out[2 * i] = s.sin_amplitude * np.sin(2.0 * np.pi * s.sin_frequency * t)
-        out[2 * i + 1] = s.saw_amplitude * (2.0 * ((t / s.saw_period) % 1.0) - 1.0)
-    return out
+class Disturbances:
+    """``[sinusoidal, sawtooth]`` per settings of a batch (the batch order of :func:`run`)
+    at time ``t``, held as arrays and evaluated in one vectorised expression (they are
+    called at every RK4 stage of every sample)."""
+
+    def __init__(self, settings: tuple):
+        self.sin_a = np.array([s.sin_amplitude for s in settings])
+        self.sin_w = np.array([2.0 * np.pi * s.sin_frequency for s in settings])
+        self.saw_a = np.array([s.saw_amplitude for s in settings])
+        self.saw_p = np.array([s.saw_period for s in settings])
+        self.out = np.empty(2 * len(settings))
+
+    def __call__(self, t) -> np.ndarray:
+        out = self.out.copy()
+        out[0::2] = self.sin_a * np.sin(self.sin_w * t)
+        out[1::2] = self.saw_a * (2.0 * ((t / self.saw_p) % 1.0) - 1.0)
+        return out
 
 
 def run(inner: str, *, eps: float = EPS, tau: float = TAU, order: int = 1,
@@ -91,15 +100,16 @@ def run(inner: str, *, eps: float = EPS, tau: float = TAU, order: int = 1,
     x0 = np.tile(X0, (n, 1))
     ctl.reset(0.0, x0, literal_ude_start=literal_start)
     rec = {"e_hat": [], "inside": [], "e": []}
+    v_of = Disturbances(settings)
 
     def law(k, t, x):
         u = ctl.update(t, x)
         rec["e_hat"].append(ctl.telemetry.e_hat.copy())
         rec["inside"].append(ctl.telemetry.inside.copy())
-        rec["e"].append(PLANT.lumped_uncertainty(x, u, disturbances(t, settings)))
+        rec["e"].append(PLANT.lumped_uncertainty(x, u, v_of(t)))
         return u
 
-    rhs = lambda t, x, u: PLANT.rhs(t, x, u, disturbances(t, settings))  # noqa: E731
+    rhs = lambda t, x, u: PLANT.rhs(t, x, u, v_of(t))  # noqa: E731
     ts, xs, us = simulate_sampled(rhs, x0, law, period=period, duration=duration)
     out = {k: np.array(v) for k, v in rec.items()}
     out.update(t=ts, x=xs, u=us, sigma=xs @ S, window_start=_per_run(settings, "window_start"))

@@ -30,8 +30,7 @@ W = np.pi  # the test's disturbance: sin(pi t), two-second period
 
 @pytest.fixture
 def sine(monkeypatch):
-    monkeypatch.setattr(ex, "disturbances",
-                        lambda t, settings=(ex.SHIPPED,): np.full(2 * len(settings), np.sin(W * t)))
+    monkeypatch.setattr(ex.Disturbances, "__call__", lambda self, t: np.full(self.out.size, np.sin(W * t)))
 
 
 def phasor(t, y, w=W):

@@ -21,6 +21,22 @@ def _golden_metrics(name):
     return {k: v["value"] for k, v in golden.load(name)["metrics"].items()}
 
 
+def _report_of_golden_runs(tmp_path, names) -> str:
+    """The report page of run directories holding the scenarios' golden metrics."""
+    import json
+
+    from smc_mj.report import write_report
+
+    dirs = []
+    for name in names:
+        d = tmp_path / name
+        d.mkdir()
+        (d / "metrics.json").write_text(json.dumps({"scenario": name, "description": name,
+                                                    "status": "ok", "metrics": _golden_metrics(name)}))
+        dirs.append(d)
+    return write_report(dirs, tmp_path / "r.html").read_text()
+
+
 def test_every_cell_names_a_shipped_scenario_a_metric_and_a_thesis_number():
     assert len(CELLS) == 115
     for c in CELLS:
@@ -72,19 +88,7 @@ def test_the_thesis_orderings_hold_or_fail_as_recorded(trend):
 
 
 def test_report_shows_the_ledger_for_the_runs_given(tmp_path):
-    import json
-
-    from smc_mj.report import write_report
-
-    dirs = []
-    for name in ("ch4_abs_case3_grade_10deg", "ch4_abs_case3_grade_20deg", "ch4_abs_case3_grade_30deg",
-                 "ch4_abs_case3_grade_40deg", "ch4_abs_case3_grade_50deg"):
-        d = tmp_path / name
-        d.mkdir()
-        (d / "metrics.json").write_text(json.dumps({"scenario": name, "description": name,
-                                                    "status": "ok", "metrics": _golden_metrics(name)}))
-        dirs.append(d)
-    page = write_report(dirs, tmp_path / "r.html").read_text()
+    page = _report_of_golden_runs(tmp_path, [f"ch4_abs_case3_grade_{g}deg" for g in (10, 20, 30, 40, 50)])
     part = page.split("Thesis ledger</h2>")[1].split("<h2")[0]
     assert "15 within factor, 5 explained deviation, 0 unexplained" in part
     assert part.count("<tr><td>table_4_4</td>") == 20 + 3  # 20 cells, 3 orderings
@@ -122,18 +126,7 @@ def test_a_figure_case_bites():
 
 
 def test_the_report_shows_the_figure_cases(tmp_path):
-    import json
-
-    from smc_mj.report import write_report
-
-    dirs = []
-    for name in ("ch6_ecp220_T10ms_order1", "ch6_ecp220_T10ms_order2"):
-        d = tmp_path / name
-        d.mkdir()
-        (d / "metrics.json").write_text(json.dumps({"scenario": name, "description": name,
-                                                    "status": "ok", "metrics": _golden_metrics(name)}))
-        dirs.append(d)
-    page = write_report(dirs, tmp_path / "r.html").read_text()
+    page = _report_of_golden_runs(tmp_path, ["ch6_ecp220_T10ms_order1", "ch6_ecp220_T10ms_order2"])
     part = page.split("Figure cases")[1].split("</table>")[0]
     assert "<td>Fig. 6.5</td>" in part and '<td class="pass">holds</td>' in part
     assert "0.1743" in part  # ub_e_tilde order 2 / order 1
