@@ -50,6 +50,10 @@ def cmd_validate(args) -> int:
     return 0 if ok else 1
 
 
+def _setting(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
 def cmd_fit(args) -> int:
     """Search the settings the thesis leaves unstated for the one set that reproduces a
     table's cells together (:mod:`smc_mj.fit`); print the best set, each cell's ratio and
@@ -61,8 +65,8 @@ def cmd_fit(args) -> int:
     import functools
 
     run = {"table_2": fit.fit_ch2, "table_4_3": fit.fit_abs,
-           "table_4": functools.partial(fit.fit_abs, tables=("table_4_3", "table_4_4"))
-           }.get(args.table)
+           "table_4": functools.partial(fit.fit_abs, tables=("table_4_3", "table_4_4")),
+           "table_5": fit.fit_ch5}.get(args.table)
     if run is None:
         raise ConfigError(f"fit: unknown table {args.table!r}; valid: {', '.join(fit.TABLES)}")
     kw = {k: v for k, v in (("trials", args.trials), ("batch", args.batch)) if v is not None}
@@ -71,19 +75,20 @@ def cmd_fit(args) -> int:
     _close_bar()
     d = res.as_dict()
     what = {"table_2": "Tables 2.1-2.3 together", "table_4_3": "Table 4.3 (ABS rig, MuJoCo)",
-            "table_4": "Tables 4.3-4.4 together (ABS rig, MuJoCo)"}
+            "table_4": "Tables 4.3-4.4 together (ABS rig, MuJoCo)",
+            "table_5": "Tables 5.2-5.3 together (vehicle, MuJoCo)"}
     print(f"{what[res.table]}: {res.trials} trials (optuna TPE, seed {res.seed}); "
           f"objective = RMS log10(ours/thesis) over the fitted cells + 1 per ordering of the "
           "thesis ours misses")
     print(f"  {'setting':<15} {'shipped':>10} {'best':>10}")
     for k, v in d["best"].items():
-        print(f"  {k:<15} {d['shipped'][k]:>10.4g} {v:>10.4g}")
-    print(f"  {'table':<10} {'row':>5} {'column':>23} {'thesis':>10} {'shipped':>10} {'ratio':>7} "
+        print(f"  {k:<15} {_setting(d['shipped'][k]):>10} {_setting(v):>10}")
+    print(f"  {'table':<10} {'row':>16} {'column':>23} {'thesis':>10} {'shipped':>10} {'ratio':>7} "
           f"{'best':>10} {'ratio':>7}")
     for c in d["cells"]:
         flag = ("" if 1 / fit.FACTOR <= c["ratio"] <= fit.FACTOR else "  outside") if c["fitted"] \
             else "  (not fitted)"
-        print(f"  {c['table']:<10} {c['row']:>5} {c['column']:>23} {c['thesis']:>10.4g} "
+        print(f"  {c['table']:<10} {c['row']:>16} {c['column']:>23} {c['thesis']:>10.4g} "
               f"{c['shipped']:>10.4g} {c['shipped_ratio']:>7.3g} {c['best']:>10.4g} "
               f"{c['ratio']:>7.3g}{flag}")
     print(f"  objective: shipped {res.shipped_residual:.3f}, best {res.residual:.3f}")
@@ -210,7 +215,9 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
                          "column": spec.metrics.thesis_column,
                          "metric": spec.metrics.thesis_metric,
                          "columns": spec.metrics.thesis_columns},
-              "actuators": actuator_summary(built)}
+              "actuators": actuator_summary(built),
+              "assumptions": {"mode": spec.assumptions,
+                              "violations": [v.as_dict() for v in built.violations]}}
     diverged = None
     try:
         run = run_analytic if built.analytic else run_closed_loop
@@ -307,6 +314,8 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
                      f"({100 * m['limit_fraction']:.3g} % of samples past the limit)")
     for c, ok, v in checks:
         lines.append(f"  check {c:<28} {'pass' if ok else 'FAIL'} ({v:.4g})")
+    for v in built.violations:  # assumptions = "warn": built outside them on purpose
+        lines.append(f"  outside {v.line()}")
     return (0 if all(ok for _, ok, _ in checks) else 1), lines
 
 
@@ -657,9 +666,10 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="example:\n  smc-mj fit table_2 --trials 256 --out renders/fit.json",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("table", help="table_2 (Tables 2.1-2.3 together, analytic plant), "
-                                 "table_4_3 or table_4 (Tables 4.3-4.4: the ABS rig in MuJoCo)")
+                                 "table_4_3 or table_4 (Tables 4.3-4.4: the ABS rig in MuJoCo), "
+                                 "table_5 (Tables 5.2-5.3: the vehicle in MuJoCo)")
     p.add_argument("--trials", type=int, default=None,
-                   help="candidates to simulate (default 256 for table_2, 48 for table_4_3)")
+                   help="candidates to simulate (default 256 for table_2, 48 for the others)")
     p.add_argument("--batch", type=int, default=None,
                    help="candidates per round, simulated together (default 64, 8)")
     p.add_argument("--seed", type=int, default=0, help="the search's seed (default 0)")

@@ -232,22 +232,13 @@ def invariant_zeros(A, B, C, D=None, *, tol: float = 1e-8) -> np.ndarray:
 
 
 def check_eid_exists(A, B, C, *, name: str = "plant") -> None:
-    """Raise :class:`DesignError` unless Assumption 4.1 holds for ``(A, B, C)``."""
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    B = as_input_matrix(B)
-    C = np.atleast_2d(np.asarray(C, dtype=float))
-    n = A.shape[0]
-    if np.linalg.matrix_rank(control.ctrb(A, B)) < n:
-        raise DesignError(f"{name}: (A, B) is not controllable, so no EID exists (Assumption 4.1.1)")
-    if np.linalg.matrix_rank(control.obsv(A, C)) < n:
-        raise DesignError(f"{name}: (A, C) is not observable, so no EID exists (Assumption 4.1.2); "
-                          "choose another output")
-    z = invariant_zeros(A, B, C)
-    if z.size:
-        zs = ", ".join(f"{v.real:.4g}{v.imag:+.4g}j" if abs(v.imag) > 1e-12 else f"{v.real:.4g}"
-                       for v in z)
-        raise DesignError(f"{name}: (A, C, B) has invariant zeros at {zs}, so no EID exists "
-                          "(Assumption 4.1.3); choose another output")
+    """Raise :class:`DesignError` unless Assumption 4.1 holds for ``(A, B, C)``
+    (:func:`smc_mj.assumptions.eid_existence`; the first violation)."""
+    from smc_mj.assumptions import eid_existence
+
+    bad = eid_existence(A, B, C)
+    if bad:
+        raise DesignError(f"{name}: {bad[0].line()}")
 
 
 # --------------------------------------------------------------------------- ultimate bounds

@@ -17,7 +17,12 @@ layer, the EID's start; the thesis fixes k_l, k_s, the observer poles and so tau
 against Table 4.3's slip error, u and y - y_hat columns, running the six mass cases on
 the MuJoCo rig per candidate.
 
-Both searches are seeded (optuna's TPE sampler): the same seed gives the same result.
+Chapter 5 (``table_5``): :func:`fit_ch5` searches the steering scenarios' settings that
+are ours (:data:`CH5_SPACE`: the driver's manoeuvre, the sat layer, the adhesion of the
+reference yaw rate) against Tables 5.2 and 5.3 together, fourteen MuJoCo vehicle runs
+per candidate.
+
+All searches are seeded (optuna's TPE sampler): the same seed gives the same result.
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ CH2_SPACE = (("rho", 0.5, 500.0, True), ("alpha", 1.0, 200.0, True),
              ("window_start", 0.5, 5.5, False))
 EPSILONS, TAUS = (0.02, 0.2, 2.0), (0.001, 0.01, 0.1)
 FACTOR = 2.0
-TABLES = ("table_2", "table_4_3", "table_4")
+TABLES = ("table_2", "table_4_3", "table_4", "table_5")
 
 
 def ch2_cells() -> list[tuple[str, str, str, float]]:
@@ -159,13 +164,19 @@ def trend_misses(values: np.ndarray, trends) -> np.ndarray:
 
 def search(space, shipped: dict, evaluate, thesis, *, trials: int, batch: int, seed: int,
            progress=None, fitted=None, trends=()):
-    """Seeded optuna TPE over ``space`` (``(name, low, high, log)``) minimising
-    :func:`residual` over the ``fitted`` cells plus 1 for each of the thesis' ``trends``
-    ours does not follow (:func:`trend_misses`: an ordering the thesis states outweighs
-    any gain in magnitude); ``evaluate(list of {name: value}) -> (N, cells)`` simulates a
-    round's candidates together. The shipped settings are the first trial, so the search
-    can only improve on them. Returns ``(best params, best values, best objective,
-    shipped values, shipped objective, trials)``."""
+    """Seeded optuna TPE over ``space`` minimising :func:`residual` over the ``fitted``
+    cells plus 1 for each of the thesis' ``trends`` ours does not follow
+    (:func:`trend_misses`: an ordering the thesis states outweighs any gain in magnitude).
+
+    ``space`` entries are ``(name, low, high, log)`` (a float) or ``(name, choices)``.
+    Every combination of the choices gets its own TPE study over the floats (a binary
+    choice inside one TPE study is dropped after one unlucky sample), and each round asks
+    every study for its share of the ``batch``. ``evaluate(list of {name: value}) ->
+    (N, cells)`` simulates a round's candidates together. The shipped settings are the
+    first trial, so the search can only improve on them. Returns ``(best params, best
+    values, best objective, shipped values, shipped objective, trials)``."""
+    import itertools
+
     import optuna
 
     if trials < 1 or batch < 1:
@@ -173,31 +184,50 @@ def search(space, shipped: dict, evaluate, thesis, *, trials: int, batch: int, s
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     thesis = np.asarray(thesis, dtype=float)
     sel = np.ones(thesis.size, bool) if fitted is None else np.asarray(fitted, bool)
-    sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True,
-                                         n_startup_trials=min(batch, trials))
-    study = optuna.create_study(direction="minimize", sampler=sampler)
-    study.enqueue_trial({name: shipped[name] for name, *_ in space})
-    best_values = shipped_values = None
-    done, rounds = 0, math.ceil(trials / batch)
+    floats = [e for e in space if len(e) == 4]
+    choices = [e for e in space if len(e) == 2]
+    combos = [dict(zip([c[0] for c in choices], vals))
+              for vals in itertools.product(*[c[1] for c in choices])]
+    share = max(1, batch // len(combos))
+    studies = []
+    for i, combo in enumerate(combos):
+        sampler = optuna.samplers.TPESampler(seed=seed + i, multivariate=True,
+                                             n_startup_trials=min(max(share, 8), trials))
+        studies.append(optuna.create_study(direction="minimize", sampler=sampler))
+        if all(shipped[k] == v for k, v in combo.items()):
+            studies[-1].enqueue_trial({e[0]: shipped[e[0]] for e in floats})
+            first = i
+    best = (np.inf, None, None)
+    shipped_values = None
+    done, rounds = 0, math.ceil(trials / (share * len(combos)))
     for k in range(rounds):
-        asked = [study.ask() for _ in range(min(batch, trials - done))]
-        params = [{name: t.suggest_float(name, lo, hi, log=log) for name, lo, hi, log in space}
-                  for t in asked]
-        values = np.asarray(evaluate(params), dtype=float)
+        asked = []
+        for i, study in enumerate(studies):
+            for _ in range(min(share, trials - done - len(asked))):
+                t = study.ask()
+                asked.append((i, t, {**combo_of(combos[i], space),
+                                     **{e[0]: t.suggest_float(e[0], e[1], e[2], log=e[3])
+                                        for e in floats}}))
+        values = np.asarray(evaluate([p for *_, p in asked]), dtype=float)
         res = residual(values[:, sel], thesis[sel]) + trend_misses(values, trends)
-        for t, r, v in zip(asked, res, values):
-            study.tell(t, float(r) if np.isfinite(r) else 1e9)
-            if t.number == 0:
+        for (i, t, params), r, v in zip(asked, res, values):
+            r = float(r) if np.isfinite(r) else 1e9
+            studies[i].tell(t, r)
+            if i == first and t.number == 0:
                 shipped_values = v
-            if study.best_trial.number == t.number:
-                best_values = v
+            if r < best[0]:
+                best = (r, params, v)
         done += len(asked)
         if progress is not None:
             progress(k + 1, rounds)
     shipped_objective = (residual(shipped_values[None, sel], thesis[sel])
                          + trend_misses(shipped_values, trends))[0]
-    return (study.best_params, best_values, float(study.best_value), shipped_values,
-            float(shipped_objective), done)
+    return best[1], best[2], float(best[0]), shipped_values, float(shipped_objective), done
+
+
+def combo_of(combo: dict, space) -> dict:
+    """``combo`` in the order of ``space``'s choice entries."""
+    return {e[0]: combo[e[0]] for e in space if len(e) == 2}
 
 
 def fit_ch2(*, trials: int = 256, batch: int = 64, seed: int = 0, workers: int = 1,
@@ -277,33 +307,101 @@ def ledger_trends(cells, tables, fitted) -> list[tuple[tuple[int, ...], str]]:
     return out
 
 
-def fit_abs(*, tables=("table_4_3",), trials: int = 48, batch: int = 8, seed: int = 0,
-            workers: int = 1, progress=None, evaluate=None) -> FitResult:
-    """Search :data:`ABS_SPACE` for the settings of ours that bring the cells of
-    ``tables`` (Table 4.3, and 4.4 with ``table_4``) closest to the thesis while keeping
-    the orderings it states (the sigma column is reported, not fitted: another
-    definition); each candidate runs every case of the tables on the MuJoCo rig once.
-    ``evaluate(jobs) -> [metrics dict]`` replaces the runs (tests)."""
+@dataclass(frozen=True)
+class ScenarioFit:
+    """A search over settings of ours in shipped MuJoCo scenarios: the ``space``
+    (:func:`search`), the ``shipped`` values, ``overrides(params) -> [--set ...]`` and
+    the ledger columns reported but not fitted."""
+
+    space: tuple
+    shipped: dict
+    overrides: object
+    not_fitted: tuple[str, ...] = ()
+
+
+def fit_scenarios(spec: ScenarioFit, tables, *, trials: int, batch: int, seed: int = 0,
+                  workers: int = 1, progress=None, evaluate=None) -> FitResult:
+    """Search ``spec.space`` for the settings that bring the ledger's cells of ``tables``
+    closest to the thesis while keeping the orderings it states; each candidate runs
+    every scenario of those cells once (``--set`` overrides). ``evaluate(jobs) ->
+    [metrics dict]`` replaces the runs (tests)."""
     if workers < 1:
         raise ConfigError(f"fit: --workers must be >= 1 (got {workers})")
     cells = [c for table in tables for c in ledger_cells(table)]
     scenarios = sorted({scen for _, scen, _ in cells})
-    fitted = tuple(c[0][2] not in ABS_NOT_FITTED for c in cells)
+    fitted = tuple(c[0][2] not in spec.not_fitted for c in cells)
     trends = ledger_trends(cells, tables, fitted)
     run = evaluate or _pooled(_scenario_jobs, workers)
 
     def simulate(params):
-        jobs = [(scen, abs_overrides(p)) for p in params for scen in scenarios]
+        jobs = [(scen, spec.overrides(p)) for p in params for scen in scenarios]
         out = list(run(jobs))
         by = [dict(zip(scenarios, out[i * len(scenarios):(i + 1) * len(scenarios)]))
               for i in range(len(params))]
         return np.array([[float(b[scen].get(metric, np.nan)) for _, scen, metric in cells]
                          for b in by])
     best, values, res, svalues, sres, done = search(
-        ABS_SPACE, ABS_SHIPPED, simulate, [c[0][3] for c in cells], trials=trials, batch=batch,
+        spec.space, spec.shipped, simulate, [c[0][3] for c in cells], trials=trials, batch=batch,
         seed=seed, progress=progress, fitted=fitted, trends=trends)
-    return FitResult("table_4" if len(tables) > 1 else tables[0], tuple(c[0] for c in cells), best, tuple(map(float, values)),
-                     res, dict(ABS_SHIPPED), tuple(map(float, svalues)), sres, done, seed, fitted)
+    name = tables[0] if len(tables) == 1 else tables[0].rsplit("_", 1)[0]
+    return FitResult(name, tuple(c[0] for c in cells), best, tuple(map(float, values)), res,
+                     dict(spec.shipped), tuple(map(float, svalues)), sres, done, seed, fitted)
+
+
+ABS_FIT = ScenarioFit(ABS_SPACE, ABS_SHIPPED, abs_overrides, ABS_NOT_FITTED)
+
+
+def fit_abs(*, tables=("table_4_3",), trials: int = 48, batch: int = 8, seed: int = 0,
+            workers: int = 1, progress=None, evaluate=None) -> FitResult:
+    """Search :data:`ABS_SPACE` against ``tables`` (Table 4.3, and 4.4 with
+    ``table_4``): the sigma column is reported, not fitted (another definition); each
+    candidate runs every case of the tables on the MuJoCo rig once."""
+    return fit_scenarios(ABS_FIT, tables, trials=trials, batch=batch, seed=seed,
+                         workers=workers, progress=progress, evaluate=evaluate)
+
+
+# ------------------------------------------------------------ Tables 5.2-5.3 (steering)
+
+# Ours in the ch. 5 scenarios, not the thesis' (it states the vehicle, the observer poles,
+# k_l, k_s, the cases and the wind, not the driver's steering): the manoeuvre's amplitude
+# [rad], sine length [s], the double lane change's hold [s] and shape (sine or smooth),
+# the sat layer eps [rad/s] (up to a layer the run never leaves: the linear law), the
+# adhesion of the nominal model (5.76) (which has no mu: 1 as shipped) with the observer's
+# a_y row that goes with it, and the adhesion the reference yaw rate (5.77)-(5.78) is
+# built on.
+CH5_SPACE = (("amplitude", 0.005, 0.2, True), ("period", 1.5, 6.0, False),
+             ("hold", 0.0, 3.0, False), ("eps", 0.001, 10.0, True),
+             ("design_mu", 0.2, 1.0, False),
+             ("reference_adhesion", ("design", "road")), ("shape", ("sine", "smooth")))
+CH5_SHIPPED = {"amplitude": 0.02, "period": 3.0, "hold": 1.0, "eps": 0.01, "design_mu": 1.0,
+               "reference_adhesion": "design", "shape": "sine"}
+CH5_NOT_FITTED = ("u_rms",)  # the thesis' u column is not one physical quantity (ledger)
+CH5_DESIGN_SPEED = 40.0  # m/s, the scenarios' design point
+
+
+def ch5_overrides(p: dict) -> list[str]:
+    """The scenario ``--set`` overrides of one steering candidate (the observer's C at the
+    candidate's design adhesion, (5.75))."""
+    from smc_mj.plants.analytic import Bicycle
+
+    C = Bicycle().matrices(CH5_DESIGN_SPEED, p["design_mu"])[2]
+    return [f"vehicle.manoeuvre.amplitude={p['amplitude']!r}",
+            f"vehicle.manoeuvre.period={p['period']!r}", f"vehicle.manoeuvre.hold={p['hold']!r}",
+            f'vehicle.manoeuvre.shape="{p["shape"]}"', f"controller.eps={p['eps']!r}",
+            f"vehicle.design_mu={p['design_mu']!r}",
+            f"controller.observer.C={[[float(v) for v in row] for row in C]!r}",
+            f'vehicle.reference_adhesion="{p["reference_adhesion"]}"']
+
+
+CH5_FIT = ScenarioFit(CH5_SPACE, CH5_SHIPPED, ch5_overrides, CH5_NOT_FITTED)
+
+
+def fit_ch5(*, trials: int = 48, batch: int = 8, seed: int = 0, workers: int = 1,
+            progress=None, evaluate=None) -> FitResult:
+    """Search :data:`CH5_SPACE` against Tables 5.2 and 5.3 together (14 runs per
+    candidate on the MuJoCo vehicle; the u column reported, not fitted)."""
+    return fit_scenarios(CH5_FIT, ("table_5_2", "table_5_3"), trials=trials, batch=batch,
+                         seed=seed, workers=workers, progress=progress, evaluate=evaluate)
 
 
 def _scenario_jobs(jobs) -> list[dict]:

@@ -16,6 +16,8 @@ Over the metric window (default: the second half of the run):
 * ``rms_x1_error``, ``ub_x1_error`` - of the first state less its set point (the slip
   error of the ABS tables, the side slip of the steering tables);
 * ``rms_y_tilde`` - of the output estimation error ``y - C x_hat`` (all outputs);
+  ``rms_y_tilde_last`` - of its last output alone (the measured state of the vehicle's
+  ``[a_y, yaw rate]``, whose error Fig. 5.4b shows);
 * plant results (``stopping_time``, ``stopping_distance``, ``peak_lateral_offset``),
   NaN for plants that have none;
 * ``bound_e_tilde``, ``bound_sigma`` - the theoretical ultimate bounds on ``e - e_hat``
@@ -44,8 +46,8 @@ METRIC_NAMES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_t
                 "ub_e_tilde", "rms_x_tilde", "ub_x_tilde", "rms_u", "peak_u", "peak_u_all",
                 "initial_u", "chattering", "reaching_time", "bound_e_tilde", "mu",
                 "mu_measured", "bound_sigma", "margin_e_tilde", "margin_sigma",
-                "rms_x1_error", "ub_x1_error", "rms_y_tilde", "stopping_time",
-                "stopping_distance", "peak_lateral_offset", "steer_rate_limited", "peak_u_demand", "limit_fraction",
+                "rms_x1_error", "ub_x1_error", "rms_y_tilde", "rms_y_tilde_last",
+                "stopping_time", "stopping_distance", "peak_lateral_offset", "steer_rate_limited", "peak_u_demand", "limit_fraction",
                 "limit_excess")
 # Checks that are a metric's truth value alone ("within_limits"), not "metric < value".
 BOOLEAN_METRICS = ("within_bound", "within_limits")
@@ -60,7 +62,8 @@ class MetricInfo:
     (the first state's unit), ``{sigma}`` (the surface's), ``{u}`` (the input's; the
     lumped uncertainty ``e`` of ``u_n = -e_hat`` is in the input's unit too), ``{x}``
     (the state error norm's: the states' common unit, or ``mixed``), ``{y}`` (the
-    outputs'), ``{mu}`` (``{u}`` per second to the bound's order).
+    outputs'), ``{y_last}`` (the last state's: in the observer runs the last output
+    measures the last state), ``{mu}`` (``{u}`` per second to the bound's order).
     """
 
     unit: str
@@ -92,6 +95,7 @@ METRICS: dict[str, MetricInfo] = {
     "rms_x1_error": MetricInfo("{x1}", "RMS of the first state less its set point"),
     "ub_x1_error": MetricInfo("{x1}", "max |first state - set point| over the window"),
     "rms_y_tilde": MetricInfo("{y}", "RMS of ||y - C x_hat|| (output estimation error)"),
+    "rms_y_tilde_last": MetricInfo("{y_last}", "RMS of the last output's estimation error"),
     "stopping_time": MetricInfo("s", "time to stop (ABS rig: road wheel below the stop speed)"),
     "stopping_distance": MetricInfo("m", "distance covered until the stop"),
     "peak_lateral_offset": MetricInfo("m", "largest lateral offset of the vehicle"),
@@ -139,6 +143,7 @@ def metric_units(view, *, sigma_weights=None, tracking_weights=None,
     common = units[0] if len(set(units)) == 1 else "mixed"
     mu = {None: f"{u}/s^j", 0: u, 1: f"{u}/s"}.get(bound_order, f"{u}/s^{bound_order}")
     subs = {"{x1}": units[0], "{sigma}": sigma, "{u}": u, "{x}": common, "{y}": units[0],
+            "{y_last}": units[-1],
             "{mu}": mu}
     out = {}
     for name, info in METRICS.items():
@@ -302,6 +307,7 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
         "rms_x1_error": _rms(record.x[m, 0] - x1_reference),
         "ub_x1_error": _ub(record.x[m, 0] - x1_reference),
         "rms_y_tilde": _rms(np.linalg.norm(y_tilde[m], axis=1)) if y_tilde is not None else float("nan"),
+        "rms_y_tilde_last": _rms(y_tilde[m, -1]) if y_tilde is not None else float("nan"),
     }
     out.update({k: float("nan") for k in PLANT_METRICS})
     out.update(plant_metrics or {})

@@ -167,6 +167,9 @@ def run_section(d: Path, r: dict, assets: Path) -> Section:
     if r.get("disturbances"):
         s.paras.append(Cell("disturbances: " + ", ".join(f"{k} ({v})" for k, v in
                                                         r["disturbances"].items())))
+    for v in (r.get("assumptions") or {}).get("violations", []):
+        s.paras.append(Cell(f"built outside Assumption {v['assumption']} (assumptions = warn): "
+                            f"{v['what']}", "fail"))
     m, units = r.get("metrics") or {}, r.get("units") or {}
     shown = [k for k in SHOWN if k in m and (isinstance(m[k], bool) or _finite(m[k]))]
     if shown:

@@ -261,6 +261,7 @@ class ABSSpec(Strict):
 
 class ManoeuvreSpec(Strict):
     kind: Literal["slc", "dlc", "none"] = "dlc"
+    shape: Literal["sine", "smooth"] = "sine"
     amplitude: float = 0.02
     period: PositiveFloat = 3.0
     start: NonNegFloat = 1.0
@@ -382,6 +383,7 @@ class Scenario(Strict):
     variant: VariantSpec | None = None
     metrics: MetricsSpec = MetricsSpec()
     actuators: Literal["hardware", "ideal"] | None = None
+    assumptions: Literal["enforce", "warn"] = "enforce"
     extends: str | None = None
 
     @model_validator(mode="after")
@@ -703,6 +705,8 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
     truth = None
     sensors = list(spec.sensors)
     design = None
+    nominal = None  # the nonlinear nominal (f, g) of (3.5), when the law uses one
+    control_model = (A, view.B)
     reset_kw = {}
     if isinstance(c, BoundaryLayerSpec):
         ctl = laws.boundary_layer_smc(c.s, A, B, k=c.k, rho=c.rho, eps=c.eps, period=T,
@@ -718,6 +722,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         if c.observer is not None:
             obs, design = _observer(c.observer, A, B, T, "continuous", batch)
             ctl = laws.observer_model_following(obs, A_m, b_m, k=c.k, period=T, batch=batch)
+            control_model = (obs.A, obs.B)  # the law is designed on the observer's model
         else:
             if c.ude is None:
                 raise ConfigError(f"{where}: controller.ude: model following needs a UDE or an observer")
@@ -727,6 +732,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
             else:
                 nom = analytic.InvertedPendulum() if c.nominal == "pendulum" else analytic.Ch3Example()
                 f, g = nom.f, nom.g
+                nominal = (f, g)
                 bvec = np.asarray(c.b, dtype=float)
 
                 def truth(x, xd, u, f=f, g=g, bvec=bvec):
@@ -746,6 +752,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         Ad, Bd = delta_model(A, B, T)
         Amd, bmd = delta_model(A_m, b_m, T)
         model = (Amd, bmd[:, 0], c.model.x0, "delta")
+        control_model = (Ad, Bd)
         obs = None
         if c.observer is not None:
             obs, design = _observer(c.observer, Ad, Bd[:, 0], T, "delta", batch)
@@ -790,10 +797,77 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
                       seed=spec.seed, controller_reset=reset_kw, truth=truth)
     if not analytic_run:
         run_kwargs.update(view=view.name, disturbances=chan)
+    directions = {} if analytic_run else disturbance_directions(plant, view, chan, x0=spec.x0)
+    labels = {k: _label(view, v) for k, v in directions.items()}
+    violations = check_assumptions(spec, view, ctl, chan, directions, labels, model=model,
+                                   control_model=control_model, nominal=nominal)
+    if violations and spec.assumptions == "enforce":
+        raise ConfigError(f"{where}: {violations[0].line()} (or set assumptions = \"warn\" to "
+                          "run outside it)")
     return Built(plant=plant, view=view, controller=ctl, run_kwargs=run_kwargs, model=model,
                  design=design, spec=spec, analytic=analytic_run, actuators=actuators,
-                 limits=hardware,
-                 labels={} if analytic_run else classify_disturbances(plant, view, chan, x0=spec.x0))
+                 limits=hardware, labels=labels, violations=violations)
+
+
+def check_assumptions(spec: Scenario, view, ctl, channels, directions, labels, *, model,
+                      control_model, nominal=None) -> list:
+    """The thesis' checkable assumptions that apply to the scenario's controller
+    (:mod:`smc_mj.assumptions`): 2.1 and 2.2 for the boundary-layer SMC of ch. 2, 3.1 and
+    3.3 for model following, 4.1 for every EID observer (chs. 3-5), 6.3 and 6.4 for the
+    delta-operator design. ``control_model``: the ``(A, B)`` the law is designed on
+    (delta-domain for ch. 6); ``nominal``: the nonlinear ``(f, g)`` of (3.5) if used."""
+    from smc_mj import assumptions as asm
+
+    c = spec.controller
+    out = []
+    B = view.B
+    if isinstance(c, BoundaryLayerSpec):
+        out += asm.matching(labels, assumption="2.1")
+        out += asm.switching_gain(c.rho, matched_peak(spec, view, channels, directions, labels))
+    elif isinstance(c, (ModelFollowingSpec, DeltaSpec)):
+        A_m, b_m = model[0], model[1]
+        delta = isinstance(c, DeltaSpec)
+        out += asm.matching(labels, assumption="3.1" if not delta else "6.1")
+        if nominal is not None:
+            f, g = nominal
+            x0 = np.asarray(spec.x0, dtype=float)
+            r = np.random.default_rng(0).uniform(-1.0, 1.0, (16, x0.size))
+            pts = np.vstack([x0, x0 + r * (np.abs(x0) + 1.0)])
+            out += asm.model_matching_nonlinear(f, g, A_m, np.asarray(b_m).reshape(-1), pts)
+        else:
+            A, Bm = control_model
+            out += asm.model_matching(Bm, A - A_m, np.asarray(b_m).reshape(-1, 1),
+                                      assumption="6.3" if delta else "3.3")
+    obs = getattr(ctl, "observer", None)
+    if obs is not None and obs.order >= 1:
+        out += asm.eid_existence(obs.A, obs.B, obs.C,
+                                 assumption="6.4" if isinstance(c, DeltaSpec) else "4.1")
+    return out
+
+
+def matched_peak(spec: Scenario, view, channels, directions, labels) -> float:
+    """``max_t |e(0, t)|`` [input unit]: the matched disturbances' peak as the control
+    model sees it (``B^+`` of each channel's direction times its signal at ``x = 0``,
+    sampled at the control period). Channels with noise (unbounded) are left out."""
+    from smc_mj.disturbances import Noise
+
+    Bp = np.linalg.pinv(view.B)
+    t = np.arange(0.0, spec.duration + 0.5 * spec.control_period, spec.control_period)
+    total = np.zeros(t.size)
+    x = np.zeros(len(view.names))
+    for ch in channels:
+        if labels.get(ch.label) != "matched" or _contains(ch.signal, Noise):
+            continue
+        gain = float((Bp @ directions[ch.label])[0])
+        sig = ch.signal.bind(np.random.default_rng(spec.seed))
+        total += gain * np.array([float(sig(tk, x)) for tk in t])
+    return float(np.max(np.abs(total))) if t.size else 0.0
+
+
+def _contains(signal, kind) -> bool:
+    if isinstance(signal, kind):
+        return True
+    return any(_contains(p, kind) for p in getattr(signal, "terms", ()))
 
 
 def _check_dimensions(spec: Scenario, view, where: str) -> None:
@@ -825,16 +899,30 @@ def _check_dimensions(spec: Scenario, view, where: str) -> None:
 
 def classify_disturbances(plant, view, channels, *, x0=None) -> dict[str, str]:
     """Label each disturbance matched or mismatched *relative to the control model*:
-    its input direction in the view (the change of ``x'`` that a unit value causes in
-    MuJoCo) against range(B). A disturbance with no direct effect on the view's ``x'``
-    (it acts through dynamics the model leaves out) is mismatched."""
+    its input direction in the view (:func:`disturbance_directions`) against range(B).
+    A disturbance with no direct effect on the view's ``x'`` (it acts through dynamics
+    the model leaves out) is mismatched."""
+    return {k: _label(view, v)
+            for k, v in disturbance_directions(plant, view, channels, x0=x0).items()}
+
+
+def _label(view, direction) -> str:
+    B = view.B
+    P = B @ np.linalg.pinv(B)  # projector on range(B)
+    norm = np.linalg.norm(direction)
+    residual = np.linalg.norm(direction - P @ direction)
+    return "matched" if norm > 0 and residual <= 1e-6 * norm else "mismatched"
+
+
+def disturbance_directions(plant, view, channels, *, x0=None) -> dict[str, np.ndarray]:
+    """Each channel's input direction in the view: the change of ``x'`` a unit value of
+    its signal causes in MuJoCo (at the view's origin, or the plant's state at ``x0``
+    for a nonlinear view)."""
     import mujoco
 
     from smc_mj.disturbances import DisturbanceSet
 
     out = {}
-    B = view.B
-    P = B @ np.linalg.pinv(B)  # projector on range(B)
     for ch in channels:
         if hasattr(view, "Sq"):
             d = mujoco.MjData(plant.model)
@@ -851,10 +939,7 @@ def classify_disturbances(plant, view, channels, *, x0=None) -> dict[str, str]:
         ds.write_control(d, 0.0, np.zeros(len(plant.act_ids)))
         ds.apply_forces(d)
         mujoco.mj_forward(plant.model, d)
-        direction = view.rate(d) - base
-        norm = np.linalg.norm(direction)
-        residual = np.linalg.norm(direction - P @ direction)
-        out[ch.label] = "matched" if norm > 0 and residual <= 1e-6 * norm else "mismatched"
+        out[ch.label] = view.rate(d) - base
     return out
 
 

@@ -171,6 +171,26 @@ def test_manoeuvres_are_the_documented_sines():
         Manoeuvre("moose")
 
 
+def test_the_smooth_manoeuvre_has_the_same_peak_and_eases_in_and_out():
+    """``shape = "smooth"``: sin(2 pi s) sin^2(pi s) scaled to the peak A (at s = 1/3), its
+    angle, rate and acceleration zero at both ends of each sine (the plain sine's rate
+    jumps there by 2 pi A / T)."""
+    smooth, plain = Manoeuvre("slc", shape="smooth"), Manoeuvre("slc")
+    t = np.linspace(0.0, 5.0, 500_001)
+    assert np.max(np.abs(smooth(t))) == pytest.approx(0.02, rel=1e-6)
+    assert float(smooth(1.0 + 3.0 / 3)) == pytest.approx(0.02, rel=1e-9)
+    h = 1e-4
+    for t0 in (1.0, 4.0):  # the ends of the sine
+        for m, rate in ((smooth, 0.0), (plain, 2 * np.pi * 0.02 / 3.0)):
+            right = (float(m(t0 + h)) - float(m(t0))) / h if t0 == 1.0 else \
+                (float(m(t0)) - float(m(t0 - h))) / h
+            assert abs(right) == pytest.approx(rate, abs=1e-5)
+        acc = (float(smooth(t0 + h)) - 2 * float(smooth(t0)) + float(smooth(t0 - h))) / h**2
+        assert abs(acc) < 1e-3
+    with pytest.raises(ConfigError, match="shape: unknown 'square'; valid: sine, smooth"):
+        Manoeuvre("slc", shape="square")
+
+
 # ------------------------------------------------------------------ closed loop (scenarios)
 
 _RUNS = {}

@@ -144,3 +144,33 @@ def test_per_run_design_parameters_are_validated():
     base = LinearSurface([4.0, 1.0], np.zeros((2, 2)), [0.0, 1.0])
     with pytest.raises(ConfigError, match="alpha: must be > 0"):
         ModifiedSurface(base, np.array([1.0, 0.0]))
+
+
+def test_the_steering_fit_runs_the_fourteen_cases_per_candidate_and_picks_a_choice():
+    """Tables 5.2-5.3: 56 cells from fourteen runs per candidate; the u column is
+    reported, not fitted; the reference's adhesion is a choice the search makes (here
+    the synthetic tables agree only on the road adhesion at amplitude 0.05 rad)."""
+    cells = fit.ledger_cells("table_5_2") + fit.ledger_cells("table_5_3")
+    thesis = {(c[1], c[2]): c[0][3] for c in cells}
+    jobs_seen = []
+
+    def evaluate(jobs):
+        jobs_seen.extend(jobs)
+        out = []
+        for scen, overrides in jobs:
+            opt = dict(o.split("=", 1) for o in overrides)
+            scale = float(opt["vehicle.manoeuvre.amplitude"]) / 0.05
+            off = 1.0 if opt["vehicle.reference_adhesion"] == '"road"' else 4.0  # beta only
+            out.append({m: thesis[(scen, m)] * scale * (off if m == "rms_x1_error" else 1.0)
+                        for s, m in thesis if s == scen})
+        return out
+    r = fit.fit_ch5(trials=32, batch=8, seed=2, evaluate=evaluate)
+    assert len(jobs_seen) == 32 * 14 and len({j[0] for j in jobs_seen}) == 14
+    assert r.table == "table_5" and len(r.cells) == 56 and sum(r.fitted) == 42
+    assert r.best["reference_adhesion"] == "road"
+    assert r.best["amplitude"] == pytest.approx(0.05, rel=0.25) and r.consistent
+    # the shipped set is the first trial: amplitude 0.02 on the design adhesion (14 of
+    # the 42 fitted cells are beta's, 1.6x high; the rest 0.4x)
+    lg = np.log10([0.02 / 0.05 * 4.0] * 14 + [0.02 / 0.05] * 28)
+    assert r.shipped_residual == pytest.approx(np.sqrt(np.mean(lg**2)))
+    assert 'vehicle.reference_adhesion="design"' in jobs_seen[0][1]

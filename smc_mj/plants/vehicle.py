@@ -27,6 +27,11 @@ change at highway speed):
   reference yaw rate (5.77), moves one 3.5 m lane over and returns to its heading);
 * ``dlc`` double lane change: the same sine, a hold of ``hold`` s, then the opposite sine
   (out and back, as ISO 3888-1's obstacle avoidance).
+
+``shape = "sine"`` is the plain sine period (the driver's rate jumps at its ends);
+``"smooth"`` is ``sin(2 pi s) sin^2(pi s)`` scaled to the same peak ``A``, with zero angle,
+rate and acceleration at both ends (a driver who eases in and out; the EID's derivatives
+stay bounded, which is what a higher-order DO needs).
 """
 
 from __future__ import annotations
@@ -43,11 +48,15 @@ from smc_mj.plants.models import ModelPlant
 from smc_mj.plants.mujoco_plant import NonlinearView
 
 
+SMOOTH_PEAK = 2.0 * (3.0**0.5 / 2.0) ** 3 * 0.5  # max of sin(2 pi s) sin^2(pi s), at s = 1/3
+
+
 @dataclass(frozen=True)
 class Manoeuvre:
     """Driver front-wheel angle [rad] over time [s] (see module docstring)."""
 
     kind: str = "dlc"
+    shape: str = "sine"
     amplitude: float = 0.02
     period: float = 3.0
     start: float = 1.0
@@ -56,10 +65,15 @@ class Manoeuvre:
     def __post_init__(self):
         if self.kind not in ("slc", "dlc", "none"):
             raise ConfigError(f"vehicle.manoeuvre: unknown {self.kind!r}; valid: slc, dlc, none")
+        if self.shape not in ("sine", "smooth"):
+            raise ConfigError(f"vehicle.manoeuvre.shape: unknown {self.shape!r}; valid: sine, smooth")
 
     def _sine(self, t, t0):
         s = (t - t0) / self.period
-        return np.where((s >= 0) & (s <= 1), self.amplitude * np.sin(2 * np.pi * s), 0.0)
+        wave = np.sin(2 * np.pi * s)
+        if self.shape == "smooth":
+            wave = wave * np.sin(np.pi * s) ** 2 / SMOOTH_PEAK
+        return np.where((s >= 0) & (s <= 1), self.amplitude * wave, 0.0)
 
     def __call__(self, t):
         t = np.asarray(t, dtype=float)
