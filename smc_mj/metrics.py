@@ -13,6 +13,11 @@ Over the metric window (default: the second half of the run):
 * ``chattering`` - total variation of u per second over the window;
 * ``reaching_time`` - first time |sigma| enters and stays below ``band``
   (default 5 % of the peak |sigma|, at least 1e-9);
+* ``ub_sigma_smooth``, ``ub_e_tilde_smooth`` - the ultimate bounds over the window
+  less ``settle`` seconds after each jump of the reference (a square wave's switch): a
+  jump of ``e`` passes into ``e - e_hat`` whatever the filter's order, so only these
+  show what the order changes (Fig. 3.5); equal to ``ub_*`` when the reference has no
+  jump;
 * ``rms_x1_error``, ``ub_x1_error`` - of the first state less its set point (the slip
   error of the ABS tables, the side slip of the steering tables);
 * ``rms_y_tilde`` - of the output estimation error ``y - C x_hat`` (all outputs);
@@ -47,6 +52,7 @@ METRIC_NAMES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_t
                 "initial_u", "chattering", "reaching_time", "bound_e_tilde", "mu",
                 "mu_measured", "bound_sigma", "margin_e_tilde", "margin_sigma",
                 "rms_x1_error", "ub_x1_error", "rms_y_tilde", "rms_y_tilde_last",
+                "ub_sigma_smooth", "ub_e_tilde_smooth",
                 "stopping_time", "stopping_distance", "peak_lateral_offset", "steer_rate_limited", "peak_u_demand", "limit_fraction",
                 "limit_excess")
 # Checks that are a metric's truth value alone ("within_limits"), not "metric < value".
@@ -96,6 +102,10 @@ METRICS: dict[str, MetricInfo] = {
     "ub_x1_error": MetricInfo("{x1}", "max |first state - set point| over the window"),
     "rms_y_tilde": MetricInfo("{y}", "RMS of ||y - C x_hat|| (output estimation error)"),
     "rms_y_tilde_last": MetricInfo("{y_last}", "RMS of the last output's estimation error"),
+    "ub_sigma_smooth": MetricInfo("{sigma}", "max |sigma| over the window less the settling "
+                                  "after each jump of the reference"),
+    "ub_e_tilde_smooth": MetricInfo("{u}", "max |e - e_hat| over the window less the settling "
+                                    "after each jump of the reference"),
     "stopping_time": MetricInfo("s", "time to stop (ABS rig: road wheel below the stop speed)"),
     "stopping_distance": MetricInfo("m", "distance covered until the stop"),
     "peak_lateral_offset": MetricInfo("m", "largest lateral offset of the vehicle"),
@@ -269,8 +279,28 @@ def limit_metrics(u_demand, lo, hi) -> dict:
             "limit_excess": float(max(0.0, np.max(over))), "within_limits": frac == 0.0}
 
 
+#: a reference sample step counts as a jump above this many times the median step
+JUMP_FACTOR = 10.0
+
+
+def away_from_jumps(t, ref, settle: float) -> np.ndarray:
+    """Mask of the samples not within ``settle`` [s] after a jump of ``ref (N, q)``'s
+    first column (a step larger than :data:`JUMP_FACTOR` times the median step: a
+    square wave's switch, a sawtooth's return; none in a smooth reference)."""
+    keep = np.ones(len(t), bool)
+    ref = np.asarray(ref, dtype=float).reshape(len(t), -1)
+    if ref.shape[1] == 0 or len(t) < 2:
+        return keep
+    step = np.abs(np.diff(ref[:, 0]))
+    tiny = 1e-12 * max(float(np.max(np.abs(ref[:, 0]))), 1.0)
+    for k in np.flatnonzero(step > JUMP_FACTOR * float(np.median(step)) + tiny):
+        keep &= ~((t >= t[k + 1]) & (t < t[k + 1] + settle))
+    return keep
+
+
 def compute(record, *, window=None, tracking=None, bound=None, x1_reference: float = 0.0,
-            y_tilde=None, plant_metrics: dict | None = None, limits=None) -> dict:
+            y_tilde=None, plant_metrics: dict | None = None, limits=None,
+            settle: float = 0.05) -> dict:
     """Metrics of a :class:`~smc_mj.runner.Record`.
 
     Args:
@@ -282,6 +312,7 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
       plant_metrics: the plant's own results (:data:`PLANT_METRICS`).
       limits: the actuators' hardware range per sample ``(lo, hi)``, each ``(N, m)``,
         or ``None`` (no range: the limit metrics are omitted).
+      settle: [s] left out after each jump of the reference for the ``*_smooth`` bounds.
     """
     t = record.t
     m = window_mask(t, window)
@@ -309,6 +340,9 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
         "rms_y_tilde": _rms(np.linalg.norm(y_tilde[m], axis=1)) if y_tilde is not None else float("nan"),
         "rms_y_tilde_last": _rms(y_tilde[m, -1]) if y_tilde is not None else float("nan"),
     }
+    smooth = m & away_from_jumps(t, record.ref, settle)
+    out["ub_sigma_smooth"] = _ub(record.sigma[smooth]) if smooth.any() else float("nan")
+    out["ub_e_tilde_smooth"] = _ub(e_tilde[smooth]) if smooth.any() else float("nan")
     out.update({k: float("nan") for k in PLANT_METRICS})
     out.update(plant_metrics or {})
     out.update(mu_measured=float("nan"), bound_sigma=float("nan"), margin_e_tilde=float("nan"),

@@ -301,7 +301,9 @@ class MetricsSpec(Strict):
     fields that move no metric beyond its noise floor, each with the reason (the golden
     bite matrix, :mod:`smc_mj.golden`, exempts them); ``mu`` is the bound on the
     uncertainty's j-th derivative that the design assumes (default: measured in the run),
-    from which the theoretical bounds and their margins are computed."""
+    from which the theoretical bounds and their margins are computed; ``settle`` [s] is
+    left out after each jump of the reference for the ``*_smooth`` bounds (50 tau at the
+    thesis' tau = 1 ms)."""
 
     window: Annotated[list[float], Field(min_length=2, max_length=2)] | None = None
     checks: list[str] = []
@@ -314,6 +316,7 @@ class MetricsSpec(Strict):
     x1_reference: float = 0.0
     insensitive: dict[str, str] = {}
     mu: PositiveFloat | None = None
+    settle: NonNegFloat = 0.05
 
     @field_validator("thesis_columns")
     @classmethod
@@ -1070,5 +1073,6 @@ def run_metrics(built: Built, rec, *, bound=...) -> dict:
                                tracking=tracking_error(built, rec),
                                bound=bound_for(built) if bound is ... else bound,
                                x1_reference=built.spec.metrics.x1_reference, y_tilde=y_tilde,
+                               settle=built.spec.metrics.settle,
                                plant_metrics={k: v for k, v in plant_m.items()
                                               if k in metrics_mod.PLANT_METRICS})

@@ -53,7 +53,14 @@ def _run(ctl, plant, *, observer=False):
 
     ts, _, us = simulate_sampled(plant.rhs, X0, law, period=T, duration=DURATION)
     rec = np.array(rec)
-    return np.abs(rec[ts >= 2.0]).max(axis=0), np.abs(us).max()
+    w = ts >= 2.0
+    switch = np.pi / 0.9  # u_m's switch inside the window, 3.4907 s
+    away = w & ~((ts >= switch) & (ts < switch + 0.05))
+    _BOUNDS_AWAY[id(ctl)] = np.abs(rec[away]).max(axis=0)
+    return np.abs(rec[w]).max(axis=0), np.abs(us).max()
+
+
+_BOUNDS_AWAY = {}
 
 
 @pytest.fixture(scope="module")
@@ -63,22 +70,29 @@ def ude_runs():
     for order in (1, 2):
         ctl = model_following_ude([0.0, 1.0], A_M, B_M, f=Ch3Example.f, g=Ch3Example.g, k=K,
                                   ude=UDEParams(TAU, order), period=T)
-        out[order] = _run(ctl, plant)
+        out[order] = (*_run(ctl, plant), _BOUNDS_AWAY[id(ctl)])
     return out
 
 
 def test_model_following_with_first_order_ude(ude_runs):
-    bounds, u_peak = ude_runs[1]
+    bounds, u_peak, _ = ude_runs[1]
     sigma, e_tilde, ex1, ex2 = bounds[:4]
     assert ex1 < 1e-3 and ex2 < 1e-2  # the plant follows the model
     assert sigma < 1e-2
     assert u_peak < 200.0  # control within limits (Fig. 3.2c)
 
 
-def test_second_order_ude_lowers_the_sigma_bound_tenfold(ude_runs):
-    """Case 3 / Fig. 3.5: bounds reduced by a factor of more than 10."""
-    assert ude_runs[1][0][0] > 8.0 * ude_runs[2][0][0]
-    assert ude_runs[2][0][1] < ude_runs[1][0][1]  # e_tilde bound lowered too
+def test_second_order_ude_lowers_the_bounds_tenfold_away_from_the_switch(ude_runs):
+    """Case 3 / Fig. 3.5: "the bounds are reduced by a factor of more than 10". True of
+    sigma and e~ away from u_m's switch (the window less 50 ms = 50 tau after it): 15.0x
+    and 66.5x. Not over the whole window: the switch makes e jump (Delta g(x) u jumps with
+    u), e - e_hat starts at that jump for either order, and the whole-window bounds fall
+    only 8.9x and 2.5x (the ledger's Fig. 3.5 claims use the bounds away from the switch)."""
+    (whole1, _, away1), (whole2, _, away2) = ude_runs[1], ude_runs[2]
+    assert away1[0] / away2[0] == pytest.approx(15.0, rel=0.05)  # sigma
+    assert away1[1] / away2[1] == pytest.approx(66.5, rel=0.05)  # e_tilde
+    assert whole1[0] / whole2[0] == pytest.approx(8.95, rel=0.05)
+    assert whole1[1] / whole2[1] == pytest.approx(2.5, rel=0.05)
 
 
 @pytest.mark.parametrize("order", [1, 2])

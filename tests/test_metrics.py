@@ -134,3 +134,20 @@ def test_checks():
     res = metrics.evaluate_checks({"rms_sigma": 1e-3, "ub_sigma": float("nan")},
                                   ["rms_sigma < 2e-3", "rms_sigma >= 2e-3", "ub_sigma < 1"])
     assert [ok for _, ok, _ in res] == [True, False, False]  # NaN never passes
+
+
+def test_the_smooth_bounds_leave_out_the_settling_after_a_reference_jump():
+    """A square reference switching at t = 1 s: the samples in [1, 1 + settle) are out of
+    the *_smooth bounds; a sine reference has no jump, so they equal the plain bounds."""
+    from smc_mj.metrics import away_from_jumps
+
+    t = np.arange(0.0, 2.0, 1e-3)
+    square = np.where(t < 1.0, 1.0, -1.0).reshape(-1, 1)
+    keep = away_from_jumps(t, square, 0.05)
+    assert np.array_equal(~keep, (t >= 1.0 - 1e-12) & (t < 1.05 - 1e-12))
+    assert away_from_jumps(t, np.sin(3 * t).reshape(-1, 1), 0.05).all()
+    assert away_from_jumps(t, np.empty((t.size, 0)), 0.05).all()
+    rec = record(t, sigma=np.where((t >= 1.0) & (t < 1.01), 5.0, 0.1))
+    rec.ref = square
+    m = metrics.compute(rec, window=(0.5, 2.0))
+    assert m["ub_sigma"] == 5.0 and m["ub_sigma_smooth"] == pytest.approx(0.1)

@@ -145,3 +145,22 @@ def test_runner_records_the_true_lumped_uncertainty():
     # and the estimator is scored against it: the UDE converges after the transient
     late = rec.t >= 1.0
     assert np.abs(rec.e[late, 0] - rec.e_hat[late]).max() < 0.05
+
+
+def test_table_4_2_disagrees_with_table_4_1_where_the_docstring_says():
+    """Table 4.2 prints magnitudes, and c13, c14, c21, c23, c24 differ from Table 4.1's
+    parameters beyond the printed digits; c22 is M_g r2/J2 without M_10."""
+    from smc_mj.plants.analytic import TABLE_4_2_PRINTED, ABSRig
+
+    ours = ABSRig().table_4_2()
+    assert sorted(k for k, v in ours.items() if v < 0) == ["c13", "c14", "c16", "c21", "c23",
+                                                           "c24", "c25"]
+    off = {k: TABLE_4_2_PRINTED[k] / abs(v) - 1 for k, v in ours.items()}
+    # c11 is printed to 2 digits (0.0015 for 0.00156); the rest to 4-6
+    beyond = sorted(k for k, d in off.items() if abs(d) > 5e-4 and k != "c11")
+    assert beyond == ["c13", "c14", "c21", "c23", "c24"]
+    assert off["c14"] == pytest.approx(-0.0623, abs=5e-4)
+    assert off["c23"] == pytest.approx(0.0503, abs=5e-4)
+    r = ABSRig()
+    assert TABLE_4_2_PRINTED["c22"] == pytest.approx(r.Mg * r.r2 / r.J2, rel=1e-4)
+    assert abs(off["c22"]) > 2e-4  # not with the M_10 of its formula

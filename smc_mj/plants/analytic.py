@@ -15,6 +15,16 @@ derivation, and each is tested):
   again: from the parameters ``B_4 = K_stiff F_2 / J_arm = 1.762e4``. ``B_eq``
   is not printed; 0.004 N m s/rad reproduces ``F_1 = 28`` (and ``A_42 = -10007``,
   ``A_43 = -837``). ``K_m`` is not printed; the Quanser value 0.00767 V s/rad is used.
+  Both assumed values are the Quanser SRV02 user manual's (``B_eq`` 0.004 N m s/rad at
+  the load, ``K_m`` 0.00767 V s/rad back-EMF), the servo the rotary flexible joint
+  module mounts on.
+* ABS Table 4.2 against Table 4.1 (:data:`TABLE_4_2_PRINTED`, :meth:`ABSRig.table_4_2`):
+  the table prints magnitudes (the signs of its own formulas for ``c_13``, ``c_14``,
+  ``c_16``, ``c_21``, ``c_23``, ``c_24``, ``c_25`` dropped), and beyond rounding ``c_14``
+  (0.3985 for ``M_10/J_1`` = 0.4250, -6.2 %), ``c_23`` (0.00878 for 0.00836, +5.0 %),
+  ``c_21`` (+1.7 %), ``c_13`` (+1.5 %) and ``c_24`` (+0.53 %) disagree with Table 4.1's
+  parameters; ``c_22`` (75.8696) is ``M_g r_2 / J_2`` without the ``M_10`` its formula has
+  (75.8742; with it 75.8866). The model uses Table 4.1's parameters and (4.62)-(4.64).
 * ECP 220 (6.76): ``C_r = C_1 + C_2 gr^-2`` reflects ``C_2`` through the gear
   train, so ``C_2`` acts at the load disk and ``C_1`` at the drive (Table 6.1
   swaps the labels); it evaluates to 4.0087e-3, printed as 4.08e-3.
@@ -260,6 +270,12 @@ class PerturbedPendulum:
 _INTECO = Inteco()
 
 
+#: Table 4.2 as printed (magnitudes; see the module docstring)
+TABLE_4_2_PRINTED = {"c11": 0.0015, "c12": 2.5933e2, "c13": 0.0159, "c14": 0.3985,
+                     "c15": 13.2171, "c16": 132.8356, "c21": 0.000464, "c22": 75.8696,
+                     "c23": 0.00878, "c24": 3.6323, "c25": 3.8667}
+
+
 @dataclass(frozen=True)
 class ABSRig:
     """Inteco two-wheel ABS rig (4.62)-(4.76), Table 4.1.
@@ -283,6 +299,15 @@ class ABSRig:
     b1: float = 15.264
     b2: float = -6.21
     u0: float = 0.415
+
+    def table_4_2(self) -> dict[str, float]:
+        """The constants of (4.66)-(4.67) by Table 4.2's formulas from Table 4.1's
+        parameters (``s_1 = s_2 = 1``: both wheels rolling forward)."""
+        r1, r2, J1, J2 = self.r1, self.r2, self.J1, self.J2
+        return {"c11": r1 * self.q1 / J1, "c12": (self.M10 + self.Mg) * r1 / J1,
+                "c13": -self.q1 / J1, "c14": -self.M10 / J1, "c15": r1 / J1, "c16": -1.0 / J1,
+                "c21": -r2 * self.q1 / J2, "c22": (self.M10 + self.Mg) * r2 / J2,
+                "c23": -self.q2 / J2, "c24": -self.M20 / J2, "c25": -r2 / J2}
 
     def slip(self, z1, z2):
         """Wheel slip (4.69)."""
