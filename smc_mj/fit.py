@@ -310,13 +310,15 @@ def ledger_trends(cells, tables, fitted) -> list[tuple[tuple[int, ...], str]]:
 @dataclass(frozen=True)
 class ScenarioFit:
     """A search over settings of ours in shipped MuJoCo scenarios: the ``space``
-    (:func:`search`), the ``shipped`` values, ``overrides(params) -> [--set ...]`` and
-    the ledger columns reported but not fitted."""
+    (:func:`search`), the ``shipped`` values, ``overrides(params) -> [--set ...]``, the
+    ledger columns reported but not fitted, and ``feasible(params) -> bool`` (a
+    candidate it refuses is not simulated and scores as a failed run)."""
 
     space: tuple
     shipped: dict
     overrides: object
     not_fitted: tuple[str, ...] = ()
+    feasible: object = None  # params -> bool; an infeasible candidate is not run
 
 
 def fit_scenarios(spec: ScenarioFit, tables, *, trials: int, batch: int, seed: int = 0,
@@ -334,11 +336,12 @@ def fit_scenarios(spec: ScenarioFit, tables, *, trials: int, batch: int, seed: i
     run = evaluate or _pooled(_scenario_jobs, workers)
 
     def simulate(params):
-        jobs = [(scen, spec.overrides(p)) for p in params for scen in scenarios]
-        out = list(run(jobs))
-        by = [dict(zip(scenarios, out[i * len(scenarios):(i + 1) * len(scenarios)]))
-              for i in range(len(params))]
-        return np.array([[float(b[scen].get(metric, np.nan)) for _, scen, metric in cells]
+        ok = [spec.feasible is None or spec.feasible(p) for p in params]
+        jobs = [(scen, spec.overrides(p)) for p, f in zip(params, ok) if f for scen in scenarios]
+        out = iter(run(jobs))
+        by = [dict(zip(scenarios, [next(out) for _ in scenarios])) if f else {}
+              for f in ok]
+        return np.array([[float(b.get(scen, {}).get(metric, np.nan)) for _, scen, metric in cells]
                          for b in by])
     best, values, res, svalues, sres, done = search(
         spec.space, spec.shipped, simulate, [c[0][3] for c in cells], trials=trials, batch=batch,
@@ -393,7 +396,16 @@ def ch5_overrides(p: dict) -> list[str]:
             f'vehicle.reference_adhesion="{p["reference_adhesion"]}"']
 
 
-CH5_FIT = ScenarioFit(CH5_SPACE, CH5_SHIPPED, ch5_overrides, CH5_NOT_FITTED)
+CH5_RUN = (1.0, 10.0)  # s: the manoeuvre's start and the scenarios' duration
+
+
+def ch5_feasible(p: dict) -> bool:
+    """The double lane change (two sines and the hold) ends inside the run."""
+    start, duration = CH5_RUN
+    return start + 2 * p["period"] + p["hold"] <= duration
+
+
+CH5_FIT = ScenarioFit(CH5_SPACE, CH5_SHIPPED, ch5_overrides, CH5_NOT_FITTED, ch5_feasible)
 
 
 def fit_ch5(*, trials: int = 48, batch: int = 8, seed: int = 0, workers: int = 1,

@@ -39,7 +39,7 @@ FAST_DIR = GOLDEN_DIR / "fast"
 CANDIDATES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde", "ub_e_tilde",
               "rms_x_tilde", "ub_x_tilde", "rms_u", "peak_u", "peak_u_all", "initial_u", "chattering",
               "reaching_time", "rms_x1_error", "ub_x1_error", "rms_y_tilde", "rms_y_tilde_last", "ub_sigma_smooth",
-              "ub_e_tilde_smooth", "stopping_time",
+              "ub_e_tilde_smooth", "sliding_condition_share", "quasi_sliding_band", "stopping_time",
               "stopping_distance", "peak_lateral_offset")
 STEP = 0.10           # the perturbation of every tunable field
 PLATFORM_RTOL = 1e-6  # relative floor: rounding across BLAS builds and machines

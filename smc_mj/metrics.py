@@ -18,6 +18,11 @@ Over the metric window (default: the second half of the run):
   jump of ``e`` passes into ``e - e_hat`` whatever the filter's order, so only these
   show what the order changes (Fig. 3.5); equal to ``ub_*`` when the reference has no
   jump;
+* ``sliding_condition_share``, ``quasi_sliding_band`` - delta-domain runs (ch. 6): the
+  share of window samples (less ``settle`` after each reference jump) at which the discrete sliding condition (6.18)/(6.29)
+  ``-2 s_k^2 / T < s_k delta s_k < 0`` held, and the width of the quasi-sliding band it
+  leaves: the largest ``|s_k|`` at which it failed (outside that band it held at every
+  sample); ``K T / 2`` (``sliding_gain_margin``, below 1: (6.29)'s ``K < 2/T``);
 * ``rms_x1_error``, ``ub_x1_error`` - of the first state less its set point (the slip
   error of the ABS tables, the side slip of the steering tables);
 * ``rms_y_tilde`` - of the output estimation error ``y - C x_hat`` (all outputs);
@@ -52,7 +57,8 @@ METRIC_NAMES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_t
                 "initial_u", "chattering", "reaching_time", "bound_e_tilde", "mu",
                 "mu_measured", "bound_sigma", "margin_e_tilde", "margin_sigma",
                 "rms_x1_error", "ub_x1_error", "rms_y_tilde", "rms_y_tilde_last",
-                "ub_sigma_smooth", "ub_e_tilde_smooth",
+                "ub_sigma_smooth", "ub_e_tilde_smooth", "sliding_condition_share",
+                "quasi_sliding_band", "sliding_gain_margin",
                 "stopping_time", "stopping_distance", "peak_lateral_offset", "steer_rate_limited", "peak_u_demand", "limit_fraction",
                 "limit_excess")
 # Checks that are a metric's truth value alone ("within_limits"), not "metric < value".
@@ -102,6 +108,12 @@ METRICS: dict[str, MetricInfo] = {
     "ub_x1_error": MetricInfo("{x1}", "max |first state - set point| over the window"),
     "rms_y_tilde": MetricInfo("{y}", "RMS of ||y - C x_hat|| (output estimation error)"),
     "rms_y_tilde_last": MetricInfo("{y_last}", "RMS of the last output's estimation error"),
+    "sliding_condition_share": MetricInfo("1", "share of samples at which the discrete sliding "
+                                          "condition (6.18) held"),
+    "quasi_sliding_band": MetricInfo("{sigma}", "largest |s_k| at which (6.18) failed: the "
+                                     "quasi-sliding band's half-width"),
+    "sliding_gain_margin": MetricInfo("1", "K T / 2 (below 1: the discrete sliding condition "
+                                      "(6.29)'s K < 2/T)"),
     "ub_sigma_smooth": MetricInfo("{sigma}", "max |sigma| over the window less the settling "
                                   "after each jump of the reference"),
     "ub_e_tilde_smooth": MetricInfo("{u}", "max |e - e_hat| over the window less the settling "
@@ -298,9 +310,25 @@ def away_from_jumps(t, ref, settle: float) -> np.ndarray:
     return keep
 
 
+def discrete_sliding(sigma, period: float, mask) -> tuple[float, float]:
+    """``(share, band)`` of the discrete sliding condition (6.18) over the samples of
+    ``mask`` (each needs its successor): the share of them where ``-2 s_k^2 / T <
+    s_k delta s_k < 0`` held (``delta s_k = (s_(k+1) - s_k) / T``), and the largest
+    ``|s_k|`` where it failed (0 when it never did)."""
+    s = np.asarray(sigma, dtype=float).reshape(-1)
+    k = np.flatnonzero(np.asarray(mask, bool)[:-1])
+    if k.size == 0:
+        return float("nan"), float("nan")
+    sk, dsk = s[k], (s[k + 1] - s[k]) / period
+    prod = sk * dsk
+    held = (prod < 0) & (prod > -2 * sk**2 / period)
+    band = float(np.max(np.abs(sk[~held]))) if (~held).any() else 0.0
+    return float(held.mean()), band
+
+
 def compute(record, *, window=None, tracking=None, bound=None, x1_reference: float = 0.0,
             y_tilde=None, plant_metrics: dict | None = None, limits=None,
-            settle: float = 0.05) -> dict:
+            settle: float = 0.05, discrete_gain: float | None = None) -> dict:
     """Metrics of a :class:`~smc_mj.runner.Record`.
 
     Args:
@@ -313,6 +341,8 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
       limits: the actuators' hardware range per sample ``(lo, hi)``, each ``(N, m)``,
         or ``None`` (no range: the limit metrics are omitted).
       settle: [s] left out after each jump of the reference for the ``*_smooth`` bounds.
+      discrete_gain: the reaching gain ``K`` of a delta-domain law (ch. 6): the discrete
+        sliding condition's metrics are computed (``None``: they do not apply).
     """
     t = record.t
     m = window_mask(t, window)
@@ -341,6 +371,12 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
         "rms_y_tilde_last": _rms(y_tilde[m, -1]) if y_tilde is not None else float("nan"),
     }
     smooth = m & away_from_jumps(t, record.ref, settle)
+    out["sliding_condition_share"] = out["quasi_sliding_band"] = float("nan")
+    out["sliding_gain_margin"] = float("nan")
+    if discrete_gain is not None:  # a reference jump moves s by itself: left out
+        share, band = discrete_sliding(record.sigma, dt, smooth)
+        out.update(sliding_condition_share=share, quasi_sliding_band=band,
+                   sliding_gain_margin=float(discrete_gain) * dt / 2.0)
     out["ub_sigma_smooth"] = _ub(record.sigma[smooth]) if smooth.any() else float("nan")
     out["ub_e_tilde_smooth"] = _ub(e_tilde[smooth]) if smooth.any() else float("nan")
     out.update({k: float("nan") for k in PLANT_METRICS})

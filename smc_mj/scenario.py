@@ -1074,5 +1074,7 @@ def run_metrics(built: Built, rec, *, bound=...) -> dict:
                                bound=bound_for(built) if bound is ... else bound,
                                x1_reference=built.spec.metrics.x1_reference, y_tilde=y_tilde,
                                settle=built.spec.metrics.settle,
+                               discrete_gain=(built.spec.controller.k
+                                              if isinstance(built.spec.controller, DeltaSpec) else None),
                                plant_metrics={k: v for k, v in plant_m.items()
                                               if k in metrics_mod.PLANT_METRICS})

@@ -165,7 +165,12 @@ def test_the_steering_fit_runs_the_fourteen_cases_per_candidate_and_picks_a_choi
                         for s, m in thesis if s == scen})
         return out
     r = fit.fit_ch5(trials=32, batch=8, seed=2, evaluate=evaluate)
-    assert len(jobs_seen) == 32 * 14 and len({j[0] for j in jobs_seen}) == 14
+    # a candidate whose double lane change would not end inside the 10 s run is not run
+    runs = [dict(o.split("=", 1) for o in j[1]) for j in jobs_seen[::14]]
+    assert all(1.0 + 2 * float(o["vehicle.manoeuvre.period"]) + float(o["vehicle.manoeuvre.hold"])
+               <= 10.0 for o in runs)
+    assert 16 <= len(runs) < 32 and len(jobs_seen) == 14 * len(runs)
+    assert len({j[0] for j in jobs_seen}) == 14
     assert r.table == "table_5" and len(r.cells) == 56 and sum(r.fitted) == 42
     assert r.best["reference_adhesion"] == "road"
     assert r.best["amplitude"] == pytest.approx(0.05, rel=0.25) and r.consistent

@@ -99,8 +99,9 @@ def test_report_shows_the_ledger_for_the_runs_given(tmp_path):
 CLAIMS = ledger.claims()
 
 
-def test_the_figure_cases_of_chapters_3_and_6_are_in_the_ledger():
-    assert {c.figure for c in CLAIMS} == {"Fig. 3.5", "Fig. 3.8", "Fig. 6.4", "Fig. 6.5", "Sec. 6.8"}
+def test_the_figure_cases_of_chapters_2_3_and_6_are_in_the_ledger():
+    assert {c.figure for c in CLAIMS} == {"Fig. 2.7", "Sec. 2.7", "Fig. 3.5", "Fig. 3.8",
+                                          "Sec. 3.8.2 case 3", "Fig. 6.4", "Fig. 6.5", "Sec. 6.8"}
     for c in CLAIMS:
         assert c.scenario in NAMES and c.versus in NAMES and c.metric in METRIC_NAMES, c
         assert c.holds or c.reason, c

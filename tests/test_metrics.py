@@ -151,3 +151,22 @@ def test_the_smooth_bounds_leave_out_the_settling_after_a_reference_jump():
     rec.ref = square
     m = metrics.compute(rec, window=(0.5, 2.0))
     assert m["ub_sigma"] == 5.0 and m["ub_sigma_smooth"] == pytest.approx(0.1)
+
+
+def test_the_discrete_sliding_condition_on_a_sequence():
+    """(6.18): s_(k+1) = a s_k holds the condition for -1 < a < 1 at every sample (band
+    0); a = -1.2 overshoots more each sample and fails at every one (band = max |s|);
+    a = 1.05 moves away from the surface."""
+    from smc_mj.metrics import discrete_sliding
+
+    T = 0.01
+    keep = np.ones(50, bool)
+    for a, share in ((0.5, 1.0), (-0.9, 1.0), (-1.2, 0.0), (1.05, 0.0)):
+        s = 0.3 * a ** np.arange(50)
+        got_share, band = discrete_sliding(s, T, keep)
+        assert got_share == share, a
+        assert band == (0.0 if share == 1.0 else pytest.approx(np.max(np.abs(s[:-1])))), a
+    # a sequence that holds the condition outside |s| < 0.01 and chatters inside it
+    s = np.concatenate([0.5 * 0.5 ** np.arange(6), 0.008 * (-1.0) ** np.arange(20)])
+    share, band = discrete_sliding(s, T, np.ones(s.size, bool))
+    assert band == pytest.approx(0.008) and 0 < share < 1
