@@ -315,14 +315,14 @@ def discrete_sliding(sigma, period: float, mask) -> tuple[float, float]:
     ``mask`` (each needs its successor): the share of them where ``-2 s_k^2 / T <
     s_k delta s_k < 0`` held (``delta s_k = (s_(k+1) - s_k) / T``), and the largest
     ``|s_k|`` where it failed (0 when it never did)."""
+    from smc_mj.delta import sliding_condition
+
     s = np.asarray(sigma, dtype=float).reshape(-1)
     k = np.flatnonzero(np.asarray(mask, bool)[:-1])
     if k.size == 0:
         return float("nan"), float("nan")
-    sk, dsk = s[k], (s[k + 1] - s[k]) / period
-    prod = sk * dsk
-    held = (prod < 0) & (prod > -2 * sk**2 / period)
-    band = float(np.max(np.abs(sk[~held]))) if (~held).any() else 0.0
+    held = sliding_condition(s, period)[k]
+    band = float(np.max(np.abs(s[k][~held]))) if (~held).any() else 0.0
     return float(held.mean()), band
 
 

@@ -157,3 +157,28 @@ def test_delta_sliding_condition_and_gain_limit():
     Ad, Bd = delta_model(AC, BC, 0.02)
     with pytest.raises(Exception, match="k < 2/T"):
         delta_model_following(Ad, Bd, Ad, Bd[:, 0], k=100.0, period=0.02, ude=UDEParams(0.05))
+
+
+def test_the_uncertain_delta_model_is_the_perturbed_plants_to_second_order():
+    """(6.3), (6.5)-(6.6) against the exact delta model of the perturbed plant
+    (A_nc + B_nc D_a, B_nc (1 + D_b), disturbance input B_nc D_f): the errors fall 4x per
+    halving of T (second order), where taking Delta_A = D_a, b = D_b falls only 2x."""
+    from smc_mj.delta import uncertain_delta_model
+
+    A_nc = np.array([[0.0, 1.0], [0.0, -2.0]])
+    B_nc = np.array([[0.0], [30.0]])
+    D_a, D_b, D_f = np.array([[-0.05, 0.02]]), 0.1, 0.7
+    err, err0 = [], []
+    for T in (0.02, 0.01, 0.005):
+        u = uncertain_delta_model(A_nc, B_nc, D_a, D_b, T)
+        A_t, B_t = delta_model(A_nc + B_nc @ D_a, B_nc * (1 + D_b), T)
+        _, F_t = delta_model(A_nc + B_nc @ D_a, B_nc * D_f, T)
+        err.append([np.linalg.norm(A_t - (u.A + u.B @ u.Delta_A)),
+                    np.linalg.norm(B_t - u.B * (1 + u.b)),
+                    np.linalg.norm(F_t - u.B * u.w_gain * D_f)])
+        err0.append([np.linalg.norm(A_t - (u.A + u.B @ D_a)),
+                     np.linalg.norm(B_t - u.B * (1 + D_b))])
+    err, err0 = np.array(err), np.array(err0)
+    np.testing.assert_allclose(err[:-1] / err[1:], 4.0, rtol=0.05)
+    np.testing.assert_allclose(err0[:-1] / err0[1:], 2.0, rtol=0.05)
+    assert np.all(err[0, :2] < 0.03 * err0[0])  # at T = 20 ms: 1 % and 2 % of the O(T) error
