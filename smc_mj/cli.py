@@ -305,7 +305,9 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         sig = f", |sigma| {m['margin_sigma']:.3g}" if np.isfinite(m["margin_sigma"]) else ""
         lines.append(f"  bound {bnd.source}: |e~| at {m['margin_e_tilde']:.3g}{sig} of the bound "
                      f"(mu {m['mu']:.3g}, {'declared' if bnd.mu is not None else 'measured'}): "
-                     f"{'inside' if m['within_bound'] else 'OUTSIDE'}")
+                     f"{'inside' if m['within_bound'] else 'OUTSIDE'}"
+                     + (f" (e jumps {m['e_jumps']} times in the window: the theorem assumes e "
+                        "continuous)" if m.get("e_jumps") else ""))
     if m.get("within_limits") is not None:
         act = result["actuators"]
         lines.append(f"  actuators {act['mode']}: demand peak "

@@ -274,6 +274,38 @@ def observer_sigma_bound(B, J, C, k: float, lambda1: float) -> float:
     return float(gain) * lambda1 / k
 
 
+def peak_gain(A, B) -> float:
+    """``int_0^inf ||e^{A t} B|| dt``: a bound on the peak-to-peak gain of ``x' = A x +
+    B v`` (``sup ||x|| <= gain sup |v|`` from rest; ultimately, whatever the start)."""
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = as_input_matrix(B)
+    eig = np.linalg.eigvals(A)
+    if np.max(eig.real) >= 0:
+        raise DesignError("A_m: not Hurwitz, so (3.78) bounds no model-following error")
+    import scipy.integrate
+
+    rate = float(-np.max(eig.real))
+    value, _ = scipy.integrate.quad(lambda t: np.linalg.norm(scipy.linalg.expm(A * t) @ B, 2),
+                                    0.0, 40.0 / rate, limit=200)
+    return float(value)
+
+
+def model_following_bound(A_m, B, L, *, k: float, beta: float, lambda1: float,
+                          lambda3: float) -> float:
+    """Ultimate bound on ``||x - x_m||`` of the observer-controller from (3.78).
+
+    With the law (3.54)-(3.55) and Assumption 3.3 (``A - A_m = B L``, ``b_m = B M``) the
+    model-following error obeys ``x~_m' = A_m x~_m + B (L x~ + e~ - (k / beta) sigma^)``
+    (``beta = b^T B``): (3.78) as printed has ``A x~_m``, but ``A x = A_m x + B L x``
+    moves the plant's own ``A`` into the ``B L x~`` term, so the error dynamics are the
+    model's. With ``||[x~; e~]|| <= lambda1`` (3.67)-(3.69) and ``|sigma^| <= lambda3``
+    (3.74) the input is at most ``||[L, 1]|| lambda1 + (k/|beta|) lambda3``, and the bound
+    is that times :func:`peak_gain` of ``(A_m, B)``."""
+    L = np.atleast_2d(np.asarray(L, dtype=float)).reshape(1, -1)
+    drive = float(np.linalg.norm(np.append(L, 1.0))) * lambda1 + k / abs(beta) * lambda3
+    return peak_gain(A_m, B) * drive
+
+
 def eid_sigma_bound(S, L, C, k_l: float, k_s: float, eps: float, lambda1: float) -> float:
     """``lambda_3 = max((zeta - k_s)/k_l, zeta/(k_l + k_s/eps))`` of (4.61)/(5.58).
 

@@ -34,9 +34,15 @@ Over the metric window (default: the second half of the run):
   and on sigma (:class:`Bound`: (2.47)-(2.48), (3.67)-(3.74), (4.49)-(4.61)) with ``mu``,
   the bound on the j-th derivative of e that the theorem assumes: the scenario's
   declared ``metrics.mu`` or, by default, the largest ``|d^j e / dt^j|`` measured in
-  the window (``mu_measured``); ``margin_e_tilde = ub_e_tilde / bound_e_tilde`` and
+  the window away from the jumps of the reference and of ``e`` itself (``mu_measured``;
+  a jump has no bounded derivative; ``e_jumps`` counts them in the window: the theorems
+  assume ``e`` continuous, so a run with jumps (a sawtooth disturbance) may leave its
+  bound without contradicting it); ``margin_e_tilde = ub_e_tilde / bound_e_tilde`` and
   ``margin_sigma = ub_sigma / bound_sigma`` (below 1: inside); ``within_bound`` -
-  both margins at most ``1 + allowance``, the excess a sampled realisation of a
+  both margins at most ``1 + allowance``; ``bound_tracking``, ``margin_tracking`` - the
+  observer-controller's model-following error bound from (3.78) (see
+  :func:`smc_mj.design.model_following_bound`) against ``ub_tracking``, in
+  ``within_bound`` too; the excess a sampled realisation of a
   continuous-time bound shows (O(T/tau), see :class:`Bound`). NaN/None when no
   bound applies.
 """
@@ -55,7 +61,7 @@ CHECK_RE = re.compile(r"^\s*([a-z_0-9]+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
 METRIC_NAMES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde",
                 "ub_e_tilde", "rms_x_tilde", "ub_x_tilde", "rms_u", "peak_u", "peak_u_all",
                 "initial_u", "chattering", "reaching_time", "bound_e_tilde", "mu",
-                "mu_measured", "bound_sigma", "margin_e_tilde", "margin_sigma",
+                "mu_measured", "bound_sigma", "margin_e_tilde", "margin_sigma", "bound_tracking", "margin_tracking", "e_jumps",
                 "rms_x1_error", "ub_x1_error", "rms_y_tilde", "rms_y_tilde_last",
                 "ub_sigma_smooth", "ub_e_tilde_smooth", "sliding_condition_share",
                 "quasi_sliding_band", "sliding_gain_margin",
@@ -103,6 +109,11 @@ METRICS: dict[str, MetricInfo] = {
     "bound_sigma": MetricInfo("{sigma}", "the theorem's ultimate bound on |sigma|"),
     "margin_e_tilde": MetricInfo("1", "ub_e_tilde / bound_e_tilde (below 1: inside)"),
     "margin_sigma": MetricInfo("1", "ub_sigma / bound_sigma (below 1: inside)"),
+    "bound_tracking": MetricInfo("{x1}", "the theorem's ultimate bound on the model-following "
+                                 "error ((3.78); bounds |x1 - x_m1|)"),
+    "margin_tracking": MetricInfo("1", "ub_tracking / bound_tracking (below 1: inside)"),
+    "e_jumps": MetricInfo("1", "jumps of e in the window (the bounds assume e continuous: "
+                          "Assumptions 2.3, 3.2, 4.2, 5.1)"),
     "within_bound": MetricInfo("", "both margins within 1 + the sampling allowance"),
     "rms_x1_error": MetricInfo("{x1}", "RMS of the first state less its set point"),
     "ub_x1_error": MetricInfo("{x1}", "max |first state - set point| over the window"),
@@ -209,6 +220,8 @@ class Bound:
       e_tilde: ``mu -> bound on |e - e_hat|`` (or on the composite error norm, which
         bounds it: (3.67)-(3.69), (4.49)).
       sigma: ``mu -> bound on |sigma|`` ((2.48), (3.74), (4.61)) or ``None``.
+      tracking: ``mu -> bound on ||x - x_m||`` ((3.78), which bounds the first state's
+        model-following error) or ``None``.
       allowance: relative excess allowed over a bound proved for the continuous-time
         loop, because the loop is sampled: ``T / tau`` for the UDE (ẽ' = -ẽ/tau + e'
         realised under ZOH lags by a fraction of a sample; measured: 1.7 % at
@@ -221,6 +234,7 @@ class Bound:
     e_tilde: Callable[[float], float]
     sigma: Callable[[float], float] | None = None
     allowance: float = 0.0
+    tracking: Callable[[float], float] | None = None
     mu: float | None = None
     source: str = ""
 
@@ -382,10 +396,20 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
     out.update({k: float("nan") for k in PLANT_METRICS})
     out.update(plant_metrics or {})
     out.update(mu_measured=float("nan"), bound_sigma=float("nan"), margin_e_tilde=float("nan"),
-               margin_sigma=float("nan"))
+               margin_sigma=float("nan"), bound_tracking=float("nan"),
+               margin_tracking=float("nan"), e_jumps=float("nan"))
     if bound is not None:
-        e = record.e[m, 0]
-        deriv = np.diff(e, n=bound.order) / dt**bound.order if e.size > bound.order else np.array([np.nan])
+        j = bound.order
+        e = record.e[:, 0]
+        # mu is the bound of e's j-th derivative where it has one: differences that span a
+        # jump of the reference (settle after it) or of e itself (a sawtooth's return) are
+        # left out, since a jump has no bounded derivative and no filter order lowers it
+        e_smooth = away_from_jumps(t, e.reshape(-1, 1), 0.5 * dt)  # e's own jumps
+        out["e_jumps"] = int(np.count_nonzero(m & ~e_smooth))
+        ok = smooth & e_smooth
+        span = np.lib.stride_tricks.sliding_window_view(ok, j + 1).all(axis=1) \
+            if e.size > j else np.zeros(0, bool)
+        deriv = np.diff(e, n=j)[span] / dt**j if span.any() else np.array([np.nan])
         measured = float(np.nanmax(np.abs(deriv)))
         mu = measured if bound.mu is None else float(bound.mu)
         b = float(bound.e_tilde(mu))
@@ -396,6 +420,10 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
             bs = float(bound.sigma(mu))
             out.update(bound_sigma=bs, margin_sigma=_margin(out["ub_sigma"], bs))
             inside = inside and out["margin_sigma"] <= 1.0 + bound.allowance
+        if bound.tracking is not None and np.isfinite(out["ub_tracking"]):
+            bt = float(bound.tracking(mu))
+            out.update(bound_tracking=bt, margin_tracking=_margin(out["ub_tracking"], bt))
+            inside = inside and out["margin_tracking"] <= 1.0 + bound.allowance
         out["within_bound"] = bool(inside)
     if limits is not None:
         out.update(limit_metrics(record.u_demand, *limits))

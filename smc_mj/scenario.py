@@ -1017,9 +1017,10 @@ def run_units(built: Built, bound=None) -> dict[str, str]:
 def bound_for(built: Built):
     """The run's theoretical bounds (:class:`smc_mj.metrics.Bound`) from the design
     helpers, or ``None`` when the thesis proves none for the design: (2.47)-(2.48) for the
-    first-order UDE in the layer, (3.67)-(3.69) with (3.74) for the model-following
-    observer-controller, (4.49) with (4.61)/(5.58) for SMC + EID/DO."""
-    from smc_mj.design import eid_sigma_bound, lyapunov_bound, observer_sigma_bound, ude_bounds
+    first-order UDE in the layer, (3.67)-(3.69) with (3.74) and (3.78) for the
+    model-following observer-controller, (4.49) with (4.61)/(5.58) for SMC + EID/DO."""
+    from smc_mj.design import (eid_sigma_bound, lyapunov_bound, model_following_bound,
+                               observer_sigma_bound, ude_bounds)
     from smc_mj.estimators.observers import augmented_pair
     from smc_mj.metrics import Bound
 
@@ -1037,9 +1038,16 @@ def bound_for(built: Built):
         _, _, E = augmented_pair(obs.A, obs.B, obs.C, obs.order)
         lam1 = lambda m: lyapunov_bound(M, E, m)  # noqa: E731
         sigma = None
+        tracking = None
         if isinstance(c, ModelFollowingSpec):
             sigma = lambda m: observer_sigma_bound(np.asarray(c.b), built.design.L, obs.C, c.k, lam1(m))  # noqa: E731
-            src = "(3.67)-(3.69), (3.74)"
+            A_m = built.model[0]
+            Bo = obs.B[:, 0]
+            L_match = np.linalg.pinv(obs.B) @ (obs.A - A_m)  # Assumption 3.3: A - A_m = B L
+            beta = float(np.asarray(c.b) @ Bo)
+            tracking = lambda m: model_following_bound(A_m, Bo, L_match, k=c.k, beta=beta,  # noqa: E731
+                                                       lambda1=lam1(m), lambda3=sigma(m))
+            src = "(3.67)-(3.69), (3.74), (3.78)"
         elif isinstance(c, SMCEIDSpec):
             S = np.asarray(c.S if c.S is not None else c.observer.C[0], dtype=float)
             sigma = lambda m: eid_sigma_bound(S, built.design.L, obs.C, c.k_l, c.k_s, c.eps, lam1(m))  # noqa: E731
@@ -1048,7 +1056,8 @@ def bound_for(built: Built):
             src = "(6.66)-(6.71)"
         rate = float(np.max(np.abs(np.linalg.eigvals(M)))) if built.model is None or \
             built.model[3] == "continuous" else 0.0
-        return Bound(obs.order, lam1, sigma, allowance=T * rate, mu=mu, source=src)
+        return Bound(obs.order, lam1, sigma, allowance=T * rate, mu=mu, source=src,
+                     tracking=tracking)
     return None
 
 

@@ -47,3 +47,46 @@ def test_cli_reports_the_bound_and_its_margin(tmp_path, capsys):
     res = json.loads((out / "metrics.json").read_text())
     assert res["bound"]["source"] == "(2.47)-(2.48)" and res["bound"]["within_bound"] is False
     assert res["bound"]["allowance"] == pytest.approx(0.1)
+
+
+def test_the_peak_gain_is_the_l1_norm_of_the_impulse_response():
+    """x' = -a x + v: int e^{-a t} dt = 1/a; the model of ch. 3 (double pole at -6):
+    int ||e^{A_m t} B|| dt against a fine Riemann sum."""
+    import numpy as np
+    import scipy.linalg
+
+    from smc_mj.design import peak_gain
+
+    assert peak_gain([[-4.0]], [1.0]) == pytest.approx(0.25, rel=1e-9)
+    A_m = np.array([[0.0, 1.0], [-36.0, -12.0]])
+    t = np.linspace(0.0, 8.0, 80001)
+    ref = sum(np.linalg.norm(scipy.linalg.expm(A_m * tk) @ [0.0, 1.0]) for tk in t) * (t[1] - t[0])
+    assert peak_gain(A_m, [0.0, 1.0]) == pytest.approx(ref, rel=1e-3)
+    from smc_mj.errors import DesignError
+    with pytest.raises(DesignError, match="not Hurwitz"):
+        peak_gain([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0])
+
+
+def test_the_model_following_bound_of_378_inside_and_outside():
+    """(3.78) on the ch. 3 example's observer-controller: with mu measured away from the
+    reference's switch the run lies inside every bound; the theorem's chain (Lyapunov with
+    Q = I for lambda_1, then |B^T L C| lambda_1 / k for sigma^ (3.74), then the model's
+    peak gain) is loose by construction: the tracking error sits at about 1e-9 of it. The
+    bound is linear in mu: declared 1e-12 of the run's |e'| it is left."""
+    from smc_mj.runner import run_analytic
+
+    spec, _ = load_scenario("ch3_example_observer")
+    b = build(spec)
+    rec = run_analytic(b.plant, b.controller, **b.run_kwargs)
+    m = run_metrics(b, rec)
+    from smc_mj.scenario import bound_for
+
+    assert 1e-10 < m["margin_tracking"] < 1e-8 and m["within_bound"] is True
+    bound = bound_for(b)
+    assert bound.tracking(2.0) == pytest.approx(2 * bound.tracking(1.0), rel=1e-9)
+    tiny = m["mu_measured"] * 1e-12
+    spec, _ = load_scenario("ch3_example_observer", overrides=[f"metrics.mu={tiny!r}"])
+    b = build(spec)
+    m2 = run_metrics(b, rec)
+    assert m2["bound_tracking"] == pytest.approx(m["bound_tracking"] * 1e-12, rel=1e-6)
+    assert m2["margin_tracking"] > 1.0 and m2["within_bound"] is False

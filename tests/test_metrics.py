@@ -170,3 +170,19 @@ def test_the_discrete_sliding_condition_on_a_sequence():
     s = np.concatenate([0.5 * 0.5 ** np.arange(6), 0.008 * (-1.0) ** np.arange(20)])
     share, band = discrete_sliding(s, T, np.ones(s.size, bool))
     assert band == pytest.approx(0.008) and 0 < share < 1
+
+
+def test_mu_is_measured_away_from_the_jumps_of_e_and_the_jumps_are_counted():
+    """A sawtooth e of slope 2/s returning every second: the measured mu of order 1 is its
+    slope (2), not the return's 2 / DT; the window [2, 4] holds two returns (e_jumps = 2);
+    a square reference's switch leaves its settle out of mu too."""
+    e = 2.0 * (T % 1.0)
+    m = metrics.compute(record(T, e=e, e_hat=e), bound=metrics.Bound(1, lambda mu: mu))
+    assert m["mu_measured"] == pytest.approx(2.0, rel=1e-6) and m["e_jumps"] == 2
+    smooth = metrics.compute(record(T, e=np.sin(T), e_hat=np.sin(T)),
+                             bound=metrics.Bound(1, lambda mu: mu))
+    assert smooth["e_jumps"] == 0
+    rec = record(T, e=3.0 * np.where(T < 3.0, 0.0, 1.0) + np.sin(T))  # e jumps with the reference
+    rec.ref = np.where(T < 3.0, 1.0, -1.0).reshape(-1, 1)
+    m = metrics.compute(rec, bound=metrics.Bound(1, lambda mu: mu))
+    assert m["mu_measured"] == pytest.approx(1.0, abs=1e-3)  # max |cos| in the window
