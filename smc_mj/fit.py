@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -316,9 +317,9 @@ class ScenarioFit:
 
     space: tuple
     shipped: dict
-    overrides: object
+    overrides: Callable[[dict], list[str]]
     not_fitted: tuple[str, ...] = ()
-    feasible: object = None  # params -> bool; an infeasible candidate is not run
+    feasible: Callable[[dict], bool] | None = None
 
 
 def fit_scenarios(spec: ScenarioFit, tables, *, trials: int, batch: int, seed: int = 0,
@@ -376,8 +377,10 @@ CH5_SPACE = (("amplitude", 0.005, 0.2, True), ("period", 1.5, 6.0, False),
              ("hold", 0.0, 3.0, False), ("eps", 0.001, 10.0, True),
              ("design_mu", 0.2, 1.0, False),
              ("reference_adhesion", ("design", "road")), ("shape", ("sine", "smooth")))
-CH5_SHIPPED = {"amplitude": 0.02, "period": 3.0, "hold": 1.0, "eps": 0.01, "design_mu": 1.0,
-               "reference_adhesion": "design", "shape": "sine"}
+# shipped (scenarios/_ch5_steering.toml): the best of the 96-setting search (seed 0) from
+# amplitude 0.02, period 3, hold 1, eps 0.01, design_mu 1, design reference, sine
+CH5_SHIPPED = {"amplitude": 0.0887, "period": 5.217, "hold": 1.393, "eps": 6.509,
+               "design_mu": 0.3174, "reference_adhesion": "road", "shape": "smooth"}
 CH5_NOT_FITTED = ("u_rms",)  # the thesis' u column is not one physical quantity (ledger)
 CH5_DESIGN_SPEED = 40.0  # m/s, the scenarios' design point
 
@@ -396,13 +399,14 @@ def ch5_overrides(p: dict) -> list[str]:
             f'vehicle.reference_adhesion="{p["reference_adhesion"]}"']
 
 
-CH5_RUN = (1.0, 10.0)  # s: the manoeuvre's start and the scenarios' duration
+CH5_RUN = (1.0, 14.0, 1.0)  # s: the manoeuvre's start, the DLC runs' duration, calm after
 
 
 def ch5_feasible(p: dict) -> bool:
-    """The double lane change (two sines and the hold) ends inside the run."""
-    start, duration = CH5_RUN
-    return start + 2 * p["period"] + p["hold"] <= duration
+    """The double lane change (two sines and the hold) ends a second before its run does
+    (and the single lane change, shorter, inside its 10 s)."""
+    start, duration, calm = CH5_RUN
+    return start + 2 * p["period"] + p["hold"] <= duration - calm and start + p["period"] <= 10.0
 
 
 CH5_FIT = ScenarioFit(CH5_SPACE, CH5_SHIPPED, ch5_overrides, CH5_NOT_FITTED, ch5_feasible)

@@ -863,7 +863,11 @@ def matched_peak(spec: Scenario, view, channels, directions, labels) -> float:
             continue
         gain = float((Bp @ directions[ch.label])[0])
         sig = ch.signal.bind(np.random.default_rng(spec.seed))
-        total += gain * np.array([float(sig(tk, x)) for tk in t])
+        try:  # the signals written with numpy take the whole time grid at once
+            values = np.broadcast_to(np.asarray(sig(t, x), dtype=float), t.shape)
+        except (ValueError, TypeError):  # a scalar-only signal (pulse, step)
+            values = np.array([float(sig(tk, x)) for tk in t])
+        total += gain * values
     return float(np.max(np.abs(total))) if t.size else 0.0
 
 

@@ -79,12 +79,13 @@ def test_eid_composite_error_against_the_tight_bound_and_the_theorem():
     ctl = smc_with_eid(obs, S, k_l=10.0, k_s=2.0, eps=0.05, alpha=5.0, period=T5)
     ref = np.array([[5.0 * Y_D, 0.0]])
     ctl.reset(0.0, np.zeros((1, 1)), ref, x_hat0=np.zeros(2))
-    w = []
+    w, sig = [], []
 
     def law(k, t, x):
         u = ctl.update(t, x @ C.T, ref)
         x_e = np.array([x[0, 0], x[0, 1] + _d1(t)])
         w.append(np.r_[x_e - obs.x_hat[0], 0.1 * np.cos(t) - obs.d_hat[0, 0, 0]])
+        sig.append(float(ctl.telemetry.sigma[0]))
         return u
 
     rhs = lambda t, x, u: x @ A.T + np.multiply.outer(u, B) + np.array([_d1(t), 0.0])  # noqa: E731
@@ -99,7 +100,12 @@ def test_eid_composite_error_against_the_tight_bound_and_the_theorem():
     assert peak <= tight * 1.01
     lam1 = lyapunov_bound(M, E, 0.1)
     assert lam1 >= tight and 10 < lam1 / tight < 1e4  # (4.49) holds, loose by this factor
-    assert eid_sigma_bound(S, d.L, C, 10.0, 2.0, 0.05, lam1) > np.abs(ctl.telemetry.sigma).max()
+    # (4.61) against sigma's peak over the ultimate part of the run (every sample after 3 s)
+    sigma_peak = np.abs(np.array(sig)[ts >= 3.0]).max()
+    bound = eid_sigma_bound(S, d.L, C, 10.0, 2.0, 0.05, lam1)
+    assert sigma_peak > 0 and bound > sigma_peak
+    # and the bound from the tight lambda_1 still holds: the run's sigma is what (4.61) says
+    assert eid_sigma_bound(S, d.L, C, 10.0, 2.0, 0.05, peak) >= sigma_peak * 0.99
 
 
 # ---------------------------------------------------------------- chapter 6: ECP 220

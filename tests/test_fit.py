@@ -165,17 +165,17 @@ def test_the_steering_fit_runs_the_fourteen_cases_per_candidate_and_picks_a_choi
                         for s, m in thesis if s == scen})
         return out
     r = fit.fit_ch5(trials=32, batch=8, seed=2, evaluate=evaluate)
-    # a candidate whose double lane change would not end inside the 10 s run is not run
+    # a candidate whose double lane change would not end a second before its 14 s run is
+    # not run
     runs = [dict(o.split("=", 1) for o in j[1]) for j in jobs_seen[::14]]
     assert all(1.0 + 2 * float(o["vehicle.manoeuvre.period"]) + float(o["vehicle.manoeuvre.hold"])
-               <= 10.0 for o in runs)
+               <= 13.0 for o in runs)
     assert 16 <= len(runs) < 32 and len(jobs_seen) == 14 * len(runs)
     assert len({j[0] for j in jobs_seen}) == 14
     assert r.table == "table_5" and len(r.cells) == 56 and sum(r.fitted) == 42
     assert r.best["reference_adhesion"] == "road"
     assert r.best["amplitude"] == pytest.approx(0.05, rel=0.25) and r.consistent
-    # the shipped set is the first trial: amplitude 0.02 on the design adhesion (14 of
-    # the 42 fitted cells are beta's, 1.6x high; the rest 0.4x)
-    lg = np.log10([0.02 / 0.05 * 4.0] * 14 + [0.02 / 0.05] * 28)
-    assert r.shipped_residual == pytest.approx(np.sqrt(np.mean(lg**2)))
-    assert 'vehicle.reference_adhesion="design"' in jobs_seen[0][1]
+    # the shipped set is the first trial of its choices' study: amplitude 0.0887, road
+    assert r.shipped_residual == pytest.approx(abs(np.log10(0.0887 / 0.05)))
+    shipped = fit.ch5_overrides(fit.CH5_SHIPPED)
+    assert any(j[1] == shipped for j in jobs_seen) and 'vehicle.reference_adhesion="road"' in shipped
