@@ -98,6 +98,8 @@ def _windup_run(tmp_path, estimator_input):
     f = tmp_path / "push.toml"
     f.write_text('''extends = "ch2_fig2_3_modified_surface.toml"
 description = "anti-windup probe"
+# the -90 N push is beyond rho on purpose (Assumption 2.2): it must saturate the input
+assumptions = "warn"
 duration = 3.2
 [controller]
 ude = { tau = 0.01, order = 1 }

@@ -15,7 +15,8 @@ from smc_mj.scenario import build, list_scenarios, load_scenario
 
 WARNED = {"mm_cartpole_ude": "2.1", "mm_ecp220_ude": "2.1", "mm_flexible_joint_ude": "2.1",
           "ch6_ecp220_T10ms_order1": "6.4.3", "ch6_ecp220_T10ms_order2": "6.4.3",
-          "ch6_ecp220_T20ms_order1": "6.4.3", "ch6_ecp220_T20ms_order2": "6.4.3"}
+          "ch6_ecp220_T20ms_order1": "6.4.3", "ch6_ecp220_T20ms_order2": "6.4.3",
+          "ch6_ecp220_T10ms_nominal": "6.4.3"}
 
 
 def _build(name, *overrides):
@@ -57,10 +58,11 @@ def test_a_mismatched_disturbance_fails_assumption_2_1_unless_warned():
 
 
 def test_an_output_with_an_invariant_zero_fails_assumption_4_1():
-    """ch. 5: the yaw rate alone has the zero of the side-slip dynamics at -1.689."""
+    """ch. 5: the yaw rate alone has the zero of the side-slip dynamics (at -0.536 for the
+    nominal model at the design adhesion 0.3174; -1.689 at mu = 1)."""
     bad = ["controller.observer.C=[[0.0, 1.0]]", 'sensors=["yaw_rate"]']
     with pytest.raises(ConfigError, match=r"Assumption 4.1.3 does not hold: \(A, C, B\) has "
-                                          "invariant zeros at -1.689, so no EID exists; measure "
+                                          "invariant zeros at -0.536, so no EID exists; measure "
                                           "another output"):
         _build("ch5_steering_dlc_case1_mu0p5", *bad)
     b = _build("ch5_steering_dlc_case1_mu0p5", *bad, 'assumptions="warn"')

@@ -150,7 +150,7 @@ def _cli(*args):
 
 
 @pytest.mark.parametrize("body, match", [
-    ('extends = "ch2_ude2_sin.toml"\nfoo = 1\n', r"\.toml: foo: unknown field; valid: abs, actuators, analytic, control_period"),
+    ('extends = "ch2_ude2_sin.toml"\nfoo = 1\n', r"\.toml: foo: unknown field; valid: abs, actuators, analytic, assumptions, control_period"),
     ('extends = "ch2_ude2_sin.toml"\nduration = "long"\n', r"duration: Input should be a valid number"),
     ('extends = "ch2_ude2_sin.toml"\nmodel = "segway"\n', r"model: Input should be 'msd', 'cartpole', 'flexible_joint', 'ecp220', 'abs_rig', 'vehicle', 'ch3_example' or 'pendulum'"),
     ('extends = "ch2_ude2_sin.toml"\n[controller]\ntype = "pid"\n', r"controller: unknown type 'pid'; valid: 'boundary_layer', 'model_following', 'smc_eid', 'delta_model_following'"),
