@@ -16,7 +16,7 @@ from smc_mj.sampled import SampledLTI
 
 CONTROL_MODULES = ["smc_mj.surfaces", "smc_mj.estimators.ude", "smc_mj.estimators.eid",
                    "smc_mj.estimators.dob", "smc_mj.estimators.observers",
-                   "smc_mj.controllers.laws", "smc_mj.delta", "smc_mj.design",
+                   "smc_mj.controllers.laws", "smc_mj.delta", "smc_mj.design", "smc_mj.assumptions",
                    "smc_mj.plants.analytic"]
 
 
