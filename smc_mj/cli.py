@@ -231,7 +231,7 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
     lines = []
     from smc_mj.scenario import bound_for
 
-    bnd = bound_for(built)  # once: for the metrics and for the report's bound block
+    bnd = bound_for(built, None if rec is None else rec.x)  # once: metrics and report
     units = run_units(built, bnd)
     arrays = rec.arrays() if rec is not None else None
     xm = model_states(built, rec.t, rec.ref) if rec is not None else None

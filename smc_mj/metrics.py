@@ -305,21 +305,28 @@ def limit_metrics(u_demand, lo, hi) -> dict:
             "limit_excess": float(max(0.0, np.max(over))), "within_limits": frac == 0.0}
 
 
-#: a reference sample step counts as a jump above this many times the median step
+#: a sample step counts as a jump above this many times the median of the steps around it
 JUMP_FACTOR = 10.0
+JUMP_WINDOW = 5  # steps on each side
 
 
 def away_from_jumps(t, ref, settle: float) -> np.ndarray:
     """Mask of the samples not within ``settle`` [s] after a jump of ``ref (N, q)``'s
-    first column (a step larger than :data:`JUMP_FACTOR` times the median step: a
-    square wave's switch, a sawtooth's return; none in a smooth reference)."""
+    first column: a step larger than :data:`JUMP_FACTOR` times the median of the
+    :data:`JUMP_WINDOW` steps on either side (a square wave's switch, a sawtooth's return,
+    even when spread over two samples; a fast but smooth stretch moves its neighbours as
+    much and is none)."""
     keep = np.ones(len(t), bool)
     ref = np.asarray(ref, dtype=float).reshape(len(t), -1)
     if ref.shape[1] == 0 or len(t) < 2:
         return keep
     step = np.abs(np.diff(ref[:, 0]))
+    w = JUMP_WINDOW
+    padded = np.pad(step, w, mode="edge")
+    around = np.lib.stride_tricks.sliding_window_view(padded, 2 * w + 1)
+    local = np.median(np.delete(around, w, axis=1), axis=1)  # the neighbours, not the step
     tiny = 1e-12 * max(float(np.max(np.abs(ref[:, 0]))), 1.0)
-    for k in np.flatnonzero(step > JUMP_FACTOR * float(np.median(step)) + tiny):
+    for k in np.flatnonzero(step > JUMP_FACTOR * local + tiny):
         keep &= ~((t >= t[k + 1]) & (t < t[k + 1] + settle))
     return keep
 
@@ -404,8 +411,8 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
         # mu is the bound of e's j-th derivative where it has one: differences that span a
         # jump of the reference (settle after it) or of e itself (a sawtooth's return) are
         # left out, since a jump has no bounded derivative and no filter order lowers it
-        e_smooth = away_from_jumps(t, e.reshape(-1, 1), 0.5 * dt)  # e's own jumps
-        out["e_jumps"] = int(np.count_nonzero(m & ~e_smooth))
+        e_smooth = away_from_jumps(t, e.reshape(-1, 1), (JUMP_WINDOW - 0.5) * dt)  # e's own
+        out["e_jumps"] = int(np.count_nonzero(np.diff((m & ~e_smooth).astype(int)) == 1))
         ok = smooth & e_smooth
         span = np.lib.stride_tricks.sliding_window_view(ok, j + 1).all(axis=1) \
             if e.size > j else np.zeros(0, bool)

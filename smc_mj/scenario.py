@@ -809,7 +809,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
                           "run outside it)")
     return Built(plant=plant, view=view, controller=ctl, run_kwargs=run_kwargs, model=model,
                  design=design, spec=spec, analytic=analytic_run, actuators=actuators,
-                 limits=hardware, labels=labels, violations=violations)
+                 limits=hardware, labels=labels, violations=violations, nominal=nominal)
 
 
 def check_assumptions(spec: Scenario, view, ctl, channels, directions, labels, *, model,
@@ -1018,11 +1018,12 @@ def run_units(built: Built, bound=None) -> dict[str, str]:
         bound_order=bound.order if bound is not None else None)
 
 
-def bound_for(built: Built):
+def bound_for(built: Built, states=None):
     """The run's theoretical bounds (:class:`smc_mj.metrics.Bound`) from the design
     helpers, or ``None`` when the thesis proves none for the design: (2.47)-(2.48) for the
-    first-order UDE in the layer, (3.67)-(3.69) with (3.74) and (3.78) for the
-    model-following observer-controller, (4.49) with (4.61)/(5.58) for SMC + EID/DO."""
+    first-order UDE in the layer and (carried over, ``s b -> b^T g(x)`` at its largest over
+    ``states``, the run's) for the state-feedback model following with the first-order
+    UDE, (3.67)-(3.69) with (3.74) and (3.78) for the model-following observer-controller, (4.49) with (4.61)/(5.58) for SMC + EID/DO."""
     from smc_mj.design import (eid_sigma_bound, lyapunov_bound, model_following_bound,
                                observer_sigma_bound, ude_bounds)
     from smc_mj.estimators.observers import augmented_pair
@@ -1031,6 +1032,21 @@ def bound_for(built: Built):
     c = built.spec.controller
     T = built.spec.control_period
     mu = built.spec.metrics.mu
+    if isinstance(c, ModelFollowingSpec) and c.observer is None and c.ude and c.ude.order == 1:
+        # the state-feedback law (3.9)-(3.29): sigma' = -k sigma + (b^T g) e~ and
+        # e~' = -e~/tau + e', the pair of (2.47)-(2.48) with s b -> b^T g(x), taken at its
+        # largest over the run's states (the thesis states no ch. 3 bound for this law)
+        b = np.asarray(c.b, dtype=float)
+        if built.nominal is None:
+            sb = abs(float(b @ built.view.B[:, 0]))
+        else:
+            X = np.atleast_2d(np.asarray(built.spec.x0 if states is None else states, dtype=float))
+            sb = float(np.max(np.abs(np.asarray(built.nominal[1](X)) @ b)))
+        if not (1.0 / c.ude.tau > sb / 2 and c.k > sb / 2):
+            return None  # the Lyapunov argument of (2.47)-(2.48) needs both
+        return Bound(1, lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
+                     lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[1], allowance=T / c.ude.tau,
+                     mu=mu, source="(2.47)-(2.48) with s b -> b^T g(x)")
     if isinstance(c, BoundaryLayerSpec) and c.inner == "ude" and c.ude and c.ude.order == 1:
         sb = float(np.asarray(c.s) @ built.view.B[:, 0])
         return Bound(1, lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
@@ -1084,7 +1100,7 @@ def run_metrics(built: Built, rec, *, bound=...) -> dict:
         limits = (np.asarray(lo), np.asarray(hi))
     return metrics_mod.compute(rec, window=built.spec.metrics.window, limits=limits,
                                tracking=tracking_error(built, rec),
-                               bound=bound_for(built) if bound is ... else bound,
+                               bound=bound_for(built, rec.x) if bound is ... else bound,
                                x1_reference=built.spec.metrics.x1_reference, y_tilde=y_tilde,
                                settle=built.spec.metrics.settle,
                                discrete_gain=(built.spec.controller.k

@@ -71,7 +71,7 @@ def test_the_model_following_bound_of_378_inside_and_outside():
     """(3.78) on the ch. 3 example's observer-controller: with mu measured away from the
     reference's switch the run lies inside every bound; the theorem's chain (Lyapunov with
     Q = I for lambda_1, then |B^T L C| lambda_1 / k for sigma^ (3.74), then the model's
-    peak gain) is loose by construction: the tracking error sits at about 1e-9 of it. The
+    peak gain) is loose by construction: the tracking error sits at about 1e-11 of it. The
     bound is linear in mu: declared 1e-12 of the run's |e'| it is left."""
     from smc_mj.runner import run_analytic
 
@@ -81,7 +81,7 @@ def test_the_model_following_bound_of_378_inside_and_outside():
     m = run_metrics(b, rec)
     from smc_mj.scenario import bound_for
 
-    assert 1e-10 < m["margin_tracking"] < 1e-8 and m["within_bound"] is True
+    assert 1e-12 < m["margin_tracking"] < 1e-10 and m["within_bound"] is True
     bound = bound_for(b)
     assert bound.tracking(2.0) == pytest.approx(2 * bound.tracking(1.0), rel=1e-9)
     tiny = m["mu_measured"] * 1e-12
@@ -90,3 +90,21 @@ def test_the_model_following_bound_of_378_inside_and_outside():
     m2 = run_metrics(b, rec)
     assert m2["bound_tracking"] == pytest.approx(m["bound_tracking"] * 1e-12, rel=1e-6)
     assert m2["margin_tracking"] > 1.0 and m2["within_bound"] is False
+
+
+def test_the_state_feedback_model_following_bound_inside_outside_and_absent():
+    """(2.47)-(2.48) with s b -> b^T g(x) for the pendulum's state-feedback UDE law: the
+    run sits inside both (e~ at 0.97, sigma at 0.63 of them, mu measured); declared at a
+    tenth of its measured |e'| the bounds shrink tenfold and the run leaves them. On the
+    flexible joint b^T B = 17622 exceeds 2 k and 2 / tau, where the Lyapunov argument
+    gives no bound, and none is reported."""
+    from smc_mj.scenario import bound_for
+
+    m = _metrics("ch3_pendulum_ude1_dist_state_feedback")
+    assert m["margin_e_tilde"] < 1.0 + 0.1 and m["margin_sigma"] < 1.0
+    assert m["within_bound"] is True
+    low = _metrics("ch3_pendulum_ude1_dist_state_feedback", f"metrics.mu={m['mu_measured'] / 10!r}")
+    assert low["margin_e_tilde"] == pytest.approx(10 * m["margin_e_tilde"], rel=1e-6)
+    assert low["within_bound"] is False
+    spec, _ = load_scenario("ch2_flexible_joint_tau1ms")
+    assert bound_for(build(spec)) is None
