@@ -48,8 +48,8 @@ class Violation:
         return {"assumption": self.assumption, "what": self.what, "fix": self.fix}
 
 
-def _outside(B, v) -> float:
-    """Relative residual of ``v`` off the range of ``B`` (0: inside)."""
+def range_residual(B, v) -> float:
+    """Relative residual of ``v`` off the range of ``B`` (0: inside; 1: orthogonal to it)."""
     B = np.atleast_2d(np.asarray(B, dtype=float))
     B = B.reshape(B.shape[0], -1) if B.shape[0] > 1 else B.T
     v = np.asarray(v, dtype=float).reshape(B.shape[0], -1)
@@ -85,12 +85,12 @@ def model_matching(B, A_diff, b_m, *, assumption: str, B_name: str = "B") -> lis
     """Assumption 3.3 / 6.3: the columns of ``A_diff = A - A_m`` and ``b_m`` in the range
     of ``B`` (each ``(n, .)``)."""
     out = []
-    r_a = _outside(B, A_diff)
+    r_a = range_residual(B, A_diff)
     if r_a > RANGE_RTOL:
         out.append(Violation(assumption, f"A - A_m is not {B_name} L for any L (relative residual "
                              f"{r_a:.3g})", "choose A_m with the plant's rows wherever the input "
                              "does not act (A_m differs from A only in the actuated rows)"))
-    r_b = _outside(B, b_m)
+    r_b = range_residual(B, b_m)
     if r_b > RANGE_RTOL:
         out.append(Violation(assumption, f"b_m is not {B_name} M for any M (relative residual "
                              f"{r_b:.3g})", "choose b_m parallel to the input's column"))
@@ -105,7 +105,7 @@ def model_matching_nonlinear(f, g, A_m, b_m, points, *, assumption: str = "3.3")
     A_m = np.asarray(A_m, dtype=float)
     worst = (0.0, 0.0, None)
     for x, fx, gx in zip(X, F, G):
-        r = (_outside(gx, fx - A_m @ x), _outside(gx, b_m))
+        r = (range_residual(gx, fx - A_m @ x), range_residual(gx, b_m))
         if max(r) > max(worst[:2]):
             worst = (*r, x)
     out = []

@@ -206,7 +206,7 @@ def search(space, shipped: dict, evaluate, thesis, *, trials: int, batch: int, s
         for i, study in enumerate(studies):
             for _ in range(min(share, trials - done - len(asked))):
                 t = study.ask()
-                asked.append((i, t, {**combo_of(combos[i], space),
+                asked.append((i, t, {**combos[i],
                                      **{e[0]: t.suggest_float(e[0], e[1], e[2], log=e[3])
                                         for e in floats}}))
         values = np.asarray(evaluate([p for *_, p in asked]), dtype=float)
@@ -224,11 +224,6 @@ def search(space, shipped: dict, evaluate, thesis, *, trials: int, batch: int, s
     shipped_objective = (residual(shipped_values[None, sel], thesis[sel])
                          + trend_misses(shipped_values, trends))[0]
     return best[1], best[2], float(best[0]), shipped_values, float(shipped_objective), done
-
-
-def combo_of(combo: dict, space) -> dict:
-    """``combo`` in the order of ``space``'s choice entries."""
-    return {e[0]: combo[e[0]] for e in space if len(e) == 2}
 
 
 def fit_ch2(*, trials: int = 256, batch: int = 64, seed: int = 0, workers: int = 1,

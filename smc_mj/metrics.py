@@ -316,19 +316,22 @@ def away_from_jumps(t, ref, settle: float) -> np.ndarray:
     :data:`JUMP_WINDOW` steps on either side (a square wave's switch, a sawtooth's return,
     even when spread over two samples; a fast but smooth stretch moves its neighbours as
     much and is none)."""
-    keep = np.ones(len(t), bool)
     ref = np.asarray(ref, dtype=float).reshape(len(t), -1)
     if ref.shape[1] == 0 or len(t) < 2:
-        return keep
+        return np.ones(len(t), bool)
     step = np.abs(np.diff(ref[:, 0]))
     w = JUMP_WINDOW
     padded = np.pad(step, w, mode="edge")
     around = np.lib.stride_tricks.sliding_window_view(padded, 2 * w + 1)
     local = np.median(np.delete(around, w, axis=1), axis=1)  # the neighbours, not the step
     tiny = 1e-12 * max(float(np.max(np.abs(ref[:, 0]))), 1.0)
-    for k in np.flatnonzero(step > JUMP_FACTOR * local + tiny):
-        keep &= ~((t >= t[k + 1]) & (t < t[k + 1] + settle))
-    return keep
+    t = np.asarray(t, dtype=float)
+    starts = t[np.flatnonzero(step > JUMP_FACTOR * local + tiny) + 1]
+    # each jump drops [t_j, t_j + settle): mark the span's ends and sum (no loop over jumps)
+    edges = np.zeros(len(t) + 1, int)
+    np.add.at(edges, np.searchsorted(t, starts, side="left"), 1)
+    np.add.at(edges, np.searchsorted(t, starts + settle, side="left"), -1)
+    return np.cumsum(edges[:-1]) == 0
 
 
 def discrete_sliding(sigma, period: float, mask) -> tuple[float, float]:

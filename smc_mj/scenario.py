@@ -914,11 +914,12 @@ def classify_disturbances(plant, view, channels, *, x0=None) -> dict[str, str]:
 
 
 def _label(view, direction) -> str:
-    B = view.B
-    P = B @ np.linalg.pinv(B)  # projector on range(B)
-    norm = np.linalg.norm(direction)
-    residual = np.linalg.norm(direction - P @ direction)
-    return "matched" if norm > 0 and residual <= 1e-6 * norm else "mismatched"
+    """"matched" when the direction lies in range(B) (to rounding), else "mismatched"."""
+    from smc_mj.assumptions import range_residual
+
+    if not np.linalg.norm(direction) > 0:
+        return "mismatched"
+    return "matched" if range_residual(view.B, direction) <= 1e-6 else "mismatched"
 
 
 def disturbance_directions(plant, view, channels, *, x0=None) -> dict[str, np.ndarray]:
