@@ -231,7 +231,7 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
     lines = []
     from smc_mj.scenario import bound_for
 
-    bnd = bound_for(built, None if rec is None else rec.x)  # once: metrics and report
+    bnd = bound_for(built, rec)  # once: metrics and report
     units = run_units(built, bnd)
     arrays = rec.arrays() if rec is not None else None
     xm = model_states(built, rec.t, rec.ref) if rec is not None else None
@@ -267,6 +267,7 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         result["bound"] = {"source": bnd.source, "order": bnd.order, "allowance": bnd.allowance,
                            "mu": "declared" if bnd.mu is not None else "measured",
                            "margin_e_tilde": m["margin_e_tilde"], "margin_sigma": m["margin_sigma"],
+                           "margin_tracking": m["margin_tracking"], "inputs": dict(bnd.inputs),
                            "within_bound": m["within_bound"]}
     if not all(ok for _, ok, _ in checks):
         result["status"] = "check failed"
@@ -303,6 +304,8 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
             lines.append(f"  {k:<14} {metrics_mod.with_unit(m[k], units[k])}")
     if bnd is not None:
         sig = f", |sigma| {m['margin_sigma']:.3g}" if np.isfinite(m["margin_sigma"]) else ""
+        if np.isfinite(m["margin_tracking"]):
+            sig += f", tracking {m['margin_tracking']:.3g}"
         lines.append(f"  bound {bnd.source}: |e~| at {m['margin_e_tilde']:.3g}{sig} of the bound "
                      f"(mu {m['mu']:.3g}, {'declared' if bnd.mu is not None else 'measured'}): "
                      f"{'inside' if m['within_bound'] else 'OUTSIDE'}"

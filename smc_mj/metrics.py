@@ -38,19 +38,22 @@ Over the metric window (default: the second half of the run):
   a jump has no bounded derivative; ``e_jumps`` counts them in the window: the theorems
   assume ``e`` continuous, so a run with jumps (a sawtooth disturbance) may leave its
   bound without contradicting it); ``margin_e_tilde = ub_e_tilde / bound_e_tilde`` and
-  ``margin_sigma = ub_sigma / bound_sigma`` (below 1: inside); ``within_bound`` -
-  both margins at most ``1 + allowance``; ``bound_tracking``, ``margin_tracking`` - the
-  observer-controller's model-following error bound from (3.78) (see
-  :func:`smc_mj.design.model_following_bound`) against ``ub_tracking``, in
-  ``within_bound`` too; the excess a sampled realisation of a
-  continuous-time bound shows (O(T/tau), see :class:`Bound`). NaN/None when no
-  bound applies.
+  ``margin_sigma = ub_sigma / bound_sigma`` (below 1: inside), the peaks taken over the
+  judged samples (:func:`judged_mask`: at least ``settle`` after every jump of the
+  reference and of ``e``); ``within_bound`` - every margin at most ``1 + allowance``,
+  the excess a sampled realisation of a continuous-time bound shows (O(T/tau), see
+  :class:`Bound`); ``bound_tracking``, ``margin_tracking`` - the observer-controller's
+  model-following error bound from (3.78); ``bound_*_theorem`` - the theorem's own
+  Lyapunov chain where the bounds above are the composite observers' L1 gains
+  (:func:`smc_mj.design.error_system_gains`); ``mismatch_residual``, ``hold_y``,
+  ``hold_u`` - the peaks of the error system's other inputs that those include
+  (:func:`smc_mj.scenario.bound_inputs`). NaN/None when no bound applies.
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -62,6 +65,7 @@ METRIC_NAMES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_t
                 "ub_e_tilde", "rms_x_tilde", "ub_x_tilde", "rms_u", "peak_u", "peak_u_all",
                 "initial_u", "chattering", "reaching_time", "bound_e_tilde", "mu",
                 "mu_measured", "bound_sigma", "margin_e_tilde", "margin_sigma", "bound_tracking", "margin_tracking", "e_jumps",
+                "bound_e_tilde_theorem", "bound_sigma_theorem", "bound_tracking_theorem", "mismatch_residual", "hold_y", "hold_u",
                 "rms_x1_error", "ub_x1_error", "rms_y_tilde", "rms_y_tilde_last",
                 "ub_sigma_smooth", "ub_e_tilde_smooth", "sliding_condition_share",
                 "quasi_sliding_band", "sliding_gain_margin",
@@ -112,6 +116,19 @@ METRICS: dict[str, MetricInfo] = {
     "bound_tracking": MetricInfo("{x1}", "the theorem's ultimate bound on the model-following "
                                  "error ((3.78); bounds |x1 - x_m1|)"),
     "margin_tracking": MetricInfo("1", "ub_tracking / bound_tracking (below 1: inside)"),
+    "bound_e_tilde_theorem": MetricInfo("{u}", "the theorem's own chain's bound on |e - e_hat| "
+                                        "(Lyapunov, Q = I; equal to bound_e_tilde where that is "
+                                        "the theorem's)"),
+    "mismatch_residual": MetricInfo("{x}/s", "largest ||x' - A x - B (u + e)|| in the window: "
+                                    "what the matching conditions leave out, inside the "
+                                    "composite observers' bounds"),
+    "hold_y": MetricInfo("{y}", "largest ||C x(t) - y_k|| in the judged window: the held "
+                         "measurement, inside the composite observers' bounds"),
+    "hold_u": MetricInfo("{u}", "largest |u_(k+1) - u_k| in the judged window: the held "
+                         "input, inside the model-following bound"),
+    "bound_sigma_theorem": MetricInfo("{sigma}", "the theorem's own chain's bound on |sigma|"),
+    "bound_tracking_theorem": MetricInfo("{x1}", "the theorem's own chain's bound on the "
+                                         "model-following error"),
     "e_jumps": MetricInfo("1", "jumps of e in the window (the bounds assume e continuous: "
                           "Assumptions 2.3, 3.2, 4.2, 5.1)"),
     "within_bound": MetricInfo("", "both margins within 1 + the sampling allowance"),
@@ -228,6 +245,13 @@ class Bound:
         T/tau = 0.1, 0.27 % at 0.02), ``T max|eig(M)|`` for the composite observers.
       mu: the scenario's declared bound on ``|d^j e/dt^j|`` (``None``: measured).
       source: the thesis' equations.
+      theorem: ``mu -> (e_tilde, sigma, tracking)`` the theorem's own chain gives where
+        it is looser than the bounds above (the composite observers' Lyapunov step with
+        ``Q = I`` of (3.67)/(4.49)/(6.71) and ``|row| ||w||`` of (3.74)/(4.61)), for the
+        record (``bound_*_theorem``); ``None``: the bounds above are the theorem's.
+      inputs: the peaks of the error system's other inputs that the bounds above include
+        (:func:`smc_mj.scenario.bound_inputs`: ``"residual"``, ``"hold_y"``, ``"hold_u"``;
+        empty: the theorem's setting, none counted).
     """
 
     order: int
@@ -237,6 +261,8 @@ class Bound:
     tracking: Callable[[float], float] | None = None
     mu: float | None = None
     source: str = ""
+    theorem: Callable[[float], tuple[float, float | None, float | None]] | None = None
+    inputs: dict = field(default_factory=dict)
 
 
 def _margin(peak: float, bound: float) -> float:
@@ -334,6 +360,15 @@ def away_from_jumps(t, ref, settle: float) -> np.ndarray:
     return np.cumsum(edges[:-1]) == 0
 
 
+def judged_mask(t, ref, e, window, settle: float) -> np.ndarray:
+    """The samples a run's bounds are judged on: in the window and at least ``settle``
+    [s] after every jump of the reference and of the lumped uncertainty ``e`` itself
+    (:func:`away_from_jumps`): the theorems assume ``e`` continuous with a bounded
+    derivative, which a jump is not (what a jump leaves decays with the error system)."""
+    e = np.asarray(e, dtype=float).reshape(len(t), -1)
+    return window_mask(t, window) & away_from_jumps(t, ref, settle) & away_from_jumps(t, e, settle)
+
+
 def discrete_sliding(sigma, period: float, mask) -> tuple[float, float]:
     """``(share, band)`` of the discrete sliding condition (6.18) over the samples of
     ``mask`` (each needs its successor): the share of them where ``-2 s_k^2 / T <
@@ -407,7 +442,10 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
     out.update(plant_metrics or {})
     out.update(mu_measured=float("nan"), bound_sigma=float("nan"), margin_e_tilde=float("nan"),
                margin_sigma=float("nan"), bound_tracking=float("nan"),
-               margin_tracking=float("nan"), e_jumps=float("nan"))
+               margin_tracking=float("nan"), e_jumps=float("nan"),
+               bound_e_tilde_theorem=float("nan"), bound_sigma_theorem=float("nan"),
+               bound_tracking_theorem=float("nan"), mismatch_residual=float("nan"),
+               hold_y=float("nan"), hold_u=float("nan"))
     if bound is not None:
         j = bound.order
         e = record.e[:, 0]
@@ -423,18 +461,29 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
         measured = float(np.nanmax(np.abs(deriv)))
         mu = measured if bound.mu is None else float(bound.mu)
         b = float(bound.e_tilde(mu))
+        judged = judged_mask(t, record.ref, e, window, settle)
+        peaks = {"e_tilde": _ub(e_tilde[judged]), "sigma": _ub(record.sigma[judged]),
+                 "tracking": _ub(tracking[judged]) if tracking is not None else float("nan")}
         out.update(mu=mu, mu_measured=measured, bound_e_tilde=b,
-                   margin_e_tilde=_margin(out["ub_e_tilde"], b))
+                   mismatch_residual=bound.inputs.get("residual", float("nan")),
+                   hold_y=bound.inputs.get("hold_y", float("nan")),
+                   hold_u=bound.inputs.get("hold_u", float("nan")),
+                   margin_e_tilde=_margin(peaks["e_tilde"], b))
         inside = out["margin_e_tilde"] <= 1.0 + bound.allowance
         if bound.sigma is not None:
             bs = float(bound.sigma(mu))
-            out.update(bound_sigma=bs, margin_sigma=_margin(out["ub_sigma"], bs))
+            out.update(bound_sigma=bs, margin_sigma=_margin(peaks["sigma"], bs))
             inside = inside and out["margin_sigma"] <= 1.0 + bound.allowance
-        if bound.tracking is not None and np.isfinite(out["ub_tracking"]):
+        if bound.tracking is not None and np.isfinite(peaks["tracking"]):
             bt = float(bound.tracking(mu))
-            out.update(bound_tracking=bt, margin_tracking=_margin(out["ub_tracking"], bt))
+            out.update(bound_tracking=bt, margin_tracking=_margin(peaks["tracking"], bt))
             inside = inside and out["margin_tracking"] <= 1.0 + bound.allowance
         out["within_bound"] = bool(inside)
+        own = bound.theorem(mu) if bound.theorem is not None else \
+            (b, out["bound_sigma"], out["bound_tracking"])
+        for key, v in zip(("e_tilde", "sigma", "tracking"), own):
+            if v is not None and np.isfinite(out[f"bound_{key}"]):
+                out[f"bound_{key}_theorem"] = float(v)
     if limits is not None:
         out.update(limit_metrics(record.u_demand, *limits))
     return out

@@ -30,7 +30,8 @@ SHOWN = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde", 
          "rms_x_tilde", "rms_u", "peak_u", "initial_u", "chattering", "reaching_time",
          "sliding_condition_share", "quasi_sliding_band", "sliding_gain_margin",
          "bound_e_tilde", "margin_e_tilde", "bound_sigma", "margin_sigma", "bound_tracking",
-         "margin_tracking", "e_jumps", "within_bound",
+         "margin_tracking", "e_jumps", "within_bound", "bound_e_tilde_theorem",
+         "bound_sigma_theorem", "bound_tracking_theorem", "mismatch_residual", "hold_y", "hold_u",
          "rms_x1_error", "rms_y_tilde", "stopping_time", "stopping_distance",
          "peak_lateral_offset", "peak_u_demand", "limit_fraction", "within_limits")
 DASH = "\u2013"

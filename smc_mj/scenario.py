@@ -1019,15 +1019,23 @@ def run_units(built: Built, bound=None) -> dict[str, str]:
         bound_order=bound.order if bound is not None else None)
 
 
-def bound_for(built: Built, states=None):
+def bound_for(built: Built, rec=None):
     """The run's theoretical bounds (:class:`smc_mj.metrics.Bound`) from the design
     helpers, or ``None`` when the thesis proves none for the design: (2.47)-(2.48) for the
     first-order UDE in the layer and (carried over, ``s b -> b^T g(x)`` at its largest over
-    ``states``, the run's) for the state-feedback model following with the first-order
-    UDE, (3.67)-(3.69) with (3.74) and (3.78) for the model-following observer-controller, (4.49) with (4.61)/(5.58) for SMC + EID/DO."""
-    from smc_mj.design import (eid_sigma_bound, lyapunov_bound, model_following_bound,
-                               observer_sigma_bound, ude_bounds)
-    from smc_mj.estimators.observers import augmented_pair
+    the run's states) for the state-feedback model following with the first-order UDE;
+    for the composite observers, the L1 gains (:func:`smc_mj.design.error_system_gains`)
+    of the error systems the theorems bound ((3.58) with (3.70) and (3.78) for the
+    model-following observer-controller, (4.16) with (4.61)/(5.58) for SMC + EID/DO,
+    (6.66) with (6.55) in the delta domain), with the theorems' own Lyapunov chains kept
+    in ``Bound.theorem``. ``rec``: the run (:class:`smc_mj.runner.Record`), whose largest
+    mismatched residual over the metrics window (continuous observers) enters the
+    composite bounds (``Bound.residual``; zero under the matching conditions), and whose
+    states the state-feedback bound reads; ``None``: before a run (no residual)."""
+    from smc_mj.design import (eid_layer_bound, eid_sigma_bound, error_system_gains,
+                               lyapunov_bound, model_following_bound, observer_sigma_bound,
+                               ude_bounds)
+    from smc_mj.estimators.observers import augmented_pair, stack_gains
     from smc_mj.metrics import Bound
 
     c = built.spec.controller
@@ -1041,7 +1049,7 @@ def bound_for(built: Built, states=None):
         if built.nominal is None:
             sb = abs(float(b @ built.view.B[:, 0]))
         else:
-            X = np.atleast_2d(np.asarray(built.spec.x0 if states is None else states, dtype=float))
+            X = np.atleast_2d(np.asarray(built.spec.x0 if rec is None else rec.x, dtype=float))
             sb = float(np.max(np.abs(np.asarray(built.nominal[1](X)) @ b)))
         if not (1.0 / c.ude.tau > sb / 2 and c.k > sb / 2):
             return None  # the Lyapunov argument of (2.47)-(2.48) needs both
@@ -1056,30 +1064,106 @@ def bound_for(built: Built, states=None):
     if built.design is not None:
         obs = built.controller.observer
         M = built.design.error_matrix
-        _, _, E = augmented_pair(obs.A, obs.B, obs.C, obs.order)
+        n = obs.A.shape[0]
+        _, G, E = augmented_pair(obs.A, obs.B, obs.C, obs.order)
+        if obs.order == 0:
+            return None  # no chain, no estimate of e: the theorems bound nothing here
+        delta = built.model is not None and built.model[3] == "delta"
+        peaks = {} if rec is None else bound_inputs(built, rec, obs, delta=delta)
+
+        def gain(name, m):
+            return sum(g * (m if ch == "mu" else peaks.get(ch, 0.0)) for ch, g in gains[name].items())
+
         lam1 = lambda m: lyapunov_bound(M, E, m)  # noqa: E731
-        sigma = None
-        tracking = None
-        if isinstance(c, ModelFollowingSpec):
-            sigma = lambda m: observer_sigma_bound(np.asarray(c.b), built.design.L, obs.C, c.k, lam1(m))  # noqa: E731
-            A_m = built.model[0]
-            Bo = obs.B[:, 0]
-            L_match = np.linalg.pinv(obs.B) @ (obs.A - A_m)  # Assumption 3.3: A - A_m = B L
-            beta = float(np.asarray(c.b) @ Bo)
-            tracking = lambda m: model_following_bound(A_m, Bo, L_match, k=c.k, beta=beta,  # noqa: E731
-                                                       lambda1=lam1(m), lambda3=sigma(m))
-            src = "(3.67)-(3.69), (3.74), (3.78)"
+        J = built.design.L
+        K = stack_gains(obs.L, obs.K_chain)
+        tracking = theorem = None
+        if isinstance(c, (ModelFollowingSpec, DeltaSpec)):
+            # (3.70)/(6.55): sigma^' = -k sigma^ + B^T J C x~ (the law's surface is B^T x^:
+            # (3.52)); (3.78) for the continuous law
+            b = Bo = obs.B[:, 0]
+            model = None
+            if not delta:
+                A_m = built.model[0]
+                L_match = np.linalg.pinv(obs.B) @ (obs.A - A_m)  # Assumption 3.3: A - A_m = B L
+                beta = float(b @ Bo)
+                model = (A_m, Bo, L_match, c.k / beta)
+            gains = error_system_gains(M, E, n, drive=b @ J @ G, k=c.k, model=model,
+                                       period=T if delta else None, K=K, drive_y=b @ J)
+            sigma = lambda m: gain("sigma", m)  # noqa: E731
+            if model is not None:
+                tracking = lambda m: gain("tracking", m)  # noqa: E731
+                src = "(3.58), (3.70), (3.78)"
+
+                def theorem(m):
+                    l3 = observer_sigma_bound(b, J, obs.C, c.k, lam1(m))
+                    return lam1(m), l3, model_following_bound(A_m, Bo, L_match, k=c.k, beta=beta,
+                                                              lambda1=lam1(m), lambda3=l3)
+            else:
+                src = "(6.66), (6.55)"
+
+                def theorem(m):
+                    return lam1(m), observer_sigma_bound(b, J, obs.C, c.k, lam1(m)), None
         elif isinstance(c, SMCEIDSpec):
             S = np.asarray(c.S if c.S is not None else c.observer.C[0], dtype=float)
-            sigma = lambda m: eid_sigma_bound(S, built.design.L, obs.C, c.k_l, c.k_s, c.eps, lam1(m))  # noqa: E731
-            src = "(4.49), (4.61)/(5.58)"
+            gains = error_system_gains(M, E, n, drive=S @ J @ G, K=K, drive_y=S @ J)
+            sigma = lambda m: eid_layer_bound(gain("drive", m), c.k_l, c.k_s, c.eps)  # noqa: E731
+            src = "(4.16), (4.61)/(5.58)"
+
+            def theorem(m):
+                return lam1(m), eid_sigma_bound(S, J, obs.C, c.k_l, c.k_s, c.eps, lam1(m)), None
         else:
-            src = "(6.66)-(6.71)"
-        rate = float(np.max(np.abs(np.linalg.eigvals(M)))) if built.model is None or \
-            built.model[3] == "continuous" else 0.0
-        return Bound(obs.order, lam1, sigma, allowance=T * rate, mu=mu, source=src,
-                     tracking=tracking)
+            return None
+        rate = 0.0 if delta else float(np.max(np.abs(np.linalg.eigvals(M))))
+        return Bound(obs.order, lambda m: gain("e_tilde", m), sigma, allowance=T * rate, mu=mu,
+                     source=src + ": the L1 gains of the error system (the theorem's chain in "
+                     "bound_*_theorem)", tracking=tracking, theorem=theorem, inputs=peaks)
     return None
+
+
+def bound_inputs(built: Built, rec, obs, *, delta: bool = False) -> dict[str, float]:
+    """The peaks over the judged samples (:func:`smc_mj.metrics.judged_mask`) of the inputs
+    a continuous composite observer's error system has besides ``d^j e/dt^j``
+    (:func:`smc_mj.design.error_system_gains`' channels), zero where the theorems' setting
+    holds exactly:
+
+    * ``"residual"``: ``||x' - A x - B (u + e)||``, what the matching conditions leave out
+      (the model ``(A, B)`` with the recorded lumped uncertainty ``e`` explains the rest);
+    * ``"hold_y"``: ``C x(t) - y_k``, the measurement the sampled observer holds over a
+      period: ``||C x_k - y_k||`` (sensor noise, a sensor that is not ``C x``) plus half of
+      ``||C (x_(k+1) - x_k)||``, the ramp's mean (a ramp of slope ``y'`` over ``[0, T)``
+      acts through a filter much slower than ``T`` as its mean ``y' T / 2``; the
+      neglected sawtooth is O(T |eig|), the sampling allowance);
+    * ``"hold_u"``: half of ``|u_(k+1) - u_k|``, the input held against the law run
+      continuously (the same ramp argument).
+
+    ``delta``: a delta-domain observer ``(A, B)`` ((6.55)): ``r = (x_(k+1) - x_k)/T - A x_k
+    - B (u_k + e_k)`` and ``"hold_y"`` the sensor's error alone (nothing is held between
+    samples).
+    """
+    from smc_mj.metrics import judged_mask
+
+    ok = judged_mask(rec.t, rec.ref, rec.e, built.spec.metrics.window, built.spec.metrics.settle)
+    nxt = np.append(ok[1:], False) & ok  # samples whose successor is judged too
+    A, B, C = obs.A, obs.B, obs.C
+    if delta:
+        T = built.spec.control_period
+        r = np.diff(rec.x, axis=0) / T - rec.x[:-1] @ A.T - (rec.u[:-1] + rec.e[:-1]) @ B.T
+    else:
+        r = rec.x_dot - rec.x @ A.T - (rec.u + rec.e) @ B.T
+    sensor = np.linalg.norm(rec.x @ C.T - rec.y, axis=1)
+    ramp_y = np.linalg.norm(np.diff(rec.x, axis=0) @ C.T, axis=1) / 2.0
+    ramp_u = np.abs(np.diff(rec.u[:, 0])) / 2.0
+
+    def peak(v, mask):
+        v = v[mask[: len(v)]]
+        return float(np.max(v)) if v.size and np.isfinite(v).all() else 0.0
+
+    if delta:
+        return {"residual": peak(np.linalg.norm(r, axis=1), nxt), "hold_y": peak(sensor, ok),
+                "hold_u": 0.0}
+    return {"residual": peak(np.linalg.norm(r, axis=1), ok),
+            "hold_y": peak(sensor, ok) + peak(ramp_y, nxt), "hold_u": peak(ramp_u, nxt)}
 
 
 def run_metrics(built: Built, rec, *, bound=...) -> dict:
@@ -1101,7 +1185,7 @@ def run_metrics(built: Built, rec, *, bound=...) -> dict:
         limits = (np.asarray(lo), np.asarray(hi))
     return metrics_mod.compute(rec, window=built.spec.metrics.window, limits=limits,
                                tracking=tracking_error(built, rec),
-                               bound=bound_for(built, rec.x) if bound is ... else bound,
+                               bound=bound_for(built, rec) if bound is ... else bound,
                                x1_reference=built.spec.metrics.x1_reference, y_tilde=y_tilde,
                                settle=built.spec.metrics.settle,
                                discrete_gain=(built.spec.controller.k

@@ -50,46 +50,139 @@ def test_cli_reports_the_bound_and_its_margin(tmp_path, capsys):
 
 
 def test_the_peak_gain_is_the_l1_norm_of_the_impulse_response():
-    """x' = -a x + v: int e^{-a t} dt = 1/a; the model of ch. 3 (double pole at -6):
-    int ||e^{A_m t} B|| dt against a fine Riemann sum."""
+    """x' = -a x + v: int e^{-a t} dt = 1/a (the trapezoid at 0.01 / |eig| is 1 + 8.3e-6);
+    the model of ch. 3 (double pole at -6) and a lightly damped pair (one output, whose
+    impulse response changes sign) against scipy's adaptive quadrature; a discrete pole
+    0.5: sum 0.5^k = 2."""
     import numpy as np
+    import scipy.integrate
     import scipy.linalg
 
     from smc_mj.design import peak_gain
 
-    assert peak_gain([[-4.0]], [1.0]) == pytest.approx(0.25, rel=1e-9)
+    assert peak_gain([[-4.0]], [1.0]) == pytest.approx(0.25, rel=1e-5)
     A_m = np.array([[0.0, 1.0], [-36.0, -12.0]])
-    t = np.linspace(0.0, 8.0, 80001)
-    ref = sum(np.linalg.norm(scipy.linalg.expm(A_m * tk) @ [0.0, 1.0]) for tk in t) * (t[1] - t[0])
-    assert peak_gain(A_m, [0.0, 1.0]) == pytest.approx(ref, rel=1e-3)
+    ref = scipy.integrate.quad(lambda t: np.linalg.norm(scipy.linalg.expm(A_m * t) @ [0.0, 1.0]),
+                               0.0, 8.0, limit=400)[0]
+    assert peak_gain(A_m, [0.0, 1.0]) == pytest.approx(ref, rel=1e-5)
+    A = np.array([[0.0, 1.0], [-100.0, -2.0]])
+    ref = scipy.integrate.quad(lambda t: abs((scipy.linalg.expm(A * t) @ [0.0, 1.0])[0]),
+                               0.0, 40.0, limit=4000)[0]
+    assert peak_gain(A, [0.0, 1.0], [[1.0, 0.0]]) == pytest.approx(ref, rel=1e-5)
+    assert peak_gain([[0.5]], [1.0], discrete=True) == pytest.approx(2.0, rel=1e-12)
     from smc_mj.errors import DesignError
     with pytest.raises(DesignError, match="not Hurwitz"):
         peak_gain([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0])
+    with pytest.raises(DesignError, match="not Schur"):
+        peak_gain([[1.0]], [1.0], discrete=True)
 
 
-def test_the_model_following_bound_of_378_inside_and_outside():
-    """(3.78) on the ch. 3 example's observer-controller: with mu measured away from the
-    reference's switch the run lies inside every bound; the theorem's chain (Lyapunov with
-    Q = I for lambda_1, then |B^T L C| lambda_1 / k for sigma^ (3.74), then the model's
-    peak gain) is loose by construction: the tracking error sits at about 1e-11 of it. The
-    bound is linear in mu: declared 1e-12 of the run's |e'| it is left."""
+def test_the_l1_gain_is_reached_by_the_sign_of_the_reversed_impulse_response():
+    """The composite error system of the ch. 3 example's observer (3.58), output e~: the
+    input v = mu sgn h(t1 - t) drives |e~(t1)| to mu times the gain (so no smaller bound
+    holds for |e'| <= mu), and the theorem's (3.67) with Q = I is 10^4 times above it."""
+    import numpy as np
+    import scipy.linalg
+
+    from smc_mj.design import error_system_gains, lyapunov_bound
+    from smc_mj.estimators.observers import augmented_pair
+
+    spec, _ = load_scenario("ch3_example_observer")
+    b = build(spec)
+    obs = b.controller.observer
+    M = b.design.error_matrix
+    _, _, E = augmented_pair(obs.A, obs.B, obs.C, obs.order)
+    gain = error_system_gains(M, E, 2)["e_tilde"]["mu"]
+    dt, t1 = 1e-5, 0.1
+    Phi = scipy.linalg.expm(M * dt)
+    h, w = [], E[:, 0].copy()
+    for _ in range(int(t1 / dt)):
+        h.append(w[2])
+        w = Phi @ w
+    v = np.sign(h)[::-1]  # v(t) = sgn h(t1 - t)
+    Gam = np.linalg.solve(M, Phi - np.eye(3)) @ E[:, 0]
+    w = np.zeros(3)
+    for vk in v:
+        w = Phi @ w + Gam * vk
+    assert abs(w[2]) == pytest.approx(gain, rel=2e-3)
+    assert 1e4 < lyapunov_bound(M, E, 1.0) / gain < 1e5
+
+
+def test_the_observer_controller_bounds_inside_outside_and_below_the_theorems():
+    """(3.58), (3.70), (3.78) as L1 gains on the ch. 3 example's observer-controller, with
+    mu measured away from the reference's switch and judged 0.05 s after it: e~, sigma^
+    and the model-following error sit at 0.35, 0.12 and 0.14 of their bounds; the
+    theorem's own chain (Lyapunov with Q = I, then |B^T J C| lambda_1 / k, then the
+    model's peak gain) gives bounds 10^3 to 10^10 times larger (kept as
+    bound_*_theorem). The held measurement and input (hold_y, hold_u) enter; the plant's
+    uncertainty is matched (no residual). Declared at 1e-6 of the measured |e'|, mu's
+    part of the bounds shrinks and the run leaves sigma^'s and the tracking bound."""
     from smc_mj.runner import run_analytic
+    from smc_mj.scenario import bound_for
 
     spec, _ = load_scenario("ch3_example_observer")
     b = build(spec)
     rec = run_analytic(b.plant, b.controller, **b.run_kwargs)
     m = run_metrics(b, rec)
-    from smc_mj.scenario import bound_for
-
-    assert 1e-12 < m["margin_tracking"] < 1e-10 and m["within_bound"] is True
-    bound = bound_for(b)
+    assert m["margin_e_tilde"] == pytest.approx(0.353, rel=0.02)
+    assert m["margin_sigma"] == pytest.approx(0.116, rel=0.02)
+    assert m["margin_tracking"] == pytest.approx(0.138, rel=0.02)
+    assert m["within_bound"] is True
+    assert m["mismatch_residual"] < 1e-10 and m["hold_y"] > 0 and m["hold_u"] > 0
+    for key, lo, hi in (("e_tilde", 1e3, 1e5), ("sigma", 1e8, 1e10), ("tracking", 1e9, 1e11)):
+        assert lo < m[f"bound_{key}_theorem"] / m[f"bound_{key}"] < hi, key
+    bound = bound_for(b)  # before a run: mu's part alone, linear in mu
     assert bound.tracking(2.0) == pytest.approx(2 * bound.tracking(1.0), rel=1e-9)
-    tiny = m["mu_measured"] * 1e-12
+    tiny = m["mu_measured"] * 1e-6
     spec, _ = load_scenario("ch3_example_observer", overrides=[f"metrics.mu={tiny!r}"])
     b = build(spec)
     m2 = run_metrics(b, rec)
-    assert m2["bound_tracking"] == pytest.approx(m["bound_tracking"] * 1e-12, rel=1e-6)
-    assert m2["margin_tracking"] > 1.0 and m2["within_bound"] is False
+    # sigma^'s and the tracking bound are mu's almost wholly: both are left; e~'s is
+    # mostly the held measurement's worst case through the chain's large gains (22.6 of
+    # 34.8), which the run's smooth hold never comes near
+    assert m2["bound_sigma"] < 0.1 * m["bound_sigma"] and m2["margin_sigma"] > 1.0
+    assert m2["bound_tracking"] < 0.1 * m["bound_tracking"] and m2["margin_tracking"] > 1.0
+    assert m2["bound_e_tilde"] == pytest.approx(22.6, rel=0.02)
+    assert m2["within_bound"] is False
+
+
+def test_the_mismatched_residual_is_zero_when_matched_and_counted_when_not():
+    """The pendulum's view [angle, rate] with B = [0, b] is matched: x' - A x - B (u + e)
+    vanishes to rounding. The ABS rig's is not (4.33 in the window): it enters the
+    bounds, and without it (mu's channel alone) they shrink."""
+    from smc_mj.scenario import bound_for, bound_inputs
+
+    b = build(load_scenario("ch3_pendulum_ude1_dist", overrides=SHORT)[0])
+    rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+    assert bound_inputs(b, rec, b.controller.observer)["residual"] < 1e-9
+    b = build(load_scenario("ch4_abs_case2_mass_p20")[0])
+    rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+    peaks = bound_inputs(b, rec, b.controller.observer)
+    assert peaks["residual"] == pytest.approx(4.33, rel=0.01)
+    m = run_metrics(b, rec)
+    with_r, alone = bound_for(b, rec), bound_for(b)
+    assert with_r.e_tilde(m["mu"]) > 1.1 * alone.e_tilde(m["mu"])
+    assert m["margin_e_tilde"] < 1.0 and m["within_bound"] is True
+
+
+def test_the_pendulums_model_following_bound_is_left_by_sampling_and_regained_as_t_falls():
+    """The pendulum with the second-order observer (poles -150 .. -300) at T = 0.5 ms: the
+    sampled loop's model-following error exceeds the continuous-time (3.78) 1.9-fold,
+    beyond the allowance T max|eig| = 0.15 (the observer's chain moves e^ within a period
+    while u holds e^_k: an O(T) effect the continuous error system does not have); at
+    T / 2 and T / 4 the run is inside (0.92, 0.67), the limit the theorem describes."""
+    from smc_mj.runner import run_analytic
+
+    margins = []
+    for T in (5e-4, 2.5e-4, 1.25e-4):
+        b = build(load_scenario("ch3_pendulum_ude2_dist_analytic",
+                                overrides=[f"control_period={T!r}"])[0])
+        m = run_metrics(b, run_analytic(b.plant, b.controller, **b.run_kwargs))
+        margins.append(m["margin_tracking"])
+        assert m["margin_e_tilde"] < 0.1 and m["margin_sigma"] < 0.7
+    assert margins[0] == pytest.approx(1.94, rel=0.03)
+    assert margins[1] == pytest.approx(0.917, rel=0.03)
+    assert margins[2] == pytest.approx(0.673, rel=0.03)
 
 
 def test_the_state_feedback_model_following_bound_inside_outside_and_absent():
