@@ -201,3 +201,19 @@ def test_the_state_feedback_model_following_bound_inside_outside_and_absent():
     assert low["within_bound"] is False
     spec, _ = load_scenario("ch2_flexible_joint_tau1ms")
     assert bound_for(build(spec)) is None
+
+
+def test_the_delta_observer_controllers_bounds_inside_and_outside():
+    """(6.66) with (6.55) as sums of the delta-domain error system (I + T F)^k on the
+    ECP 220 at T = 10 ms: e~ and sigma^ sit at 0.93 and 0.79 of their bounds, the delta
+    model's residual (the MuJoCo plant against (A_delta, B_delta) with the recorded e)
+    counted; the theorem's (6.71) with Q = I is 10^5 times above. Declared at a tenth of
+    the measured delta e, the run leaves both."""
+    m = _metrics("ch6_ecp220_T10ms_order1")
+    assert m["margin_e_tilde"] == pytest.approx(0.93, abs=0.03)
+    assert m["margin_sigma"] == pytest.approx(0.79, abs=0.03)
+    assert m["within_bound"] is True and m["mismatch_residual"] > 0 and m["hold_u"] == 0
+    assert 1e4 < m["bound_e_tilde_theorem"] / m["bound_e_tilde"] < 1e7
+    low = _metrics("ch6_ecp220_T10ms_order1", f"metrics.mu={m['mu_measured'] / 10!r}")
+    assert low["margin_e_tilde"] > 1.0 and low["margin_sigma"] > 1.0
+    assert low["within_bound"] is False

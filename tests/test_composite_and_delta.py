@@ -106,6 +106,17 @@ def test_eid_composite_error_against_the_tight_bound_and_the_theorem():
     assert sigma_peak > 0 and bound > sigma_peak
     # and the bound from the tight lambda_1 still holds: the run's sigma is what (4.61) says
     assert eid_sigma_bound(S, d.L, C, 10.0, 2.0, 0.05, peak) >= sigma_peak * 0.99
+    # the harness' bound: (4.61)'s layer law with zeta the L1 gain of S L C x~ (the drive
+    # row); inside, tighter than (4.61) from lambda_1, and left when mu is declared at a
+    # tenth of the run's |d_e'| (it is linear in zeta here, inside the layer)
+    from smc_mj.design import eid_layer_bound, error_system_gains
+    from smc_mj.estimators.observers import stack_gains
+    gains = error_system_gains(M, E, 2, drive=S @ d.L @ augmented_pair(A, B, C, 1)[1],
+                               K=stack_gains(obs.L, obs.K_chain), drive_y=S @ d.L)
+    assert gains["e_tilde"]["mu"] * 0.1 >= abs(np.array(w)[ts >= 3.0, 2]).max() * 0.99
+    l1 = eid_layer_bound(gains["drive"]["mu"] * 0.1, 10.0, 2.0, 0.05)
+    assert sigma_peak <= l1 * 1.01 and l1 < bound
+    assert eid_layer_bound(gains["drive"]["mu"] * 0.01, 10.0, 2.0, 0.05) < 0.2 * sigma_peak
 
 
 # ---------------------------------------------------------------- chapter 6: ECP 220
