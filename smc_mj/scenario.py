@@ -1028,10 +1028,10 @@ def bound_for(built: Built, rec=None):
     of the error systems the theorems bound ((3.58) with (3.70) and (3.78) for the
     model-following observer-controller, (4.16) with (4.61)/(5.58) for SMC + EID/DO,
     (6.66) with (6.55) in the delta domain), with the theorems' own Lyapunov chains kept
-    in ``Bound.theorem``. ``rec``: the run (:class:`smc_mj.runner.Record`), whose largest
-    mismatched residual over the metrics window (continuous observers) enters the
-    composite bounds (``Bound.residual``; zero under the matching conditions), and whose
-    states the state-feedback bound reads; ``None``: before a run (no residual)."""
+    in ``Bound.theorem``. ``rec``: the run (:class:`smc_mj.runner.Record`), whose peaks of
+    the error systems' other inputs (:func:`bound_inputs`: the mismatched residual, the
+    held measurement and input) enter the composite bounds (``Bound.inputs``), and whose
+    states the state-feedback bound reads; ``None``: before a run (``mu``'s part alone)."""
     from smc_mj.design import (eid_layer_bound, eid_sigma_bound, error_system_gains,
                                lyapunov_bound, model_following_bound, observer_sigma_bound,
                                ude_bounds)
@@ -1123,7 +1123,7 @@ def bound_for(built: Built, rec=None):
 
 def bound_inputs(built: Built, rec, obs, *, delta: bool = False) -> dict[str, float]:
     """The peaks over the judged samples (:func:`smc_mj.metrics.judged_mask`) of the inputs
-    a continuous composite observer's error system has besides ``d^j e/dt^j``
+    a composite observer's error system has besides ``d^j e/dt^j``
     (:func:`smc_mj.design.error_system_gains`' channels), zero where the theorems' setting
     holds exactly:
 
