@@ -282,6 +282,7 @@ class VehicleSpec(Strict):
     design_speed: PositiveFloat = 40.0
     design_mu: PositiveFloat = 1.0
     reference_adhesion: Literal["design", "road"] = "design"
+    command: Literal["correction", "steer"] = "correction"
 
     def options(self):
         from smc_mj.plants.vehicle import Manoeuvre, VehicleOptions

@@ -484,9 +484,32 @@ def golden_values(name):
     return {k: v["value"] for k, v in golden.load(name)["metrics"].items()}
 
 
+def test_the_whole_front_wheel_angle_as_the_command_moves_the_output_and_yaw_errors_down():
+    """The ledger's evidence for the ch. 5 output and yaw-rate cells: with ``command =
+    "steer"`` the controller's u is the front-wheel angle ((5.74)'s u = delta), applied as
+    it is and limited by the steering range alone; the driver's angle leaves the lumped
+    uncertainty, so on the DLC at mu = 0.5 the yaw output's observer error falls 4.1x and
+    the yaw-rate error 5.6x from the shipped (correction) reading."""
+    from smc_mj.golden import metrics_of
+    from smc_mj.scenario import build, load_scenario
+
+    b = build(load_scenario("ch5_steering_dlc_case1_mu0p5", overrides=['vehicle.command="steer"'])[0])
+    view = b.plant
+    assert view.options.manoeuvre(3.0) != 0.0
+    assert view.ctrl_of(np.array([0.01]), time=3.0)[0] == 0.01
+    assert view.command_limits().offset is None
+    shipped = golden_values("ch5_steering_dlc_case1_mu0p5")
+    steer = metrics_of("ch5_steering_dlc_case1_mu0p5", ['vehicle.command="steer"'])
+    assert shipped["rms_y_tilde_last"] / steer["rms_y_tilde_last"] == pytest.approx(4.13, rel=0.03)
+    assert shipped["rms_tracking"] / steer["rms_tracking"] == pytest.approx(5.65, rel=0.03)
+
+
 def test_the_reference_adhesion_is_validated():
     from smc_mj.errors import ConfigError
     from smc_mj.plants.vehicle import VehicleOptions
+
+    with pytest.raises(ConfigError, match="command: unknown 'motor'; valid: correction, steer"):
+        VehicleOptions(command="motor")
 
     with pytest.raises(ConfigError, match="reference_adhesion: unknown 'wet'; valid: design, road"):
         VehicleOptions(reference_adhesion="wet")

@@ -93,7 +93,13 @@ class VehicleOptions:
     speed loop gain ``speed_gain`` [1/s]; the design point of the nominal model;
     ``reference_adhesion``, the adhesion of the understeer gradient (5.78) in the reference
     yaw rate (5.77): ``"design"`` (the nominal model's, ``design_mu``) or ``"road"`` (the
-    road's ``mu``: a reference that knows the road; the thesis does not say which)."""
+    road's ``mu``: a reference that knows the road; the thesis does not say which);
+    ``command``, what the controller's ``u`` is: ``"correction"``, the motor's angle added
+    to the driver's (``delta = driver(t) + u``, the active steering of section 5.7's
+    introduction: the driver's angle is a matched disturbance of the control model), or
+    ``"steer"``, the front-wheel angle itself (``delta = u``, (5.74)'s ``u = delta``: the
+    controller and its observer know the whole input, the driver's angle enters only the
+    reference (5.77))."""
 
     mu: float = 1.0
     mass_change: float = 0.0
@@ -104,6 +110,7 @@ class VehicleOptions:
     design_speed: float = 40.0
     design_mu: float = 1.0
     reference_adhesion: str = "design"
+    command: str = "correction"
 
     def __post_init__(self):
         if self.tyre not in ("linear", "magic_formula"):
@@ -111,6 +118,8 @@ class VehicleOptions:
         if self.reference_adhesion not in ("design", "road"):
             raise ConfigError(f"vehicle.reference_adhesion: unknown {self.reference_adhesion!r}; "
                               "valid: design, road")
+        if self.command not in ("correction", "steer"):
+            raise ConfigError(f"vehicle.command: unknown {self.command!r}; valid: correction, steer")
         if not self.mu > 0 or not -0.9 < self.mass_change < 5:
             raise ConfigError("vehicle: mu must be > 0 and mass_change in (-0.9, 5)")
 
@@ -193,10 +202,11 @@ class VehiclePlant(ModelPlant):
 
     # ------------------------------------------------------------------ inputs
     def command_limits(self):
-        """The road-wheel angle range less the driver's angle: ``u = delta - driver(t)``."""
+        """The road-wheel angle range less the driver's angle: ``u = delta - driver(t)`` (the
+        range itself when ``u`` is the front-wheel angle, ``command = "steer"``)."""
         lim = super().command_limits()
-        if lim is None:
-            return None
+        if lim is None or self.options.command == "steer":
+            return lim
         return InputLimits(lim.lo, lim.hi, offset=lambda t: np.array([self.options.manoeuvre(t)]),
                            names=lim.names)
 
@@ -206,9 +216,10 @@ class VehiclePlant(ModelPlant):
         self.steer_rate_max = np.inf
 
     def ctrl_of(self, u, *, time: float) -> np.ndarray:
-        """``delta = driver(time) + u`` [rad] for the steering actuator."""
+        """``delta = driver(time) + u`` [rad] for the steering actuator (``delta = u`` when
+        ``command = "steer"``)."""
         u = np.asarray(u, dtype=float).reshape(-1)
-        return u + self.options.manoeuvre(time)
+        return u if self.options.command == "steer" else u + self.options.manoeuvre(time)
 
     def steady_force(self, alpha, axle: int) -> float:
         C = (self.C_f, self.C_r)[axle]
