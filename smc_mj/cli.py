@@ -145,11 +145,11 @@ def _progress(label: str):
 
 def cmd_list(args) -> int:
     """The shipped scenarios and models."""
-    from smc_mj.plants.models import plant_classes
+    from smc_mj.plants.registry import summaries
     from smc_mj.scenario import list_scenarios
 
     scen = list_scenarios()
-    models = [(n, (c.__doc__ or "").strip().splitlines()[0]) for n, c in plant_classes().items()]
+    models = list(summaries().items())  # read from the sources: no mujoco import
     width = max(len(n) for n, _ in [*scen, *models]) + 2
     plain = lambda text: text.replace("``", "").replace(":class:", "").replace("`", "")  # noqa: E731
     print("scenarios:")

@@ -30,12 +30,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
-import mujoco
 import numpy as np
 
 from smc_mj.errors import ConfigError
+
+if TYPE_CHECKING:  # annotations only: building a signal needs no mujoco
+    import mujoco
 
 # ----------------------------------------------------------------------------- signals
 
@@ -334,6 +336,10 @@ class DisturbanceSet:
         self.values = {label: 0.0 for label in self.labels}
         self._x = None
         self._has_forces = bool(self.joint or self.wrench)
+        import mujoco
+
+        self._mjdata = mujoco.MjData
+        self._kinematics = mujoco.mj_kinematics
 
     def set_state(self, x) -> None:
         """The view state that state-dependent signals read at this control sample."""
@@ -350,7 +356,12 @@ class DisturbanceSet:
 
     def apply_forces(self, data: mujoco.MjData, *, clear: bool = True) -> None:
         """Write ``qfrc_applied``/``xfrc_applied`` for the current physics step (afresh, or
-        added to the plant's own forces with ``clear=False``)."""
+        added to the plant's own forces with ``clear=False``).
+
+        A body wrench follows the body at its current pose: after ``mj_step`` the poses in
+        ``data`` are those of the step's last RK stage, not of the new state, so an
+        ``MjData`` gets ``mj_kinematics`` first (a batch's rows are brought up to date by
+        the batched runner's ``forward``)."""
         t = data.time
         if self.joint:
             if clear:
@@ -360,6 +371,8 @@ class DisturbanceSet:
                 self.values[label] = v
                 data.qfrc_applied[dof] += v
         if self.wrench:
+            if isinstance(data, self._mjdata):
+                self._kinematics(self.plant.model, data)
             if clear:
                 data.xfrc_applied[:] = 0.0
             for bid, sig, f, tq, point, label in self.wrench:

@@ -372,6 +372,7 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
     DIST = [{k: np.empty(n_steps) for k in d.labels} for d in dists]
     per_step = [d.per_step for d in dists]
     any_forces = any(ps is not None for ps in per_step)
+    any_wrench = any(d.wrench for d in dists)  # they need the current poses (forward)
     any_dist = any(d.labels for d in dists)
     for k in range(n_steps):
         t = float(f["time"][0])
@@ -385,6 +386,8 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
         ref = ref_of(t)
         u = np.asarray(controller.update(t, y, ref), dtype=float).reshape(B, -1)
         if any_dist:
+            if any_wrench and sidx is None:
+                bat.forward()  # the poses a body wrench follows (measure() did it otherwise)
             for i, d in enumerate(dists):
                 d.set_state(x[i:i + 1])
                 d.write_control(sims[i], t, u[i])
@@ -416,6 +419,8 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
         if any_forces:
             for j in range(p0.substeps):
                 if j:
+                    if any_wrench:
+                        bat.forward()
                     for i, ps in enumerate(per_step):
                         if ps is not None:
                             ps(sims[i])

@@ -63,6 +63,35 @@ def test_pole_tip_force_is_mismatched_and_leaves_the_actuator_untouched():
     np.testing.assert_allclose(d.qacc - qacc0, np.linalg.solve(M, jacp.T @ f), rtol=1e-9, atol=1e-12)
 
 
+def test_a_body_wrench_follows_the_body_at_its_current_pose_after_a_step():
+    """The wrench written for the next physics step uses the new state's pose: its torque
+    about the pole's centre of mass is r x f with r from a fresh mj_kinematics at the same
+    qpos (1e-12). With the Euler integrator MjData's poses after mj_step are the step's
+    start (stale by the pole's rotation over the step, 4e-4 m at the tip here); MuJoCo
+    4.0's RK4 leaves them current to 1e-11, so this is checked under Euler."""
+    from smc_mj.disturbances import DisturbanceSet
+
+    p = CartPole(control_period=1e-3)
+    p.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    p.reset_view([0.0, 0.3, 0.0, 4.0], "cartpole")  # the pole turning at 4 rad/s
+    f = np.array([2.0, 0.0, 0.0])
+    dist = DisturbanceSet(p, [BodyWrench("pole", build_signal(1.0), force=tuple(f), point=(0, 0, 1.0))],
+                          rng=np.random.default_rng(0))
+    mujoco.mj_forward(p.model, p.data)
+    mujoco.mj_step(p.model, p.data)
+    bid = p.body_id("pole")
+    tip = lambda d: d.xpos[bid] + d.xmat[bid].reshape(3, 3) @ [0, 0, 1.0]  # noqa: E731
+    stale = tip(p.data).copy()
+    dist.apply_forces(p.data)
+    fresh = mujoco.MjData(p.model)
+    fresh.qpos[:], fresh.qvel[:] = p.data.qpos, p.data.qvel
+    mujoco.mj_kinematics(p.model, fresh)
+    r = tip(fresh) - fresh.xipos[bid]
+    np.testing.assert_allclose(p.data.xfrc_applied[bid, 3:], np.cross(r, f), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p.data.xfrc_applied[bid, :3], f, rtol=0, atol=0)
+    assert np.abs(stale - tip(fresh)).max() > 1e-4  # what the fix changes
+
+
 def test_joint_torque_on_the_flexible_arm_reaches_only_that_dof():
     p = FlexibleJoint(control_period=1e-3)
     d = _one_sample(p, [JointForce("alpha", build_signal(0.05))])

@@ -119,6 +119,28 @@ def test_report_puts_thesis_numbers_beside_ours(runs, tmp_path):
         assert f"<td>{ours}</td><td>{theirs}</td>" in rows[scen], (scen, rows[scen])
 
 
+def test_list_answers_without_importing_mujoco_and_names_every_plant():
+    """``smc-mj list`` reads the plants' summaries from their sources (the registry), so
+    it pays for no mujoco import; the registry is every plant class, each under its own
+    MODEL name, and each summary is its docstring's first line."""
+    import subprocess
+    import sys
+
+    code = ("import io, contextlib, sys\n"
+            "from smc_mj.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            "    assert main(['list']) == 0\n"
+            "print(sorted(m for m in ('mujoco', 'control', 'scipy', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    from smc_mj.plants.models import plant_classes
+    from smc_mj.plants.registry import PLANTS, summaries
+
+    classes = plant_classes()
+    assert list(classes) == list(PLANTS) and all(c.MODEL == n for n, c in classes.items())
+    assert summaries() == {n: c.__doc__.strip().splitlines()[0] for n, c in classes.items()}
+
+
 def test_list_and_check_models(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out

@@ -184,11 +184,9 @@ class ECP220(ModelPlant):
 
 
 def plant_classes() -> dict:
-    """Every shipped plant class by model name."""
-    from smc_mj.plants.abs_rig import ABSRigPlant
-    from smc_mj.plants.vehicle import VehiclePlant
-    return {cls.MODEL: cls for cls in (MSD, CartPole, FlexibleJoint, ECP220, ABSRigPlant,
-                                       VehiclePlant)}
+    """Every shipped plant class by model name (:data:`smc_mj.plants.registry.PLANTS`)."""
+    from smc_mj.plants.registry import PLANTS, plant_class
+    return {name: plant_class(name) for name in PLANTS}
 
 
 def make_plant(name: str, *, control_period: float, **kwargs) -> ModelPlant:
