@@ -487,7 +487,9 @@ def cmd_sweep(args) -> int:
         plant_cls = plant_classes().get(spec0.model)
         batchable = fields <= set(BATCHABLE) and plant_cls is not None and plant_cls.BATCHABLE
         workers = args.workers or os.cpu_count() or 1
-        batch = -(-len(points) // workers) if batchable and args.backend == "local" else 0
+        # local: a chunk per worker; dask: all of them, shared out over the cluster's threads
+        batch = (-(-len(points) // workers) if args.backend == "local" else len(points)) \
+            if batchable else 0
     table = sweep.run_sweep(sweep_worker, args.scenario, points, out=out, workers=args.workers,
                             base_overrides=base, batch=batch, batch_worker=sweep_batch_worker,
                             backend=args.backend, scheduler=args.scheduler,
@@ -730,10 +732,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="FIELD=VALUE",
                    help="override a field in every run of the sweep")
     p.add_argument("--batch", type=int, default=None, metavar="N",
-                   help="runs advanced together on mujoco.batch per process (default: when the "
-                        "varied fields are only perturbations, x0, disturbances, seed or "
-                        "measurement, the runs split evenly over the workers; otherwise, and "
-                        "with 0, one run per process)")
+                   help="runs advanced together on mujoco.batch per process (at most N; the "
+                        "runs are split so that every worker, or every Dask thread, gets a "
+                        "chunk; default: when the varied fields are only perturbations, x0, "
+                        "disturbances, seed or measurement, the runs split evenly over the "
+                        "workers; otherwise, and with 0, one run per process)")
     p.add_argument("--out", required=True, help="the sweep directory (an interrupted sweep "
                    "resumes when the same command is run again)")
     p.add_argument("--force", action="store_true",

@@ -345,13 +345,7 @@ def _run_locked(worker, scenario, points, out, workers, backend, scheduler, traj
 
     if backend == "local":
         workers = workers or os.cpu_count() or 1
-        if batch:  # chunks of up to `batch`, but never fewer than the workers can take
-            size = max(1, min(batch, -(-len(jobs) // workers)))
-            chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
-            calls = [((batch_worker, scenario, [o for _, o, _, _ in ch], [t for _, _, t, _ in ch]),
-                      [p for *_, p in ch]) for ch in chunks]
-        else:
-            calls = [((worker, sc, o, t), [p]) for sc, o, t, p in jobs]
+        calls = _calls(jobs, worker, batch_worker, scenario, batch, workers)
         if calls:
             _local_pool(calls, min(workers, len(calls)), record, batched=bool(batch))
     elif backend == "dask":
@@ -360,16 +354,43 @@ def _run_locked(worker, scenario, points, out, workers, backend, scheduler, traj
         from distributed import Client, as_completed as dask_completed
 
         with Client(scheduler) as client:
-            futs = {client.submit(worker, s, o, t, pure=False): p for s, o, t, p in jobs}
+            # the cluster's threads are the workers a batch is shared out to
+            calls = _calls(jobs, worker, batch_worker, scenario, batch,
+                           max(1, sum(client.nthreads().values())))
+            futs = {client.submit(_one_blas_thread, *call, pure=False): pts for call, pts in calls}
             try:
                 for fut in dask_completed(list(futs)):
-                    record(futs[fut], fut.result())
+                    rows = fut.result() if batch else [fut.result()]
+                    for p, row in zip(futs[fut], rows):
+                        record(p, row)
             except KeyboardInterrupt:
                 client.cancel(list(futs))
                 raise
     else:
         raise ConfigError(f"--backend: unknown {backend!r}; valid: local, dask")
     return sd.write_table(order)
+
+
+def _calls(jobs, worker, batch_worker, scenario, batch: int, workers: int) -> list:
+    """``((fn, *args), points)`` per task: one run each, or with ``batch > 0`` chunks of up
+    to ``batch`` runs for ``batch_worker``, never fewer chunks than ``workers`` can take
+    (32 runs with ``batch`` 32 on 2 workers are 2 chunks of 16)."""
+    if not batch:
+        return [((worker, sc, o, t), [p]) for sc, o, t, p in jobs]
+    size = max(1, min(batch, -(-len(jobs) // workers)))
+    chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
+    return [((batch_worker, scenario, [o for _, o, _, _ in ch], [t for _, _, t, _ in ch]),
+             [p for *_, p in ch]) for ch in chunks]
+
+
+def _one_blas_thread(fn, *args):
+    """``fn(*args)`` with one BLAS/OpenMP thread (a Dask worker's threads are the
+    parallelism; its numpy was imported long before, so the environment variables of
+    :func:`_worker_init` would come too late: ``threadpoolctl`` limits the loaded pools)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return fn(*args)
 
 
 def _local_pool(calls, workers: int, record, *, batched: bool) -> None:

@@ -82,6 +82,43 @@ def test_dask_backend_on_a_local_cluster(tmp_path):
     assert np.isfinite(float(a[0]["rms_sigma"]))
 
 
+def test_batches_are_shared_out_so_every_worker_gets_a_chunk():
+    """32 runs with --batch 32 on 2 workers are 2 chunks of 16 (not one chunk on one
+    core); --batch 4 makes 8 chunks of 4; without a batch, a task per run."""
+    jobs = [("s", [f"seed={i}"], None, {"seed": i}) for i in range(32)]
+    calls = sweep._calls(jobs, "one", "many", "s", 32, 2)
+    assert [len(pts) for _, pts in calls] == [16, 16] and calls[0][0][0] == "many"
+    assert [len(pts) for _, pts in sweep._calls(jobs, "one", "many", "s", 4, 2)] == [4] * 8
+    single = sweep._calls(jobs, "one", "many", "s", 0, 2)
+    assert len(single) == 32 and single[0][0] == ("one", "s", ["seed=0"], None)
+
+
+def test_dask_backend_honours_batch_with_one_blas_thread(tmp_path):
+    """--batch on a two-worker Dask cluster: the runs go out as mujoco.batch chunks (each
+    under one BLAS thread) and give the process pool's numbers."""
+    from distributed import LocalCluster
+    from threadpoolctl import threadpool_info
+
+    seen = []
+    assert sweep._one_blas_thread(lambda: seen.extend(p["num_threads"] for p in threadpool_info())) is None
+    assert seen and set(seen) == {1}
+    common = ["--vary", "perturbations.0.scale=1.0,1.5", "--vary", "x0=[0.2,0.0],[0.1,0.0]",
+              "--set", "duration=0.3", "--set", "metrics.window=[0.1,0.3]",
+              "--set", "metrics.checks=[]"]
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        assert main(["sweep", "ch3_pendulum_ude1_dist", "--batch", "4", "--backend", "dask",
+                     "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "d"),
+                     *common]) == 0
+    assert main(["sweep", "ch3_pendulum_ude1_dist", "--batch", "0", "--workers", "1",
+                 "--out", str(tmp_path / "p"), *common]) == 0
+    a = sweep.read_table(tmp_path / "d" / "results.csv")
+    b = sweep.read_table(tmp_path / "p" / "results.csv")
+    assert [r["run_id"] for r in a] == [r["run_id"] for r in b] and len(a) == 4
+    for ra, rb in zip(a, b):
+        assert float(ra["rms_tracking"]) == pytest.approx(float(rb["rms_tracking"]), rel=1e-9)
+
+
 def test_batched_sweep_on_mujoco_batch_matches_the_process_pool(tmp_path):
     common = ["--vary", "perturbations.0.scale=1.0,1.5,2.0", "--vary", "x0=[0.2,0.0],[0.1,0.0]",
               "--set", "duration=0.6", "--set", "metrics.window=[0.2,0.6]",
