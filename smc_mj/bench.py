@@ -12,7 +12,53 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-TARGETS = {"every_10": 0.8, "every_1": 0.5}
+# the closed loop against bare stepping (issue 10's targets): control every 10 physics
+# steps, and every step (two mj_forward per sample, truth and sensors, cap it near 0.67-0.8)
+TARGETS = {"every_10": 0.85, "every_1": 0.6}
+
+
+def section_breakdown(run, sections, *, clock=time.perf_counter) -> dict[str, float]:
+    """Where one call of ``run()`` spends its time: ``sections`` is ``[(owner, attribute,
+    name), ...]``; each attribute (a function of a module, a method of a class) is wrapped
+    for the call with a timer of its *exclusive* time (what nested wrapped calls take is
+    theirs), summed per name. Returns ``{name: seconds}`` with ``"total"`` and ``"rest"``
+    (the loop's own Python: recording, the reference, the bookkeeping). The wrappers add
+    ~0.3 us per call, counted in their sections; the originals are restored after.
+    ``clock``: the timer [s] (a test passes a deterministic one)."""
+    spent: dict[str, float] = {}
+    stack: list[float] = []
+    saved = []
+
+    def timed(fn, name):
+        def wrapper(*args, **kwargs):
+            t0 = clock()
+            stack.append(0.0)
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                dt = clock() - t0
+                inner = stack.pop()
+                spent[name] = spent.get(name, 0.0) + dt - inner
+                if stack:
+                    stack[-1] += dt
+        return wrapper
+
+    for owner, attr, name in sections:
+        if isinstance(owner, type):  # the class that defines it, so restoring is exact
+            owner = next(c for c in owner.__mro__ if attr in c.__dict__)
+        original = getattr(owner, attr)
+        saved.append((owner, attr, owner.__dict__[attr] if isinstance(owner, type) else original))
+        setattr(owner, attr, timed(original, name))
+    try:
+        t0 = clock()
+        run()
+        total = clock() - t0
+    finally:
+        for owner, attr, original in reversed(saved):
+            setattr(owner, attr, original)
+    spent["total"] = total
+    spent["rest"] = total - sum(v for k, v in spent.items() if k != "total")
+    return spent
 
 
 def best_of(fn, repeat: int = 3) -> float:

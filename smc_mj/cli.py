@@ -520,7 +520,48 @@ def cmd_sweep(args) -> int:
 
 BENCH_CASES = (("msd", "ch2_ude2_sin"), ("cartpole", "ch3_pendulum_ude2_dist"),
                ("flexible_joint", "ch2_flexible_joint_tau1ms"), ("ecp220", "ch6_ecp220_T10ms_order2"),
-               ("cartpole (EID)", "mm_cartpole_eid"))
+               ("cartpole (EID)", "mm_cartpole_eid"), ("abs_rig", "ch4_abs_case1_nominal"),
+               ("vehicle", "ch5_steering_slc_case1_mu0p5"))
+BREAKDOWN_CASE = "mm_cartpole_eid"  # the body force written before every physics step
+
+
+def _bench_breakdown(nstep: int) -> dict:
+    """Where :data:`BREAKDOWN_CASE`'s loop (control every 10 physics steps) spends its time,
+    measured (:func:`smc_mj.bench.section_breakdown`), in us per control sample."""
+    import mujoco
+
+    from smc_mj import bench
+    from smc_mj.controllers.smc import SlidingModeController
+    from smc_mj.disturbances import DisturbanceSet
+    from smc_mj.plants.mujoco_plant import MujocoPlant
+    from smc_mj.runner import _MujocoBackend, run_closed_loop
+    from smc_mj.scenario import build, load_scenario
+
+    spec, _ = load_scenario(BREAKDOWN_CASE)
+    dt = build(spec).plant.timestep
+    spec, _ = load_scenario(BREAKDOWN_CASE, overrides=[f"control_period={10 * dt!r}"])
+    built = build(spec)
+    samples = max(nstep // 10, 1)
+    sections = [(mujoco, "mj_step", "physics (C, mj_step)"),
+                (mujoco, "mj_forward", "truth and sensors (C, mj_forward)"),
+                (SlidingModeController, "update", "controller"),
+                (DisturbanceSet, "write_control", "channels"),
+                (DisturbanceSet, "apply_forces", "channels"),
+                (MujocoPlant, "step", "substep loop (Python)"),
+                (MujocoPlant, "check", "divergence check"),
+                (_MujocoBackend, "apply", "ground truth (Python)"),
+                (_MujocoBackend, "measure", "measurement (Python)")]
+    spent = bench.section_breakdown(
+        lambda: run_closed_loop(built.plant, built.controller,
+                                **{**built.run_kwargs, "duration": samples * 10 * dt}), sections)
+    total = spent["total"]
+    rows = [{"section": k, "us_per_sample": 1e6 * v / samples, "share": v / total}
+            for k, v in sorted(spent.items(), key=lambda kv: -kv[1]) if k != "total"]
+    print(f"where the time goes, {BREAKDOWN_CASE} (control every 10 physics steps, "
+          f"{1e6 * total / samples:.0f} us per sample, measured):")
+    print(bench.table(rows, ["section", "us_per_sample", "share"]))
+    return {"scenario": BREAKDOWN_CASE, "control_every": 10, "samples": samples,
+            "us_per_sample": 1e6 * total / samples, "sections": rows}
 
 
 def cmd_bench(args) -> int:
@@ -557,7 +598,7 @@ def cmd_bench(args) -> int:
                          "shortfall": max(bench.TARGETS[key] / ratio, 1.0)})
     print(bench.table(rows, ["model", "control_every", "loop_us_per_step", "bare_us_per_step",
                              "ratio", "target", "shortfall"]))
-    result = {"closed_loop": rows}
+    result = {"closed_loop": rows, "breakdown": _bench_breakdown(int(args.steps))}
     try:
         from smc_mj.plants.models import make_plant, plant_classes
         result["render"] = []
@@ -630,8 +671,8 @@ def cmd_bench(args) -> int:
     missed = [r for r in rows if r["ratio"] < r["target"]]
     for r in missed:
         print(f"target missed: {r['model']} control every {r['control_every']} step(s): ratio "
-              f"{r['ratio']:.3g} < {r['target']} (x{r['shortfall']:.1f} short): per-sample Python work (controller "
-              "update, disturbance writes, recording, the ground-truth mj_forward) dominates")
+              f"{r['ratio']:.3g} < {r['target']} (x{r['shortfall']:.1f} short); see the measured "
+              "breakdown above for where a sample's time goes")
     from smc_mj.atomic import prepare_parent, write_json
 
     out = Path(args.out)

@@ -340,6 +340,10 @@ class DisturbanceSet:
 
         self._mjdata = mujoco.MjData
         self._kinematics = mujoco.mj_kinematics
+        # MuJoCo's RK4 step leaves the poses of the new state in MjData (tested); the
+        # other integrators leave the step's start: those need the kinematics redone
+        self.stale_poses = bool(self.wrench) and \
+            plant.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
 
     def set_state(self, x) -> None:
         """The view state that state-dependent signals read at this control sample."""
@@ -358,10 +362,10 @@ class DisturbanceSet:
         """Write ``qfrc_applied``/``xfrc_applied`` for the current physics step (afresh, or
         added to the plant's own forces with ``clear=False``).
 
-        A body wrench follows the body at its current pose: after ``mj_step`` the poses in
-        ``data`` are those of the step's last RK stage, not of the new state, so an
-        ``MjData`` gets ``mj_kinematics`` first (a batch's rows are brought up to date by
-        the batched runner's ``forward``)."""
+        A body wrench follows the body at its current pose: after ``mj_step`` with an
+        integrator other than RK4 the poses in ``data`` are the step's start, so an
+        ``MjData`` gets ``mj_kinematics`` first (:attr:`stale_poses`; a batch's rows are
+        brought up to date by the batched runner's ``forward``)."""
         t = data.time
         if self.joint:
             if clear:
@@ -371,7 +375,7 @@ class DisturbanceSet:
                 self.values[label] = v
                 data.qfrc_applied[dof] += v
         if self.wrench:
-            if isinstance(data, self._mjdata):
+            if self.stale_poses and isinstance(data, self._mjdata):
                 self._kinematics(self.plant.model, data)
             if clear:
                 data.xfrc_applied[:] = 0.0

@@ -372,7 +372,7 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
     DIST = [{k: np.empty(n_steps) for k in d.labels} for d in dists]
     per_step = [d.per_step for d in dists]
     any_forces = any(ps is not None for ps in per_step)
-    any_wrench = any(d.wrench for d in dists)  # they need the current poses (forward)
+    any_wrench = any(d.stale_poses for d in dists)  # wrenches that need the poses redone
     any_dist = any(d.labels for d in dists)
     for k in range(n_steps):
         t = float(f["time"][0])

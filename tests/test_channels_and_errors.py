@@ -90,6 +90,19 @@ def test_a_body_wrench_follows_the_body_at_its_current_pose_after_a_step():
     np.testing.assert_allclose(p.data.xfrc_applied[bid, 3:], np.cross(r, f), rtol=0, atol=1e-12)
     np.testing.assert_allclose(p.data.xfrc_applied[bid, :3], f, rtol=0, atol=0)
     assert np.abs(stale - tip(fresh)).max() > 1e-4  # what the fix changes
+    # RK4 (the shipped models' integrator) leaves the new state's poses, so nothing is
+    # redone there: the channel relies on this
+    p2 = CartPole(control_period=1e-3)
+    assert p2.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    p2.reset_view([0.0, 0.3, 0.0, 4.0], "cartpole")
+    mujoco.mj_forward(p2.model, p2.data)
+    mujoco.mj_step(p2.model, p2.data)
+    fresh = mujoco.MjData(p2.model)
+    fresh.qpos[:] = p2.data.qpos
+    mujoco.mj_kinematics(p2.model, fresh)
+    np.testing.assert_allclose(tip(p2.data), tip(fresh), rtol=0, atol=1e-10)
+    assert not DisturbanceSet(p2, [BodyWrench("pole", build_signal(1.0))],
+                              rng=np.random.default_rng(0)).stale_poses
 
 
 def test_joint_torque_on_the_flexible_arm_reaches_only_that_dof():

@@ -266,4 +266,38 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     assert all(t["final_error"] <= 1e-3 and t["ratio_to_smc_mj"] > 0 for t in tools.values())
     assert [b["batch"] for b in data["batch"]] == [1, 4, 16]
     assert data["sweep_scaling"]["ratio"] > 0
+    assert {r["model"] for r in rows} >= {"abs_rig", "vehicle", "cartpole (EID)"}
+    br = data["breakdown"]  # measured, every section of the loop accounted for
+    names = {r["section"] for r in br["sections"]}
+    assert {"physics (C, mj_step)", "controller", "channels", "rest"} <= names
+    assert sum(r["share"] for r in br["sections"]) == pytest.approx(1.0, abs=1e-9)
+    assert all(r["us_per_sample"] > 0 for r in br["sections"] if r["section"] != "rest")
     assert "ratio" in capsys.readouterr().out
+
+
+def test_section_breakdown_times_exclusively_and_restores():
+    """Nested timed calls count once, in their own section; the rest is what no section
+    took; the wrapped attributes are the originals afterwards (a fake clock that each
+    piece of work advances: no timing)."""
+    from smc_mj import bench
+
+    now = [0.0]
+
+    def work(seconds):
+        now[0] += seconds
+
+    class Work:
+        def outer(self):
+            work(2.0)
+            self.inner()
+
+        def inner(self):
+            work(3.0)
+
+    w = Work()
+    original = Work.__dict__["outer"]
+    spent = bench.section_breakdown(lambda: (w.outer(), w.inner(), work(1.0)),
+                                    [(Work, "outer", "outer"), (Work, "inner", "inner")],
+                                    clock=lambda: now[0])
+    assert spent == {"outer": 2.0, "inner": 6.0, "total": 9.0, "rest": 1.0}
+    assert Work.__dict__["outer"] is original
