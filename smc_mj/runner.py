@@ -96,9 +96,10 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
     v = plant.view(view)
     dist = DisturbanceSet(plant, list(disturbances), rng=rng)
     backend = _MujocoBackend(plant, v, sensors, dist)
+    backend.reset(np.asarray(x0, dtype=float), view)
     return _loop(backend, v, controller, duration=duration, control_period=plant.control_period,
-                 x0=x0, view=view, reference=reference, corruptions=corruptions, rng=rng,
-                 controller_reset=controller_reset, progress=progress, truth=truth, dist=dist)
+                 reference=reference, corruptions=corruptions, rngs=[rng],
+                 controller_reset=controller_reset, progress=progress, truth=truth)[0]
 
 
 def run_analytic(plant, controller, *, duration: float, x0, sensors=None,
@@ -110,10 +111,44 @@ def run_analytic(plant, controller, *, duration: float, x0, sensors=None,
     disturbances are part of the plant's ODE; ``sensors`` name state components."""
     rng = np.random.default_rng(seed)
     v = plant.view()
-    backend = _AnalyticBackend(plant, v, sensors, None)
+    backend = _AnalyticBackend(plant, v, sensors)
+    backend.reset(np.asarray(x0, dtype=float), None)
     return _loop(backend, v, controller, duration=duration, control_period=plant.control_period,
-                 x0=x0, view=None, reference=reference, corruptions=corruptions, rng=rng,
-                 controller_reset=controller_reset, progress=progress, truth=truth, dist=None)
+                 reference=reference, corruptions=corruptions, rngs=[rng],
+                 controller_reset=controller_reset, progress=progress, truth=truth)[0]
+
+
+def run_batched(plants, controller, *, duration: float, x0s, view: str | None = None,
+                sensors=None, reference=None, disturbances=None, corruptions=(), seeds=None,
+                controller_reset: dict | None = None, truth=None, nthread: int = 0,
+                progress=None) -> list[Record]:
+    """Many runs of one model advanced together on ``mujoco.batch.Batch``.
+
+    Each run has its own compiled model (``plants[i].model``: same structure, other
+    parameters, through ``Batch.set_models``), initial state, disturbances and seed;
+    the controller is one batch-capable object (``batch = len(plants)``) doing one
+    numpy call per control step for all runs. Physics steps on ``nthread`` threads
+    (0: all cores) with no Python in between unless a force channel has to be written
+    before every physics step. Returns one :class:`Record` per run, the same as
+    :func:`run_closed_loop` gives for that run: both are the one loop core
+    (:func:`_loop`) on a backend of ``B`` simulations (a single run is a batch of one).
+    """
+    p0 = plants[0]
+    if not p0.BATCHABLE:
+        raise ConfigError(f"{getattr(p0, 'MODEL', p0.where)}: its own per-step force law runs in "
+                          "Python, so it cannot run on mujoco.batch; use run_closed_loop (in a "
+                          "sweep: --batch 0, the process pool)")
+    v = p0.view(view)
+    B = len(plants)
+    seeds = list(range(B)) if seeds is None else list(seeds)
+    disturbances = disturbances if disturbances is not None else [[] for _ in range(B)]
+    rngs = [np.random.default_rng(s) for s in seeds]
+    dists = [DisturbanceSet(p, list(ch), rng=r) for p, ch, r in zip(plants, disturbances, rngs)]
+    backend = _BatchBackend(plants, v, sensors, dists, nthread=nthread)
+    backend.reset(np.asarray(x0s, dtype=float).reshape(B, len(v.names)), view)
+    return _loop(backend, v, controller, duration=duration, control_period=p0.control_period,
+                 reference=reference, corruptions=corruptions, rngs=rngs,
+                 controller_reset=controller_reset, progress=progress, truth=truth)
 
 
 def _index_of_factory(names_and_sizes, what: str):
@@ -130,11 +165,22 @@ def _index_of_factory(names_and_sizes, what: str):
     return index_of
 
 
+# ------------------------------------------------------------------------ backends
+# The loop core (:func:`_loop`) sees ``B`` simulations through one interface, every array
+# batch-shaped: ``state() (B, n)``, ``measure() (B, p)`` (the sensors before corruption),
+# ``apply(t, x (B, n), u (B, m)) -> x' (B, n)`` (this sample's inputs and disturbances
+# written, the true rate), ``step()`` (one control period; raises PlantDiverged),
+# ``qpos() (B, nq)``, ``finished()``, ``time``, ``index_of`` and ``dists`` (each run's
+# DisturbanceSet, or None).
+
 class _MujocoBackend:
-    """The runner's access to a MuJoCo plant: state, measurement, inputs, truth, stepping."""
+    """One MuJoCo plant (``B = 1``): state, measurement, inputs, truth, stepping."""
+
+    B = 1
 
     def __init__(self, plant, view, sensors, dist):
         self.plant, self.v, self.d, self.dist = plant, view, plant.data, dist
+        self.dists = [dist]
         self.nq = plant.model.nq
         if sensors:
             self.read, sizes = plant.measurement(list(sensors))
@@ -152,29 +198,29 @@ class _MujocoBackend:
         return self.d.time
 
     def state(self):
-        return self.v.state(self.d)
+        return self.v.state(self.d).reshape(1, -1)
 
     def measure(self):
         """The sensors at the current state. After ``mj_step`` MuJoCo's sensordata is one
         physics step old (computed at the step's start), so sensors are recomputed here."""
         if self.read is None:
-            return self.v.state(self.d).copy()
+            return self.v.state(self.d).reshape(1, -1).copy()
         if self.per_step is not None:
             self.per_step(self.d)  # accelerometers see this instant's applied forces
         mujoco.mj_forward(self.plant.model, self.d)
-        return self.read(self.d)
+        return self.read(self.d).reshape(1, -1)
 
     def apply(self, t, x, u):
         """Write this sample's input and disturbances; return the true x' (``mj_forward``)."""
-        self.dist.set_state(x.reshape(1, -1))
-        self.dist.write_control(self.d, t, u)
+        self.dist.set_state(x)
+        self.dist.write_control(self.d, t, u[0])
         if self.per_step is not None:
             self.per_step(self.d)
         mujoco.mj_forward(self.plant.model, self.d)
-        return self.v.rate(self.d)
+        return self.v.rate(self.d).reshape(1, -1)
 
     def qpos(self):
-        return self.d.qpos
+        return self.d.qpos.reshape(1, -1)
 
     def step(self):
         self.plant.step(self.per_step, written=True)  # apply() wrote this instant's forces
@@ -184,11 +230,14 @@ class _MujocoBackend:
 
 
 class _AnalyticBackend:
-    """The same access to an :class:`~smc_mj.plants.analytic.AnalyticPlant` (RK4, ZOH input)."""
+    """The same access to an :class:`~smc_mj.plants.analytic.AnalyticPlant` (RK4, ZOH
+    input; ``B = 1``)."""
 
+    B = 1
     nq = 0
+    dists = [None]
 
-    def __init__(self, plant, view, sensors, dist):
+    def __init__(self, plant, view, sensors):
         self.plant, self.v = plant, view
         names = list(sensors) if sensors else list(view.names)
         unknown = [s for s in names if s not in view.names]
@@ -206,78 +255,23 @@ class _AnalyticBackend:
         return self.plant.time
 
     def state(self):
-        return self.plant.x.copy()
+        return self.plant.x.reshape(1, -1).copy()
 
     def measure(self):
-        return self.plant.x[self.sidx].copy()
+        return self.plant.x[self.sidx].reshape(1, -1).copy()
 
     def apply(self, t, x, u):
-        self._u = u
-        return self.plant.rate(u)
+        self._u = u[0]
+        return np.asarray(self.plant.rate(self._u)).reshape(1, -1)
 
     def qpos(self):
-        return np.empty(0)
+        return np.empty((1, 0))
 
     def step(self):
         self.plant.step(self._u)
 
     def finished(self):
         return False
-
-
-def _loop(backend, v, controller, *, duration, control_period, x0, view, reference, corruptions,
-          rng, controller_reset, progress, truth, dist) -> Record:
-    corrupt = Corruptor(backend.index_of, list(corruptions), rng=rng)
-    n_steps = int(round(duration / control_period))
-    n, m = len(v.names), v.B.shape[1]
-    Bpinv = np.linalg.pinv(v.B)
-    backend.reset(x0, view)
-    y0 = corrupt(backend.measure())
-    ref_of = reference if reference is not None else (lambda t: None)
-    controller.reset(0.0, y0.reshape(1, -1), ref_of(0.0), **(controller_reset or {}))
-    p = y0.size
-    ref0 = ref_of(0.0)
-    q = 0 if ref0 is None else np.asarray(ref0).size
-    labels = dist.labels if dist is not None else []
-    rec = Record(t=np.empty(n_steps), x=np.empty((n_steps, n)), x_dot=np.empty((n_steps, n)),
-                 x_hat=np.full((n_steps, n), np.nan), y=np.empty((n_steps, p)),
-                 u=np.empty((n_steps, m)), sigma=np.full(n_steps, np.nan),
-                 e=np.empty((n_steps, m)), e_hat=np.full(n_steps, np.nan),
-                 ref=np.empty((n_steps, q)), qpos=np.empty((n_steps, backend.nq)),
-                 disturbances={k: np.empty(n_steps) for k in labels},
-                 u_demand=np.empty((n_steps, m)))
-    for k in range(n_steps):
-        t = backend.time
-        x = backend.state()
-        y = y0 if k == 0 else corrupt(backend.measure())  # the reset's measurement is sample 0
-        ref = ref_of(t)
-        u = np.asarray(controller.update(t, y.reshape(1, -1), ref), dtype=float).reshape(-1)
-        xd = backend.apply(t, x, u)  # ground truth x' with this sample's inputs
-        rec.t[k], rec.x[k], rec.x_dot[k], rec.y[k], rec.u[k] = t, x, xd, y, u
-        rec.u_demand[k] = u
-        rec.qpos[k] = backend.qpos()
-        rec.e[k] = Bpinv @ (xd - v.A @ x - v.B @ u) if truth is None else truth(x, xd, u)
-        if q:
-            rec.ref[k] = np.asarray(ref).reshape(-1)
-        tel = getattr(controller, "telemetry", None)
-        if tel is not None:
-            rec.sigma[k], rec.e_hat[k] = tel.sigma[0], tel.e_hat[0]
-            if hasattr(tel, "u_demand"):
-                rec.u_demand[k] = np.asarray(tel.u_demand).reshape(-1)
-            if tel.x_hat.shape[-1] == n:
-                rec.x_hat[k] = tel.x_hat[0]
-        for label in labels:
-            rec.disturbances[label][k] = dist.values[label]
-        try:
-            backend.step()
-        except PlantDiverged as err:
-            err.record = rec.truncated(k + 1)  # the samples up to the divergence
-            raise
-        if progress is not None and (k % max(n_steps // 100, 1) == 0 or k == n_steps - 1):
-            progress(k + 1, n_steps)
-        if backend.finished():
-            return rec.truncated(k + 1)
-    return rec
 
 
 class _SimData:
@@ -296,117 +290,167 @@ BATCH_FIELDS = ("time", "qpos", "qvel", "qacc", "ctrl", "qfrc_applied", "xfrc_ap
                 "xmat", "xipos", "sensordata")
 
 
-def run_batched(plants, controller, *, duration: float, x0s, view: str | None = None,
-                sensors=None, reference=None, disturbances=None, corruptions=(), seeds=None,
-                controller_reset: dict | None = None, truth=None, nthread: int = 0,
-                progress=None) -> list[Record]:
-    """Many runs of one model advanced together on ``mujoco.batch.Batch``.
+class _BatchBackend:
+    """``B`` runs of one model on ``mujoco.batch.Batch`` (see :func:`run_batched`)."""
 
-    Each run has its own compiled model (``plants[i].model``: same structure, other
-    parameters, through ``Batch.set_models``), initial state, disturbances and seed;
-    the controller is one batch-capable object (``batch = len(plants)``) doing one
-    numpy call per control step for all runs. Physics steps on ``nthread`` threads
-    (0: all cores) with no Python in between unless a force channel has to be written
-    before every physics step. Returns one :class:`Record` per run, the same as
-    :func:`run_closed_loop` gives for that run.
-    """
-    from mujoco import batch as mjbatch
+    def __init__(self, plants, view, sensors, dists, *, nthread: int = 0):
+        from mujoco import batch as mjbatch
 
-    B = len(plants)
-    p0 = plants[0]
-    if not p0.BATCHABLE:
-        raise ConfigError(f"{getattr(p0, 'MODEL', p0.where)}: its own per-step force law runs in "
-                          "Python, so it cannot run on mujoco.batch; use run_closed_loop (in a "
-                          "sweep: --batch 0, the process pool)")
-    v = p0.view(view)
+        self.B, self.p0, self.v, self.dists = len(plants), plants[0], view, dists
+        self.nq = self.p0.model.nq
+        self.bat = mjbatch.Batch(self.p0.model, nsim=self.B, nthread=nthread)
+        if any(p.model is not self.p0.model for p in plants):
+            self.bat.set_models([p.model for p in plants])
+        self.f = {name: self.bat.bind(name) for name in BATCH_FIELDS}
+        self.sims = [_SimData(self.f, i) for i in range(self.B)]
+        self.sidx = self.p0.sensor_index(sensors) if sensors else None
+        if sensors:
+            sizes = [(s, self.p0.sensor_slice(s).stop - self.p0.sensor_slice(s).start) for s in sensors]
+            self.index_of = _index_of_factory(sizes, "measured")
+        else:
+            self.index_of = _index_of_factory([(nm, 1) for nm in view.names], "a state")
+        self.per_step = [d.per_step for d in dists]
+        self.any_forces = any(ps is not None for ps in self.per_step)
+        self.any_dist = any(d.labels for d in dists)
+        self.any_wrench = any(d.stale_poses for d in dists)  # wrenches that need the poses redone
+        self._t = 0.0
+
+    def reset(self, x0s, view_name):
+        f, v = self.f, self.v
+        self.bat.reset()
+        for i in range(self.B):
+            f["qpos"][i], f["qvel"][i] = v.lift(x0s[i])
+        self.bat.forward()
+        bad0 = ~np.isclose(self.state(), x0s, rtol=1e-6, atol=1e-9).all(axis=1)
+        if bad0.any():  # MuJoCo reset a simulation whose initial state it warned about
+            raise PlantDiverged(f"batch simulation {int(np.argmax(bad0))} diverged at t = 0 s (MuJoCo "
+                                "reset it after a bad-state warning)", time=0.0, joint=None)
+        self._fresh = True  # sensors are current until the first step
+
+    @property
+    def time(self):
+        return float(self.f["time"][0])
+
+    def state(self):
+        return self.f["qpos"] @ self.v.Sq.T + self.f["qvel"] @ self.v.Sv.T
+
+    def measure(self):
+        if self.sidx is None:
+            return self.state()
+        if not self._fresh:
+            self.bat.forward()  # sensordata after a step is one physics step old
+        return self.f["sensordata"][:, self.sidx].copy()
+
+    def apply(self, t, x, u):
+        f = self.f
+        if self.any_dist:
+            if self.any_wrench and self.sidx is None:
+                self.bat.forward()  # the poses a body wrench follows (measure() did it otherwise)
+            for i, d in enumerate(self.dists):
+                d.set_state(x[i:i + 1])
+                d.write_control(self.sims[i], t, u[i])
+                if self.per_step[i] is not None:
+                    self.per_step[i](self.sims[i])
+        else:
+            f["ctrl"][:] = 0.0
+            f["ctrl"][:, self.p0.act_ids] = u
+        self.bat.forward()  # ground truth x' with this sample's inputs, every run at once
+        self._t = t
+        return f["qvel"] @ self.v.Sq.T + f["qacc"] @ self.v.Sv.T
+
+    def qpos(self):
+        return self.f["qpos"]
+
+    def step(self):
+        p0, f = self.p0, self.f
+        if self.any_forces:
+            for j in range(p0.substeps):
+                if j:
+                    if self.any_wrench:
+                        self.bat.forward()
+                    for i, ps in enumerate(self.per_step):
+                        if ps is not None:
+                            ps(self.sims[i])
+                self.bat.step()
+        else:
+            self.bat.step(nstep=p0.substeps)
+        self._fresh = False
+        # MuJoCo answers a bad qpos/qvel/qacc with a warning and a silent reset of that
+        # simulation (its clock restarts): a clock that is not at the period's end is one
+        t_end = self._t + p0.control_period
+        reset = np.abs(np.asarray(f["time"]).reshape(self.B) - t_end) > 0.5 * p0.timestep
+        finite = np.isfinite(f["qpos"]).all(axis=1)
+        if reset.any() or not finite.all():
+            bad = int(np.argmax(reset | ~finite))
+            raise PlantDiverged(f"batch simulation {bad} diverged at t = {t_end:.6g} s"
+                                f" ({'MuJoCo reset it after a bad-state warning' if reset[bad] else 'non-finite qpos'})",
+                                time=t_end, joint=None)
+
+    def finished(self):
+        return False
+
+
+# ------------------------------------------------------------------------ the loop core
+
+def _loop(backend, v, controller, *, duration, control_period, reference, corruptions, rngs,
+          controller_reset, progress, truth) -> list[Record]:
+    """The closed loop's sample sequence for the ``backend.B`` runs together (every step
+    on whole-batch arrays; a single run is a batch of one): measure -> corrupt ->
+    controller -> inputs and disturbances -> ground truth -> record -> physics. Returns
+    one :class:`Record` per run; a run that ends early (:meth:`finished`) ends them all
+    (only single runs do). A :class:`PlantDiverged` of a single run carries the samples
+    up to it (``err.record``)."""
+    B = backend.B
+    corrupt = [Corruptor(backend.index_of, list(corruptions), rng=r) for r in rngs]
+
+    def measured():
+        raw = backend.measure()
+        return np.stack([corrupt[i](raw[i]) for i in range(B)])
+
+    n_steps = int(round(duration / control_period))
     n, m = len(v.names), v.B.shape[1]
-    seeds = list(range(B)) if seeds is None else list(seeds)
-    disturbances = disturbances if disturbances is not None else [[] for _ in range(B)]
-    rngs = [np.random.default_rng(s) for s in seeds]
-    dists = [DisturbanceSet(p, list(ch), rng=r) for p, ch, r in zip(plants, disturbances, rngs)]
-    bat = mjbatch.Batch(p0.model, nsim=B, nthread=nthread)
-    if any(p.model is not p0.model for p in plants):
-        bat.set_models([p.model for p in plants])
-    f = {name: bat.bind(name) for name in BATCH_FIELDS}
-    sims = [_SimData(f, i) for i in range(B)]
-    x0s = np.asarray(x0s, dtype=float).reshape(B, n)
-    bat.reset()
-    for i in range(B):
-        f["qpos"][i], f["qvel"][i] = v.lift(x0s[i])
-    bat.forward()
-    sidx = p0.sensor_index(sensors) if sensors else None
-    bad0 = ~np.isclose(f["qpos"] @ v.Sq.T + f["qvel"] @ v.Sv.T, x0s, rtol=1e-6, atol=1e-9).all(axis=1)
-    if bad0.any():  # MuJoCo reset a simulation whose initial state it warned about
-        raise PlantDiverged(f"batch simulation {int(np.argmax(bad0))} diverged at t = 0 s (MuJoCo reset "
-                            "it after a bad-state warning)", time=0.0, joint=None)
-    if sensors:
-        sizes = [(s, p0.sensor_slice(s).stop - p0.sensor_slice(s).start) for s in sensors]
-        index_of = _index_of_factory(sizes, "measured")
-    else:
-        index_of = _index_of_factory([(nm, 1) for nm in v.names], "a state")
-    corrupt = [Corruptor(index_of, list(corruptions), rng=r) for r in rngs]
-
-    def states():
-        return f["qpos"] @ v.Sq.T + f["qvel"] @ v.Sv.T
-
-    def measure(i_list=range(B)):
-        base = f["sensordata"][:, sidx] if sidx is not None else states()
-        return np.stack([corrupt[i](base[i]) for i in i_list])
-
-    n_steps = int(round(duration / p0.control_period))
+    Bpinv = np.linalg.pinv(v.B)
+    y0 = measured()
     ref_of = reference if reference is not None else (lambda t: None)
-    y0 = measure()
     controller.reset(0.0, y0, ref_of(0.0), **(controller_reset or {}))
     ref0 = ref_of(0.0)
     q = 0 if ref0 is None else np.asarray(ref0).size
-    Bpinv = np.linalg.pinv(v.B)
-    # the whole batch is recorded in (n_steps, B, ...) arrays, one vectorised write per
-    # sample; they are split into one Record per run at the end
+    dists = backend.dists
+    # the batch is recorded in (n_steps, B, ...) arrays, one vectorised write per sample;
+    # they are split into one Record per run at the end
     T_ = np.empty(n_steps)
     X, XD = np.empty((n_steps, B, n)), np.empty((n_steps, B, n))
     XH = np.full((n_steps, B, n), np.nan)
     Y, U, E = np.empty((n_steps, B, y0.shape[1])), np.empty((n_steps, B, m)), np.empty((n_steps, B, m))
     UD = np.empty((n_steps, B, m))
     SIG, EH = np.full((n_steps, B), np.nan), np.full((n_steps, B), np.nan)
-    REF, QP = np.empty((n_steps, q)), np.empty((n_steps, B, p0.model.nq))
-    DIST = [{k: np.empty(n_steps) for k in d.labels} for d in dists]
-    per_step = [d.per_step for d in dists]
-    any_forces = any(ps is not None for ps in per_step)
-    any_wrench = any(d.stale_poses for d in dists)  # wrenches that need the poses redone
-    any_dist = any(d.labels for d in dists)
+    REF, QP = np.empty((n_steps, q)), np.empty((n_steps, B, backend.nq))
+    DIST = [{k: np.empty(n_steps) for k in (d.labels if d is not None else [])} for d in dists]
+
+    def records(upto: int) -> list[Record]:
+        return [Record(t=T_[:upto].copy(), x=X[:upto, i].copy(), x_dot=XD[:upto, i].copy(),
+                       x_hat=XH[:upto, i].copy(), y=Y[:upto, i].copy(), u=U[:upto, i].copy(),
+                       sigma=SIG[:upto, i].copy(), e=E[:upto, i].copy(), e_hat=EH[:upto, i].copy(),
+                       ref=REF[:upto].copy(), qpos=QP[:upto, i].copy(),
+                       disturbances={k: a[:upto].copy() for k, a in DIST[i].items()},
+                       u_demand=UD[:upto, i].copy()) for i in range(B)]
+
     for k in range(n_steps):
-        t = float(f["time"][0])
-        x = states()
-        if k == 0:
-            y = y0
-        else:
-            if sidx is not None:
-                bat.forward()  # sensordata after a step is one physics step old
-            y = measure()
+        t = backend.time
+        x = backend.state()
+        y = y0 if k == 0 else measured()  # the reset's measurement is sample 0
         ref = ref_of(t)
         u = np.asarray(controller.update(t, y, ref), dtype=float).reshape(B, -1)
-        if any_dist:
-            if any_wrench and sidx is None:
-                bat.forward()  # the poses a body wrench follows (measure() did it otherwise)
-            for i, d in enumerate(dists):
-                d.set_state(x[i:i + 1])
-                d.write_control(sims[i], t, u[i])
-                if per_step[i] is not None:
-                    per_step[i](sims[i])
-        else:
-            f["ctrl"][:] = 0.0
-            f["ctrl"][:, p0.act_ids] = u
-        bat.forward()  # ground truth x' with this sample's inputs, every run at once
-        xd = f["qvel"] @ v.Sq.T + f["qacc"] @ v.Sv.T
-        T_[k], X[k], XD[k], Y[k], U[k], QP[k] = t, x, xd, y, u, f["qpos"]
+        xd = backend.apply(t, x, u)  # ground truth x' with this sample's inputs
+        T_[k], X[k], XD[k], Y[k], U[k], QP[k] = t, x, xd, y, u, backend.qpos()
         if truth is None:
             E[k] = (xd - x @ v.A.T - u @ v.B.T) @ Bpinv.T
         else:
             E[k] = [truth(x[i], xd[i], u[i]) for i in range(B)]
         if q:
             REF[k] = np.asarray(ref).reshape(-1)
-        tel = getattr(controller, "telemetry", None)
         UD[k] = u
+        tel = getattr(controller, "telemetry", None)
         if tel is not None:
             SIG[k], EH[k] = tel.sigma, tel.e_hat
             if hasattr(tel, "u_demand"):
@@ -414,31 +458,16 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
             if tel.x_hat.shape[-1] == n:
                 XH[k] = tel.x_hat
         for i, d in enumerate(dists):
-            for label in d.labels:
+            for label in DIST[i]:
                 DIST[i][label][k] = d.values[label]
-        if any_forces:
-            for j in range(p0.substeps):
-                if j:
-                    if any_wrench:
-                        bat.forward()
-                    for i, ps in enumerate(per_step):
-                        if ps is not None:
-                            ps(sims[i])
-                bat.step()
-        else:
-            bat.step(nstep=p0.substeps)
-        # MuJoCo answers a bad qpos/qvel/qacc with a warning and a silent reset of that
-        # simulation (its clock restarts): a clock that is not at the period's end is one
-        reset = np.abs(np.asarray(f["time"]).reshape(B) - (t + p0.control_period)) > 0.5 * p0.timestep
-        finite = np.isfinite(f["qpos"]).all(axis=1)
-        if reset.any() or not finite.all():
-            bad = int(np.argmax(reset | ~finite))
-            raise PlantDiverged(f"batch simulation {bad} diverged at t = {t + p0.control_period:.6g} s"
-                                f" ({'MuJoCo reset it after a bad-state warning' if reset[bad] else 'non-finite qpos'})",
-                                time=t + p0.control_period, joint=None)
+        try:
+            backend.step()
+        except PlantDiverged as err:
+            if B == 1:
+                err.record = records(k + 1)[0]  # the samples up to the divergence
+            raise
         if progress is not None and (k % max(n_steps // 100, 1) == 0 or k == n_steps - 1):
             progress(k + 1, n_steps)
-    return [Record(t=T_.copy(), x=X[:, i].copy(), x_dot=XD[:, i].copy(), x_hat=XH[:, i].copy(),
-                   y=Y[:, i].copy(), u=U[:, i].copy(), sigma=SIG[:, i].copy(), e=E[:, i].copy(),
-                   e_hat=EH[:, i].copy(), ref=REF.copy(), qpos=QP[:, i].copy(),
-                   disturbances=DIST[i], u_demand=UD[:, i].copy()) for i in range(B)]
+        if backend.finished():
+            return records(k + 1)
+    return records(n_steps)
