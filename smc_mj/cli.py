@@ -527,10 +527,38 @@ BREAKDOWN_CASE = "mm_cartpole_eid"  # the body force written before every physic
 
 def _bench_breakdown(nstep: int) -> dict:
     """Where :data:`BREAKDOWN_CASE`'s loop (control every 10 physics steps) spends its time,
-    measured (:func:`smc_mj.bench.section_breakdown`), in us per control sample."""
+    measured (:func:`smc_mj.bench.section_breakdown`), in us per control sample, on the
+    reference path and on the compiled substeps (:mod:`smc_mj.compiled`)."""
+    import os
+
+    from smc_mj import compiled
+
+    out = {}
+    saved = os.environ.get(compiled.ENV)
+    try:
+        for mode, label in (("0", "reference"), ("1", "compiled")):
+            if mode == "1" and not compiled.available():
+                print("smc-mj: compiled substeps unavailable here (numba did not load)", file=sys.stderr)
+                continue
+            os.environ[compiled.ENV] = mode
+            out[label] = _bench_sections(nstep, label)
+    finally:
+        if saved is None:
+            os.environ.pop(compiled.ENV, None)
+        else:
+            os.environ[compiled.ENV] = saved
+    if "compiled" in out:
+        ref, fast = out["reference"]["us_per_sample"], out["compiled"]["us_per_sample"]
+        out["speedup"] = ref / fast
+        print(f"compiled substeps: {ref:.0f} -> {fast:.0f} us per sample ({ref / fast:.2f}x)")
+    return out
+
+
+def _bench_sections(nstep: int, label: str) -> dict:
     import mujoco
 
     from smc_mj import bench
+    from smc_mj.compiled import CompiledSubsteps
     from smc_mj.controllers.smc import SlidingModeController
     from smc_mj.disturbances import DisturbanceSet
     from smc_mj.plants.mujoco_plant import MujocoPlant
@@ -550,17 +578,19 @@ def _bench_breakdown(nstep: int) -> dict:
                 (MujocoPlant, "step", "substep loop (Python)"),
                 (MujocoPlant, "check", "divergence check"),
                 (_MujocoBackend, "apply", "ground truth (Python)"),
-                (_MujocoBackend, "measure", "measurement (Python)")]
+                (_MujocoBackend, "measure", "measurement (Python)"),
+                (CompiledSubsteps, "step", "compiled substeps (kernel and C)")]
+    run_closed_loop(built.plant, built.controller, **{**built.run_kwargs, "duration": 10 * dt})
     spent = bench.section_breakdown(
         lambda: run_closed_loop(built.plant, built.controller,
                                 **{**built.run_kwargs, "duration": samples * 10 * dt}), sections)
     total = spent["total"]
     rows = [{"section": k, "us_per_sample": 1e6 * v / samples, "share": v / total}
             for k, v in sorted(spent.items(), key=lambda kv: -kv[1]) if k != "total"]
-    print(f"where the time goes, {BREAKDOWN_CASE} (control every 10 physics steps, "
-          f"{1e6 * total / samples:.0f} us per sample, measured):")
+    print(f"where the time goes, {BREAKDOWN_CASE} (control every 10 physics steps, {label} "
+          f"path, {1e6 * total / samples:.0f} us per sample, measured):")
     print(bench.table(rows, ["section", "us_per_sample", "share"]))
-    return {"scenario": BREAKDOWN_CASE, "control_every": 10, "samples": samples,
+    return {"scenario": BREAKDOWN_CASE, "control_every": 10, "samples": samples, "path": label,
             "us_per_sample": 1e6 * total / samples, "sections": rows}
 
 

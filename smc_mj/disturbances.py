@@ -384,9 +384,28 @@ class DisturbanceSet:
                 self.values[label] = v
                 force = v * f
                 p_world = data.xpos[bid] + data.xmat[bid].reshape(3, 3) @ point
-                r = p_world - data.xipos[bid]
+                rx, ry, rz = p_world - data.xipos[bid]
+                fx, fy, fz = force
                 data.xfrc_applied[bid, :3] += force
-                data.xfrc_applied[bid, 3:] += v * tq + np.cross(r, force)
+                # r x force written out: np.cross costs ~30 us a call (numpy 2), this ~1 us
+                data.xfrc_applied[bid, 3:] += v * tq + np.array(
+                    [ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx])
+
+    def substep_values(self, t0: float, h: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The joint and wrench channels' values ``(n, J)``, ``(n, K)`` at the physics steps
+        ``t0 + j h`` of one control period (the state they read held at the sample's), for
+        the compiled substeps (:mod:`smc_mj.compiled`); what :meth:`apply_forces` evaluates
+        one step at a time."""
+        t = t0 + h * np.arange(n)
+
+        def column(sig):
+            return np.broadcast_to(np.asarray(sig(t, self._x), dtype=float).reshape(-1), (n,))
+
+        j = np.stack([column(sig) for _, sig, _ in self.joint], axis=1) if self.joint \
+            else np.zeros((n, 0))
+        w = np.stack([column(sig) for _, sig, *_ in self.wrench], axis=1) if self.wrench \
+            else np.zeros((n, 0))
+        return np.ascontiguousarray(j), np.ascontiguousarray(w)
 
     @property
     def per_step(self):

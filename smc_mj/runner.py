@@ -92,10 +92,13 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
       truth: ``(x, x_dot, u) -> e`` for a nominal model that is not the view's linear
         ``(A, B)`` (e.g. the nonlinear ``f, g`` of chapter 3); default ``B^+ (x' - A x - B u)``.
     """
+    from smc_mj import compiled
+
     rng = np.random.default_rng(seed)
     v = plant.view(view)
     dist = DisturbanceSet(plant, list(disturbances), rng=rng)
-    backend = _MujocoBackend(plant, v, sensors, dist)
+    fast = compiled.use_for(plant, dist, int(round(duration / plant.control_period)))
+    backend = _MujocoBackend(plant, v, sensors, dist, compiled=fast)
     backend.reset(np.asarray(x0, dtype=float), view)
     return _loop(backend, v, controller, duration=duration, control_period=plant.control_period,
                  reference=reference, corruptions=corruptions, rngs=[rng],
@@ -178,9 +181,14 @@ class _MujocoBackend:
 
     B = 1
 
-    def __init__(self, plant, view, sensors, dist):
+    def __init__(self, plant, view, sensors, dist, *, compiled: bool = False):
         self.plant, self.v, self.d, self.dist = plant, view, plant.data, dist
         self.dists = [dist]
+        if compiled:  # the substeps in C (smc_mj.compiled); the reference path otherwise
+            from smc_mj.compiled import CompiledSubsteps
+            self._compiled = CompiledSubsteps(plant, dist)
+        else:
+            self._compiled = None
         self.nq = plant.model.nq
         if sensors:
             self.read, sizes = plant.measurement(list(sensors))
@@ -223,7 +231,10 @@ class _MujocoBackend:
         return self.d.qpos.reshape(1, -1)
 
     def step(self):
-        self.plant.step(self.per_step, written=True)  # apply() wrote this instant's forces
+        if self._compiled is not None:
+            self._compiled.step(self.d.time)
+        else:
+            self.plant.step(self.per_step, written=True)  # apply() wrote this instant's forces
 
     def finished(self):
         return self.plant.finished()

@@ -267,11 +267,14 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     assert [b["batch"] for b in data["batch"]] == [1, 4, 16]
     assert data["sweep_scaling"]["ratio"] > 0
     assert {r["model"] for r in rows} >= {"abs_rig", "vehicle", "cartpole (EID)"}
-    br = data["breakdown"]  # measured, every section of the loop accounted for
+    br = data["breakdown"]["reference"]  # measured, every section of the loop accounted for
     names = {r["section"] for r in br["sections"]}
     assert {"physics (C, mj_step)", "controller", "channels", "rest"} <= names
     assert sum(r["share"] for r in br["sections"]) == pytest.approx(1.0, abs=1e-9)
     assert all(r["us_per_sample"] > 0 for r in br["sections"] if r["section"] != "rest")
+    fast = {r["section"] for r in data["breakdown"]["compiled"]["sections"]}
+    assert "compiled substeps (kernel and C)" in fast and "channels" in fast  # truth's write
+    assert data["breakdown"]["speedup"] > 0
     assert "ratio" in capsys.readouterr().out
 
 
