@@ -357,9 +357,6 @@ def model_following_bound(A_m, B, L, *, k: float, beta: float, lambda1: float,
     return peak_gain(A_m, B) * drive
 
 
-CHANNELS = ("mu", "residual", "hold_y", "hold_u")
-
-
 def error_system_gains(M, E, n: int, *, drive=None, k: float | None = None, model=None,
                        period: float | None = None, K=None,
                        drive_y=None) -> dict[str, dict[str, float]]:
