@@ -550,8 +550,37 @@ def _bench_breakdown(nstep: int) -> dict:
     if "compiled" in out:
         ref, fast = out["reference"]["us_per_sample"], out["compiled"]["us_per_sample"]
         out["speedup"] = ref / fast
-        print(f"compiled substeps: {ref:.0f} -> {fast:.0f} us per sample ({ref / fast:.2f}x)")
+        out["first_call_s"] = {"cached": _kernel_first_call(cold=False),
+                               "compiling": _kernel_first_call(cold=True)}
+        print(f"compiled substeps: {ref:.0f} -> {fast:.0f} us per sample ({ref / fast:.2f}x); "
+              f"the first call in a process {out['first_call_s']['cached']:.2f} s with the "
+              f"on-disk cache, {out['first_call_s']['compiling']:.2f} s compiling (a first run "
+              "after an install)")
     return out
+
+
+def _kernel_first_call(*, cold: bool) -> float:
+    """Seconds the compiled substeps' first call takes in a fresh process (numba's import,
+    the kernel's load or, ``cold``, its compilation into an empty cache)."""
+    import os
+    import subprocess
+    import tempfile
+
+    code = ("import time, numpy as np\n"
+            "from smc_mj.scenario import build, load_scenario\n"
+            "from smc_mj.disturbances import DisturbanceSet\n"
+            f"b = build(load_scenario({BREAKDOWN_CASE!r})[0])\n"
+            "d = DisturbanceSet(b.plant, list(b.run_kwargs['disturbances']), rng=np.random.default_rng(0))\n"
+            "d.set_state(np.zeros((1, 4)))\n"
+            "t = time.perf_counter()\n"
+            "from smc_mj.compiled import CompiledSubsteps\n"
+            "CompiledSubsteps(b.plant, d).step(0.0)\n"
+            "print(time.perf_counter() - t)\n")
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, **({"NUMBA_CACHE_DIR": tmp} if cold else {})}
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env=env, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 def _bench_sections(nstep: int, label: str) -> dict:

@@ -16,10 +16,12 @@ path ~45 us of Python per physics step (the pose, the cross product), which the 
 removes (mm_cartpole_eid, 10 steps a period: ~500 us -> ~100 us); joint torques cost it
 ~5 us, less than the kernel's fixed ~40 us per call (evaluating the period's values,
 the dispatch), so auto takes the compiled substeps for runs with a body wrench and at
-least :data:`AUTO_MIN_SUBSTEPS` physics steps (the first call in a process loads numba
-and the cached kernel, ~0.5 s; the first run on a machine compiles it, ~4 s). It applies
-to plants without a force law of their own (the ABS rig's and the vehicle's tyres stay
-in Python).
+least :data:`AUTO_MIN_SUBSTEPS` physics steps: the first call in a process loads numba
+and the cached kernel, ~0.3 s. Before the kernel is in the on-disk cache (the first run
+after an install compiles it, ~0.9 s; ``smc-mj bench`` measures both) auto asks for
+:data:`AUTO_MIN_SUBSTEPS_COLD` instead, so that a short first run is not made slower. It
+applies to plants without a force law of their own (the ABS rig's and the vehicle's tyres
+stay in Python).
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ import os
 import numpy as np
 
 ENV = "SMC_MJ_COMPILED"
-AUTO_MIN_SUBSTEPS = 20_000  # ~40 us saved each with a wrench: 0.8 s, over what loading costs
+AUTO_MIN_SUBSTEPS = 20_000  # ~40 us saved each with a wrench: 0.8 s, over loading's ~0.3 s
+AUTO_MIN_SUBSTEPS_COLD = 60_000  # 2.4 s saved, over the first compilation's ~0.9 s
 
 
 def mode() -> str:
@@ -51,6 +54,19 @@ def available() -> bool:
     return True
 
 
+def cached() -> bool:
+    """Whether the kernel's compiled code is in numba's on-disk cache (beside the module,
+    or under ``NUMBA_CACHE_DIR``), without importing numba."""
+    import glob
+
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "__pycache__")
+    places = [here]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        places.append(os.environ["NUMBA_CACHE_DIR"])
+    return any(glob.glob(os.path.join(d, "**", "_substeps.run_substeps-*.nbi"), recursive=True)
+               for d in places)
+
+
 def applies(plant, dist) -> bool:
     """The compiled substeps reproduce this run's reference path: forces to write every
     substep, all from the disturbance channels (no plant force law)."""
@@ -62,8 +78,10 @@ def use_for(plant, dist, n_samples: int) -> bool:
     m = mode()
     if m == "0" or not applies(plant, dist):
         return False
-    if m == "auto" and (not dist.wrench or n_samples * plant.substeps < AUTO_MIN_SUBSTEPS):
-        return False
+    if m == "auto":
+        least = AUTO_MIN_SUBSTEPS if cached() else AUTO_MIN_SUBSTEPS_COLD
+        if not dist.wrench or n_samples * plant.substeps < least:
+            return False
     return available()
 
 

@@ -275,6 +275,8 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     fast = {r["section"] for r in data["breakdown"]["compiled"]["sections"]}
     assert "compiled substeps (kernel and C)" in fast and "channels" in fast  # truth's write
     assert data["breakdown"]["speedup"] > 0
+    first = data["breakdown"]["first_call_s"]  # measured in fresh processes, not asserted on
+    assert first["cached"] > 0 and first["compiling"] > 0
     assert "ratio" in capsys.readouterr().out
 
 

@@ -49,9 +49,10 @@ def test_compiled_substeps_redo_the_poses_where_the_integrator_leaves_them_stale
 
 
 def test_when_the_compiled_substeps_are_taken(monkeypatch):
-    """auto: a long run with a body wrench; not a short one, not joint torques only (the
-    kernel's fixed cost exceeds their Python), not a plant with its own force law, not a
-    run without force channels; 0 never; a bad value is refused in one line."""
+    """auto: a long run with a body wrench (longer while the kernel is not yet compiled on
+    disk); not a short one, not joint torques only (the kernel's fixed cost exceeds their
+    Python), not a plant with its own force law, not a run without force channels; 0
+    never; a bad value is refused in one line. The cache is found where numba writes it."""
     from smc_mj.disturbances import DisturbanceSet
     from smc_mj.errors import ConfigError
 
@@ -61,11 +62,14 @@ def test_when_the_compiled_substeps_are_taken(monkeypatch):
         return compiled.use_for(b.plant, d, samples)
 
     monkeypatch.delenv(compiled.ENV, raising=False)
+    monkeypatch.setattr(compiled, "cached", lambda: True)
     assert case("mm_cartpole_eid", 6000) is True
     assert case("mm_cartpole_eid", 100) is False
     assert case("ch3_pendulum_ude1_dist", 100000) is False
     assert case("ch5_steering_dlc_case3_varying_speed", 100000) is False  # the tyres' own law
     assert case("ch6_ecp220_T10ms_order1", 100000) is False
+    monkeypatch.setattr(compiled, "cached", lambda: False)  # a first run compiles: only long ones
+    assert case("mm_cartpole_eid", 4000) is False and case("mm_cartpole_eid", 6000) is True
     monkeypatch.setenv(compiled.ENV, "1")
     assert case("ch3_pendulum_ude1_dist", 10) is True
     monkeypatch.setenv(compiled.ENV, "0")
@@ -73,3 +77,18 @@ def test_when_the_compiled_substeps_are_taken(monkeypatch):
     monkeypatch.setenv(compiled.ENV, "fast")
     with pytest.raises(ConfigError, match="SMC_MJ_COMPILED='fast': valid values are 0, 1 and auto"):
         compiled.mode()
+
+
+def test_the_kernel_cache_is_found_beside_the_module_or_under_numba_cache_dir(monkeypatch, tmp_path):
+    monkeypatch.setattr(compiled, "__file__", str(tmp_path / "pkg" / "compiled.py"))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    assert compiled.cached() is False
+    (tmp_path / "pkg" / "__pycache__").mkdir(parents=True)
+    (tmp_path / "pkg" / "__pycache__" / "_substeps.run_substeps-28.py311.nbi").write_bytes(b"")
+    assert compiled.cached() is True
+    (tmp_path / "pkg" / "__pycache__" / "_substeps.run_substeps-28.py311.nbi").unlink()
+    elsewhere = tmp_path / "cache" / "smc_mj"
+    elsewhere.mkdir(parents=True)
+    (elsewhere / "_substeps.run_substeps-28.py311.nbi").write_bytes(b"")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    assert compiled.cached() is True
