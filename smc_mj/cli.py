@@ -704,7 +704,7 @@ def cmd_bench(args) -> int:
 
     base = [f"duration={args.sweep_duration!r}", "metrics.window=[0.0,1e9]"]
     per_run = []
-    for size in (1, 4, 16):
+    for size in (1, 4, 16, 64):  # the cost per run should fall up to 64 (issue 10)
         overrides = [[*base, f"perturbations.0.scale={1.0 + 0.01 * i!r}"] for i in range(size)]
         t = bench.best_of(lambda o=overrides: sweep_batch_worker("ch3_pendulum_ude1_dist", o,
                                                                  [None] * len(o)), 1)

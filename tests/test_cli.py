@@ -264,7 +264,7 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     tools = {t["tool"]: t for t in data["other_tools"]}
     assert {"solve_ivp", "python-control"} <= set(tools)
     assert all(t["final_error"] <= 1e-3 and t["ratio_to_smc_mj"] > 0 for t in tools.values())
-    assert [b["batch"] for b in data["batch"]] == [1, 4, 16]
+    assert [b["batch"] for b in data["batch"]] == [1, 4, 16, 64]
     assert data["sweep_scaling"]["ratio"] > 0
     assert {r["model"] for r in rows} >= {"abs_rig", "vehicle", "cartpole (EID)"}
     br = data["breakdown"]["reference"]  # measured, every section of the loop accounted for
