@@ -891,6 +891,9 @@ def main(argv: list[str] | None = None) -> int:
 
     progress.QUIET["on"] = args.quiet
     try:
+        from smc_mj.compiled import mode
+
+        mode()  # a bad SMC_MJ_COMPILED is the environment's error, before any file is read
         return args.func(args)
     except SmcMjError as err:
         _close_bar()

@@ -92,3 +92,12 @@ def test_the_kernel_cache_is_found_beside_the_module_or_under_numba_cache_dir(mo
     (elsewhere / "_substeps.run_substeps-28.py311.nbi").write_bytes(b"")
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
     assert compiled.cached() is True
+
+
+def test_a_bad_environment_value_is_one_line_naming_the_variable(monkeypatch, capsys):
+    from smc_mj.cli import main
+
+    monkeypatch.setenv(compiled.ENV, "fast")
+    assert main(["run", "ch2_ude2_sin"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "smc-mj: SMC_MJ_COMPILED='fast': valid values are 0, 1 and auto"
