@@ -12,7 +12,6 @@ import os
 import llvmlite.binding as llvm
 import mujoco
 import numba
-import numpy as np
 from numba.core import types
 
 _LIB = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")) +
@@ -47,16 +46,16 @@ def run_substeps(m_ptr, d_ptr, n, written, kinematics, qfrc, xfrc, xpos, xmat, x
                 for c in range(w_bid.size):
                     b = w_bid[c]
                     v = w_vals[j, c]
-                    p = np.empty(3)
-                    for a in range(3):  # p_world = xpos + R point, r = p_world - xipos
-                        p[a] = xpos[b, a] + xmat[b, 3 * a] * w_point[c, 0] + \
-                            xmat[b, 3 * a + 1] * w_point[c, 1] + xmat[b, 3 * a + 2] * w_point[c, 2]
-                        p[a] -= xipos[b, a]
+                    # r = xpos + R point - xipos (R row-major in xmat), no allocation
+                    px, py, pz = w_point[c, 0], w_point[c, 1], w_point[c, 2]
+                    rx = xpos[b, 0] + (xmat[b, 0] * px + xmat[b, 1] * py + xmat[b, 2] * pz) - xipos[b, 0]
+                    ry = xpos[b, 1] + (xmat[b, 3] * px + xmat[b, 4] * py + xmat[b, 5] * pz) - xipos[b, 1]
+                    rz = xpos[b, 2] + (xmat[b, 6] * px + xmat[b, 7] * py + xmat[b, 8] * pz) - xipos[b, 2]
                     fx, fy, fz = v * w_force[c, 0], v * w_force[c, 1], v * w_force[c, 2]
                     xfrc[b, 0] += fx
                     xfrc[b, 1] += fy
                     xfrc[b, 2] += fz
-                    xfrc[b, 3] += v * w_torque[c, 0] + (p[1] * fz - p[2] * fy)
-                    xfrc[b, 4] += v * w_torque[c, 1] + (p[2] * fx - p[0] * fz)
-                    xfrc[b, 5] += v * w_torque[c, 2] + (p[0] * fy - p[1] * fx)
+                    xfrc[b, 3] += v * w_torque[c, 0] + (ry * fz - rz * fy)
+                    xfrc[b, 4] += v * w_torque[c, 1] + (rz * fx - rx * fz)
+                    xfrc[b, 5] += v * w_torque[c, 2] + (rx * fy - ry * fx)
         mj_step(m_ptr, d_ptr)

@@ -122,10 +122,11 @@ METRICS: dict[str, MetricInfo] = {
     "mismatch_residual": MetricInfo("{x}/s", "largest ||x' - A x - B (u + e)|| in the window: "
                                     "what the matching conditions leave out, inside the "
                                     "composite observers' bounds"),
-    "hold_y": MetricInfo("{y}", "largest ||C x(t) - y_k|| in the judged window: the held "
-                         "measurement, inside the composite observers' bounds"),
-    "hold_u": MetricInfo("{u}", "largest |u_(k+1) - u_k| in the judged window: the held "
-                         "input, inside the model-following bound"),
+    "hold_y": MetricInfo("{y}", "peak of C x(t) - y_k in the judged window (the sensor's "
+                         "error plus half the ramp over a period): the held measurement, "
+                         "inside the composite observers' bounds"),
+    "hold_u": MetricInfo("{u}", "half the largest |u_(k+1) - u_k| in the judged window: the "
+                         "held input, inside the model-following bound"),
     "bound_sigma_theorem": MetricInfo("{sigma}", "the theorem's own chain's bound on |sigma|"),
     "bound_tracking_theorem": MetricInfo("{x1}", "the theorem's own chain's bound on the "
                                          "model-following error"),
