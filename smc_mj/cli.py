@@ -380,88 +380,39 @@ def cmd_golden(args) -> int:
     return 1 if failed else 0
 
 
-def sweep_worker(scenario: str, overrides: list[str], traj_dir: str | None) -> dict:
-    """One sweep run: ``{"status", "reason", metrics..., checks_passed}`` (picklable, top level)."""
-    from smc_mj.errors import PlantDiverged
-    from smc_mj.runner import run_analytic, run_closed_loop
-    from smc_mj.scenario import build, load_scenario
-
-    try:
-        spec, path = load_scenario(scenario, overrides=overrides)
-        built = build(spec, where=str(path))
-        run = run_analytic if built.analytic else run_closed_loop
-        rec = run(built.plant, built.controller, **built.run_kwargs)
-    except PlantDiverged as err:
-        return {"status": "diverged", "reason": str(err), "diverged_at": err.time}
-    except Exception as err:  # noqa: BLE001 - a failing run is recorded, the sweep goes on
-        return {"status": "failed", "reason": " ".join(f"{type(err).__name__}: {err}".split())}
-    return _sweep_row(built, spec, rec, traj_dir)
-
-
-def _sweep_row(built, spec, rec, traj_dir) -> dict:
-    """The results-table row of one finished run (metrics, bound flag, checks), and its
-    trajectory if asked for."""
+def cmd_margin(args) -> int:
+    """How far fields may move before a criterion fails (:mod:`smc_mj.margin`)."""
     from pathlib import Path
 
-    import numpy as np
+    from smc_mj import margin, progress
+    from smc_mj.atomic import write_json
 
-    from smc_mj import metrics as metrics_mod
-    from smc_mj.scenario import run_metrics
-
-    m = run_metrics(built, rec)
-    row = {"status": "ok", "reason": "", **{k: v for k, v in m.items() if k != "within_bound"}}
-    row["within_bound"] = "" if m["within_bound"] is None else m["within_bound"]
-    row["checks_passed"] = all(ok for _, ok, _ in metrics_mod.evaluate_checks(m, spec.metrics.checks))
-    if traj_dir:
-        Path(traj_dir).mkdir(parents=True, exist_ok=True)
-        np.savez(Path(traj_dir) / "trajectory.npz", **rec.arrays())
-    return row
-
-
-BATCHABLE = ("perturbations", "x0", "disturbances", "seed", "measurement", "description")
-
-
-def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs) -> list[dict]:
-    """Runs of one scenario that differ only in plant parameters, initial state,
-    disturbances, seed or measurement, advanced together on ``mujoco.batch``."""
-    from smc_mj.errors import ConfigError, PlantDiverged
-    from smc_mj.runner import run_batched
-    from smc_mj.scenario import build, load_scenario
-
-    specs = [load_scenario(scenario, overrides=o)[0] for o in overrides_list]
-    ref = {k: v for k, v in specs[0].model_dump().items() if k not in BATCHABLE}
-    for sp in specs[1:]:
-        for k, v in sp.model_dump().items():
-            if k not in BATCHABLE and v != ref[k]:
-                raise ConfigError(f"--batch: field {k!r} differs between runs; a batch may vary only "
-                                  f"{', '.join(BATCHABLE[:-1])} (use the process pool otherwise)")
-    builts = [build(sp, batch=len(specs)) for sp in specs]
-    b0 = builts[0]
-    if b0.analytic:
-        raise ConfigError("--batch: analytic plants are not batched; use the process pool")
-    kw = b0.run_kwargs
+    bar = progress.bar("margin runs", None)
     try:
-        recs = run_batched([b.plant for b in builts], b0.controller, duration=kw["duration"],
-                           x0s=[b.run_kwargs["x0"] for b in builts], view=kw["view"],
-                           sensors=kw["sensors"], reference=kw["reference"],
-                           disturbances=[b.run_kwargs["disturbances"] for b in builts],
-                           corruptions=kw["corruptions"], seeds=[sp.seed for sp in specs],
-                           controller_reset=kw["controller_reset"], truth=kw["truth"],
-                           nthread=1)  # the process pool is the parallelism: no oversubscription
-    except PlantDiverged:
-        # one simulation of the batch diverged: run each alone, so that only the runs that
-        # truly diverge are reported so (the batch stops as a whole)
-        return [sweep_worker(scenario, o, t) for o, t in zip(overrides_list, traj_dirs)]
-    return [_sweep_row(b, sp, rec, tdir) for b, sp, rec, tdir in zip(builts, specs, recs, traj_dirs)]
+        rec = margin.measure(args.scenario, args.vary, base=args.set or [],
+                             criterion=args.criterion or [], tol=args.tol, coarse=args.coarse,
+                             workers=args.workers, backend=args.backend, scheduler=args.scheduler,
+                             on_done=bar.update)
+    finally:
+        progress.close(bar)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "margin.json", rec)
+    plot = margin.plot(rec, out / "margin.png")
+    print(f"criterion: {rec['criterion']}; {len(rec['runs'])} runs")
+    for line in margin.summary_lines(rec):
+        print(line)
+    print(f"wrote {out / 'margin.json'} and {plot}")
+    return 1 if any(m["status"] == "nominal_fails" for m in rec["margins"]) else 0
 
 
 def cmd_sweep(args) -> int:
     """Grid or Monte-Carlo sweep of one scenario."""
-    import os
     from pathlib import Path
 
     from smc_mj import sweep
     from smc_mj.errors import ConfigError
+    from smc_mj.runs import default_batch, sweep_batch_worker, sweep_worker
     from smc_mj.scenario import load_scenario
 
     base = list(args.set or [])
@@ -480,16 +431,9 @@ def cmd_sweep(args) -> int:
     progress = _progress("sweep")
 
     batch = args.batch
-    if batch is None:  # the default: batch runs of one model, pool anything structural
-        fields = {v.field.split(".")[0] for v in varies}
-        from smc_mj.plants.models import plant_classes
-        # analytic models and plants with their own Python force law run on the process pool
-        plant_cls = plant_classes().get(spec0.model)
-        batchable = fields <= set(BATCHABLE) and plant_cls is not None and plant_cls.BATCHABLE
-        workers = args.workers or os.cpu_count() or 1
-        # local: a chunk per worker; dask: all of them, shared out over the cluster's threads
-        batch = (-(-len(points) // workers) if args.backend == "local" else len(points)) \
-            if batchable else 0
+    if batch is None:
+        batch = default_batch(spec0, [v.field for v in varies], len(points),
+                              workers=args.workers, backend=args.backend)
     table = sweep.run_sweep(sweep_worker, args.scenario, points, out=out, workers=args.workers,
                             base_overrides=base, batch=batch, batch_worker=sweep_batch_worker,
                             backend=args.backend, scheduler=args.scheduler,
@@ -631,6 +575,7 @@ def cmd_bench(args) -> int:
 
     from smc_mj import bench
     from smc_mj.runner import run_closed_loop
+    from smc_mj.runs import sweep_batch_worker, sweep_worker
     from smc_mj.scenario import build, load_scenario
 
     rows = []
@@ -844,6 +789,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--allow-failures", action="store_true",
                    help="exit 0 although runs diverged or failed their checks (they are data)")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("margin", help="how far fields may move before a criterion fails",
+                       epilog="example:\n  smc-mj margin ch3_pendulum_ude2_dist --vary perturbations.0.scale=1.0,4.0 --out renders/margin\n"
+                              "  smc-mj margin mm_cartpole_eid --vary disturbances.0.signal.amplitude=0,1 --criterion 'rms_tracking < 0.01' --out renders/mm\n"
+                              "  smc-mj margin ch6_ecp220_T10ms_order1 --vary control_period=0.01,0.1 --vary controller.k=0.5,8 --out renders/region",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario")
+    p.add_argument("--vary", action="append", required=True, metavar="FIELD[=LO,HI]",
+                   help="a field and the range searched (default: a tenth to ten times its "
+                        "value); the search goes from the scenario's value to each end beyond "
+                        "it; twice: the two-field safe region")
+    p.add_argument("--criterion", action="append", metavar="CHECK",
+                   help="what a safe run satisfies: 'metric < value' (<, <=, >, >=), a "
+                        "truth-valued metric (within_limits), 'checks' (the scenario's own, the "
+                        "default) or 'diverged' (only divergence fails); repeat to require all")
+    p.add_argument("--tol", type=float, default=0.01,
+                   help="the final bracket's width as a fraction of the range searched")
+    p.add_argument("--coarse", type=int, default=8,
+                   help="bracketing points per direction (two fields: grid points per axis)")
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
+                   help="override a field in every run")
+    p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    p.add_argument("--backend", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--out", required=True, help="the directory for margin.json and margin.png")
+    p.set_defaults(func=cmd_margin)
     p = sub.add_parser("bench", help="closed-loop and render throughput as ratios (one run)", epilog="example:\n  " + 'smc-mj bench --steps 20000',
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=20000, help="physics steps per timing")

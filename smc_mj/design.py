@@ -251,6 +251,27 @@ def ude_bounds(sb: float, k: float, tau: float, mu: float) -> tuple[float, float
     return mu / gap, abs(sb) * mu / (k * gap)
 
 
+def ude_tau_limit(sb: float) -> float:
+    """The largest UDE filter time constant [s] for which the Lyapunov argument of
+    (2.47)-(2.48) holds: ``1/tau > s b / 2``, i.e. ``tau < 2 / |s b|`` (``inf`` for ``s b = 0``)."""
+    return 2.0 / abs(sb) if sb else float("inf")
+
+
+def delta_period_limit(poles, *, k: float | None = None) -> float:
+    """The longest sample period [s] at which delta-domain eigenvalues ``poles`` stay in
+    the stability circle of centre ``-1/T`` and radius ``1/T`` (section 6.6): ``|1 + T
+    gamma| < 1``, i.e. ``T < -2 Re(gamma) / |gamma|^2`` for each; with ``k``, also the
+    discrete sliding condition (6.29) ``k < 2/T``. ``0`` when a pole is not in the open
+    left half-plane (no period works)."""
+    g = np.asarray(poles, dtype=complex).ravel()
+    if (g.real >= 0).any():
+        return 0.0
+    limits = list(-2.0 * g.real / np.abs(g) ** 2)
+    if k is not None:
+        limits.append(2.0 / k)
+    return float(min(limits, default=float("inf")))
+
+
 def lyapunov_bound(M, E, mu: float, *, Q=None) -> float:
     """``2 ||P E|| mu / lambda_min(Q)`` with ``P M + M^T P = -Q`` ((3.67), (4.49), (5.46), (6.71)).
 

@@ -107,7 +107,9 @@ def tunable_fields(spec) -> list[str]:
     return out
 
 
-def _get(data: dict, path: str):
+def field_value(data: dict, path: str):
+    """The value at a ``--set`` path (``controller.observer.poles``, ``perturbations.0.scale``)
+    of a scenario's ``model_dump()``."""
     node = data
     for part in path.split("."):
         node = node[int(part)] if isinstance(node, list) else node[part]
@@ -119,7 +121,7 @@ def perturbation(spec, field: str, factor: float, *, timestep: float | None = No
     value is not admissible, e.g. a control period off the MJCF timestep grid)."""
     from smc_mj.sweep import toml_value
 
-    v = _get(spec.model_dump(), field)
+    v = field_value(spec.model_dump(), field)
     if field == "control_period":
         if timestep is None:
             return None

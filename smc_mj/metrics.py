@@ -490,6 +490,20 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
     return out
 
 
+def check_error(check: str) -> str | None:
+    """Why ``check`` is not a valid check (``"metric < value"`` with ``<``, ``<=``, ``>``,
+    ``>=``, or a truth-valued metric alone), naming the valid forms; ``None`` when it is."""
+    if check.strip() in BOOLEAN_METRICS:
+        return None
+    m = CHECK_RE.match(check)
+    if not m:
+        return (f"check {check!r}: write 'metric < value' (<, <=, >, >=) or one of "
+                f"{', '.join(BOOLEAN_METRICS)}")
+    if m.group(1) not in METRIC_NAMES:
+        return f"check {check!r}: unknown metric {m.group(1)!r}; valid: {', '.join(METRIC_NAMES)}"
+    return None
+
+
 def evaluate_checks(metrics: dict, checks) -> list[tuple[str, bool, float]]:
     """``(check, passed, value)`` for checks like ``"rms_sigma < 5e-4"`` or a truth-valued
     metric alone (``"within_limits"``: passes when true; absent, it fails)."""

@@ -15,12 +15,15 @@ from tqdm import tqdm
 
 QUIET = {"on": False}
 _OPEN: list[tqdm] = []
+COUNT_FORMAT = "{desc}: {n_fmt}  ({elapsed_s:.1f} s)"
 FORMAT = "{desc} [{bar:30}] {percentage:5.1f} %  {n_fmt}/{total_fmt}  ETA {remaining_s:5.1f} s"
 
 
-def bar(label: str, total: int) -> tqdm:
-    """A bar of ``total`` steps labelled ``label`` (``update(n)``, ``close()``)."""
-    b = tqdm(total=total, desc=label, file=sys.stderr, ascii=" #", bar_format=FORMAT,
+def bar(label: str, total: int | None) -> tqdm:
+    """A bar of ``total`` steps labelled ``label`` (``update(n)``, ``close()``); ``None``:
+    a count of steps whose number is not known ahead (a margin's bisection)."""
+    b = tqdm(total=total, desc=label, file=sys.stderr, ascii=" #",
+             bar_format=FORMAT if total is not None else COUNT_FORMAT,
              disable=QUIET["on"], leave=True, dynamic_ncols=False, mininterval=0.2)
     _OPEN.append(b)
     return b

@@ -332,17 +332,11 @@ class MetricsSpec(Strict):
     @field_validator("checks")
     @classmethod
     def _checks(cls, v):
-        from smc_mj.metrics import BOOLEAN_METRICS, CHECK_RE, METRIC_NAMES
+        from smc_mj.metrics import check_error
         for c in v:
-            if c.strip() in BOOLEAN_METRICS:
-                continue
-            m = CHECK_RE.match(c)
-            if not m:
-                raise ValueError(f"check {c!r}: write 'metric < value' (<, <=, >, >=) or one of "
-                                 f"{', '.join(BOOLEAN_METRICS)}")
-            if m.group(1) not in METRIC_NAMES:
-                raise ValueError(f"check {c!r}: unknown metric {m.group(1)!r}; valid: "
-                                 f"{', '.join(METRIC_NAMES)}")
+            err = check_error(c)
+            if err:
+                raise ValueError(err)
         return v
 
 
@@ -1020,6 +1014,48 @@ def run_units(built: Built, bound=None) -> dict[str, str]:
         bound_order=bound.order if bound is not None else None)
 
 
+def ude_gain(built: Built, rec=None) -> float:
+    """The input gain ``s b`` the first-order UDE's error equation sees ((2.47)-(2.48)):
+    the surface times the input column in the boundary layer; ``b^T g(x)`` for the
+    state-feedback model following, at its largest over ``rec``'s states (at ``x0``
+    before a run) when the nominal model is nonlinear."""
+    c = built.spec.controller
+    if isinstance(c, BoundaryLayerSpec):
+        return float(np.asarray(c.s) @ built.view.B[:, 0])
+    b = np.asarray(c.b, dtype=float)
+    if built.nominal is None:
+        return abs(float(b @ built.view.B[:, 0]))
+    X = np.atleast_2d(np.asarray(built.spec.x0 if rec is None else rec.x, dtype=float))
+    return float(np.max(np.abs(np.asarray(built.nominal[1](X)) @ b)))
+
+
+def theory_limit(built: Built, field: str, direction: str, rec=None) -> dict | None:
+    """Where the thesis' theory bounds a margin, its limit for ``field`` moved in
+    ``direction``: ``{"field", "direction", "limit", "source"}``, or ``None`` where it
+    speaks not. The first-order UDE's ``tau`` up: ``tau < 2/|s b|`` ((2.47)-(2.48));
+    the delta-domain design's ``control_period`` up: every designed eigenvalue in the
+    circle of centre ``-1/T``, radius ``1/T`` (section 6.6) and ``k < 2/T`` (6.29).
+    These are sufficient conditions of proofs, so a physics margin beyond them is
+    expected; one inside them is a finding."""
+    from smc_mj.design import delta_period_limit, ude_tau_limit
+
+    c = built.spec.controller
+    if direction != "up":
+        return None
+    ude = getattr(c, "ude", None)
+    if (field == "controller.ude.tau" and ude is not None and ude.order == 1
+            and getattr(c, "observer", None) is None
+            and isinstance(c, (BoundaryLayerSpec, ModelFollowingSpec))):
+        return {"field": field, "direction": direction, "limit": ude_tau_limit(ude_gain(built, rec)),
+                "source": "(2.47)-(2.48): 1/tau > |s b|/2"}
+    if field == "control_period" and isinstance(c, DeltaSpec):
+        poles = list(c.observer.poles) if c.observer is not None else []
+        return {"field": field, "direction": direction,
+                "limit": delta_period_limit(poles, k=c.k),
+                "source": "section 6.6: observer eigenvalues in the circle (-1/T, 1/T); (6.29): k < 2/T"}
+    return None
+
+
 def bound_for(built: Built, rec=None):
     """The run's theoretical bounds (:class:`smc_mj.metrics.Bound`) from the design
     helpers, or ``None`` when the thesis proves none for the design: (2.47)-(2.48) for the
@@ -1046,19 +1082,14 @@ def bound_for(built: Built, rec=None):
         # the state-feedback law (3.9)-(3.29): sigma' = -k sigma + (b^T g) e~ and
         # e~' = -e~/tau + e', the pair of (2.47)-(2.48) with s b -> b^T g(x), taken at its
         # largest over the run's states (the thesis states no ch. 3 bound for this law)
-        b = np.asarray(c.b, dtype=float)
-        if built.nominal is None:
-            sb = abs(float(b @ built.view.B[:, 0]))
-        else:
-            X = np.atleast_2d(np.asarray(built.spec.x0 if rec is None else rec.x, dtype=float))
-            sb = float(np.max(np.abs(np.asarray(built.nominal[1](X)) @ b)))
+        sb = ude_gain(built, rec)
         if not (1.0 / c.ude.tau > sb / 2 and c.k > sb / 2):
             return None  # the Lyapunov argument of (2.47)-(2.48) needs both
         return Bound(1, lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
                      lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[1], allowance=T / c.ude.tau,
                      mu=mu, source="(2.47)-(2.48) with s b -> b^T g(x)")
     if isinstance(c, BoundaryLayerSpec) and c.inner == "ude" and c.ude and c.ude.order == 1:
-        sb = float(np.asarray(c.s) @ built.view.B[:, 0])
+        sb = ude_gain(built)
         return Bound(1, lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
                      lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[1], allowance=T / c.ude.tau, mu=mu,
                      source="(2.47)-(2.48)")

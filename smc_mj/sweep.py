@@ -343,11 +343,28 @@ def _run_locked(worker, scenario, points, out, workers, backend, scheduler, traj
         if progress is not None:
             progress(n_done, n_total, time.perf_counter() - start, n_done - len(done))
 
+    dispatch(jobs, worker, batch_worker, scenario, record, batch=batch, workers=workers,
+             backend=backend, scheduler=scheduler)
+    return sd.write_table(order)
+
+
+def dispatch(jobs, worker, batch_worker, scenario: str, record, *, batch: int = 0,
+             workers: int = 0, backend: str = "local", scheduler: str | None = None,
+             pool: ProcessPoolExecutor | None = None) -> None:
+    """Run ``jobs`` (``(scenario, overrides, traj_dir, point)``) on ``backend`` and call
+    ``record(point, row)`` as each finishes: one run per task, or with ``batch > 0``
+    chunks for ``batch_worker`` (:func:`_calls`). ``local`` is a process pool over
+    ``workers`` (default: every core), ``dask`` a distributed cluster at ``scheduler``.
+    Sweeps, margins and tuning trials all run through here; a search that dispatches
+    round after round passes its own ``pool`` (:func:`worker_pool`), so the workers'
+    imports are paid once, not per round."""
+    if not jobs:
+        return
     if backend == "local":
         workers = workers or os.cpu_count() or 1
         calls = _calls(jobs, worker, batch_worker, scenario, batch, workers)
         if calls:
-            _local_pool(calls, min(workers, len(calls)), record, batched=bool(batch))
+            _local_pool(calls, min(workers, len(calls)), record, batched=bool(batch), pool=pool)
     elif backend == "dask":
         if not scheduler:
             raise ConfigError("--scheduler: the dask backend needs a scheduler address (tcp://host:port)")
@@ -368,7 +385,6 @@ def _run_locked(worker, scenario, points, out, workers, backend, scheduler, traj
                 raise
     else:
         raise ConfigError(f"--backend: unknown {backend!r}; valid: local, dask")
-    return sd.write_table(order)
 
 
 def _calls(jobs, worker, batch_worker, scenario, batch: int, workers: int) -> list:
@@ -393,10 +409,18 @@ def _one_blas_thread(fn, *args):
         return fn(*args)
 
 
-def _local_pool(calls, workers: int, record, *, batched: bool) -> None:
-    """Run ``calls`` (``((fn, *args), points)``) on a process pool; on Ctrl-C cancel what
+def worker_pool(workers: int = 0) -> ProcessPoolExecutor:
+    """A process pool of ``workers`` (default: every core), one BLAS thread each."""
+    return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, initializer=_worker_init)
+
+
+def _local_pool(calls, workers: int, record, *, batched: bool,
+                pool: ProcessPoolExecutor | None = None) -> None:
+    """Run ``calls`` (``((fn, *args), points)``) on a process pool (``pool``, kept open
+    for its owner, or one of ``workers`` made for these calls); on Ctrl-C cancel what
     has not started and kill the workers (their runs in flight are lost, nothing else)."""
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+    own = pool is None
+    pool = worker_pool(workers) if own else pool
     try:
         futs = {pool.submit(*call): pts for call, pts in calls}
         for fut in as_completed(futs):
@@ -409,7 +433,8 @@ def _local_pool(calls, workers: int, record, *, batched: bool) -> None:
         for proc in procs:
             proc.kill()
         raise
-    pool.shutdown(wait=True)
+    if own:
+        pool.shutdown(wait=True)
 
 
 def read_table(path: Path) -> list[dict]:

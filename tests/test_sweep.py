@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from smc_mj import sweep
-from smc_mj.cli import main, sweep_worker
+from smc_mj.cli import main
+from smc_mj.runs import sweep_worker
 from smc_mj.errors import ConfigError
 
 BASE = ["--set", "duration=0.6", "--set", "metrics.window=[0.2,0.6]"]
@@ -143,7 +144,7 @@ def test_batched_sweep_on_mujoco_batch_matches_the_process_pool(tmp_path):
 
 def test_batch_refuses_runs_that_differ_in_the_controller(tmp_path):
     with pytest.raises(ConfigError, match="field 'controller' differs between runs"):
-        from smc_mj.cli import sweep_batch_worker
+        from smc_mj.runs import sweep_batch_worker
         sweep_batch_worker("ch2_ude1_sin_tau1ms", [["controller.k=4.0"], ["controller.k=5.0"]],
                            [None, None])
 
@@ -179,7 +180,7 @@ def test_an_explicit_batch_still_fills_every_worker(tmp_path, monkeypatch):
     core; a batch smaller than the share keeps its size."""
     seen = []
 
-    def fake_pool(calls, workers, record, *, batched):
+    def fake_pool(calls, workers, record, *, batched, pool=None):
         seen.append((workers, [len(points) for _, points in calls]))
         for _, points in calls:
             for p in points:
