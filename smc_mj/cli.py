@@ -349,6 +349,8 @@ def cmd_golden(args) -> int:
     names = args.scenarios or (list(golden.FAST_CASES) if args.fast else [n for n, _ in list_scenarios()])
     base_of = lambda n: [*(golden.FAST_CASES.get(n, []) if args.fast else []), *(args.set or [])]  # noqa: E731
     if args.update:
+        existing = {n: golden.load(n, directory) for n in names
+                    if (directory / f"{n}.json").exists()}
         plans = {n: golden.plan(n, base_of(n)) for n in names}
         jobs = [j for n in names for j in plans[n][0]]
         print(f"measuring bands: {len(jobs)} runs over {args.workers or 'all'} cores", file=sys.stderr)
@@ -359,12 +361,23 @@ def cmd_golden(args) -> int:
             spec, _ = load_scenario(n)
             rec = golden.make_golden(res, mujoco_version=metadata.version("mujoco"),
                                      insensitive=spec.metrics.insensitive, overrides=base_of(n))
+            if spec.margins and not args.fast and not args.no_margins:
+                rec["margins"] = golden.margins_of(n, spec, base_of(n), workers=args.workers)
+            elif not args.fast and n in existing and "margins" in existing[n]:
+                rec["margins"] = existing[n]["margins"]  # --no-margins keeps what was measured
             path = golden.save(n, rec, directory)
             loose = golden.unbitten(rec)
             bad += bool(loose)
             print(f"{n:<34} {len(rec['metrics'])} banded, {len(rec['bites'])} perturbations"
                   + (f"; NO METRIC LEAVES ITS BAND for {', '.join(loose)} (declare them in "
                      "metrics.insensitive with the reason)" if loose else "") + f" -> {path}")
+            for key, m in rec.get("margins", {}).items():
+                bad += m["status"] == "nominal_fails"
+                print(f"    margin {key}: {m['margin']:.4g} (safe to {m['safe']:.6g}) "
+                      f"- {golden.margin_band(m):.3g} [{m['status']}]"
+                      + {"found": "", "beyond_range": " - safe to the range's end: the guard "
+                         "is that it stays so", "nominal_fails": " - THE SCENARIO ITSELF "
+                         "FAILS THE CRITERION"}[m["status"]])
         return 1 if bad else 0
     results = list(golden.run_many([(n, base_of(n)) for n in names], workers=args.workers))
     failed = 0
@@ -376,6 +389,16 @@ def cmd_golden(args) -> int:
         for metric, v, g, _ in out:
             band = golden.load(n, directory)["metrics"][metric]["atol"]
             print(f"    {metric:<14} {v:.6g} vs golden {g:.6g} +- {band:.3g}")
+        recorded = golden.load(n, directory).get("margins", {})
+        if recorded and not args.fast and not args.no_margins:
+            spec, _ = load_scenario(n, overrides=base_of(n))
+            rows = golden.compare_margins(golden.margins_of(n, spec, base_of(n),
+                                                            workers=args.workers), recorded)
+            shrank = [r for r in rows if not r[4]]
+            failed += bool(shrank) and not out
+            print(f"    margins {'kept' if not shrank else 'SHRANK'} ({len(rows)} guarded)")
+            for key, v, g, band, _ in shrank:
+                print(f"    margin {key}: {v:.6g} vs golden {g:.6g} - {band:.3g}")
     print(f"{len(names) - failed} passed, {failed} failed")
     return 1 if failed else 0
 
@@ -387,14 +410,21 @@ def cmd_margin(args) -> int:
     from smc_mj import margin, progress
     from smc_mj.atomic import write_json
 
-    bar = progress.bar("margin runs", None)
+    bar = {}  # opened at the first run: a bad input is one line, no bar before it
+
+    def done(n: int) -> None:
+        if "b" not in bar:
+            bar["b"] = progress.bar("margin runs", None)
+        bar["b"].update(n)
+
     try:
         rec = margin.measure(args.scenario, args.vary, base=args.set or [],
                              criterion=args.criterion or [], tol=args.tol, coarse=args.coarse,
                              workers=args.workers, backend=args.backend, scheduler=args.scheduler,
-                             on_done=bar.update)
+                             on_done=done)
     finally:
-        progress.close(bar)
+        if "b" in bar:
+            progress.close(bar["b"])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "margin.json", rec)
@@ -758,6 +788,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a field in every scenario (to probe the bands)")
     p.add_argument("--fast", action="store_true",
                    help="the shortened cases of the default test run (tests/golden/fast/)")
+    p.add_argument("--no-margins", action="store_true",
+                   help="skip the declared margins ([[margins]]: a search each); --update "
+                        "keeps the recorded ones")
     p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
     p.set_defaults(func=cmd_golden)
     p = sub.add_parser("sweep", help="grid or Monte-Carlo robustness sweep of one scenario", epilog="example:\n  " + 'smc-mj sweep ch2_ude1_sin_tau1ms --vary controller.k=2,5,8 --out renders/sweep\n  smc-mj sweep ch3_pendulum_ude1_dist --vary "perturbations.0.scale=uniform(1.0,2.0)" --samples 32 --out renders/mass',

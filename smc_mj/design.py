@@ -36,7 +36,7 @@ import control
 import numpy as np
 import scipy.linalg
 
-from smc_mj.errors import DesignError
+from smc_mj.errors import DesignError, NotStable
 from smc_mj.estimators.lowpass import binomial_gains
 from smc_mj.estimators.observers import (
     as_input_matrix,
@@ -247,7 +247,7 @@ def ude_bounds(sb: float, k: float, tau: float, mu: float) -> tuple[float, float
     """``(|e_tilde|, |sigma|)`` ultimate bounds of (2.47)-(2.48) for ``|e'| <= mu``."""
     gap = 1.0 / tau - abs(sb) / 2.0
     if gap <= 0 or k - abs(sb) / 2 <= 0:
-        raise DesignError("tau, k: (2.47)-(2.48) need 1/tau > |sb|/2 and k > |sb|/2")
+        raise NotStable("tau, k: (2.47)-(2.48) need 1/tau > |sb|/2 and k > |sb|/2")
     return mu / gap, abs(sb) * mu / (k * gap)
 
 
@@ -282,7 +282,7 @@ def lyapunov_bound(M, E, mu: float, *, Q=None) -> float:
     """
     M = np.atleast_2d(np.asarray(M, dtype=float))
     if np.max(np.linalg.eigvals(M).real) >= 0:
-        raise DesignError("poles: the error matrix is not Hurwitz, no ultimate bound exists")
+        raise NotStable("poles: the error matrix is not Hurwitz, no ultimate bound exists")
     Q = np.eye(M.shape[0]) if Q is None else np.asarray(Q, dtype=float)
     P = control.lyap(M.T, Q)
     lam = float(np.min(np.linalg.eigvalsh(Q)))
@@ -332,12 +332,12 @@ def l1_gains(A, B, C, *, groups=None, discrete: bool = False,
     if discrete:
         radius = float(np.max(np.abs(eig)))
         if radius >= 1.0:
-            raise DesignError("not Schur (an eigenvalue on or outside the unit circle): no finite peak gain")
+            raise NotStable("not Schur (an eigenvalue on or outside the unit circle): no finite peak gain")
         Phi, dt = A, 1.0
         steps = int(np.ceil(36.0 / max(-log(radius), 1e-12))) if radius > 0 else 1
     else:
         if np.max(eig.real) >= 0:
-            raise DesignError("not Hurwitz (an eigenvalue with real part >= 0): no finite peak gain")
+            raise NotStable("not Hurwitz (an eigenvalue with real part >= 0): no finite peak gain")
         fast, slow = float(np.max(np.abs(eig))), float(-np.max(eig.real))
         steps = 2 * min(int(np.ceil(36.0 / slow * fast / 0.02)), 1_000_000)  # even: Simpson
         dt = 36.0 / slow / steps

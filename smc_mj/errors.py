@@ -27,6 +27,11 @@ class DesignError(ConfigError):
     """A control design step is impossible (e.g. an EID does not exist)."""
 
 
+class NotStable(DesignError):
+    """An error system a theorem bounds is not stable (not Hurwitz, or not Schur in
+    discrete time), so the theorem gives no bound."""
+
+
 class ModelError(SmcMjError):
     """An MJCF model is malformed, or a name does not exist in it."""
 

@@ -50,6 +50,8 @@ BAND_RULE = (f"fields +-{STEP:.0%}; floor = max({NOISE_FACTOR:g} x seed spread, 
              f"{PLATFORM_RTOL:g} |golden|, 1e-12); significant move > {SIGNIFICANT:g} floors; "
              f"band = {BAND_FRACTION:g} x smallest significant move")
 
+MARGIN_BAND = 2.0     # a declared margin's band is this many widths of its final bracket
+
 #: the default test run's golden coverage: one fast case per controller family and plant
 #: (shortened runs; their own bands under tests/golden/fast/)
 FAST_CASES = {
@@ -283,3 +285,62 @@ def save(name: str, record: dict, directory: Path = GOLDEN_DIR) -> Path:
 
     directory.mkdir(parents=True, exist_ok=True)
     return write_json(directory / f"{name}.json", record, sort_keys=True)
+
+
+# ----------------------------------------------------------------------------- margins
+
+def margin_of(scenario: str, decl, base=(), *, workers: int = 0, pool=None) -> dict:
+    """A declared margin (:class:`~smc_mj.scenario.MarginSpec`) of ``scenario`` measured
+    (:func:`smc_mj.margin.measure` from the field's value to ``decl.limit``), as the
+    golden record keeps it."""
+    from smc_mj.margin import measure
+    from smc_mj.scenario import load_scenario
+
+    base = [*base, *decl.set]
+    spec, _ = load_scenario(scenario, overrides=base)
+    try:
+        v = field_value(spec.model_dump(), decl.field)
+    except (KeyError, IndexError, ValueError, TypeError):
+        from smc_mj.errors import ConfigError
+        raise ConfigError(f"{scenario}: margins {decl.key}: the scenario has no value at "
+                          f"{decl.field} (give it one in the margin's set)") from None
+    lo, hi = (v, decl.limit) if decl.direction == "up" else (decl.limit, v)
+    rec = measure(scenario, [f"{decl.field}={lo!r},{hi!r}"], base=base, criterion=decl.criterion,
+                  directions={decl.field: (decl.direction,)}, tol=decl.tol, workers=workers,
+                  pool=pool)
+    m = rec["margins"][0]
+    keep = ("nominal", "limit", "safe", "unsafe", "margin", "relative", "bracket", "status")
+    return {**{k: m[k] for k in keep}, "criterion": rec["criterion"], "runs": len(rec["runs"]),
+            "theory": rec["theory"]}
+
+
+def margin_band(m: dict) -> float:
+    """The band of a recorded margin: :data:`MARGIN_BAND` widths of its final bracket
+    (the boundary lies somewhere in it; reruns are bit-identical, so the bracket is the
+    whole uncertainty), floored at the platform's rounding."""
+    return MARGIN_BAND * m["bracket"] + PLATFORM_RTOL * abs(m["nominal"])
+
+
+def margins_of(scenario: str, spec, base=(), *, workers: int = 0) -> dict:
+    """Every declared margin of a scenario, ``key -> record`` (one process pool for all)."""
+    from smc_mj.sweep import worker_pool
+
+    if not spec.margins:
+        return {}
+    pool = worker_pool(workers)
+    try:
+        return {d.key: margin_of(scenario, d, base, workers=workers, pool=pool) for d in spec.margins}
+    finally:
+        pool.shutdown(wait=True)
+
+
+def compare_margins(now: dict, golden: dict) -> list[tuple[str, float, float, float, bool]]:
+    """``(key, margin, golden margin, band, kept)`` per recorded margin: kept unless the
+    margin shrank by more than its band (a margin that grew is kept: update to record it)."""
+    rows = []
+    for key, g in golden.items():
+        m = now.get(key)
+        v = float("nan") if m is None or m["status"] == "nominal_fails" else m["margin"]
+        band = margin_band(g)
+        rows.append((key, v, g["margin"], band, bool(_finite(v) and v >= g["margin"] - band)))
+    return rows

@@ -426,6 +426,8 @@ def plot(record: dict, path: Path) -> Path:
         fig, ax = plt.subplots(figsize=(6, 5), layout="constrained")
         X, Y = np.meshgrid(region["x"], region["y"], indexing="ij")
         S = np.array(region["safe"], dtype=bool)
+        if S.shape[0] > 1 and S.shape[1] > 1 and S.any() and not S.all():
+            ax.contourf(X, Y, S.astype(float), levels=[0.5, 1.5], colors=["tab:green"], alpha=0.15)
         ax.scatter(X[S], Y[S], c="tab:green", s=18, label="safe")
         ax.scatter(X[~S], Y[~S], c="tab:red", marker="x", s=18, label="unsafe")
         b = region["boundary"]
@@ -521,7 +523,11 @@ def measure(scenario: str, varies, *, base=(), criterion=(), directions: dict | 
     finally:
         if own:
             pool.shutdown(wait=True)
-    theory = [t for m in margins if (t := theory_limit(built, m.field, m.direction)) is not None]
+    mu = None
+    if margins:  # the bound on e's derivative, as the scenario's own run measured it
+        mu = ev.row(margins[0].safe_point | {a.field: a.snap(a.nominal) for a in axes})["row"].get("mu")
+    theory = [t for m in margins
+              if (t := theory_limit(built, m.field, m.direction, mu=mu)) is not None]
     return result(scenario, base, crit, tol=tol, margins=margins, region=region, evaluate=ev,
                   theory=theory)
 

@@ -16,11 +16,11 @@ def sweep_worker(scenario: str, overrides: list[str], traj_dir: str | None) -> d
         built = build(spec, where=str(path))
         run = run_analytic if built.analytic else run_closed_loop
         rec = run(built.plant, built.controller, **built.run_kwargs)
+        return _sweep_row(built, spec, rec, traj_dir)
     except PlantDiverged as err:
         return {"status": "diverged", "reason": str(err), "diverged_at": err.time}
     except Exception as err:  # noqa: BLE001 - a failing run is recorded, the sweep goes on
         return {"status": "failed", "reason": " ".join(f"{type(err).__name__}: {err}".split())}
-    return _sweep_row(built, spec, rec, traj_dir)
 
 
 def _sweep_row(built, spec, rec, traj_dir) -> dict:

@@ -360,6 +360,40 @@ ANALYTIC_FIELDS = {"ch3_example": ("g_uncertainty", "disturbance_rate", "perturb
                    "pendulum": ("pole_mass_scale", "disturbance_amplitude", "disturbance_frequency")}
 
 
+class MarginSpec(Strict):
+    """A robustness margin the scenario guards (``[[margins]]``; :mod:`smc_mj.margin`):
+    how far ``field`` may move from its value in ``direction`` (towards ``limit``, the
+    end of the range searched) before a run fails ``criterion`` (checks like ``[metrics]
+    checks``; empty: the scenario's own checks, or divergence alone when it has none).
+    ``set``: overrides every run of the search needs (e.g. a measurement entry whose
+    ``delay`` is searched); ``tol``: the final bracket as a fraction of the range;
+    ``reason``: why this margin and this criterion. ``smc-mj golden --update`` records it
+    with a band, and the golden check fails when it shrinks past the band. Margins are
+    not inherited through ``extends``: each guards the file that declares it."""
+
+    field: str
+    direction: Literal["up", "down"]
+    limit: float
+    criterion: list[str] = []
+    set: list[str] = []
+    tol: Annotated[float, Field(gt=0, lt=1)] = 0.01
+    reason: str = ""
+
+    @field_validator("criterion")
+    @classmethod
+    def _criterion(cls, v):
+        from smc_mj.metrics import check_error
+        for c in v:
+            err = None if c.strip() in ("diverged", "checks") else check_error(c)
+            if err:
+                raise ValueError(err)
+        return v
+
+    @property
+    def key(self) -> str:
+        return f"{self.field}:{self.direction}"
+
+
 class Scenario(Strict):
     description: str
     model: Literal["msd", "cartpole", "flexible_joint", "ecp220", "abs_rig", "vehicle",
@@ -382,6 +416,7 @@ class Scenario(Strict):
     metrics: MetricsSpec = MetricsSpec()
     actuators: Literal["hardware", "ideal"] | None = None
     assumptions: Literal["enforce", "warn"] = "enforce"
+    margins: list[MarginSpec] = []
     extends: str | None = None
 
     @model_validator(mode="after")
@@ -430,7 +465,9 @@ def _read_toml(path: Path, seen=()) -> dict:
         base = path.parent / str(data["extends"])
         if not base.exists() and (SCENARIOS_DIR / Path(str(data["extends"])).name).exists():
             base = SCENARIOS_DIR / Path(str(data["extends"])).name  # a shipped base, by name
-        data = _merge(_read_toml(base, seen + (path,)), {k: v for k, v in data.items() if k != "extends"})
+        inherited = _read_toml(base, seen + (path,))
+        inherited.pop("margins", None)  # a margin guards the file that declares it, not its children
+        data = _merge(inherited, {k: v for k, v in data.items() if k != "extends"})
     return data
 
 
@@ -1029,12 +1066,20 @@ def ude_gain(built: Built, rec=None) -> float:
     return float(np.max(np.abs(np.asarray(built.nominal[1](X)) @ b)))
 
 
-def theory_limit(built: Built, field: str, direction: str, rec=None) -> dict | None:
+def theory_limit(built: Built, field: str, direction: str, *, mu: float | None = None,
+                 rec=None) -> dict | None:
     """Where the thesis' theory bounds a margin, its limit for ``field`` moved in
     ``direction``: ``{"field", "direction", "limit", "source"}``, or ``None`` where it
-    speaks not. The first-order UDE's ``tau`` up: ``tau < 2/|s b|`` ((2.47)-(2.48));
-    the delta-domain design's ``control_period`` up: every designed eigenvalue in the
-    circle of centre ``-1/T``, radius ``1/T`` (section 6.6) and ``k < 2/T`` (6.29).
+    speaks not.
+
+    * The first-order UDE's ``tau`` up: the Lyapunov argument of (2.47)-(2.48) needs
+      ``tau < 2/|s b|``; in the boundary layer, given ``mu`` (the bound on ``|e'|``,
+      measured in the scenario's run), the loop stays in the layer while the (2.48)
+      bound ``|s b| mu / (k (1/tau - |s b|/2))`` is below ``eps``, i.e. ``tau < 1 /
+      (|s b| mu / (k eps) + |s b|/2)``; the smaller of the two.
+    * The delta-domain design's ``control_period`` up: every designed eigenvalue in the
+      circle of centre ``-1/T``, radius ``1/T`` (section 6.6) and ``k < 2/T`` (6.29).
+
     These are sufficient conditions of proofs, so a physics margin beyond them is
     expected; one inside them is a finding."""
     from smc_mj.design import delta_period_limit, ude_tau_limit
@@ -1046,8 +1091,15 @@ def theory_limit(built: Built, field: str, direction: str, rec=None) -> dict | N
     if (field == "controller.ude.tau" and ude is not None and ude.order == 1
             and getattr(c, "observer", None) is None
             and isinstance(c, (BoundaryLayerSpec, ModelFollowingSpec))):
-        return {"field": field, "direction": direction, "limit": ude_tau_limit(ude_gain(built, rec)),
-                "source": "(2.47)-(2.48): 1/tau > |s b|/2"}
+        sb = abs(ude_gain(built, rec))
+        limit, source = ude_tau_limit(sb), "(2.47)-(2.48): 1/tau > |s b|/2"
+        if isinstance(c, BoundaryLayerSpec) and mu is not None and np.isfinite(mu) and mu > 0:
+            layer = 1.0 / (sb * mu / (c.k * c.eps) + sb / 2)
+            if layer < limit:
+                limit = layer
+                source = (f"(2.48): the sigma bound inside the layer eps = {c.eps:g} "
+                          f"(mu = {mu:.4g} measured in the scenario's run)")
+        return {"field": field, "direction": direction, "limit": float(limit), "source": source}
     if field == "control_period" and isinstance(c, DeltaSpec):
         poles = list(c.observer.poles) if c.observer is not None else []
         return {"field": field, "direction": direction,
@@ -1057,6 +1109,19 @@ def theory_limit(built: Built, field: str, direction: str, rec=None) -> dict | N
 
 
 def bound_for(built: Built, rec=None):
+    """:func:`theorem_bound`, or ``None`` where the error system that theorem bounds is
+    not stable at this design (a delta design sampled beyond its stability circle, an
+    observer whose poles were moved into the right half-plane by a sweep): there the
+    theorem gives no bound, and the run is still scored on everything else."""
+    from smc_mj.errors import NotStable
+
+    try:
+        return theorem_bound(built, rec)
+    except NotStable:
+        return None
+
+
+def theorem_bound(built: Built, rec=None):
     """The run's theoretical bounds (:class:`smc_mj.metrics.Bound`) from the design
     helpers, or ``None`` when the thesis proves none for the design: (2.47)-(2.48) for the
     first-order UDE in the layer and (carried over, ``s b -> b^T g(x)`` at its largest over
@@ -1078,21 +1143,17 @@ def bound_for(built: Built, rec=None):
     c = built.spec.controller
     T = built.spec.control_period
     mu = built.spec.metrics.mu
-    if isinstance(c, ModelFollowingSpec) and c.observer is None and c.ude and c.ude.order == 1:
-        # the state-feedback law (3.9)-(3.29): sigma' = -k sigma + (b^T g) e~ and
-        # e~' = -e~/tau + e', the pair of (2.47)-(2.48) with s b -> b^T g(x), taken at its
-        # largest over the run's states (the thesis states no ch. 3 bound for this law)
-        sb = ude_gain(built, rec)
+    feedback = isinstance(c, ModelFollowingSpec) and c.observer is None
+    if (feedback or isinstance(c, BoundaryLayerSpec) and c.inner == "ude") and c.ude and c.ude.order == 1:
+        # (2.47)-(2.48): sigma' = -k sigma + s b e~ and e~' = -e~/tau + e'. For the
+        # state-feedback law (3.9)-(3.29) s b -> b^T g(x), taken at its largest over the
+        # run's states (the thesis states no ch. 3 bound for this law)
+        sb = abs(ude_gain(built, rec))
         if not (1.0 / c.ude.tau > sb / 2 and c.k > sb / 2):
             return None  # the Lyapunov argument of (2.47)-(2.48) needs both
         return Bound(1, lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
                      lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[1], allowance=T / c.ude.tau,
-                     mu=mu, source="(2.47)-(2.48) with s b -> b^T g(x)")
-    if isinstance(c, BoundaryLayerSpec) and c.inner == "ude" and c.ude and c.ude.order == 1:
-        sb = ude_gain(built)
-        return Bound(1, lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
-                     lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[1], allowance=T / c.ude.tau, mu=mu,
-                     source="(2.47)-(2.48)")
+                     mu=mu, source="(2.47)-(2.48)" + (" with s b -> b^T g(x)" if feedback else ""))
     if built.design is not None:
         obs = built.controller.observer
         M = built.design.error_matrix

@@ -1,0 +1,153 @@
+"""Robustness margins (smc_mj.margin, smc-mj margin, golden margin guards).
+
+The search is checked on synthetic criteria whose boundary is known exactly (no
+physics), then on real scenarios: the CLI on a shortened run, and the margin's
+movement under a gain change that the band must catch.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from smc_mj import margin
+from smc_mj.cli import main
+from smc_mj.errors import ConfigError
+from smc_mj.margin import Axis, Criterion, Evaluator, parse_criterion, search_1d, search_2d
+from smc_mj.scenario import load_scenario
+
+
+def synthetic(safe):
+    """An Evaluator whose runs are rows with metric ``m`` = ``safe(point)`` (1 safe, 0 not)."""
+    calls = []
+
+    def run(points):
+        calls.append(len(points))
+        return [{"status": "ok", "m": 1.0 if safe(p) else 0.0} for p in points]
+
+    return Evaluator(run, Criterion(("m > 0.5",))), calls
+
+
+@pytest.mark.parametrize("boundary", [1.37, 2.9, 0.61])
+def test_one_field_brackets_the_known_boundary_within_tol_in_both_directions(boundary):
+    ax = Axis("x", 1.0, 0.05, 3.0)
+    lower = 1.0 / boundary if boundary > 1 else boundary  # a boundary below the nominal too
+    ev, _ = synthetic(lambda p: lower < p["x"] < boundary if boundary > 1 else p["x"] > lower)
+    got = {m.direction: m for m in search_1d([ax], ev, tol=0.01, workers=2)}
+    if boundary > 1:
+        up = got["up"]
+        assert up.status == "found"
+        assert up.safe < boundary <= up.unsafe
+        assert up.unsafe - up.safe <= 0.01 * (3.0 - 1.0) + 1e-12
+    down = got["down"]
+    assert down.status == "found"
+    assert down.unsafe <= lower < down.safe
+    assert down.safe - down.unsafe <= 0.01 * (1.0 - 0.05) + 1e-12
+    assert math.isclose(down.margin, 1.0 - down.safe)
+
+
+def test_a_criterion_that_fails_twice_is_reported_at_its_first_failure():
+    ax = Axis("x", 0.0, 0.0, 10.0)
+    ev, _ = synthetic(lambda p: not (2.0 < p["x"] < 3.0))  # unsafe only between 2 and 3
+    (m,) = search_1d([ax], ev, tol=0.005, coarse=8)
+    assert m.status == "found" and m.safe <= 2.0 < m.unsafe <= 3.0
+    assert m.unsafe - m.safe <= 0.05 + 1e-12
+
+
+def test_status_beyond_range_and_nominal_fails():
+    ax = Axis("x", 1.0, 1.0, 2.0)
+    ev, _ = synthetic(lambda p: True)
+    (m,) = search_1d([ax], ev)
+    assert (m.status, m.safe, m.unsafe, m.width) == ("beyond_range", 2.0, None, 0.0)
+    ev, _ = synthetic(lambda p: p["x"] > 5)
+    (m,) = search_1d([ax], ev)
+    assert (m.status, m.margin) == ("nominal_fails", 0.0)
+
+
+def test_integer_and_grid_fields_end_on_neighbouring_values():
+    ev, _ = synthetic(lambda p: p["d"] <= 13)
+    (m,) = search_1d([Axis("d", 0, 0, 40, integer=True)], ev, tol=1e-6)
+    assert (m.safe, m.unsafe) == (13, 14) and isinstance(m.safe, int)
+    ev, _ = synthetic(lambda p: p["T"] < 0.0437)
+    (m,) = search_1d([Axis("T", 0.01, 0.01, 0.1, quantum=0.001)], ev, tol=1e-6)
+    assert m.safe == pytest.approx(0.043) and m.unsafe == pytest.approx(0.044)
+
+
+def test_k_section_uses_the_workers_and_no_point_runs_twice():
+    ax = Axis("x", 0.0, 0.0, 1.0)
+    ev, calls = synthetic(lambda p: p["x"] < 0.4321)
+    search_1d([ax], ev, tol=1e-3, coarse=4, workers=3)
+    assert calls[0] == 5 and all(c == 3 for c in calls[1:])  # nominal + 4, then 3 a round
+    keys = [Evaluator.key(r["point"]) for r in ev.rows.values()]
+    assert len(keys) == len(set(keys)) == sum(calls)
+
+
+def test_two_fields_trace_a_known_boundary():
+    ax, ay = Axis("a", 0.5, 0.0, 1.0), Axis("b", 0.5, 0.0, 1.0)
+    ev, _ = synthetic(lambda p: p["a"] + p["b"] < 1.3)  # the safe region is below a line
+    reg = search_2d(ax, ay, ev, tol=0.01, coarse=6)
+    assert reg.boundary
+    for pt in reg.boundary:
+        assert abs(pt["x"] + pt["y"] - 1.3) <= 0.011
+    assert 0.7 < reg.as_dict()["safe_fraction"] < 0.9
+
+
+def test_criteria_parse_and_bad_ones_are_one_line_errors():
+    assert parse_criterion([], scenario_checks=["rms_u < 1"]).checks == ("rms_u < 1",)
+    assert parse_criterion(["diverged"]).checks == ()
+    assert parse_criterion(["checks", "within_limits"], scenario_checks=["rms_u < 1"]).checks == \
+        ("rms_u < 1", "within_limits")
+    crit = parse_criterion(["rms_u < 1"])
+    assert crit.passes({"status": "ok", "rms_u": 0.5}) and not crit.passes({"status": "ok", "rms_u": 2})
+    assert not crit.passes({"status": "diverged"})
+    with pytest.raises(ConfigError, match="unknown metric 'rms_q'.*valid: rms_sigma"):
+        parse_criterion(["rms_q < 1"])
+    with pytest.raises(ConfigError, match="write 'metric < value'"):
+        parse_criterion(["rms_u about 1"])
+
+
+def test_axes_take_the_scenario_value_and_refuse_bad_ranges():
+    spec, _ = load_scenario("ch3_pendulum_ude2_dist")
+    ax = margin.parse_axis("perturbations.0.scale=1.0,4.0", spec)
+    assert (ax.nominal, ax.lo, ax.hi, ax.directions()) == (1.5, 1.0, 4.0, ("down", "up"))
+    assert margin.parse_axis("controller.k", spec).hi == pytest.approx(50.0)
+    with pytest.raises(ConfigError, match="must hold the scenario's value 1.5"):
+        margin.parse_axis("perturbations.0.scale=2,4", spec)
+    with pytest.raises(ConfigError, match="no value there"):
+        margin.parse_axis("perturbations.3.scale=1,4", spec)
+    with pytest.raises(ConfigError, match="needs a number"):
+        margin.parse_axis("controller.nominal=1,2", spec)
+    ax = margin.parse_axis("control_period=0.0005,0.005", spec, timestep=5e-4)
+    assert ax.quantum == 5e-4
+
+
+def test_bad_margin_commands_exit_2_in_one_line_before_any_run(capsys):
+    for argv, msg in ((["--vary", "perturbations.0.scale=0.5,1"], "must hold the scenario's value"),
+                      (["--vary", "controller.k=0,10"], "not a valid scenario"),
+                      (["--vary", "controller.k", "--criterion", "rms_q < 2"], "unknown metric"),
+                      (["--vary", "controller.k", "--tol", "2"], "--tol"),
+                      (["--vary", "a=1,2", "--vary", "b=1,2", "--vary", "c=1,2"], "one or two")):
+        assert main(["margin", "ch3_pendulum_ude2_dist", *argv, "--out", "/tmp/never"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and msg in err, err
+
+
+def test_the_cli_writes_the_margin_and_its_plot(tmp_path, capsys):
+    """A shortened pendulum run: the disturbance amplitude's margin under the tracking
+    check, bracketed to 2 % of the range, with the runs that bracket it."""
+    out = tmp_path / "m"
+    rc = main(["-q", "margin", "ch3_pendulum_ude2_dist", "--set", "duration=3.0",
+               "--set", "metrics.window=[2.0,3.0]", "--vary",
+               "disturbances.0.signal.amplitude=0.9021739130434783,9", "--criterion",
+               "rms_tracking < 3e-3", "--tol", "0.02", "--coarse", "4", "--workers", "2",
+               "--out", str(out)])
+    assert rc == 0
+    rec = json.loads((out / "margin.json").read_text())
+    (m,) = rec["margins"]
+    assert m["status"] == "found" and m["direction"] == "up"
+    assert m["safe_run"]["rms_tracking"] < 3e-3 <= m["unsafe_run"]["rms_tracking"]
+    assert m["bracket"] <= 0.02 * (9 - 0.9021739130434783) + 1e-12
+    assert (out / "margin.png").stat().st_size > 10_000
+    assert "disturbances.0.signal.amplitude up" in capsys.readouterr().out
