@@ -436,6 +436,38 @@ def cmd_margin(args) -> int:
     return 1 if any(m["status"] == "nominal_fails" for m in rec["margins"]) else 0
 
 
+def cmd_tune(args) -> int:
+    """Robust gain tuning with optuna (:mod:`smc_mj.tune`)."""
+    from pathlib import Path
+
+    from smc_mj import progress, tune
+
+    p = tune.plan(args.scenario, args.param, objective=args.objective, robust=args.robust or [],
+                  samples=args.samples, percentile=args.percentile, seed=args.seed,
+                  sampler=args.sampler, base=args.set or [])
+    bar = progress.bar("tune trials", args.trials)
+
+    def on_trial(k, n, value, best):
+        bar.n = k
+        bar.set_postfix_str(f"best {best:.4g}", refresh=False)
+        bar.refresh()
+
+    try:
+        rec = tune.run_study(p, trials=args.trials, out=Path(args.out), workers=args.workers,
+                             backend=args.backend, scheduler=args.scheduler, force=args.force,
+                             on_trial=on_trial)
+    finally:
+        progress.close(bar)
+    best, start = rec["best"], rec["start"]
+    print(f"{rec['trials']} trials; best {p.metric} {best['objective']:.6g} at trial {best['trial']}"
+          + ("" if start is None else f" (the start, the scenario's gains: {start['objective']:.6g})"))
+    for k, v in best["values"].items():
+        print(f"    {k} = {v!r}")
+    print(f"wrote {rec['best_scenario']}, {Path(args.out) / 'trials.csv'} and "
+          f"{Path(args.out) / 'convergence.png'}")
+    return 0
+
+
 def cmd_sweep(args) -> int:
     """Grid or Monte-Carlo sweep of one scenario."""
     from pathlib import Path
@@ -492,6 +524,7 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+SAMPLER_CHOICES = ("tpe", "cmaes")  # smc_mj.tune.SAMPLERS, without importing it for --help
 BENCH_CASES = (("msd", "ch2_ude2_sin"), ("cartpole", "ch3_pendulum_ude2_dist"),
                ("flexible_joint", "ch2_flexible_joint_tau1ms"), ("ecp220", "ch6_ecp220_T10ms_order2"),
                ("cartpole (EID)", "mm_cartpole_eid"), ("abs_rig", "ch4_abs_case1_nominal"),
@@ -837,7 +870,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "truth-valued metric (within_limits), 'checks' (the scenario's own, the "
                         "default) or 'diverged' (only divergence fails); repeat to require all")
     p.add_argument("--tol", type=float, default=0.01,
-                   help="the final bracket's width as a fraction of the range searched")
+                   help="the final bracket's width as a fraction of the margin (two fields: of "
+                        "each axis' range)")
     p.add_argument("--coarse", type=int, default=8,
                    help="bracketing points per direction (two fields: grid points per axis)")
     p.add_argument("--set", action="append", metavar="FIELD=VALUE",
@@ -847,6 +881,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--out", required=True, help="the directory for margin.json and margin.png")
     p.set_defaults(func=cmd_margin)
+    p = sub.add_parser("tune", help="robust gain tuning: the worst case of a metric over a sample, minimised",
+                       epilog="example:\n  smc-mj tune ch2_ude1_sin_tau1ms --param controller.k=1,50 --param controller.ude.tau=2e-4,1e-2 "
+                              "--objective rms_sigma --robust 'perturbations.0.value=uniform(1,5)' --samples 8 --trials 40 --out renders/tune",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario")
+    p.add_argument("--param", action="append", required=True, metavar="FIELD=LO,HI",
+                   help="a tuned field and its range (log scale when LO > 0 and HI/LO >= 10; a "
+                        "list field such as controller.observer.poles is tuned by a factor)")
+    p.add_argument("--objective", required=True, metavar="METRIC", help="the metric minimised")
+    p.add_argument("--robust", action="append", metavar="FIELD=SPEC",
+                   help="the robust sample, as sweep --vary (uniform(a,b), normal(mu,sd), a,b,c...)")
+    p.add_argument("--samples", type=int, default=1, help="draws of the random --robust fields")
+    p.add_argument("--percentile", type=float, default=None,
+                   help="minimise this percentile of the sample instead of its worst case")
+    p.add_argument("--trials", type=int, default=40, help="complete trials (a resumed study continues to this many)")
+    p.add_argument("--sampler", choices=SAMPLER_CHOICES, default="tpe", help="optuna's sampler")
+    p.add_argument("--seed", type=int, default=0, help="seeds the robust sample and the sampler")
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
+                   help="override a field in every run (the start may be deliberately poor)")
+    p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    p.add_argument("--backend", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--out", required=True, help="the study directory (study.db resumes an "
+                   "interrupted tuning when the same command is run again)")
+    p.add_argument("--force", action="store_true", help="discard what --out holds when it is another tuning")
+    p.set_defaults(func=cmd_tune)
     p = sub.add_parser("bench", help="closed-loop and render throughput as ratios (one run)", epilog="example:\n  " + 'smc-mj bench --steps 20000',
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=20000, help="physics steps per timing")

@@ -15,9 +15,10 @@ nominal value towards each end of the range that lies beyond it (``down`` toward
 2. **Refine.** Each round places ``k`` points inside every open bracket (``k`` =
    workers / open brackets, at least 1: a k-section, so two workers shrink one
    bracket threefold per round) and keeps the first failing point and the last
-   passing one before it, until the bracket is at most ``tol`` of the range (or
-   its ends are neighbours on the field's grid: an integer, or the control period
-   on the MJCF timestep's grid).
+   passing one before it, until the bracket is at most ``tol`` of the distance from
+   the nominal value to its unsafe end (a relative resolution of the margin itself,
+   whatever the range), or its ends are neighbours on the field's grid (an integer,
+   or the control period on the MJCF timestep's grid).
 
 The margin is the last passing value (a run shows it is safe), with the first
 failing value beside it; the boundary lies between them. A criterion that fails,
@@ -259,7 +260,8 @@ def search_1d(axes: list[Axis], evaluate: Evaluator, *, directions: dict | None 
               progress=None) -> list[Margin]:
     """The margins of every axis in every direction it has (or those named in
     ``directions``: ``field -> (direction, ...)``), searched together (module docstring).
-    ``tol``: the bracket's final width as a fraction of the searched range."""
+    ``tol``: the bracket's final width as a fraction of its unsafe end's distance from
+    the nominal value."""
     if not 0 < tol < 1:
         raise ConfigError(f"--tol: must be in (0, 1), got {tol:g}")
     if coarse < 1:
@@ -289,7 +291,7 @@ def search_1d(axes: list[Axis], evaluate: Evaluator, *, directions: dict | None 
     rounds = 0
     while True:
         open_ = [b for b in brackets if b["unsafe"] is not None and ok_nominal
-                 and abs(b["unsafe"] - b["safe"]) > tol * abs(b["path"][-1] - b["axis"].nominal)
+                 and abs(b["unsafe"] - b["safe"]) > tol * abs(b["unsafe"] - b["axis"].nominal)
                  and b["axis"].between(b["safe"], b["unsafe"], 1)]
         if not open_:
             break

@@ -105,7 +105,7 @@ def write_report(dirs: list[Path], out: Path) -> Path:
         raise OutputError(f"report --out {out}: is a directory; give the HTML file to write")
     prepare_parent(out, what="report --out")
     tables = thesis_tables()
-    runs, sweeps = [], []
+    runs, sweeps, searches = [], [], []
     for d in dirs:
         if not d.exists():
             raise ConfigError(f"{d}: no such directory (give run directories written by smc-mj run "
@@ -115,23 +115,29 @@ def write_report(dirs: list[Path], out: Path) -> Path:
         if (d / "results.csv").exists():
             sweeps.append(d)
             continue
+        if (d / "margin.json").exists() or (d / "tune.json").exists():
+            searches.append(d)
+            continue
         mfile = d / "metrics.json"
         if not mfile.exists():
-            raise ConfigError(f"{d}: no metrics.json or results.csv (not a directory written by "
-                              "smc-mj run or smc-mj sweep)")
+            raise ConfigError(f"{d}: no metrics.json, results.csv, margin.json or tune.json (not "
+                              "a directory written by smc-mj run, sweep, margin or tune)")
         runs.append((d, json.loads(mfile.read_text())))
     from smc_mj import progress
 
     assets = out.parent / f"{out.stem}_assets"
     sections = [*thesis_sections(runs, tables), *ledger_sections(runs, tables), *twins_sections(runs),
                 *limits_sections(runs)]
-    work = [(sweep_section, (d,)) for d in sweeps] + [(run_section, (d, r, assets)) for d, r in runs]
+    work = [(sweep_section, (d,)) for d in sweeps] + \
+        [(margin_section if (d / "margin.json").exists() else tune_section, (d,)) for d in searches] + \
+        [(run_section, (d, r, assets)) for d, r in runs]
     sections += [make(*a) for make, a in progress.over(work, "report")]  # plots, videos
     for i, s in enumerate(sections):
         s.id = f"s{i}"
     status = [r.get("status", "ok") for _, r in runs]
     summary = (f"{len(runs)} runs ({status.count('ok')} ok, {status.count('check failed')} "
-               f"check failed, {status.count('diverged')} diverged), {len(sweeps)} sweeps")
+               f"check failed, {status.count('diverged')} diverged), {len(sweeps)} sweeps, "
+               f"{len(searches)} margin or tuning searches")
     page = _template().render(title="smc_mj validation report", summary=summary,
                               sections=sections)
     write_bytes(out, page.encode())
@@ -376,6 +382,54 @@ def sweep_section(d: Path) -> Section:
                             f"{counts['failed']} failed; checks pass in {npass}")])
     units = json.loads((d / "units.json").read_text()) if (d / "units.json").exists() else {}
     s.images = [{"src": _data_uri(p), "alt": p.name} for p in sweep_plots(d, units=units)]
+    return s
+
+
+def margin_section(d: Path) -> Section:
+    """A margin search (``smc-mj margin``): each margin with the runs that bracket it and
+    the theory's limit where it speaks, and the plot (1-D bars, or the 2-D safe region)."""
+    from smc_mj import margin
+
+    rec = json.loads((d / "margin.json").read_text())
+    s = Section("", f"margins: {rec['scenario']}",
+                paras=[Cell(f"criterion: {rec['criterion']}; {len(rec['runs'])} runs")])
+    t = Table(["field", "direction", "nominal", "safe (run)", "first unsafe (run)", "margin",
+               "relative", "status", "theory"])
+    theory = {(x["field"], x["direction"]): x for x in rec.get("theory", [])}
+    for m in rec["margins"]:
+        th = theory.get((m["field"], m["direction"]))
+        t.add(m["field"], m["direction"], m["nominal"], m["safe"],
+              DASH if m["unsafe"] is None else m["unsafe"], m["margin"],
+              DASH if m["relative"] is None else f"{m['relative']:.1%}",
+              _verdict(m["status"] != "nominal_fails", m["status"], m["status"]),
+              DASH if th is None else Cell(_fmt(th["limit"]), title=th["source"]))
+    if rec["margins"]:
+        s.tables.append(t)
+    png = d / "margin.png"
+    if not png.exists():
+        margin.plot(rec, png)
+    s.images = [{"src": _data_uri(png), "alt": png.name}]
+    return s
+
+
+def tune_section(d: Path) -> Section:
+    """A tuning study (``smc-mj tune``): the best gains beside the start, the convergence plot."""
+    rec = json.loads((d / "tune.json").read_text())
+    df = rec["definition"]
+    s = Section("", f"tuning: {df['scenario']}",
+                paras=[Cell(f"{rec.get('trials', 0)} trials ({df['sampler']}, seed {df['seed']}); "
+                            f"objective: {'max' if df['percentile'] is None else 'p' + str(df['percentile'])} "
+                            f"{df['objective']} over {df['samples']} sample(s) of "
+                            f"{', '.join(df['robust']) or 'the scenario alone'}")])
+    if rec.get("best"):
+        t = Table(["", *rec["best"]["values"], df["objective"]])
+        if rec.get("start"):
+            t.add("start", *rec["start"]["params"].values(), rec["start"]["objective"])
+        t.add("best", *rec["best"]["values"].values(), rec["best"]["objective"])
+        s.tables.append(t)
+    png = d / "convergence.png"
+    if png.exists():
+        s.images = [{"src": _data_uri(png), "alt": png.name}]
     return s
 
 

@@ -366,7 +366,7 @@ class MarginSpec(Strict):
     end of the range searched) before a run fails ``criterion`` (checks like ``[metrics]
     checks``; empty: the scenario's own checks, or divergence alone when it has none).
     ``set``: overrides every run of the search needs (e.g. a measurement entry whose
-    ``delay`` is searched); ``tol``: the final bracket as a fraction of the range;
+    ``delay`` is searched); ``tol``: the final bracket as a fraction of the margin;
     ``reason``: why this margin and this criterion. ``smc-mj golden --update`` records it
     with a band, and the golden check fails when it shrinks past the band. Margins are
     not inherited through ``extends``: each guards the file that declares it."""

@@ -40,11 +40,11 @@ def test_one_field_brackets_the_known_boundary_within_tol_in_both_directions(bou
         up = got["up"]
         assert up.status == "found"
         assert up.safe < boundary <= up.unsafe
-        assert up.unsafe - up.safe <= 0.01 * (3.0 - 1.0) + 1e-12
+        assert up.unsafe - up.safe <= 0.01 * (up.unsafe - 1.0) + 1e-12
     down = got["down"]
     assert down.status == "found"
     assert down.unsafe <= lower < down.safe
-    assert down.safe - down.unsafe <= 0.01 * (1.0 - 0.05) + 1e-12
+    assert down.safe - down.unsafe <= 0.01 * (1.0 - down.unsafe) + 1e-12
     assert math.isclose(down.margin, 1.0 - down.safe)
 
 
@@ -53,7 +53,7 @@ def test_a_criterion_that_fails_twice_is_reported_at_its_first_failure():
     ev, _ = synthetic(lambda p: not (2.0 < p["x"] < 3.0))  # unsafe only between 2 and 3
     (m,) = search_1d([ax], ev, tol=0.005, coarse=8)
     assert m.status == "found" and m.safe <= 2.0 < m.unsafe <= 3.0
-    assert m.unsafe - m.safe <= 0.05 + 1e-12
+    assert m.unsafe - m.safe <= 0.005 * m.unsafe + 1e-12
 
 
 def test_status_beyond_range_and_nominal_fails():
@@ -148,6 +148,57 @@ def test_the_cli_writes_the_margin_and_its_plot(tmp_path, capsys):
     (m,) = rec["margins"]
     assert m["status"] == "found" and m["direction"] == "up"
     assert m["safe_run"]["rms_tracking"] < 3e-3 <= m["unsafe_run"]["rms_tracking"]
-    assert m["bracket"] <= 0.02 * (9 - 0.9021739130434783) + 1e-12
+    assert m["bracket"] <= 0.02 * (m["unsafe"] - m["nominal"]) + 1e-12
     assert (out / "margin.png").stat().st_size > 10_000
     assert "disturbances.0.signal.amplitude up" in capsys.readouterr().out
+
+
+def test_declared_margins_are_recorded_with_bands_that_a_weakened_observer_leaves(capsys):
+    """mm_ecp220_eid: its amplitude margin, re-measured as shipped, equals the record
+    (runs are bit-identical); with the EID's observer poles 20 % slower the margin
+    shrinks past its band, and smc-mj golden says so and fails."""
+    from smc_mj import golden
+
+    n = "mm_ecp220_eid"
+    spec, _ = load_scenario(n)
+    rec = golden.load(n)["margins"]
+    assert set(rec) == {"disturbances.0.signal.amplitude:up"}
+    (m,) = rec.values()
+    assert m["status"] == "found" and golden.margin_band(m) < 0.05 * m["margin"]
+    now = golden.margins_of(n, spec, workers=2)
+    assert now[next(iter(rec))]["margin"] == m["margin"]
+    assert all(ok for *_, ok in golden.compare_margins(now, rec))
+    weak = golden.perturbation(spec, "controller.observer.poles", 0.8)
+    assert main(["-q", "golden", n, "--set", weak, "--workers", "2"]) == 1
+    out = capsys.readouterr().out
+    assert "margins SHRANK" in out and "margin disturbances.0.signal.amplitude:up" in out
+
+
+def test_every_guarded_scenario_declares_what_the_issue_asks():
+    from smc_mj import golden
+
+    want = {"ch3_pendulum_ude2_dist": {"perturbations.0.scale:up", "disturbances.0.signal.amplitude:up"},
+            "ch4_abs_case1_nominal": {"abs.mass_change:up", "abs.mass_change:down",
+                                      "abs.friction_scale:down"},
+            "ch5_steering_dlc_case1_mu0p5": {"vehicle.mu:down"},
+            "ch6_ecp220_T10ms_order1": {"control_period:up", "measurement.0.delay:up"},
+            "mm_cartpole_eid": {"disturbances.0.signal.amplitude:up"},
+            "mm_ecp220_eid": {"disturbances.0.signal.amplitude:up"},
+            "mm_flexible_joint_eid": {"disturbances.0.signal.amplitude:up"},
+            "ch2_ude1_sin_tau1ms": {"controller.ude.tau:up"}}
+    for n, keys in want.items():
+        spec, _ = load_scenario(n)
+        assert {d.key for d in spec.margins} == keys, n
+        rec = golden.load(n)["margins"]
+        assert set(rec) == keys, n
+        for key, m in rec.items():
+            assert m["status"] in ("found", "beyond_range"), (n, key)
+            assert golden.margin_band(m) <= 0.1 * m["margin"] + 1e-12, (n, key)
+    # children do not inherit a margin
+    assert load_scenario("ch3_pendulum_ude2_dist_encoder")[0].margins == []
+    # the theory's limits sit beside two of them, and the physics agrees with them
+    ch6 = golden.load("ch6_ecp220_T10ms_order1")["margins"]["control_period:up"]
+    assert ch6["theory"][0]["limit"] == pytest.approx(2 / 30)
+    assert abs(ch6["safe"] - 2 / 30) < 2e-3  # the delta circle of section 6.6, in physics
+    ch2 = golden.load("ch2_ude1_sin_tau1ms")["margins"]["controller.ude.tau:up"]
+    assert ch2["theory"][0]["limit"] <= ch2["safe"] < 1.2 * ch2["theory"][0]["limit"]
