@@ -933,7 +933,8 @@ class _Parser(argparse.ArgumentParser):
 EXIT_CODES = """exit codes:
   0    ok
   1    a check failed or a plant diverged (sweep: any run failed a check, diverged or
-       failed, with the counts; --allow-failures makes them data)
+       failed, with the counts; --allow-failures makes them data; margin: the scenario
+       itself fails the criterion; golden: a metric out of its band or a margin shrank)
   2    bad input or environment (one line naming the file, the field and the fix)
   130  interrupted (Ctrl-C); what was kept is printed"""
 
