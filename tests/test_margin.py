@@ -202,3 +202,35 @@ def test_every_guarded_scenario_declares_what_the_issue_asks():
     assert abs(ch6["safe"] - 2 / 30) < 2e-3  # the delta circle of section 6.6, in physics
     ch2 = golden.load("ch2_ude1_sin_tau1ms")["margins"]["controller.ude.tau:up"]
     assert ch2["theory"][0]["limit"] <= ch2["safe"] < 1.2 * ch2["theory"][0]["limit"]
+
+
+def test_two_fields_from_the_cli_and_the_report_draws_both_kinds(tmp_path):
+    """The UDE's tau against the reaching gain k on a shortened (2.49): the safe region's
+    boundary points each sit between a safe and an unsafe run; the report shows it."""
+    out = tmp_path / "region"
+    rc = main(["-q", "margin", "ch2_ude1_sin_tau1ms", "--set", "duration=1.0", "--set",
+               "metrics.window=[0.5,1.0]", "--vary", "controller.ude.tau=0.001,0.2", "--vary",
+               "controller.k=1,10", "--criterion", "ub_e_tilde < 1", "--coarse", "3", "--tol", "0.2",
+               "--workers", "2", "--out", str(out)])
+    assert rc == 0
+    rec = json.loads((out / "margin.json").read_text())
+    reg = rec["region"]
+    assert reg["fields"] == ["controller.ude.tau", "controller.k"] and len(reg["x"]) == 3
+    assert reg["boundary"] and 0 < reg["safe_fraction"] < 1
+    runs = {json.dumps(r["point"], sort_keys=True): r["safe"] for r in rec["runs"]}
+    for b in reg["boundary"]:
+        other = "controller.k" if b["along"] == "controller.ude.tau" else "controller.ude.tau"
+        fixed = b["y"] if other == "controller.k" else b["x"]
+        key = lambda v: json.dumps({b["along"]: v, other: fixed}, sort_keys=True)  # noqa: E731
+        assert runs[key(b["safe"])] is True and runs[key(b["unsafe"])] is False
+    from smc_mj.report import write_report
+
+    one = tmp_path / "one"
+    assert main(["-q", "margin", "ch2_ude1_sin_tau1ms", "--set", "duration=1.0", "--set",
+                 "metrics.window=[0.5,1.0]", "--vary", "controller.ude.tau=0.001,0.2",
+                 "--criterion", "ub_e_tilde < 1", "--coarse", "3", "--tol", "0.1",
+                 "--workers", "2", "--out", str(one)]) == 0
+    html = write_report([out, one], tmp_path / "r.html").read_text()
+    assert html.count("margins: ch2_ude1_sin_tau1ms") == 4  # two sections: contents + heading
+    assert "(2.48): the sigma bound inside the layer" in html  # the theory's limit, as a tooltip
+    assert html.count("data:image/png;base64") >= 2

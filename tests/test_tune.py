@@ -100,3 +100,34 @@ def test_tuning_from_poor_gains_beats_the_start_and_the_shipped_gains_on_a_held_
     start = worst("ch2_ude1_sin_tau1ms", poor)
     shipped = worst("ch2_ude1_sin_tau1ms", [])
     assert tuned < 0.5 * shipped and tuned < 0.1 * start, (tuned, shipped, start)
+
+
+def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import optuna
+
+    out = tmp_path / "i"
+    argv = [sys.executable, "-m", "smc_mj.cli", *_argv(out, 50)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def complete():
+        try:
+            s = optuna.load_study(study_name=tune.STUDY, storage=f"sqlite:///{out / 'study.db'}")
+        except Exception:  # noqa: BLE001 - not created yet
+            return 0
+        return sum(t.state == optuna.trial.TrialState.COMPLETE for t in s.trials)
+
+    deadline = time.monotonic() + 120
+    while complete() < 2 and time.monotonic() < deadline:
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    kept = complete()
+    assert f"interrupted: {kept} of 50 trials kept" in err and "run the same command again" in err
+    assert main(_argv(out, kept + 1)) == 0
+    assert len((out / "trials.csv").read_text().splitlines()) == kept + 2  # header + trials
