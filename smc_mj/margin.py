@@ -428,8 +428,22 @@ def plot(record: dict, path: Path) -> Path:
         fig, ax = plt.subplots(figsize=(6, 5), layout="constrained")
         X, Y = np.meshgrid(region["x"], region["y"], indexing="ij")
         S = np.array(region["safe"], dtype=bool)
-        if S.shape[0] > 1 and S.shape[1] > 1 and S.any() and not S.all():
-            ax.contourf(X, Y, S.astype(float), levels=[0.5, 1.5], colors=["tab:green"], alpha=0.15)
+        fx, fy = region["fields"]
+        pts = [(r["point"][fx], r["point"][fy], r["safe"]) for r in record["runs"]
+               if fx in r["point"] and fy in r["point"]]
+        if S.any() and not S.all() and len(pts) > 2:
+            # shade each place by its nearest run (grid and bisections), in axis-range units
+            from scipy.interpolate import NearestNDInterpolator
+
+            P = np.array([(a, b) for a, b, _ in pts], dtype=float)
+            span = np.ptp(P, axis=0)
+            span[span == 0] = 1.0
+            near = NearestNDInterpolator(P / span, np.array([c for *_, c in pts], dtype=float))
+            gx = np.linspace(min(region["x"]), max(region["x"]), 200)
+            gy = np.linspace(min(region["y"]), max(region["y"]), 200)
+            GX, GY = np.meshgrid(gx, gy, indexing="ij")
+            Z = near(np.column_stack([GX.ravel() / span[0], GY.ravel() / span[1]])).reshape(GX.shape)
+            ax.contourf(GX, GY, Z, levels=[0.5, 1.5], colors=["tab:green"], alpha=0.15)
         ax.scatter(X[S], Y[S], c="tab:green", s=18, label="safe")
         ax.scatter(X[~S], Y[~S], c="tab:red", marker="x", s=18, label="unsafe")
         b = region["boundary"]
