@@ -234,3 +234,22 @@ def test_two_fields_from_the_cli_and_the_report_draws_both_kinds(tmp_path):
     assert html.count("margins: ch2_ude1_sin_tau1ms") == 4  # two sections: contents + heading
     assert "(2.48): the sigma bound inside the layer" in html  # the theory's limit, as a tooltip
     assert html.count("data:image/png;base64") >= 2
+
+
+def test_a_margin_on_dask_equals_the_local_one(tmp_path):
+    """The same search on a Dask cluster gives the same record (same runs, same bracket),
+    and a batchable field's runs go through mujoco.batch chunks."""
+    from distributed import LocalCluster
+
+    argv = ["-q", "margin", "ch3_pendulum_ude1_dist", "--set", "duration=1.0", "--set",
+            "metrics.window=[0.5,1.0]", "--vary", "perturbations.0.scale=0.1,1.5",
+            "--criterion", "within_limits", "--coarse", "3", "--tol", "0.05"]
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        assert main([*argv, "--backend", "dask", "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "d")]) == 0
+    assert main([*argv, "--workers", "2", "--out", str(tmp_path / "l")]) == 0
+    d, l = (json.loads((tmp_path / x / "margin.json").read_text()) for x in "dl")
+    assert d["margins"][0]["status"] == "found"
+    assert d["margins"][0]["safe"] == l["margins"][0]["safe"]
+    assert [r["rms_tracking"] for r in d["runs"]] == [r["rms_tracking"] for r in l["runs"]]
