@@ -5,7 +5,8 @@ import pytest
 
 from smc_mj.cli import build_parser, main
 
-COMMANDS = ("validate", "fit", "check-models", "list", "run", "golden", "sweep", "bench", "report")
+COMMANDS = ("validate", "fit", "check-models", "list", "run", "golden", "sweep", "margin", "tune", "bench",
+            "report")
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)
