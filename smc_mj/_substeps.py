@@ -14,8 +14,10 @@ import mujoco
 import numba
 from numba.core import types
 
-_LIB = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")) +
-              glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.dylib")))
+_LIB = sorted(
+    glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*"))
+    + glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.dylib"))
+)
 if not _LIB:
     raise ImportError("the MuJoCo shared library is not beside the mujoco package")
 llvm.load_library_permanently(_LIB[0])
@@ -25,8 +27,25 @@ mj_kinematics = types.ExternalFunction("mj_kinematics", types.void(types.uintp, 
 
 
 @numba.njit(cache=True)
-def run_substeps(m_ptr, d_ptr, n, written, kinematics, qfrc, xfrc, xpos, xmat, xipos,
-                 j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals):
+def run_substeps(
+    m_ptr,
+    d_ptr,
+    n,
+    written,
+    kinematics,
+    qfrc,
+    xfrc,
+    xpos,
+    xmat,
+    xipos,
+    j_dof,
+    j_vals,
+    w_bid,
+    w_force,
+    w_torque,
+    w_point,
+    w_vals,
+):
     """``n`` physics steps with the channels' values ``j_vals (n, J)`` (joints ``j_dof``)
     and ``w_vals (n, K)`` (wrenches on bodies ``w_bid``: ``force``/``torque`` directions
     ``(K, 3)``, application ``point`` in the body frame ``(K, 3)``) written afresh before

@@ -65,10 +65,14 @@ def matching(labels: dict[str, str], *, assumption: str) -> list[Violation]:
     if not bad:
         return []
     many = len(bad) > 1
-    return [Violation(assumption, f"disturbance{'s' if many else ''} {', '.join(bad)} "
-                      f"enter{'' if many else 's'} outside the input's range (mismatched)",
-                      "move them to the actuated joint or use a controller for mismatched "
-                      "uncertainty (type = \"smc_eid\")")]
+    return [
+        Violation(
+            assumption,
+            f"disturbance{'s' if many else ''} {', '.join(bad)} "
+            f"enter{'' if many else 's'} outside the input's range (mismatched)",
+            'move them to the actuated joint or use a controller for mismatched uncertainty (type = "smc_eid")',
+        )
+    ]
 
 
 def switching_gain(rho: float, peak: float, *, assumption: str = "2.2") -> list[Violation]:
@@ -76,9 +80,14 @@ def switching_gain(rho: float, peak: float, *, assumption: str = "2.2") -> list[
     matched disturbance's peak in the input's unit)."""
     if not np.isfinite(peak) or rho >= peak:
         return []
-    return [Violation(assumption, f"rho = {rho:.6g} is below the matched disturbance's peak "
-                      f"|e(0, t)| = {peak:.6g} (in the input's unit), so |e| <= rho fails at x = 0",
-                      f"set controller.rho >= {peak:.6g}")]
+    return [
+        Violation(
+            assumption,
+            f"rho = {rho:.6g} is below the matched disturbance's peak "
+            f"|e(0, t)| = {peak:.6g} (in the input's unit), so |e| <= rho fails at x = 0",
+            f"set controller.rho >= {peak:.6g}",
+        )
+    ]
 
 
 def model_matching(B, A_diff, b_m, *, assumption: str, B_name: str = "B") -> list[Violation]:
@@ -87,13 +96,23 @@ def model_matching(B, A_diff, b_m, *, assumption: str, B_name: str = "B") -> lis
     out = []
     r_a = range_residual(B, A_diff)
     if r_a > RANGE_RTOL:
-        out.append(Violation(assumption, f"A - A_m is not {B_name} L for any L (relative residual "
-                             f"{r_a:.3g})", "choose A_m with the plant's rows wherever the input "
-                             "does not act (A_m differs from A only in the actuated rows)"))
+        out.append(
+            Violation(
+                assumption,
+                f"A - A_m is not {B_name} L for any L (relative residual {r_a:.3g})",
+                "choose A_m with the plant's rows wherever the input "
+                "does not act (A_m differs from A only in the actuated rows)",
+            )
+        )
     r_b = range_residual(B, b_m)
     if r_b > RANGE_RTOL:
-        out.append(Violation(assumption, f"b_m is not {B_name} M for any M (relative residual "
-                             f"{r_b:.3g})", "choose b_m parallel to the input's column"))
+        out.append(
+            Violation(
+                assumption,
+                f"b_m is not {B_name} M for any M (relative residual {r_b:.3g})",
+                "choose b_m parallel to the input's column",
+            )
+        )
     return out
 
 
@@ -103,21 +122,30 @@ def model_matching_nonlinear(f, g, A_m, b_m, points, *, assumption: str = "3.3")
     X = np.atleast_2d(np.asarray(points, dtype=float))
     F, G = np.asarray(f(X), dtype=float), np.asarray(g(X), dtype=float)
     A_m = np.asarray(A_m, dtype=float)
-    worst = (0.0, 0.0, None)
-    for x, fx, gx in zip(X, F, G):
+    worst, at = (0.0, 0.0), X[0]
+    for x, fx, gx in zip(X, F, G, strict=True):
         r = (range_residual(gx, fx - A_m @ x), range_residual(gx, b_m))
-        if max(r) > max(worst[:2]):
-            worst = (*r, x)
+        if max(r) > max(worst):
+            worst, at = r, x
     out = []
     if worst[0] > RANGE_RTOL:
-        out.append(Violation(assumption, f"f(x) - A_m x is not g(x) L at x = "
-                             f"{np.array2string(worst[2], precision=4)} (relative residual "
-                             f"{worst[0]:.3g})", "choose A_m with the plant's rows wherever the "
-                             "input does not act"))
+        out.append(
+            Violation(
+                assumption,
+                f"f(x) - A_m x is not g(x) L at x = "
+                f"{np.array2string(at, precision=4)} (relative residual "
+                f"{worst[0]:.3g})",
+                "choose A_m with the plant's rows wherever the input does not act",
+            )
+        )
     if worst[1] > RANGE_RTOL:
-        out.append(Violation(assumption, f"b_m is not g(x) M at x = "
-                             f"{np.array2string(worst[2], precision=4)} (relative residual "
-                             f"{worst[1]:.3g})", "choose b_m parallel to g(x)"))
+        out.append(
+            Violation(
+                assumption,
+                f"b_m is not g(x) M at x = {np.array2string(at, precision=4)} (relative residual {worst[1]:.3g})",
+                "choose b_m parallel to g(x)",
+            )
+        )
     return out
 
 
@@ -135,19 +163,30 @@ def eid_existence(A, B, C, *, assumption: str = "4.1") -> list[Violation]:
     out = []
     rc = int(np.linalg.matrix_rank(control.ctrb(A, B)))
     if rc < n:
-        out.append(Violation(f"{assumption}.1", f"(A, B) is not controllable (controllability "
-                             f"matrix rank {rc} of {n}), so no EID exists",
-                             "actuate the uncontrollable mode or leave it out of the model"))
+        out.append(
+            Violation(
+                f"{assumption}.1",
+                f"(A, B) is not controllable (controllability matrix rank {rc} of {n}), so no EID exists",
+                "actuate the uncontrollable mode or leave it out of the model",
+            )
+        )
     ro = int(np.linalg.matrix_rank(control.obsv(A, C)))
     if ro < n:
-        out.append(Violation(f"{assumption}.2", f"(A, C) is not observable (observability matrix "
-                             f"rank {ro} of {n}), so no EID exists", "measure another output "
-                             "(controller.observer.C and sensors)"))
+        out.append(
+            Violation(
+                f"{assumption}.2",
+                f"(A, C) is not observable (observability matrix rank {ro} of {n}), so no EID exists",
+                "measure another output (controller.observer.C and sensors)",
+            )
+        )
     z = invariant_zeros(A, B, C)
     if z.size:
-        zs = ", ".join(f"{v.real:.4g}{v.imag:+.4g}j" if abs(v.imag) > 1e-12 else f"{v.real:.4g}"
-                       for v in z)
-        out.append(Violation(f"{assumption}.3", f"(A, C, B) has invariant zeros at {zs}, so no "
-                             "EID exists", "measure another output (controller.observer.C and "
-                             "sensors)"))
+        zs = ", ".join(f"{v.real:.4g}{v.imag:+.4g}j" if abs(v.imag) > 1e-12 else f"{v.real:.4g}" for v in z)
+        out.append(
+            Violation(
+                f"{assumption}.3",
+                f"(A, C, B) has invariant zeros at {zs}, so no EID exists",
+                "measure another output (controller.observer.C and sensors)",
+            )
+        )
     return out

@@ -69,8 +69,7 @@ def write_bytes(path: Path, data: bytes) -> Path:
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as err:
-        raise OutputError(f"{path}: cannot write ({err.strerror or err}); choose a writable "
-                          "location") from None
+        raise OutputError(f"{path}: cannot write ({err.strerror or err}); choose a writable location") from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -99,8 +98,9 @@ def prepare_parent(path: Path, *, what: str) -> Path:
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise OutputError(f"{what} {path}: cannot create {parent} ({err.strerror or err}); "
-                          "choose a writable location") from None
+        raise OutputError(
+            f"{what} {path}: cannot create {parent} ({err.strerror or err}); choose a writable location"
+        ) from None
     if not os.access(parent, os.W_OK):
         raise OutputError(f"{what} {path}: {parent} is not writable; choose a writable location")
     return parent
@@ -115,20 +115,24 @@ class DirLock:
         self.what = what
         self._fd = None
 
-    def acquire(self) -> "DirLock":
+    def acquire(self) -> DirLock:
         parent = prepare_parent(self.path, what=self.what)
         lock = parent / f".{self.path.name}.lock"
         try:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as err:
-            raise OutputError(f"{self.what} {self.path}: cannot create the lock {lock} "
-                              f"({err.strerror or err}); choose a writable location") from None
+            raise OutputError(
+                f"{self.what} {self.path}: cannot create the lock {lock} "
+                f"({err.strerror or err}); choose a writable location"
+            ) from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(fd)
-            raise OutputError(f"{self.what} {self.path}: another smc-mj process is writing there "
-                              f"(lock {lock}); wait for it or choose another --out") from None
+            raise OutputError(
+                f"{self.what} {self.path}: another smc-mj process is writing there "
+                f"(lock {lock}); wait for it or choose another --out"
+            ) from None
         self._fd = fd
         return self
 

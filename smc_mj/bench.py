@@ -41,6 +41,7 @@ def section_breakdown(run, sections, *, clock=time.perf_counter) -> dict[str, fl
                 spent[name] = spent.get(name, 0.0) + dt - inner
                 if stack:
                     stack[-1] += dt
+
         return wrapper
 
     for owner, attr, name in sections:
@@ -81,8 +82,9 @@ def bare_stepping_time(model: mujoco.MjModel, nstep: int, *, repeat: int = 3) ->
     return best_of(lambda: mujoco.rollout.rollout(model, data, state[None], control), repeat)
 
 
-def render_throughput(model: mujoco.MjModel, *, frames: int = 60, width: int = 640,
-                      height: int = 480, preset: str = "draft") -> dict:
+def render_throughput(
+    model: mujoco.MjModel, *, frames: int = 60, width: int = 640, height: int = 480, preset: str = "draft"
+) -> dict:
     """Frames per second of off-screen rendering at a render ``preset``, the mp4 encode
     time per frame [s], and both together (``total_frames_per_s``: render + encode)."""
     import mediapy
@@ -99,27 +101,33 @@ def render_throughput(model: mujoco.MjModel, *, frames: int = 60, width: int = 6
     out = []
     cam = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) if model.ncam else -1
     with mujoco.Renderer(model, height, width) as r:
+
         def go():
             out.clear()
             for _ in range(frames):
                 r.update_scene(data, camera=cam)
                 look.flags(r.scene)
                 out.append(r.render())
+
         t_render = best_of(go, 2)
     import tempfile
+
     with tempfile.TemporaryDirectory() as tmp:
         t_encode = best_of(lambda: mediapy.write_video(f"{tmp}/b.mp4", out, fps=30), 2)
-    return {"preset": preset, "frames_per_s": frames / t_render,
-            "encode_s_per_frame": t_encode / frames,
-            "total_frames_per_s": frames / (t_render + t_encode)}
+    return {
+        "preset": preset,
+        "frames_per_s": frames / t_render,
+        "encode_s_per_frame": t_encode / frames,
+        "total_frames_per_s": frames / (t_render + t_encode),
+    }
 
 
 def table(rows: list[dict], keys: list[str]) -> str:
     """A plain-text table of ``rows``."""
     widths = [max(len(k), *(len(_fmt(r.get(k))) for r in rows)) for k in keys]
-    lines = ["  ".join(k.ljust(w) for k, w in zip(keys, widths))]
+    lines = ["  ".join(k.ljust(w) for k, w in zip(keys, widths, strict=True))]
     for r in rows:
-        lines.append("  ".join(_fmt(r.get(k)).ljust(w) for k, w in zip(keys, widths)))
+        lines.append("  ".join(_fmt(r.get(k)).ljust(w) for k, w in zip(keys, widths, strict=True)))
     return "\n".join(lines)
 
 
@@ -144,8 +152,17 @@ def ch2_controller():
     from smc_mj.plants.analytic import Ch2Example
 
     nominal = Ch2Example(perturbed=False)
-    c = boundary_layer_smc([4.0, 1.0], nominal.A, nominal.b, k=5.0, rho=20.0, eps=0.02,
-                           period=CH2_LOOP["period"], ude=UDEParams(CH2_LOOP["tau"], 1), alpha=10.0)
+    c = boundary_layer_smc(
+        [4.0, 1.0],
+        nominal.A,
+        nominal.b,
+        k=5.0,
+        rho=20.0,
+        eps=0.02,
+        period=CH2_LOOP["period"],
+        ude=UDEParams(CH2_LOOP["tau"], 1),
+        alpha=10.0,
+    )
     c.reset(0.0, np.array([[1.0, 0.0]]))
     return c
 
@@ -172,8 +189,7 @@ def sampled_loop(tool: str, tol: float) -> np.ndarray:
     if tool == "python-control":
         import control
 
-        plant = control.nlsys(lambda t, x, u, params: rhs(t, x, u[0]), None, inputs=1,
-                              outputs=2, states=2, name="ch2")
+        plant = control.nlsys(lambda t, x, u, params: rhs(t, x, u[0]), None, inputs=1, outputs=2, states=2, name="ch2")
     for k in range(n):
         t0 = k * T
         xs[k] = x
@@ -189,12 +205,12 @@ def sampled_loop(tool: str, tol: float) -> np.ndarray:
                 k4 = rhs(t + h, x + h * k3, u)
                 x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         elif tool == "solve_ivp":
-            sol = scipy.integrate.solve_ivp(rhs, (t0, t0 + T), x, args=(u,), rtol=tol,
-                                            atol=tol * 1e-3)
+            sol = scipy.integrate.solve_ivp(rhs, (t0, t0 + T), x, args=(u,), rtol=tol, atol=tol * 1e-3)
             x = sol.y[:, -1]
         elif tool == "python-control":
-            res = control.input_output_response(plant, [t0, t0 + T], U=[u, u], X0=x,
-                                                solve_ivp_kwargs={"rtol": tol, "atol": tol * 1e-3})
+            res = control.input_output_response(
+                plant, [t0, t0 + T], U=[u, u], X0=x, solve_ivp_kwargs={"rtol": tol, "atol": tol * 1e-3}
+            )
             x = np.asarray(res.states)[:, -1]
         else:
             raise ValueError(tool)

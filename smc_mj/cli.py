@@ -30,9 +30,11 @@ def cmd_validate(args) -> int:
         if not all(0 < p <= 0.01 for p in periods):
             raise ConfigError(f"--periods: each period must lie in (0, 0.01] s, got {args.periods!r}")
     res = reproduce.ch2_tables(progress=_progress("validate"))
-    heads = {"table_2_1": "Table 2.1  sat, RMS sigma vs eps",
-             "table_2_2": "Table 2.2  first-order UDE, RMS sigma vs tau [s]",
-             "table_2_3": "Table 2.3  eps = 0.02, tau = 1 ms, sinusoidal"}
+    heads = {
+        "table_2_1": "Table 2.1  sat, RMS sigma vs eps",
+        "table_2_2": "Table 2.2  first-order UDE, RMS sigma vs tau [s]",
+        "table_2_3": "Table 2.3  eps = 0.02, tau = 1 ms, sinusoidal",
+    }
     for key, title in heads.items():
         print(title)
         print(f"  {'':>8} {'ours sin':>10} {'ours saw':>10} {'thesis sin':>11} {'thesis saw':>11}")
@@ -58,54 +60,67 @@ def cmd_fit(args) -> int:
     """Search the settings the thesis leaves unstated for the one set that reproduces a
     table's cells together (:mod:`smc_mj.fit`); print the best set, each cell's ratio and
     the residual, and which cells no setting brings within the factor."""
+    import functools
     import os
 
     from smc_mj import fit
 
-    import functools
-
-    run = {"table_2": fit.fit_ch2, "table_4_3": fit.fit_abs,
-           "table_4": functools.partial(fit.fit_abs, tables=("table_4_3", "table_4_4")),
-           "table_5": fit.fit_ch5}.get(args.table)
+    run = {
+        "table_2": fit.fit_ch2,
+        "table_4_3": fit.fit_abs,
+        "table_4": functools.partial(fit.fit_abs, tables=("table_4_3", "table_4_4")),
+        "table_5": fit.fit_ch5,
+    }.get(args.table)
     if run is None:
         raise ConfigError(f"fit: unknown table {args.table!r}; valid: {', '.join(fit.TABLES)}")
     kw = {k: v for k, v in (("trials", args.trials), ("batch", args.batch)) if v is not None}
-    res = run(seed=args.seed, workers=args.workers or os.cpu_count() or 1,
-              progress=_progress("fit"), **kw)
+    res = run(seed=args.seed, workers=args.workers or os.cpu_count() or 1, progress=_progress("fit"), **kw)
     _close_bar()
     d = res.as_dict()
-    what = {"table_2": "Tables 2.1-2.3 together", "table_4_3": "Table 4.3 (ABS rig, MuJoCo)",
-            "table_4": "Tables 4.3-4.4 together (ABS rig, MuJoCo)",
-            "table_5": "Tables 5.2-5.3 together (vehicle, MuJoCo)"}
-    print(f"{what[res.table]}: {res.trials} trials (optuna TPE, seed {res.seed}); "
-          f"objective = RMS log10(ours/thesis) over the fitted cells + 1 per ordering of the "
-          "thesis ours misses")
+    what = {
+        "table_2": "Tables 2.1-2.3 together",
+        "table_4_3": "Table 4.3 (ABS rig, MuJoCo)",
+        "table_4": "Tables 4.3-4.4 together (ABS rig, MuJoCo)",
+        "table_5": "Tables 5.2-5.3 together (vehicle, MuJoCo)",
+    }
+    print(
+        f"{what[res.table]}: {res.trials} trials (optuna TPE, seed {res.seed}); "
+        f"objective = RMS log10(ours/thesis) over the fitted cells + 1 per ordering of the "
+        "thesis ours misses"
+    )
     print(f"  {'setting':<15} {'shipped':>10} {'best':>10}")
     for k, v in d["best"].items():
         print(f"  {k:<15} {_setting(d['shipped'][k]):>10} {_setting(v):>10}")
-    print(f"  {'table':<10} {'row':>16} {'column':>23} {'thesis':>10} {'shipped':>10} {'ratio':>7} "
-          f"{'best':>10} {'ratio':>7}")
+    print(
+        f"  {'table':<10} {'row':>16} {'column':>23} {'thesis':>10} {'shipped':>10} {'ratio':>7} "
+        f"{'best':>10} {'ratio':>7}"
+    )
     for c in d["cells"]:
-        flag = ("" if 1 / fit.FACTOR <= c["ratio"] <= fit.FACTOR else "  outside") if c["fitted"] \
-            else "  (not fitted)"
-        print(f"  {c['table']:<10} {c['row']:>16} {c['column']:>23} {c['thesis']:>10.4g} "
-              f"{c['shipped']:>10.4g} {c['shipped_ratio']:>7.3g} {c['best']:>10.4g} "
-              f"{c['ratio']:>7.3g}{flag}")
+        flag = ("" if 1 / fit.FACTOR <= c["ratio"] <= fit.FACTOR else "  outside") if c["fitted"] else "  (not fitted)"
+        print(
+            f"  {c['table']:<10} {c['row']:>16} {c['column']:>23} {c['thesis']:>10.4g} "
+            f"{c['shipped']:>10.4g} {c['shipped_ratio']:>7.3g} {c['best']:>10.4g} "
+            f"{c['ratio']:>7.3g}{flag}"
+        )
     print(f"  objective: shipped {res.shipped_residual:.3f}, best {res.residual:.3f}")
     out = res.outside()
     if out:
-        print(f"no consistent set within {fit.FACTOR:g}x: {len(out)} of {sum(c['fitted'] for c in d['cells'])} "
-              "fitted cells stay outside at the best set: "
-              + ", ".join(f"{res.cells[i][0]} {res.cells[i][1]} {res.cells[i][2]}" for i in out))
+        print(
+            f"no consistent set within {fit.FACTOR:g}x: {len(out)} of {sum(c['fitted'] for c in d['cells'])} "
+            "fitted cells stay outside at the best set: "
+            + ", ".join(f"{res.cells[i][0]} {res.cells[i][1]} {res.cells[i][2]}" for i in out)
+        )
     else:
         print(f"consistent: every fitted cell within {fit.FACTOR:g}x at the best set")
     if res.table == "table_2":
         th, best = fit.ch2_growth([c[3] for c in res.cells]), fit.ch2_growth(res.values)
         d["growth"] = {"thesis": th, "best": best, "shipped": fit.ch2_growth(res.shipped_values)}
         for key, what in (("table_2_1", "eps 0.02 -> 0.2 -> 2"), ("table_2_2", "tau 1 -> 10 -> 100 ms")):
-            print(f"  {key} sinusoidal growth per decade of {what}: thesis "
-                  f"{th[key][0]:.3g}x, {th[key][1]:.3g}x; best {best[key][0]:.3g}x, "
-                  f"{best[key][1]:.3g}x (inside the layer at most 10x)")
+            print(
+                f"  {key} sinusoidal growth per decade of {what}: thesis "
+                f"{th[key][0]:.3g}x, {th[key][1]:.3g}x; best {best[key][0]:.3g}x, "
+                f"{best[key][1]:.3g}x (inside the layer at most 10x)"
+            )
     if args.out:
         from pathlib import Path
 
@@ -123,8 +138,7 @@ def cmd_check_models(args) -> int:
     rows = run_checks()
     print(f"{'model':<16} {'check':<40} {'error':>10} {'tolerance':>10}  result")
     for r in rows:
-        print(f"{r.model:<16} {r.check:<40} {r.error:>10.3g} {r.tolerance:>10.3g}  "
-              f"{'pass' if r.ok else 'FAIL'}")
+        print(f"{r.model:<16} {r.check:<40} {r.error:>10.3g} {r.tolerance:>10.3g}  {'pass' if r.ok else 'FAIL'}")
     failed = sum(not r.ok for r in rows)
     print(f"{len(rows) - failed} passed, {failed} failed")
     return 1 if failed else 0
@@ -201,23 +215,33 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
     from smc_mj.scenario import model_states, run_metrics, run_units
 
     manifest = {
-        "scenario": str(path), "scenario_sha256": hashlib.sha256(
-            strict_json(spec.model_dump(mode="json"), indent=None, sort_keys=True).encode()).hexdigest(),
-        "seed": spec.seed, "overrides": overrides,
-        "versions": {p: metadata.version(p) for p in ("smc_mj", "mujoco", "numpy", "control",
-                                                       "scipy", "dm-control")},
-        "gl_backend": None, "ffmpeg": None, "disturbance_labels": built.labels,
+        "scenario": str(path),
+        "scenario_sha256": hashlib.sha256(
+            strict_json(spec.model_dump(mode="json"), indent=None, sort_keys=True).encode()
+        ).hexdigest(),
+        "seed": spec.seed,
+        "overrides": overrides,
+        "versions": {p: metadata.version(p) for p in ("smc_mj", "mujoco", "numpy", "control", "scipy", "dm-control")},
+        "gl_backend": None,
+        "ffmpeg": None,
+        "disturbance_labels": built.labels,
         "plant": "analytic" if built.analytic else "mujoco",
     }
-    result = {"scenario": path.stem, "description": spec.description, "status": "ok",
-              "disturbances": built.labels,
-              "thesis": {"table": spec.metrics.thesis_table, "row": spec.metrics.thesis_row,
-                         "column": spec.metrics.thesis_column,
-                         "metric": spec.metrics.thesis_metric,
-                         "columns": spec.metrics.thesis_columns},
-              "actuators": actuator_summary(built),
-              "assumptions": {"mode": spec.assumptions,
-                              "violations": [v.as_dict() for v in built.violations]}}
+    result = {
+        "scenario": path.stem,
+        "description": spec.description,
+        "status": "ok",
+        "disturbances": built.labels,
+        "thesis": {
+            "table": spec.metrics.thesis_table,
+            "row": spec.metrics.thesis_row,
+            "column": spec.metrics.thesis_column,
+            "metric": spec.metrics.thesis_metric,
+            "columns": spec.metrics.thesis_columns,
+        },
+        "actuators": actuator_summary(built),
+        "assumptions": {"mode": spec.assumptions, "violations": [v.as_dict() for v in built.violations]},
+    }
     diverged = None
     try:
         run = run_analytic if built.analytic else run_closed_loop
@@ -244,15 +268,25 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
 
             write_record(arrays, out, args.format, state_names=tuple(built.view.names))
         mt = spec.metrics
-        plot_run(arrays, out, state_names=built.view.names, state_units=built.view.units,
-                 input_unit=units["rms_u"], sigma_unit=units["rms_sigma"], model_states=xm,
-                 title=spec.description,
-                 set_point=mt.x1_reference if "x1_reference" in mt.model_fields_set else None)
+        plot_run(
+            arrays,
+            out,
+            state_names=built.view.names,
+            state_units=built.view.units,
+            input_unit=units["rms_u"],
+            sigma_unit=units["rms_sigma"],
+            model_states=xm,
+            title=spec.description,
+            set_point=mt.x1_reference if "x1_reference" in mt.model_fields_set else None,
+        )
     if diverged is not None:
         print(f"smc-mj: {diverged}", file=sys.stderr)
-        result.update(status="diverged", metrics={}, checks=[],
-                      diverged={"time": diverged.time, "joint": diverged.joint,
-                                "message": str(diverged)})
+        result.update(
+            status="diverged",
+            metrics={},
+            checks=[],
+            diverged={"time": diverged.time, "joint": diverged.joint, "message": str(diverged)},
+        )
         manifest["status"] = "diverged"
         write_json(out / "metrics.json", result)
         write_json(out / "manifest.json", manifest)
@@ -264,16 +298,21 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
     result["units"] = {k: units[k] for k in result["metrics"] if k in units}
     result["checks"] = [{"check": c, "passed": ok, "value": v} for c, ok, v in checks]
     if bnd is not None:
-        result["bound"] = {"source": bnd.source, "order": bnd.order, "allowance": bnd.allowance,
-                           "mu": "declared" if bnd.mu is not None else "measured",
-                           "margin_e_tilde": m["margin_e_tilde"], "margin_sigma": m["margin_sigma"],
-                           "margin_tracking": m["margin_tracking"], "inputs": dict(bnd.inputs),
-                           "within_bound": m["within_bound"]}
+        result["bound"] = {
+            "source": bnd.source,
+            "order": bnd.order,
+            "allowance": bnd.allowance,
+            "mu": "declared" if bnd.mu is not None else "measured",
+            "margin_e_tilde": m["margin_e_tilde"],
+            "margin_sigma": m["margin_sigma"],
+            "margin_tracking": m["margin_tracking"],
+            "inputs": dict(bnd.inputs),
+            "within_bound": m["within_bound"],
+        }
     if not all(ok for _, ok, _ in checks):
         result["status"] = "check failed"
     if args.render and built.analytic:
-        print(f"smc-mj: render skipped: {spec.model} is an analytic model with nothing to show",
-              file=sys.stderr)
+        print(f"smc-mj: render skipped: {spec.model} is an analytic model with nothing to show", file=sys.stderr)
     elif args.render:
         from smc_mj import gl
         from smc_mj.render import RenderUnavailable, force_arrows, render_run
@@ -284,12 +323,18 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
             manifest["gl_note"] = gl.NOTE
         forces = force_arrows(built.plant, built.run_kwargs["disturbances"])
         try:
-            result["video"] = render_run(built.plant, arrays, out / "video.mp4", forces=forces,
-                                         label=f"render {path.stem}",
-                                         units={"sigma": units["rms_sigma"], "u": units["rms_u"]},
-                                         preset=args.render_quality,
-                                         **built.plant.render_options(arrays))
+            result["video"] = render_run(
+                built.plant,
+                arrays,
+                out / "video.mp4",
+                forces=forces,
+                label=f"render {path.stem}",
+                units={"sigma": units["rms_sigma"], "u": units["rms_u"]},
+                preset=args.render_quality,
+                **built.plant.render_options(arrays),
+            )
             from smc_mj.render import ffmpeg_path
+
             manifest["ffmpeg"] = ffmpeg_path()
         except RenderUnavailable as err:
             print(f"smc-mj: render skipped: {err}", file=sys.stderr)
@@ -298,25 +343,31 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
     write_json(out / "metrics.json", result)
     manifest["status"] = result["status"]
     write_json(out / "manifest.json", manifest)
-    for k in ("rms_sigma", "ub_sigma", "rms_tracking", "rms_e_tilde", "ub_e_tilde", "rms_u",
-              "initial_u", "chattering"):
+    for k in ("rms_sigma", "ub_sigma", "rms_tracking", "rms_e_tilde", "ub_e_tilde", "rms_u", "initial_u", "chattering"):
         if k in result["metrics"]:
             lines.append(f"  {k:<14} {metrics_mod.with_unit(m[k], units[k])}")
     if bnd is not None:
         sig = f", |sigma| {m['margin_sigma']:.3g}" if np.isfinite(m["margin_sigma"]) else ""
         if np.isfinite(m["margin_tracking"]):
             sig += f", tracking {m['margin_tracking']:.3g}"
-        lines.append(f"  bound {bnd.source}: |e~| at {m['margin_e_tilde']:.3g}{sig} of the bound "
-                     f"(mu {m['mu']:.3g}, {'declared' if bnd.mu is not None else 'measured'}): "
-                     f"{'inside' if m['within_bound'] else 'OUTSIDE'}"
-                     + (f" (e jumps {m['e_jumps']} times in the window: the theorem assumes e "
-                        "continuous)" if m.get("e_jumps") else ""))
+        lines.append(
+            f"  bound {bnd.source}: |e~| at {m['margin_e_tilde']:.3g}{sig} of the bound "
+            f"(mu {m['mu']:.3g}, {'declared' if bnd.mu is not None else 'measured'}): "
+            f"{'inside' if m['within_bound'] else 'OUTSIDE'}"
+            + (
+                f" (e jumps {m['e_jumps']} times in the window: the theorem assumes e continuous)"
+                if m.get("e_jumps")
+                else ""
+            )
+        )
     if m.get("within_limits") is not None:
         act = result["actuators"]
-        lines.append(f"  actuators {act['mode']}: demand peak "
-                     f"{metrics_mod.with_unit(m['peak_u_demand'], units['rms_u'])} in range "
-                     f"{act['range']}: {'within' if m['within_limits'] else 'OUTSIDE'} "
-                     f"({100 * m['limit_fraction']:.3g} % of samples past the limit)")
+        lines.append(
+            f"  actuators {act['mode']}: demand peak "
+            f"{metrics_mod.with_unit(m['peak_u_demand'], units['rms_u'])} in range "
+            f"{act['range']}: {'within' if m['within_limits'] else 'OUTSIDE'} "
+            f"({100 * m['limit_fraction']:.3g} % of samples past the limit)"
+        )
     for c, ok, v in checks:
         lines.append(f"  check {c:<28} {'pass' if ok else 'FAIL'} ({v:.4g})")
     for v in built.violations:  # assumptions = "warn": built outside them on purpose
@@ -330,11 +381,20 @@ def actuator_summary(built) -> dict:
     import numpy as np
 
     lim = built.limits
-    rng = None if lim is None else [[None if not np.isfinite(a) else float(a),
-                                     None if not np.isfinite(b) else float(b)]
-                                    for a, b in zip(lim.lo, lim.hi)]
-    return {"mode": built.actuators, "names": list(lim.names) if lim is not None else [],
-            "range": rng, "moves_with_driver": bool(lim is not None and lim.offset is not None)}
+    rng = (
+        None
+        if lim is None
+        else [
+            [None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b)]
+            for a, b in zip(lim.lo, lim.hi, strict=True)
+        ]
+    )
+    return {
+        "mode": built.actuators,
+        "names": list(lim.names) if lim is not None else [],
+        "range": rng,
+        "moves_with_driver": bool(lim is not None and lim.offset is not None),
+    }
 
 
 def cmd_golden(args) -> int:
@@ -349,8 +409,7 @@ def cmd_golden(args) -> int:
     names = args.scenarios or (list(golden.FAST_CASES) if args.fast else [n for n, _ in list_scenarios()])
     base_of = lambda n: [*(golden.FAST_CASES.get(n, []) if args.fast else []), *(args.set or [])]  # noqa: E731
     if args.update:
-        existing = {n: golden.load(n, directory) for n in names
-                    if (directory / f"{n}.json").exists()}
+        existing = {n: golden.load(n, directory) for n in names if (directory / f"{n}.json").exists()}
         plans = {n: golden.plan(n, base_of(n)) for n in names}
         jobs = [j for n in names for j in plans[n][0]]
         print(f"measuring bands: {len(jobs)} runs over {args.workers or 'all'} cores", file=sys.stderr)
@@ -359,8 +418,12 @@ def cmd_golden(args) -> int:
         for n in names:
             res = {lab: next(results) for lab in plans[n][1]}
             spec, _ = load_scenario(n)
-            rec = golden.make_golden(res, mujoco_version=metadata.version("mujoco"),
-                                     insensitive=spec.metrics.insensitive, overrides=base_of(n))
+            rec = golden.make_golden(
+                res,
+                mujoco_version=metadata.version("mujoco"),
+                insensitive=spec.metrics.insensitive,
+                overrides=base_of(n),
+            )
             if spec.margins and not args.fast and not args.no_margins:
                 rec["margins"] = golden.margins_of(n, spec, base_of(n), workers=args.workers)
             elif not args.fast and n in existing and "margins" in existing[n]:
@@ -368,20 +431,31 @@ def cmd_golden(args) -> int:
             path = golden.save(n, rec, directory)
             loose = golden.unbitten(rec)
             bad += bool(loose)
-            print(f"{n:<34} {len(rec['metrics'])} banded, {len(rec['bites'])} perturbations"
-                  + (f"; NO METRIC LEAVES ITS BAND for {', '.join(loose)} (declare them in "
-                     "metrics.insensitive with the reason)" if loose else "") + f" -> {path}")
+            print(
+                f"{n:<34} {len(rec['metrics'])} banded, {len(rec['bites'])} perturbations"
+                + (
+                    f"; NO METRIC LEAVES ITS BAND for {', '.join(loose)} (declare them in "
+                    "metrics.insensitive with the reason)"
+                    if loose
+                    else ""
+                )
+                + f" -> {path}"
+            )
             for key, m in rec.get("margins", {}).items():
                 bad += m["status"] == "nominal_fails"
-                print(f"    margin {key}: {m['margin']:.4g} (safe to {m['safe']:.6g}) "
-                      f"- {golden.margin_band(m):.3g} [{m['status']}]"
-                      + {"found": "", "beyond_range": " - safe to the range's end: the guard "
-                         "is that it stays so", "nominal_fails": " - THE SCENARIO ITSELF "
-                         "FAILS THE CRITERION"}[m["status"]])
+                print(
+                    f"    margin {key}: {m['margin']:.4g} (safe to {m['safe']:.6g}) "
+                    f"- {golden.margin_band(m):.3g} [{m['status']}]"
+                    + {
+                        "found": "",
+                        "beyond_range": " - safe to the range's end: the guard is that it stays so",
+                        "nominal_fails": " - THE SCENARIO ITSELF FAILS THE CRITERION",
+                    }[m["status"]]
+                )
         return 1 if bad else 0
     results = list(golden.run_many([(n, base_of(n)) for n in names], workers=args.workers))
     failed = 0
-    for n, m in zip(names, results):
+    for n, m in zip(names, results, strict=True):
         rows = golden.compare(m, golden.load(n, directory))
         out = [r for r in rows if not r[3]]
         failed += bool(out)
@@ -392,8 +466,7 @@ def cmd_golden(args) -> int:
         recorded = golden.load(n, directory).get("margins", {})
         if recorded and not args.fast and not args.no_margins:
             spec, _ = load_scenario(n, overrides=base_of(n))
-            rows = golden.compare_margins(golden.margins_of(n, spec, base_of(n),
-                                                            workers=args.workers), recorded)
+            rows = golden.compare_margins(golden.margins_of(n, spec, base_of(n), workers=args.workers), recorded)
             shrank = [r for r in rows if not r[4]]
             failed += bool(shrank) and not out
             print(f"    margins {'kept' if not shrank else 'SHRANK'} ({len(rows)} guarded)")
@@ -418,10 +491,18 @@ def cmd_margin(args) -> int:
         bar["b"].update(n)
 
     try:
-        rec = margin.measure(args.scenario, args.vary, base=args.set or [],
-                             criterion=args.criterion or [], tol=args.tol, coarse=args.coarse,
-                             workers=args.workers, backend=args.backend, scheduler=args.scheduler,
-                             on_done=done)
+        rec = margin.measure(
+            args.scenario,
+            args.vary,
+            base=args.set or [],
+            criterion=args.criterion or [],
+            tol=args.tol,
+            coarse=args.coarse,
+            workers=args.workers,
+            backend=args.backend,
+            scheduler=args.scheduler,
+            on_done=done,
+        )
     finally:
         if "b" in bar:
             progress.close(bar["b"])
@@ -442,9 +523,17 @@ def cmd_tune(args) -> int:
 
     from smc_mj import progress, tune
 
-    p = tune.plan(args.scenario, args.param, objective=args.objective, robust=args.robust or [],
-                  samples=args.samples, percentile=args.percentile, seed=args.seed,
-                  sampler=args.sampler, base=args.set or [])
+    p = tune.plan(
+        args.scenario,
+        args.param,
+        objective=args.objective,
+        robust=args.robust or [],
+        samples=args.samples,
+        percentile=args.percentile,
+        seed=args.seed,
+        sampler=args.sampler,
+        base=args.set or [],
+    )
     bar = progress.bar("tune trials", args.trials)
 
     def on_trial(k, n, value, best):
@@ -453,18 +542,26 @@ def cmd_tune(args) -> int:
         bar.refresh()
 
     try:
-        rec = tune.run_study(p, trials=args.trials, out=Path(args.out), workers=args.workers,
-                             backend=args.backend, scheduler=args.scheduler, force=args.force,
-                             on_trial=on_trial)
+        rec = tune.run_study(
+            p,
+            trials=args.trials,
+            out=Path(args.out),
+            workers=args.workers,
+            backend=args.backend,
+            scheduler=args.scheduler,
+            force=args.force,
+            on_trial=on_trial,
+        )
     finally:
         progress.close(bar)
     best, start = rec["best"], rec["start"]
-    print(f"{rec['trials']} trials; best {p.metric} {best['objective']:.6g} at trial {best['trial']}"
-          + ("" if start is None else f" (the start, the scenario's gains: {start['objective']:.6g})"))
+    print(
+        f"{rec['trials']} trials; best {p.metric} {best['objective']:.6g} at trial {best['trial']}"
+        + ("" if start is None else f" (the start, the scenario's gains: {start['objective']:.6g})")
+    )
     for k, v in best["values"].items():
         print(f"    {k} = {v!r}")
-    print(f"wrote {rec['best_scenario']}, {Path(args.out) / 'trials.csv'} and "
-          f"{Path(args.out) / 'convergence.png'}")
+    print(f"wrote {rec['best_scenario']}, {Path(args.out) / 'trials.csv'} and {Path(args.out) / 'convergence.png'}")
     return 0
 
 
@@ -494,12 +591,22 @@ def cmd_sweep(args) -> int:
 
     batch = args.batch
     if batch is None:
-        batch = default_batch(spec0, [v.field for v in varies], len(points),
-                              workers=args.workers, backend=args.backend)
-    table = sweep.run_sweep(sweep_worker, args.scenario, points, out=out, workers=args.workers,
-                            base_overrides=base, batch=batch, batch_worker=sweep_batch_worker,
-                            backend=args.backend, scheduler=args.scheduler,
-                            trajectories=args.trajectories, progress=progress, force=args.force)
+        batch = default_batch(spec0, [v.field for v in varies], len(points), workers=args.workers, backend=args.backend)
+    table = sweep.run_sweep(
+        sweep_worker,
+        args.scenario,
+        points,
+        out=out,
+        workers=args.workers,
+        base_overrides=base,
+        batch=batch,
+        batch_worker=sweep_batch_worker,
+        backend=args.backend,
+        scheduler=args.scheduler,
+        trajectories=args.trajectories,
+        progress=progress,
+        force=args.force,
+    )
     _close_bar()
     from smc_mj.atomic import write_json
     from smc_mj.scenario import bound_for, build, run_units
@@ -513,22 +620,31 @@ def cmd_sweep(args) -> int:
     rows = sweep.read_table(table)
     status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "failed")}
     checks_failed = sum(r["status"] == "ok" and r.get("checks_passed") != "True" for r in rows)
-    print(f"{len(rows)} runs: " + ", ".join(f"{v} {k}" for k, v in status.items())
-          + f"; checks fail in {checks_failed}")
+    print(
+        f"{len(rows)} runs: " + ", ".join(f"{v} {k}" for k, v in status.items()) + f"; checks fail in {checks_failed}"
+    )
     print(f"wrote {table}")
     bad = status["diverged"] + status["failed"] + checks_failed
     if bad and not args.allow_failures:
-        print(f"smc-mj: {bad} of {len(rows)} runs diverged, failed or failed a check "
-              "(--allow-failures when they are data)", file=sys.stderr)
+        print(
+            f"smc-mj: {bad} of {len(rows)} runs diverged, failed or failed a check "
+            "(--allow-failures when they are data)",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
 
 SAMPLER_CHOICES = ("tpe", "cmaes")  # smc_mj.tune.SAMPLERS, without importing it for --help
-BENCH_CASES = (("msd", "ch2_ude2_sin"), ("cartpole", "ch3_pendulum_ude2_dist"),
-               ("flexible_joint", "ch2_flexible_joint_tau1ms"), ("ecp220", "ch6_ecp220_T10ms_order2"),
-               ("cartpole (EID)", "mm_cartpole_eid"), ("abs_rig", "ch4_abs_case1_nominal"),
-               ("vehicle", "ch5_steering_slc_case1_mu0p5"))
+BENCH_CASES = (
+    ("msd", "ch2_ude2_sin"),
+    ("cartpole", "ch3_pendulum_ude2_dist"),
+    ("flexible_joint", "ch2_flexible_joint_tau1ms"),
+    ("ecp220", "ch6_ecp220_T10ms_order2"),
+    ("cartpole (EID)", "mm_cartpole_eid"),
+    ("abs_rig", "ch4_abs_case1_nominal"),
+    ("vehicle", "ch5_steering_slc_case1_mu0p5"),
+)
 BREAKDOWN_CASE = "mm_cartpole_eid"  # the body force written before every physics step
 
 
@@ -557,12 +673,13 @@ def _bench_breakdown(nstep: int) -> dict:
     if "compiled" in out:
         ref, fast = out["reference"]["us_per_sample"], out["compiled"]["us_per_sample"]
         out["speedup"] = ref / fast
-        out["first_call_s"] = {"cached": _kernel_first_call(cold=False),
-                               "compiling": _kernel_first_call(cold=True)}
-        print(f"compiled substeps: {ref:.0f} -> {fast:.0f} us per sample ({ref / fast:.2f}x); "
-              f"the first call in a process {out['first_call_s']['cached']:.2f} s with the "
-              f"on-disk cache, {out['first_call_s']['compiling']:.2f} s compiling (a first run "
-              "after an install)")
+        out["first_call_s"] = {"cached": _kernel_first_call(cold=False), "compiling": _kernel_first_call(cold=True)}
+        print(
+            f"compiled substeps: {ref:.0f} -> {fast:.0f} us per sample ({ref / fast:.2f}x); "
+            f"the first call in a process {out['first_call_s']['cached']:.2f} s with the "
+            f"on-disk cache, {out['first_call_s']['compiling']:.2f} s compiling (a first run "
+            "after an install)"
+        )
     return out
 
 
@@ -573,20 +690,21 @@ def _kernel_first_call(*, cold: bool) -> float:
     import subprocess
     import tempfile
 
-    code = ("import time, numpy as np\n"
-            "from smc_mj.scenario import build, load_scenario\n"
-            "from smc_mj.disturbances import DisturbanceSet\n"
-            f"b = build(load_scenario({BREAKDOWN_CASE!r})[0])\n"
-            "d = DisturbanceSet(b.plant, list(b.run_kwargs['disturbances']), rng=np.random.default_rng(0))\n"
-            "d.set_state(np.zeros((1, 4)))\n"
-            "t = time.perf_counter()\n"
-            "from smc_mj.compiled import CompiledSubsteps\n"
-            "CompiledSubsteps(b.plant, d).step(0.0)\n"
-            "print(time.perf_counter() - t)\n")
+    code = (
+        "import time, numpy as np\n"
+        "from smc_mj.scenario import build, load_scenario\n"
+        "from smc_mj.disturbances import DisturbanceSet\n"
+        f"b = build(load_scenario({BREAKDOWN_CASE!r})[0])\n"
+        "d = DisturbanceSet(b.plant, list(b.run_kwargs['disturbances']), rng=np.random.default_rng(0))\n"
+        "d.set_state(np.zeros((1, 4)))\n"
+        "t = time.perf_counter()\n"
+        "from smc_mj.compiled import CompiledSubsteps\n"
+        "CompiledSubsteps(b.plant, d).step(0.0)\n"
+        "print(time.perf_counter() - t)\n"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, **({"NUMBA_CACHE_DIR": tmp} if cold else {})}
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                             env=env, check=True)
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
@@ -606,28 +724,42 @@ def _bench_sections(nstep: int, label: str) -> dict:
     spec, _ = load_scenario(BREAKDOWN_CASE, overrides=[f"control_period={10 * dt!r}"])
     built = build(spec)
     samples = max(nstep // 10, 1)
-    sections = [(mujoco, "mj_step", "physics (C, mj_step)"),
-                (mujoco, "mj_forward", "truth and sensors (C, mj_forward)"),
-                (SlidingModeController, "update", "controller"),
-                (DisturbanceSet, "write_control", "channels"),
-                (DisturbanceSet, "apply_forces", "channels"),
-                (MujocoPlant, "step", "substep loop (Python)"),
-                (MujocoPlant, "check", "divergence check"),
-                (_MujocoBackend, "apply", "ground truth (Python)"),
-                (_MujocoBackend, "measure", "measurement (Python)"),
-                (CompiledSubsteps, "step", "compiled substeps (kernel and C)")]
+    sections = [
+        (mujoco, "mj_step", "physics (C, mj_step)"),
+        (mujoco, "mj_forward", "truth and sensors (C, mj_forward)"),
+        (SlidingModeController, "update", "controller"),
+        (DisturbanceSet, "write_control", "channels"),
+        (DisturbanceSet, "apply_forces", "channels"),
+        (MujocoPlant, "step", "substep loop (Python)"),
+        (MujocoPlant, "check", "divergence check"),
+        (_MujocoBackend, "apply", "ground truth (Python)"),
+        (_MujocoBackend, "measure", "measurement (Python)"),
+        (CompiledSubsteps, "step", "compiled substeps (kernel and C)"),
+    ]
     run_closed_loop(built.plant, built.controller, **{**built.run_kwargs, "duration": 10 * dt})
     spent = bench.section_breakdown(
-        lambda: run_closed_loop(built.plant, built.controller,
-                                **{**built.run_kwargs, "duration": samples * 10 * dt}), sections)
+        lambda: run_closed_loop(built.plant, built.controller, **{**built.run_kwargs, "duration": samples * 10 * dt}),
+        sections,
+    )
     total = spent["total"]
-    rows = [{"section": k, "us_per_sample": 1e6 * v / samples, "share": v / total}
-            for k, v in sorted(spent.items(), key=lambda kv: -kv[1]) if k != "total"]
-    print(f"where the time goes, {BREAKDOWN_CASE} (control every 10 physics steps, {label} "
-          f"path, {1e6 * total / samples:.0f} us per sample, measured):")
+    rows = [
+        {"section": k, "us_per_sample": 1e6 * v / samples, "share": v / total}
+        for k, v in sorted(spent.items(), key=lambda kv: -kv[1])
+        if k != "total"
+    ]
+    print(
+        f"where the time goes, {BREAKDOWN_CASE} (control every 10 physics steps, {label} "
+        f"path, {1e6 * total / samples:.0f} us per sample, measured):"
+    )
     print(bench.table(rows, ["section", "us_per_sample", "share"]))
-    return {"scenario": BREAKDOWN_CASE, "control_every": 10, "samples": samples, "path": label,
-            "us_per_sample": 1e6 * total / samples, "sections": rows}
+    return {
+        "scenario": BREAKDOWN_CASE,
+        "control_every": 10,
+        "samples": samples,
+        "path": label,
+        "us_per_sample": 1e6 * total / samples,
+        "sections": rows,
+    }
 
 
 def cmd_bench(args) -> int:
@@ -652,50 +784,79 @@ def cmd_bench(args) -> int:
             built = build(spec)
             kwargs = {**built.run_kwargs, "duration": duration}
 
-            def loop(built=built, kwargs=kwargs):
+            def loop(built=built, kwargs=kwargs, spec=spec):
                 b = build(spec)  # fresh controller state for every repetition
                 run_closed_loop(b.plant, b.controller, **{**kwargs, "x0": built.run_kwargs["x0"]})
+
             t_loop = bench.best_of(loop, 2)
             t_bare = bench.bare_stepping_time(built.plant.model, nstep)
             ratio = t_bare / t_loop
-            rows.append({"model": label, "scenario": scen, "control_every": every,
-                         "loop_us_per_step": 1e6 * t_loop / nstep,
-                         "bare_us_per_step": 1e6 * t_bare / nstep, "ratio": ratio,
-                         "target": bench.TARGETS[key],
-                         "shortfall": max(bench.TARGETS[key] / ratio, 1.0)})
-    print(bench.table(rows, ["model", "control_every", "loop_us_per_step", "bare_us_per_step",
-                             "ratio", "target", "shortfall"]))
+            rows.append(
+                {
+                    "model": label,
+                    "scenario": scen,
+                    "control_every": every,
+                    "loop_us_per_step": 1e6 * t_loop / nstep,
+                    "bare_us_per_step": 1e6 * t_bare / nstep,
+                    "ratio": ratio,
+                    "target": bench.TARGETS[key],
+                    "shortfall": max(bench.TARGETS[key] / ratio, 1.0),
+                }
+            )
+    print(
+        bench.table(
+            rows, ["model", "control_every", "loop_us_per_step", "bare_us_per_step", "ratio", "target", "shortfall"]
+        )
+    )
     result = {"closed_loop": rows, "breakdown": _bench_breakdown(int(args.steps))}
     try:
         from smc_mj.plants.models import make_plant, plant_classes
+
         result["render"] = []
         for model in plant_classes():  # every shipped model, both presets; target: 60 fps
             for preset in ("draft", "report"):
-                r = bench.render_throughput(make_plant(model, control_period=1e-2).model,
-                                            frames=30, preset=preset)
+                r = bench.render_throughput(make_plant(model, control_period=1e-2).model, frames=30, preset=preset)
                 result["render"].append({"model": model, **r})
-                miss = (f"  MISSES 60 frames/s by {60 / r['total_frames_per_s']:.2f}x"
-                        if preset == "draft" and r["total_frames_per_s"] < 60 else "")
-                print(f"render 640x480 {model:<15} {preset:<6}: {r['frames_per_s']:6.1f} frames/s, "
-                      f"encode {1e3 * r['encode_s_per_frame']:.2f} ms/frame, with encoding "
-                      f"{r['total_frames_per_s']:6.1f} frames/s{miss}")
+                miss = (
+                    f"  MISSES 60 frames/s by {60 / r['total_frames_per_s']:.2f}x"
+                    if preset == "draft" and r["total_frames_per_s"] < 60
+                    else ""
+                )
+                print(
+                    f"render 640x480 {model:<15} {preset:<6}: {r['frames_per_s']:6.1f} frames/s, "
+                    f"encode {1e3 * r['encode_s_per_frame']:.2f} ms/frame, with encoding "
+                    f"{r['total_frames_per_s']:6.1f} frames/s{miss}"
+                )
     except Exception as err:  # noqa: BLE001 - reported, the numbers above stand
         print(f"smc-mj: render benchmark skipped: {' '.join(str(err).split())}", file=sys.stderr)
     # the same sampled loop on the analytic plant with other tools, at matched accuracy
     ref = bench.sampled_loop("rk4", 1e-6)
-    spec, _ = load_scenario("ch2_ude1_sin_tau1ms", overrides=[
-        f"control_period={bench.CH2_LOOP['period']!r}", f"duration={bench.CH2_LOOP['duration']!r}",
-        f"metrics.window=[0.0,{bench.CH2_LOOP['duration']!r}]",
-        f"controller.ude.tau={bench.CH2_LOOP['tau']!r}"])
+    spec, _ = load_scenario(
+        "ch2_ude1_sin_tau1ms",
+        overrides=[
+            f"control_period={bench.CH2_LOOP['period']!r}",
+            f"duration={bench.CH2_LOOP['duration']!r}",
+            f"metrics.window=[0.0,{bench.CH2_LOOP['duration']!r}]",
+            f"controller.ude.tau={bench.CH2_LOOP['tau']!r}",
+        ],
+    )
     holder = {}
 
     def ours():
         b = build(spec)
         holder["rec"] = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+
     t_ours = bench.best_of(ours, 2)
     ours_err = float(np.max(np.abs(holder["rec"].x - ref)))
-    tools = [{"tool": "smc_mj (MuJoCo RK4)", "tolerance": None, "final_error": ours_err,
-              "wall_s": t_ours, "ratio_to_smc_mj": 1.0}]
+    tools = [
+        {
+            "tool": "smc_mj (MuJoCo RK4)",
+            "tolerance": None,
+            "final_error": ours_err,
+            "wall_s": t_ours,
+            "ratio_to_smc_mj": 1.0,
+        }
+    ]
     for tool in ("solve_ivp", "python-control"):
         r = bench.matched_accuracy(tool, ref)
         r["ratio_to_smc_mj"] = r["wall_s"] / t_ours
@@ -714,8 +875,7 @@ def cmd_bench(args) -> int:
     per_run = []
     for size in (1, 4, 16, 64):  # the cost per run should fall up to 64 (issue 10)
         overrides = [[*base, f"perturbations.0.scale={1.0 + 0.01 * i!r}"] for i in range(size)]
-        t = bench.best_of(lambda o=overrides: sweep_batch_worker("ch3_pendulum_ude1_dist", o,
-                                                                 [None] * len(o)), 1)
+        t = bench.best_of(lambda o=overrides: sweep_batch_worker("ch3_pendulum_ude1_dist", o, [None] * len(o)), 1)
         per_run.append({"batch": size, "s_per_run": t / size})
     for r in per_run:
         r["relative_to_batch_1"] = r["s_per_run"] / per_run[0]["s_per_run"]
@@ -726,20 +886,25 @@ def cmd_bench(args) -> int:
     for w in (1, os.cpu_count() or 1):
         with tempfile.TemporaryDirectory() as tmp:
             t0 = _time.perf_counter()
-            sweep_mod.run_sweep(sweep_worker, "ch3_pendulum_ude1_dist", points, out=Path(tmp),
-                                workers=w, base_overrides=base)
+            sweep_mod.run_sweep(
+                sweep_worker, "ch3_pendulum_ude1_dist", points, out=Path(tmp), workers=w, base_overrides=base
+            )
             scaling[w] = _time.perf_counter() - t0
     ws = sorted(scaling)
     ratio_w = scaling[ws[0]] / scaling[ws[-1]]
-    print(f"sweep of {len(points)} runs: {scaling[ws[0]]:.2f} s on 1 worker, {scaling[ws[-1]]:.2f} s on "
-          f"{ws[-1]}: scaling {ratio_w:.2f}x (target 1.8x on 2 cores)")
+    print(
+        f"sweep of {len(points)} runs: {scaling[ws[0]]:.2f} s on 1 worker, {scaling[ws[-1]]:.2f} s on "
+        f"{ws[-1]}: scaling {ratio_w:.2f}x (target 1.8x on 2 cores)"
+    )
     result["batch"] = per_run
     result["sweep_scaling"] = {"seconds": scaling, "ratio": ratio_w, "target": 1.8}
     missed = [r for r in rows if r["ratio"] < r["target"]]
     for r in missed:
-        print(f"target missed: {r['model']} control every {r['control_every']} step(s): ratio "
-              f"{r['ratio']:.3g} < {r['target']} (x{r['shortfall']:.1f} short); see the measured "
-              "breakdown above for where a sample's time goes")
+        print(
+            f"target missed: {r['model']} control every {r['control_every']} step(s): ratio "
+            f"{r['ratio']:.3g} < {r['target']} (x{r['shortfall']:.1f} short); see the measured "
+            "breakdown above for where a sample's time goes"
+        )
     from smc_mj.atomic import prepare_parent, write_json
 
     out = Path(args.out)
@@ -762,160 +927,287 @@ def cmd_report(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="smc-mj", description=__doc__.splitlines()[0], epilog=EXIT_CODES,
-                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(
+        prog="smc-mj",
+        description=__doc__.splitlines()[0],
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     from importlib import metadata
 
-    parser.add_argument("--version", action="version",
-                        version=f"smc-mj {metadata.version('smc_mj')}")
-    parser.add_argument("-q", "--quiet", action="store_true",
-                        help="no progress bars (for CI logs); results and errors still print")
+    parser.add_argument("--version", action="version", version=f"smc-mj {metadata.version('smc_mj')}")
+    parser.add_argument(
+        "-q", "--quiet", action="store_true", help="no progress bars (for CI logs); results and errors still print"
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    p = sub.add_parser("validate", help="reproduce the thesis' chapter 2 tables and check orderings", epilog="example:\n  " + 'smc-mj validate --periods 1e-3,1e-4,1e-5',
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--periods", metavar="T1,T2,...",
-                   help="also Table 2.3's laws at these control periods [s] (the UDE2 result "
-                        "scales with T)")
+    p = sub.add_parser(
+        "validate",
+        help="reproduce the thesis' chapter 2 tables and check orderings",
+        epilog="example:\n  " + "smc-mj validate --periods 1e-3,1e-4,1e-5",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--periods",
+        metavar="T1,T2,...",
+        help="also Table 2.3's laws at these control periods [s] (the UDE2 result scales with T)",
+    )
     p.set_defaults(func=cmd_validate)
-    p = sub.add_parser("fit", help="recover the thesis' unstated settings from its tables",
-                       epilog="example:\n  smc-mj fit table_2 --trials 256 --out renders/fit.json",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("table", help="table_2 (Tables 2.1-2.3 together, analytic plant), "
-                                 "table_4_3 or table_4 (Tables 4.3-4.4: the ABS rig in MuJoCo), "
-                                 "table_5 (Tables 5.2-5.3: the vehicle in MuJoCo)")
-    p.add_argument("--trials", type=int, default=None,
-                   help="candidates to simulate (default 256 for table_2, 48 for the others)")
-    p.add_argument("--batch", type=int, default=None,
-                   help="candidates per round, simulated together (default 64, 8)")
+    p = sub.add_parser(
+        "fit",
+        help="recover the thesis' unstated settings from its tables",
+        epilog="example:\n  smc-mj fit table_2 --trials 256 --out renders/fit.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "table",
+        help="table_2 (Tables 2.1-2.3 together, analytic plant), "
+        "table_4_3 or table_4 (Tables 4.3-4.4: the ABS rig in MuJoCo), "
+        "table_5 (Tables 5.2-5.3: the vehicle in MuJoCo)",
+    )
+    p.add_argument(
+        "--trials", type=int, default=None, help="candidates to simulate (default 256 for table_2, 48 for the others)"
+    )
+    p.add_argument("--batch", type=int, default=None, help="candidates per round, simulated together (default 64, 8)")
     p.add_argument("--seed", type=int, default=0, help="the search's seed (default 0)")
     p.add_argument("--workers", type=int, default=None, help="processes (default: every core)")
     p.add_argument("--out", help="also write the result as JSON")
     p.set_defaults(func=cmd_fit)
-    p = sub.add_parser("check-models", help="cross-check every MJCF model against its analytic model", epilog="example:\n  " + 'smc-mj check-models',
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "check-models",
+        help="cross-check every MJCF model against its analytic model",
+        epilog="example:\n  " + "smc-mj check-models",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.set_defaults(func=cmd_check_models)
-    p = sub.add_parser("list", help="the scenarios and models", epilog="example:\n  " + 'smc-mj list',
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "list",
+        help="the scenarios and models",
+        epilog="example:\n  " + "smc-mj list",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.set_defaults(func=cmd_list)
-    p = sub.add_parser("run", help="run one scenario", epilog="example:\n  " + 'smc-mj run ch3_pendulum_ude2_dist --render\n  smc-mj run ch2_ude2_sin --set controller.ude.tau=0.01 --seed 3 --out renders/tau10ms\n  smc-mj run ./mine.toml --format parquet',
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "run",
+        help="run one scenario",
+        epilog="example:\n  " + "smc-mj run ch3_pendulum_ude2_dist --render\n"
+        "  smc-mj run ch2_ude2_sin --set controller.ude.tau=0.01 --seed 3 --out renders/tau10ms\n"
+        "  smc-mj run ./mine.toml --format parquet",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("scenario", help="a scenario name under scenarios/ or a TOML path")
-    p.add_argument("--format", choices=("parquet", "csv"), default=None,
-                   help="also write the per-sample record as trajectory.parquet or .csv")
-    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
-                   help="override a dotted scenario field (value in TOML syntax)")
+    p.add_argument(
+        "--format",
+        choices=("parquet", "csv"),
+        default=None,
+        help="also write the per-sample record as trajectory.parquet or .csv",
+    )
+    p.add_argument(
+        "--set", action="append", metavar="FIELD=VALUE", help="override a dotted scenario field (value in TOML syntax)"
+    )
     p.add_argument("--out", help="output directory (default renders/<scenario>/)")
     p.add_argument("--render", action="store_true", help="also write an off-screen mp4")
-    p.add_argument("--render-quality", choices=("draft", "report"), default="draft",
-                   help="draft (default: no shadows, reflection or anti-aliasing; 86-136 "
-                        "frames/s with encoding here) or report (all three; 14-40 frames/s)")
+    p.add_argument(
+        "--render-quality",
+        choices=("draft", "report"),
+        default="draft",
+        help="draft (default: no shadows, reflection or anti-aliasing; 86-136 "
+        "frames/s with encoding here) or report (all three; 14-40 frames/s)",
+    )
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.set_defaults(func=cmd_run)
-    p = sub.add_parser("golden", help="check (or --update) the golden metrics of the scenarios", epilog="example:\n  " + 'smc-mj golden ch2_ude2_sin\n  smc-mj golden --fast\n  smc-mj golden --update ch4_abs_case1_nominal',
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "golden",
+        help="check (or --update) the golden metrics of the scenarios",
+        epilog="example:\n  "
+        + "smc-mj golden ch2_ude2_sin\n  smc-mj golden --fast\n  smc-mj golden --update ch4_abs_case1_nominal",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("scenarios", nargs="*", help="scenario names (default: all shipped)")
-    p.add_argument("--update", action="store_true",
-                   help="measure the bands again (every tunable field +-10 %%) and rewrite "
-                        "tests/golden/ (review the diff)")
-    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
-                   help="override a field in every scenario (to probe the bands)")
-    p.add_argument("--fast", action="store_true",
-                   help="the shortened cases of the default test run (tests/golden/fast/)")
-    p.add_argument("--no-margins", action="store_true",
-                   help="skip the declared margins ([[margins]]: a search each); --update "
-                        "keeps the recorded ones")
+    p.add_argument(
+        "--update",
+        action="store_true",
+        help="measure the bands again (every tunable field +-10 %%) and rewrite tests/golden/ (review the diff)",
+    )
+    p.add_argument(
+        "--set", action="append", metavar="FIELD=VALUE", help="override a field in every scenario (to probe the bands)"
+    )
+    p.add_argument(
+        "--fast", action="store_true", help="the shortened cases of the default test run (tests/golden/fast/)"
+    )
+    p.add_argument(
+        "--no-margins",
+        action="store_true",
+        help="skip the declared margins ([[margins]]: a search each); --update keeps the recorded ones",
+    )
     p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
     p.set_defaults(func=cmd_golden)
-    p = sub.add_parser("sweep", help="grid or Monte-Carlo robustness sweep of one scenario", epilog="example:\n  " + 'smc-mj sweep ch2_ude1_sin_tau1ms --vary controller.k=2,5,8 --out renders/sweep\n  smc-mj sweep ch3_pendulum_ude1_dist --vary "perturbations.0.scale=uniform(1.0,2.0)" --samples 32 --out renders/mass',
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "sweep",
+        help="grid or Monte-Carlo robustness sweep of one scenario",
+        epilog="example:\n  " + "smc-mj sweep ch2_ude1_sin_tau1ms --vary controller.k=2,5,8 --out renders/sweep\n"
+        '  smc-mj sweep ch3_pendulum_ude1_dist --vary "perturbations.0.scale=uniform(1.0,2.0)" --samples 32 --out '
+        "renders/mass",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("scenario")
-    p.add_argument("--vary", action="append", required=True, metavar="FIELD=SPEC",
-                   help="values a,b,c | linspace(a,b,n) | logspace(a,b,n) | uniform(a,b) | "
-                        "loguniform(a,b) | normal(mu,sd)")
+    p.add_argument(
+        "--vary",
+        action="append",
+        required=True,
+        metavar="FIELD=SPEC",
+        help="values a,b,c | linspace(a,b,n) | logspace(a,b,n) | uniform(a,b) | loguniform(a,b) | normal(mu,sd)",
+    )
     p.add_argument("--samples", type=int, default=1, help="draws per grid point for random fields")
     p.add_argument("--seed", type=int, default=0, help="seed of the Monte-Carlo draws")
     p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
     p.add_argument("--backend", choices=("local", "dask"), default="local")
     p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--trajectories", action="store_true", help="also keep every run's trajectory")
-    p.add_argument("--format", choices=("parquet", "csv"), default=None,
-                   help="also write the table as results.parquet (results.csv is always written)")
-    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
-                   help="override a field in every run of the sweep")
-    p.add_argument("--batch", type=int, default=None, metavar="N",
-                   help="runs advanced together on mujoco.batch per process (at most N; the "
-                        "runs are split so that every worker, or every Dask thread, gets a "
-                        "chunk; default: when the varied fields are only perturbations, x0, "
-                        "disturbances, seed or measurement, the runs split evenly over the "
-                        "workers; otherwise, and with 0, one run per process)")
-    p.add_argument("--out", required=True, help="the sweep directory (an interrupted sweep "
-                   "resumes when the same command is run again)")
-    p.add_argument("--force", action="store_true",
-                   help="discard what --out holds when it is another sweep")
-    p.add_argument("--allow-failures", action="store_true",
-                   help="exit 0 although runs diverged or failed their checks (they are data)")
+    p.add_argument(
+        "--format",
+        choices=("parquet", "csv"),
+        default=None,
+        help="also write the table as results.parquet (results.csv is always written)",
+    )
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="override a field in every run of the sweep")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=None,
+        metavar="N",
+        help="runs advanced together on mujoco.batch per process (at most N; the "
+        "runs are split so that every worker, or every Dask thread, gets a "
+        "chunk; default: when the varied fields are only perturbations, x0, "
+        "disturbances, seed or measurement, the runs split evenly over the "
+        "workers; otherwise, and with 0, one run per process)",
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        help="the sweep directory (an interrupted sweep resumes when the same command is run again)",
+    )
+    p.add_argument("--force", action="store_true", help="discard what --out holds when it is another sweep")
+    p.add_argument(
+        "--allow-failures",
+        action="store_true",
+        help="exit 0 although runs diverged or failed their checks (they are data)",
+    )
     p.set_defaults(func=cmd_sweep)
-    p = sub.add_parser("margin", help="how far fields may move before a criterion fails",
-                       epilog="example:\n  smc-mj margin ch3_pendulum_ude2_dist --vary perturbations.0.scale=1.0,4.0 --out renders/margin\n"
-                              "  smc-mj margin mm_cartpole_eid --vary disturbances.0.signal.amplitude=0,1 --criterion 'rms_tracking < 0.01' --out renders/mm\n"
-                              "  smc-mj margin ch6_ecp220_T10ms_order1 --vary control_period=0.01,0.1 --vary controller.k=0.5,8 --out renders/region",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "margin",
+        help="how far fields may move before a criterion fails",
+        epilog="example:\n"
+        "  smc-mj margin ch3_pendulum_ude2_dist --vary perturbations.0.scale=1.0,4.0 --out renders/margin\n"
+        "  smc-mj margin mm_cartpole_eid --vary disturbances.0.signal.amplitude=0,1 --criterion 'rms_tracking < "
+        "0.01' --out renders/mm\n"
+        "  smc-mj margin ch6_ecp220_T10ms_order1 --vary control_period=0.01,0.1 --vary controller.k=0.5,8 --out "
+        "renders/region",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("scenario")
-    p.add_argument("--vary", action="append", required=True, metavar="FIELD[=LO,HI]",
-                   help="a field and the range searched (default: a tenth to ten times its "
-                        "value); the search goes from the scenario's value to each end beyond "
-                        "it; twice: the two-field safe region")
-    p.add_argument("--criterion", action="append", metavar="CHECK",
-                   help="what a safe run satisfies: 'metric < value' (<, <=, >, >=), a "
-                        "truth-valued metric (within_limits), 'checks' (the scenario's own, the "
-                        "default) or 'diverged' (only divergence fails); repeat to require all")
-    p.add_argument("--tol", type=float, default=0.01,
-                   help="the final bracket's width as a fraction of the margin (two fields: of "
-                        "each axis' range)")
-    p.add_argument("--coarse", type=int, default=8,
-                   help="bracketing points per direction (two fields: grid points per axis)")
-    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
-                   help="override a field in every run")
+    p.add_argument(
+        "--vary",
+        action="append",
+        required=True,
+        metavar="FIELD[=LO,HI]",
+        help="a field and the range searched (default: a tenth to ten times its "
+        "value); the search goes from the scenario's value to each end beyond "
+        "it; twice: the two-field safe region",
+    )
+    p.add_argument(
+        "--criterion",
+        action="append",
+        metavar="CHECK",
+        help="what a safe run satisfies: 'metric < value' (<, <=, >, >=), a "
+        "truth-valued metric (within_limits), 'checks' (the scenario's own, the "
+        "default) or 'diverged' (only divergence fails); repeat to require all",
+    )
+    p.add_argument(
+        "--tol",
+        type=float,
+        default=0.01,
+        help="the final bracket's width as a fraction of the margin (two fields: of each axis' range)",
+    )
+    p.add_argument(
+        "--coarse", type=int, default=8, help="bracketing points per direction (two fields: grid points per axis)"
+    )
+    p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="override a field in every run")
     p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
     p.add_argument("--backend", choices=("local", "dask"), default="local")
     p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--out", required=True, help="the directory for margin.json and margin.png")
     p.set_defaults(func=cmd_margin)
-    p = sub.add_parser("tune", help="robust gain tuning: the worst case of a metric over a sample, minimised",
-                       epilog="example:\n  smc-mj tune ch2_ude1_sin_tau1ms --param controller.k=1,50 --param controller.ude.tau=2e-4,1e-2 "
-                              "--objective rms_sigma --robust 'perturbations.0.value=uniform(1,5)' --samples 8 --trials 40 --out renders/tune",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "tune",
+        help="robust gain tuning: the worst case of a metric over a sample, minimised",
+        epilog="example:\n"
+        "  smc-mj tune ch2_ude1_sin_tau1ms --param controller.k=1,50 --param controller.ude.tau=2e-4,1e-2 "
+        "--objective rms_sigma --robust 'perturbations.0.value=uniform(1,5)' --samples 8 --trials 40 --out "
+        "renders/tune",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("scenario")
-    p.add_argument("--param", action="append", required=True, metavar="FIELD=LO,HI",
-                   help="a tuned field and its range (log scale when LO > 0 and HI/LO >= 10; a "
-                        "list field such as controller.observer.poles is tuned by a factor)")
+    p.add_argument(
+        "--param",
+        action="append",
+        required=True,
+        metavar="FIELD=LO,HI",
+        help="a tuned field and its range (log scale when LO > 0 and HI/LO >= 10; a "
+        "list field such as controller.observer.poles is tuned by a factor)",
+    )
     p.add_argument("--objective", required=True, metavar="METRIC", help="the metric minimised")
-    p.add_argument("--robust", action="append", metavar="FIELD=SPEC",
-                   help="the robust sample, as sweep --vary (uniform(a,b), normal(mu,sd), a,b,c...)")
+    p.add_argument(
+        "--robust",
+        action="append",
+        metavar="FIELD=SPEC",
+        help="the robust sample, as sweep --vary (uniform(a,b), normal(mu,sd), a,b,c...)",
+    )
     p.add_argument("--samples", type=int, default=1, help="draws of the random --robust fields")
-    p.add_argument("--percentile", type=float, default=None,
-                   help="minimise this percentile of the sample instead of its worst case")
+    p.add_argument(
+        "--percentile",
+        type=float,
+        default=None,
+        help="minimise this percentile of the sample instead of its worst case",
+    )
     p.add_argument("--trials", type=int, default=40, help="complete trials (a resumed study continues to this many)")
     p.add_argument("--sampler", choices=SAMPLER_CHOICES, default="tpe", help="optuna's sampler")
     p.add_argument("--seed", type=int, default=0, help="seeds the robust sample and the sampler")
-    p.add_argument("--set", action="append", metavar="FIELD=VALUE",
-                   help="override a field in every run (the start may be deliberately poor)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="FIELD=VALUE",
+        help="override a field in every run (the start may be deliberately poor)",
+    )
     p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
     p.add_argument("--backend", choices=("local", "dask"), default="local")
     p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
-    p.add_argument("--out", required=True, help="the study directory (study.db resumes an "
-                   "interrupted tuning when the same command is run again)")
+    p.add_argument(
+        "--out",
+        required=True,
+        help="the study directory (study.db resumes an interrupted tuning when the same command is run again)",
+    )
     p.add_argument("--force", action="store_true", help="discard what --out holds when it is another tuning")
     p.set_defaults(func=cmd_tune)
-    p = sub.add_parser("bench", help="closed-loop and render throughput as ratios (one run)", epilog="example:\n  " + 'smc-mj bench --steps 20000',
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "bench",
+        help="closed-loop and render throughput as ratios (one run)",
+        epilog="example:\n  " + "smc-mj bench --steps 20000",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--steps", type=int, default=20000, help="physics steps per timing")
-    p.add_argument("--sweep-duration", type=float, default=2.0,
-                   help="simulated seconds of each run in the batch and sweep timings")
+    p.add_argument(
+        "--sweep-duration", type=float, default=2.0, help="simulated seconds of each run in the batch and sweep timings"
+    )
     p.add_argument("--out", default="renders/bench.json", help="the JSON file to write")
     p.set_defaults(func=cmd_bench)
-    p = sub.add_parser("report", help="one HTML page for run directories", epilog="example:\n  " + 'smc-mj report renders/ch3_pendulum_ude2_dist renders/ch3_pendulum_ude2_dist_analytic --out renders/report.html',
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = sub.add_parser(
+        "report",
+        help="one HTML page for run directories",
+        epilog="example:\n  "
+        + "smc-mj report renders/ch3_pendulum_ude2_dist renders/ch3_pendulum_ude2_dist_analytic --out "
+        "renders/report.html",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("dirs", nargs="+", help="run directories written by smc-mj run")
     p.add_argument("--out", default="renders/report.html", help="the HTML file to write")
     p.set_defaults(func=cmd_report)

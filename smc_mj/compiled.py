@@ -63,8 +63,7 @@ def cached() -> bool:
     places = [here]
     if os.environ.get("NUMBA_CACHE_DIR"):
         places.append(os.environ["NUMBA_CACHE_DIR"])
-    return any(glob.glob(os.path.join(d, "**", "_substeps.run_substeps-*.nbi"), recursive=True)
-               for d in places)
+    return any(glob.glob(os.path.join(d, "**", "_substeps.run_substeps-*.nbi"), recursive=True) for d in places)
 
 
 def applies(plant, dist) -> bool:
@@ -109,6 +108,18 @@ class CompiledSubsteps:
         p, n = self.plant, self.plant.substeps
         j_vals, w_vals = self.dist.substep_values(t0, p.timestep, n)
         p._t_start = t0
-        self._run(*self._ptrs, n, True, self.dist.stale_poses, *self._arrays, self._j_dof, j_vals,
-                  self._w_bid, self._w_force, self._w_torque, self._w_point, w_vals)
+        self._run(
+            *self._ptrs,
+            n,
+            True,
+            self.dist.stale_poses,
+            *self._arrays,
+            self._j_dof,
+            j_vals,
+            self._w_bid,
+            self._w_force,
+            self._w_torque,
+            self._w_point,
+            w_vals,
+        )
         p.check()

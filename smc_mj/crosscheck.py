@@ -16,9 +16,11 @@ from smc_mj.plants.linearize import linearize
 from smc_mj.plants.models import ECP220, MSD, CartPole, FlexibleJoint
 from smc_mj.plants.perturb import Perturbation, apply_perturbations
 
-CH2_PERTURBED = (Perturbation("joint_stiffness", "x", value=3.0),
-                 Perturbation("joint_damping", "x", value=5.0),
-                 Perturbation("actuator_gear", "force", scale=0.6))
+CH2_PERTURBED = (
+    Perturbation("joint_stiffness", "x", value=3.0),
+    Perturbation("joint_damping", "x", value=5.0),
+    Perturbation("actuator_gear", "force", scale=0.6),
+)
 
 
 @dataclass(frozen=True)
@@ -58,10 +60,14 @@ def open_loop(plant, view: str, x0, u, duration: float) -> np.ndarray:
 
 def _open_loop_row(name, plant, view, rhs, x0, u, duration, tol):
     x_mj = open_loop(plant, view, x0, u, duration)
-    _, xs, _ = analytic.simulate_sampled(rhs, np.atleast_2d(x0),
-                                         lambda k, t, x: np.array([u(t)]),
-                                         period=plant.control_period, duration=duration,
-                                         substeps=10)
+    _, xs, _ = analytic.simulate_sampled(
+        rhs,
+        np.atleast_2d(x0),
+        lambda k, t, x: np.array([u(t)]),
+        period=plant.control_period,
+        duration=duration,
+        substeps=10,
+    )
     return CheckRow(name, f"open loop {duration:g} s vs ODE", _rel(x_mj, xs[:, 0]), tol)
 
 
@@ -107,37 +113,60 @@ def run_checks() -> list[CheckRow]:
     rows.append(_lin_row("msd", msd, "ch2"))
     u_msd = lambda t: np.sin(3.0 * t) + 0.5  # noqa: E731
     nominal = analytic.Ch2Example(perturbed=False)
-    rows.append(_open_loop_row("msd", msd, "ch2", lambda t, x, u: nominal.rhs(t, x, u),
-                               [1.0, 0.0], u_msd, 2.0, 1e-6))
+    rows.append(_open_loop_row("msd", msd, "ch2", lambda t, x, u: nominal.rhs(t, x, u), [1.0, 0.0], u_msd, 2.0, 1e-6))
     pert = MSD(control_period=1e-3)
     apply_perturbations(pert.model, CH2_PERTURBED)
     A, B = linearize(pert, pert.view())
     Ap, bp = analytic.Ch2Example().matrices()
-    rows.append(CheckRow("msd + dA, db", "linearisation vs A + dA, b + db",
-                         max(_rel(A, Ap), _rel(B[:, 0], bp)), 0.02))
+    rows.append(CheckRow("msd + dA, db", "linearisation vs A + dA, b + db", max(_rel(A, Ap), _rel(B[:, 0], bp)), 0.02))
     full = analytic.Ch2Example()
-    rows.append(_open_loop_row("msd + dA, db", pert, "ch2", lambda t, x, u: full.rhs(t, x, u),
-                               [1.0, 0.0], u_msd, 2.0, 1e-6))
+    rows.append(
+        _open_loop_row("msd + dA, db", pert, "ch2", lambda t, x, u: full.rhs(t, x, u), [1.0, 0.0], u_msd, 2.0, 1e-6)
+    )
     cp = CartPole(control_period=1e-3)
     rows.append(_lin_row("cartpole", cp, "pendulum"))
     rows.append(_lin_row("cartpole", cp, "cartpole"))
-    rows.append(_open_loop_row("cartpole", cp, "pendulum", analytic.InvertedPendulum().rhs,
-                               [0.2, 0.0], lambda t: 0.5 * np.sin(2.0 * t), 1.0, 1e-4))
+    rows.append(
+        _open_loop_row(
+            "cartpole",
+            cp,
+            "pendulum",
+            analytic.InvertedPendulum().rhs,
+            [0.2, 0.0],
+            lambda t: 0.5 * np.sin(2.0 * t),
+            1.0,
+            1e-4,
+        )
+    )
     fj = FlexibleJoint(control_period=1e-3)
     rows.append(_lin_row("flexible_joint", fj, "thesis"))
-    rows.append(_open_loop_row("flexible_joint", fj, "physical", analytic.FlexibleJoint().rhs,
-                               np.zeros(4), lambda t: 2.0 * np.sin(5.0 * t), 2.0, 1e-4))
+    rows.append(
+        _open_loop_row(
+            "flexible_joint",
+            fj,
+            "physical",
+            analytic.FlexibleJoint().rhs,
+            np.zeros(4),
+            lambda t: 2.0 * np.sin(5.0 * t),
+            2.0,
+            1e-4,
+        )
+    )
     ecp = ECP220(control_period=1e-2)
     rows.append(_lin_row("ecp220", ecp, "reflected"))
-    rows.append(_open_loop_row("ecp220", ecp, "reflected", analytic.ECP220().rhs, [0.0, 1.0],
-                               lambda t: 2e-3 * np.sin(2.0 * t), 2.0, 0.01))
+    rows.append(
+        _open_loop_row(
+            "ecp220", ecp, "reflected", analytic.ECP220().rhs, [0.0, 1.0], lambda t: 2e-3 * np.sin(2.0 * t), 2.0, 0.01
+        )
+    )
     from smc_mj.plants.vehicle import VehiclePlant
+
     car = VehiclePlant(control_period=2e-3)
     A, B = linearize(car, car.view())
     At, Bt, _, _ = analytic.Bicycle().matrices(40.0, 1.0)
-    rows.append(CheckRow("vehicle", "linearisation vs (5.76) at 40 m/s", max(_rel(A, At),
-                                                                         _rel(B[:, 0], Bt)), 1e-6))
+    rows.append(CheckRow("vehicle", "linearisation vs (5.76) at 40 m/s", max(_rel(A, At), _rel(B[:, 0], Bt)), 1e-6))
     _, _, slip_mj, slip_ref = abs_comparison()
-    rows.append(CheckRow("abs_rig", "open-loop slip vs (4.62)-(4.74), 0.8 s",
-                         float(np.max(np.abs(slip_mj - slip_ref))), 1e-3))
+    rows.append(
+        CheckRow("abs_rig", "open-loop slip vs (4.62)-(4.74), 0.8 s", float(np.max(np.abs(slip_mj - slip_ref))), 1e-3)
+    )
     return rows

@@ -32,8 +32,7 @@ def delta_model(A, B, period: float) -> tuple[np.ndarray, np.ndarray]:
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = as_input_matrix(B)
     n, m = B.shape
-    phi, gamma, *_ = scipy.signal.cont2discrete((A, B, np.zeros((1, n)), np.zeros((1, m))),
-                                                period, method="zoh")
+    phi, gamma, *_ = scipy.signal.cont2discrete((A, B, np.zeros((1, n)), np.zeros((1, m))), period, method="zoh")
     return (phi - np.eye(n)) / period, gamma / period
 
 
@@ -90,4 +89,4 @@ def sliding_condition(s, period: float) -> np.ndarray:
 def quasi_sliding_band(s, *, settle_fraction: float = 0.5) -> float:
     """Width of the quasi-sliding band: ``max |s_k|`` over the last part of a run."""
     s = np.asarray(s, dtype=float)
-    return float(np.max(np.abs(s[int(len(s) * settle_fraction):])))
+    return float(np.max(np.abs(s[int(len(s) * settle_fraction) :])))

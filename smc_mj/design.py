@@ -115,14 +115,14 @@ def _chain_ratio(BpL, K_i) -> float:
     if scale == 0:
         raise DesignError("poles: B^+ L = 0, the low-pass EID cannot be built; use the DO")
     c = float(BpL @ K_i) / scale
-    if np.linalg.norm(K_i - c * BpL) > 1e-8 * max(np.linalg.norm(K_i), 1.0):
-        raise DesignError("poles: the placed chain gain is not parallel to B^+ L (several outputs); "
-                          "use kind='do'")
+    if np.linalg.norm(K_i - c * BpL) > 1e-8 * max(float(np.linalg.norm(K_i)), 1.0):
+        raise DesignError("poles: the placed chain gain is not parallel to B^+ L (several outputs); use kind='do'")
     return c
 
 
-def design_observer(A, B, C, poles, *, order: int = 1, kind: str = "lowpass",
-                    period: float | None = None, time_base: str = "continuous") -> ObserverDesign:
+def design_observer(
+    A, B, C, poles, *, order: int = 1, kind: str = "lowpass", period: float | None = None, time_base: str = "continuous"
+) -> ObserverDesign:
     """Gains of a k-th order composite observer (see module docstring for the rule).
 
     Args:
@@ -165,10 +165,11 @@ def design_observer(A, B, C, poles, *, order: int = 1, kind: str = "lowpass",
         # first order placed exactly, then the chain extended with the same rate:
         # K_i = C(k, i) r^(i-1) K_1, which for the low-pass EID is c_i B^+ L with the
         # binomial c_i of (4.26) and r = 1/tau (alpha in the delta domain).
-        first = design_observer(A, B, C, poles, order=1, kind=kind, period=period,
-                                time_base=time_base)
+        first = design_observer(A, B, C, poles, order=1, kind=kind, period=period, time_base=time_base)
         L, K1 = first.L, first.K_chain[0]
         if kind == "lowpass":
+            if first.chain is None:  # the first-order low-pass design always has its chain
+                raise DesignError("poles: the first-order low-pass design has no chain gain")
             rate = float(first.chain[0])
         else:
             BpL = BpL_of(L).reshape(-1)
@@ -179,16 +180,20 @@ def design_observer(A, B, C, poles, *, order: int = 1, kind: str = "lowpass",
         chain = binomial_gains(order, rate) if kind == "lowpass" else None
         J = K_chain @ np.linalg.pinv(L) if kind == "do" else None
     else:
-        raise DesignError(f"poles: need n + m = {n + m} poles (first order, tau derived) or "
-                          f"n + k m = {n + order * m}, got {poles.size}")
+        raise DesignError(
+            f"poles: need n + m = {n + m} poles (first order, tau derived) or "
+            f"n + k m = {n + order * m}, got {poles.size}"
+        )
     M = error_matrix(A, B, C, L, K_chain)
     eig = np.sort_complex(np.linalg.eigvals(M))
     placed = eig.size == poles.size and np.allclose(eig, poles, rtol=1e-6, atol=1e-8)
-    return ObserverDesign(L=L, K_chain=K_chain, chain=chain, J=J, tau=tau, error_matrix=M,
-                          eigenvalues=eig, poles_placed=bool(placed))
+    return ObserverDesign(
+        L=L, K_chain=K_chain, chain=chain, J=J, tau=tau, error_matrix=M, eigenvalues=eig, poles_placed=bool(placed)
+    )
 
 
 # --------------------------------------------------------------------------- EID existence
+
 
 def invariant_zeros(A, B, C, D=None, *, tol: float = 1e-8) -> np.ndarray:
     """Invariant zeros of ``(A, B, C, D)``: the finite ``lambda`` where the Rosenbrock
@@ -242,6 +247,7 @@ def check_eid_exists(A, B, C, *, name: str = "plant") -> None:
 
 
 # --------------------------------------------------------------------------- ultimate bounds
+
 
 def ude_bounds(sb: float, k: float, tau: float, mu: float) -> tuple[float, float]:
     """``(|e_tilde|, |sigma|)`` ultimate bounds of (2.47)-(2.48) for ``|e'| <= mu``."""
@@ -310,8 +316,7 @@ def peak_gain(A, B, C=None, *, discrete: bool = False) -> float:
     return float(l1_gains(A, B, C, discrete=discrete, matrix_norm=True)[0, 0])
 
 
-def l1_gains(A, B, C, *, groups=None, discrete: bool = False,
-             matrix_norm: bool = False) -> np.ndarray:
+def l1_gains(A, B, C, *, groups=None, discrete: bool = False, matrix_norm: bool = False) -> np.ndarray:
     """``int_0^inf ||c_i e^{A t} B_g|| dt`` for every row ``c_i`` of ``C (p, n)`` and every
     column group ``B_g`` of ``B (n, m)`` (``groups``: a list of column-index lists; default
     one group of all), as a ``(p, len(groups))`` array; ``matrix_norm``: one entry, the
@@ -362,8 +367,7 @@ def l1_gains(A, B, C, *, groups=None, discrete: bool = False,
     return dt / 3.0 * (h[0] + h[-1] + 4.0 * h[1:-1:2].sum(axis=0) + 2.0 * h[2:-1:2].sum(axis=0))
 
 
-def model_following_bound(A_m, B, L, *, k: float, beta: float, lambda1: float,
-                          lambda3: float) -> float:
+def model_following_bound(A_m, B, L, *, k: float, beta: float, lambda1: float, lambda3: float) -> float:
     """Ultimate bound on ``||x - x_m||`` of the observer-controller from (3.78).
 
     With the law (3.54)-(3.55) and Assumption 3.3 (``A - A_m = B L``, ``b_m = B M``) the
@@ -378,9 +382,9 @@ def model_following_bound(A_m, B, L, *, k: float, beta: float, lambda1: float,
     return peak_gain(A_m, B) * drive
 
 
-def error_system_gains(M, E, n: int, *, drive=None, k: float | None = None, model=None,
-                       period: float | None = None, K=None,
-                       drive_y=None) -> dict[str, dict[str, float]]:
+def error_system_gains(
+    M, E, n: int, *, drive=None, k: float | None = None, model=None, period: float | None = None, K=None, drive_y=None
+) -> dict[str, dict[str, float]]:
     """The least ultimate bounds of a composite observer's closed-loop error system, per
     unit of each input's peak: each is :func:`peak_gain` of one output from one input
     channel, the L1 norm of its impulse response (for one input and one output the least
@@ -428,13 +432,15 @@ def error_system_gains(M, E, n: int, *, drive=None, k: float | None = None, mode
     if nw <= n:
         raise DesignError("observer.order: a composite observer of order 0 estimates no e, no e~ bound")
     has_sigma = k is not None and drive is not None
+    gain = 0.0 if k is None else float(k)
     if model is not None and not has_sigma:
         raise DesignError("model: the model-following error needs sigma^'s dynamics (drive and k)")
     size = nw + has_sigma + (0 if model is None else np.shape(model[0])[0])
     F = np.zeros((size, size))
     F[:nw, :nw] = M
-    I = np.eye(size)
-    rows = {"e_tilde": (I[n], None)}  # (row, feedthrough of hold_y)
+    eye = np.eye(size)
+    # (row, feedthrough of hold_y)
+    rows: dict[str, tuple[np.ndarray, np.ndarray | None]] = {"e_tilde": (eye[n], None)}
     ins = {"mu": np.zeros((size, 1))}
     ins["mu"][:nw] = np.asarray(E, dtype=float).reshape(nw, 1)
     ins["residual"] = np.zeros((size, n))
@@ -443,8 +449,8 @@ def error_system_gains(M, E, n: int, *, drive=None, k: float | None = None, mode
         r = np.append(np.asarray(drive, dtype=float).reshape(-1), np.zeros(size - nw))
         rows["drive"] = (r, None if drive_y is None else -np.asarray(drive_y, float).reshape(1, -1))
         if has_sigma:
-            F[nw, :nw], F[nw, nw] = r[:nw], -float(k)
-            rows["sigma"] = (I[nw], None)
+            F[nw, :nw], F[nw, nw] = r[:nw], -gain
+            rows["sigma"] = (eye[nw], None)
     if K is not None:
         K = np.atleast_2d(np.asarray(K, dtype=float))
         ins["hold_y"] = np.zeros((size, K.shape[1]))
@@ -459,21 +465,25 @@ def error_system_gains(M, E, n: int, *, drive=None, k: float | None = None, mode
         F[i:, :n] = np.outer(B, np.asarray(L, dtype=float).reshape(-1))
         F[i:, n] += B
         F[i:, nw] = -float(g) * B
-        rows["tracking"] = (I[i], None)
+        rows["tracking"] = (eye[i], None)
         if period is None:
             ins["residual"][i:] = np.eye(n)
             ins["hold_u"] = np.zeros((size, 1))
             ins["hold_u"][i:, 0] = B  # the plant gets B (u_k - u(t)), and so does x^, which
-            ins["hold_u"][nw, 0] = float(k) / float(g)  # moves sigma^ = B^T x^ + z^ by b^T B
+            ins["hold_u"][nw, 0] = gain / float(g)  # moves sigma^ = B^T x^ + z^ by b^T B
     if period is not None:
         F = np.eye(size) + period * F
         ins = {c: period * G for c, G in ins.items()}
     names, chans = list(rows), list(ins)
     Gall = np.hstack([ins[c] for c in chans])
     edges = np.cumsum([0] + [ins[c].shape[1] for c in chans])
-    table = l1_gains(F, Gall, np.vstack([rows[r][0] for r in names]),
-                     groups=[range(a, b) for a, b in zip(edges[:-1], edges[1:])],
-                     discrete=period is not None)
+    table = l1_gains(
+        F,
+        Gall,
+        np.vstack([rows[r][0] for r in names]),
+        groups=[range(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)],
+        discrete=period is not None,
+    )
     out = {}
     for i, name in enumerate(names):
         out[name] = {c: float(table[i, j]) for j, c in enumerate(chans)}

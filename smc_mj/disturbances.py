@@ -50,7 +50,7 @@ class Signal:
     def __call__(self, t: float, x=None):  # pragma: no cover - interface
         raise TypeError(f"{type(self).__name__} does not define a value")
 
-    def bind(self, rng: np.random.Generator) -> "Signal":
+    def bind(self, rng: np.random.Generator) -> Signal:
         """A copy with its random parameters drawn from ``rng`` (identity if none)."""
         return self
 
@@ -212,8 +212,9 @@ class Product(Sum):
         return out
 
 
-SIGNALS: dict[str, type[Signal]] = {c.kind: c for c in (Constant, Step, Pulse, Sine, Square,
-                                                         Sawtooth, Chirp, Noise, State, Sum, Product)}
+SIGNALS: dict[str, type[Signal]] = {
+    c.kind: c for c in (Constant, Step, Pulse, Sine, Square, Sawtooth, Chirp, Noise, State, Sum, Product)
+}
 _HIDDEN = {"freqs", "phases"}
 
 
@@ -224,8 +225,7 @@ def build_signal(spec, *, where: str = "signal") -> Signal:
     if isinstance(spec, (int, float)) and not isinstance(spec, bool):
         return Constant(float(spec))
     if not isinstance(spec, dict) or "type" not in spec:
-        raise ConfigError(f"{where}: a signal is a table with a 'type'; valid types: "
-                          f"{', '.join(SIGNALS)}")
+        raise ConfigError(f"{where}: a signal is a table with a 'type'; valid types: {', '.join(SIGNALS)}")
     kind = spec["type"]
     if kind not in SIGNALS:
         raise ConfigError(f"{where}.type: unknown signal {kind!r}; valid: {', '.join(SIGNALS)}")
@@ -236,8 +236,9 @@ def build_signal(spec, *, where: str = "signal") -> Signal:
         if key == "type":
             continue
         if key not in fields:
-            raise ConfigError(f"{where}.{key}: unknown field of signal {kind!r}; valid: "
-                              f"{', '.join(fields) or '(none)'}")
+            raise ConfigError(
+                f"{where}.{key}: unknown field of signal {kind!r}; valid: {', '.join(fields) or '(none)'}"
+            )
         if key == "terms":
             if not isinstance(val, (list, tuple)) or not val:
                 raise ConfigError(f"{where}.terms: a non-empty list of signals")
@@ -247,8 +248,9 @@ def build_signal(spec, *, where: str = "signal") -> Signal:
         elif not math.isfinite(val):
             raise ConfigError(f"{where}.{key}: must be a finite number, got {val!r}")
         kwargs[key] = val
-    if kind == "noise" and not (1 <= kwargs.get("components", 1) <= 4096
-                                and float(kwargs.get("components", 1)).is_integer()):
+    if kind == "noise" and not (
+        1 <= kwargs.get("components", 1) <= 4096 and float(kwargs.get("components", 1)).is_integer()
+    ):
         raise ConfigError(f"{where}.components: must be a whole number in 1..4096")
     if "components" in kwargs:
         kwargs["components"] = int(kwargs["components"])
@@ -329,8 +331,16 @@ class DisturbanceSet:
             elif isinstance(ch, JointForce):
                 self.joint.append((plant.dof_of(ch.joint), sig, label))
             elif isinstance(ch, BodyWrench):
-                self.wrench.append((plant.body_id(ch.body), sig, np.asarray(ch.force, float),
-                                    np.asarray(ch.torque, float), np.asarray(ch.point, float), label))
+                self.wrench.append(
+                    (
+                        plant.body_id(ch.body),
+                        sig,
+                        np.asarray(ch.force, float),
+                        np.asarray(ch.torque, float),
+                        np.asarray(ch.point, float),
+                        label,
+                    )
+                )
             else:
                 raise ConfigError(f"disturbance {i}: unknown channel {type(ch).__name__}")
         self.values = {label: 0.0 for label in self.labels}
@@ -342,8 +352,7 @@ class DisturbanceSet:
         self._kinematics = mujoco.mj_kinematics
         # MuJoCo's RK4 step leaves the poses of the new state in MjData (tested); the
         # other integrators leave the step's start: those need the kinematics redone
-        self.stale_poses = bool(self.wrench) and \
-            plant.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+        self.stale_poses = bool(self.wrench) and plant.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
 
     def set_state(self, x) -> None:
         """The view state that state-dependent signals read at this control sample."""
@@ -389,7 +398,8 @@ class DisturbanceSet:
                 data.xfrc_applied[bid, :3] += force
                 # r x force written out: np.cross costs ~30 us a call (numpy 2), this ~1 us
                 data.xfrc_applied[bid, 3:] += v * tq + np.array(
-                    [ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx])
+                    [ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx]
+                )
 
     def substep_values(self, t0: float, h: float, n: int) -> tuple[np.ndarray, np.ndarray]:
         """The joint and wrench channels' values ``(n, J)``, ``(n, K)`` at the physics steps
@@ -401,10 +411,8 @@ class DisturbanceSet:
         def column(sig):
             return np.broadcast_to(np.asarray(sig(t, self._x), dtype=float).reshape(-1), (n,))
 
-        j = np.stack([column(sig) for _, sig, _ in self.joint], axis=1) if self.joint \
-            else np.zeros((n, 0))
-        w = np.stack([column(sig) for _, sig, *_ in self.wrench], axis=1) if self.wrench \
-            else np.zeros((n, 0))
+        j = np.stack([column(sig) for _, sig, _ in self.joint], axis=1) if self.joint else np.zeros((n, 0))
+        w = np.stack([column(sig) for _, sig, *_ in self.wrench], axis=1) if self.wrench else np.zeros((n, 0))
         return np.ascontiguousarray(j), np.ascontiguousarray(w)
 
     @property
@@ -432,7 +440,7 @@ class Corruptor:
 
     def __call__(self, y) -> np.ndarray:
         y = np.array(y, dtype=float, copy=True)
-        for (idx, c), buf in zip(self.items, self._buffers):
+        for (idx, c), buf in zip(self.items, self._buffers, strict=True):
             v = y[..., idx]
             if c.delay:  # until the buffer fills, the first sample is repeated
                 buf.append(v.copy())

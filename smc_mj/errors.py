@@ -79,9 +79,7 @@ def check_shape(name: str, array, expected: tuple[int | None, ...]):
     import numpy as np
 
     arr = np.asarray(array, dtype=float)
-    ok = arr.ndim == len(expected) and all(
-        e is None or e == s for e, s in zip(expected, arr.shape)
-    )
+    ok = arr.ndim == len(expected) and all(e is None or e == s for e, s in zip(expected, arr.shape, strict=True))
     if not ok:
         want = "(" + ", ".join("any" if e is None else str(e) for e in expected) + ")"
         raise ShapeError(f"{name}: expected shape {want}, got {arr.shape}")

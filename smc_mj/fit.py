@@ -28,8 +28,8 @@ All searches are seeded (optuna's TPE sampler): the same seed gives the same res
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -39,10 +39,15 @@ from smc_mj.reproduce import Ch2Settings
 
 # (name, low, high, log scale): generous ranges around every plausible choice; rho
 # must bound |e| (Assumption 2.1), which the report checks for the best set.
-CH2_SPACE = (("rho", 0.5, 500.0, True), ("alpha", 1.0, 200.0, True),
-             ("sin_amplitude", 0.05, 50.0, True), ("sin_frequency", 0.02, 5.0, True),
-             ("saw_amplitude", 0.05, 50.0, True), ("saw_period", 0.1, 10.0, True),
-             ("window_start", 0.5, 5.5, False))
+CH2_SPACE = (
+    ("rho", 0.5, 500.0, True),
+    ("alpha", 1.0, 200.0, True),
+    ("sin_amplitude", 0.05, 50.0, True),
+    ("sin_frequency", 0.02, 5.0, True),
+    ("saw_amplitude", 0.05, 50.0, True),
+    ("saw_period", 0.1, 10.0, True),
+    ("window_start", 0.5, 5.5, False),
+)
 EPSILONS, TAUS = (0.02, 0.2, 2.0), (0.001, 0.01, 0.1)
 FACTOR = 2.0
 TABLES = ("table_2", "table_4_3", "table_4", "table_5")
@@ -55,29 +60,33 @@ def ch2_cells() -> list[tuple[str, str, str, float]]:
     out = []
     for key in ("table_2_1", "table_2_2"):
         for row, sin, saw in th[key]["rows"]:
-            out += [(key, f"{row:g}", "rms_sigma_sinusoidal", float(sin)),
-                    (key, f"{row:g}", "rms_sigma_sawtooth", float(saw))]
+            out += [
+                (key, f"{row:g}", "rms_sigma_sinusoidal", float(sin)),
+                (key, f"{row:g}", "rms_sigma_sawtooth", float(saw)),
+            ]
     ude2 = next(r for r in th["table_2_3"]["rows"] if r[0] == "ude2")
     return [*out, ("table_2_3", "ude2", "rms_sigma", float(ude2[1]))]
 
 
-def ch2_values(settings: list[Ch2Settings], *, duration: float = reproduce.DURATION,
-               period: float | None = None) -> np.ndarray:
+def ch2_values(
+    settings: list[Ch2Settings], *, duration: float = reproduce.DURATION, period: float | None = None
+) -> np.ndarray:
     """Our value of every :func:`ch2_cells` cell for each settings ``(N, 13)``: the sat
     law at the three eps in one batch, the first-order UDE at each tau, the second-order
     UDE; ``rho`` and ``alpha`` per run of the batch."""
     n = len(settings)
     rep = [s for _ in EPSILONS for s in settings]
-    rec = reproduce.run("sat", eps=np.repeat(EPSILONS, 2 * n), settings=rep, duration=duration,
-                        period=period)
+    rec = reproduce.run("sat", eps=np.repeat(EPSILONS, 2 * n), settings=rep, duration=duration, period=period)
     sat = reproduce.rms_sigma(rec).reshape(len(EPSILONS), n, 2)  # eps, settings, [sin, saw]
     cols = [sat[i, :, j] for i in range(len(EPSILONS)) for j in (0, 1)]
     for tau in TAUS:
-        r = reproduce.rms_sigma(reproduce.run("ude", tau=tau, settings=settings,
-                                              duration=duration, period=period)).reshape(n, 2)
+        r = reproduce.rms_sigma(
+            reproduce.run("ude", tau=tau, settings=settings, duration=duration, period=period)
+        ).reshape(n, 2)
         cols += [r[:, 0], r[:, 1]]
-    ude2 = reproduce.rms_sigma(reproduce.run("ude", order=2, settings=settings,
-                                             duration=duration, period=period)).reshape(n, 2)
+    ude2 = reproduce.rms_sigma(
+        reproduce.run("ude", order=2, settings=settings, duration=duration, period=period)
+    ).reshape(n, 2)
     cols.append(ude2[:, 0])
     return np.stack(cols, axis=1)
 
@@ -90,8 +99,10 @@ def ch2_growth(values) -> dict:
     UDE's error at most to tau (``e - e_hat ~ tau e'``), so no setting grows a column by
     more than 10 per decade in the regime where sigma stays inside the layer."""
     v = np.asarray(values, dtype=float)
-    return {"table_2_1": [float(v[2] / v[0]), float(v[4] / v[2])],
-            "table_2_2": [float(v[8] / v[6]), float(v[10] / v[8])]}
+    return {
+        "table_2_1": [float(v[2] / v[0]), float(v[4] / v[2])],
+        "table_2_2": [float(v[8] / v[6]), float(v[10] / v[8])],
+    }
 
 
 def residual(values: np.ndarray, thesis: np.ndarray) -> np.ndarray:
@@ -132,18 +143,39 @@ class FitResult:
         best's)."""
         v = self.values if values is None else values
         fitted = self.fitted or (True,) * len(self.cells)
-        return [i for i, (a, c, f) in enumerate(zip(v, self.cells, fitted))
-                if f and not (c[3] / FACTOR <= a <= c[3] * FACTOR)]
+        return [
+            i
+            for i, (a, c, f) in enumerate(zip(v, self.cells, fitted, strict=True))
+            if f and not (c[3] / FACTOR <= a <= c[3] * FACTOR)
+        ]
 
     def as_dict(self) -> dict:
         fitted = self.fitted or (True,) * len(self.cells)
-        return {"table": self.table, "trials": self.trials, "seed": self.seed, "factor": FACTOR,
-                "best": self.best, "objective": self.residual, "shipped": self.shipped,
-                "shipped_objective": self.shipped_residual, "consistent": self.consistent,
-                "cells": [{"table": t, "row": r, "column": c, "thesis": th, "fitted": f,
-                           "best": v, "ratio": v / th, "shipped": s, "shipped_ratio": s / th}
-                          for (t, r, c, th), v, s, f in zip(self.cells, self.values,
-                                                            self.shipped_values, fitted)]}
+        return {
+            "table": self.table,
+            "trials": self.trials,
+            "seed": self.seed,
+            "factor": FACTOR,
+            "best": self.best,
+            "objective": self.residual,
+            "shipped": self.shipped,
+            "shipped_objective": self.shipped_residual,
+            "consistent": self.consistent,
+            "cells": [
+                {
+                    "table": t,
+                    "row": r,
+                    "column": c,
+                    "thesis": th,
+                    "fitted": f,
+                    "best": v,
+                    "ratio": v / th,
+                    "shipped": s,
+                    "shipped_ratio": s / th,
+                }
+                for (t, r, c, th), v, s, f in zip(self.cells, self.values, self.shipped_values, fitted, strict=True)
+            ],
+        }
 
 
 def _evaluate(chunk: list[Ch2Settings]) -> np.ndarray:
@@ -163,8 +195,9 @@ def trend_misses(values: np.ndarray, trends) -> np.ndarray:
     return out
 
 
-def search(space, shipped: dict, evaluate, thesis, *, trials: int, batch: int, seed: int,
-           progress=None, fitted=None, trends=()):
+def search(
+    space, shipped: dict, evaluate, thesis, *, trials: int, batch: int, seed: int, progress=None, fitted=None, trends=()
+):
     """Seeded optuna TPE over ``space`` minimising :func:`residual` over the ``fitted``
     cells plus 1 for each of the thesis' ``trends`` ours does not follow
     (:func:`trend_misses`: an ordering the thesis states outweighs any gain in magnitude).
@@ -187,13 +220,15 @@ def search(space, shipped: dict, evaluate, thesis, *, trials: int, batch: int, s
     sel = np.ones(thesis.size, bool) if fitted is None else np.asarray(fitted, bool)
     floats = [e for e in space if len(e) == 4]
     choices = [e for e in space if len(e) == 2]
-    combos = [dict(zip([c[0] for c in choices], vals))
-              for vals in itertools.product(*[c[1] for c in choices])]
+    combos = [
+        dict(zip([c[0] for c in choices], vals, strict=True)) for vals in itertools.product(*[c[1] for c in choices])
+    ]
     share = max(1, batch // len(combos))
     studies = []
     for i, combo in enumerate(combos):
-        sampler = optuna.samplers.TPESampler(seed=seed + i, multivariate=True,
-                                             n_startup_trials=min(max(share, 8), trials))
+        sampler = optuna.samplers.TPESampler(
+            seed=seed + i, multivariate=True, n_startup_trials=min(max(share, 8), trials)
+        )
         studies.append(optuna.create_study(direction="minimize", sampler=sampler))
         if all(shipped[k] == v for k, v in combo.items()):
             studies[-1].enqueue_trial({e[0]: shipped[e[0]] for e in floats})
@@ -206,12 +241,12 @@ def search(space, shipped: dict, evaluate, thesis, *, trials: int, batch: int, s
         for i, study in enumerate(studies):
             for _ in range(min(share, trials - done - len(asked))):
                 t = study.ask()
-                asked.append((i, t, {**combos[i],
-                                     **{e[0]: t.suggest_float(e[0], e[1], e[2], log=e[3])
-                                        for e in floats}}))
+                asked.append(
+                    (i, t, {**combos[i], **{e[0]: t.suggest_float(e[0], e[1], e[2], log=e[3]) for e in floats}})
+                )
         values = np.asarray(evaluate([p for *_, p in asked]), dtype=float)
         res = residual(values[:, sel], thesis[sel]) + trend_misses(values, trends)
-        for (i, t, params), r, v in zip(asked, res, values):
+        for (i, t, params), r, v in zip(asked, res, values, strict=True):
             r = float(r) if np.isfinite(r) else 1e9
             studies[i].tell(t, r)
             if i == first and t.number == 0:
@@ -221,13 +256,13 @@ def search(space, shipped: dict, evaluate, thesis, *, trials: int, batch: int, s
         done += len(asked)
         if progress is not None:
             progress(k + 1, rounds)
-    shipped_objective = (residual(shipped_values[None, sel], thesis[sel])
-                         + trend_misses(shipped_values, trends))[0]
+    shipped_objective = (residual(shipped_values[None, sel], thesis[sel]) + trend_misses(shipped_values, trends))[0]
     return best[1], best[2], float(best[0]), shipped_values, float(shipped_objective), done
 
 
-def fit_ch2(*, trials: int = 256, batch: int = 64, seed: int = 0, workers: int = 1,
-            progress=None, evaluate=None) -> FitResult:
+def fit_ch2(
+    *, trials: int = 256, batch: int = 64, seed: int = 0, workers: int = 1, progress=None, evaluate=None
+) -> FitResult:
     """Search :data:`CH2_SPACE` for the settings that reproduce Tables 2.1-2.3 together.
 
     ``trials`` candidates in rounds of ``batch`` (optuna TPE, seeded: the same seed gives
@@ -241,10 +276,27 @@ def fit_ch2(*, trials: int = 256, batch: int = 64, seed: int = 0, workers: int =
     run = evaluate or _pooled(_evaluate, workers)
     shipped = asdict(reproduce.SHIPPED)
     best, values, res, svalues, sres, done = search(
-        CH2_SPACE, shipped, lambda ps: run([Ch2Settings(**p) for p in ps]),
-        [c[3] for c in cells], trials=trials, batch=batch, seed=seed, progress=progress)
-    return FitResult("table_2", cells, asdict(Ch2Settings(**best)), tuple(map(float, values)), res,
-                     shipped, tuple(map(float, svalues)), sres, done, seed)
+        CH2_SPACE,
+        shipped,
+        lambda ps: run([Ch2Settings(**p) for p in ps]),
+        [c[3] for c in cells],
+        trials=trials,
+        batch=batch,
+        seed=seed,
+        progress=progress,
+    )
+    return FitResult(
+        "table_2",
+        cells,
+        asdict(Ch2Settings(**best)),
+        tuple(map(float, values)),
+        res,
+        shipped,
+        tuple(map(float, svalues)),
+        sres,
+        done,
+        seed,
+    )
 
 
 # ------------------------------------------------------------------ Table 4.3 (ABS rig)
@@ -252,8 +304,12 @@ def fit_ch2(*, trials: int = 256, batch: int = 64, seed: int = 0, workers: int =
 # Ours in the ch. 4 scenarios, not the thesis' (it states k_l = 10, k_s = 2, the observer
 # poles and so tau, lambda_d = 0.2, 1700 rpm): the surface weight w of S = [w, 1] (with
 # the reference r = 0.2 w that goes with it), alpha, the sat layer eps and the EID's start.
-ABS_SPACE = (("surface_weight", 5.0, 300.0, True), ("alpha", 1.0, 100.0, True),
-             ("eps", 0.005, 1.0, True), ("d_hat0", -0.8, 0.0, False))
+ABS_SPACE = (
+    ("surface_weight", 5.0, 300.0, True),
+    ("alpha", 1.0, 100.0, True),
+    ("eps", 0.005, 1.0, True),
+    ("d_hat0", -0.8, 0.0, False),
+)
 ABS_SHIPPED = {"surface_weight": 262.2, "alpha": 5.194, "eps": 0.03944, "d_hat0": -0.6084}
 ABS_NOT_FITTED = ("sigma",)  # ours is sigma = S (x_hat - x_d): another definition
 
@@ -261,9 +317,13 @@ ABS_NOT_FITTED = ("sigma",)  # ours is sigma = S (x_hat - x_d): another definiti
 def abs_overrides(p: dict) -> list[str]:
     """The scenario ``--set`` overrides of one ABS candidate."""
     w = p["surface_weight"]
-    return [f"controller.S=[{w!r}, 1.0]", f"reference.value={0.2 * w!r}",
-            f"controller.alpha={p['alpha']!r}", f"controller.eps={p['eps']!r}",
-            f"controller.observer.d_hat0=[{p['d_hat0']!r}]"]
+    return [
+        f"controller.S=[{w!r}, 1.0]",
+        f"reference.value={0.2 * w!r}",
+        f"controller.alpha={p['alpha']!r}",
+        f"controller.eps={p['eps']!r}",
+        f"controller.observer.d_hat0=[{p['d_hat0']!r}]",
+    ]
 
 
 def ledger_cells(table: str):
@@ -275,8 +335,13 @@ def ledger_cells(table: str):
     out = []
     for c in ledger.load()[0]:
         if c.table == table:
-            out.append(((c.table, c.row, c.column, float(ledger.thesis_value(
-                tables, c.table, c.row, c.column))), c.scenario, c.metric))
+            out.append(
+                (
+                    (c.table, c.row, c.column, float(ledger.thesis_value(tables, c.table, c.row, c.column))),
+                    c.scenario,
+                    c.metric,
+                )
+            )
     return out
 
 
@@ -317,8 +382,9 @@ class ScenarioFit:
     feasible: Callable[[dict], bool] | None = None
 
 
-def fit_scenarios(spec: ScenarioFit, tables, *, trials: int, batch: int, seed: int = 0,
-                  workers: int = 1, progress=None, evaluate=None) -> FitResult:
+def fit_scenarios(
+    spec: ScenarioFit, tables, *, trials: int, batch: int, seed: int = 0, workers: int = 1, progress=None, evaluate=None
+) -> FitResult:
     """Search ``spec.space`` for the settings that bring the ledger's cells of ``tables``
     closest to the thesis while keeping the orderings it states; each candidate runs
     every scenario of those cells once (``--set`` overrides). ``evaluate(jobs) ->
@@ -333,30 +399,58 @@ def fit_scenarios(spec: ScenarioFit, tables, *, trials: int, batch: int, seed: i
 
     def simulate(params):
         ok = [spec.feasible is None or spec.feasible(p) for p in params]
-        jobs = [(scen, spec.overrides(p)) for p, f in zip(params, ok) if f for scen in scenarios]
+        jobs = [(scen, spec.overrides(p)) for p, f in zip(params, ok, strict=True) if f for scen in scenarios]
         out = iter(run(jobs))
-        by = [dict(zip(scenarios, [next(out) for _ in scenarios])) if f else {}
-              for f in ok]
-        return np.array([[float(b.get(scen, {}).get(metric, np.nan)) for _, scen, metric in cells]
-                         for b in by])
+        by = [dict(zip(scenarios, [next(out) for _ in scenarios], strict=True)) if f else {} for f in ok]
+        return np.array([[float(b.get(scen, {}).get(metric, np.nan)) for _, scen, metric in cells] for b in by])
+
     best, values, res, svalues, sres, done = search(
-        spec.space, spec.shipped, simulate, [c[0][3] for c in cells], trials=trials, batch=batch,
-        seed=seed, progress=progress, fitted=fitted, trends=trends)
+        spec.space,
+        spec.shipped,
+        simulate,
+        [c[0][3] for c in cells],
+        trials=trials,
+        batch=batch,
+        seed=seed,
+        progress=progress,
+        fitted=fitted,
+        trends=trends,
+    )
     name = tables[0] if len(tables) == 1 else tables[0].rsplit("_", 1)[0]
-    return FitResult(name, tuple(c[0] for c in cells), best, tuple(map(float, values)), res,
-                     dict(spec.shipped), tuple(map(float, svalues)), sres, done, seed, fitted)
+    return FitResult(
+        name,
+        tuple(c[0] for c in cells),
+        best,
+        tuple(map(float, values)),
+        res,
+        dict(spec.shipped),
+        tuple(map(float, svalues)),
+        sres,
+        done,
+        seed,
+        fitted,
+    )
 
 
 ABS_FIT = ScenarioFit(ABS_SPACE, ABS_SHIPPED, abs_overrides, ABS_NOT_FITTED)
 
 
-def fit_abs(*, tables=("table_4_3",), trials: int = 48, batch: int = 8, seed: int = 0,
-            workers: int = 1, progress=None, evaluate=None) -> FitResult:
+def fit_abs(
+    *,
+    tables=("table_4_3",),
+    trials: int = 48,
+    batch: int = 8,
+    seed: int = 0,
+    workers: int = 1,
+    progress=None,
+    evaluate=None,
+) -> FitResult:
     """Search :data:`ABS_SPACE` against ``tables`` (Table 4.3, and 4.4 with
     ``table_4``): the sigma column is reported, not fitted (another definition); each
     candidate runs every case of the tables on the MuJoCo rig once."""
-    return fit_scenarios(ABS_FIT, tables, trials=trials, batch=batch, seed=seed,
-                         workers=workers, progress=progress, evaluate=evaluate)
+    return fit_scenarios(
+        ABS_FIT, tables, trials=trials, batch=batch, seed=seed, workers=workers, progress=progress, evaluate=evaluate
+    )
 
 
 # ------------------------------------------------------------ Tables 5.2-5.3 (steering)
@@ -368,14 +462,26 @@ def fit_abs(*, tables=("table_4_3",), trials: int = 48, batch: int = 8, seed: in
 # adhesion of the nominal model (5.76) (which has no mu: 1 as shipped) with the observer's
 # a_y row that goes with it, and the adhesion the reference yaw rate (5.77)-(5.78) is
 # built on.
-CH5_SPACE = (("amplitude", 0.005, 0.2, True), ("period", 1.5, 6.0, False),
-             ("hold", 0.0, 3.0, False), ("eps", 0.001, 10.0, True),
-             ("design_mu", 0.2, 1.0, False),
-             ("reference_adhesion", ("design", "road")), ("shape", ("sine", "smooth")))
+CH5_SPACE = (
+    ("amplitude", 0.005, 0.2, True),
+    ("period", 1.5, 6.0, False),
+    ("hold", 0.0, 3.0, False),
+    ("eps", 0.001, 10.0, True),
+    ("design_mu", 0.2, 1.0, False),
+    ("reference_adhesion", ("design", "road")),
+    ("shape", ("sine", "smooth")),
+)
 # shipped (scenarios/_ch5_steering.toml): the best of the 96-setting search (seed 0) from
 # amplitude 0.02, period 3, hold 1, eps 0.01, design_mu 1, design reference, sine
-CH5_SHIPPED = {"amplitude": 0.0887, "period": 5.217, "hold": 1.393, "eps": 6.509,
-               "design_mu": 0.3174, "reference_adhesion": "road", "shape": "smooth"}
+CH5_SHIPPED = {
+    "amplitude": 0.0887,
+    "period": 5.217,
+    "hold": 1.393,
+    "eps": 6.509,
+    "design_mu": 0.3174,
+    "reference_adhesion": "road",
+    "shape": "smooth",
+}
 CH5_NOT_FITTED = ("u_rms",)  # the thesis' u column is not one physical quantity (ledger)
 CH5_DESIGN_SPEED = 40.0  # m/s, the scenarios' design point
 
@@ -386,12 +492,16 @@ def ch5_overrides(p: dict) -> list[str]:
     from smc_mj.plants.analytic import Bicycle
 
     C = Bicycle().matrices(CH5_DESIGN_SPEED, p["design_mu"])[2]
-    return [f"vehicle.manoeuvre.amplitude={p['amplitude']!r}",
-            f"vehicle.manoeuvre.period={p['period']!r}", f"vehicle.manoeuvre.hold={p['hold']!r}",
-            f'vehicle.manoeuvre.shape="{p["shape"]}"', f"controller.eps={p['eps']!r}",
-            f"vehicle.design_mu={p['design_mu']!r}",
-            f"controller.observer.C={[[float(v) for v in row] for row in C]!r}",
-            f'vehicle.reference_adhesion="{p["reference_adhesion"]}"']
+    return [
+        f"vehicle.manoeuvre.amplitude={p['amplitude']!r}",
+        f"vehicle.manoeuvre.period={p['period']!r}",
+        f"vehicle.manoeuvre.hold={p['hold']!r}",
+        f'vehicle.manoeuvre.shape="{p["shape"]}"',
+        f"controller.eps={p['eps']!r}",
+        f"vehicle.design_mu={p['design_mu']!r}",
+        f"controller.observer.C={[[float(v) for v in row] for row in C]!r}",
+        f'vehicle.reference_adhesion="{p["reference_adhesion"]}"',
+    ]
 
 
 CH5_RUN = (1.0, 14.0, 1.0)  # s: the manoeuvre's start, the DLC runs' duration, calm after
@@ -407,12 +517,21 @@ def ch5_feasible(p: dict) -> bool:
 CH5_FIT = ScenarioFit(CH5_SPACE, CH5_SHIPPED, ch5_overrides, CH5_NOT_FITTED, ch5_feasible)
 
 
-def fit_ch5(*, trials: int = 48, batch: int = 8, seed: int = 0, workers: int = 1,
-            progress=None, evaluate=None) -> FitResult:
+def fit_ch5(
+    *, trials: int = 48, batch: int = 8, seed: int = 0, workers: int = 1, progress=None, evaluate=None
+) -> FitResult:
     """Search :data:`CH5_SPACE` against Tables 5.2 and 5.3 together (14 runs per
     candidate on the MuJoCo vehicle; the u column reported, not fitted)."""
-    return fit_scenarios(CH5_FIT, ("table_5_2", "table_5_3"), trials=trials, batch=batch,
-                         seed=seed, workers=workers, progress=progress, evaluate=evaluate)
+    return fit_scenarios(
+        CH5_FIT,
+        ("table_5_2", "table_5_3"),
+        trials=trials,
+        batch=batch,
+        seed=seed,
+        workers=workers,
+        progress=progress,
+        evaluate=evaluate,
+    )
 
 
 def _scenario_jobs(jobs) -> list[dict]:
@@ -432,4 +551,5 @@ def _pooled(work, workers: int):
         with ProcessPoolExecutor(max_workers=len(chunks)) as pool:
             parts = list(pool.map(work, [[items[i] for i in c] for c in chunks]))
         return [x for part in parts for x in part]
+
     return run

@@ -37,20 +37,23 @@ def choose_backend() -> str:
     asked = os.environ.get("MUJOCO_GL", "").lower().strip()
     fallback = next((b for b in ("egl", "osmesa") if _available(b)), "disable")
     if asked and asked not in VALID:
-        BLOCKED = (f"MUJOCO_GL={asked!r} is not a backend; valid: {', '.join(VALID)} "
-                   "(fix: unset MUJOCO_GL or export MUJOCO_GL=egl)")
+        BLOCKED = (
+            f"MUJOCO_GL={asked!r} is not a backend; valid: {', '.join(VALID)} "
+            "(fix: unset MUJOCO_GL or export MUJOCO_GL=egl)"
+        )
         backend = fallback
     elif asked == "glfw" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        BLOCKED = ("MUJOCO_GL=glfw needs a display and DISPLAY is not set (a headless machine); "
-                   "fix: unset MUJOCO_GL or export MUJOCO_GL=egl")
+        BLOCKED = (
+            "MUJOCO_GL=glfw needs a display and DISPLAY is not set (a headless machine); "
+            "fix: unset MUJOCO_GL or export MUJOCO_GL=egl"
+        )
         backend = fallback
     elif asked and _available(asked):
         backend = asked
     else:
         backend = fallback
         if asked and asked != backend:
-            NOTE = (f"MUJOCO_GL={asked}: lib{_LIBS.get(asked, asked)} not found; "
-                    f"rendering with {backend} instead")
+            NOTE = f"MUJOCO_GL={asked}: lib{_LIBS.get(asked, asked)} not found; rendering with {backend} instead"
         elif backend == "disable":
             NOTE = "tried MUJOCO_GL=egl, osmesa; neither library was found"
     os.environ["MUJOCO_GL"] = backend
@@ -64,5 +67,7 @@ def choose_backend() -> str:
 LATE = "mujoco" in sys.modules and os.environ.get("MUJOCO_GL", "") == ""
 BACKEND = choose_backend()
 if LATE:
-    NOTE = ("mujoco was imported before smc_mj with MUJOCO_GL unset (it then uses GLFW, which "
-            "needs a display); import smc_mj first or export MUJOCO_GL=egl")
+    NOTE = (
+        "mujoco was imported before smc_mj with MUJOCO_GL unset (it then uses GLFW, which "
+        "needs a display); import smc_mj first or export MUJOCO_GL=egl"
+    )

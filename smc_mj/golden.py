@@ -36,21 +36,45 @@ GOLDEN_DIR = Path(__file__).resolve().parents[1] / "tests" / "golden"
 FAST_DIR = GOLDEN_DIR / "fast"
 
 #: metrics that carry bands when they move (run-quality numbers, not design inputs)
-CANDIDATES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde", "ub_e_tilde",
-              "rms_x_tilde", "ub_x_tilde", "rms_u", "peak_u", "peak_u_all", "initial_u", "chattering",
-              "reaching_time", "rms_x1_error", "ub_x1_error", "rms_y_tilde", "rms_y_tilde_last", "ub_sigma_smooth",
-              "ub_e_tilde_smooth", "sliding_condition_share", "quasi_sliding_band", "stopping_time",
-              "stopping_distance", "peak_lateral_offset")
-STEP = 0.10           # the perturbation of every tunable field
+CANDIDATES = (
+    "rms_sigma",
+    "ub_sigma",
+    "rms_tracking",
+    "ub_tracking",
+    "rms_e_tilde",
+    "ub_e_tilde",
+    "rms_x_tilde",
+    "ub_x_tilde",
+    "rms_u",
+    "peak_u",
+    "peak_u_all",
+    "initial_u",
+    "chattering",
+    "reaching_time",
+    "rms_x1_error",
+    "ub_x1_error",
+    "rms_y_tilde",
+    "rms_y_tilde_last",
+    "ub_sigma_smooth",
+    "ub_e_tilde_smooth",
+    "sliding_condition_share",
+    "quasi_sliding_band",
+    "stopping_time",
+    "stopping_distance",
+    "peak_lateral_offset",
+)
+STEP = 0.10  # the perturbation of every tunable field
 PLATFORM_RTOL = 1e-6  # relative floor: rounding across BLAS builds and machines
-NOISE_FACTOR = 3.0    # the floor is this many seed-to-seed spreads
-SIGNIFICANT = 2.0     # a move counts when it exceeds this many floors
-BAND_FRACTION = 0.5   # the band is this fraction of the smallest significant move
-BAND_RULE = (f"fields +-{STEP:.0%}; floor = max({NOISE_FACTOR:g} x seed spread, "
-             f"{PLATFORM_RTOL:g} |golden|, 1e-12); significant move > {SIGNIFICANT:g} floors; "
-             f"band = {BAND_FRACTION:g} x smallest significant move")
+NOISE_FACTOR = 3.0  # the floor is this many seed-to-seed spreads
+SIGNIFICANT = 2.0  # a move counts when it exceeds this many floors
+BAND_FRACTION = 0.5  # the band is this fraction of the smallest significant move
+BAND_RULE = (
+    f"fields +-{STEP:.0%}; floor = max({NOISE_FACTOR:g} x seed spread, "
+    f"{PLATFORM_RTOL:g} |golden|, 1e-12); significant move > {SIGNIFICANT:g} floors; "
+    f"band = {BAND_FRACTION:g} x smallest significant move"
+)
 
-MARGIN_BAND = 2.0     # a declared margin's band is this many widths of its final bracket
+MARGIN_BAND = 2.0  # a declared margin's band is this many widths of its final bracket
 
 #: the default test run's golden coverage: one fast case per controller family and plant
 #: (shortened runs; their own bands under tests/golden/fast/)
@@ -68,6 +92,7 @@ FAST_CASES = {
 
 
 # ----------------------------------------------------------------------------- fields
+
 
 def tunable_fields(spec) -> list[str]:
     """The ``--set`` paths of the tunable fields of a scenario's controller family
@@ -145,16 +170,15 @@ def is_stochastic(spec) -> bool:
 
 # ----------------------------------------------------------------------------- running
 
+
 def metrics_of(scenario: str, overrides: list[str]) -> dict:
     """The metrics of one run (no files written); ``{"status": "diverged", ...}`` when
     the plant diverges."""
     import numpy as np
 
-    from smc_mj.errors import PlantDiverged
+    from smc_mj.errors import ConfigError, PlantDiverged
     from smc_mj.runner import run_analytic, run_closed_loop
     from smc_mj.scenario import build, load_scenario, run_metrics
-
-    from smc_mj.errors import ConfigError
 
     try:
         spec, path = load_scenario(scenario, overrides=overrides)
@@ -210,12 +234,14 @@ def plan(scenario: str, base: list[str] = ()) -> tuple[list[tuple[str, list[str]
     return jobs, labels
 
 
-def make_golden(results: dict[str, dict], *, mujoco_version: str, insensitive: dict | None = None,
-                overrides: list[str] = ()) -> dict:
+def make_golden(
+    results: dict[str, dict], *, mujoco_version: str, insensitive: dict | None = None, overrides: list[str] = ()
+) -> dict:
     """The golden record from the runs of :func:`plan` (``label -> metrics``)."""
     base = results["base"]
     if base.get("status") != "ok":
         from smc_mj.errors import ConfigError
+
         raise ConfigError(f"golden: the scenario as shipped did not run ({base.get('reason')})")
     perts = {k: v for k, v in results.items() if k not in ("base",) and not k.startswith("seed")}
     seeds = [v for k, v in results.items() if k.startswith("seed")]
@@ -236,17 +262,24 @@ def make_golden(results: dict[str, dict], *, mujoco_version: str, insensitive: d
             if d > SIGNIFICANT * floor:
                 sig.append(d)
         if sig and math.isfinite(min(sig)):
-            metrics[name] = {"value": float(g), "atol": BAND_FRACTION * min(sig), "rtol": 0.0,
-                             "floor": floor}
+            metrics[name] = {"value": float(g), "atol": BAND_FRACTION * min(sig), "rtol": 0.0, "floor": floor}
         else:
             info[name] = float(g)
-    bites = {lab: sorted(n for n, d in mv.items() if n in metrics and d > metrics[n]["atol"])
-             for lab, mv in moves.items()}
-    return {"mujoco": mujoco_version, "band_rule": BAND_RULE, "overrides": list(overrides),
-            "metrics": metrics, "information": info,
-            "sensitivity": {lab: {n: (d if math.isfinite(d) else None) for n, d in mv.items()}
-                            for lab, mv in moves.items()},
-            "bites": bites, "insensitive": dict(insensitive or {})}
+    bites = {
+        lab: sorted(n for n, d in mv.items() if n in metrics and d > metrics[n]["atol"]) for lab, mv in moves.items()
+    }
+    return {
+        "mujoco": mujoco_version,
+        "band_rule": BAND_RULE,
+        "overrides": list(overrides),
+        "metrics": metrics,
+        "information": info,
+        "sensitivity": {
+            lab: {n: (d if math.isfinite(d) else None) for n, d in mv.items()} for lab, mv in moves.items()
+        },
+        "bites": bites,
+        "insensitive": dict(insensitive or {}),
+    }
 
 
 def _finite(v) -> bool:
@@ -262,7 +295,7 @@ def unbitten(record: dict, insensitive: dict | None = None) -> list[str]:
 
 def field_of(label: str) -> str:
     """The field of a perturbation label ``"controller.k+10%"``."""
-    return label[:-len(f"+{STEP:.0%}")]
+    return label[: -len(f"+{STEP:.0%}")]
 
 
 def compare(metrics: dict, golden: dict) -> list[tuple[str, float, float, bool]]:
@@ -289,6 +322,7 @@ def save(name: str, record: dict, directory: Path = GOLDEN_DIR) -> Path:
 
 # ----------------------------------------------------------------------------- margins
 
+
 def margin_of(scenario: str, decl, base=(), *, workers: int = 0, pool=None) -> dict:
     """A declared margin (:class:`~smc_mj.scenario.MarginSpec`) of ``scenario`` measured
     (:func:`smc_mj.margin.measure` from the field's value to ``decl.limit``), as the
@@ -302,16 +336,25 @@ def margin_of(scenario: str, decl, base=(), *, workers: int = 0, pool=None) -> d
         v = field_value(spec.model_dump(), decl.field)
     except (KeyError, IndexError, ValueError, TypeError):
         from smc_mj.errors import ConfigError
-        raise ConfigError(f"{scenario}: margins {decl.key}: the scenario has no value at "
-                          f"{decl.field} (give it one in the margin's set)") from None
+
+        raise ConfigError(
+            f"{scenario}: margins {decl.key}: the scenario has no value at "
+            f"{decl.field} (give it one in the margin's set)"
+        ) from None
     lo, hi = (v, decl.limit) if decl.direction == "up" else (decl.limit, v)
-    rec = measure(scenario, [f"{decl.field}={lo!r},{hi!r}"], base=base, criterion=decl.criterion,
-                  directions={decl.field: (decl.direction,)}, tol=decl.tol, workers=workers,
-                  pool=pool)
+    rec = measure(
+        scenario,
+        [f"{decl.field}={lo!r},{hi!r}"],
+        base=base,
+        criterion=decl.criterion,
+        directions={decl.field: (decl.direction,)},
+        tol=decl.tol,
+        workers=workers,
+        pool=pool,
+    )
     m = rec["margins"][0]
     keep = ("nominal", "limit", "safe", "unsafe", "margin", "relative", "bracket", "status")
-    return {**{k: m[k] for k in keep}, "criterion": rec["criterion"], "runs": len(rec["runs"]),
-            "theory": rec["theory"]}
+    return {**{k: m[k] for k in keep}, "criterion": rec["criterion"], "runs": len(rec["runs"]), "theory": rec["theory"]}
 
 
 def margin_band(m: dict) -> float:

@@ -159,7 +159,7 @@ def trend_holds(trend: Trend, value_of) -> bool:
     v = [value_of(r) for r in trend.rows]
     if any(x is None for x in v):
         return False
-    steps = [b - a for a, b in zip(v, v[1:])]
+    steps = [b - a for a, b in zip(v, v[1:], strict=False)]
     return all(s > 0 for s in steps) if trend.direction == "up" else all(s < 0 for s in steps)
 
 
@@ -173,8 +173,7 @@ def thesis_value(tables: dict, table: str, row: str, column: str | None):
     for r in t["rows"]:
         labels = [r[0]] + ([r[1]] if isinstance(r[1], str) else [])  # "case, uncertainty" tables
         for lab in labels:
-            if str(lab) == str(row) or (isinstance(lab, (int, float)) and row is not None
-                                        and _same_number(lab, row)):
+            if str(lab) == str(row) or (isinstance(lab, (int, float)) and row is not None and _same_number(lab, row)):
                 return r[j] * _unit(cols[j]) if isinstance(r[j], (int, float)) else r[j]
     return None
 
@@ -227,4 +226,5 @@ def trend_value_of(cells, metrics_of, trend: Trend):
         m = None if c is None else metrics_of(c.scenario)
         v = None if m is None else m.get(c.metric)
         return v if isinstance(v, (int, float)) else None
+
     return value

@@ -52,6 +52,7 @@ DIRECTIONS = ("down", "up")
 
 # ----------------------------------------------------------------------------- criterion
 
+
 @dataclass(frozen=True)
 class Criterion:
     """What a run must satisfy to count as safe: it ran (no divergence, it could be
@@ -100,6 +101,7 @@ def parse_criterion(texts, *, scenario_checks=()) -> Criterion:
 
 # ----------------------------------------------------------------------------- axes
 
+
 @dataclass(frozen=True)
 class Axis:
     """One searched field: its scenario value ``nominal``, the range ``lo..hi``
@@ -114,7 +116,7 @@ class Axis:
     integer: bool = False
 
     def directions(self) -> tuple[str, ...]:
-        return tuple(d for d, end in zip(DIRECTIONS, (self.lo, self.hi)) if end != self.nominal)
+        return tuple(d for d, end in zip(DIRECTIONS, (self.lo, self.hi), strict=True) if end != self.nominal)
 
     def end(self, direction: str) -> float:
         return self.lo if direction == "down" else self.hi
@@ -164,8 +166,10 @@ def parse_axis(text: str, spec, *, timestep: float | None = None) -> Axis:
     try:
         v = field_value(spec.model_dump(), name)
     except (KeyError, IndexError, ValueError, TypeError):
-        raise ConfigError(f"--vary {name}: the scenario has no value there (a list entry or "
-                          "table that does not exist); give it one with --set") from None
+        raise ConfigError(
+            f"--vary {name}: the scenario has no value there (a list entry or "
+            "table that does not exist); give it one with --set"
+        ) from None
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ConfigError(f"--vary {name}: a margin needs a number, the scenario has {v!r}")
     if rng.strip():
@@ -175,23 +179,23 @@ def parse_axis(text: str, spec, *, timestep: float | None = None) -> Axis:
         except ValueError:
             raise ConfigError(f"--vary {name}={rng}: write the range as LO,HI (two numbers)") from None
         if not (math.isfinite(lo) and math.isfinite(hi) and lo <= v <= hi and lo < hi):
-            raise ConfigError(f"--vary {name}={rng}: the range must hold the scenario's value "
-                              f"{v:g} (LO <= {v:g} <= HI, LO < HI)")
+            raise ConfigError(
+                f"--vary {name}={rng}: the range must hold the scenario's value {v:g} (LO <= {v:g} <= HI, LO < HI)"
+            )
     else:
         if v == 0:
-            raise ConfigError(f"--vary {name}: the scenario's value is 0; give the range as "
-                              f"{name}=LO,HI")
+            raise ConfigError(f"--vary {name}: the scenario's value is 0; give the range as {name}=LO,HI")
         lo, hi = sorted((v / 10, v * 10))
     quantum = 0.0
     if name == "control_period":
         if timestep is None:
-            raise ConfigError("--vary control_period: the plant has no MJCF timestep to "
-                              "put the period on")
+            raise ConfigError("--vary control_period: the plant has no MJCF timestep to put the period on")
         quantum = float(timestep)
     return Axis(name, float(v), lo, hi, quantum=quantum, integer=isinstance(v, int))
 
 
 # ----------------------------------------------------------------------------- search
+
 
 @dataclass
 class Evaluator:
@@ -214,7 +218,7 @@ class Evaluator:
                 todo.append(p)
                 seen.add(k)
         if todo:
-            for p, row in zip(todo, self.run(todo)):
+            for p, row in zip(todo, self.run(todo), strict=True):
                 self.rows[self.key(p)] = {"point": p, "safe": self.criterion.passes(row), "row": row}
         return [self.rows[self.key(p)]["safe"] for p in points]
 
@@ -249,15 +253,30 @@ class Margin:
 
     def as_dict(self) -> dict:
         rel = self.margin / abs(self.nominal) if self.nominal else None
-        return {"field": self.field, "direction": self.direction, "nominal": self.nominal,
-                "limit": self.limit, "safe": self.safe, "unsafe": self.unsafe,
-                "margin": self.margin, "relative": rel, "bracket": self.width,
-                "status": self.status}
+        return {
+            "field": self.field,
+            "direction": self.direction,
+            "nominal": self.nominal,
+            "limit": self.limit,
+            "safe": self.safe,
+            "unsafe": self.unsafe,
+            "margin": self.margin,
+            "relative": rel,
+            "bracket": self.width,
+            "status": self.status,
+        }
 
 
-def search_1d(axes: list[Axis], evaluate: Evaluator, *, directions: dict | None = None,
-              tol: float = DEFAULT_TOL, coarse: int = DEFAULT_COARSE, workers: int = 1,
-              progress=None) -> list[Margin]:
+def search_1d(
+    axes: list[Axis],
+    evaluate: Evaluator,
+    *,
+    directions: dict | None = None,
+    tol: float = DEFAULT_TOL,
+    coarse: int = DEFAULT_COARSE,
+    workers: int = 1,
+    progress=None,
+) -> list[Margin]:
     """The margins of every axis in every direction it has (or those named in
     ``directions``: ``field -> (direction, ...)``), searched together (module docstring).
     ``tol``: the bracket's final width as a fraction of its unsafe end's distance from
@@ -270,8 +289,10 @@ def search_1d(axes: list[Axis], evaluate: Evaluator, *, directions: dict | None 
     for ax in axes:
         for d in (directions or {}).get(ax.field, ax.directions()):
             if d not in ax.directions():
-                raise ConfigError(f"margin {ax.field}: direction {d!r} leaves no range beyond "
-                                  f"the value {ax.nominal:g} (range {ax.lo:g}..{ax.hi:g})")
+                raise ConfigError(
+                    f"margin {ax.field}: direction {d!r} leaves no range beyond "
+                    f"the value {ax.nominal:g} (range {ax.lo:g}..{ax.hi:g})"
+                )
             brackets.append({"axis": ax, "dir": d, "path": ax.path(d, coarse)})
     nominal = {ax.field: ax.snap(ax.nominal) for ax in axes}
     first = [nominal] + [{**nominal, b["axis"].field: v} for b in brackets for v in b["path"]]
@@ -283,23 +304,28 @@ def search_1d(axes: list[Axis], evaluate: Evaluator, *, directions: dict | None 
         if not ok_nominal:
             b["unsafe"] = b["safe"]
             continue
-        for v, ok in zip(b["path"], evaluate([{**nominal, ax.field: v} for v in b["path"]])):
+        for v, ok in zip(b["path"], evaluate([{**nominal, ax.field: v} for v in b["path"]]), strict=True):
             if not ok:
                 b["unsafe"] = v
                 break
             b["safe"] = v
     rounds = 0
     while True:
-        open_ = [b for b in brackets if b["unsafe"] is not None and ok_nominal
-                 and abs(b["unsafe"] - b["safe"]) > tol * abs(b["unsafe"] - b["axis"].nominal)
-                 and b["axis"].between(b["safe"], b["unsafe"], 1)]
+        open_ = [
+            b
+            for b in brackets
+            if b["unsafe"] is not None
+            and ok_nominal
+            and abs(b["unsafe"] - b["safe"]) > tol * abs(b["unsafe"] - b["axis"].nominal)
+            and b["axis"].between(b["safe"], b["unsafe"], 1)
+        ]
         if not open_:
             break
         k = max(1, workers // len(open_))
         plans = [(b, b["axis"].between(b["safe"], b["unsafe"], k)) for b in open_]
         evaluate([{**nominal, b["axis"].field: v} for b, vals in plans for v in vals])
         for b, vals in plans:
-            for v, ok in zip(vals, evaluate([{**nominal, b["axis"].field: v} for v in vals])):
+            for v, ok in zip(vals, evaluate([{**nominal, b["axis"].field: v} for v in vals]), strict=True):
                 if not ok:
                     b["unsafe"] = v
                     break
@@ -310,11 +336,20 @@ def search_1d(axes: list[Axis], evaluate: Evaluator, *, directions: dict | None 
     out = []
     for b in brackets:
         ax = b["axis"]
-        status = ("nominal_fails" if not ok_nominal else
-                  "beyond_range" if b["unsafe"] is None else "found")
-        out.append(Margin(ax.field, b["dir"], ax.nominal, b["path"][-1], b["safe"], b["unsafe"],
-                          status, {**nominal, ax.field: b["safe"]},
-                          None if b["unsafe"] is None else {**nominal, ax.field: b["unsafe"]}))
+        status = "nominal_fails" if not ok_nominal else "beyond_range" if b["unsafe"] is None else "found"
+        out.append(
+            Margin(
+                ax.field,
+                b["dir"],
+                ax.nominal,
+                b["path"][-1],
+                b["safe"],
+                b["unsafe"],
+                status,
+                {**nominal, ax.field: b["safe"]},
+                None if b["unsafe"] is None else {**nominal, ax.field: b["unsafe"]},
+            )
+        )
     return out
 
 
@@ -332,13 +367,20 @@ class Region:
     boundary: list
 
     def as_dict(self) -> dict:
-        return {"fields": list(self.fields), "nominal": list(self.nominal), "x": self.x,
-                "y": self.y, "safe": self.safe, "boundary": self.boundary,
-                "safe_fraction": float(np.mean(self.safe))}
+        return {
+            "fields": list(self.fields),
+            "nominal": list(self.nominal),
+            "x": self.x,
+            "y": self.y,
+            "safe": self.safe,
+            "boundary": self.boundary,
+            "safe_fraction": float(np.mean(self.safe)),
+        }
 
 
-def search_2d(ax: Axis, ay: Axis, evaluate: Evaluator, *, tol: float = DEFAULT_TOL,
-              coarse: int = DEFAULT_COARSE, progress=None) -> Region:
+def search_2d(
+    ax: Axis, ay: Axis, evaluate: Evaluator, *, tol: float = DEFAULT_TOL, coarse: int = DEFAULT_COARSE, progress=None
+) -> Region:
     """The safe region of two fields: a ``coarse`` x ``coarse`` grid over both ranges,
     then every grid edge whose ends disagree bisected until it is at most ``tol`` of its
     axis' range (all edges in one round each, so the rounds fill the workers)."""
@@ -364,19 +406,18 @@ def search_2d(ax: Axis, ay: Axis, evaluate: Evaluator, *, tol: float = DEFAULT_T
                 edges.append([ay, {ax.field: x}, s, u])
     rounds = 0
     while True:
-        live = [e for e in edges if abs(e[3] - e[2]) > tol * (e[0].hi - e[0].lo)
-                and e[0].between(e[2], e[3], 1)]
+        live = [e for e in edges if abs(e[3] - e[2]) > tol * (e[0].hi - e[0].lo) and e[0].between(e[2], e[3], 1)]
         if not live:
             break
         mids = [(e, e[0].between(e[2], e[3], 1)[0]) for e in live]
-        for (e, v), ok in zip(mids, evaluate([{**e[1], e[0].field: v} for e, v in mids])):
+        for (e, v), ok in zip(mids, evaluate([{**e[1], e[0].field: v} for e, v in mids]), strict=True):
             e[2 if ok else 3] = v
         rounds += 1
         if progress is not None:
             progress(rounds, len(live))
     boundary = []
     for a, fixed, s, u in edges:
-        (other, ov), = fixed.items()
+        ((other, ov),) = fixed.items()
         mid = 0.5 * (s + u)
         p = {a.field: mid, other: ov}
         boundary.append({"x": p[ax.field], "y": p[ay.field], "along": a.field, "safe": s, "unsafe": u})
@@ -385,8 +426,18 @@ def search_2d(ax: Axis, ay: Axis, evaluate: Evaluator, *, tol: float = DEFAULT_T
 
 # ----------------------------------------------------------------------------- output
 
-def result(scenario: str, overrides, criterion: Criterion, *, tol: float, margins=(),
-           region: Region | None = None, evaluate: Evaluator, theory=()) -> dict:
+
+def result(
+    scenario: str,
+    overrides,
+    criterion: Criterion,
+    *,
+    tol: float,
+    margins=(),
+    region: Region | None = None,
+    evaluate: Evaluator,
+    theory=(),
+) -> dict:
     """The JSON record of a search: the margins (each with its bracketing runs' rows),
     the region of a two-field search, every run, and the theory's limits beside them."""
     rows = evaluate.rows
@@ -397,12 +448,18 @@ def result(scenario: str, overrides, criterion: Criterion, *, tol: float, margin
         r = evaluate.row(point)
         return {"point": point, "safe": r["safe"], **_plain_row(r["row"])}
 
-    out = {"scenario": str(scenario), "overrides": list(overrides), "criterion": criterion.text,
-           "checks": list(criterion.checks), "tol": tol,
-           "margins": [{**m.as_dict(), "safe_run": run_of(m.safe_point), "unsafe_run": run_of(m.unsafe_point)}
-                       for m in margins],
-           "theory": list(theory), "runs": [{"point": r["point"], "safe": r["safe"], **_plain_row(r["row"])}
-                                            for r in rows.values()]}
+    out = {
+        "scenario": str(scenario),
+        "overrides": list(overrides),
+        "criterion": criterion.text,
+        "checks": list(criterion.checks),
+        "tol": tol,
+        "margins": [
+            {**m.as_dict(), "safe_run": run_of(m.safe_point), "unsafe_run": run_of(m.unsafe_point)} for m in margins
+        ],
+        "theory": list(theory),
+        "runs": [{"point": r["point"], "safe": r["safe"], **_plain_row(r["row"])} for r in rows.values()],
+    }
     if region is not None:
         out["region"] = region.as_dict()
     return out
@@ -429,8 +486,9 @@ def plot(record: dict, path: Path) -> Path:
         X, Y = np.meshgrid(region["x"], region["y"], indexing="ij")
         S = np.array(region["safe"], dtype=bool)
         fx, fy = region["fields"]
-        pts = [(r["point"][fx], r["point"][fy], r["safe"]) for r in record["runs"]
-               if fx in r["point"] and fy in r["point"]]
+        pts = [
+            (r["point"][fx], r["point"][fy], r["safe"]) for r in record["runs"] if fx in r["point"] and fy in r["point"]
+        ]
         if S.any() and not S.all() and len(pts) > 2:
             # shade each place by its nearest run (grid and bisections), in axis-range units
             from scipy.interpolate import NearestNDInterpolator
@@ -457,13 +515,14 @@ def plot(record: dict, path: Path) -> Path:
         ax.grid(alpha=0.3)
     else:
         ms = record["margins"]
-        fig, axes = plt.subplots(len(ms), 1, figsize=(7, 1.0 + 0.9 * len(ms)), squeeze=False,
-                                 layout="constrained")
-        for ax, m in zip(axes[:, 0], ms):
-            ax.plot([m["nominal"], m["limit"]], [0, 0], color="0.8", lw=8, solid_capstyle="butt",
-                    label="range searched")
-            ax.plot([m["nominal"], m["safe"]], [0, 0], color="tab:green", lw=8,
-                    solid_capstyle="butt", label="safe (runs)")
+        fig, axes = plt.subplots(len(ms), 1, figsize=(7, 1.0 + 0.9 * len(ms)), squeeze=False, layout="constrained")
+        for ax, m in zip(axes[:, 0], ms, strict=True):
+            ax.plot(
+                [m["nominal"], m["limit"]], [0, 0], color="0.8", lw=8, solid_capstyle="butt", label="range searched"
+            )
+            ax.plot(
+                [m["nominal"], m["safe"]], [0, 0], color="tab:green", lw=8, solid_capstyle="butt", label="safe (runs)"
+            )
             if m["unsafe"] is not None:
                 ax.plot([m["unsafe"]], [0], "x", color="tab:red", ms=10, mew=2, label="first unsafe run")
             ax.plot([m["nominal"]], [0], "b|", ms=18, mew=2, label="scenario")
@@ -471,16 +530,18 @@ def plot(record: dict, path: Path) -> Path:
                 if t["field"] == m["field"] and t["direction"] == m["direction"]:
                     ax.axvline(t["limit"], color="tab:purple", ls="--", label="theory")
             ax.set_yticks([])
-            ax.set_title(f"{m['field']} {m['direction']}: margin {m['margin']:.4g} ({m['status']})",
-                         fontsize=9)
-            if m["nominal"] > 0 and m["limit"] > 0 and max(m["nominal"], m["limit"]) / min(m["nominal"], m["limit"]) >= 10:
+            ax.set_title(f"{m['field']} {m['direction']}: margin {m['margin']:.4g} ({m['status']})", fontsize=9)
+            if (
+                m["nominal"] > 0
+                and m["limit"] > 0
+                and max(m["nominal"], m["limit"]) / min(m["nominal"], m["limit"]) >= 10
+            ):
                 ax.set_xscale("log")
         handles = {}
         for ax in axes[:, 0]:  # one legend for the figure, every kind of mark once
-            for h, lab in zip(*ax.get_legend_handles_labels()):
+            for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
                 handles.setdefault(lab, h)
-        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=6,
-                   fontsize=7)
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=6, fontsize=7)
         fig.suptitle(f"margins: {record['scenario']} ({record['criterion']})", fontsize=9)
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -489,10 +550,22 @@ def plot(record: dict, path: Path) -> Path:
 
 # ----------------------------------------------------------------------------- one call
 
-def measure(scenario: str, varies, *, base=(), criterion=(), directions: dict | None = None,
-            tol: float = DEFAULT_TOL, coarse: int = DEFAULT_COARSE, workers: int = 0,
-            backend: str = "local", scheduler: str | None = None, pool=None,
-            on_done=None) -> dict:
+
+def measure(
+    scenario: str,
+    varies,
+    *,
+    base=(),
+    criterion=(),
+    directions: dict | None = None,
+    tol: float = DEFAULT_TOL,
+    coarse: int = DEFAULT_COARSE,
+    workers: int = 0,
+    backend: str = "local",
+    scheduler: str | None = None,
+    pool=None,
+    on_done=None,
+) -> dict:
     """Search the margins of ``scenario`` (with the ``base`` overrides) for the fields
     ``varies`` (``FIELD`` or ``FIELD=LO,HI``, one or two; :func:`parse_axis`) under the
     ``criterion`` strings (:func:`parse_criterion`) and return the record
@@ -519,20 +592,19 @@ def measure(scenario: str, varies, *, base=(), criterion=(), directions: dict | 
             try:
                 load_scenario(scenario, overrides=[*base, *overrides_of({a.field: a.snap(end)})])
             except ConfigError as err:
-                raise ConfigError(f"--vary {a.field}: the range's end {end:g} is not a valid "
-                                  f"scenario: {err}") from None
+                raise ConfigError(f"--vary {a.field}: the range's end {end:g} is not a valid scenario: {err}") from None
     if not 0 < tol < 1:
         raise ConfigError(f"--tol: must be in (0, 1), got {tol:g}")
     workers = workers or os.cpu_count() or 1
     own = pool is None and backend == "local"
     pool = worker_pool(workers) if own else pool
     try:
-        run = point_runner(scenario, base, workers=workers, backend=backend,
-                           scheduler=scheduler, pool=pool, on_done=on_done)
+        run = point_runner(
+            scenario, base, workers=workers, backend=backend, scheduler=scheduler, pool=pool, on_done=on_done
+        )
         ev = Evaluator(run, crit)
         if len(axes) == 1:
-            margins = search_1d(axes, ev, directions=directions, tol=tol, coarse=coarse,
-                                workers=workers)
+            margins = search_1d(axes, ev, directions=directions, tol=tol, coarse=coarse, workers=workers)
             region = None
         else:
             margins, region = [], search_2d(*axes, ev, tol=tol, coarse=coarse)
@@ -542,10 +614,8 @@ def measure(scenario: str, varies, *, base=(), criterion=(), directions: dict | 
     mu = None
     if margins:  # the bound on e's derivative, as the scenario's own run measured it
         mu = ev.row(margins[0].safe_point | {a.field: a.snap(a.nominal) for a in axes})["row"].get("mu")
-    theory = [t for m in margins
-              if (t := theory_limit(built, m.field, m.direction, mu=mu)) is not None]
-    return result(scenario, base, crit, tol=tol, margins=margins, region=region, evaluate=ev,
-                  theory=theory)
+    theory = [t for m in margins if (t := theory_limit(built, m.field, m.direction, mu=mu)) is not None]
+    return result(scenario, base, crit, tol=tol, margins=margins, region=region, evaluate=ev, theory=theory)
 
 
 def summary_lines(record: dict) -> list[str]:
@@ -556,14 +626,18 @@ def summary_lines(record: dict) -> list[str]:
     for m in record["margins"]:
         rel = "" if m["relative"] is None else f" ({m['relative']:.1%})"
         unsafe = "none in range" if m["unsafe"] is None else f"{m['unsafe']:.6g}"
-        line = (f"{m['field']} {m['direction']}: nominal {m['nominal']:.6g}, safe to "
-                f"{m['safe']:.6g}, first unsafe {unsafe}; margin {m['margin']:.4g}{rel} [{m['status']}]")
+        line = (
+            f"{m['field']} {m['direction']}: nominal {m['nominal']:.6g}, safe to "
+            f"{m['safe']:.6g}, first unsafe {unsafe}; margin {m['margin']:.4g}{rel} [{m['status']}]"
+        )
         t = theory.get((m["field"], m["direction"]))
         if t is not None:
             line += f"; theory {t['limit']:.4g} ({t['source']})"
         lines.append(line)
     region = record.get("region")
     if region:
-        lines.append(f"{' x '.join(region['fields'])}: {region['safe_fraction']:.0%} of the grid safe, "
-                     f"{len(region['boundary'])} boundary points")
+        lines.append(
+            f"{' x '.join(region['fields'])}: {region['safe_fraction']:.0%} of the grid safe, "
+            f"{len(region['boundary'])} boundary points"
+        )
     return lines

@@ -19,10 +19,11 @@ Over the metric window (default: the second half of the run):
   show what the order changes (Fig. 3.5); equal to ``ub_*`` when the reference has no
   jump;
 * ``sliding_condition_share``, ``quasi_sliding_band`` - delta-domain runs (ch. 6): the
-  share of window samples (less ``settle`` after each reference jump) at which the discrete sliding condition (6.18)/(6.29)
-  ``-2 s_k^2 / T < s_k delta s_k < 0`` held, and the width of the quasi-sliding band it
-  leaves: the largest ``|s_k|`` at which it failed (outside that band it held at every
-  sample); ``K T / 2`` (``sliding_gain_margin``, below 1: (6.29)'s ``K < 2/T``);
+  share of window samples (less ``settle`` after each reference jump) at which the
+  discrete sliding condition (6.18)/(6.29) ``-2 s_k^2 / T < s_k delta s_k < 0`` held,
+  and the width of the quasi-sliding band it leaves: the largest ``|s_k|`` at which it
+  failed (outside that band it held at every sample); ``K T / 2`` (``sliding_gain_margin``,
+  below 1: (6.29)'s ``K < 2/T``);
 * ``rms_x1_error``, ``ub_x1_error`` - of the first state less its set point (the slip
   error of the ABS tables, the side slip of the steering tables);
 * ``rms_y_tilde`` - of the output estimation error ``y - C x_hat`` (all outputs);
@@ -53,24 +54,61 @@ Over the metric window (default: the second half of the run):
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
 from smc_mj.errors import ConfigError
 
 CHECK_RE = re.compile(r"^\s*([a-z_0-9]+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
-METRIC_NAMES = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde",
-                "ub_e_tilde", "rms_x_tilde", "ub_x_tilde", "rms_u", "peak_u", "peak_u_all",
-                "initial_u", "chattering", "reaching_time", "bound_e_tilde", "mu",
-                "mu_measured", "bound_sigma", "margin_e_tilde", "margin_sigma", "bound_tracking", "margin_tracking", "e_jumps",
-                "bound_e_tilde_theorem", "bound_sigma_theorem", "bound_tracking_theorem", "mismatch_residual", "hold_y", "hold_u",
-                "rms_x1_error", "ub_x1_error", "rms_y_tilde", "rms_y_tilde_last",
-                "ub_sigma_smooth", "ub_e_tilde_smooth", "sliding_condition_share",
-                "quasi_sliding_band", "sliding_gain_margin",
-                "stopping_time", "stopping_distance", "peak_lateral_offset", "steer_rate_limited", "peak_u_demand", "limit_fraction",
-                "limit_excess")
+METRIC_NAMES = (
+    "rms_sigma",
+    "ub_sigma",
+    "rms_tracking",
+    "ub_tracking",
+    "rms_e_tilde",
+    "ub_e_tilde",
+    "rms_x_tilde",
+    "ub_x_tilde",
+    "rms_u",
+    "peak_u",
+    "peak_u_all",
+    "initial_u",
+    "chattering",
+    "reaching_time",
+    "bound_e_tilde",
+    "mu",
+    "mu_measured",
+    "bound_sigma",
+    "margin_e_tilde",
+    "margin_sigma",
+    "bound_tracking",
+    "margin_tracking",
+    "e_jumps",
+    "bound_e_tilde_theorem",
+    "bound_sigma_theorem",
+    "bound_tracking_theorem",
+    "mismatch_residual",
+    "hold_y",
+    "hold_u",
+    "rms_x1_error",
+    "ub_x1_error",
+    "rms_y_tilde",
+    "rms_y_tilde_last",
+    "ub_sigma_smooth",
+    "ub_e_tilde_smooth",
+    "sliding_condition_share",
+    "quasi_sliding_band",
+    "sliding_gain_margin",
+    "stopping_time",
+    "stopping_distance",
+    "peak_lateral_offset",
+    "steer_rate_limited",
+    "peak_u_demand",
+    "limit_fraction",
+    "limit_excess",
+)
 # Checks that are a metric's truth value alone ("within_limits"), not "metric < value".
 BOOLEAN_METRICS = ("within_bound", "within_limits")
 PLANT_METRICS = ("stopping_time", "stopping_distance", "peak_lateral_offset", "steer_rate_limited")
@@ -113,40 +151,52 @@ METRICS: dict[str, MetricInfo] = {
     "bound_sigma": MetricInfo("{sigma}", "the theorem's ultimate bound on |sigma|"),
     "margin_e_tilde": MetricInfo("1", "ub_e_tilde / bound_e_tilde (below 1: inside)"),
     "margin_sigma": MetricInfo("1", "ub_sigma / bound_sigma (below 1: inside)"),
-    "bound_tracking": MetricInfo("{x1}", "the theorem's ultimate bound on the model-following "
-                                 "error ((3.78); bounds |x1 - x_m1|)"),
+    "bound_tracking": MetricInfo(
+        "{x1}", "the theorem's ultimate bound on the model-following error ((3.78); bounds |x1 - x_m1|)"
+    ),
     "margin_tracking": MetricInfo("1", "ub_tracking / bound_tracking (below 1: inside)"),
-    "bound_e_tilde_theorem": MetricInfo("{u}", "the theorem's own chain's bound on |e - e_hat| "
-                                        "(Lyapunov, Q = I; equal to bound_e_tilde where that is "
-                                        "the theorem's)"),
-    "mismatch_residual": MetricInfo("{x}/s", "largest ||x' - A x - B (u + e)|| in the window: "
-                                    "what the matching conditions leave out, inside the "
-                                    "composite observers' bounds"),
-    "hold_y": MetricInfo("{y}", "peak of C x(t) - y_k in the judged window (the sensor's "
-                         "error plus half the ramp over a period): the held measurement, "
-                         "inside the composite observers' bounds"),
-    "hold_u": MetricInfo("{u}", "half the largest |u_(k+1) - u_k| in the judged window: the "
-                         "held input, inside the model-following bound"),
+    "bound_e_tilde_theorem": MetricInfo(
+        "{u}",
+        "the theorem's own chain's bound on |e - e_hat| "
+        "(Lyapunov, Q = I; equal to bound_e_tilde where that is "
+        "the theorem's)",
+    ),
+    "mismatch_residual": MetricInfo(
+        "{x}/s",
+        "largest ||x' - A x - B (u + e)|| in the window: "
+        "what the matching conditions leave out, inside the "
+        "composite observers' bounds",
+    ),
+    "hold_y": MetricInfo(
+        "{y}",
+        "peak of C x(t) - y_k in the judged window (the sensor's "
+        "error plus half the ramp over a period): the held measurement, "
+        "inside the composite observers' bounds",
+    ),
+    "hold_u": MetricInfo(
+        "{u}", "half the largest |u_(k+1) - u_k| in the judged window: the held input, inside the model-following bound"
+    ),
     "bound_sigma_theorem": MetricInfo("{sigma}", "the theorem's own chain's bound on |sigma|"),
-    "bound_tracking_theorem": MetricInfo("{x1}", "the theorem's own chain's bound on the "
-                                         "model-following error"),
-    "e_jumps": MetricInfo("1", "jumps of e in the window (the bounds assume e continuous: "
-                          "Assumptions 2.3, 3.2, 4.2, 5.1)"),
+    "bound_tracking_theorem": MetricInfo("{x1}", "the theorem's own chain's bound on the model-following error"),
+    "e_jumps": MetricInfo(
+        "1", "jumps of e in the window (the bounds assume e continuous: Assumptions 2.3, 3.2, 4.2, 5.1)"
+    ),
     "within_bound": MetricInfo("", "both margins within 1 + the sampling allowance"),
     "rms_x1_error": MetricInfo("{x1}", "RMS of the first state less its set point"),
     "ub_x1_error": MetricInfo("{x1}", "max |first state - set point| over the window"),
     "rms_y_tilde": MetricInfo("{y}", "RMS of ||y - C x_hat|| (output estimation error)"),
     "rms_y_tilde_last": MetricInfo("{y_last}", "RMS of the last output's estimation error"),
-    "sliding_condition_share": MetricInfo("1", "share of samples at which the discrete sliding "
-                                          "condition (6.18) held"),
-    "quasi_sliding_band": MetricInfo("{sigma}", "largest |s_k| at which (6.18) failed: the "
-                                     "quasi-sliding band's half-width"),
-    "sliding_gain_margin": MetricInfo("1", "K T / 2 (below 1: the discrete sliding condition "
-                                      "(6.29)'s K < 2/T)"),
-    "ub_sigma_smooth": MetricInfo("{sigma}", "max |sigma| over the window less the settling "
-                                  "after each jump of the reference"),
-    "ub_e_tilde_smooth": MetricInfo("{u}", "max |e - e_hat| over the window less the settling "
-                                    "after each jump of the reference"),
+    "sliding_condition_share": MetricInfo("1", "share of samples at which the discrete sliding condition (6.18) held"),
+    "quasi_sliding_band": MetricInfo(
+        "{sigma}", "largest |s_k| at which (6.18) failed: the quasi-sliding band's half-width"
+    ),
+    "sliding_gain_margin": MetricInfo("1", "K T / 2 (below 1: the discrete sliding condition (6.29)'s K < 2/T)"),
+    "ub_sigma_smooth": MetricInfo(
+        "{sigma}", "max |sigma| over the window less the settling after each jump of the reference"
+    ),
+    "ub_e_tilde_smooth": MetricInfo(
+        "{u}", "max |e - e_hat| over the window less the settling after each jump of the reference"
+    ),
     "stopping_time": MetricInfo("s", "time to stop (ABS rig: road wheel below the stop speed)"),
     "stopping_distance": MetricInfo("m", "distance covered until the stop"),
     "peak_lateral_offset": MetricInfo("m", "largest lateral offset of the vehicle"),
@@ -177,8 +227,7 @@ def surface_weights(surface):
     return getattr(surface, "s", getattr(surface, "b", None))
 
 
-def metric_units(view, *, sigma_weights=None, tracking_weights=None,
-                 bound_order: int | None = None) -> dict[str, str]:
+def metric_units(view, *, sigma_weights=None, tracking_weights=None, bound_order: int | None = None) -> dict[str, str]:
     """Each metric's unit for a run on ``view`` (its ``units``/``input_units``).
 
     ``sigma_weights``: the surface's weights (:func:`surface_weights`); sigma's unit is
@@ -193,9 +242,15 @@ def metric_units(view, *, sigma_weights=None, tracking_weights=None,
     x1 = units[0] if tracking_weights is None else weighted_unit(tracking_weights, units)
     common = units[0] if len(set(units)) == 1 else "mixed"
     mu = {None: f"{u}/s^j", 0: u, 1: f"{u}/s"}.get(bound_order, f"{u}/s^{bound_order}")
-    subs = {"{x1}": units[0], "{sigma}": sigma, "{u}": u, "{x}": common, "{y}": units[0],
-            "{y_last}": units[-1],
-            "{mu}": mu}
+    subs = {
+        "{x1}": units[0],
+        "{sigma}": sigma,
+        "{u}": u,
+        "{x}": common,
+        "{y}": units[0],
+        "{y_last}": units[-1],
+        "{mu}": mu,
+    }
     out = {}
     for name, info in METRICS.items():
         unit = info.unit
@@ -226,7 +281,6 @@ def with_unit(value, unit: str) -> str:
     """``value`` with its unit for display (``"0.0123 rad"``; no unit for ``1`` or "")."""
     text = f"{value:.4g}" if not isinstance(value, bool) else str(value)
     return text if unit in ("", "1") else f"{text} {unit}"
-
 
 
 @dataclass(frozen=True)
@@ -322,14 +376,18 @@ def limit_metrics(u_demand, lo, hi) -> dict:
     lo = np.broadcast_to(np.asarray(lo, dtype=float), ud.shape)
     hi = np.broadcast_to(np.asarray(hi, dtype=float), ud.shape)
     with np.errstate(invalid="ignore"):
-        over = np.maximum(np.where(np.isfinite(hi), ud - hi, -np.inf),
-                          np.where(np.isfinite(lo), lo - ud, -np.inf))
-    scale = np.maximum(1.0, np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0.0),
-                                       np.where(np.isfinite(hi), np.abs(hi), 0.0)))
+        over = np.maximum(np.where(np.isfinite(hi), ud - hi, -np.inf), np.where(np.isfinite(lo), lo - ud, -np.inf))
+    scale = np.maximum(
+        1.0, np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0.0), np.where(np.isfinite(hi), np.abs(hi), 0.0))
+    )
     outside = (over > 1e-9 * scale).any(axis=1)
     frac = float(outside.mean())
-    return {"peak_u_demand": _ub(ud), "limit_fraction": frac,
-            "limit_excess": float(max(0.0, np.max(over))), "within_limits": frac == 0.0}
+    return {
+        "peak_u_demand": _ub(ud),
+        "limit_fraction": frac,
+        "limit_excess": float(max(0.0, np.max(over))),
+        "within_limits": frac == 0.0,
+    }
 
 
 #: a sample step counts as a jump above this many times the median of the steps around it
@@ -386,9 +444,19 @@ def discrete_sliding(sigma, period: float, mask) -> tuple[float, float]:
     return float(held.mean()), band
 
 
-def compute(record, *, window=None, tracking=None, bound=None, x1_reference: float = 0.0,
-            y_tilde=None, plant_metrics: dict | None = None, limits=None,
-            settle: float = 0.05, discrete_gain: float | None = None) -> dict:
+def compute(
+    record,
+    *,
+    window=None,
+    tracking=None,
+    bound=None,
+    x1_reference: float = 0.0,
+    y_tilde=None,
+    plant_metrics: dict | None = None,
+    limits=None,
+    settle: float = 0.05,
+    discrete_gain: float | None = None,
+) -> dict:
     """Metrics of a :class:`~smc_mj.runner.Record`.
 
     Args:
@@ -407,24 +475,33 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
     t = record.t
     m = window_mask(t, window)
     if not m.any():
-        raise ConfigError(f"metrics.window: [{window[0]:g}, {window[1]:g}] s holds no sample of "
-                          f"the run ({t[0]:g}..{t[-1]:g} s); choose a window inside the run")
+        raise ConfigError(
+            f"metrics.window: [{window[0]:g}, {window[1]:g}] s holds no sample of "
+            f"the run ({t[0]:g}..{t[-1]:g} s); choose a window inside the run"
+        )
     u = record.u[:, 0]
     e_tilde = record.e[:, 0] - record.e_hat
     x_tilde = np.linalg.norm(record.x - record.x_hat, axis=1)
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     span = max(float(t[m][-1] - t[m][0]), dt) if m.any() else dt
     out = {
-        "rms_sigma": _rms(record.sigma[m]), "ub_sigma": _ub(record.sigma[m]),
+        "rms_sigma": _rms(record.sigma[m]),
+        "ub_sigma": _ub(record.sigma[m]),
         "rms_tracking": _rms(tracking[m]) if tracking is not None else float("nan"),
         "ub_tracking": _ub(tracking[m]) if tracking is not None else float("nan"),
-        "rms_e_tilde": _rms(e_tilde[m]), "ub_e_tilde": _ub(e_tilde[m]),
-        "rms_x_tilde": _rms(x_tilde[m]), "ub_x_tilde": _ub(x_tilde[m]),
-        "rms_u": _rms(u[m]), "peak_u": _ub(u[m]), "peak_u_all": _ub(u),
+        "rms_e_tilde": _rms(e_tilde[m]),
+        "ub_e_tilde": _ub(e_tilde[m]),
+        "rms_x_tilde": _rms(x_tilde[m]),
+        "ub_x_tilde": _ub(x_tilde[m]),
+        "rms_u": _rms(u[m]),
+        "peak_u": _ub(u[m]),
+        "peak_u_all": _ub(u),
         "initial_u": float(abs(u[0])),
         "chattering": float(np.sum(np.abs(np.diff(u[m])))) / span,
         "reaching_time": reaching_time(t, record.sigma),
-        "bound_e_tilde": float("nan"), "mu": float("nan"), "within_bound": None,
+        "bound_e_tilde": float("nan"),
+        "mu": float("nan"),
+        "within_bound": None,
         "rms_x1_error": _rms(record.x[m, 0] - x1_reference),
         "ub_x1_error": _ub(record.x[m, 0] - x1_reference),
         "rms_y_tilde": _rms(np.linalg.norm(y_tilde[m], axis=1)) if y_tilde is not None else float("nan"),
@@ -435,18 +512,28 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
     out["sliding_gain_margin"] = float("nan")
     if discrete_gain is not None:  # a reference jump moves s by itself: left out
         share, band = discrete_sliding(record.sigma, dt, smooth)
-        out.update(sliding_condition_share=share, quasi_sliding_band=band,
-                   sliding_gain_margin=float(discrete_gain) * dt / 2.0)
+        out.update(
+            sliding_condition_share=share, quasi_sliding_band=band, sliding_gain_margin=float(discrete_gain) * dt / 2.0
+        )
     out["ub_sigma_smooth"] = _ub(record.sigma[smooth]) if smooth.any() else float("nan")
     out["ub_e_tilde_smooth"] = _ub(e_tilde[smooth]) if smooth.any() else float("nan")
     out.update({k: float("nan") for k in PLANT_METRICS})
     out.update(plant_metrics or {})
-    out.update(mu_measured=float("nan"), bound_sigma=float("nan"), margin_e_tilde=float("nan"),
-               margin_sigma=float("nan"), bound_tracking=float("nan"),
-               margin_tracking=float("nan"), e_jumps=float("nan"),
-               bound_e_tilde_theorem=float("nan"), bound_sigma_theorem=float("nan"),
-               bound_tracking_theorem=float("nan"), mismatch_residual=float("nan"),
-               hold_y=float("nan"), hold_u=float("nan"))
+    out.update(
+        mu_measured=float("nan"),
+        bound_sigma=float("nan"),
+        margin_e_tilde=float("nan"),
+        margin_sigma=float("nan"),
+        bound_tracking=float("nan"),
+        margin_tracking=float("nan"),
+        e_jumps=float("nan"),
+        bound_e_tilde_theorem=float("nan"),
+        bound_sigma_theorem=float("nan"),
+        bound_tracking_theorem=float("nan"),
+        mismatch_residual=float("nan"),
+        hold_y=float("nan"),
+        hold_u=float("nan"),
+    )
     if bound is not None:
         j = bound.order
         e = record.e[:, 0]
@@ -456,20 +543,26 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
         e_smooth = away_from_jumps(t, e.reshape(-1, 1), (JUMP_WINDOW - 0.5) * dt)  # e's own
         out["e_jumps"] = int(np.count_nonzero(np.diff((m & ~e_smooth).astype(int)) == 1))
         ok = smooth & e_smooth
-        span = np.lib.stride_tricks.sliding_window_view(ok, j + 1).all(axis=1) \
-            if e.size > j else np.zeros(0, bool)
+        span = np.lib.stride_tricks.sliding_window_view(ok, j + 1).all(axis=1) if e.size > j else np.zeros(0, bool)
         deriv = np.diff(e, n=j)[span] / dt**j if span.any() else np.array([np.nan])
         measured = float(np.nanmax(np.abs(deriv)))
         mu = measured if bound.mu is None else float(bound.mu)
         b = float(bound.e_tilde(mu))
         judged = judged_mask(t, record.ref, e, window, settle)
-        peaks = {"e_tilde": _ub(e_tilde[judged]), "sigma": _ub(record.sigma[judged]),
-                 "tracking": _ub(tracking[judged]) if tracking is not None else float("nan")}
-        out.update(mu=mu, mu_measured=measured, bound_e_tilde=b,
-                   mismatch_residual=bound.inputs.get("residual", float("nan")),
-                   hold_y=bound.inputs.get("hold_y", float("nan")),
-                   hold_u=bound.inputs.get("hold_u", float("nan")),
-                   margin_e_tilde=_margin(peaks["e_tilde"], b))
+        peaks = {
+            "e_tilde": _ub(e_tilde[judged]),
+            "sigma": _ub(record.sigma[judged]),
+            "tracking": _ub(tracking[judged]) if tracking is not None else float("nan"),
+        }
+        out.update(
+            mu=mu,
+            mu_measured=measured,
+            bound_e_tilde=b,
+            mismatch_residual=bound.inputs.get("residual", float("nan")),
+            hold_y=bound.inputs.get("hold_y", float("nan")),
+            hold_u=bound.inputs.get("hold_u", float("nan")),
+            margin_e_tilde=_margin(peaks["e_tilde"], b),
+        )
         inside = out["margin_e_tilde"] <= 1.0 + bound.allowance
         if bound.sigma is not None:
             bs = float(bound.sigma(mu))
@@ -480,9 +573,8 @@ def compute(record, *, window=None, tracking=None, bound=None, x1_reference: flo
             out.update(bound_tracking=bt, margin_tracking=_margin(peaks["tracking"], bt))
             inside = inside and out["margin_tracking"] <= 1.0 + bound.allowance
         out["within_bound"] = bool(inside)
-        own = bound.theorem(mu) if bound.theorem is not None else \
-            (b, out["bound_sigma"], out["bound_tracking"])
-        for key, v in zip(("e_tilde", "sigma", "tracking"), own):
+        own = bound.theorem(mu) if bound.theorem is not None else (b, out["bound_sigma"], out["bound_tracking"])
+        for key, v in zip(("e_tilde", "sigma", "tracking"), own, strict=True):
             if v is not None and np.isfinite(out[f"bound_{key}"]):
                 out[f"bound_{key}_theorem"] = float(v)
     if limits is not None:
@@ -497,8 +589,7 @@ def check_error(check: str) -> str | None:
         return None
     m = CHECK_RE.match(check)
     if not m:
-        return (f"check {check!r}: write 'metric < value' (<, <=, >, >=) or one of "
-                f"{', '.join(BOOLEAN_METRICS)}")
+        return f"check {check!r}: write 'metric < value' (<, <=, >, >=) or one of {', '.join(BOOLEAN_METRICS)}"
     if m.group(1) not in METRIC_NAMES:
         return f"check {check!r}: unknown metric {m.group(1)!r}; valid: {', '.join(METRIC_NAMES)}"
     return None

@@ -24,9 +24,18 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def plot_run(arrays: dict, out: Path, *, state_names, state_units, input_unit: str,
-             sigma_unit: str, model_states=None, title: str = "",
-             set_point: float | None = None) -> list[Path]:
+def plot_run(
+    arrays: dict,
+    out: Path,
+    *,
+    state_names,
+    state_units,
+    input_unit: str,
+    sigma_unit: str,
+    model_states=None,
+    title: str = "",
+    set_point: float | None = None,
+) -> list[Path]:
     """Write the PNGs for a run's arrays (as saved in ``trajectory.npz``); returns the paths.
 
     Every axis carries its unit: ``state_units`` per state, ``input_unit`` for ``u`` and
@@ -41,8 +50,9 @@ def plot_run(arrays: dict, out: Path, *, state_names, state_units, input_unit: s
     t = arrays["t"]
     paths = []
     x = arrays["x"]
-    fig, axes = plt.subplots(x.shape[1], 1, figsize=(7, 1.8 * x.shape[1] + 0.9), sharex=True,
-                             squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(
+        x.shape[1], 1, figsize=(7, 1.8 * x.shape[1] + 0.9), sharex=True, squeeze=False, layout="constrained"
+    )
     for i, ax in enumerate(axes[:, 0]):
         ax.plot(t, x[:, i], label="plant", lw=1.2)
         if model_states is not None:
@@ -57,8 +67,10 @@ def plot_run(arrays: dict, out: Path, *, state_names, state_units, input_unit: s
     axes[-1, 0].set_xlabel("t [s]")
     paths.append(_save(fig, out / "states.png"))
 
-    for key, name, ylabel in (("u", "control.png", label("u", input_unit)),
-                              ("sigma", "sigma.png", label("sigma", sigma_unit))):
+    for key, name, ylabel in (
+        ("u", "control.png", label("u", input_unit)),
+        ("sigma", "sigma.png", label("sigma", sigma_unit)),
+    ):
         fig, ax = plt.subplots(figsize=(7, 2.6), layout="constrained")
         ax.plot(t, np.asarray(arrays[key]).reshape(len(t), -1)[:, 0], lw=1.0)
         ax.set_xlabel("t [s]")
@@ -81,8 +93,7 @@ def plot_run(arrays: dict, out: Path, *, state_names, state_units, input_unit: s
     if np.isfinite(arrays["x_hat"]).any() and np.nanmax(np.abs(x - arrays["x_hat"])) > 0:
         fig, ax = plt.subplots(figsize=(7, 2.8), layout="constrained")
         for i in range(x.shape[1]):
-            ax.plot(t, x[:, i] - arrays["x_hat"][:, i], lw=1.0,
-                    label=label(state_names[i], state_units[i]))
+            ax.plot(t, x[:, i] - arrays["x_hat"][:, i], lw=1.0, label=label(state_names[i], state_units[i]))
         ax.legend(loc="upper right", fontsize=8)
         common = set(state_units)
         ax.set_ylabel(label("x - x_hat", common.pop() if len(common) == 1 else "per state"))

@@ -22,9 +22,17 @@ FORMAT = "{desc} [{bar:30}] {percentage:5.1f} %  {n_fmt}/{total_fmt}  ETA {remai
 def bar(label: str, total: int | None) -> tqdm:
     """A bar of ``total`` steps labelled ``label`` (``update(n)``, ``close()``); ``None``:
     a count of steps whose number is not known ahead (a margin's bisection)."""
-    b = tqdm(total=total, desc=label, file=sys.stderr, ascii=" #",
-             bar_format=FORMAT if total is not None else COUNT_FORMAT,
-             disable=QUIET["on"], leave=True, dynamic_ncols=False, mininterval=0.2)
+    b = tqdm(
+        total=total,
+        desc=label,
+        file=sys.stderr,
+        ascii=" #",
+        bar_format=FORMAT if total is not None else COUNT_FORMAT,
+        disable=QUIET["on"],
+        leave=True,
+        dynamic_ncols=False,
+        mininterval=0.2,
+    )
     _OPEN.append(b)
     return b
 
@@ -40,6 +48,7 @@ def callback(label: str):
         b.update(k - b.n)
         if k >= n:
             close(b)
+
     return show
 
 

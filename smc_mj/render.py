@@ -47,8 +47,10 @@ class RenderQuality:
 # ``draft`` (the default; measured by smc-mj bench at 640x480 on this 2-core software-GL
 # machine: 125-304 frames/s rendering, 86-136 with encoding, every shipped model) and
 # ``report`` (shadows, the floor reflection and 4x anti-aliasing: 14-40 with encoding).
-QUALITY = {"draft": RenderQuality(shadows=False, reflection=False, samples=0),
-           "report": RenderQuality(shadows=True, reflection=True, samples=4)}
+QUALITY = {
+    "draft": RenderQuality(shadows=False, reflection=False, samples=0),
+    "report": RenderQuality(shadows=True, reflection=True, samples=4),
+}
 
 
 def quality(name: str) -> RenderQuality:
@@ -70,8 +72,9 @@ def ffmpeg_path() -> str:
         mediapy.set_ffmpeg(exe)
         return exe
     except Exception as err:  # noqa: BLE001 - any failure means: no ffmpeg
-        raise RenderUnavailable(f"no ffmpeg: imageio-ffmpeg's binary could not be used ({err}); "
-                                "fix: pip install imageio-ffmpeg") from None
+        raise RenderUnavailable(
+            f"no ffmpeg: imageio-ffmpeg's binary could not be used ({err}); fix: pip install imageio-ffmpeg"
+        ) from None
 
 
 @functools.lru_cache(maxsize=8)
@@ -106,8 +109,7 @@ def _labels(frame: np.ndarray, model, data, camera, labels) -> np.ndarray:
 
     if not labels or camera in (None, -1):
         return frame
-    cid = camera if isinstance(camera, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA,
-                                                                 camera)
+    cid = camera if isinstance(camera, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
     h, w = frame.shape[:2]
     f = 0.5 * h / np.tan(np.radians(model.cam_fovy[cid]) / 2)
     R, pos = data.cam_xmat[cid].reshape(3, 3), data.cam_xpos[cid]
@@ -126,8 +128,7 @@ def _labels(frame: np.ndarray, model, data, camera, labels) -> np.ndarray:
     return np.asarray(img)
 
 
-def _gauge(frame: np.ndarray, label: str, value: float, lo: float, hi: float,
-           target: float | None) -> np.ndarray:
+def _gauge(frame: np.ndarray, label: str, value: float, lo: float, hi: float, target: float | None) -> np.ndarray:
     """A horizontal bar gauge (bottom left) showing ``value`` on ``[lo, hi]``, sized with
     the frame."""
     from PIL import Image, ImageDraw
@@ -144,8 +145,7 @@ def _gauge(frame: np.ndarray, label: str, value: float, lo: float, hi: float,
     if target is not None:
         xt = x0 + int(w * frac(target))
         draw.line([xt, y0 - 3, xt, y0 + h + 3], fill=(80, 220, 80), width=max(2, round(2 * s)))
-    draw.text((x0, y0 - font.size - 2), f"{label} = {value:.3f}  [{lo:g}, {hi:g}]",
-              fill=(255, 255, 255), font=font)
+    draw.text((x0, y0 - font.size - 2), f"{label} = {value:.3f}  [{lo:g}, {hi:g}]", fill=(255, 255, 255), font=font)
     return np.asarray(img)
 
 
@@ -153,8 +153,14 @@ def _add_marker(scene, pos, rgba, size: float) -> None:
     if scene.ngeom >= scene.maxgeom:
         return
     g = scene.geoms[scene.ngeom]
-    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([size, size, size]),
-                        np.asarray(pos, float), np.eye(3).reshape(-1), np.asarray(rgba, np.float32))
+    mujoco.mjv_initGeom(
+        g,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        np.array([size, size, size]),
+        np.asarray(pos, float),
+        np.eye(3).reshape(-1),
+        np.asarray(rgba, np.float32),
+    )
     scene.ngeom += 1
 
 
@@ -164,17 +170,32 @@ def _add_arrow(scene, start, vec, rgba, scale: float) -> None:
         return
     end = np.asarray(start) + scale * np.asarray(vec)
     g = scene.geoms[scene.ngeom]
-    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9),
-                        np.asarray(rgba, dtype=np.float32))
+    mujoco.mjv_initGeom(
+        g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9), np.asarray(rgba, dtype=np.float32)
+    )
     mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.01, np.asarray(start, float), end)
     scene.ngeom += 1
 
 
-def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fps: int = 30,
-               width: int = 640, height: int = 480, forces=(), arrow_length: float = 0.3,
-               gauge=None, trail_body: int | None = None, trail_every: float = 0.1,
-               labels=(), units: dict | None = None, label: str = "render",
-               preset: str = "draft") -> dict:
+def render_run(
+    plant,
+    arrays: dict,
+    path: Path,
+    *,
+    camera: str | None = None,
+    fps: int = 30,
+    width: int = 640,
+    height: int = 480,
+    forces=(),
+    arrow_length: float = 0.3,
+    gauge=None,
+    trail_body: int | None = None,
+    trail_every: float = 0.1,
+    labels=(),
+    units: dict | None = None,
+    label: str = "render",
+    preset: str = "draft",
+) -> dict:
     """Replay ``arrays["qpos"]`` into ``path`` (mp4), at the render ``preset``
     (:data:`QUALITY`: ``"draft"`` or ``"report"``).
 
@@ -217,14 +238,17 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
     except Exception as err:  # noqa: BLE001 - GL context creation failed
         model.vis.quality.offsamples = samples
         raise RenderUnavailable(
-            f"no OpenGL: MUJOCO_GL={BACKEND} could not create a context "
-            f"({' '.join(str(err).split())}); {fix}") from None
+            f"no OpenGL: MUJOCO_GL={BACKEND} could not create a context ({' '.join(str(err).split())}); {fix}"
+        ) from None
     t = arrays["t"]
     span = t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0)  # the run's length [s]
     n_frames = max(int(round(span * fps)), 1)
     idx = np.searchsorted(t, t[0] + np.arange(n_frames) / fps).clip(0, len(t) - 1)
-    cam = camera if camera is not None else (
-        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) if model.ncam else -1)
+    cam = (
+        camera
+        if camera is not None
+        else (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) if model.ncam else -1)
+    )
     frames = []
     trail = []
     if trail_body is not None:  # the body's positions along the run, one per trail_every
@@ -254,9 +278,11 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
                 _add_arrow(renderer.scene, start, mag * vec, (0.9, 0.1, 0.1, 1), arrow_length)
             frame = _labels(renderer.render(), model, data, cam, labels)
             su, uu = (units or {}).get("sigma", ""), (units or {}).get("u", "")
-            lines = [f"t = {t[k]:6.3f} s",
-                     f"sigma = {arrays['sigma'][k]: .4g}{' ' + su if su not in ('', '1') else ''}",
-                     f"u = {np.asarray(arrays['u'])[k, 0]: .4g}{' ' + uu if uu not in ('', '1') else ''}"]
+            lines = [
+                f"t = {t[k]:6.3f} s",
+                f"sigma = {arrays['sigma'][k]: .4g}{' ' + su if su not in ('', '1') else ''}",
+                f"u = {np.asarray(arrays['u'])[k, 0]: .4g}{' ' + uu if uu not in ('', '1') else ''}",
+            ]
             frame = _overlay(frame, lines)
             if gauge is not None:
                 label, series, lo, hi, target = gauge
@@ -268,8 +294,7 @@ def render_run(plant, arrays: dict, path: Path, *, camera: str | None = None, fp
     path = Path(path)
     os.environ.setdefault("IMAGEIO_FFMPEG_EXE", exe)
     mediapy.write_video(str(path), frames, fps=fps)
-    return {"frames": len(frames), "width": width, "height": height, "fps": fps,
-            "quality": preset}
+    return {"frames": len(frames), "width": width, "height": height, "fps": fps, "quality": preset}
 
 
 def read_video_info(path: Path) -> dict:
@@ -291,6 +316,13 @@ def force_arrows(plant, channels) -> list[tuple]:
             out.append((ch.label, plant.body_id(ch.body), ch.point, ch.force, False))
         elif hasattr(ch, "joint"):
             j = plant.joint_id(ch.joint)
-            out.append((ch.label, int(plant.model.jnt_bodyid[j]), plant.model.jnt_pos[j].copy(),
-                        plant.model.jnt_axis[j].copy(), True))
+            out.append(
+                (
+                    ch.label,
+                    int(plant.model.jnt_bodyid[j]),
+                    plant.model.jnt_pos[j].copy(),
+                    plant.model.jnt_axis[j].copy(),
+                    True,
+                )
+            )
     return out

@@ -26,14 +26,45 @@ from smc_mj.reproduce import thesis_tables
 PLOTS = ("states.png", "control.png", "sigma.png", "estimation.png", "state_error.png")
 # The run table's metrics in this order, each shown only where the run has it (a metric
 # that does not apply to a run is not in its metrics.json).
-SHOWN = ("rms_sigma", "ub_sigma", "rms_tracking", "ub_tracking", "rms_e_tilde", "ub_e_tilde",
-         "rms_x_tilde", "rms_u", "peak_u", "initial_u", "chattering", "reaching_time",
-         "sliding_condition_share", "quasi_sliding_band", "sliding_gain_margin",
-         "bound_e_tilde", "margin_e_tilde", "bound_sigma", "margin_sigma", "bound_tracking",
-         "margin_tracking", "e_jumps", "within_bound", "bound_e_tilde_theorem",
-         "bound_sigma_theorem", "bound_tracking_theorem", "mismatch_residual", "hold_y", "hold_u",
-         "rms_x1_error", "rms_y_tilde", "stopping_time", "stopping_distance",
-         "peak_lateral_offset", "peak_u_demand", "limit_fraction", "within_limits")
+SHOWN = (
+    "rms_sigma",
+    "ub_sigma",
+    "rms_tracking",
+    "ub_tracking",
+    "rms_e_tilde",
+    "ub_e_tilde",
+    "rms_x_tilde",
+    "rms_u",
+    "peak_u",
+    "initial_u",
+    "chattering",
+    "reaching_time",
+    "sliding_condition_share",
+    "quasi_sliding_band",
+    "sliding_gain_margin",
+    "bound_e_tilde",
+    "margin_e_tilde",
+    "bound_sigma",
+    "margin_sigma",
+    "bound_tracking",
+    "margin_tracking",
+    "e_jumps",
+    "within_bound",
+    "bound_e_tilde_theorem",
+    "bound_sigma_theorem",
+    "bound_tracking_theorem",
+    "mismatch_residual",
+    "hold_y",
+    "hold_u",
+    "rms_x1_error",
+    "rms_y_tilde",
+    "stopping_time",
+    "stopping_distance",
+    "peak_lateral_offset",
+    "peak_u_demand",
+    "limit_fraction",
+    "within_limits",
+)
 DASH = "\u2013"
 
 
@@ -108,8 +139,7 @@ def write_report(dirs: list[Path], out: Path) -> Path:
     runs, sweeps, searches = [], [], []
     for d in dirs:
         if not d.exists():
-            raise ConfigError(f"{d}: no such directory (give run directories written by smc-mj run "
-                              "or smc-mj sweep)")
+            raise ConfigError(f"{d}: no such directory (give run directories written by smc-mj run or smc-mj sweep)")
         if not d.is_dir():
             raise ConfigError(f"{d}: is a file, not a run directory")
         if (d / "results.csv").exists():
@@ -120,26 +150,35 @@ def write_report(dirs: list[Path], out: Path) -> Path:
             continue
         mfile = d / "metrics.json"
         if not mfile.exists():
-            raise ConfigError(f"{d}: no metrics.json, results.csv, margin.json or tune.json (not "
-                              "a directory written by smc-mj run, sweep, margin or tune)")
+            raise ConfigError(
+                f"{d}: no metrics.json, results.csv, margin.json or tune.json (not "
+                "a directory written by smc-mj run, sweep, margin or tune)"
+            )
         runs.append((d, json.loads(mfile.read_text())))
     from smc_mj import progress
 
     assets = out.parent / f"{out.stem}_assets"
-    sections = [*thesis_sections(runs, tables), *ledger_sections(runs, tables), *twins_sections(runs),
-                *limits_sections(runs)]
-    work = [(sweep_section, (d,)) for d in sweeps] + \
-        [(margin_section if (d / "margin.json").exists() else tune_section, (d,)) for d in searches] + \
-        [(run_section, (d, r, assets)) for d, r in runs]
+    sections = [
+        *thesis_sections(runs, tables),
+        *ledger_sections(runs, tables),
+        *twins_sections(runs),
+        *limits_sections(runs),
+    ]
+    work = (
+        [(sweep_section, (d,)) for d in sweeps]
+        + [(margin_section if (d / "margin.json").exists() else tune_section, (d,)) for d in searches]
+        + [(run_section, (d, r, assets)) for d, r in runs]
+    )
     sections += [make(*a) for make, a in progress.over(work, "report")]  # plots, videos
     for i, s in enumerate(sections):
         s.id = f"s{i}"
     status = [r.get("status", "ok") for _, r in runs]
-    summary = (f"{len(runs)} runs ({status.count('ok')} ok, {status.count('check failed')} "
-               f"check failed, {status.count('diverged')} diverged), {len(sweeps)} sweeps, "
-               f"{len(searches)} margin or tuning searches")
-    page = _template().render(title="smc_mj validation report", summary=summary,
-                              sections=sections)
+    summary = (
+        f"{len(runs)} runs ({status.count('ok')} ok, {status.count('check failed')} "
+        f"check failed, {status.count('diverged')} diverged), {len(sweeps)} sweeps, "
+        f"{len(searches)} margin or tuning searches"
+    )
+    page = _template().render(title="smc_mj validation report", summary=summary, sections=sections)
     write_bytes(out, page.encode())
     return out
 
@@ -147,8 +186,9 @@ def write_report(dirs: list[Path], out: Path) -> Path:
 def _template():
     import jinja2
 
-    env = jinja2.Environment(loader=jinja2.PackageLoader("smc_mj", "templates"),
-                             autoescape=True, undefined=jinja2.StrictUndefined)
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("smc_mj", "templates"), autoescape=True, undefined=jinja2.StrictUndefined
+    )
     return env.get_template("report.html.j2")
 
 
@@ -170,29 +210,33 @@ def run_section(d: Path, r: dict, assets: Path) -> Section:
     if status == "diverged":
         dv = r.get("diverged") or {}
         joint = f" in joint {dv['joint']}" if dv.get("joint") else ""
-        s.paras.append(Cell(f"diverged at t = {_fmt(dv.get('time'))} s{joint}: "
-                            f"{dv.get('message', '')}; the plots show the run up to the divergence",
-                            "fail"))
+        s.paras.append(
+            Cell(
+                f"diverged at t = {_fmt(dv.get('time'))} s{joint}: "
+                f"{dv.get('message', '')}; the plots show the run up to the divergence",
+                "fail",
+            )
+        )
     if r.get("disturbances"):
-        s.paras.append(Cell("disturbances: " + ", ".join(f"{k} ({v})" for k, v in
-                                                        r["disturbances"].items())))
+        s.paras.append(Cell("disturbances: " + ", ".join(f"{k} ({v})" for k, v in r["disturbances"].items())))
     for v in (r.get("assumptions") or {}).get("violations", []):
-        s.paras.append(Cell(f"built outside Assumption {v['assumption']} (assumptions = warn): "
-                            f"{v['what']}", "fail"))
+        s.paras.append(Cell(f"built outside Assumption {v['assumption']} (assumptions = warn): {v['what']}", "fail"))
     m, units = r.get("metrics") or {}, r.get("units") or {}
     shown = [k for k in SHOWN if k in m and (isinstance(m[k], bool) or _finite(m[k]))]
     if shown:
         tab = Table(["metric", "value", "unit", "what it is"])
         for k in shown:
             info = METRICS.get(k)
-            tab.add(k, m[k], units.get(k, "") if units.get(k) != "1" else "-",
-                    info.description if info else "")
+            tab.add(k, m[k], units.get(k, "") if units.get(k) != "1" else "-", info.description if info else "")
         s.tables.append(tab)
     for c in r.get("checks", []):
-        s.checks.append(Cell(f"{c['check']}: {'pass' if c['passed'] else 'FAIL'} ({_fmt(c['value'])})",
-                             "pass" if c["passed"] else "fail"))
-    s.images = [{"src": _data_uri(d / p), "alt": f"{r['scenario']}: {p}"} for p in PLOTS
-                if (d / p).exists()]
+        s.checks.append(
+            Cell(
+                f"{c['check']}: {'pass' if c['passed'] else 'FAIL'} ({_fmt(c['value'])})",
+                "pass" if c["passed"] else "fail",
+            )
+        )
+    s.images = [{"src": _data_uri(d / p), "alt": f"{r['scenario']}: {p}"} for p in PLOTS if (d / p).exists()]
     if (d / "video.mp4").exists():
         copy = assets / f"{r['scenario']}.mp4"
         prepare_parent(copy, what="report --out")
@@ -214,16 +258,30 @@ def thesis_sections(runs, tables) -> list[Section]:
         elif th.get("table"):
             metric = th.get("metric") or "rms_sigma"
             ours = (r.get("metrics") or {}).get(metric)
-            comp.append((th["table"], th.get("row"), th.get("column"), r["scenario"],
-                         f"{DASH} ({r.get('status', 'ok')})" if ours is None else ours,
-                         thesis_value(tables, th["table"], th.get("row"), th.get("column")),
-                         label(metric, (r.get("units") or {}).get(metric, ""))))
+            comp.append(
+                (
+                    th["table"],
+                    th.get("row"),
+                    th.get("column"),
+                    r["scenario"],
+                    f"{DASH} ({r.get('status', 'ok')})" if ours is None else ours,
+                    thesis_value(tables, th["table"], th.get("row"), th.get("column")),
+                    label(metric, (r.get("units") or {}).get(metric, "")),
+                )
+            )
     out = [table_section(key, tables.get(key), whole[key]) for key in sorted(whole)]
     if comp:
         tab = Table(["table", "row", "column", "scenario", "ours", "thesis", "metric"])
         for tab_key, row, col, scen, ours, theirs, metric in sorted(comp, key=lambda c: (c[0], str(c[1]))):
-            tab.add(Cell(tab_key, title=tables.get(tab_key, {}).get("title", tab_key)), row,
-                    str(col), scen, ours, theirs, metric)
+            tab.add(
+                Cell(tab_key, title=tables.get(tab_key, {}).get("title", tab_key)),
+                row,
+                str(col),
+                scen,
+                ours,
+                theirs,
+                metric,
+            )
         out.append(Section("", "Thesis tables beside ours", tables=[tab]))
     return out
 
@@ -242,71 +300,90 @@ def ledger_sections(runs, tables) -> list[Section]:
     counts = {v: sum(r.verdict == v for r in rows) for v in ledger.VERDICTS}
     s = Section("", "Thesis ledger", paras=[Cell(", ".join(f"{n} {v}" for v, n in counts.items()))])
     if figures:
-        ft = Table(["figure", "the thesis says", "metric", "ratio", "needed", "ours", "why not"],
-                   caption="Figure cases: the metric of the first run over the second's.")
+        ft = Table(
+            ["figure", "the thesis says", "metric", "ratio", "needed", "ours", "why not"],
+            caption="Figure cases: the metric of the first run over the second's.",
+        )
         for c in figures:
             ratio = ledger.claim_ratio(c, by_name.get)
             ok = ledger.claim_holds(c, ratio)
-            need = (f"in [{c.value[0]:g}, {c.value[1]:g}]" if c.relation == "within"
-                    else f"{c.relation} {c.value:g}")
-            ft.add(c.figure, f"{c.text} ({c.scenario} / {c.versus})", c.metric,
-                   DASH if ratio is None else ratio, need, _verdict(ok, "holds", "does not"),
-                   "" if ok else c.reason)
+            need = f"in [{c.value[0]:g}, {c.value[1]:g}]" if c.relation == "within" else f"{c.relation} {c.value:g}"
+            ft.add(
+                c.figure,
+                f"{c.text} ({c.scenario} / {c.versus})",
+                c.metric,
+                DASH if ratio is None else ratio,
+                need,
+                _verdict(ok, "holds", "does not"),
+                "" if ok else c.reason,
+            )
         s.tables.append(ft)
-    tab = Table(["table", "row", "column", "scenario", "ours", "thesis", "ratio", "verdict",
-                 "reason"])
+    tab = Table(["table", "row", "column", "scenario", "ours", "thesis", "ratio", "verdict", "reason"])
     for r in rows:
         c = r.cell
         cls = {"within factor": "pass", "unexplained": "fail"}.get(r.verdict, "")
-        tab.add(c.table, c.row, c.column, c.scenario, r.ours, r.thesis, r.ratio,
-                Cell(r.verdict, cls), c.reason)
+        tab.add(c.table, c.row, c.column, c.scenario, r.ours, r.thesis, r.ratio, Cell(r.verdict, cls), c.reason)
     s.tables.append(tab)
-    shown = [t for t in trends
-             if all(c.scenario in by_name for c in cells
-                    if c.table == t.table and c.column == t.column and c.row in t.rows)]
+    shown = [
+        t
+        for t in trends
+        if all(c.scenario in by_name for c in cells if c.table == t.table and c.column == t.column and c.row in t.rows)
+    ]
     if shown:
         tt = Table(["table", "column", "thesis", "ours", "why not"])
         for t in shown:
             ok = ledger.trend_holds(t, ledger.trend_value_of(cells, by_name.get, t))
-            tt.add(t.table, t.column,
-                   f"{'rises' if t.direction == 'up' else 'falls'} along {', '.join(t.rows)}",
-                   _verdict(ok, "follows", "does not"), "" if ok else t.reason)
+            tt.add(
+                t.table,
+                t.column,
+                f"{'rises' if t.direction == 'up' else 'falls'} along {', '.join(t.rows)}",
+                _verdict(ok, "follows", "does not"),
+                "" if ok else t.reason,
+            )
         s.tables.append(tt)
     return [s]
 
 
-TWIN_METRICS = ("rms_tracking", "ub_tracking", "rms_e_tilde", "ub_e_tilde", "rms_x_tilde",
-                "rms_u", "peak_u")
+TWIN_METRICS = ("rms_tracking", "ub_tracking", "rms_e_tilde", "ub_e_tilde", "rms_x_tilde", "rms_u", "peak_u")
 
 
 def twins_sections(runs) -> list[Section]:
     """Each MuJoCo run beside its analytic twin (the scenario ``NAME_analytic``: the same
     design on the thesis' own model), metric by metric with the ratio physics / model."""
     by_name = {r["scenario"]: r for _, r in runs}
-    pairs = [(by_name[n.removesuffix("_analytic")], r) for n, r in sorted(by_name.items())
-             if n.endswith("_analytic") and n.removesuffix("_analytic") in by_name]
+    pairs = [
+        (by_name[n.removesuffix("_analytic")], r)
+        for n, r in sorted(by_name.items())
+        if n.endswith("_analytic") and n.removesuffix("_analytic") in by_name
+    ]
     if not pairs:
         return []
-    tab = Table(["scenario", "metric", "MuJoCo", "analytic", "ratio"],
-                caption="The same design on the MuJoCo plant and on the thesis' analytic model "
-                        "(its twin scenario); ratio = MuJoCo / analytic.")
+    tab = Table(
+        ["scenario", "metric", "MuJoCo", "analytic", "ratio"],
+        caption="The same design on the MuJoCo plant and on the thesis' analytic model "
+        "(its twin scenario); ratio = MuJoCo / analytic.",
+    )
     for mj, an in pairs:
         for k in TWIN_METRICS:
             a, b = (mj.get("metrics") or {}).get(k), (an.get("metrics") or {}).get(k)
             if a is None and b is None:
                 continue
             ratio = a / b if _finite(a) and _finite(b) and b != 0 else None
-            tab.add(mj["scenario"], label(k, (mj.get("units") or {}).get(k, "")),
-                    DASH if a is None else a, DASH if b is None else b,
-                    DASH if ratio is None else ratio)
+            tab.add(
+                mj["scenario"],
+                label(k, (mj.get("units") or {}).get(k, "")),
+                DASH if a is None else a,
+                DASH if b is None else b,
+                DASH if ratio is None else ratio,
+            )
     return [Section("", "Physics beside the thesis' model", tables=[tab])]
 
 
 # Where the thesis claims that its control stays within (practical) limits.
 LIMIT_CLAIMS = {
     "ch2": "Sec. 2.6 / Fig. 2.3: the modified surface keeps the initial control within limits",
-    "ch3": "Sec. 3.8.2: \"the control is smooth and within practical limits\" (Figs. 3.6-3.7)",
-    "ch5": "Sec. 5.8, after Tables 5.2-5.3: \"the control (u) is also within limits\"",
+    "ch3": 'Sec. 3.8.2: "the control is smooth and within practical limits" (Figs. 3.6-3.7)',
+    "ch5": 'Sec. 5.8, after Tables 5.2-5.3: "the control (u) is also within limits"',
 }
 
 
@@ -314,27 +391,35 @@ def limits_sections(runs) -> list[Section]:
     """The "control within limits" table: per run with a hardware range, the actuator
     mode, the range, the peak demand, the share of samples past the limit and the verdict,
     grouped by chapter beside the thesis' claim."""
-    rows = [(r["scenario"].split("_")[0], r) for _, r in runs
-            if (r.get("metrics") or {}).get("within_limits") is not None]
+    rows = [
+        (r["scenario"].split("_")[0], r) for _, r in runs if (r.get("metrics") or {}).get("within_limits") is not None
+    ]
     if not rows:
         return []
-    tab = Table(["chapter", "thesis' claim", "scenario", "actuators", "range", "peak demand",
-                 "% samples past", "verdict"],
-                caption="The demand is the controller's input before the actuator range; under "
-                        "hardware actuators the applied input is clipped to the range, under ideal "
-                        "ones (a thesis simulation reproduced unconstrained) it is not, and the "
-                        "verdict says whether the hardware would have clipped it.")
+    tab = Table(
+        ["chapter", "thesis' claim", "scenario", "actuators", "range", "peak demand", "% samples past", "verdict"],
+        caption="The demand is the controller's input before the actuator range; under "
+        "hardware actuators the applied input is clipped to the range, under ideal "
+        "ones (a thesis simulation reproduced unconstrained) it is not, and the "
+        "verdict says whether the hardware would have clipped it.",
+    )
     for ch, r in sorted(rows, key=lambda c: (c[0], c[1]["scenario"])):
         m, act = r["metrics"], r.get("actuators") or {}
         unit = (r.get("units") or {}).get("peak_u_demand", "")
         rng = "; ".join(f"[{_fmt(a)}, {_fmt(b)}]" for a, b in (act.get("range") or []))
         if act.get("moves_with_driver"):
             rng += " less the driver's angle"
-        tab.add(ch, LIMIT_CLAIMS.get(ch, "-"), r["scenario"], str(act.get("mode")),
-                f"{rng} {unit}".strip(), f"{_fmt(m['peak_u_demand'])} {unit}".strip(),
-                100 * m["limit_fraction"], _verdict(bool(m["within_limits"]), "within", "exceeds"))
-    return [Section("", "Control within limits: the thesis' claim on the hardware ranges",
-                    tables=[tab])]
+        tab.add(
+            ch,
+            LIMIT_CLAIMS.get(ch, "-"),
+            r["scenario"],
+            str(act.get("mode")),
+            f"{rng} {unit}".strip(),
+            f"{_fmt(m['peak_u_demand'])} {unit}".strip(),
+            100 * m["limit_fraction"],
+            _verdict(bool(m["within_limits"]), "within", "exceeds"),
+        )
+    return [Section("", "Control within limits: the thesis' claim on the hardware ranges", tables=[tab])]
 
 
 def table_section(key: str, table: dict | None, runs_by_row: dict) -> Section:
@@ -346,11 +431,11 @@ def table_section(key: str, table: dict | None, runs_by_row: dict) -> Section:
     cols = table["columns"]
     nlab = 2 if table["rows"] and isinstance(table["rows"][0][1], str) else 1
     extra = ("stopping_time", "stopping_distance")
-    show_extra = any(_finite((r.get("metrics") or {}).get(k)) for r in runs_by_row.values()
-                     for k in extra)
-    tab = Table([*cols, "scenario", *(f"{k} (ours) [{'s' if k == 'stopping_time' else 'm'}]"
-                                      for k in extra if show_extra)],
-                caption="each cell: ours / thesis (columns marked e-3 converted to plain units)")
+    show_extra = any(_finite((r.get("metrics") or {}).get(k)) for r in runs_by_row.values() for k in extra)
+    tab = Table(
+        [*cols, "scenario", *(f"{k} (ours) [{'s' if k == 'stopping_time' else 'm'}]" for k in extra if show_extra)],
+        caption="each cell: ours / thesis (columns marked e-3 converted to plain units)",
+    )
     for row in table["rows"]:
         label = str(row[nlab - 1])
         run = runs_by_row.get(label) or (runs_by_row.get(str(row[0])) if nlab == 2 else None)
@@ -377,9 +462,16 @@ def sweep_section(d: Path) -> Section:
     rows = read_table(d / "results.csv")
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "failed")}
     npass = sum(r.get("checks_passed") == "True" for r in rows)
-    s = Section("", f"sweep: {meta.get('scenario', d.name)}",
-                paras=[Cell(f"{len(rows)} runs: {counts['ok']} ok, {counts['diverged']} diverged, "
-                            f"{counts['failed']} failed; checks pass in {npass}")])
+    s = Section(
+        "",
+        f"sweep: {meta.get('scenario', d.name)}",
+        paras=[
+            Cell(
+                f"{len(rows)} runs: {counts['ok']} ok, {counts['diverged']} diverged, "
+                f"{counts['failed']} failed; checks pass in {npass}"
+            )
+        ],
+    )
     units = json.loads((d / "units.json").read_text()) if (d / "units.json").exists() else {}
     s.images = [{"src": _data_uri(p), "alt": p.name} for p in sweep_plots(d, units=units)]
     return s
@@ -391,18 +483,26 @@ def margin_section(d: Path) -> Section:
     from smc_mj import margin
 
     rec = json.loads((d / "margin.json").read_text())
-    s = Section("", f"margins: {rec['scenario']}",
-                paras=[Cell(f"criterion: {rec['criterion']}; {len(rec['runs'])} runs")])
-    t = Table(["field", "direction", "nominal", "safe (run)", "first unsafe (run)", "margin",
-               "relative", "status", "theory"])
+    s = Section(
+        "", f"margins: {rec['scenario']}", paras=[Cell(f"criterion: {rec['criterion']}; {len(rec['runs'])} runs")]
+    )
+    t = Table(
+        ["field", "direction", "nominal", "safe (run)", "first unsafe (run)", "margin", "relative", "status", "theory"]
+    )
     theory = {(x["field"], x["direction"]): x for x in rec.get("theory", [])}
     for m in rec["margins"]:
         th = theory.get((m["field"], m["direction"]))
-        t.add(m["field"], m["direction"], m["nominal"], m["safe"],
-              DASH if m["unsafe"] is None else m["unsafe"], m["margin"],
-              DASH if m["relative"] is None else f"{m['relative']:.1%}",
-              _verdict(m["status"] != "nominal_fails", m["status"], m["status"]),
-              DASH if th is None else Cell(_fmt(th["limit"]), title=th["source"]))
+        t.add(
+            m["field"],
+            m["direction"],
+            m["nominal"],
+            m["safe"],
+            DASH if m["unsafe"] is None else m["unsafe"],
+            m["margin"],
+            DASH if m["relative"] is None else f"{m['relative']:.1%}",
+            _verdict(m["status"] != "nominal_fails", m["status"], m["status"]),
+            DASH if th is None else Cell(_fmt(th["limit"]), title=th["source"]),
+        )
     if rec["margins"]:
         s.tables.append(t)
     png = d / "margin.png"
@@ -416,11 +516,18 @@ def tune_section(d: Path) -> Section:
     """A tuning study (``smc-mj tune``): the best gains beside the start, the convergence plot."""
     rec = json.loads((d / "tune.json").read_text())
     df = rec["definition"]
-    s = Section("", f"tuning: {df['scenario']}",
-                paras=[Cell(f"{rec.get('trials', 0)} trials ({df['sampler']}, seed {df['seed']}); "
-                            f"objective: {'max' if df['percentile'] is None else 'p' + str(df['percentile'])} "
-                            f"{df['objective']} over {df['samples']} sample(s) of "
-                            f"{', '.join(df['robust']) or 'the scenario alone'}")])
+    s = Section(
+        "",
+        f"tuning: {df['scenario']}",
+        paras=[
+            Cell(
+                f"{rec.get('trials', 0)} trials ({df['sampler']}, seed {df['seed']}); "
+                f"objective: {'max' if df['percentile'] is None else 'p' + str(df['percentile'])} "
+                f"{df['objective']} over {df['samples']} sample(s) of "
+                f"{', '.join(df['robust']) or 'the scenario alone'}"
+            )
+        ],
+    )
     if rec.get("best"):
         t = Table(["", *rec["best"]["values"], df["objective"]])
         if rec.get("start"):
@@ -433,8 +540,9 @@ def tune_section(d: Path) -> Section:
     return s
 
 
-def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_tilde", "rms_u"),
-                units: dict | None = None) -> list[Path]:
+def sweep_plots(
+    sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_tilde", "rms_u"), units: dict | None = None
+) -> list[Path]:
     """Robustness plots of a sweep: each metric (with its unit from ``units``) against each
     varied field, with the worst case and the 10-90 % percentile band per value (binned
     for random fields), runs whose checks pass in green, failing in red, diverged marked
@@ -450,26 +558,36 @@ def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_
     rows = read_table(sweep_dir / "results.csv")
     fields = [k for k in rows[0] if k.startswith("in:")] if rows else []
     paths = []
-    for field in fields:
-        xs_all = np.array([_num(r[field]) for r in rows])
+    for col in fields:
+        xs_all = np.array([_num(r[col]) for r in rows])
         ok = np.array([r["status"] == "ok" for r in rows])
         passed = np.array([r.get("checks_passed") == "True" for r in rows])
-        shown = [m for m in metrics if any(_num(r.get(m, "nan")) == _num(r.get(m, "nan")) for r in rows if r["status"] == "ok")]
+        shown = [
+            m
+            for m in metrics
+            if any(_num(r.get(m, "nan")) == _num(r.get(m, "nan")) for r in rows if r["status"] == "ok")
+        ]
         if not shown or not np.isfinite(xs_all).any():
             continue
-        fig, axes = plt.subplots(len(shown), 1, figsize=(7, 2.3 * len(shown)), sharex=True,
-                                 squeeze=False, layout="constrained")
+        fig, axes = plt.subplots(
+            len(shown), 1, figsize=(7, 2.3 * len(shown)), sharex=True, squeeze=False, layout="constrained"
+        )
         pos = xs_all[np.isfinite(xs_all)]
         log = bool(pos.size and (pos > 0).all() and pos.max() / pos.min() >= 30)  # log-spread samples
-        for ax, m in zip(axes[:, 0], shown):
+        for ax, m in zip(axes[:, 0], shown, strict=True):
             ys = np.array([_num(r.get(m, "nan")) for r in rows])
             if (ok & passed).any():
                 ax.scatter(xs_all[ok & passed], ys[ok & passed], s=12, c="tab:green", label="checks pass")
             if (ok & ~passed).any():
                 ax.scatter(xs_all[ok & ~passed], ys[ok & ~passed], s=12, c="tab:red", label="checks fail")
             if (~ok).any():
-                ax.scatter(xs_all[~ok], np.full((~ok).sum(), np.nanmin(ys[ok]) if ok.any() else 0),
-                           marker="x", c="k", label="diverged/failed")
+                ax.scatter(
+                    xs_all[~ok],
+                    np.full((~ok).sum(), np.nanmin(ys[ok]) if ok.any() else 0),
+                    marker="x",
+                    c="k",
+                    label="diverged/failed",
+                )
             centers, lo, hi, worst = _bands(xs_all[ok], ys[ok], log=log)
             if len(centers) > 1:
                 ax.fill_between(centers, lo, hi, alpha=0.2, color="tab:blue", label="10-90 %")
@@ -479,8 +597,8 @@ def sweep_plots(sweep_dir: Path, *, metrics=("rms_sigma", "rms_tracking", "ub_e_
         axes[0, 0].legend(fontsize=7, loc="best")
         if log:
             axes[-1, 0].set_xscale("log")
-        axes[-1, 0].set_xlabel(field[3:] + (" (log scale)" if log else ""))
-        path = sweep_dir / f"sweep_{field[3:].replace('.', '_')}.png"
+        axes[-1, 0].set_xlabel(col[3:] + (" (log scale)" if log else ""))
+        path = sweep_dir / f"sweep_{col[3:].replace('.', '_')}.png"
         fig.savefig(path, dpi=100)
         plt.close(fig)
         paths.append(path)
@@ -505,8 +623,11 @@ def _bands(x, y, nbins: int = 12, *, log: bool = False):
     if x.size == 0:
         return [], [], [], []
     uniq = np.unique(x)
-    edges = uniq if uniq.size <= nbins else (
-        np.geomspace(x.min(), x.max(), nbins + 1) if log else np.linspace(x.min(), x.max(), nbins + 1))
+    edges = (
+        uniq
+        if uniq.size <= nbins
+        else (np.geomspace(x.min(), x.max(), nbins + 1) if log else np.linspace(x.min(), x.max(), nbins + 1))
+    )
     centers, lo, hi, worst = [], [], [], []
     if uniq.size <= nbins:
         for u in uniq:
@@ -516,7 +637,7 @@ def _bands(x, y, nbins: int = 12, *, log: bool = False):
             hi.append(np.percentile(sel, 90))
             worst.append(sel.max())
     else:
-        for a, b in zip(edges[:-1], edges[1:]):
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
             sel = y[(x >= a) & (x <= b)]
             if sel.size:
                 centers.append(np.sqrt(a * b) if log else 0.5 * (a + b))

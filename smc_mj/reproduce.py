@@ -80,9 +80,18 @@ class Disturbances:
         return out
 
 
-def run(inner: str, *, eps: float = EPS, tau: float = TAU, order: int = 1,
-        modified: bool | None = None, duration: float = DURATION, literal_start: bool = False,
-        period: float | None = None, settings=SHIPPED):
+def run(
+    inner: str,
+    *,
+    eps: float = EPS,
+    tau: float = TAU,
+    order: int = 1,
+    modified: bool | None = None,
+    duration: float = DURATION,
+    literal_start: bool = False,
+    period: float | None = None,
+    settings=SHIPPED,
+):
     """Both disturbances in one batch, for one :class:`Ch2Settings` or a sequence of them
     (a batch of ``2 len(settings)`` runs: ``[s0 sin, s0 saw, s1 sin, ...]``); returns a
     dict of recorded arrays. ``period`` defaults to the module's ``PERIOD`` as it is at
@@ -94,9 +103,19 @@ def run(inner: str, *, eps: float = EPS, tau: float = TAU, order: int = 1,
     rho = settings[0].rho if one else _per_run(settings, "rho")
     alpha = settings[0].alpha if one else _per_run(settings, "alpha")
     n = 2 * len(settings)
-    ctl = boundary_layer_smc(S, PLANT.A, PLANT.b, k=K, rho=rho, eps=eps, period=period,
-                             inner=inner, ude=UDEParams(tau, order),
-                             alpha=alpha if modified else None, batch=n)
+    ctl = boundary_layer_smc(
+        S,
+        PLANT.A,
+        PLANT.b,
+        k=K,
+        rho=rho,
+        eps=eps,
+        period=period,
+        inner=inner,
+        ude=UDEParams(tau, order),
+        alpha=alpha if modified else None,
+        batch=n,
+    )
     x0 = np.tile(X0, (n, 1))
     ctl.reset(0.0, x0, literal_ude_start=literal_start)
     rec = {"e_hat": [], "inside": [], "e": []}
@@ -147,16 +166,23 @@ def ch2_tables(*, progress=None) -> dict:
         if progress is not None:
             progress(done[0], 7)
         return out
+
     t21 = [(e, *rms_sigma(counted("sat", eps=e)), s, w) for e, s, w in th["table_2_1"]["rows"]]
     t22 = [(t, *rms_sigma(counted("ude", tau=t)), s, w) for t, s, w in th["table_2_2"]["rows"]]
     ude2 = rms_sigma(counted("ude", order=2))
-    t23 = [("sat", t21[0][1], None, th["table_2_3"]["rows"][0][1], None),
-           ("ude1", t22[0][1], None, th["table_2_3"]["rows"][1][1], None),
-           ("ude2", ude2[0], None, th["table_2_3"]["rows"][2][1], None)]
+    t23 = [
+        ("sat", t21[0][1], None, th["table_2_3"]["rows"][0][1], None),
+        ("ude1", t22[0][1], None, th["table_2_3"]["rows"][1][1], None),
+        ("ude2", ude2[0], None, th["table_2_3"]["rows"][2][1], None),
+    ]
     grows = lambda rows: all(rows[i + 1][j] > rows[i][j] for i in range(2) for j in (1, 2))  # noqa: E731
     ranks = t23[0][1] > t23[1][1] > t23[2][1]
-    return {"table_2_1": t21, "table_2_2": t22, "table_2_3": t23,
-            "orderings_hold": bool(grows(t21) and grows(t22) and ranks)}
+    return {
+        "table_2_1": t21,
+        "table_2_2": t22,
+        "table_2_3": t23,
+        "orderings_hold": bool(grows(t21) and grows(t22) and ranks),
+    }
 
 
 def by_period(periods, *, progress=None) -> list[tuple[float, float, float, float]]:

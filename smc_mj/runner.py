@@ -15,8 +15,8 @@ records the lumped uncertainty the estimators are meant to recover,
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import mujoco
 import numpy as np
@@ -55,24 +55,40 @@ class Record:
         if self.u_demand is None:
             self.u_demand = self.u
 
-    def truncated(self, n: int) -> "Record":
+    def truncated(self, n: int) -> Record:
         """The first ``n`` samples (a run that ended early, e.g. the ABS wheel stopped)."""
-        cut = {k: getattr(self, k)[:n] for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma",
-                                                 "e", "e_hat", "ref", "qpos", "u_demand")}
+        cut = {
+            k: getattr(self, k)[:n]
+            for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e", "e_hat", "ref", "qpos", "u_demand")
+        }
         return Record(**cut, disturbances={k: v[:n] for k, v in self.disturbances.items()})
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Flat ``name -> array`` mapping (disturbances as ``dist_<label>``)."""
-        out = {k: getattr(self, k) for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e",
-                                             "e_hat", "ref", "qpos", "u_demand")}
+        out = {
+            k: getattr(self, k)
+            for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e", "e_hat", "ref", "qpos", "u_demand")
+        }
         out.update({f"dist_{k}": v for k, v in self.disturbances.items()})
         return out
 
 
-def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None = None,
-                    sensors=None, reference: Callable[[float], np.ndarray] | None = None,
-                    disturbances=(), corruptions=(), seed: int = 0,
-                    controller_reset: dict | None = None, progress=None, truth=None) -> Record:
+def run_closed_loop(
+    plant,
+    controller,
+    *,
+    duration: float,
+    x0,
+    view: str | None = None,
+    sensors=None,
+    reference: Callable[[float], np.ndarray] | None = None,
+    disturbances=(),
+    corruptions=(),
+    seed: int = 0,
+    controller_reset: dict | None = None,
+    progress=None,
+    truth=None,
+) -> Record:
     """Run ``controller`` on ``plant`` for ``duration`` seconds.
 
     Args:
@@ -100,15 +116,35 @@ def run_closed_loop(plant, controller, *, duration: float, x0, view: str | None 
     fast = compiled.use_for(plant, dist, int(round(duration / plant.control_period)))
     backend = _MujocoBackend(plant, v, sensors, dist, compiled=fast)
     backend.reset(np.asarray(x0, dtype=float), view)
-    return _loop(backend, v, controller, duration=duration, control_period=plant.control_period,
-                 reference=reference, corruptions=corruptions, rngs=[rng],
-                 controller_reset=controller_reset, progress=progress, truth=truth)[0]
+    return _loop(
+        backend,
+        v,
+        controller,
+        duration=duration,
+        control_period=plant.control_period,
+        reference=reference,
+        corruptions=corruptions,
+        rngs=[rng],
+        controller_reset=controller_reset,
+        progress=progress,
+        truth=truth,
+    )[0]
 
 
-def run_analytic(plant, controller, *, duration: float, x0, sensors=None,
-                 reference: Callable[[float], np.ndarray] | None = None, corruptions=(),
-                 seed: int = 0, controller_reset: dict | None = None, progress=None,
-                 truth=None) -> Record:
+def run_analytic(
+    plant,
+    controller,
+    *,
+    duration: float,
+    x0,
+    sensors=None,
+    reference: Callable[[float], np.ndarray] | None = None,
+    corruptions=(),
+    seed: int = 0,
+    controller_reset: dict | None = None,
+    progress=None,
+    truth=None,
+) -> Record:
     """The same closed loop on an analytic plant (:class:`~smc_mj.plants.analytic.AnalyticPlant`),
     for the thesis cases that have no physical model (the chapter 3 example). Its
     disturbances are part of the plant's ODE; ``sensors`` name state components."""
@@ -116,15 +152,38 @@ def run_analytic(plant, controller, *, duration: float, x0, sensors=None,
     v = plant.view()
     backend = _AnalyticBackend(plant, v, sensors)
     backend.reset(np.asarray(x0, dtype=float), None)
-    return _loop(backend, v, controller, duration=duration, control_period=plant.control_period,
-                 reference=reference, corruptions=corruptions, rngs=[rng],
-                 controller_reset=controller_reset, progress=progress, truth=truth)[0]
+    return _loop(
+        backend,
+        v,
+        controller,
+        duration=duration,
+        control_period=plant.control_period,
+        reference=reference,
+        corruptions=corruptions,
+        rngs=[rng],
+        controller_reset=controller_reset,
+        progress=progress,
+        truth=truth,
+    )[0]
 
 
-def run_batched(plants, controller, *, duration: float, x0s, view: str | None = None,
-                sensors=None, reference=None, disturbances=None, corruptions=(), seeds=None,
-                controller_reset: dict | None = None, truth=None, nthread: int = 0,
-                progress=None) -> list[Record]:
+def run_batched(
+    plants,
+    controller,
+    *,
+    duration: float,
+    x0s,
+    view: str | None = None,
+    sensors=None,
+    reference=None,
+    disturbances=None,
+    corruptions=(),
+    seeds=None,
+    controller_reset: dict | None = None,
+    truth=None,
+    nthread: int = 0,
+    progress=None,
+) -> list[Record]:
     """Many runs of one model advanced together on ``mujoco.batch.Batch``.
 
     Each run has its own compiled model (``plants[i].model``: same structure, other
@@ -138,20 +197,32 @@ def run_batched(plants, controller, *, duration: float, x0s, view: str | None = 
     """
     p0 = plants[0]
     if not p0.BATCHABLE:
-        raise ConfigError(f"{getattr(p0, 'MODEL', p0.where)}: its own per-step force law runs in "
-                          "Python, so it cannot run on mujoco.batch; use run_closed_loop (in a "
-                          "sweep: --batch 0, the process pool)")
+        raise ConfigError(
+            f"{getattr(p0, 'MODEL', p0.where)}: its own per-step force law runs in "
+            "Python, so it cannot run on mujoco.batch; use run_closed_loop (in a "
+            "sweep: --batch 0, the process pool)"
+        )
     v = p0.view(view)
     B = len(plants)
     seeds = list(range(B)) if seeds is None else list(seeds)
     disturbances = disturbances if disturbances is not None else [[] for _ in range(B)]
     rngs = [np.random.default_rng(s) for s in seeds]
-    dists = [DisturbanceSet(p, list(ch), rng=r) for p, ch, r in zip(plants, disturbances, rngs)]
+    dists = [DisturbanceSet(p, list(ch), rng=r) for p, ch, r in zip(plants, disturbances, rngs, strict=True)]
     backend = _BatchBackend(plants, v, sensors, dists, nthread=nthread)
     backend.reset(np.asarray(x0s, dtype=float).reshape(B, len(v.names)), view)
-    return _loop(backend, v, controller, duration=duration, control_period=p0.control_period,
-                 reference=reference, corruptions=corruptions, rngs=rngs,
-                 controller_reset=controller_reset, progress=progress, truth=truth)
+    return _loop(
+        backend,
+        v,
+        controller,
+        duration=duration,
+        control_period=p0.control_period,
+        reference=reference,
+        corruptions=corruptions,
+        rngs=rngs,
+        controller_reset=controller_reset,
+        progress=progress,
+        truth=truth,
+    )
 
 
 def _index_of_factory(names_and_sizes, what: str):
@@ -162,9 +233,9 @@ def _index_of_factory(names_and_sizes, what: str):
 
     def index_of(name):
         if name not in offsets:
-            raise ConfigError(f"measurement.sensors: {name!r} is not {what}; valid: "
-                              f"{', '.join(offsets)}")
+            raise ConfigError(f"measurement.sensors: {name!r} is not {what}; valid: {', '.join(offsets)}")
         return offsets[name]
+
     return index_of
 
 
@@ -176,6 +247,7 @@ def _index_of_factory(names_and_sizes, what: str):
 # ``qpos() (B, nq)``, ``finished()``, ``time``, ``index_of`` and ``dists`` (each run's
 # DisturbanceSet, or None).
 
+
 class _MujocoBackend:
     """One MuJoCo plant (``B = 1``): state, measurement, inputs, truth, stepping."""
 
@@ -186,6 +258,7 @@ class _MujocoBackend:
         self.dists = [dist]
         if compiled:  # the substeps in C (smc_mj.compiled); the reference path otherwise
             from smc_mj.compiled import CompiledSubsteps
+
             self._compiled = CompiledSubsteps(plant, dist)
         else:
             self._compiled = None
@@ -297,8 +370,19 @@ class _SimData:
         return arr[self.__dict__["_i"]]
 
 
-BATCH_FIELDS = ("time", "qpos", "qvel", "qacc", "ctrl", "qfrc_applied", "xfrc_applied", "xpos",
-                "xmat", "xipos", "sensordata")
+BATCH_FIELDS = (
+    "time",
+    "qpos",
+    "qvel",
+    "qacc",
+    "ctrl",
+    "qfrc_applied",
+    "xfrc_applied",
+    "xpos",
+    "xmat",
+    "xipos",
+    "sensordata",
+)
 
 
 class _BatchBackend:
@@ -334,8 +418,12 @@ class _BatchBackend:
         self.bat.forward()
         bad0 = ~np.isclose(self.state(), x0s, rtol=1e-6, atol=1e-9).all(axis=1)
         if bad0.any():  # MuJoCo reset a simulation whose initial state it warned about
-            raise PlantDiverged(f"batch simulation {int(np.argmax(bad0))} diverged at t = 0 s (MuJoCo "
-                                "reset it after a bad-state warning)", time=0.0, joint=None)
+            raise PlantDiverged(
+                f"batch simulation {int(np.argmax(bad0))} diverged at t = 0 s (MuJoCo "
+                "reset it after a bad-state warning)",
+                time=0.0,
+                joint=None,
+            )
         self._fresh = True  # sensors are current until the first step
 
     @property
@@ -358,7 +446,7 @@ class _BatchBackend:
             if self.any_wrench and self.sidx is None:
                 self.bat.forward()  # the poses a body wrench follows (measure() did it otherwise)
             for i, d in enumerate(self.dists):
-                d.set_state(x[i:i + 1])
+                d.set_state(x[i : i + 1])
                 d.write_control(self.sims[i], t, u[i])
                 if self.per_step[i] is not None:
                     self.per_step[i](self.sims[i])
@@ -393,9 +481,12 @@ class _BatchBackend:
         finite = np.isfinite(f["qpos"]).all(axis=1)
         if reset.any() or not finite.all():
             bad = int(np.argmax(reset | ~finite))
-            raise PlantDiverged(f"batch simulation {bad} diverged at t = {t_end:.6g} s"
-                                f" ({'MuJoCo reset it after a bad-state warning' if reset[bad] else 'non-finite qpos'})",
-                                time=t_end, joint=None)
+            raise PlantDiverged(
+                f"batch simulation {bad} diverged at t = {t_end:.6g} s"
+                f" ({'MuJoCo reset it after a bad-state warning' if reset[bad] else 'non-finite qpos'})",
+                time=t_end,
+                joint=None,
+            )
 
     def finished(self):
         return False
@@ -403,8 +494,10 @@ class _BatchBackend:
 
 # ------------------------------------------------------------------------ the loop core
 
-def _loop(backend, v, controller, *, duration, control_period, reference, corruptions, rngs,
-          controller_reset, progress, truth) -> list[Record]:
+
+def _loop(
+    backend, v, controller, *, duration, control_period, reference, corruptions, rngs, controller_reset, progress, truth
+) -> list[Record]:
     """The closed loop's sample sequence for the ``backend.B`` runs together (every step
     on whole-batch arrays; a single run is a batch of one): measure -> corrupt ->
     controller -> inputs and disturbances -> ground truth -> record -> physics. Returns
@@ -439,12 +532,24 @@ def _loop(backend, v, controller, *, duration, control_period, reference, corrup
     DIST = [{k: np.empty(n_steps) for k in (d.labels if d is not None else [])} for d in dists]
 
     def records(upto: int) -> list[Record]:
-        return [Record(t=T_[:upto].copy(), x=X[:upto, i].copy(), x_dot=XD[:upto, i].copy(),
-                       x_hat=XH[:upto, i].copy(), y=Y[:upto, i].copy(), u=U[:upto, i].copy(),
-                       sigma=SIG[:upto, i].copy(), e=E[:upto, i].copy(), e_hat=EH[:upto, i].copy(),
-                       ref=REF[:upto].copy(), qpos=QP[:upto, i].copy(),
-                       disturbances={k: a[:upto].copy() for k, a in DIST[i].items()},
-                       u_demand=UD[:upto, i].copy()) for i in range(B)]
+        return [
+            Record(
+                t=T_[:upto].copy(),
+                x=X[:upto, i].copy(),
+                x_dot=XD[:upto, i].copy(),
+                x_hat=XH[:upto, i].copy(),
+                y=Y[:upto, i].copy(),
+                u=U[:upto, i].copy(),
+                sigma=SIG[:upto, i].copy(),
+                e=E[:upto, i].copy(),
+                e_hat=EH[:upto, i].copy(),
+                ref=REF[:upto].copy(),
+                qpos=QP[:upto, i].copy(),
+                disturbances={k: a[:upto].copy() for k, a in DIST[i].items()},
+                u_demand=UD[:upto, i].copy(),
+            )
+            for i in range(B)
+        ]
 
     for k in range(n_steps):
         t = backend.time

@@ -5,6 +5,7 @@ one model) turned into results-table rows, picklable for process pools and Dask,
 
 from __future__ import annotations
 
+
 def sweep_worker(scenario: str, overrides: list[str], traj_dir: str | None) -> dict:
     """One sweep run: ``{"status", "reason", metrics..., checks_passed}`` (picklable, top level)."""
     from smc_mj.errors import PlantDiverged
@@ -58,26 +59,36 @@ def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs
     for sp in specs[1:]:
         for k, v in sp.model_dump().items():
             if k not in BATCHABLE and v != ref[k]:
-                raise ConfigError(f"--batch: field {k!r} differs between runs; a batch may vary only "
-                                  f"{', '.join(BATCHABLE[:-1])} (use the process pool otherwise)")
+                raise ConfigError(
+                    f"--batch: field {k!r} differs between runs; a batch may vary only "
+                    f"{', '.join(BATCHABLE[:-1])} (use the process pool otherwise)"
+                )
     builts = [build(sp, batch=len(specs)) for sp in specs]
     b0 = builts[0]
     if b0.analytic:
         raise ConfigError("--batch: analytic plants are not batched; use the process pool")
     kw = b0.run_kwargs
     try:
-        recs = run_batched([b.plant for b in builts], b0.controller, duration=kw["duration"],
-                           x0s=[b.run_kwargs["x0"] for b in builts], view=kw["view"],
-                           sensors=kw["sensors"], reference=kw["reference"],
-                           disturbances=[b.run_kwargs["disturbances"] for b in builts],
-                           corruptions=kw["corruptions"], seeds=[sp.seed for sp in specs],
-                           controller_reset=kw["controller_reset"], truth=kw["truth"],
-                           nthread=1)  # the process pool is the parallelism: no oversubscription
+        recs = run_batched(
+            [b.plant for b in builts],
+            b0.controller,
+            duration=kw["duration"],
+            x0s=[b.run_kwargs["x0"] for b in builts],
+            view=kw["view"],
+            sensors=kw["sensors"],
+            reference=kw["reference"],
+            disturbances=[b.run_kwargs["disturbances"] for b in builts],
+            corruptions=kw["corruptions"],
+            seeds=[sp.seed for sp in specs],
+            controller_reset=kw["controller_reset"],
+            truth=kw["truth"],
+            nthread=1,
+        )  # the process pool is the parallelism: no oversubscription
     except PlantDiverged:
         # one simulation of the batch diverged: run each alone, so that only the runs that
         # truly diverge are reported so (the batch stops as a whole)
-        return [sweep_worker(scenario, o, t) for o, t in zip(overrides_list, traj_dirs)]
-    return [_sweep_row(b, sp, rec, tdir) for b, sp, rec, tdir in zip(builts, specs, recs, traj_dirs)]
+        return [sweep_worker(scenario, o, t) for o, t in zip(overrides_list, traj_dirs, strict=True)]
+    return [_sweep_row(b, sp, rec, tdir) for b, sp, rec, tdir in zip(builts, specs, recs, traj_dirs, strict=True)]
 
 
 def default_batch(spec, fields, n_points: int, *, workers: int = 0, backend: str = "local") -> int:
@@ -91,16 +102,23 @@ def default_batch(spec, fields, n_points: int, *, workers: int = 0, backend: str
     from smc_mj.plants.models import plant_classes
 
     plant_cls = plant_classes().get(spec.model)
-    batchable = ({f.split(".")[0] for f in fields} <= set(BATCHABLE) and plant_cls is not None
-                 and plant_cls.BATCHABLE)
+    batchable = {f.split(".")[0] for f in fields} <= set(BATCHABLE) and plant_cls is not None and plant_cls.BATCHABLE
     if not batchable:
         return 0
     workers = workers or os.cpu_count() or 1
     return -(-n_points // workers) if backend == "local" else n_points
 
 
-def point_runner(scenario: str, base=(), *, workers: int = 0, backend: str = "local",
-                 scheduler: str | None = None, pool=None, on_done=None):
+def point_runner(
+    scenario: str,
+    base=(),
+    *,
+    workers: int = 0,
+    backend: str = "local",
+    scheduler: str | None = None,
+    pool=None,
+    on_done=None,
+):
     """``run(points) -> rows``: each point (``field -> value``) of ``scenario`` with the
     ``base`` overrides first, as one sweep row (:func:`sweep_worker`), on ``backend``
     (batched where :func:`default_batch` allows). ``on_done(n)`` is called with the
@@ -113,16 +131,27 @@ def point_runner(scenario: str, base=(), *, workers: int = 0, backend: str = "lo
     def run(points: list[dict]) -> list[dict]:
         rows: dict[str, dict] = {}
         jobs = [(scenario, [*base, *sweep.overrides_of(p)], None, p) for p in points]
-        batch = default_batch(spec, sorted({k for p in points for k in p}), len(points),
-                              workers=workers, backend=backend)
+        batch = default_batch(
+            spec, sorted({k for p in points for k in p}), len(points), workers=workers, backend=backend
+        )
 
         def record(point, row):
             rows[sweep.run_id(point)] = row
             if on_done is not None:
                 on_done(1)
 
-        sweep.dispatch(jobs, sweep_worker, sweep_batch_worker, scenario, record, batch=batch,
-                       workers=workers, backend=backend, scheduler=scheduler, pool=pool)
+        sweep.dispatch(
+            jobs,
+            sweep_worker,
+            sweep_batch_worker,
+            scenario,
+            record,
+            batch=batch,
+            workers=workers,
+            backend=backend,
+            scheduler=scheduler,
+            pool=pool,
+        )
         return [rows[sweep.run_id(p)] for p in points]
 
     return run

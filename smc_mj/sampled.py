@@ -91,9 +91,7 @@ class SampledLTI:
         else:
             z0 = np.asarray(z0, dtype=float)
             if z0.shape not in ((self.nz,), (self.batch, self.nz)):
-                raise ConfigError(
-                    f"z0: expected shape ({self.nz},) or ({self.batch}, {self.nz}), got {z0.shape}"
-                )
+                raise ConfigError(f"z0: expected shape ({self.nz},) or ({self.batch}, {self.nz}), got {z0.shape}")
             self.state[...] = z0
 
     def update(self, v) -> np.ndarray:

@@ -44,6 +44,7 @@ class SignalSpec(Strict):
     @model_validator(mode="after")
     def _check(self):
         from smc_mj.disturbances import build_signal
+
         try:
             build_signal(self.as_dict(), where="signal")
         except ConfigError as err:
@@ -55,6 +56,7 @@ class SignalSpec(Strict):
 
     def build(self):
         from smc_mj.disturbances import build_signal
+
         return build_signal(self.as_dict())
 
 
@@ -135,8 +137,7 @@ class ModelSpec(Strict):
             # is allowed), up to rounding relative to the matrix's size.
             if worst.real > 1e-9 * max(1.0, float(np.abs(eig).max())):
                 raise ValueError(
-                    f"A_m is unstable (eigenvalue {worst:.4g}); a reference model needs every "
-                    "eigenvalue in Re <= 0"
+                    f"A_m is unstable (eigenvalue {worst:.4g}); a reference model needs every eigenvalue in Re <= 0"
                 )
         return self
 
@@ -197,8 +198,7 @@ class DeltaSpec(Strict):
     observer: ObserverSpec | None = None
 
 
-ControllerSpec = Annotated[Union[BoundaryLayerSpec, ModelFollowingSpec, SMCEIDSpec, DeltaSpec],
-                           Field(discriminator="type")]
+ControllerSpec = Annotated[BoundaryLayerSpec | ModelFollowingSpec | SMCEIDSpec | DeltaSpec, Field(discriminator="type")]
 
 
 class DisturbanceSpec(Strict):
@@ -220,8 +220,16 @@ class CorruptionSpec(Strict):
 
 
 class PerturbationSpec(Strict):
-    target: Literal["body_mass", "body_inertia", "joint_stiffness", "joint_damping",
-                    "joint_frictionloss", "actuator_gear", "actuator_gain", "gravity_angle"]
+    target: Literal[
+        "body_mass",
+        "body_inertia",
+        "joint_stiffness",
+        "joint_damping",
+        "joint_frictionloss",
+        "actuator_gear",
+        "actuator_gain",
+        "gravity_angle",
+    ]
     name: str
     scale: NonNegFloat | None = None
     value: float | None = None
@@ -254,9 +262,14 @@ class ABSSpec(Strict):
     def options(self):
         from smc_mj.plants.abs_rig import ABSOptions
         from smc_mj.plants.friction import make_friction
-        return ABSOptions(friction=make_friction(self.friction, scale=self.friction_scale),
-                          mass_change=self.mass_change, grade_deg=self.grade_deg,
-                          initial_rpm=self.initial_rpm, stop_speed=self.stop_speed)
+
+        return ABSOptions(
+            friction=make_friction(self.friction, scale=self.friction_scale),
+            mass_change=self.mass_change,
+            grade_deg=self.grade_deg,
+            initial_rpm=self.initial_rpm,
+            stop_speed=self.stop_speed,
+        )
 
 
 class ManoeuvreSpec(Strict):
@@ -286,6 +299,7 @@ class VehicleSpec(Strict):
 
     def options(self):
         from smc_mj.plants.vehicle import Manoeuvre, VehicleOptions
+
         d = self.model_dump()
         d["speed"] = self.speed if isinstance(self.speed, float) else self.speed.build()
         d["manoeuvre"] = Manoeuvre(**d["manoeuvre"])
@@ -323,16 +337,17 @@ class MetricsSpec(Strict):
     @classmethod
     def _columns(cls, v):
         from smc_mj.metrics import METRIC_NAMES
+
         for col, metric in (v or {}).items():
             if metric not in METRIC_NAMES:
-                raise ValueError(f"thesis_columns.{col}: unknown metric {metric!r}; valid: "
-                                 f"{', '.join(METRIC_NAMES)}")
+                raise ValueError(f"thesis_columns.{col}: unknown metric {metric!r}; valid: {', '.join(METRIC_NAMES)}")
         return v
 
     @field_validator("checks")
     @classmethod
     def _checks(cls, v):
         from smc_mj.metrics import check_error
+
         for c in v:
             err = check_error(c)
             if err:
@@ -356,8 +371,10 @@ class AnalyticSpec(Strict):
 
 
 ANALYTIC_MODELS = ("ch3_example", "pendulum")
-ANALYTIC_FIELDS = {"ch3_example": ("g_uncertainty", "disturbance_rate", "perturbed"),
-                   "pendulum": ("pole_mass_scale", "disturbance_amplitude", "disturbance_frequency")}
+ANALYTIC_FIELDS = {
+    "ch3_example": ("g_uncertainty", "disturbance_rate", "perturbed"),
+    "pendulum": ("pole_mass_scale", "disturbance_amplitude", "disturbance_frequency"),
+}
 
 
 class MarginSpec(Strict):
@@ -383,6 +400,7 @@ class MarginSpec(Strict):
     @classmethod
     def _criterion(cls, v):
         from smc_mj.metrics import check_error
+
         for c in v:
             err = None if c.strip() in ("diverged", "checks") else check_error(c)
             if err:
@@ -396,8 +414,7 @@ class MarginSpec(Strict):
 
 class Scenario(Strict):
     description: str
-    model: Literal["msd", "cartpole", "flexible_joint", "ecp220", "abs_rig", "vehicle",
-                   "ch3_example", "pendulum"]
+    model: Literal["msd", "cartpole", "flexible_joint", "ecp220", "abs_rig", "vehicle", "ch3_example", "pendulum"]
     analytic: AnalyticSpec | None = None
     abs: ABSSpec | None = None
     vehicle: VehicleSpec | None = None
@@ -423,19 +440,23 @@ class Scenario(Strict):
     def _run_length(self):
         n = self.duration / self.control_period
         if n < 1:
-            raise ValueError(f"control_period: {self.control_period:g} s is longer than the "
-                             f"duration {self.duration:g} s")
+            raise ValueError(
+                f"control_period: {self.control_period:g} s is longer than the duration {self.duration:g} s"
+            )
         if n > MAX_SAMPLES:
-            raise ValueError(f"duration: {self.duration:g} s at a control period of "
-                             f"{self.control_period:g} s is {n:.3g} samples; at most {MAX_SAMPLES:.0e}")
+            raise ValueError(
+                f"duration: {self.duration:g} s at a control period of "
+                f"{self.control_period:g} s is {n:.3g} samples; at most {MAX_SAMPLES:.0e}"
+            )
         w = self.metrics.window
         if w is not None:
             if not 0 <= w[0] < w[1]:
-                raise ValueError(f"metrics.window: [{w[0]:g}, {w[1]:g}] must be [t0, t1] with "
-                                 "0 <= t0 < t1 [s]")
+                raise ValueError(f"metrics.window: [{w[0]:g}, {w[1]:g}] must be [t0, t1] with 0 <= t0 < t1 [s]")
             if w[0] > self.duration - self.control_period:
-                raise ValueError(f"metrics.window: starts at {w[0]:g} s, after the run's last "
-                                 f"sample ({self.duration:g} s run); use t0 < duration")
+                raise ValueError(
+                    f"metrics.window: starts at {w[0]:g} s, after the run's last "
+                    f"sample ({self.duration:g} s run); use t0 < duration"
+                )
         return self
 
 
@@ -444,6 +465,7 @@ MAX_SAMPLES = 20_000_000
 
 
 # ----------------------------------------------------------------------------- loading
+
 
 def _merge(base: dict, over: dict) -> dict:
     out = copy.deepcopy(base)
@@ -498,8 +520,7 @@ def _set(data: dict, assignment: str, where: str) -> None:
 def _list_item(node: list, part: str, key: str, where: str):
     """``node[int(part)]`` for a dotted path through a list (``perturbations.0.scale``)."""
     if not part.isdigit() or int(part) >= len(node):
-        raise ConfigError(f"{where}: --set {key}: {part!r} is not an index of a list of "
-                          f"{len(node)} entries")
+        raise ConfigError(f"{where}: --set {key}: {part!r} is not an index of a list of {len(node)} entries")
     return node[int(part)]
 
 
@@ -547,8 +568,11 @@ def _fields_at(loc: tuple, data) -> list[str] | None:
         if isinstance(part, int):
             cands = lists
             continue
-        tagged = [m for m in models if typing.get_args(m.model_fields.get("type").annotation or ()) == (part,)] \
-            if all("type" in m.model_fields for m in models) and len(models) > 1 else []
+        tagged = (
+            [m for m in models if typing.get_args(m.model_fields.get("type").annotation or ()) == (part,)]
+            if all("type" in m.model_fields for m in models) and len(models) > 1
+            else []
+        )
         if tagged:
             cands = tagged
             continue
@@ -573,8 +597,10 @@ def _one_line(err: ValidationError, where: str) -> str:
         if valid:
             msg += f"{did_you_mean(e['loc'][-1], valid)}; valid: {', '.join(valid)}"
     elif e["type"] == "union_tag_invalid":
-        msg = f"unknown type {e['input'].get('type') if isinstance(e['input'], dict) else e['input']!r}; " \
-              f"valid: {e['ctx']['expected_tags']}"
+        msg = (
+            f"unknown type {e['input'].get('type') if isinstance(e['input'], dict) else e['input']!r}; "
+            f"valid: {e['ctx']['expected_tags']}"
+        )
     msg = msg.removeprefix("Value error, ")
     if not loc and ": " in msg:  # a whole-scenario check names its own field
         return f"{where}: {msg}"
@@ -609,6 +635,7 @@ def list_scenarios() -> list[tuple[str, str]]:
 
 # ----------------------------------------------------------------------------- building
 
+
 class Built:
     """What :func:`build` makes of a scenario: ``plant``, ``controller``, ``run_kwargs``
     for :func:`smc_mj.runner.run_closed_loop`, the reference ``model`` ``(A_m, b_m,
@@ -635,32 +662,45 @@ def _reference_fn(spec: Scenario, kind: str, plant=None):
     h = 1e-6
 
     def surface_ref(t):
-        return np.array([[float(sig(t)), (float(sig(t + h)) - float(sig(max(t - h, 0.0)))) /
-                          (t + h - max(t - h, 0.0))]])
+        return np.array(
+            [[float(sig(t)), (float(sig(t + h)) - float(sig(max(t - h, 0.0)))) / (t + h - max(t - h, 0.0))]]
+        )
+
     return surface_ref
 
 
 def _observer(spec: ObserverSpec, A, B, T, time_base, batch=1):
     from smc_mj.design import design_observer
-    from smc_mj.estimators.eid import lowpass_eid
     from smc_mj.estimators.dob import disturbance_observer
+    from smc_mj.estimators.eid import lowpass_eid
     from smc_mj.estimators.observers import AugmentedObserver
+
     A = np.array(spec.A, dtype=float) if spec.A is not None else A
     B = np.array(spec.B, dtype=float) if spec.B is not None else B
     C = np.array(spec.C, dtype=float)
     if spec.order == 0:
         from smc_mj.design import observer_gain
+
         L = observer_gain(A, C, spec.poles)
-        return AugmentedObserver(A, B, C, L, np.empty((0, 1, C.shape[0])), period=T,
-                                 time_base=time_base, batch=batch), None
-    d = design_observer(A, B, C, spec.poles, order=spec.order, kind=spec.kind, period=T,
-                        time_base=time_base)
+        return AugmentedObserver(
+            A, B, C, L, np.empty((0, 1, C.shape[0])), period=T, time_base=time_base, batch=batch
+        ), None
+    d = design_observer(A, B, C, spec.poles, order=spec.order, kind=spec.kind, period=T, time_base=time_base)
     if spec.kind == "do":
-        return disturbance_observer(A, B, C, d.L, d.J, period=T, time_base=time_base,
-                                    batch=batch), d
+        return disturbance_observer(A, B, C, d.L, d.J, period=T, time_base=time_base, batch=batch), d
     tau = spec.tau or d.tau
-    return lowpass_eid(A, B, C, d.L, tau=tau, order=spec.order, period=T, time_base=time_base,
-                       chain=None if (spec.tau or d.tau) else d.chain, batch=batch), d
+    return lowpass_eid(
+        A,
+        B,
+        C,
+        d.L,
+        tau=tau,
+        order=spec.order,
+        period=T,
+        time_base=time_base,
+        chain=None if (spec.tau or d.tau) else d.chain,
+        batch=batch,
+    ), d
 
 
 def build(spec: Scenario, *, where: str = "scenario", batch: int = 1) -> Built:
@@ -692,20 +732,23 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
     if analytic_run:
         for field in ("variant", "perturbations", "disturbances"):
             if getattr(spec, field):
-                raise ConfigError(f"{where}: {field}: the analytic {spec.model} has its uncertainty "
-                                  "and disturbance in its equations; use the analytic table")
+                raise ConfigError(
+                    f"{where}: {field}: the analytic {spec.model} has its uncertainty "
+                    "and disturbance in its equations; use the analytic table"
+                )
         opts = spec.analytic or AnalyticSpec()
         wrong = sorted(opts.model_fields_set - set(ANALYTIC_FIELDS[spec.model]))
         if wrong:
-            raise ConfigError(f"{where}: analytic.{wrong[0]}: not an option of {spec.model}; valid: "
-                              f"{', '.join(ANALYTIC_FIELDS[spec.model])}")
+            raise ConfigError(
+                f"{where}: analytic.{wrong[0]}: not an option of {spec.model}; valid: "
+                f"{', '.join(ANALYTIC_FIELDS[spec.model])}"
+            )
         kw = {k: getattr(opts, k) for k in ANALYTIC_FIELDS[spec.model]}
         make = analytic.ch3_example_plant if spec.model == "ch3_example" else analytic.pendulum_plant
         plant = make(control_period=spec.control_period, **kw)
     else:
         if spec.analytic is not None:
-            raise ConfigError(f"{where}: analytic: only for the analytic models "
-                              f"({', '.join(ANALYTIC_MODELS)})")
+            raise ConfigError(f"{where}: analytic: only for the analytic models ({', '.join(ANALYTIC_MODELS)})")
         if spec.variant is not None:
             if spec.model != "ecp220":
                 raise ConfigError(f"{where}: variant: only the ecp220 has variants")
@@ -718,19 +761,21 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
             if spec.model == model_name:
                 plant_kw["options"] = opts.options() if opts is not None else None
         plant = make_plant(spec.model, control_period=spec.control_period, source=source, **plant_kw)
-        apply_perturbations(plant.model, [Perturbation(**p.model_dump()) for p in spec.perturbations],
-                            where=where)
+        apply_perturbations(plant.model, [Perturbation(**p.model_dump()) for p in spec.perturbations], where=where)
     if analytic_run and spec.actuators == "hardware":
-        raise ConfigError(f"{where}: actuators: the analytic {spec.model} has no hardware; "
-                          "use 'ideal' (or leave it out)")
+        raise ConfigError(
+            f"{where}: actuators: the analytic {spec.model} has no hardware; use 'ideal' (or leave it out)"
+        )
     actuators = spec.actuators or ("ideal" if analytic_run else "hardware")
     hardware = None if analytic_run else plant.command_limits()
     if actuators == "ideal" and not analytic_run:
         plant.lift_limits()
     view = plant.view(spec.view)
     if len(spec.x0) != len(view.names):
-        raise ConfigError(f"{where}: x0: {len(spec.x0)} values for the {len(view.names)} states "
-                          f"{', '.join(view.names)} of view {view.name!r}")
+        raise ConfigError(
+            f"{where}: x0: {len(spec.x0)} values for the {len(view.names)} states "
+            f"{', '.join(view.names)} of view {view.name!r}"
+        )
     A, B = view.A, view.B[:, 0]
     T = spec.control_period
     c = spec.controller
@@ -744,16 +789,18 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
     control_model = (A, view.B)
     reset_kw = {}
     if isinstance(c, BoundaryLayerSpec):
-        ctl = laws.boundary_layer_smc(c.s, A, B, k=c.k, rho=c.rho, eps=c.eps, period=T,
-                                      inner=c.inner, ude=ude(c.ude), alpha=c.alpha, batch=batch)
+        ctl = laws.boundary_layer_smc(
+            c.s, A, B, k=c.k, rho=c.rho, eps=c.eps, period=T, inner=c.inner, ude=ude(c.ude), alpha=c.alpha, batch=batch
+        )
         reset_kw["literal_ude_start"] = c.literal_start
         ref_kind = None
     elif isinstance(c, ModelFollowingSpec):
         A_m, b_m = c.model.matrices()
         model = (A_m, b_m, c.model.x0, "continuous")
         if c.observer is not None and c.ude is not None:
-            raise ConfigError(f"{where}: controller: give ude (state feedback) or observer "
-                              "(estimated states), not both")
+            raise ConfigError(
+                f"{where}: controller: give ude (state feedback) or observer (estimated states), not both"
+            )
         if c.observer is not None:
             obs, design = _observer(c.observer, A, B, T, "continuous", batch)
             ctl = laws.observer_model_following(obs, A_m, b_m, k=c.k, period=T, batch=batch)
@@ -774,13 +821,12 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
                     """e of (3.5): b^T (x' - f - g u) / (b^T g)."""
                     gb = float(g(x) @ bvec)
                     return np.array([float((xd - f(x) - g(x) * u[0]) @ bvec) / gb])
-            ctl = laws.model_following_ude(c.b, A_m, b_m, f=f, g=g, k=c.k, ude=ude(c.ude), period=T,
-                                           batch=batch)
+
+            ctl = laws.model_following_ude(c.b, A_m, b_m, f=f, g=g, k=c.k, ude=ude(c.ude), period=T, batch=batch)
         ref_kind = "model_input"
     elif isinstance(c, SMCEIDSpec):
         obs, design = _observer(c.observer, A, B, T, "continuous", batch)
-        ctl = laws.smc_with_eid(obs, c.S, k_l=c.k_l, k_s=c.k_s, eps=c.eps, alpha=c.alpha, period=T,
-                                batch=batch)
+        ctl = laws.smc_with_eid(obs, c.S, k_l=c.k_l, k_s=c.k_s, eps=c.eps, alpha=c.alpha, period=T, batch=batch)
         ref_kind = "surface"
     else:
         A_m, b_m = c.model.matrices()
@@ -791,8 +837,9 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         obs = None
         if c.observer is not None:
             obs, design = _observer(c.observer, Ad, Bd[:, 0], T, "delta", batch)
-        ctl = laws.delta_model_following(Ad, Bd[:, 0], Amd, bmd[:, 0], k=c.k, period=T,
-                                         ude=ude(c.ude), observer=obs, batch=batch)
+        ctl = laws.delta_model_following(
+            Ad, Bd[:, 0], Amd, bmd[:, 0], k=c.k, period=T, ude=ude(c.ude), observer=obs, batch=batch
+        )
         ref_kind = "model_input"
     ctl.limits = hardware if actuators == "hardware" else None
     obs_used = getattr(ctl, "observer", None)
@@ -802,17 +849,23 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         def truth(x, xd, u, Ao=Ao, Bo=Bo, Bo_pinv=Bo_pinv):
             """e of the observer's own model (3.43)/(4.3): B^+ (x' - A x - B u)."""
             return Bo_pinv @ (xd - Ao @ x - Bo @ u)
+
     if obs_used is not None:
         if not sensors:
-            raise ConfigError(f"{where}: sensors: an observer-based controller needs the measured "
-                              "sensors (the rows of observer.C in order)")
+            raise ConfigError(
+                f"{where}: sensors: an observer-based controller needs the measured "
+                "sensors (the rows of observer.C in order)"
+            )
         ospec = c.observer
-        reset_kw["x_hat0"] = (np.zeros(len(view.names)) if ospec.x_hat0 is None
-                              else np.asarray(ospec.x_hat0, dtype=float))
+        reset_kw["x_hat0"] = (
+            np.zeros(len(view.names)) if ospec.x_hat0 is None else np.asarray(ospec.x_hat0, dtype=float)
+        )
         if ospec.d_hat0 is not None:
             if len(ospec.d_hat0) != obs_used.order * obs_used.m:
-                raise ConfigError(f"{where}: controller.observer.d_hat0: {len(ospec.d_hat0)} values "
-                                  f"for a chain of order {obs_used.order} with {obs_used.m} input(s)")
+                raise ConfigError(
+                    f"{where}: controller.observer.d_hat0: {len(ospec.d_hat0)} values "
+                    f"for a chain of order {obs_used.order} with {obs_used.m} input(s)"
+                )
             reset_kw["d_hat0"] = np.asarray(ospec.d_hat0, dtype=float)
     chan = []
     for i, dsp in enumerate(spec.disturbances):
@@ -823,29 +876,48 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         elif dsp.channel == "joint":
             chan.append(JointForce(dsp.target, sig, label=label))
         else:
-            chan.append(BodyWrench(dsp.target, sig, force=dsp.force, torque=dsp.torque,
-                                   point=dsp.point, label=label))
-    run_kwargs = dict(duration=spec.duration, x0=np.array(spec.x0, dtype=float),
-                      sensors=sensors or None, reference=_reference_fn(spec, ref_kind, plant),
-                      corruptions=[SensorCorruption(tuple(m.sensors), m.noise_std, m.bias,
-                                                    m.quantum, m.delay) for m in spec.measurement],
-                      seed=spec.seed, controller_reset=reset_kw, truth=truth)
+            chan.append(BodyWrench(dsp.target, sig, force=dsp.force, torque=dsp.torque, point=dsp.point, label=label))
+    run_kwargs = dict(
+        duration=spec.duration,
+        x0=np.array(spec.x0, dtype=float),
+        sensors=sensors or None,
+        reference=_reference_fn(spec, ref_kind, plant),
+        corruptions=[
+            SensorCorruption(tuple(m.sensors), m.noise_std, m.bias, m.quantum, m.delay) for m in spec.measurement
+        ],
+        seed=spec.seed,
+        controller_reset=reset_kw,
+        truth=truth,
+    )
     if not analytic_run:
         run_kwargs.update(view=view.name, disturbances=chan)
     directions = {} if analytic_run else disturbance_directions(plant, view, chan, x0=spec.x0)
     labels = {k: _label(view, v) for k, v in directions.items()}
-    violations = check_assumptions(spec, view, ctl, chan, directions, labels, model=model,
-                                   control_model=control_model, nominal=nominal)
+    violations = check_assumptions(
+        spec, view, ctl, chan, directions, labels, model=model, control_model=control_model, nominal=nominal
+    )
     if violations and spec.assumptions == "enforce":
-        raise ConfigError(f"{where}: {violations[0].line()} (or set assumptions = \"warn\" to "
-                          "run outside it)")
-    return Built(plant=plant, view=view, controller=ctl, run_kwargs=run_kwargs, model=model,
-                 design=design, spec=spec, analytic=analytic_run, actuators=actuators,
-                 limits=hardware, labels=labels, violations=violations, nominal=nominal)
+        raise ConfigError(f'{where}: {violations[0].line()} (or set assumptions = "warn" to run outside it)')
+    return Built(
+        plant=plant,
+        view=view,
+        controller=ctl,
+        run_kwargs=run_kwargs,
+        model=model,
+        design=design,
+        spec=spec,
+        analytic=analytic_run,
+        actuators=actuators,
+        limits=hardware,
+        labels=labels,
+        violations=violations,
+        nominal=nominal,
+    )
 
 
-def check_assumptions(spec: Scenario, view, ctl, channels, directions, labels, *, model,
-                      control_model, nominal=None) -> list:
+def check_assumptions(
+    spec: Scenario, view, ctl, channels, directions, labels, *, model, control_model, nominal=None
+) -> list:
     """The thesis' checkable assumptions that apply to the scenario's controller
     (:mod:`smc_mj.assumptions`): 2.1 and 2.2 for the boundary-layer SMC of ch. 2, 3.1 and
     3.3 for model following, 4.1 for every EID observer (chs. 3-5), 6.3 and 6.4 for the
@@ -855,7 +927,6 @@ def check_assumptions(spec: Scenario, view, ctl, channels, directions, labels, *
 
     c = spec.controller
     out = []
-    B = view.B
     if isinstance(c, BoundaryLayerSpec):
         out += asm.matching(labels, assumption="2.1")
         out += asm.switching_gain(c.rho, matched_peak(spec, view, channels, directions, labels))
@@ -871,12 +942,10 @@ def check_assumptions(spec: Scenario, view, ctl, channels, directions, labels, *
             out += asm.model_matching_nonlinear(f, g, A_m, np.asarray(b_m).reshape(-1), pts)
         else:
             A, Bm = control_model
-            out += asm.model_matching(Bm, A - A_m, np.asarray(b_m).reshape(-1, 1),
-                                      assumption="6.3" if delta else "3.3")
+            out += asm.model_matching(Bm, A - A_m, np.asarray(b_m).reshape(-1, 1), assumption="6.3" if delta else "3.3")
     obs = getattr(ctl, "observer", None)
     if obs is not None and obs.order >= 1:
-        out += asm.eid_existence(obs.A, obs.B, obs.C,
-                                 assumption="6.4" if isinstance(c, DeltaSpec) else "4.1")
+        out += asm.eid_existence(obs.A, obs.B, obs.C, assumption="6.4" if isinstance(c, DeltaSpec) else "4.1")
     return out
 
 
@@ -932,8 +1001,10 @@ def _check_dimensions(spec: Scenario, view, where: str) -> None:
         if len(o.poles) > MAX_DIM:
             raise ConfigError(f"{where}: controller.observer.poles: {len(o.poles)} poles; at most {MAX_DIM}")
         if len(spec.sensors) not in (0, len(o.C)):
-            raise ConfigError(f"{where}: sensors: {len(spec.sensors)} sensors for the {len(o.C)} "
-                              "rows of controller.observer.C (one sensor per row, in order)")
+            raise ConfigError(
+                f"{where}: sensors: {len(spec.sensors)} sensors for the {len(o.C)} "
+                "rows of controller.observer.C (one sensor per row, in order)"
+            )
 
 
 def classify_disturbances(plant, view, channels, *, x0=None) -> dict[str, str]:
@@ -941,12 +1012,11 @@ def classify_disturbances(plant, view, channels, *, x0=None) -> dict[str, str]:
     its input direction in the view (:func:`disturbance_directions`) against range(B).
     A disturbance with no direct effect on the view's ``x'`` (it acts through dynamics
     the model leaves out) is mismatched."""
-    return {k: _label(view, v)
-            for k, v in disturbance_directions(plant, view, channels, x0=x0).items()}
+    return {k: _label(view, v) for k, v in disturbance_directions(plant, view, channels, x0=x0).items()}
 
 
 def _label(view, direction) -> str:
-    """"matched" when the direction lies in range(B) (to rounding), else "mismatched"."""
+    """ "matched" when the direction lies in range(B) (to rounding), else "mismatched"."""
     from smc_mj.assumptions import range_residual
 
     if not np.linalg.norm(direction) > 0:
@@ -1004,8 +1074,7 @@ def model_states(built: Built, t, ref) -> np.ndarray | None:
     from smc_mj.sampled import SampledLTI
 
     A_m, b_m, x0, time_base = built.model
-    blk = SampledLTI(A_m, np.asarray(b_m).reshape(-1, 1), period=built.spec.control_period,
-                     time_base=time_base)
+    blk = SampledLTI(A_m, np.asarray(b_m).reshape(-1, 1), period=built.spec.control_period, time_base=time_base)
     blk.reset(None if x0 is None else np.asarray(x0, dtype=float))
     out = np.empty((len(t), A_m.shape[0]))
     ref = np.asarray(ref, dtype=float).reshape(len(t), -1)
@@ -1046,9 +1115,12 @@ def run_units(built: Built, bound=None) -> dict[str, str]:
     row, c = built.spec.metrics.tracking_output, built.spec.controller
     if row is None and isinstance(c, SMCEIDSpec) and built.model is None:
         row = c.S if c.S is not None else c.observer.C[0]
-    return metric_units(built.view, sigma_weights=surface_weights(
-        getattr(built.controller, "surface", None)), tracking_weights=row,
-        bound_order=bound.order if bound is not None else None)
+    return metric_units(
+        built.view,
+        sigma_weights=surface_weights(getattr(built.controller, "surface", None)),
+        tracking_weights=row,
+        bound_order=bound.order if bound is not None else None,
+    )
 
 
 def ude_gain(built: Built, rec=None) -> float:
@@ -1066,8 +1138,7 @@ def ude_gain(built: Built, rec=None) -> float:
     return float(np.max(np.abs(np.asarray(built.nominal[1](X)) @ b)))
 
 
-def theory_limit(built: Built, field: str, direction: str, *, mu: float | None = None,
-                 rec=None) -> dict | None:
+def theory_limit(built: Built, field: str, direction: str, *, mu: float | None = None, rec=None) -> dict | None:
     """Where the thesis' theory bounds a margin, its limit for ``field`` moved in
     ``direction``: ``{"field", "direction", "limit", "source"}``, or ``None`` where it
     speaks not.
@@ -1088,23 +1159,32 @@ def theory_limit(built: Built, field: str, direction: str, *, mu: float | None =
     if direction != "up":
         return None
     ude = getattr(c, "ude", None)
-    if (field == "controller.ude.tau" and ude is not None and ude.order == 1
-            and getattr(c, "observer", None) is None
-            and isinstance(c, (BoundaryLayerSpec, ModelFollowingSpec))):
+    if (
+        field == "controller.ude.tau"
+        and ude is not None
+        and ude.order == 1
+        and getattr(c, "observer", None) is None
+        and isinstance(c, (BoundaryLayerSpec, ModelFollowingSpec))
+    ):
         sb = abs(ude_gain(built, rec))
         limit, source = ude_tau_limit(sb), "(2.47)-(2.48): 1/tau > |s b|/2"
         if isinstance(c, BoundaryLayerSpec) and mu is not None and np.isfinite(mu) and mu > 0:
             layer = 1.0 / (sb * mu / (c.k * c.eps) + sb / 2)
             if layer < limit:
                 limit = layer
-                source = (f"(2.48): the sigma bound inside the layer eps = {c.eps:g} "
-                          f"(mu = {mu:.4g} measured in the scenario's run)")
+                source = (
+                    f"(2.48): the sigma bound inside the layer eps = {c.eps:g} "
+                    f"(mu = {mu:.4g} measured in the scenario's run)"
+                )
         return {"field": field, "direction": direction, "limit": float(limit), "source": source}
     if field == "control_period" and isinstance(c, DeltaSpec):
         poles = list(c.observer.poles) if c.observer is not None else []
-        return {"field": field, "direction": direction,
-                "limit": delta_period_limit(poles, k=c.k),
-                "source": "section 6.6: observer eigenvalues in the circle (-1/T, 1/T); (6.29): k < 2/T"}
+        return {
+            "field": field,
+            "direction": direction,
+            "limit": delta_period_limit(poles, k=c.k),
+            "source": "section 6.6: observer eigenvalues in the circle (-1/T, 1/T); (6.29): k < 2/T",
+        }
     return None
 
 
@@ -1134,9 +1214,15 @@ def theorem_bound(built: Built, rec=None):
     the error systems' other inputs (:func:`bound_inputs`: the mismatched residual, the
     held measurement and input) enter the composite bounds (``Bound.inputs``), and whose
     states the state-feedback bound reads; ``None``: before a run (``mu``'s part alone)."""
-    from smc_mj.design import (eid_layer_bound, eid_sigma_bound, error_system_gains,
-                               lyapunov_bound, model_following_bound, observer_sigma_bound,
-                               ude_bounds)
+    from smc_mj.design import (
+        eid_layer_bound,
+        eid_sigma_bound,
+        error_system_gains,
+        lyapunov_bound,
+        model_following_bound,
+        observer_sigma_bound,
+        ude_bounds,
+    )
     from smc_mj.estimators.observers import augmented_pair, stack_gains
     from smc_mj.metrics import Bound
 
@@ -1151,9 +1237,14 @@ def theorem_bound(built: Built, rec=None):
         sb = abs(ude_gain(built, rec))
         if not (1.0 / c.ude.tau > sb / 2 and c.k > sb / 2):
             return None  # the Lyapunov argument of (2.47)-(2.48) needs both
-        return Bound(1, lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
-                     lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[1], allowance=T / c.ude.tau,
-                     mu=mu, source="(2.47)-(2.48)" + (" with s b -> b^T g(x)" if feedback else ""))
+        return Bound(
+            1,
+            lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
+            lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[1],
+            allowance=T / c.ude.tau,
+            mu=mu,
+            source="(2.47)-(2.48)" + (" with s b -> b^T g(x)" if feedback else ""),
+        )
     if built.design is not None:
         obs = built.controller.observer
         M = built.design.error_matrix
@@ -1181,8 +1272,9 @@ def theorem_bound(built: Built, rec=None):
                 L_match = np.linalg.pinv(obs.B) @ (obs.A - A_m)  # Assumption 3.3: A - A_m = B L
                 beta = float(b @ Bo)
                 model = (A_m, Bo, L_match, c.k / beta)
-            gains = error_system_gains(M, E, n, drive=b @ J @ G, k=c.k, model=model,
-                                       period=T if delta else None, K=K, drive_y=b @ J)
+            gains = error_system_gains(
+                M, E, n, drive=b @ J @ G, k=c.k, model=model, period=T if delta else None, K=K, drive_y=b @ J
+            )
             sigma = lambda m: gain("sigma", m)  # noqa: E731
             if model is not None:
                 tracking = lambda m: gain("tracking", m)  # noqa: E731
@@ -1190,8 +1282,11 @@ def theorem_bound(built: Built, rec=None):
 
                 def theorem(m):
                     l3 = observer_sigma_bound(b, J, obs.C, c.k, lam1(m))
-                    return lam1(m), l3, model_following_bound(A_m, Bo, L_match, k=c.k, beta=beta,
-                                                              lambda1=lam1(m), lambda3=l3)
+                    return (
+                        lam1(m),
+                        l3,
+                        model_following_bound(A_m, Bo, L_match, k=c.k, beta=beta, lambda1=lam1(m), lambda3=l3),
+                    )
             else:
                 src = "(6.66), (6.55)"
 
@@ -1208,9 +1303,17 @@ def theorem_bound(built: Built, rec=None):
         else:
             return None
         rate = 0.0 if delta else float(np.max(np.abs(np.linalg.eigvals(M))))
-        return Bound(obs.order, lambda m: gain("e_tilde", m), sigma, allowance=T * rate, mu=mu,
-                     source=src + ": the L1 gains of the error system (the theorem's chain in "
-                     "bound_*_theorem)", tracking=tracking, theorem=theorem, inputs=peaks)
+        return Bound(
+            obs.order,
+            lambda m: gain("e_tilde", m),
+            sigma,
+            allowance=T * rate,
+            mu=mu,
+            source=src + ": the L1 gains of the error system (the theorem's chain in bound_*_theorem)",
+            tracking=tracking,
+            theorem=theorem,
+            inputs=peaks,
+        )
     return None
 
 
@@ -1253,10 +1356,12 @@ def bound_inputs(built: Built, rec, obs, *, delta: bool = False) -> dict[str, fl
         return float(np.max(v)) if v.size and np.isfinite(v).all() else 0.0
 
     if delta:
-        return {"residual": peak(np.linalg.norm(r, axis=1), nxt), "hold_y": peak(sensor, ok),
-                "hold_u": 0.0}
-    return {"residual": peak(np.linalg.norm(r, axis=1), ok),
-            "hold_y": peak(sensor, ok) + peak(ramp_y, nxt), "hold_u": peak(ramp_u, nxt)}
+        return {"residual": peak(np.linalg.norm(r, axis=1), nxt), "hold_y": peak(sensor, ok), "hold_u": 0.0}
+    return {
+        "residual": peak(np.linalg.norm(r, axis=1), ok),
+        "hold_y": peak(sensor, ok) + peak(ramp_y, nxt),
+        "hold_u": peak(ramp_u, nxt),
+    }
 
 
 def run_metrics(built: Built, rec, *, bound=...) -> dict:
@@ -1274,14 +1379,17 @@ def run_metrics(built: Built, rec, *, bound=...) -> dict:
     lim = getattr(built, "limits", None)
     limits = None
     if lim is not None and lim.bounded:
-        lo, hi = zip(*(lim.bounds(t) for t in rec.t)) if lim.offset is not None else (lim.lo, lim.hi)
+        lo, hi = zip(*(lim.bounds(t) for t in rec.t), strict=True) if lim.offset is not None else (lim.lo, lim.hi)
         limits = (np.asarray(lo), np.asarray(hi))
-    return metrics_mod.compute(rec, window=built.spec.metrics.window, limits=limits,
-                               tracking=tracking_error(built, rec),
-                               bound=bound_for(built, rec) if bound is ... else bound,
-                               x1_reference=built.spec.metrics.x1_reference, y_tilde=y_tilde,
-                               settle=built.spec.metrics.settle,
-                               discrete_gain=(built.spec.controller.k
-                                              if isinstance(built.spec.controller, DeltaSpec) else None),
-                               plant_metrics={k: v for k, v in plant_m.items()
-                                              if k in metrics_mod.PLANT_METRICS})
+    return metrics_mod.compute(
+        rec,
+        window=built.spec.metrics.window,
+        limits=limits,
+        tracking=tracking_error(built, rec),
+        bound=bound_for(built, rec) if bound is ... else bound,
+        x1_reference=built.spec.metrics.x1_reference,
+        y_tilde=y_tilde,
+        settle=built.spec.metrics.settle,
+        discrete_gain=(built.spec.controller.k if isinstance(built.spec.controller, DeltaSpec) else None),
+        plant_metrics={k: v for k, v in plant_m.items() if k in metrics_mod.PLANT_METRICS},
+    )

@@ -26,8 +26,9 @@ def _directory(package: str, top_level: str) -> Path:
     here = Path(__file__).resolve().parents[1] / top_level
     if here.is_dir():
         return here
-    raise ModelError(f"the shipped {top_level}/ are missing: neither the package {package} nor "
-                     f"{here} exists; reinstall smc_mj")
+    raise ModelError(
+        f"the shipped {top_level}/ are missing: neither the package {package} nor {here} exists; reinstall smc_mj"
+    )
 
 
 def models_dir() -> Path:

@@ -26,7 +26,7 @@ estimates ``beta e`` from ``sigma`` and ``phi + beta u`` (see
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -36,8 +36,7 @@ from smc_mj.estimators.observers import as_input_matrix
 
 def _nonzero_gain(beta, name: str):
     if np.any(np.abs(beta) < 1e-12):
-        raise ConfigError(f"{name}: the input gain of sigma' is zero; choose a surface with "
-                          "relative degree one")
+        raise ConfigError(f"{name}: the input gain of sigma' is zero; choose a surface with relative degree one")
 
 
 class LinearSurface:
@@ -121,8 +120,9 @@ class ModelFollowingSurface:
       period: control period [s] over which ``x`` and ``u_m`` are held.
     """
 
-    def __init__(self, b, A_m, b_m, *, period: float, f: Callable | None = None,
-                 g: Callable | None = None, A=None, B=None):
+    def __init__(
+        self, b, A_m, b_m, *, period: float, f: Callable | None = None, g: Callable | None = None, A=None, B=None
+    ):
         self.b = np.asarray(b, dtype=float).reshape(-1)
         n = self.b.size
         self.bAm = self.b @ check_shape("A_m", A_m, (n, n))

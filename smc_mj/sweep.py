@@ -78,9 +78,12 @@ def parse_vary(text: str) -> Vary:
     call = _CALL.match(spec)
     if call and call.group(1) not in FUNCTIONS:
         from smc_mj.scenario import did_you_mean
-        raise ConfigError(f"--vary {field}: unknown distribution {call.group(1)!r}"
-                          f"{did_you_mean(call.group(1), FUNCTIONS)}; valid: "
-                          f"{', '.join(f + '(...)' for f in FUNCTIONS)}, or values a,b,c")
+
+        raise ConfigError(
+            f"--vary {field}: unknown distribution {call.group(1)!r}"
+            f"{did_you_mean(call.group(1), FUNCTIONS)}; valid: "
+            f"{', '.join(f + '(...)' for f in FUNCTIONS)}, or values a,b,c"
+        )
     m = _FN.match(spec)
     if m:
         kind = m.group(1)
@@ -93,11 +96,11 @@ def parse_vary(text: str) -> Vary:
                 raise ConfigError(f"--vary {field}: {kind}(a, b, n) needs a whole n in 1..100000")
             n = int(args[2])
             with np.errstate(over="ignore"):
-                vals = np.linspace(args[0], args[1], n) if kind == "linspace" else \
-                    np.logspace(args[0], args[1], n)
+                vals = np.linspace(args[0], args[1], n) if kind == "linspace" else np.logspace(args[0], args[1], n)
             if not np.isfinite(vals).all():
-                raise ConfigError(f"--vary {field}: logspace({args[0]:g}, {args[1]:g}) overflows; "
-                                  "the arguments are exponents of 10")
+                raise ConfigError(
+                    f"--vary {field}: logspace({args[0]:g}, {args[1]:g}) overflows; the arguments are exponents of 10"
+                )
             return Vary(field, "grid", tuple(float(v) for v in vals))
         a, b = args
         if kind == "loguniform" and not (0 < a < b):
@@ -109,8 +112,9 @@ def parse_vary(text: str) -> Vary:
         return Vary(field, kind, params=tuple(args))
     values = tuple(_literal(v) for v in _split(spec))
     if not values:
-        raise ConfigError(f"--vary {field}: no values; write a,b,c or one of "
-                          f"{', '.join(f + '(...)' for f in FUNCTIONS)}")
+        raise ConfigError(
+            f"--vary {field}: no values; write a,b,c or one of {', '.join(f + '(...)' for f in FUNCTIONS)}"
+        )
     return Vary(field, "grid", values)
 
 
@@ -142,7 +146,7 @@ def expand(varies: list[Vary], *, samples: int = 1, seed: int = 0) -> list[dict]
     rng = np.random.default_rng(seed)
     points = []
     for combo in itertools.product(*(v.values for v in grid)) if grid else [()]:
-        base = {v.field: val for v, val in zip(grid, combo)}
+        base = {v.field: val for v, val in zip(grid, combo, strict=True)}
         if not rand:
             points.append(base)
             continue
@@ -197,8 +201,12 @@ def _worker_init():
 def definition_of(scenario: str, points: list[dict], *, base_overrides=(), extra: dict | None = None) -> dict:
     """What identifies a sweep: a directory holds one sweep, resumed only with the same
     definition (scenario, overrides, the points' run ids and any ``extra`` settings)."""
-    return {"scenario": str(scenario), "base_overrides": list(base_overrides),
-            "run_ids": [run_id(p) for p in points], **(extra or {})}
+    return {
+        "scenario": str(scenario),
+        "base_overrides": list(base_overrides),
+        "run_ids": [run_id(p) for p in points],
+        **(extra or {}),
+    }
 
 
 class SweepDir:
@@ -226,20 +234,25 @@ class SweepDir:
             except (json.JSONDecodeError, OSError):
                 old = None
             if old != definition and not force:
-                raise OutputError(f"--out {self.out}: holds another sweep (a different scenario, "
-                                  "--set, --vary, --samples or --seed); give a new --out, or --force "
-                                  "to discard it")
+                raise OutputError(
+                    f"--out {self.out}: holds another sweep (a different scenario, "
+                    "--set, --vary, --samples or --seed); give a new --out, or --force "
+                    "to discard it"
+                )
         elif self.out.exists() and any(self.out.iterdir()) and not force:
-            raise OutputError(f"--out {self.out}: exists and is not a sweep directory; give a new "
-                              "--out, or --force to replace its contents")
+            raise OutputError(
+                f"--out {self.out}: exists and is not a sweep directory; give a new "
+                "--out, or --force to replace its contents"
+            )
         if force:
             for p in (self.rows_dir, self.out / "runs"):
                 shutil.rmtree(p, ignore_errors=True)
             for p in (self.table, self.out / "results.parquet"):
                 p.unlink(missing_ok=True)
         self.rows_dir.mkdir(parents=True, exist_ok=True)
-        write_json(meta, {"scenario": definition["scenario"], "points": len(definition["run_ids"]),
-                          "definition": definition})
+        write_json(
+            meta, {"scenario": definition["scenario"], "points": len(definition["run_ids"]), "definition": definition}
+        )
         return set(self.finished())
 
     def finished(self) -> dict[str, dict]:
@@ -283,59 +296,101 @@ def _cell(v):
     return "nan" if v is None else v
 
 
-def run_sweep(worker, scenario: str, points: list[dict], *, out: Path, workers: int = 0,
-              backend: str = "local", scheduler: str | None = None, trajectories: bool = False,
-              base_overrides=(), batch: int = 0, batch_worker=None, progress=None,
-              force: bool = False, definition_extra: dict | None = None) -> Path:
+def run_sweep(
+    worker,
+    scenario: str,
+    points: list[dict],
+    *,
+    out: Path,
+    workers: int = 0,
+    backend: str = "local",
+    scheduler: str | None = None,
+    trajectories: bool = False,
+    base_overrides=(),
+    batch: int = 0,
+    batch_worker=None,
+    progress=None,
+    force: bool = False,
+    definition_extra: dict | None = None,
+) -> Path:
     """Run ``worker(scenario, overrides, traj_dir) -> row dict`` for every point not yet
     finished in ``out``; store each row as it finishes (:class:`SweepDir`). ``base_overrides``
     apply to every run before the point's own. With ``batch > 0`` the runs are grouped in
     chunks of up to ``batch`` (smaller when that would leave a worker idle: 32 runs with
     ``batch`` 32 on 2 workers are 2 chunks of 16) and each chunk goes to
     ``batch_worker(scenario, [overrides...], [traj_dir...]) -> [row...]`` (one process per
-    chunk, the physics of a chunk on a thread pool). A directory holding another sweep is refused unless ``force``. Ctrl-C stops the
-    workers at once and raises :class:`~smc_mj.errors.Interrupted` saying what was kept.
+    chunk, the physics of a chunk on a thread pool). A directory holding another sweep is
+    refused unless ``force``. Ctrl-C stops the workers at once and raises
+    :class:`~smc_mj.errors.Interrupted` saying what was kept.
     Returns the CSV path."""
     from smc_mj.atomic import DirLock
-    from smc_mj.errors import Interrupted
-
-    from smc_mj.errors import OutputError
+    from smc_mj.errors import Interrupted, OutputError
 
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise OutputError(f"--out {out}: is a file, not a directory; choose another path")
     lock = DirLock(out).acquire()
     try:
-        return _run_locked(worker, scenario, points, out, workers, backend, scheduler,
-                           trajectories, base_overrides, batch, batch_worker, progress, force,
-                           definition_extra)
+        return _run_locked(
+            worker,
+            scenario,
+            points,
+            out,
+            workers,
+            backend,
+            scheduler,
+            trajectories,
+            base_overrides,
+            batch,
+            batch_worker,
+            progress,
+            force,
+            definition_extra,
+        )
     except KeyboardInterrupt:
         sd = SweepDir(out)
         kept = len(sd.finished()) if sd.rows_dir.exists() else 0
         if sd.rows_dir.exists():
             sd.write_table([run_id(p) for p in points])
-        raise Interrupted(f"interrupted: {kept} of {len(points)} runs kept in {sd.table}; run the "
-                          "same command again to resume") from None
+        raise Interrupted(
+            f"interrupted: {kept} of {len(points)} runs kept in {sd.table}; run the same command again to resume"
+        ) from None
     finally:
         lock.release()
 
 
-def _run_locked(worker, scenario, points, out, workers, backend, scheduler, trajectories,
-                base_overrides, batch, batch_worker, progress, force, definition_extra) -> Path:
+def _run_locked(
+    worker,
+    scenario,
+    points,
+    out,
+    workers,
+    backend,
+    scheduler,
+    trajectories,
+    base_overrides,
+    batch,
+    batch_worker,
+    progress,
+    force,
+    definition_extra,
+) -> Path:
     sd = SweepDir(out)
     order = [run_id(p) for p in points]
-    done = sd.open(definition_of(scenario, points, base_overrides=base_overrides,
-                                 extra=definition_extra), force=force)
+    done = sd.open(definition_of(scenario, points, base_overrides=base_overrides, extra=definition_extra), force=force)
     todo = [p for p in points if run_id(p) not in done]
-    jobs = [(scenario, [*base_overrides, *overrides_of(p)],
-             str(out / "runs" / run_id(p)) if trajectories else None, p) for p in todo]
+    jobs = [
+        (scenario, [*base_overrides, *overrides_of(p)], str(out / "runs" / run_id(p)) if trajectories else None, p)
+        for p in todo
+    ]
     n_total, n_done = len(points), len(done)
     start = last_table = time.perf_counter()
 
     def record(point, row):
         nonlocal n_done, last_table
-        sd.add({"run_id": run_id(point), **{f"in:{k}": json.dumps(v, allow_nan=False)
-                                             for k, v in point.items()}, **row})
+        sd.add(
+            {"run_id": run_id(point), **{f"in:{k}": json.dumps(v, allow_nan=False) for k, v in point.items()}, **row}
+        )
         n_done += 1
         if time.perf_counter() - last_table > 2.0:  # results.csv stays current while running
             sd.write_table(order)
@@ -343,14 +398,25 @@ def _run_locked(worker, scenario, points, out, workers, backend, scheduler, traj
         if progress is not None:
             progress(n_done, n_total, time.perf_counter() - start, n_done - len(done))
 
-    dispatch(jobs, worker, batch_worker, scenario, record, batch=batch, workers=workers,
-             backend=backend, scheduler=scheduler)
+    dispatch(
+        jobs, worker, batch_worker, scenario, record, batch=batch, workers=workers, backend=backend, scheduler=scheduler
+    )
     return sd.write_table(order)
 
 
-def dispatch(jobs, worker, batch_worker, scenario: str, record, *, batch: int = 0,
-             workers: int = 0, backend: str = "local", scheduler: str | None = None,
-             pool: ProcessPoolExecutor | None = None) -> None:
+def dispatch(
+    jobs,
+    worker,
+    batch_worker,
+    scenario: str,
+    record,
+    *,
+    batch: int = 0,
+    workers: int = 0,
+    backend: str = "local",
+    scheduler: str | None = None,
+    pool: ProcessPoolExecutor | None = None,
+) -> None:
     """Run ``jobs`` (``(scenario, overrides, traj_dir, point)``) on ``backend`` and call
     ``record(point, row)`` as each finishes: one run per task, or with ``batch > 0``
     chunks for ``batch_worker`` (:func:`_calls`). ``local`` is a process pool over
@@ -368,17 +434,17 @@ def dispatch(jobs, worker, batch_worker, scenario: str, record, *, batch: int = 
     elif backend == "dask":
         if not scheduler:
             raise ConfigError("--scheduler: the dask backend needs a scheduler address (tcp://host:port)")
-        from distributed import Client, as_completed as dask_completed
+        from distributed import Client
+        from distributed import as_completed as dask_completed
 
         with Client(scheduler) as client:
             # the cluster's threads are the workers a batch is shared out to
-            calls = _calls(jobs, worker, batch_worker, scenario, batch,
-                           max(1, sum(client.nthreads().values())))
+            calls = _calls(jobs, worker, batch_worker, scenario, batch, max(1, sum(client.nthreads().values())))
             futs = {client.submit(_one_blas_thread, *call, pure=False): pts for call, pts in calls}
             try:
                 for fut in dask_completed(list(futs)):
                     rows = fut.result() if batch else [fut.result()]
-                    for p, row in zip(futs[fut], rows):
+                    for p, row in zip(futs[fut], rows, strict=True):
                         record(p, row)
             except KeyboardInterrupt:
                 client.cancel(list(futs))
@@ -394,9 +460,11 @@ def _calls(jobs, worker, batch_worker, scenario, batch: int, workers: int) -> li
     if not batch:
         return [((worker, sc, o, t), [p]) for sc, o, t, p in jobs]
     size = max(1, min(batch, -(-len(jobs) // workers)))
-    chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
-    return [((batch_worker, scenario, [o for _, o, _, _ in ch], [t for _, _, t, _ in ch]),
-             [p for *_, p in ch]) for ch in chunks]
+    chunks = [jobs[i : i + size] for i in range(0, len(jobs), size)]
+    return [
+        ((batch_worker, scenario, [o for _, o, _, _ in ch], [t for _, _, t, _ in ch]), [p for *_, p in ch])
+        for ch in chunks
+    ]
 
 
 def _one_blas_thread(fn, *args):
@@ -414,8 +482,7 @@ def worker_pool(workers: int = 0) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, initializer=_worker_init)
 
 
-def _local_pool(calls, workers: int, record, *, batched: bool,
-                pool: ProcessPoolExecutor | None = None) -> None:
+def _local_pool(calls, workers: int, record, *, batched: bool, pool: ProcessPoolExecutor | None = None) -> None:
     """Run ``calls`` (``((fn, *args), points)``) on a process pool (``pool``, kept open
     for its owner, or one of ``workers`` made for these calls); on Ctrl-C cancel what
     has not started and kill the workers (their runs in flight are lost, nothing else)."""
@@ -425,7 +492,7 @@ def _local_pool(calls, workers: int, record, *, batched: bool,
         futs = {pool.submit(*call): pts for call, pts in calls}
         for fut in as_completed(futs):
             rows = fut.result() if batched else [fut.result()]
-            for p, row in zip(futs[fut], rows):
+            for p, row in zip(futs[fut], rows, strict=True):
                 record(p, row)
     except BaseException:
         procs = list((getattr(pool, "_processes", None) or {}).values())  # no public kill in the API

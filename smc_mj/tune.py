@@ -74,17 +74,22 @@ def parse_param(text: str, spec) -> Param:
     if not name or not rng:
         raise ConfigError(f"--param {text!r}: write FIELD=LO,HI, e.g. controller.k=1,20")
     if any(part.isdigit() for part in name.split(".")):
-        raise ConfigError(f"--param {name}: a list entry cannot be tuned (the best scenario "
-                          "extends the original); tune a controller field")
+        raise ConfigError(
+            f"--param {name}: a list entry cannot be tuned (the best scenario "
+            "extends the original); tune a controller field"
+        )
     try:
         base = field_value(spec.model_dump(), name)
     except (KeyError, IndexError, ValueError, TypeError):
         raise ConfigError(f"--param {name}: the scenario has no such field") from None
     scale = isinstance(base, list)
-    if scale and not all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in base) \
-            or not scale and (isinstance(base, bool) or not isinstance(base, (int, float))):
-        raise ConfigError(f"--param {name}: tuning needs a number (or a list of numbers), the "
-                          f"scenario has {base!r}")
+    if (
+        scale
+        and not all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in base)
+        or not scale
+        and (isinstance(base, bool) or not isinstance(base, (int, float)))
+    ):
+        raise ConfigError(f"--param {name}: tuning needs a number (or a list of numbers), the scenario has {base!r}")
     try:
         lo, hi = (float(p) for p in rng.split(","))
     except ValueError:
@@ -99,8 +104,9 @@ def objective_value(rows: list[dict], metric: str, percentile: float | None) -> 
     vals = []
     for r in rows:
         v = r.get(metric) if r.get("status") == "ok" else None
-        vals.append(float(v) if isinstance(v, (int, float)) and not isinstance(v, bool)
-                    and math.isfinite(v) else math.inf)
+        vals.append(
+            float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else math.inf
+        )
     bad = sum(not math.isfinite(v) for v in vals)
     if percentile is None:
         return max(vals), bad
@@ -129,9 +135,18 @@ class Plan:
     definition: dict
 
 
-def plan(scenario: str, params, *, objective: str, robust=(), samples: int = 1,
-         percentile: float | None = None, seed: int = 0, sampler: str = "tpe",
-         base=()) -> Plan:
+def plan(
+    scenario: str,
+    params,
+    *,
+    objective: str,
+    robust=(),
+    samples: int = 1,
+    percentile: float | None = None,
+    seed: int = 0,
+    sampler: str = "tpe",
+    base=(),
+) -> Plan:
     """Check every input and build the problem (module docstring): the parameters,
     the robust sample, the objective; both ends of every range and every sample point
     must be valid scenarios."""
@@ -142,8 +157,10 @@ def plan(scenario: str, params, *, objective: str, robust=(), samples: int = 1,
     base = list(base)
     spec, path = load_scenario(scenario, overrides=base)
     if objective not in METRIC_NAMES:
-        raise ConfigError(f"--objective: unknown metric {objective!r}"
-                          f"{did_you_mean(objective, METRIC_NAMES)}; valid: {', '.join(METRIC_NAMES)}")
+        raise ConfigError(
+            f"--objective: unknown metric {objective!r}"
+            f"{did_you_mean(objective, METRIC_NAMES)}; valid: {', '.join(METRIC_NAMES)}"
+        )
     if sampler not in SAMPLERS:
         raise ConfigError(f"--sampler: unknown {sampler!r}; valid: {', '.join(SAMPLERS)}")
     if percentile is not None and not 0 <= percentile <= 100:
@@ -166,16 +183,31 @@ def plan(scenario: str, params, *, objective: str, robust=(), samples: int = 1,
         except ConfigError as err:
             what = ", ".join(f"{k}={v!r}" for k, v in pt.items())
             raise ConfigError(f"tune {what}: not a valid scenario: {err}") from None
-    definition = {"scenario": str(scenario), "base": base,
-                  "params": [[p.field, p.lo, p.hi] for p in ps], "robust": list(robust),
-                  "samples": samples, "seed": seed, "objective": objective,
-                  "percentile": percentile, "sampler": sampler}
-    return Plan(str(scenario), path, tuple(base), tuple(ps), tuple(sample), objective,
-                percentile, definition)
+    definition = {
+        "scenario": str(scenario),
+        "base": base,
+        "params": [[p.field, p.lo, p.hi] for p in ps],
+        "robust": list(robust),
+        "samples": samples,
+        "seed": seed,
+        "objective": objective,
+        "percentile": percentile,
+        "sampler": sampler,
+    }
+    return Plan(str(scenario), path, tuple(base), tuple(ps), tuple(sample), objective, percentile, definition)
 
 
-def run_study(p: Plan, *, trials: int, out: Path, workers: int = 0, backend: str = "local",
-              scheduler: str | None = None, force: bool = False, on_trial=None) -> dict:
+def run_study(
+    p: Plan,
+    *,
+    trials: int,
+    out: Path,
+    workers: int = 0,
+    backend: str = "local",
+    scheduler: str | None = None,
+    force: bool = False,
+    on_trial=None,
+) -> dict:
     """Run (or resume) ``p`` to ``trials`` complete trials in ``out`` and write its
     results; returns the ``tune.json`` record. Ctrl-C fails the trial in flight and
     raises :class:`~smc_mj.errors.Interrupted` saying what was kept."""
@@ -197,16 +229,17 @@ def run_study(p: Plan, *, trials: int, out: Path, workers: int = 0, backend: str
         old = json.loads(meta.read_text()).get("definition") if meta.exists() else None
         if old != p.definition:
             if not force:
-                raise OutputError(f"--out {out}: holds another tuning (a different scenario, "
-                                  "--set, --param, --robust, --samples, --seed, --objective, "
-                                  "--percentile or --sampler); give a new --out, or --force to "
-                                  "discard it")
+                raise OutputError(
+                    f"--out {out}: holds another tuning (a different scenario, "
+                    "--set, --param, --robust, --samples, --seed, --objective, "
+                    "--percentile or --sampler); give a new --out, or --force to "
+                    "discard it"
+                )
             db.unlink(missing_ok=True)
     write_json(meta, {"definition": p.definition, "status": "running"})
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = f"sqlite:///{db}"
-    study = optuna.create_study(study_name=STUDY, storage=storage, direction="minimize",
-                                load_if_exists=True)
+    study = optuna.create_study(study_name=STUDY, storage=storage, direction="minimize", load_if_exists=True)
     if not study.trials:
         start = {prm.field: prm.start() for prm in p.params}
         if all(v is not None for v in start.values()):
@@ -215,12 +248,13 @@ def run_study(p: Plan, *, trials: int, out: Path, workers: int = 0, backend: str
     workers = workers or os.cpu_count() or 1
     pool = worker_pool(workers) if backend == "local" else None
     try:
-        run = point_runner(p.scenario, p.base, workers=workers, backend=backend,
-                           scheduler=scheduler, pool=pool)
+        run = point_runner(p.scenario, p.base, workers=workers, backend=backend, scheduler=scheduler, pool=pool)
         while (done := _complete(study)) < trials:
-            study = optuna.load_study(study_name=STUDY, storage=storage,
-                                      sampler=_sampler(p.definition["sampler"],
-                                                       p.definition["seed"] + done))
+            study = optuna.load_study(
+                study_name=STUDY,
+                storage=storage,
+                sampler=_sampler(p.definition["sampler"], p.definition["seed"] + done),
+            )
             trial = study.ask(dists)
             try:
                 gains = {prm.field: prm.value(trial.params[prm.field]) for prm in p.params}
@@ -234,8 +268,9 @@ def run_study(p: Plan, *, trials: int, out: Path, workers: int = 0, backend: str
             if on_trial is not None:
                 on_trial(done + 1, trials, value, _best_value(study))
     except KeyboardInterrupt:
-        raise Interrupted(f"interrupted: {_complete(study)} of {trials} trials kept in {db}; run "
-                          "the same command again to resume") from None
+        raise Interrupted(
+            f"interrupted: {_complete(study)} of {trials} trials kept in {db}; run the same command again to resume"
+        ) from None
     finally:
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
@@ -273,19 +308,36 @@ def write_results(p: Plan, study, out: Path) -> dict:
     so_far = math.inf
     for t in done:
         so_far = min(so_far, t.value)
-        w.writerow([t.number, *[repr(t.params[prm.field]) for prm in p.params], repr(t.value),
-                    t.user_attrs.get("inf_runs", 0), repr(so_far)])
+        w.writerow(
+            [
+                t.number,
+                *[repr(t.params[prm.field]) for prm in p.params],
+                repr(t.value),
+                t.user_attrs.get("inf_runs", 0),
+                repr(so_far),
+            ]
+        )
     write_bytes(out / "trials.csv", buf.getvalue().encode())
     best_gains = {prm.field: prm.value(best.params[prm.field]) for prm in p.params}
-    start = next((t for t in done if t.number == 0 and all(
-        t.params[prm.field] == prm.start() for prm in p.params)), None)
+    start = next(
+        (t for t in done if t.number == 0 and all(t.params[prm.field] == prm.start() for prm in p.params)), None
+    )
     toml_path = write_best(p, best_gains, best.value, start.value if start else None, out / "best.toml")
     plot_convergence(done, p, out / "convergence.png")
-    rec = {"definition": p.definition, "status": "done", "trials": len(done),
-           "best": {"trial": best.number, "objective": best.value, "params": best.params,
-                    "values": best_gains, "inf_runs": best.user_attrs.get("inf_runs", 0)},
-           "start": None if start is None else {"objective": start.value, "params": start.params},
-           "best_scenario": str(toml_path)}
+    rec = {
+        "definition": p.definition,
+        "status": "done",
+        "trials": len(done),
+        "best": {
+            "trial": best.number,
+            "objective": best.value,
+            "params": best.params,
+            "values": best_gains,
+            "inf_runs": best.user_attrs.get("inf_runs", 0),
+        },
+        "start": None if start is None else {"objective": start.value, "params": start.params},
+        "best_scenario": str(toml_path),
+    }
     write_json(out / "tune.json", rec)
     return rec
 
@@ -306,16 +358,20 @@ def write_best(p: Plan, gains: dict, value: float, start: float | None, path: Pa
         extends = src.name  # a shipped scenario, found by name
     else:
         extends = os.path.relpath(src, path.parent.resolve())
-    what = (f"the {'worst case' if p.percentile is None else f'{p.percentile:g}th percentile'} "
-            f"of {p.metric} over {len(p.sample)} run(s)")
-    lines = [f"# smc-mj tune: {what}",
-             f"# robust sample: {', '.join(p.definition['robust']) or 'the scenario alone'} "
-             f"(--samples {p.definition['samples']}, --seed {p.definition['seed']})",
-             f"# best {value:.6g}" + ("" if start is None else f" (the start, the scenario's gains "
-                                     f"with its --set: {start:.6g})"),
-             *[f"# {k} = {sweep.toml_value(v)}" for k, v in gains.items()],
-             f"extends = {json.dumps(extends)}",
-             f"description = {json.dumps(spec.description + ' (tuned by smc-mj tune)')}"]
+    what = (
+        f"the {'worst case' if p.percentile is None else f'{p.percentile:g}th percentile'} "
+        f"of {p.metric} over {len(p.sample)} run(s)"
+    )
+    lines = [
+        f"# smc-mj tune: {what}",
+        f"# robust sample: {', '.join(p.definition['robust']) or 'the scenario alone'} "
+        f"(--samples {p.definition['samples']}, --seed {p.definition['seed']})",
+        f"# best {value:.6g}"
+        + ("" if start is None else f" (the start, the scenario's gains with its --set: {start:.6g})"),
+        *[f"# {k} = {sweep.toml_value(v)}" for k, v in gains.items()],
+        f"extends = {json.dumps(extends)}",
+        f"description = {json.dumps(spec.description + ' (tuned by smc-mj tune)')}",
+    ]
     for key in touched:
         if key not in ("description", "extends"):
             lines.append(f"{key} = {sweep.toml_value(data[key])}")
@@ -344,12 +400,10 @@ def plot_convergence(trials, p: Plan, path: Path) -> Path:
     if fin.any():
         ax.scatter(n[fin], v[fin], s=14, c="tab:blue", label="trial")
         best = np.minimum.accumulate(np.where(fin, v, np.inf))
-        ax.step(n[np.isfinite(best)], best[np.isfinite(best)], where="post", c="tab:green",
-                label="best so far")
+        ax.step(n[np.isfinite(best)], best[np.isfinite(best)], where="post", c="tab:green", label="best so far")
         top = np.nanmax(v[fin])
         if (~fin).any():
-            ax.scatter(n[~fin], np.full((~fin).sum(), top), marker="x", c="tab:red",
-                       label="a run diverged or failed")
+            ax.scatter(n[~fin], np.full((~fin).sum(), top), marker="x", c="tab:red", label="a run diverged or failed")
         if (v[fin] > 0).all() and v[fin].max() / v[fin].min() > 30:
             ax.set_yscale("log")
     ax.set_xlabel("trial")

@@ -19,10 +19,18 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _tracked_state():
     try:
-        files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True,
-                               check=True).stdout.decode().split("\0")
-        untracked = subprocess.run(["git", "ls-files", "-z", "--others", "--exclude-standard"],
-                                   cwd=ROOT, capture_output=True, check=True).stdout.decode().split("\0")
+        files = (
+            subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True)
+            .stdout.decode()
+            .split("\0")
+        )
+        untracked = (
+            subprocess.run(
+                ["git", "ls-files", "-z", "--others", "--exclude-standard"], cwd=ROOT, capture_output=True, check=True
+            )
+            .stdout.decode()
+            .split("\0")
+        )
     except (OSError, subprocess.CalledProcessError):
         return None  # not a git checkout (an installed copy): nothing to guard
     state = {}

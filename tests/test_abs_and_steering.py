@@ -3,11 +3,11 @@
 import json
 import math
 
+import mujoco  # noqa: E402, I001
 import numpy as np
 import pytest
 
 import smc_mj  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
-import mujoco  # noqa: E402, I001
 from smc_mj.crosscheck import abs_comparison, abs_open_loop
 from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
@@ -31,8 +31,7 @@ def test_friction_models_match_their_formulas(lam):
     for model, ref in ((Inteco(), inteco), (MagicFormula(), magic), (Burckhardt(), burck)):
         assert float(model(lam)) == pytest.approx(ref, rel=1e-12, abs=1e-15)
         for scale in (0.75, 1.25):  # the +-25 % coefficient scale of case 4
-            assert float(type(model)(scale=scale)(lam)) == pytest.approx(scale * ref, rel=1e-12,
-                                                                          abs=1e-15)
+            assert float(type(model)(scale=scale)(lam)) == pytest.approx(scale * ref, rel=1e-12, abs=1e-15)
         assert float(model(-lam)) == pytest.approx(-ref, abs=1e-15)  # odd in the slip
 
 
@@ -40,8 +39,7 @@ def test_friction_curves_have_their_peaks_where_the_literature_puts_them():
     lam = np.linspace(0, 1, 10001)
     assert lam[np.argmax(MagicFormula()(lam))] == pytest.approx(0.19, abs=0.01)
     assert np.max(MagicFormula()(lam)) == pytest.approx(0.5, rel=1e-6)
-    assert lam[np.argmax(Burckhardt()(lam))] == pytest.approx(math.log(0.4004 * 33.708 / 0.1204) / 33.708,
-                                                              abs=1e-3)
+    assert lam[np.argmax(Burckhardt()(lam))] == pytest.approx(math.log(0.4004 * 33.708 / 0.1204) / 33.708, abs=1e-3)
 
 
 def test_unknown_friction_model_lists_the_valid_ones():
@@ -81,7 +79,8 @@ def test_abs_lever_balance_differs_from_464_by_exactly_mu_fn_r1():
     static = ABSRigPlant(control_period=1e-3)
     static.reset_view([0.0, 0.0])
     assert static.contact_normal_force(static.data) == pytest.approx(
-        (a.Mg + a.M10 + a.q1 * static.speeds(static.data)[0]) / (a.L * math.sin(phi)), rel=2e-3)
+        (a.Mg + a.M10 + a.q1 * static.speeds(static.data)[0]) / (a.L * math.sin(phi)), rel=2e-3
+    )
 
 
 def test_abs_normal_force_is_steady_step_to_step():
@@ -92,8 +91,9 @@ def test_abs_normal_force_is_steady_step_to_step():
 
 def test_abs_brake_map_has_the_dead_zone_of_474():
     plant = ABSRigPlant(control_period=1e-3)
-    np.testing.assert_allclose(plant.ctrl_of([0.0, 0.41, 0.415, 0.7, 1.0], time=0.0),
-                               [0, 0, 15.264 * 0.415 - 6.21, 15.264 * 0.7 - 6.21, 9.054])
+    np.testing.assert_allclose(
+        plant.ctrl_of([0.0, 0.41, 0.415, 0.7, 1.0], time=0.0), [0, 0, 15.264 * 0.415 - 6.21, 15.264 * 0.7 - 6.21, 9.054]
+    )
 
 
 def _rig_after(steps: int, **options) -> ABSRigPlant:
@@ -112,8 +112,10 @@ def test_abs_grade_and_mass_act_on_the_rig_as_on_a_vehicle():
     road wheel's rim) by g sin(theta) on top of the rig's bearing losses (the car
     wheel barely couples in 5 ms at zero slip), and the wheel load - MuJoCo's contact
     normal force - scales with (1 + dm) cos(theta)."""
+
     def rim_decel(p):
         return (p.w_road0 - float(p.data.qvel[p.dof_road])) / p.data.time * p.r2
+
     flat, uphill = _rig_after(5), _rig_after(5, grade_deg=30.0)
     assert rim_decel(uphill) - rim_decel(flat) == pytest.approx(9.81 * 0.5, rel=0.01)
     base = _rig_after(20)
@@ -138,13 +140,13 @@ def test_vehicle_linearisation_is_576_at_40_m_s(mu):
 
 def test_vehicle_speed_loop_follows_the_profile_and_tyres_lag():
     from smc_mj.disturbances import Sine
+
     prof = Sine(bias=50.0, amplitude=40.0, frequency=2 * np.pi * 0.05)
-    p = VehiclePlant(control_period=2e-3, options=VehicleOptions(speed=prof,
-                                                                 manoeuvre=Manoeuvre("slc")))
+    p = VehiclePlant(control_period=2e-3, options=VehicleOptions(speed=prof, manoeuvre=Manoeuvre("slc")))
     p.reset_view([0.0, 0.0])
     write = p.force_callback()
     errs = []
-    for k in range(2500):
+    for _ in range(2500):
         p.set_control([0.0])
         p.step(write)
         vx = p.view().body_velocity(p.data)[0]
@@ -182,8 +184,7 @@ def test_the_smooth_manoeuvre_has_the_same_peak_and_eases_in_and_out():
     h = 1e-4
     for t0 in (1.0, 4.0):  # the ends of the sine
         for m, rate in ((smooth, 0.0), (plain, 2 * np.pi * 0.02 / 3.0)):
-            right = (float(m(t0 + h)) - float(m(t0))) / h if t0 == 1.0 else \
-                (float(m(t0)) - float(m(t0 - h))) / h
+            right = (float(m(t0 + h)) - float(m(t0))) / h if t0 == 1.0 else (float(m(t0)) - float(m(t0 - h))) / h
             assert abs(right) == pytest.approx(rate, abs=1e-5)
         acc = (float(smooth(t0 + h)) - 2 * float(smooth(t0)) + float(smooth(t0 - h))) / h**2
         assert abs(acc) < 1e-3
@@ -253,21 +254,40 @@ def test_plant_options_are_checked():
 
 def test_report_puts_tables_43_and_52_beside_the_thesis(tmp_path):
     from smc_mj.cli import main
+
     for name in ("ch4_abs_case2_mass_p20", "ch5_steering_dlc_case1_mu0p5"):
         assert main(["run", name, "--out", str(tmp_path / name)]) == 0
     m = json.loads((tmp_path / "ch4_abs_case2_mass_p20" / "metrics.json").read_text())
     assert m["thesis"]["columns"]["slip_error"] == "rms_x1_error"
     out = tmp_path / "report.html"
-    assert main(["report", str(tmp_path / "ch4_abs_case2_mass_p20"),
-                 str(tmp_path / "ch5_steering_dlc_case1_mu0p5"), "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "report",
+                str(tmp_path / "ch4_abs_case2_mass_p20"),
+                str(tmp_path / "ch5_steering_dlc_case1_mu0p5"),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     html = out.read_text()
-    for thesis_number in ("0.7296", "0.1115", "0.0016", "0.0455",  # Table 4.3, +20 %
-                          "0.00937", "0.00066", "0.3821"):  # Table 5.2, mu = 0.5 (x 1e-3 cols)
+    for thesis_number in (
+        "0.7296",
+        "0.1115",
+        "0.0016",
+        "0.0455",  # Table 4.3, +20 %
+        "0.00937",
+        "0.00066",
+        "0.3821",
+    ):  # Table 5.2, mu = 0.5 (x 1e-3 cols)
         assert thesis_number in html
 
 
 def _frame(path, index: int) -> np.ndarray:
     import imageio_ffmpeg
+
     reader = imageio_ffmpeg.read_frames(str(path))
     w, h = next(reader)["size"]
     for i, raw in enumerate(reader):
@@ -290,8 +310,12 @@ def test_videos_of_the_rig_and_the_car_render(tmp_path):
     orange = (abs(gauge[..., 0] - 230) < 40) & (abs(gauge[..., 1] - 160) < 40) & (gauge[..., 2] < 90)
     filled = orange.any(axis=0).sum()
     assert 35 < filled < 65
-    assert main(["run", "ch5_steering_slc_case1_mu0p5", "--render", "--set", "duration=1.0",
-                 "--out", str(tmp_path / "car")]) == 0
+    assert (
+        main(
+            ["run", "ch5_steering_slc_case1_mu0p5", "--render", "--set", "duration=1.0", "--out", str(tmp_path / "car")]
+        )
+        == 0
+    )
     assert read_video_info(tmp_path / "car" / "video.mp4")["frames"] == 30
 
 
@@ -308,11 +332,13 @@ def test_importing_mujoco_first_is_named_as_the_render_failure(tmp_path):
     import os
     import subprocess
     import sys
+
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
-    code = ("import mujoco\nfrom smc_mj.cli import main\n"
-            f"main(['run', 'ch4_abs_case1_nominal', '--render', '--out', {str(tmp_path)!r}])")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                         timeout=300)
+    code = (
+        "import mujoco\nfrom smc_mj.cli import main\n"
+        f"main(['run', 'ch4_abs_case1_nominal', '--render', '--out', {str(tmp_path)!r}])"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     skipped = [ln for ln in res.stderr.splitlines() if "render skipped" in ln]
     assert len(skipped) == 1 and "import smc_mj first or export MUJOCO_GL=egl" in skipped[0]
     assert (tmp_path / "metrics.json").exists()  # the numbers are still written
@@ -332,6 +358,7 @@ def test_magic_formula_tyre_has_the_cornering_stiffness_and_saturates_at_mu_fz()
 
 def test_dm_env_of_the_rig_and_the_car_steps_the_same_physics():
     from smc_mj.plants.env import make_env
+
     rig = ABSRigPlant(control_period=1e-3)
     ref = abs_open_loop(ABSRigPlant(control_period=1e-3), lambda t: 0.7, 0.3)
     env = make_env(rig, time_limit=0.3, x0=[0.0, 0.0], view="slip")
@@ -352,12 +379,15 @@ def _contact_force_swing(tmp_path, collider: str, speed_ratio: float) -> float:
     """Step-to-step std [N] of the wheel-wheel normal force with the wheel speeds held
     (car wheel at ``speed_ratio`` of rolling) and no tangential force applied."""
     import shutil
+
     from smc_mj.plants.mujoco_plant import MODELS_DIR
+
     xml = (MODELS_DIR / "abs_rig.xml").read_text()
     if collider == "cylinder":
-        xml = xml.replace('name="wheel_contact" class="contact" type="sphere" size="0.0995"',
-                          'name="wheel_contact" class="contact" type="cylinder" size="0.0995 0.02" '
-                          'euler="1.5707963 0 0"')
+        xml = xml.replace(
+            'name="wheel_contact" class="contact" type="sphere" size="0.0995"',
+            'name="wheel_contact" class="contact" type="cylinder" size="0.0995 0.02" euler="1.5707963 0 0"',
+        )
     shutil.copy(MODELS_DIR / "common.xml", tmp_path / "common.xml")
     (tmp_path / f"rig_{collider}.xml").write_text(xml)
     plant = ABSRigPlant(control_period=1e-3, source=tmp_path / f"rig_{collider}.xml")
@@ -384,6 +414,7 @@ def test_cause_of_the_noisy_wheel_contact_is_the_cylinder_normal_under_slip(tmp_
 
 def test_batched_runner_refuses_plants_with_their_own_force_law():
     from smc_mj.runner import run_batched
+
     spec, path = load_scenario("ch4_abs_case1_nominal")
     built = build(spec, where=str(path), batch=2)
     with pytest.raises(ConfigError, match="--batch 0"):
@@ -415,10 +446,14 @@ def test_the_slip_rise_dominates_the_table_4_4_slip_error_and_uphill_shortens_th
         rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
         err = rec.x[:, 0] - 0.2
         k = int(np.argmax(rec.x[:, 0] >= 0.19))
-        out[g] = (rec.t[-1], float(np.sum(err[:k] ** 2) / np.sum(err**2)),
-                  float(np.sqrt(np.mean(err**2))), float(np.median(rec.u[:k, 0])),
-                  float(np.mean(rec.u[:k, 0] >= 0.999)))
-    for g, (stop, share, _, u_rise, at_limit) in out.items():
+        out[g] = (
+            rec.t[-1],
+            float(np.sum(err[:k] ** 2) / np.sum(err**2)),
+            float(np.sqrt(np.mean(err**2))),
+            float(np.median(rec.u[:k, 0])),
+            float(np.mean(rec.u[:k, 0] >= 0.999)),
+        )
+    for g, (_stop, share, _, u_rise, at_limit) in out.items():
         # the rise, with the brake mostly unsaturated (at full PWM for < 5 % of it)
         assert share > 0.99 and u_rise < 0.75 and at_limit < 0.05, (g, share, u_rise, at_limit)
     assert out[10][0] > out[30][0] > out[50][0] - 0.01  # uphill stops sooner
@@ -449,8 +484,10 @@ def test_the_thesis_steering_u_column_is_not_one_quantity():
     rows = {r[1]: r[-1] for r in thesis_tables()["table_5_2"]["rows"]}
     assert rows["dm,dJ=+20%"] / rows["mu=0.5"] == pytest.approx(10.79, rel=1e-3)
     assert rows["varying vx"] / rows["2nd order filter"] == pytest.approx(25.14, rel=1e-3)
-    u = {n: golden.load(f"ch5_steering_dlc_{n}")["metrics"]["rms_u"]["value"]
-         for n in ("case1_mu0p5", "case2_mass_p20", "case3_varying_speed", "case4_do2")}
+    u = {
+        n: golden.load(f"ch5_steering_dlc_{n}")["metrics"]["rms_u"]["value"]
+        for n in ("case1_mu0p5", "case2_mass_p20", "case3_varying_speed", "case4_do2")
+    }
     assert u["case2_mass_p20"] / u["case1_mu0p5"] == pytest.approx(1.055, abs=0.02)
     assert u["case3_varying_speed"] / u["case4_do2"] == pytest.approx(1.00, abs=0.02)
 
@@ -465,8 +502,11 @@ def test_the_mu_orderings_follow_the_distance_from_the_design_adhesion():
     from smc_mj.plants.analytic import Bicycle
 
     C = Bicycle().matrices(40.0, 1.0)[2]
-    at_one = ["vehicle.design_mu=1.0", 'vehicle.reference_adhesion="design"',
-              f"controller.observer.C={[[float(v) for v in r] for r in C]!r}"]
+    at_one = [
+        "vehicle.design_mu=1.0",
+        'vehicle.reference_adhesion="design"',
+        f"controller.observer.C={[[float(v) for v in r] for r in C]!r}",
+    ]
     shipped, dry = [], []
     for mu in ("0p3", "0p5", "0p8"):
         shipped.append(golden_values(f"ch5_steering_dlc_case1_mu{mu}"))

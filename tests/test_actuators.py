@@ -53,9 +53,9 @@ def test_limit_metrics_on_a_known_sequence():
 
 
 def _fig2_3(actuators: str):
-    spec, _ = load_scenario("ch2_fig2_3_plain_surface",
-                            overrides=[f'actuators="{actuators}"', "duration=0.05",
-                                       "metrics.window=[0.0,0.05]"])
+    spec, _ = load_scenario(
+        "ch2_fig2_3_plain_surface", overrides=[f'actuators="{actuators}"', "duration=0.05", "metrics.window=[0.0,0.05]"]
+    )
     b = build(spec)
     rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
     return b, rec, run_metrics(b, rec)
@@ -96,7 +96,7 @@ def _windup_run(tmp_path, estimator_input):
     """Ch. 2's msd on the UDE law alone (eps = 1e6, tau = 10 ms) with a -90 N push on
     2..2.5 s: the plant (gear 0.6) can give at most 60 N, so the demand saturates."""
     f = tmp_path / "push.toml"
-    f.write_text('''extends = "ch2_fig2_3_modified_surface.toml"
+    f.write_text("""extends = "ch2_fig2_3_modified_surface.toml"
 description = "anti-windup probe"
 # the -90 N push is beyond rho on purpose (Assumption 2.2): it must saturate the input
 assumptions = "warn"
@@ -117,17 +117,20 @@ signal = { type = "pulse", start = 2.0, width = 0.5, amplitude = -90.0 }
 [metrics]
 window = [0.5, 3.2]
 checks = []
-''')
+""")
     b = build(load_scenario(f)[0])
     b.controller.estimator_input = estimator_input
     rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
     t, ud = rec.t, rec.u_demand[:, 0]
     sat = np.abs(ud) > LIMIT + 1e-9
     k = np.searchsorted(t, PULSE_END + 10 * TAU)
-    return {"released": float(t[sat].max()), "peak_demand": float(np.abs(ud).max()),
-            "e_tilde_10tau": float(abs(rec.e[k, 0] - rec.e_hat[k])),
-            "sigma_overshoot": float(rec.sigma[t > PULSE_END].max()),
-            "peak_applied": float(np.abs(rec.u[:, 0]).max())}
+    return {
+        "released": float(t[sat].max()),
+        "peak_demand": float(np.abs(ud).max()),
+        "e_tilde_10tau": float(abs(rec.e[k, 0] - rec.e_hat[k])),
+        "sigma_overshoot": float(rec.sigma[t > PULSE_END].max()),
+        "peak_applied": float(np.abs(rec.u[:, 0]).max()),
+    }
 
 
 def test_the_ude_fed_the_applied_input_does_not_wind_up(tmp_path):
@@ -149,8 +152,9 @@ def test_the_ude_fed_the_applied_input_does_not_wind_up(tmp_path):
 
 
 def test_a_huge_gain_on_hardware_actuators_bangs_instead_of_diverging():
-    spec, _ = load_scenario("ch2_ude2_sin", overrides=["controller.k=1e9", "duration=0.05",
-                                                        "metrics.window=[0.0,0.05]"])
+    spec, _ = load_scenario(
+        "ch2_ude2_sin", overrides=["controller.k=1e9", "duration=0.05", "metrics.window=[0.0,0.05]"]
+    )
     b = build(spec)
     rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)  # ideal: PlantDiverged
     m = run_metrics(b, rec)
@@ -164,8 +168,18 @@ def test_report_puts_each_run_beside_the_thesis_claim(tmp_path, capsys):
     short = ["--set", "duration=0.05", "--set", "metrics.window=[0.0,0.05]"]
     for name in ("ch2_fig2_3_plain_surface", "ch2_fig2_3_modified_surface"):
         assert main(["run", name, *short, "--out", str(tmp_path / name)]) == 0
-    assert main(["report", str(tmp_path / "ch2_fig2_3_plain_surface"),
-                 str(tmp_path / "ch2_fig2_3_modified_surface"), "--out", str(tmp_path / "r.html")]) == 0
+    assert (
+        main(
+            [
+                "report",
+                str(tmp_path / "ch2_fig2_3_plain_surface"),
+                str(tmp_path / "ch2_fig2_3_modified_surface"),
+                "--out",
+                str(tmp_path / "r.html"),
+            ]
+        )
+        == 0
+    )
     page = (tmp_path / "r.html").read_text()
     table = page.split("Control within limits")[2].split("</table>")[0]  # [1]: the contents
     rows = {r.split("</td><td>")[2]: r for r in table.split("<tr><td>")[1:]}

@@ -13,10 +13,16 @@ from smc_mj.cli import main
 from smc_mj.errors import ConfigError
 from smc_mj.scenario import build, list_scenarios, load_scenario
 
-WARNED = {"mm_cartpole_ude": "2.1", "mm_ecp220_ude": "2.1", "mm_flexible_joint_ude": "2.1",
-          "ch6_ecp220_T10ms_order1": "6.4.3", "ch6_ecp220_T10ms_order2": "6.4.3",
-          "ch6_ecp220_T20ms_order1": "6.4.3", "ch6_ecp220_T20ms_order2": "6.4.3",
-          "ch6_ecp220_T10ms_nominal": "6.4.3"}
+WARNED = {
+    "mm_cartpole_ude": "2.1",
+    "mm_ecp220_ude": "2.1",
+    "mm_flexible_joint_ude": "2.1",
+    "ch6_ecp220_T10ms_order1": "6.4.3",
+    "ch6_ecp220_T10ms_order2": "6.4.3",
+    "ch6_ecp220_T20ms_order1": "6.4.3",
+    "ch6_ecp220_T20ms_order2": "6.4.3",
+    "ch6_ecp220_T10ms_nominal": "6.4.3",
+}
 
 
 def _build(name, *overrides):
@@ -38,8 +44,10 @@ def test_rho_below_the_matched_disturbance_fails_assumption_2_2():
     with pytest.raises(ConfigError) as err:
         _build("ch2_sat_sin_eps0p2", "controller.rho=0.5")
     msg = str(err.value)
-    assert "ch2_sat_sin_eps0p2.toml: Assumption 2.2 does not hold: rho = 0.5 is below the " \
-           "matched disturbance's peak |e(0, t)| = 1 " in msg
+    assert (
+        "ch2_sat_sin_eps0p2.toml: Assumption 2.2 does not hold: rho = 0.5 is below the "
+        "matched disturbance's peak |e(0, t)| = 1 " in msg
+    )
     assert "set controller.rho >= 1" in msg and "\n" not in msg
     assert _build("ch2_sat_sin_eps0p2", "controller.rho=1.01").violations == []
     # a bias moves the peak: 1 + 0.5
@@ -50,8 +58,11 @@ def test_rho_below_the_matched_disturbance_fails_assumption_2_2():
 
 
 def test_a_mismatched_disturbance_fails_assumption_2_1_unless_warned():
-    with pytest.raises(ConfigError, match="Assumption 2.1 does not hold: disturbance tip_force "
-                                          r"enters outside the input's range \(mismatched\)"):
+    with pytest.raises(
+        ConfigError,
+        match="Assumption 2.1 does not hold: disturbance tip_force "
+        r"enters outside the input's range \(mismatched\)",
+    ):
         _build("mm_cartpole_ude", 'assumptions="enforce"')
     b = _build("mm_cartpole_ude")
     assert [v.assumption for v in b.violations] == ["2.1"]
@@ -61,9 +72,12 @@ def test_an_output_with_an_invariant_zero_fails_assumption_4_1():
     """ch. 5: the yaw rate alone has the zero of the side-slip dynamics (at -0.536 for the
     nominal model at the design adhesion 0.3174; -1.689 at mu = 1)."""
     bad = ["controller.observer.C=[[0.0, 1.0]]", 'sensors=["yaw_rate"]']
-    with pytest.raises(ConfigError, match=r"Assumption 4.1.3 does not hold: \(A, C, B\) has "
-                                          "invariant zeros at -0.536, so no EID exists; measure "
-                                          "another output"):
+    with pytest.raises(
+        ConfigError,
+        match=r"Assumption 4.1.3 does not hold: \(A, C, B\) has "
+        "invariant zeros at -0.536, so no EID exists; measure "
+        "another output",
+    ):
         _build("ch5_steering_dlc_case1_mu0p5", *bad)
     b = _build("ch5_steering_dlc_case1_mu0p5", *bad, 'assumptions="warn"')
     assert [v.assumption for v in b.violations] == ["4.1.3"]
@@ -73,8 +87,11 @@ def test_a_model_outside_the_input_range_fails_assumption_3_3():
     """ch. 3: A_m must differ from the plant only where the input acts; a first row
     [0, 2] (x1' = 2 x2) is not g(x) L for the pendulum, nor B L for its linear model."""
     am = "controller.model={ A_m = [[0.0, 2.0], [-4.0, -4.0]], b_m = [0.0, 4.0] }"
-    with pytest.raises(ConfigError, match=r"Assumption 3.3 does not hold: f\(x\) - A_m x is "
-                                          r"not g\(x\) L at x = "):
+    with pytest.raises(
+        ConfigError,
+        match=r"Assumption 3.3 does not hold: f\(x\) - A_m x is "
+        r"not g\(x\) L at x = ",
+    ):
         _build("ch3_pendulum_ude1_dist_state_feedback", am)
     with pytest.raises(ConfigError, match="Assumption 3.3 does not hold: A - A_m is not B L"):
         _build("ch3_pendulum_ude1", am)  # the observer's linear model
@@ -93,24 +110,22 @@ def test_the_delta_design_reports_6_3_and_the_sampling_zero_of_6_4():
     zero = float(v.what.split("zeros at ")[1].split(",")[0])
     assert zero == pytest.approx(-197.2, abs=0.05) and -2 / 0.01 < zero < 0
     assert abs(1 + 0.01 * zero) < 1  # stable in the delta domain
-    b = _build("ch6_ecp220_T10ms_order1",
-               "controller.model={ A_m = [[0.0, 2.0], [-25.0, -10.0]], b_m = [0.0, 25.0] }")
+    b = _build("ch6_ecp220_T10ms_order1", "controller.model={ A_m = [[0.0, 2.0], [-25.0, -10.0]], b_m = [0.0, 25.0] }")
     assert {v.assumption for v in b.violations} == {"6.3", "6.4.3"}
 
 
 def test_model_matching_tolerates_rounding_not_a_mismatch():
     B = np.array([[0.0], [1.0]])
-    assert asm.model_matching(B, np.array([[0.0, 1e-9], [3.0, 4.0]]), [[0.0], [2.0]],
-                              assumption="3.3") == []
-    (v,) = asm.model_matching(B, np.array([[0.0, 0.0], [3.0, 4.0]]), [[0.1], [2.0]],
-                              assumption="3.3")
+    assert asm.model_matching(B, np.array([[0.0, 1e-9], [3.0, 4.0]]), [[0.0], [2.0]], assumption="3.3") == []
+    (v,) = asm.model_matching(B, np.array([[0.0, 0.0], [3.0, 4.0]]), [[0.1], [2.0]], assumption="3.3")
     assert "b_m is not B M" in v.what and "0.0499" in v.what  # |0.1| / |(0.1, 2)|
 
 
 def test_a_warned_run_carries_the_violation_into_metrics_json_and_the_report(tmp_path, capsys):
     out = tmp_path / "mm"
-    assert main(["run", "mm_cartpole_ude", "--set", "duration=0.5", "--set",
-                 "metrics.window=[0.0,0.5]", "--out", str(out)]) in (0, 1)
+    assert main(
+        ["run", "mm_cartpole_ude", "--set", "duration=0.5", "--set", "metrics.window=[0.0,0.5]", "--out", str(out)]
+    ) in (0, 1)
     printed = capsys.readouterr().out
     assert "outside Assumption 2.1 does not hold: disturbance tip_force" in printed
     m = json.loads((out / "metrics.json").read_text())

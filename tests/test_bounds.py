@@ -38,10 +38,24 @@ def test_cli_reports_the_bound_and_its_margin(tmp_path, capsys):
     import json
 
     from smc_mj.cli import main
+
     out = tmp_path / "r"
-    assert main(["run", "ch2_ude1_sin_tau1ms", *[a for s in SHORT for a in ("--set", s)],
-                 "--set", "metrics.mu=1.7", "--set", "disturbances.0.signal.frequency=3.0",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "ch2_ude1_sin_tau1ms",
+                *[a for s in SHORT for a in ("--set", s)],
+                "--set",
+                "metrics.mu=1.7",
+                "--set",
+                "disturbances.0.signal.frequency=3.0",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     line = [ln for ln in capsys.readouterr().out.splitlines() if "bound (2.47)-(2.48)" in ln]
     assert len(line) == 1 and "OUTSIDE" in line[0] and "declared" in line[0]
     res = json.loads((out / "metrics.json").read_text())
@@ -62,15 +76,16 @@ def test_the_peak_gain_is_the_l1_norm_of_the_impulse_response():
 
     assert peak_gain([[-4.0]], [1.0]) == pytest.approx(0.25, rel=1e-5)
     A_m = np.array([[0.0, 1.0], [-36.0, -12.0]])
-    ref = scipy.integrate.quad(lambda t: np.linalg.norm(scipy.linalg.expm(A_m * t) @ [0.0, 1.0]),
-                               0.0, 8.0, limit=400)[0]
+    ref = scipy.integrate.quad(lambda t: np.linalg.norm(scipy.linalg.expm(A_m * t) @ [0.0, 1.0]), 0.0, 8.0, limit=400)[
+        0
+    ]
     assert peak_gain(A_m, [0.0, 1.0]) == pytest.approx(ref, rel=1e-5)
     A = np.array([[0.0, 1.0], [-100.0, -2.0]])
-    ref = scipy.integrate.quad(lambda t: abs((scipy.linalg.expm(A * t) @ [0.0, 1.0])[0]),
-                               0.0, 40.0, limit=4000)[0]
+    ref = scipy.integrate.quad(lambda t: abs((scipy.linalg.expm(A * t) @ [0.0, 1.0])[0]), 0.0, 40.0, limit=4000)[0]
     assert peak_gain(A, [0.0, 1.0], [[1.0, 0.0]]) == pytest.approx(ref, rel=1e-5)
     assert peak_gain([[0.5]], [1.0], discrete=True) == pytest.approx(2.0, rel=1e-12)
     from smc_mj.errors import DesignError
+
     with pytest.raises(DesignError, match="not Hurwitz"):
         peak_gain([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0])
     with pytest.raises(DesignError, match="not Schur"):
@@ -175,8 +190,7 @@ def test_the_pendulums_model_following_bound_is_left_by_sampling_and_regained_as
 
     margins = []
     for T in (5e-4, 2.5e-4, 1.25e-4):
-        b = build(load_scenario("ch3_pendulum_ude2_dist_analytic",
-                                overrides=[f"control_period={T!r}"])[0])
+        b = build(load_scenario("ch3_pendulum_ude2_dist_analytic", overrides=[f"control_period={T!r}"])[0])
         m = run_metrics(b, run_analytic(b.plant, b.controller, **b.run_kwargs))
         margins.append(m["margin_tracking"])
         assert m["margin_e_tilde"] < 0.1 and m["margin_sigma"] < 0.7

@@ -19,8 +19,7 @@ from smc_mj.cli import main
 
 pytestmark = pytest.mark.slow
 
-CHROMIUM = next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome"))
-                 if p), None)
+CHROMIUM = next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None)
 DRIVER = shutil.which("chromedriver")
 
 
@@ -32,12 +31,20 @@ def _browser():
     except ImportError:
         missing.append("selenium")
     if missing:  # the slow job needs the browser: a missing one fails, it never skips
-        pytest.fail(f"no {' or '.join(missing)}: apt-get install chromium chromium-driver "
-                    "(.ci/run does this as root); pip install -e '.[test]' for selenium")
+        pytest.fail(
+            f"no {' or '.join(missing)}: apt-get install chromium chromium-driver "
+            "(.ci/run does this as root); pip install -e '.[test]' for selenium"
+        )
     opts = webdriver.ChromeOptions()
     opts.binary_location = CHROMIUM
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-                "--autoplay-policy=no-user-gesture-required", "--window-size=1200,900"):
+    for arg in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--autoplay-policy=no-user-gesture-required",
+        "--window-size=1200,900",
+    ):
         opts.add_argument(arg)
     opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
     return webdriver.Chrome(service=Service(DRIVER), options=opts)
@@ -56,42 +63,72 @@ def test_the_report_in_headless_chromium(tmp_path):
     driver = _browser()  # skipped/failed before any run when there is no browser
     try:
         runs = tmp_path / "runs"
-        short = ["--set", "duration=0.5", "--set", "metrics.window=[0.25,0.5]",
-                 "--set", "metrics.checks=[]"]
-        assert main(["run", "ch3_pendulum_ude1_dist", *short, "--render",
-                     "--out", str(runs / "pend")]) == 0
-        assert main(["run", "ch4_abs_case1_nominal", *short, "--render",
-                     "--out", str(runs / "abs")]) == 0
-        assert main(["run", "ch2_ude2_sin", "--set", "controller.k=1e9", "--set",
-                     'actuators="ideal"', "--out", str(runs / "div")]) == 1  # diverges
-        assert main(["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.k=3.0,5.0",
-                     "--set", "duration=0.2", "--set", "metrics.window=[0.1,0.2]",
-                     "--workers", "1", "--out", str(runs / "sw")]) == 0
+        short = ["--set", "duration=0.5", "--set", "metrics.window=[0.25,0.5]", "--set", "metrics.checks=[]"]
+        assert main(["run", "ch3_pendulum_ude1_dist", *short, "--render", "--out", str(runs / "pend")]) == 0
+        assert main(["run", "ch4_abs_case1_nominal", *short, "--render", "--out", str(runs / "abs")]) == 0
+        assert (
+            main(
+                [
+                    "run",
+                    "ch2_ude2_sin",
+                    "--set",
+                    "controller.k=1e9",
+                    "--set",
+                    'actuators="ideal"',
+                    "--out",
+                    str(runs / "div"),
+                ]
+            )
+            == 1
+        )  # diverges
+        assert (
+            main(
+                [
+                    "sweep",
+                    "ch2_ude1_sin_tau1ms",
+                    "--vary",
+                    "controller.k=3.0,5.0",
+                    "--set",
+                    "duration=0.2",
+                    "--set",
+                    "metrics.window=[0.1,0.2]",
+                    "--workers",
+                    "1",
+                    "--out",
+                    str(runs / "sw"),
+                ]
+            )
+            == 0
+        )
         page = tmp_path / "site" / "report.html"
-        assert main(["report", *(str(runs / n) for n in ("pend", "abs", "div", "sw")),
-                     "--out", str(page)]) == 0
+        assert main(["report", *(str(runs / n) for n in ("pend", "abs", "div", "sw")), "--out", str(page)]) == 0
         expected = {}
         for n in ("pend", "abs"):
             v = json.loads((runs / n / "metrics.json").read_text())["video"]
             expected[json.loads((runs / n / "metrics.json").read_text())["scenario"]] = (
-                v["frames"] / v["fps"], 1.0 / v["fps"])
+                v["frames"] / v["fps"],
+                1.0 / v["fps"],
+            )
 
         driver.get(page.as_uri())
         assert _wait(driver, "return document.readyState === 'complete'")
         images = driver.execute_script(
-            "return Array.from(document.images).map(i => [i.alt, i.complete, i.naturalWidth])")
+            "return Array.from(document.images).map(i => [i.alt, i.complete, i.naturalWidth])"
+        )
         assert len(images) >= 3 * 4 + 1  # four plots per run at least, one sweep plot
         bad = [alt for alt, done, width in images if not (done and width > 0)]
         assert not bad, f"images not decoded: {bad}"
 
         videos = driver.execute_script(
-            "return Array.from(document.querySelectorAll('video')).map(v => v.getAttribute('src'))")
+            "return Array.from(document.querySelectorAll('video')).map(v => v.getAttribute('src'))"
+        )
         assert sorted(Path(s).stem for s in videos) == sorted(expected)
         for i, src in enumerate(videos):
             ready = _wait(driver, f"return document.querySelectorAll('video')[{i}].readyState >= 1")
             state = driver.execute_script(
                 f"const v = document.querySelectorAll('video')[{i}];"
-                "return [v.readyState, v.duration, v.error && v.error.code];")
+                "return [v.readyState, v.duration, v.error && v.error.code];"
+            )
             assert ready and state[2] is None, (src, state)
             duration, frame = expected[Path(src).stem]
             assert abs(state[1] - duration) <= frame + 1e-9, (src, state[1], duration)
@@ -99,12 +136,12 @@ def test_the_report_in_headless_chromium(tmp_path):
             assert _wait(driver, f"return document.querySelectorAll('video')[{i}].readyState >= 2"), src
 
         links = driver.execute_script(
-            "return Array.from(document.querySelectorAll('a[href]')).map(a => a.getAttribute('href'))")
+            "return Array.from(document.querySelectorAll('a[href]')).map(a => a.getAttribute('href'))"
+        )
         assert len(links) >= 6  # the contents: tables, ledger/limits, four runs, the sweep
         for href in links:
             if href.startswith("#"):
-                assert driver.execute_script(
-                    "return document.getElementById(arguments[0]) !== null", href[1:]), href
+                assert driver.execute_script("return document.getElementById(arguments[0]) !== null", href[1:]), href
             else:
                 target = urlparse(href)
                 path = Path(unquote(target.path)) if target.scheme == "file" else page.parent / href

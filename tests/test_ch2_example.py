@@ -41,13 +41,13 @@ def test_the_sampled_loop_leaves_2_47_by_a_margin_that_shrinks_with_the_period(b
     fraction of a period, so the run truly leaves it: by 1.8 % at T/tau = 0.1 and by a
     fifth of that at T/tau = 0.02. Sigma follows: 2.8 % above (2.48) at T/tau = 0.1,
     inside it at 0.02. The bounds are computed right; the excess is sampling."""
+
     def margins(rec, period):
         m = rec["t"] >= ex.WINDOW[0]
         e = rec["e"][:, 0]
         mu = np.max(np.abs(np.diff(e[m]) / period))
         bound_e, bound_sigma = ude_bounds(1.0, ex.K, ex.TAU, mu)
-        return (np.abs(e - rec["e_hat"][:, 0])[m].max() / bound_e,
-                np.abs(rec["sigma"][m, 0]).max() / bound_sigma)
+        return (np.abs(e - rec["e_hat"][:, 0])[m].max() / bound_e, np.abs(rec["sigma"][m, 0]).max() / bound_sigma)
 
     e1, s1 = margins(baseline["ude1"], ex.PERIOD)
     assert 1.01 < e1 < 1.025 and 1.0 < s1 < 1.04

@@ -17,7 +17,7 @@ from smc_mj.estimators.ude import UDEParams
 from smc_mj.plants.analytic import Ch3Example, simulate_sampled
 
 WN, ZETA, K, TAU, T, DURATION = 6.0, 1.0, 2.0, 1e-3, 2e-4, 4.0
-A_M = np.array([[0.0, 1.0], [-WN**2, -2 * ZETA * WN]])
+A_M = np.array([[0.0, 1.0], [-(WN**2), -2 * ZETA * WN]])
 B_M = np.array([0.0, WN**2])
 X0, XM0 = np.array([[1.0, 0.0]]), np.array([0.0, 1.0])
 
@@ -36,8 +36,7 @@ def _true_e(plant, t, x, u, observer):
 
 
 def _run(ctl, plant, *, observer=False):
-    ctl.reset(0.0, X0 @ np.array([[1.0], [0.0]]) if observer else X0, u_m(0.0),
-              x_hat0=X0[0] if observer else None)
+    ctl.reset(0.0, X0 @ np.array([[1.0], [0.0]]) if observer else X0, u_m(0.0), x_hat0=X0[0] if observer else None)
     xm = XM0.copy()
     rec = []
 
@@ -46,8 +45,9 @@ def _run(ctl, plant, *, observer=False):
         meas = x[:, :1] if observer else x
         u = ctl.update(t, meas, np.array([u_m(t)]))
         tel = ctl.telemetry
-        rec.append([tel.sigma[0], _true_e(plant, t, x, u, observer) - tel.e_hat[0], *(x[0] - xm),
-                    *(x[0] - tel.x_hat[0])])
+        rec.append(
+            [tel.sigma[0], _true_e(plant, t, x, u, observer) - tel.e_hat[0], *(x[0] - xm), *(x[0] - tel.x_hat[0])]
+        )
         xm = xm + T * (A_M @ xm + B_M * u_m(t))  # model, Euler at 0.2 ms (reference only)
         return u
 
@@ -68,8 +68,9 @@ def ude_runs():
     plant = Ch3Example()
     out = {}
     for order in (1, 2):
-        ctl = model_following_ude([0.0, 1.0], A_M, B_M, f=Ch3Example.f, g=Ch3Example.g, k=K,
-                                  ude=UDEParams(TAU, order), period=T)
+        ctl = model_following_ude(
+            [0.0, 1.0], A_M, B_M, f=Ch3Example.f, g=Ch3Example.g, k=K, ude=UDEParams(TAU, order), period=T
+        )
         out[order] = (*_run(ctl, plant), _BOUNDS_AWAY[id(ctl)])
     return out
 
@@ -112,6 +113,7 @@ def test_observer_controller_with_estimated_states(order):
 
 
 # ------------------------------------------------------------------ section 3.8 in physics
+
 
 def test_ch3_disturbance_is_20_rad_s2_on_the_perturbed_pole():
     """d(t) = 20 sin(2 pi t) of (3.85) is an angular acceleration: the hinge torque of the

@@ -19,7 +19,7 @@ from smc_mj.disturbances import (
     build_signal,
 )
 from smc_mj.errors import ConfigError, ModelError, PlantDiverged
-from smc_mj.plants.models import CartPole, FlexibleJoint, MSD
+from smc_mj.plants.models import MSD, CartPole, FlexibleJoint
 from smc_mj.plants.mujoco_plant import MujocoPlant
 from smc_mj.runner import run_closed_loop
 
@@ -27,6 +27,7 @@ from smc_mj.runner import run_closed_loop
 def _one_sample(plant, channels, u=0.3, x0=None, view=None):
     """Apply u and the channels at t = 0 and return the forward-computed data."""
     from smc_mj.disturbances import DisturbanceSet
+
     v = plant.view(view)
     plant.reset_view(np.zeros(len(v.names)) if x0 is None else x0, view)
     dist = DisturbanceSet(plant, channels, rng=np.random.default_rng(0))
@@ -51,8 +52,9 @@ def test_pole_tip_force_is_mismatched_and_leaves_the_actuator_untouched():
     base = _one_sample(p, [], x0=x0, view="cartpole")
     qacc0, act0 = base.qacc.copy(), base.actuator_force.copy()
     f = np.array([2.0, 0.0, 0.0])
-    d = _one_sample(p, [BodyWrench("pole", build_signal(1.0), force=tuple(f), point=(0, 0, 1.0))],
-                    x0=x0, view="cartpole")
+    d = _one_sample(
+        p, [BodyWrench("pole", build_signal(1.0), force=tuple(f), point=(0, 0, 1.0))], x0=x0, view="cartpole"
+    )
     np.testing.assert_array_equal(d.actuator_force, act0)
     assert d.ctrl[0] == 0.3
     # the generalised force equals J_tip^T f: the force acts at the tip and nowhere else
@@ -75,8 +77,9 @@ def test_a_body_wrench_follows_the_body_at_its_current_pose_after_a_step():
     p.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
     p.reset_view([0.0, 0.3, 0.0, 4.0], "cartpole")  # the pole turning at 4 rad/s
     f = np.array([2.0, 0.0, 0.0])
-    dist = DisturbanceSet(p, [BodyWrench("pole", build_signal(1.0), force=tuple(f), point=(0, 0, 1.0))],
-                          rng=np.random.default_rng(0))
+    dist = DisturbanceSet(
+        p, [BodyWrench("pole", build_signal(1.0), force=tuple(f), point=(0, 0, 1.0))], rng=np.random.default_rng(0)
+    )
     mujoco.mj_forward(p.model, p.data)
     mujoco.mj_step(p.model, p.data)
     bid = p.body_id("pole")
@@ -101,8 +104,7 @@ def test_a_body_wrench_follows_the_body_at_its_current_pose_after_a_step():
     fresh.qpos[:] = p2.data.qpos
     mujoco.mj_kinematics(p2.model, fresh)
     np.testing.assert_allclose(tip(p2.data), tip(fresh), rtol=0, atol=1e-10)
-    assert not DisturbanceSet(p2, [BodyWrench("pole", build_signal(1.0))],
-                              rng=np.random.default_rng(0)).stale_poses
+    assert not DisturbanceSet(p2, [BodyWrench("pole", build_signal(1.0))], rng=np.random.default_rng(0)).stale_poses
 
 
 def test_joint_torque_on_the_flexible_arm_reaches_only_that_dof():
@@ -117,11 +119,15 @@ def test_joint_torque_on_the_flexible_arm_reaches_only_that_dof():
 
 def test_sensor_bias_leaves_the_true_state_untouched():
     u = OpenLoop(lambda t: np.sin(t))
-    clean = run_closed_loop(MSD(control_period=1e-3), u, duration=0.5, x0=[1.0, 0.0],
-                            sensors=["x_pos", "x_vel"])
-    biased = run_closed_loop(MSD(control_period=1e-3), u, duration=0.5, x0=[1.0, 0.0],
-                             sensors=["x_pos", "x_vel"],
-                             corruptions=[SensorCorruption(("x_pos",), bias=0.1)])
+    clean = run_closed_loop(MSD(control_period=1e-3), u, duration=0.5, x0=[1.0, 0.0], sensors=["x_pos", "x_vel"])
+    biased = run_closed_loop(
+        MSD(control_period=1e-3),
+        u,
+        duration=0.5,
+        x0=[1.0, 0.0],
+        sensors=["x_pos", "x_vel"],
+        corruptions=[SensorCorruption(("x_pos",), bias=0.1)],
+    )
     np.testing.assert_array_equal(clean.x, biased.x)
     np.testing.assert_allclose(biased.y[:, 0] - clean.y[:, 0], 0.1, atol=1e-12)
     np.testing.assert_array_equal(biased.y[:, 1], clean.y[:, 1])
@@ -129,36 +135,50 @@ def test_sensor_bias_leaves_the_true_state_untouched():
 
 def test_measurement_delay_noise_and_quantisation():
     idx = {"a": np.array([0]), "b": np.array([1])}
-    c = Corruptor(idx.__getitem__, [SensorCorruption(("a",), delay=2),
-                                    SensorCorruption(("b",), quantum=0.5)],
-                  rng=np.random.default_rng(0))
+    c = Corruptor(
+        idx.__getitem__,
+        [SensorCorruption(("a",), delay=2), SensorCorruption(("b",), quantum=0.5)],
+        rng=np.random.default_rng(0),
+    )
     out = [c(np.array([float(k), 0.26 + k])) for k in range(5)]
     np.testing.assert_array_equal([o[0] for o in out], [0, 0, 0, 1, 2])
     np.testing.assert_array_equal([o[1] for o in out], [0.5, 1.5, 2.5, 3.5, 4.5])
-    n = Corruptor(idx.__getitem__, [SensorCorruption(("a",), noise_std=0.1)],
-                  rng=np.random.default_rng(1))
+    n = Corruptor(idx.__getitem__, [SensorCorruption(("a",), noise_std=0.1)], rng=np.random.default_rng(1))
     samples = np.array([n(np.zeros(2))[0] for _ in range(4000)])
     assert samples.std() == pytest.approx(0.1, rel=0.05)
 
 
 def test_state_dependent_signal_384():
-    sig = build_signal({"type": "sum", "terms": [
-        {"type": "product", "terms": [{"type": "state", "index": 0, "power": 2},
-                                      {"type": "sine", "frequency": 1.0}]},
-        {"type": "product", "terms": [{"type": "state", "index": 1},
-                                      {"type": "sine", "frequency": 1.0, "phase": np.pi / 2}]},
-        {"type": "constant", "value": 1.0}]})
+    sig = build_signal(
+        {
+            "type": "sum",
+            "terms": [
+                {
+                    "type": "product",
+                    "terms": [{"type": "state", "index": 0, "power": 2}, {"type": "sine", "frequency": 1.0}],
+                },
+                {
+                    "type": "product",
+                    "terms": [{"type": "state", "index": 1}, {"type": "sine", "frequency": 1.0, "phase": np.pi / 2}],
+                },
+                {"type": "constant", "value": 1.0},
+            ],
+        }
+    )
     x = np.array([[0.5, -2.0]])
     t = 0.7
     assert sig(t, x)[0] == pytest.approx(0.25 * np.sin(t) - 2.0 * np.cos(t) + 1.0)
 
 
-@pytest.mark.parametrize("spec, match", [
-    ({"type": "sinus"}, "unknown signal 'sinus'; valid: constant, step"),
-    ({"type": "sine", "amplitud": 1.0}, "sig.amplitud: unknown field of signal 'sine'; valid: amplitude"),
-    ({"type": "sine", "amplitude": "1"}, "sig.amplitude: must be a number"),
-    ({"type": "sum", "terms": []}, "sig.terms: a non-empty list"),
-])
+@pytest.mark.parametrize(
+    "spec, match",
+    [
+        ({"type": "sinus"}, "unknown signal 'sinus'; valid: constant, step"),
+        ({"type": "sine", "amplitud": 1.0}, "sig.amplitud: unknown field of signal 'sine'; valid: amplitude"),
+        ({"type": "sine", "amplitude": "1"}, "sig.amplitude: must be a number"),
+        ({"type": "sum", "terms": []}, "sig.terms: a non-empty list"),
+    ],
+)
 def test_signal_specs_are_strict(spec, match):
     with pytest.raises(ConfigError, match=match):
         build_signal(spec, where="sig")
@@ -178,6 +198,7 @@ def test_noise_is_band_limited_and_seeded():
 
 
 # ------------------------------------------------------------------ errors
+
 
 def test_unstable_gain_raises_plant_diverged_with_time_and_joint():
     class PositiveFeedback:
@@ -251,6 +272,7 @@ def test_same_scenario_and_seed_is_bit_identical_in_process_and_in_a_fresh_proce
     for _ in range(2):
         import contextlib
         import io
+
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
             exec(RUN, ns)
@@ -258,17 +280,20 @@ def test_same_scenario_and_seed_is_bit_identical_in_process_and_in_a_fresh_proce
     fresh = subprocess.run([sys.executable, "-c", RUN], capture_output=True, text=True, check=True)
     assert outs[0] == outs[1] == fresh.stdout.strip()
     # and another seed gives another trajectory
-    other = subprocess.run([sys.executable, "-c", RUN.replace("seed=7", "seed=8")],
-                           capture_output=True, text=True, check=True)
+    other = subprocess.run(
+        [sys.executable, "-c", RUN.replace("seed=7", "seed=8")], capture_output=True, text=True, check=True
+    )
     assert other.stdout.strip() != outs[0]
     assert len(outs[0]) == len(hashlib.sha256().hexdigest())
 
 
 def test_gravity_tilt_and_actuator_gain_perturbations():
     from smc_mj.plants.perturb import Perturbation, apply_perturbations
+
     p = MSD(control_period=1e-3)
-    apply_perturbations(p.model, [Perturbation("gravity_angle", "y", value=0.2),
-                                  Perturbation("joint_stiffness", "x", value=0.0)])
+    apply_perturbations(
+        p.model, [Perturbation("gravity_angle", "y", value=0.2), Perturbation("joint_stiffness", "x", value=0.0)]
+    )
     p.reset()
     # a 0.2 rad road gradient: the slide axis now carries g sin(0.2)
     assert abs(p.data.qacc[0]) == pytest.approx(9.81 * np.sin(0.2), rel=1e-9)
@@ -286,12 +311,18 @@ def test_gravity_tilt_and_actuator_gain_perturbations():
 
 def test_cli_check_models_passes():
     from smc_mj.cli import main
+
     assert main(["check-models"]) == 0
 
 
 def test_sensor_measurements_are_current_not_one_physics_step_old():
     """MuJoCo's sensordata after mj_step describes the state at the step's start; the
     runner recomputes it, so with no corruption the measurement is the true state."""
-    rec = run_closed_loop(MSD(control_period=1e-4), OpenLoop(lambda t: np.sin(20 * t)),
-                          duration=0.05, x0=[1.0, 0.0], sensors=["x_pos", "x_vel"])
+    rec = run_closed_loop(
+        MSD(control_period=1e-4),
+        OpenLoop(lambda t: np.sin(20 * t)),
+        duration=0.05,
+        x0=[1.0, 0.0],
+        sensors=["x_pos", "x_vel"],
+    )
     np.testing.assert_array_equal(rec.y, rec.x)

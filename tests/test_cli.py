@@ -21,12 +21,25 @@ def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
     names = [f"ch2_sat_{d}_eps{e}" for d in ("sin", "saw") for e in ("0p02", "0p2", "2p0")]
     names += [f"ch2_ude1_{d}_tau{t}" for d in ("sin", "saw") for t in ("1ms", "10ms", "100ms")]
-    names += ["ch2_ude2_sin", "ch2_ude2_saw", "ch3_pendulum_ude1", "ch3_pendulum_ude1_dist",
-              "ch3_pendulum_ude2_dist", "ch6_ecp220_T20ms_order1", "ch6_ecp220_T20ms_order2",
-              "ch2_fig2_3_plain_surface", "ch2_fig2_3_modified_surface"]
+    names += [
+        "ch2_ude2_sin",
+        "ch2_ude2_saw",
+        "ch3_pendulum_ude1",
+        "ch3_pendulum_ude1_dist",
+        "ch3_pendulum_ude2_dist",
+        "ch6_ecp220_T20ms_order1",
+        "ch6_ecp220_T20ms_order2",
+        "ch2_fig2_3_plain_surface",
+        "ch2_fig2_3_modified_surface",
+    ]
     names += [f"mm_{m}_{c}" for m in ("cartpole", "flexible_joint", "ecp220") for c in ("smc", "ude", "eid")]
-    names += ["ch3_example_case1", "ch3_example_case2_g", "ch3_example_case2_fast",
-              "ch3_example_case3", "ch3_example_observer"]
+    names += [
+        "ch3_example_case1",
+        "ch3_example_case2_g",
+        "ch3_example_case2_fast",
+        "ch3_example_case3",
+        "ch3_example_observer",
+    ]
     out = {}
     for n in names:
         code, res = _run(n, root / n)
@@ -39,10 +52,17 @@ def _m(runs, name, key):
 
 
 def test_every_run_wrote_its_outputs(runs):
-    for name, (code, res, d) in runs.items():
+    for name, (code, _res, d) in runs.items():
         assert code == 0, name
-        for f in ("trajectory.npz", "metrics.json", "manifest.json", "states.png", "control.png",
-                  "sigma.png", "estimation.png"):
+        for f in (
+            "trajectory.npz",
+            "metrics.json",
+            "manifest.json",
+            "states.png",
+            "control.png",
+            "sigma.png",
+            "estimation.png",
+        ):
             assert (d / f).exists(), (name, f)
         arrays = np.load(d / "trajectory.npz", allow_pickle=False)
         assert np.isfinite(arrays["x"]).all()
@@ -70,8 +90,7 @@ def test_ch3_pendulum_tracks_and_second_order_lowers_the_e_tilde_bound(runs):
     """The observer-controller with the angle sensed tracks (RMS 4.6 / 9.3 / 2.0 mrad
     without d, with d = 20 sin 2 pi t, with d and the second-order observer); the second
     order lowers the e_tilde bound (Fig. 3.8) 5x and the tracking error 4.6x (measured)."""
-    for n, top in (("ch3_pendulum_ude1", 6e-3), ("ch3_pendulum_ude1_dist", 1.2e-2),
-                   ("ch3_pendulum_ude2_dist", 3e-3)):
+    for n, top in (("ch3_pendulum_ude1", 6e-3), ("ch3_pendulum_ude1_dist", 1.2e-2), ("ch3_pendulum_ude2_dist", 3e-3)):
         assert _m(runs, n, "rms_tracking") < top
     assert _m(runs, "ch3_pendulum_ude2_dist", "ub_e_tilde") < 0.25 * _m(runs, "ch3_pendulum_ude1_dist", "ub_e_tilde")
     assert _m(runs, "ch3_pendulum_ude2_dist", "rms_tracking") < 0.3 * _m(runs, "ch3_pendulum_ude1_dist", "rms_tracking")
@@ -81,8 +100,13 @@ def test_ch3_pendulum_tracks_and_second_order_lowers_the_e_tilde_bound(runs):
 def test_ch3_example_cases_on_the_analytic_plant(runs):
     """Cases 1-3 track the model; the second-order UDE cuts the sigma bound by ~10x
     (Fig. 3.5); the observer-controller keeps x_tilde bounded with only x1 measured."""
-    for n in ("ch3_example_case1", "ch3_example_case2_g", "ch3_example_case2_fast",
-              "ch3_example_case3", "ch3_example_observer"):
+    for n in (
+        "ch3_example_case1",
+        "ch3_example_case2_g",
+        "ch3_example_case2_fast",
+        "ch3_example_case3",
+        "ch3_example_observer",
+    ):
         assert all(c["passed"] for c in runs[n][1]["checks"]), n
     assert _m(runs, "ch3_example_case3", "rms_sigma") < 0.12 * _m(runs, "ch3_example_case1", "rms_sigma")
     assert _m(runs, "ch3_example_case3", "ub_sigma") < 0.15 * _m(runs, "ch3_example_case1", "ub_sigma")
@@ -113,8 +137,11 @@ def test_report_puts_thesis_numbers_beside_ours(runs, tmp_path):
     page = out.read_text()
     assert "Thesis tables beside ours" in page and "states.png" in page
     rows = {r.split("</td>")[3].split(">")[-1]: r for r in page.split("<tr>")[1:] if r.count("<td") >= 6}
-    for scen, theirs in (("ch2_sat_sin_eps0p02", "0.0004524"), ("ch2_ude1_sin_tau1ms", "0.0001926"),
-                         ("ch2_ude2_sin", "6.475e-05")):
+    for scen, theirs in (
+        ("ch2_sat_sin_eps0p02", "0.0004524"),
+        ("ch2_ude1_sin_tau1ms", "0.0001926"),
+        ("ch2_ude2_sin", "6.475e-05"),
+    ):
         ours = f"{_m(runs, scen, 'rms_sigma'):.4g}"  # our own number, in the thesis' row
         assert f"<td>{ours}</td><td>{theirs}</td>" in rows[scen], (scen, rows[scen])
 
@@ -126,11 +153,13 @@ def test_list_answers_without_importing_mujoco_and_names_every_plant():
     import subprocess
     import sys
 
-    code = ("import io, contextlib, sys\n"
-            "from smc_mj.cli import main\n"
-            "with contextlib.redirect_stdout(io.StringIO()):\n"
-            "    assert main(['list']) == 0\n"
-            "print(sorted(m for m in ('mujoco', 'control', 'scipy', 'matplotlib') if m in sys.modules))")
+    code = (
+        "import io, contextlib, sys\n"
+        "from smc_mj.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert main(['list']) == 0\n"
+        "print(sorted(m for m in ('mujoco', 'control', 'scipy', 'matplotlib') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
     from smc_mj.plants.models import plant_classes
@@ -149,6 +178,7 @@ def test_list_and_check_models(capsys):
     assert main(["check-models"]) == 0
     out = capsys.readouterr().out
     import re
+
     rows = [ln.split() for ln in out.splitlines() if ln.endswith(("pass", "FAIL"))]
     assert len(rows) >= 13 and all(r[-1] == "pass" for r in rows)
     for r in rows:  # every error below its tolerance, as numbers
@@ -158,8 +188,10 @@ def test_list_and_check_models(capsys):
 
 def test_two_second_render_is_a_playable_mp4(tmp_path):
     from smc_mj.render import read_video_info
-    code, res = _run("ch3_pendulum_ude1_dist", tmp_path, "--render", "--set", "duration=2.0",
-                     "--set", "metrics.window=[0.0,2.0]")
+
+    code, res = _run(
+        "ch3_pendulum_ude1_dist", tmp_path, "--render", "--set", "duration=2.0", "--set", "metrics.window=[0.0,2.0]"
+    )
     assert code in (0, 1)  # the 6 s checks do not apply to a 2 s run
     info = read_video_info(tmp_path / "video.mp4")
     assert info["width"] == 640 and info["height"] == 480
@@ -167,22 +199,49 @@ def test_two_second_render_is_a_playable_mp4(tmp_path):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "smc_mj.cli", *args], capture_output=True,
-                          text=True)
+    return subprocess.run([sys.executable, "-m", "smc_mj.cli", *args], capture_output=True, text=True)
 
 
-@pytest.mark.parametrize("body, match", [
-    ('extends = "ch2_ude2_sin.toml"\nfoo = 1\n', r"\.toml: foo: unknown field; valid: abs, actuators, analytic, assumptions, control_period"),
-    ('extends = "ch2_ude2_sin.toml"\nduration = "long"\n', r"duration: Input should be a valid number"),
-    ('extends = "ch2_ude2_sin.toml"\nmodel = "segway"\n', r"model: Input should be 'msd', 'cartpole', 'flexible_joint', 'ecp220', 'abs_rig', 'vehicle', 'ch3_example' or 'pendulum'"),
-    ('extends = "ch2_ude2_sin.toml"\n[controller]\ntype = "pid"\n', r"controller: unknown type 'pid'; valid: 'boundary_layer', 'model_following', 'smc_eid', 'delta_model_following'"),
-    ('extends = "ch2_ude2_sin.toml"\n[controller]\nk = -5.0\n', r"controller\.boundary_layer\.k: Input should be greater than 0"),
-    ('extends = "ch2_ude2_sin.toml"\n[controller.ude]\norder = 20\n', r"controller\.boundary_layer\.ude\.order: Input should be less than or equal to 8"),
-    ('extends = "ch2_ude2_sin.toml"\n[[disturbances]]\nchannel = "joint"\ntarget = "x"\nsignal = { type = "sinus" }\n', r"disturbances\.0\.signal: .*unknown signal 'sinus'; valid: constant, step"),
-    ('extends = "ch2_ude2_sin.toml"\n[metrics]\nchecks = ["rms_sigmaa < 1"]\n', r"unknown metric 'rms_sigmaa'; valid: rms_sigma"),
-])
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        (
+            'extends = "ch2_ude2_sin.toml"\nfoo = 1\n',
+            r"\.toml: foo: unknown field; valid: abs, actuators, analytic, assumptions, control_period",
+        ),
+        ('extends = "ch2_ude2_sin.toml"\nduration = "long"\n', r"duration: Input should be a valid number"),
+        (
+            'extends = "ch2_ude2_sin.toml"\nmodel = "segway"\n',
+            r"model: Input should be 'msd', 'cartpole', 'flexible_joint', 'ecp220', 'abs_rig', 'vehicle', "
+            r"'ch3_example' or 'pendulum'",
+        ),
+        (
+            'extends = "ch2_ude2_sin.toml"\n[controller]\ntype = "pid"\n',
+            r"controller: unknown type 'pid'; valid: 'boundary_layer', 'model_following', 'smc_eid', "
+            r"'delta_model_following'",
+        ),
+        (
+            'extends = "ch2_ude2_sin.toml"\n[controller]\nk = -5.0\n',
+            r"controller\.boundary_layer\.k: Input should be greater than 0",
+        ),
+        (
+            'extends = "ch2_ude2_sin.toml"\n[controller.ude]\norder = 20\n',
+            r"controller\.boundary_layer\.ude\.order: Input should be less than or equal to 8",
+        ),
+        (
+            'extends = "ch2_ude2_sin.toml"\n[[disturbances]]\nchannel = "joint"\ntarget = "x"\nsignal = { type = '
+            '"sinus" }\n',
+            r"disturbances\.0\.signal: .*unknown signal 'sinus'; valid: constant, step",
+        ),
+        (
+            'extends = "ch2_ude2_sin.toml"\n[metrics]\nchecks = ["rms_sigmaa < 1"]\n',
+            r"unknown metric 'rms_sigmaa'; valid: rms_sigma",
+        ),
+    ],
+)
 def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, body, match):
     import re
+
     f = tmp_path / "bad.toml"  # outside the package: extends finds the shipped base by name
     f.write_text(body)
     res = _cli("run", str(f), "--out", str(tmp_path / "out"))
@@ -193,17 +252,33 @@ def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, body, match):
     assert str(f) in lines[0]
 
 
-@pytest.mark.parametrize("args, match", [
-    (["run", "ch2_ude9"], r"ch2_ude9: no such scenario \(did you mean 'ch2_ude2_sin'\?\); valid: ch2_fig2_3_modified_surface"),
-    (["run", "ch2_ude2_sin", "--set", "controller.eps=-1"], r"controller\.boundary_layer\.eps: Input should be greater than 0"),
-    (["run", "ch2_ude2_sin", "--set", "controller.kk=1"], r"controller\.boundary_layer\.kk: unknown field \(did you mean 'k'\?\); valid: alpha, eps, inner, k, "),
-    (["run", "ch2_ude2_sn"], r"no such scenario \(did you mean 'ch2_ude2_sin'\?\)"),
-    (["run", "ch2_ude2_sin", "--set", "x0=[1.0]"], r"x0: 1 values for the 2 states x1, x2 of view 'ch2'"),
-    (["run", "ch2_ude2_sin", "--set", 'perturbations=[{target = "joint_damping", name = "y", value = 1.0}]'], r"unknown joint 'y'; valid joints: x"),
-    (["frobnicate"], "invalid choice: 'frobnicate'"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (
+            ["run", "ch2_ude9"],
+            r"ch2_ude9: no such scenario \(did you mean 'ch2_ude2_sin'\?\); valid: ch2_fig2_3_modified_surface",
+        ),
+        (
+            ["run", "ch2_ude2_sin", "--set", "controller.eps=-1"],
+            r"controller\.boundary_layer\.eps: Input should be greater than 0",
+        ),
+        (
+            ["run", "ch2_ude2_sin", "--set", "controller.kk=1"],
+            r"controller\.boundary_layer\.kk: unknown field \(did you mean 'k'\?\); valid: alpha, eps, inner, k, ",
+        ),
+        (["run", "ch2_ude2_sn"], r"no such scenario \(did you mean 'ch2_ude2_sin'\?\)"),
+        (["run", "ch2_ude2_sin", "--set", "x0=[1.0]"], r"x0: 1 values for the 2 states x1, x2 of view 'ch2'"),
+        (
+            ["run", "ch2_ude2_sin", "--set", 'perturbations=[{target = "joint_damping", name = "y", value = 1.0}]'],
+            r"unknown joint 'y'; valid joints: x",
+        ),
+        (["frobnicate"], "invalid choice: 'frobnicate'"),
+    ],
+)
 def test_bad_command_lines_give_one_line_and_exit_2(tmp_path, args, match):
     import re
+
     if args[0] == "run":
         args = [*args, "--out", str(tmp_path)]
     res = _cli(*args)
@@ -216,18 +291,35 @@ def test_bad_command_lines_give_one_line_and_exit_2(tmp_path, args, match):
 def test_failed_check_and_divergence_exit_1(tmp_path):
     code, res = _run("ch2_ude2_sin", tmp_path / "a", "--set", 'metrics.checks=["rms_sigma < 1e-12"]')
     assert code == 1 and res["checks"][0]["passed"] is False
-    res = _cli("run", "ch2_ude2_sin", "--out", str(tmp_path / "b"), "--set", "controller.k=1e9",
-               "--set", "actuators=\"ideal\"")  # ideal: a clipped actuator only bangs
+    res = _cli(
+        "run", "ch2_ude2_sin", "--out", str(tmp_path / "b"), "--set", "controller.k=1e9", "--set", 'actuators="ideal"'
+    )  # ideal: a clipped actuator only bangs
     assert res.returncode == 1 and "diverged at t = " in res.stderr and "Traceback" not in res.stderr
 
 
 def test_missing_gl_prints_one_line_and_still_writes_the_numbers(tmp_path):
     import os
+
     env = {**os.environ, "MUJOCO_GL": "disable"}
-    res = subprocess.run([sys.executable, "-m", "smc_mj.cli", "run", "ch2_ude2_sin", "--render",
-                          "--set", "duration=0.3", "--set", "metrics.window=[0.0,0.3]",
-                          "--out", str(tmp_path)], capture_output=True,
-                         text=True, env=env)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "smc_mj.cli",
+            "run",
+            "ch2_ude2_sin",
+            "--render",
+            "--set",
+            "duration=0.3",
+            "--set",
+            "metrics.window=[0.0,0.3]",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert res.returncode == 0, res.stderr
     skipped = [ln for ln in res.stderr.splitlines() if "render skipped" in ln]
     assert len(skipped) == 1 and "no OpenGL" in skipped[0] and "fix:" in skipped[0]
@@ -242,8 +334,17 @@ def test_missing_ffmpeg_prints_one_line_and_still_writes_the_numbers(tmp_path, m
         raise RuntimeError("No ffmpeg exe could be found")
 
     monkeypatch.setattr(imageio_ffmpeg, "get_ffmpeg_exe", no_ffmpeg)
-    code, res = _run("ch2_ude2_sin", tmp_path, "--render", "--set", "duration=0.3",
-                     "--set", "metrics.checks=[]", "--set", "metrics.window=[0.0,0.3]")
+    code, res = _run(
+        "ch2_ude2_sin",
+        tmp_path,
+        "--render",
+        "--set",
+        "duration=0.3",
+        "--set",
+        "metrics.checks=[]",
+        "--set",
+        "metrics.window=[0.0,0.3]",
+    )
     err = capsys.readouterr().err
     assert code == 0 and "video" not in res
     line = [ln for ln in err.splitlines() if "render skipped" in ln]
@@ -301,8 +402,10 @@ def test_section_breakdown_times_exclusively_and_restores():
 
     w = Work()
     original = Work.__dict__["outer"]
-    spent = bench.section_breakdown(lambda: (w.outer(), w.inner(), work(1.0)),
-                                    [(Work, "outer", "outer"), (Work, "inner", "inner")],
-                                    clock=lambda: now[0])
+    spent = bench.section_breakdown(
+        lambda: (w.outer(), w.inner(), work(1.0)),
+        [(Work, "outer", "outer"), (Work, "inner", "inner")],
+        clock=lambda: now[0],
+    )
     assert spent == {"outer": 2.0, "inner": 6.0, "total": 9.0, "rest": 1.0}
     assert Work.__dict__["outer"] is original

@@ -5,8 +5,7 @@ import pytest
 
 from smc_mj.cli import build_parser, main
 
-COMMANDS = ("validate", "fit", "check-models", "list", "run", "golden", "sweep", "margin", "tune", "bench",
-            "report")
+COMMANDS = ("validate", "fit", "check-models", "list", "run", "golden", "sweep", "margin", "tune", "bench", "report")
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)
@@ -33,8 +32,10 @@ def test_list_is_plain_and_aligned(capsys):
 
 def test_report_says_when_it_replaces(tmp_path, capsys):
     run = tmp_path / "r"
-    assert main(["run", "ch2_ude2_sin", "--set", "duration=0.05", "--set", "metrics.window=[0.0,0.05]",
-                 "--out", str(run)]) == 0
+    assert (
+        main(["run", "ch2_ude2_sin", "--set", "duration=0.05", "--set", "metrics.window=[0.0,0.05]", "--out", str(run)])
+        == 0
+    )
     out = tmp_path / "rep.html"
     assert main(["report", str(run), "--out", str(out)]) == 0
     assert capsys.readouterr().out.strip().endswith(f"wrote {out.resolve()}")
@@ -55,8 +56,22 @@ def test_the_report_is_self_contained_and_can_be_moved(tmp_path, capsys):
     import shutil
 
     run = tmp_path / "runs" / "r"
-    assert main(["run", "ch2_ude2_sin", "--set", "duration=0.3", "--set", "metrics.window=[0.0,0.3]",
-                 "--render", "--out", str(run)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "ch2_ude2_sin",
+                "--set",
+                "duration=0.3",
+                "--set",
+                "metrics.window=[0.0,0.3]",
+                "--render",
+                "--out",
+                str(run),
+            ]
+        )
+        == 0
+    )
     out = tmp_path / "site" / "rep.html"
     assert main(["report", str(run), "--out", str(out)]) == 0
     moved = tmp_path / "sent"
@@ -87,7 +102,7 @@ def test_sweep_bands_cover_the_sampled_range_and_bin_in_log_space():
     inner = np.array(c[1:-1])
     # geometric bin centres: equally spaced in log10, a twelfth of the sampled span apart
     np.testing.assert_allclose(np.diff(np.log10(inner)), np.log10(x.max() / x.min()) / 12, rtol=1e-9)
-    assert all(a <= w for a, w in zip(hi, worst)) and all(a <= b for a, b in zip(lo, hi))
+    assert all(a <= w for a, w in zip(hi, worst, strict=True)) and all(a <= b for a, b in zip(lo, hi, strict=True))
     c_lin, *_ = _bands(x, y, log=False)
     assert c_lin[0] == x.min() and c_lin[-1] == x.max()
     np.testing.assert_allclose(np.diff(c_lin[1:-1]), (x.max() - x.min()) / 12, rtol=1e-6)
@@ -110,19 +125,37 @@ def test_the_report_is_a_template_that_escapes_and_shows_units(tmp_path):
 
     d = tmp_path / "r"
     d.mkdir()
-    (d / "metrics.json").write_text(json.dumps({
-        "scenario": "r", "description": "<script>alert(1)</script> & co", "status": "check failed",
-        "disturbances": {"<b>push</b>": "matched"},
-        "metrics": {"rms_sigma": 0.5, "rms_u": 2.0, "within_limits": True, "peak_u_demand": 3.0,
-                    "limit_fraction": 0.0},
-        "units": {"rms_sigma": "m/s", "rms_u": "N", "within_limits": "", "peak_u_demand": "N",
-                  "limit_fraction": "1"},
-        "checks": [{"check": "rms_sigma < 0.1", "passed": False, "value": 0.5}]}))
+    (d / "metrics.json").write_text(
+        json.dumps(
+            {
+                "scenario": "r",
+                "description": "<script>alert(1)</script> & co",
+                "status": "check failed",
+                "disturbances": {"<b>push</b>": "matched"},
+                "metrics": {
+                    "rms_sigma": 0.5,
+                    "rms_u": 2.0,
+                    "within_limits": True,
+                    "peak_u_demand": 3.0,
+                    "limit_fraction": 0.0,
+                },
+                "units": {
+                    "rms_sigma": "m/s",
+                    "rms_u": "N",
+                    "within_limits": "",
+                    "peak_u_demand": "N",
+                    "limit_fraction": "1",
+                },
+                "checks": [{"check": "rms_sigma < 0.1", "passed": False, "value": 0.5}],
+            }
+        )
+    )
     page = write_report([d], tmp_path / "rep.html").read_text()
     assert "<script>" not in page and "&lt;script&gt;alert(1)&lt;/script&gt; &amp; co" in page
     assert "<b>" not in page and "&lt;b&gt;push&lt;/b&gt; (matched)" in page
-    assert ("<tr><td>rms_sigma</td><td>0.5</td><td>m/s</td>"
-            "<td>RMS of the sliding variable sigma over the window</td></tr>") in page
+    assert (
+        "<tr><td>rms_sigma</td><td>0.5</td><td>m/s</td><td>RMS of the sliding variable sigma over the window</td></tr>"
+    ) in page
     assert "<tr><td>rms_u</td><td>2</td><td>N</td>" in page and "rms_tracking" not in page
     assert '<span class="status-check-failed">[check failed]</span>' in page
     assert '<div class="fail">rms_sigma &lt; 0.1: FAIL (0.5)</div>' in page

@@ -83,8 +83,7 @@ def test_ude_inside_the_layer_filters_e_by_one_minus_gf(sine, monkeypatch, order
     sb = float(ex.S @ ex.PLANT.b)
     one_minus = one_minus_gf(order, tau)
     _compare(phasor(t, et) / phasor(t, e), one_minus, f"e_tilde, order {order}")
-    _compare(phasor(t, sigma) / phasor(t, e), control.tf([sb], [1.0, ex.K]) * one_minus,
-             f"sigma, order {order}")
+    _compare(phasor(t, sigma) / phasor(t, e), control.tf([sb], [1.0, ex.K]) * one_minus, f"sigma, order {order}")
     # a 10 % change of tau moves the e_tilde ratio by about 10 % per order
     assert abs(abs(one_minus_gf(order, 1.1 * tau)(1j * W)) / abs(one_minus(1j * W)) - 1) > 0.09
 

@@ -27,8 +27,7 @@ def _agree(ref, fast, tol=1e-9):
         np.testing.assert_allclose(fast[k], ref[k], rtol=0, atol=tol * scale, err_msg=k)
 
 
-@pytest.mark.parametrize("name", ["mm_cartpole_eid", "ch3_pendulum_ude1_dist",
-                                  "mm_flexible_joint_eid"])
+@pytest.mark.parametrize("name", ["mm_cartpole_eid", "ch3_pendulum_ude1_dist", "mm_flexible_joint_eid"])
 def test_compiled_substeps_record_the_reference_runs_arrays(monkeypatch, name):
     """A body wrench at the pole's tip (its pose redone at every step), the pendulum's
     hinge torque and the flexible joint's arm torque: every recorded array within 1e-9 (of
@@ -43,8 +42,13 @@ def test_compiled_substeps_redo_the_poses_where_the_integrator_leaves_them_stale
     reference path does: the runs agree."""
     import mujoco
 
-    ref, fast = _both(monkeypatch, "mm_cartpole_eid", "duration=0.5", "metrics.window=[0.2,0.5]",
-                      integrator=mujoco.mjtIntegrator.mjINT_EULER)
+    ref, fast = _both(
+        monkeypatch,
+        "mm_cartpole_eid",
+        "duration=0.5",
+        "metrics.window=[0.2,0.5]",
+        integrator=mujoco.mjtIntegrator.mjINT_EULER,
+    )
     _agree(ref, fast)
 
 

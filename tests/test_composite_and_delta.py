@@ -50,8 +50,11 @@ def tracking():
     for kind in ("lowpass", "do"):
         for k in (1, 2):
             d = design_observer(A, B, C, POLES, order=k, kind=kind)
-            obs = (lowpass_eid(A, B, C, d.L, tau=d.tau, order=k, period=T5) if kind == "lowpass"
-                   else disturbance_observer(A, B, C, d.L, d.J, period=T5))
+            obs = (
+                lowpass_eid(A, B, C, d.L, tau=d.tau, order=k, period=T5)
+                if kind == "lowpass"
+                else disturbance_observer(A, B, C, d.L, d.J, period=T5)
+            )
             out[kind, k] = _track(obs)[0]
     return out
 
@@ -111,8 +114,10 @@ def test_eid_composite_error_against_the_tight_bound_and_the_theorem():
     # tenth of the run's |d_e'| (it is linear in zeta here, inside the layer)
     from smc_mj.design import eid_layer_bound, error_system_gains
     from smc_mj.estimators.observers import stack_gains
-    gains = error_system_gains(M, E, 2, drive=S @ d.L @ augmented_pair(A, B, C, 1)[1],
-                               K=stack_gains(obs.L, obs.K_chain), drive_y=S @ d.L)
+
+    gains = error_system_gains(
+        M, E, 2, drive=S @ d.L @ augmented_pair(A, B, C, 1)[1], K=stack_gains(obs.L, obs.K_chain), drive_y=S @ d.L
+    )
     assert gains["e_tilde"]["mu"] * 0.1 >= abs(np.array(w)[ts >= 3.0, 2]).max() * 0.99
     l1 = eid_layer_bound(gains["drive"]["mu"] * 0.1, 10.0, 2.0, 0.05)
     assert sigma_peak <= l1 * 1.01 and l1 < bound
@@ -130,14 +135,11 @@ def _ecp_run(T, order, *, observer):
     Ad, Bd = delta_model(AC, BC, T)
     Amd, bmd = delta_model(AM, BM, T)
     if observer:
-        des = design_observer(Ad, Bd, CC, [-10.0, -20.0, -30.0], order=1, period=T,
-                              time_base="delta")
-        obs = lowpass_eid(Ad, Bd, CC, des.L, tau=des.tau, order=order, period=T,
-                          time_base="delta")
+        des = design_observer(Ad, Bd, CC, [-10.0, -20.0, -30.0], order=1, period=T, time_base="delta")
+        obs = lowpass_eid(Ad, Bd, CC, des.L, tau=des.tau, order=order, period=T, time_base="delta")
         ctl = delta_model_following(Ad, Bd, Amd, bmd[:, 0], k=2.0, period=T, observer=obs)
     else:
-        ctl = delta_model_following(Ad, Bd, Amd, bmd[:, 0], k=2.0, period=T,
-                                    ude=UDEParams(0.05, order))
+        ctl = delta_model_following(Ad, Bd, Amd, bmd[:, 0], k=2.0, period=T, ude=UDEParams(0.05, order))
     x0 = np.array([[0.0, 1.0]])
     um = lambda t: np.array([1.0 if np.sin(0.3 * t) >= 0 else -1.0])  # noqa: E731
     ctl.reset(0.0, x0 @ CC.T if observer else x0, um(0.0), x_hat0=np.zeros(2) if observer else None)
@@ -190,11 +192,14 @@ def test_the_uncertain_delta_model_is_the_perturbed_plants_to_second_order():
         u = uncertain_delta_model(A_nc, B_nc, D_a, D_b, T)
         A_t, B_t = delta_model(A_nc + B_nc @ D_a, B_nc * (1 + D_b), T)
         _, F_t = delta_model(A_nc + B_nc @ D_a, B_nc * D_f, T)
-        err.append([np.linalg.norm(A_t - (u.A + u.B @ u.Delta_A)),
-                    np.linalg.norm(B_t - u.B * (1 + u.b)),
-                    np.linalg.norm(F_t - u.B * u.w_gain * D_f)])
-        err0.append([np.linalg.norm(A_t - (u.A + u.B @ D_a)),
-                     np.linalg.norm(B_t - u.B * (1 + D_b))])
+        err.append(
+            [
+                np.linalg.norm(A_t - (u.A + u.B @ u.Delta_A)),
+                np.linalg.norm(B_t - u.B * (1 + u.b)),
+                np.linalg.norm(F_t - u.B * u.w_gain * D_f),
+            ]
+        )
+        err0.append([np.linalg.norm(A_t - (u.A + u.B @ D_a)), np.linalg.norm(B_t - u.B * (1 + D_b))])
     err, err0 = np.array(err), np.array(err0)
     np.testing.assert_allclose(err[:-1] / err[1:], 4.0, rtol=0.05)
     np.testing.assert_allclose(err0[:-1] / err0[1:], 2.0, rtol=0.05)

@@ -15,7 +15,7 @@ from smc_mj.design import (
     ude_bounds,
 )
 from smc_mj.errors import DesignError
-from smc_mj.plants.analytic import ABSRig, Bicycle, ECP220
+from smc_mj.plants.analytic import ECP220, ABSRig, Bicycle
 
 PINV = np.linalg.pinv
 
@@ -25,8 +25,7 @@ def _eig(M):
 
 
 def _same(a, b):
-    np.testing.assert_allclose(_eig(a), np.sort_complex(np.asarray(b, dtype=complex)),
-                               rtol=1e-7, atol=1e-7)
+    np.testing.assert_allclose(_eig(a), np.sort_complex(np.asarray(b, dtype=complex)), rtol=1e-7, atol=1e-7)
 
 
 def test_358_ude_observer_first_order():
@@ -62,6 +61,7 @@ def test_424_429_kth_order_eid_places_realisable_poles_and_recovers_tau(k):
     L0 = observer_gain(A, C, [-20, -30])
     tau0 = 0.05
     from math import comb
+
     K = np.vstack([L0] + [comb(k, i) / tau0**i * (PINV(B) @ L0) for i in range(1, k + 1)])
     H = np.zeros((2 + k, 2 + k))
     H[:2, :2], H[:2, 2:3] = A, B
@@ -156,6 +156,7 @@ def test_eid_existence_check():
 
 def test_invariant_zeros_against_transfer_function_zeros():
     import control
+
     A = np.array([[0, 1, 0], [0, 0, 1], [-6.0, -11.0, -6.0]])
     B = np.array([0.0, 0.0, 1.0])
     C = np.array([[2.0, 3.0, 1.0]])  # numerator s^2 + 3 s + 2

@@ -27,8 +27,7 @@ PLANTS = {
 
 def _env(model, **kw):
     T, view, x0 = PLANTS[model]
-    return make_env(make_plant(model, control_period=T), time_limit=8 * T,
-                    **{"x0": x0, "view": view, **kw})
+    return make_env(make_plant(model, control_period=T), time_limit=8 * T, **{"x0": x0, "view": view, **kw})
 
 
 def _conformance_case(model):
@@ -39,8 +38,9 @@ def _conformance_case(model):
         def make_action_sequence(self):  # the range's both ends and its middle, past a LAST
             spec = self.environment.action_spec()
             for k in range(20):
-                yield np.array([spec.minimum, spec.maximum, (spec.minimum + spec.maximum) / 2][k % 3],
-                               dtype=float).reshape(spec.shape)
+                yield np.array(
+                    [spec.minimum, spec.maximum, (spec.minimum + spec.maximum) / 2][k % 3], dtype=float
+                ).reshape(spec.shape)
 
     Case.__name__ = Case.__qualname__ = f"TestConformance_{model}"
     return Case
@@ -58,8 +58,14 @@ def test_action_spec_is_the_hardware_range_in_command_space(model):
     assert np.isfinite(spec.minimum).all() and np.isfinite(spec.maximum).all()
     np.testing.assert_array_equal(spec.minimum, lim.lo)
     np.testing.assert_array_equal(spec.maximum, lim.hi)
-    expected = {"msd": (-100, 100), "cartpole": (-20, 20), "flexible_joint": (-10, 10),
-                "ecp220": (-10, 10), "abs_rig": (0, 1), "vehicle": (-0.5, 0.5)}[model]
+    expected = {
+        "msd": (-100, 100),
+        "cartpole": (-20, 20),
+        "flexible_joint": (-10, 10),
+        "ecp220": (-10, 10),
+        "abs_rig": (0, 1),
+        "vehicle": (-0.5, 0.5),
+    }[model]
     assert (float(spec.minimum[0]), float(spec.maximum[0])) == pytest.approx(expected)
 
 
@@ -71,13 +77,16 @@ def test_observation_specs_name_their_units():
     assert car["imu_acc"] == "imu_acc [m/s^2]" and car["imu_gyro"] == "imu_gyro [rad/s]"
 
 
-@pytest.mark.parametrize("kw, words", [
-    ({"x0": [0.1, 0.0, 0.0]}, ["x0", "2 finite values", "x1, x2"]),
-    ({"x0": [np.nan, 0.0]}, ["x0", "finite"]),
-    ({"view": "nope"}, ["view", "unknown 'nope'", "valid: ch2"]),
-    ({"sensors": ["nope"]}, ["sensors", "unknown 'nope'", "valid:"]),
-    ({"sensors": "x_pos"}, ["sensors", "list of names"]),
-])
+@pytest.mark.parametrize(
+    "kw, words",
+    [
+        ({"x0": [0.1, 0.0, 0.0]}, ["x0", "2 finite values", "x1, x2"]),
+        ({"x0": [np.nan, 0.0]}, ["x0", "finite"]),
+        ({"view": "nope"}, ["view", "unknown 'nope'", "valid: ch2"]),
+        ({"sensors": ["nope"]}, ["sensors", "unknown 'nope'", "valid:"]),
+        ({"sensors": "x_pos"}, ["sensors", "list of names"]),
+    ],
+)
 def test_make_env_rejects_bad_input_in_one_line(kw, words):
     with pytest.raises(ConfigError) as err:
         _env("msd", **kw)

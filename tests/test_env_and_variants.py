@@ -13,19 +13,36 @@ from smc_mj.plants.models import ECP220, CartPole
 from smc_mj.plants.variants import ecp220_variant
 from smc_mj.runner import run_closed_loop
 
-TIP_FORCE = BodyWrench("pole", build_signal({"type": "sine", "amplitude": 0.5, "frequency": 3.0}),
-                       point=(0.0, 0.0, 1.0), label="tip")
+TIP_FORCE = BodyWrench(
+    "pole", build_signal({"type": "sine", "amplitude": 0.5, "frequency": 3.0}), point=(0.0, 0.0, 1.0), label="tip"
+)
 NOISE = SensorCorruption(("pole_angle",), noise_std=1e-3)
 SENSORS = ("cart_pos", "cart_vel", "pole_angle", "pole_rate")
 
 
 def test_env_applies_exactly_the_runners_disturbances():
     x0 = [0.0, 0.1, 0.0, 0.0]
-    rec = run_closed_loop(CartPole(control_period=1e-3), OpenLoop(lambda t: 0.1), duration=0.5,
-                          x0=x0, view="cartpole", sensors=SENSORS, disturbances=[TIP_FORCE],
-                          corruptions=[NOISE], seed=4)
-    env = make_env(CartPole(control_period=1e-3), time_limit=0.5, x0=x0, view="cartpole",
-                   sensors=SENSORS, disturbances=[TIP_FORCE], corruptions=[NOISE], seed=4)
+    rec = run_closed_loop(
+        CartPole(control_period=1e-3),
+        OpenLoop(lambda t: 0.1),
+        duration=0.5,
+        x0=x0,
+        view="cartpole",
+        sensors=SENSORS,
+        disturbances=[TIP_FORCE],
+        corruptions=[NOISE],
+        seed=4,
+    )
+    env = make_env(
+        CartPole(control_period=1e-3),
+        time_limit=0.5,
+        x0=x0,
+        view="cartpole",
+        sensors=SENSORS,
+        disturbances=[TIP_FORCE],
+        corruptions=[NOISE],
+        seed=4,
+    )
     ts = env.reset()
     obs = [np.concatenate([ts.observation[s] for s in SENSORS])]
     while not ts.last():
@@ -36,14 +53,19 @@ def test_env_applies_exactly_the_runners_disturbances():
     np.testing.assert_allclose(obs[: len(rec.y)], rec.y, rtol=0, atol=1e-12)
     assert np.abs(rec.y[:, 2] - rec.x[:, 1]).max() > 1e-4  # the noise is really there
     # and the tip force really acted: without it the pole moves differently
-    free = run_closed_loop(CartPole(control_period=1e-3), OpenLoop(lambda t: 0.1), duration=0.5,
-                           x0=x0, view="cartpole")
+    free = run_closed_loop(CartPole(control_period=1e-3), OpenLoop(lambda t: 0.1), duration=0.5, x0=x0, view="cartpole")
     assert np.abs(free.x[:, 1] - rec.x[:, 1]).max() > 1e-3
 
 
 def test_env_repeats_the_same_episode():
-    env = make_env(CartPole(control_period=1e-3), time_limit=0.05, x0=[0.0, 0.1, 0.0, 0.0],
-                   view="cartpole", corruptions=[NOISE], seed=1)
+    env = make_env(
+        CartPole(control_period=1e-3),
+        time_limit=0.05,
+        x0=[0.0, 0.1, 0.0, 0.0],
+        view="cartpole",
+        corruptions=[NOISE],
+        seed=1,
+    )
     runs = []
     for _ in range(2):
         ts = env.reset()

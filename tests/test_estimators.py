@@ -62,19 +62,19 @@ def test_ude_ramp_first_order_bias_is_tau_edot_second_order_removes_it():
     tau, a, period = 0.01, 2.0, 1e-4
     errs = {}
     for order in (1, 2):
-        c = boundary_layer_smc([4.0, 1.0], plant.A, plant.b, k=5.0, rho=50.0, eps=1.0,
-                               period=period, ude=UDEParams(tau, order), alpha=10.0)
+        c = boundary_layer_smc(
+            [4.0, 1.0], plant.A, plant.b, k=5.0, rho=50.0, eps=1.0, period=period, ude=UDEParams(tau, order), alpha=10.0
+        )
         x0 = np.array([[1.0, 0.0]])
         c.reset(0.0, x0)
         et = []
 
-        def ctl(k, t, x):
+        def ctl(k, t, x, c=c, et=et):
             u = c.update(t, x)
             et.append(a * t - c.telemetry.e_hat[0])
             return u
 
-        simulate_sampled(lambda t, x, u: plant.rhs(t, x, u, a * t), x0, ctl, period=period,
-                         duration=1.5)
+        simulate_sampled(lambda t, x, u: plant.rhs(t, x, u, a * t), x0, ctl, period=period, duration=1.5)
         errs[order] = et[-1]
     assert errs[1] == pytest.approx(tau * a, rel=0.02)
     assert abs(errs[2]) < 1e-3 * tau * a
@@ -100,7 +100,10 @@ def test_kth_order_recovers_polynomial_disturbance_and_derivatives(kind, k):
     if k > 1:
         # one order less cannot follow the top-degree term: it leaves a clear bias
         lo = design_observer(A, B, C, poles[:-1], order=k - 1, kind=kind)
-        obs_lo = (disturbance_observer(A, B, C, lo.L, lo.J, period=Tk) if kind == "do" else
-                  lowpass_eid(A, B, C, lo.L, tau=1.0, order=k - 1, period=Tk, chain=lo.chain))
+        obs_lo = (
+            disturbance_observer(A, B, C, lo.L, lo.J, period=Tk)
+            if kind == "do"
+            else lowpass_eid(A, B, C, lo.L, tau=1.0, order=k - 1, period=Tk, chain=lo.chain)
+        )
         _, _, est_lo = _observe(obs_lo, poly, 2.5, Tk)
         assert abs(est_lo[-1, 2] - truth[0]) > 20 * abs(est[-1, 2] - truth[0])

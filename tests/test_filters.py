@@ -66,7 +66,7 @@ def test_sampled_ude_matches_scipy_zoh_discretisation(k):
     w, v = rng.standard_normal(200), rng.standard_normal(200)
     ude.reset(0.0, literal=True)  # filter state eta = 0, as the z-domain response assumes
     ours = []
-    for wk, vk in zip(w, v):
+    for wk, vk in zip(w, v, strict=True):
         ours.append(ude.estimate([[wk]])[0, 0, 0])
         ude.update([wk], [vk])
     ref = np.asarray(control.forced_response(dsys, U=np.vstack([w, v])).outputs).ravel()

@@ -22,8 +22,9 @@ def test_the_cells_are_the_13_distinct_cells_of_tables_2_1_to_2_3():
 
 def test_a_batch_of_settings_gives_each_settings_own_run_bit_for_bit():
     a = Ch2Settings(window_start=1.0)
-    b = Ch2Settings(rho=35.0, alpha=4.0, sin_amplitude=3.0, sin_frequency=0.7,
-                    saw_amplitude=0.5, saw_period=0.6, window_start=0.8)
+    b = Ch2Settings(
+        rho=35.0, alpha=4.0, sin_amplitude=3.0, sin_frequency=0.7, saw_amplitude=0.5, saw_period=0.6, window_start=0.8
+    )
     both = fit.ch2_values([a, b], **SHORT)
     assert np.array_equal(both[0], fit.ch2_values([a], **SHORT)[0])
     assert np.array_equal(both[1], fit.ch2_values([b], **SHORT)[0])
@@ -49,6 +50,7 @@ def _synthetic(target_rho):
 
     def evaluate(settings):  # every cell off by rho / target: the optimum is rho = target
         return np.array([th * (s.rho / target_rho) for s in settings])
+
     return evaluate
 
 
@@ -97,9 +99,12 @@ def test_the_abs_fit_runs_each_mass_case_once_per_candidate_and_skips_sigma():
         for scen, overrides in jobs:
             alpha = float(next(o for o in overrides if o.startswith("controller.alpha=")).split("=")[1])
             row = next(c[0][1] for c in cells if c[1] == scen)
-            out.append({m: thesis[(row, m)] * (alpha / 25.0) for m in
-                        ("rms_x1_error", "rms_u", "rms_y_tilde")} | {"rms_sigma": 100.0})
+            out.append(
+                {m: thesis[(row, m)] * (alpha / 25.0) for m in ("rms_x1_error", "rms_u", "rms_y_tilde")}
+                | {"rms_sigma": 100.0}
+            )
         return out
+
     r = fit.fit_abs(trials=24, batch=8, seed=1, evaluate=evaluate)
     assert len(jobs_seen) == 24 * 6 and len({j[0] for j in jobs_seen}) == 6
     assert sum(r.fitted) == 18 and r.cells[0][0] == "table_4_3"
@@ -161,15 +166,18 @@ def test_the_steering_fit_runs_the_fourteen_cases_per_candidate_and_picks_a_choi
             opt = dict(o.split("=", 1) for o in overrides)
             scale = float(opt["vehicle.manoeuvre.amplitude"]) / 0.05
             off = 1.0 if opt["vehicle.reference_adhesion"] == '"road"' else 4.0  # beta only
-            out.append({m: thesis[(scen, m)] * scale * (off if m == "rms_x1_error" else 1.0)
-                        for s, m in thesis if s == scen})
+            out.append(
+                {m: thesis[(scen, m)] * scale * (off if m == "rms_x1_error" else 1.0) for s, m in thesis if s == scen}
+            )
         return out
+
     r = fit.fit_ch5(trials=32, batch=8, seed=2, evaluate=evaluate)
     # a candidate whose double lane change would not end a second before its 14 s run is
     # not run
     runs = [dict(o.split("=", 1) for o in j[1]) for j in jobs_seen[::14]]
-    assert all(1.0 + 2 * float(o["vehicle.manoeuvre.period"]) + float(o["vehicle.manoeuvre.hold"])
-               <= 13.0 for o in runs)
+    assert all(
+        1.0 + 2 * float(o["vehicle.manoeuvre.period"]) + float(o["vehicle.manoeuvre.hold"]) <= 13.0 for o in runs
+    )
     assert 16 <= len(runs) < 32 and len(jobs_seen) == 14 * len(runs)
     assert len({j[0] for j in jobs_seen}) == 14
     assert r.table == "table_5" and len(r.cells) == 56 and sum(r.fitted) == 42

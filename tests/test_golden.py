@@ -86,16 +86,15 @@ def test_the_bite_matrix_re_measured_on_a_deterministic_sample():
         rec = golden.load(n)
         spec, _ = load_scenario(n)
         plan_jobs, labels = golden.plan(n)
-        by_label = dict(zip(labels, plan_jobs))
-        bite_labels = [lab for lab in rec["bites"]
-                       if golden.field_of(lab) not in spec.metrics.insensitive]
+        by_label = dict(zip(labels, plan_jobs, strict=True))
+        bite_labels = [lab for lab in rec["bites"] if golden.field_of(lab) not in spec.metrics.insensitive]
         for lab in _sample(n, sorted(bite_labels)):
             jobs.append(by_label[lab])
             where.append((n, lab))
     print(f"bite matrix: re-measuring {len(jobs)} perturbations (2 per scenario, sampled by name)")
     results = list(golden.run_many(jobs))
     unbitten = []
-    for (n, lab), m in zip(where, results):
+    for (n, lab), m in zip(where, results, strict=True):
         rows = golden.compare(m, golden.load(n))
         if all(ok for *_, ok in rows):
             unbitten.append((n, lab))

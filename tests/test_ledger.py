@@ -31,8 +31,9 @@ def _report_of_golden_runs(tmp_path, names) -> str:
     for name in names:
         d = tmp_path / name
         d.mkdir()
-        (d / "metrics.json").write_text(json.dumps({"scenario": name, "description": name,
-                                                    "status": "ok", "metrics": _golden_metrics(name)}))
+        (d / "metrics.json").write_text(
+            json.dumps({"scenario": name, "description": name, "status": "ok", "metrics": _golden_metrics(name)})
+        )
         dirs.append(d)
     return write_report(dirs, tmp_path / "r.html").read_text()
 
@@ -51,7 +52,7 @@ def test_every_table_cell_a_scenario_claims_is_in_the_ledger():
     for name in NAMES:
         mt = load_scenario(name)[0].metrics
         if mt.thesis_table:
-            for col in (mt.thesis_columns or {mt.thesis_column: None}):
+            for col in mt.thesis_columns or {mt.thesis_column: None}:
                 assert (mt.thesis_table, str(mt.thesis_row), col) in covered, (name, col)
 
 
@@ -72,8 +73,10 @@ def test_every_cell_is_where_the_ledger_says():
 
 def test_a_cell_that_moves_leaves_its_place():
     """The guard bites: a metric 30 % off today's value fails its cell."""
-    c = min((r for r in ledger.evaluate(CELLS, _golden_metrics, TABLES)
-             if r.verdict == "unexplained"), key=lambda r: r.ratio).cell  # far from the band
+    c = min(
+        (r for r in ledger.evaluate(CELLS, _golden_metrics, TABLES) if r.verdict == "unexplained"),
+        key=lambda r: r.ratio,
+    ).cell  # far from the band
     ours = _golden_metrics(c.scenario)[c.metric]
     moved = ledger.evaluate([c], lambda _: {c.metric: 1.3 * ours}, TABLES)[0]
     assert not moved.expected
@@ -101,8 +104,16 @@ CLAIMS = ledger.claims()
 
 
 def test_the_figure_cases_of_chapters_2_3_and_6_are_in_the_ledger():
-    assert {c.figure for c in CLAIMS} == {"Fig. 2.7", "Sec. 2.7", "Fig. 3.5", "Fig. 3.8",
-                                          "Sec. 3.8.2 case 3", "Fig. 6.4", "Fig. 6.5", "Sec. 6.8"}
+    assert {c.figure for c in CLAIMS} == {
+        "Fig. 2.7",
+        "Sec. 2.7",
+        "Fig. 3.5",
+        "Fig. 3.8",
+        "Sec. 3.8.2 case 3",
+        "Fig. 6.4",
+        "Fig. 6.5",
+        "Sec. 6.8",
+    }
     for c in CLAIMS:
         assert c.scenario in NAMES and c.versus in NAMES and c.metric in METRIC_NAMES, c
         assert c.holds or c.reason, c

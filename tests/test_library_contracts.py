@@ -14,16 +14,27 @@ from smc_mj.estimators.ude import UDE, UDEParams
 from smc_mj.plants.analytic import Ch2Example, Ch3Example, simulate_sampled
 from smc_mj.sampled import SampledLTI
 
-CONTROL_MODULES = ["smc_mj.surfaces", "smc_mj.estimators.ude", "smc_mj.estimators.eid",
-                   "smc_mj.estimators.dob", "smc_mj.estimators.observers",
-                   "smc_mj.controllers.laws", "smc_mj.delta", "smc_mj.design", "smc_mj.assumptions",
-                   "smc_mj.plants.analytic"]
+CONTROL_MODULES = [
+    "smc_mj.surfaces",
+    "smc_mj.estimators.ude",
+    "smc_mj.estimators.eid",
+    "smc_mj.estimators.dob",
+    "smc_mj.estimators.observers",
+    "smc_mj.controllers.laws",
+    "smc_mj.delta",
+    "smc_mj.design",
+    "smc_mj.assumptions",
+    "smc_mj.plants.analytic",
+]
 
 
 def test_control_maths_never_imports_mujoco():
-    code = ("import sys\n" + "".join(f"import {m}\n" for m in CONTROL_MODULES)
-            + "bad = [m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control')]\n"
-            + "print(bad); sys.exit(1 if bad else 0)\n")
+    code = (
+        "import sys\n"
+        + "".join(f"import {m}\n" for m in CONTROL_MODULES)
+        + "bad = [m for m in sys.modules if m.split('.')[0] in ('mujoco', 'dm_control')]\n"
+        + "print(bad); sys.exit(1 if bad else 0)\n"
+    )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
 
@@ -35,11 +46,22 @@ def test_batch_equals_single_runs():
     T = 1e-4
 
     def run(x0):
-        ctl = boundary_layer_smc([4.0, 1.0], plant.A, plant.b, k=5.0, rho=20.0, eps=0.02,
-                                 period=T, ude=UDEParams(1e-3, 2), alpha=10.0, batch=len(x0))
+        ctl = boundary_layer_smc(
+            [4.0, 1.0],
+            plant.A,
+            plant.b,
+            k=5.0,
+            rho=20.0,
+            eps=0.02,
+            period=T,
+            ude=UDEParams(1e-3, 2),
+            alpha=10.0,
+            batch=len(x0),
+        )
         ctl.reset(0.0, x0)
-        return simulate_sampled(lambda t, x, u: plant.rhs(t, x, u, np.sin(t)), x0,
-                                lambda k, t, x: ctl.update(t, x), period=T, duration=0.3)[1:]
+        return simulate_sampled(
+            lambda t, x, u: plant.rhs(t, x, u, np.sin(t)), x0, lambda k, t, x: ctl.update(t, x), period=T, duration=0.3
+        )[1:]
 
     xb, ub = run(x0s)
     for i in range(3):
@@ -50,8 +72,9 @@ def test_batch_equals_single_runs():
 
 def test_batched_nonlinear_model_following():
     A_m = np.array([[0.0, 1.0], [-36.0, -12.0]])
-    ctl = model_following_ude([0.0, 1.0], A_m, [0.0, 36.0], f=Ch3Example.f, g=Ch3Example.g,
-                              k=2.0, ude=UDEParams(1e-3), period=1e-3, batch=4)
+    ctl = model_following_ude(
+        [0.0, 1.0], A_m, [0.0, 36.0], f=Ch3Example.f, g=Ch3Example.g, k=2.0, ude=UDEParams(1e-3), period=1e-3, batch=4
+    )
     x = np.random.default_rng(0).normal(size=(4, 2)) * 0.1
     ctl.reset(0.0, x, np.zeros(4))
     u = ctl.update(0.0, x, np.ones(4))
@@ -62,20 +85,25 @@ def test_shape_errors_name_the_expected_shape():
     with pytest.raises(ShapeError, match=r"L: expected shape \(2, 1\), got \(3, 1\)"):
         AugmentedObserver(np.eye(2), [0.0, 1.0], [[1.0, 0.0]], np.ones((3, 1)), [], period=1e-3)
     with pytest.raises(ShapeError, match="C: expected shape"):
-        AugmentedObserver(np.eye(2), [0.0, 1.0], [[1.0, 0.0, 0.0]], np.ones((2, 1)), [],
-                          period=1e-3)
+        AugmentedObserver(np.eye(2), [0.0, 1.0], [[1.0, 0.0, 0.0]], np.ones((2, 1)), [], period=1e-3)
     with pytest.raises(ConfigError, match=r"z0: expected shape \(2,\) or \(1, 2\)"):
         SampledLTI(np.eye(2), np.ones((2, 1)), period=1e-3).reset(np.ones(3))
 
 
-@pytest.mark.parametrize("make, match", [
-    (lambda: UDEParams(tau=0.0), "tau: must be a finite time constant > 0"),
-    (lambda: UDEParams(tau=1e-3, order=0), "order: must be an integer >= 1"),
-    (lambda: ReachingLaw(k_l=-1.0), "k_l: must be a finite number > 0"),
-    (lambda: BoundaryLayer(rho=1.0, eps=0.1, inner="tanh"), "inner: unknown 'tanh'; valid: sat, estimate"),
-    (lambda: SampledLTI(np.eye(1), np.eye(1), period=1e-3, time_base="z"), "time_base: unknown 'z'; valid: continuous, delta"),
-    (lambda: UDE(UDEParams(1e-3), period=-1.0), "period: must be > 0"),
-])
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: UDEParams(tau=0.0), "tau: must be a finite time constant > 0"),
+        (lambda: UDEParams(tau=1e-3, order=0), "order: must be an integer >= 1"),
+        (lambda: ReachingLaw(k_l=-1.0), "k_l: must be a finite number > 0"),
+        (lambda: BoundaryLayer(rho=1.0, eps=0.1, inner="tanh"), "inner: unknown 'tanh'; valid: sat, estimate"),
+        (
+            lambda: SampledLTI(np.eye(1), np.eye(1), period=1e-3, time_base="z"),
+            "time_base: unknown 'z'; valid: continuous, delta",
+        ),
+        (lambda: UDE(UDEParams(1e-3), period=-1.0), "period: must be > 0"),
+    ],
+)
 def test_invalid_parameters_raise_config_errors(make, match):
     with pytest.raises(ConfigError, match=match):
         make()

@@ -97,8 +97,10 @@ def test_two_fields_trace_a_known_boundary():
 def test_criteria_parse_and_bad_ones_are_one_line_errors():
     assert parse_criterion([], scenario_checks=["rms_u < 1"]).checks == ("rms_u < 1",)
     assert parse_criterion(["diverged"]).checks == ()
-    assert parse_criterion(["checks", "within_limits"], scenario_checks=["rms_u < 1"]).checks == \
-        ("rms_u < 1", "within_limits")
+    assert parse_criterion(["checks", "within_limits"], scenario_checks=["rms_u < 1"]).checks == (
+        "rms_u < 1",
+        "within_limits",
+    )
     crit = parse_criterion(["rms_u < 1"])
     assert crit.passes({"status": "ok", "rms_u": 0.5}) and not crit.passes({"status": "ok", "rms_u": 2})
     assert not crit.passes({"status": "diverged"})
@@ -124,11 +126,13 @@ def test_axes_take_the_scenario_value_and_refuse_bad_ranges():
 
 
 def test_bad_margin_commands_exit_2_in_one_line_before_any_run(capsys):
-    for argv, msg in ((["--vary", "perturbations.0.scale=0.5,1"], "must hold the scenario's value"),
-                      (["--vary", "controller.k=0,10"], "not a valid scenario"),
-                      (["--vary", "controller.k", "--criterion", "rms_q < 2"], "unknown metric"),
-                      (["--vary", "controller.k", "--tol", "2"], "--tol"),
-                      (["--vary", "a=1,2", "--vary", "b=1,2", "--vary", "c=1,2"], "one or two")):
+    for argv, msg in (
+        (["--vary", "perturbations.0.scale=0.5,1"], "must hold the scenario's value"),
+        (["--vary", "controller.k=0,10"], "not a valid scenario"),
+        (["--vary", "controller.k", "--criterion", "rms_q < 2"], "unknown metric"),
+        (["--vary", "controller.k", "--tol", "2"], "--tol"),
+        (["--vary", "a=1,2", "--vary", "b=1,2", "--vary", "c=1,2"], "one or two"),
+    ):
         assert main(["margin", "ch3_pendulum_ude2_dist", *argv, "--out", "/tmp/never"]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and msg in err, err
@@ -138,11 +142,29 @@ def test_the_cli_writes_the_margin_and_its_plot(tmp_path, capsys):
     """A shortened pendulum run: the disturbance amplitude's margin under the tracking
     check, bracketed to 2 % of the range, with the runs that bracket it."""
     out = tmp_path / "m"
-    rc = main(["-q", "margin", "ch3_pendulum_ude2_dist", "--set", "duration=3.0",
-               "--set", "metrics.window=[2.0,3.0]", "--vary",
-               "disturbances.0.signal.amplitude=0.9021739130434783,9", "--criterion",
-               "rms_tracking < 3e-3", "--tol", "0.02", "--coarse", "4", "--workers", "2",
-               "--out", str(out)])
+    rc = main(
+        [
+            "-q",
+            "margin",
+            "ch3_pendulum_ude2_dist",
+            "--set",
+            "duration=3.0",
+            "--set",
+            "metrics.window=[2.0,3.0]",
+            "--vary",
+            "disturbances.0.signal.amplitude=0.9021739130434783,9",
+            "--criterion",
+            "rms_tracking < 3e-3",
+            "--tol",
+            "0.02",
+            "--coarse",
+            "4",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     rec = json.loads((out / "margin.json").read_text())
     (m,) = rec["margins"]
@@ -177,15 +199,16 @@ def test_declared_margins_are_recorded_with_bands_that_a_weakened_observer_leave
 def test_every_guarded_scenario_declares_what_the_issue_asks():
     from smc_mj import golden
 
-    want = {"ch3_pendulum_ude2_dist": {"perturbations.0.scale:up", "disturbances.0.signal.amplitude:up"},
-            "ch4_abs_case1_nominal": {"abs.mass_change:up", "abs.mass_change:down",
-                                      "abs.friction_scale:down"},
-            "ch5_steering_dlc_case1_mu0p5": {"vehicle.mu:down"},
-            "ch6_ecp220_T10ms_order1": {"control_period:up", "measurement.0.delay:up"},
-            "mm_cartpole_eid": {"disturbances.0.signal.amplitude:up"},
-            "mm_ecp220_eid": {"disturbances.0.signal.amplitude:up"},
-            "mm_flexible_joint_eid": {"disturbances.0.signal.amplitude:up"},
-            "ch2_ude1_sin_tau1ms": {"controller.ude.tau:up"}}
+    want = {
+        "ch3_pendulum_ude2_dist": {"perturbations.0.scale:up", "disturbances.0.signal.amplitude:up"},
+        "ch4_abs_case1_nominal": {"abs.mass_change:up", "abs.mass_change:down", "abs.friction_scale:down"},
+        "ch5_steering_dlc_case1_mu0p5": {"vehicle.mu:down"},
+        "ch6_ecp220_T10ms_order1": {"control_period:up", "measurement.0.delay:up"},
+        "mm_cartpole_eid": {"disturbances.0.signal.amplitude:up"},
+        "mm_ecp220_eid": {"disturbances.0.signal.amplitude:up"},
+        "mm_flexible_joint_eid": {"disturbances.0.signal.amplitude:up"},
+        "ch2_ude1_sin_tau1ms": {"controller.ude.tau:up"},
+    }
     for n, keys in want.items():
         spec, _ = load_scenario(n)
         assert {d.key for d in spec.margins} == keys, n
@@ -208,10 +231,31 @@ def test_two_fields_from_the_cli_and_the_report_draws_both_kinds(tmp_path):
     """The UDE's tau against the reaching gain k on a shortened (2.49): the safe region's
     boundary points each sit between a safe and an unsafe run; the report shows it."""
     out = tmp_path / "region"
-    rc = main(["-q", "margin", "ch2_ude1_sin_tau1ms", "--set", "duration=1.0", "--set",
-               "metrics.window=[0.5,1.0]", "--vary", "controller.ude.tau=0.001,0.2", "--vary",
-               "controller.k=1,10", "--criterion", "ub_e_tilde < 1", "--coarse", "3", "--tol", "0.2",
-               "--workers", "2", "--out", str(out)])
+    rc = main(
+        [
+            "-q",
+            "margin",
+            "ch2_ude1_sin_tau1ms",
+            "--set",
+            "duration=1.0",
+            "--set",
+            "metrics.window=[0.5,1.0]",
+            "--vary",
+            "controller.ude.tau=0.001,0.2",
+            "--vary",
+            "controller.k=1,10",
+            "--criterion",
+            "ub_e_tilde < 1",
+            "--coarse",
+            "3",
+            "--tol",
+            "0.2",
+            "--workers",
+            "2",
+            "--out",
+            str(out),
+        ]
+    )
     assert rc == 0
     rec = json.loads((out / "margin.json").read_text())
     reg = rec["region"]
@@ -221,15 +265,40 @@ def test_two_fields_from_the_cli_and_the_report_draws_both_kinds(tmp_path):
     for b in reg["boundary"]:
         other = "controller.k" if b["along"] == "controller.ude.tau" else "controller.ude.tau"
         fixed = b["y"] if other == "controller.k" else b["x"]
-        key = lambda v: json.dumps({b["along"]: v, other: fixed}, sort_keys=True)  # noqa: E731
+
+        def key(v, b=b, other=other, fixed=fixed):
+            return json.dumps({b["along"]: v, other: fixed}, sort_keys=True)
+
         assert runs[key(b["safe"])] is True and runs[key(b["unsafe"])] is False
     from smc_mj.report import write_report
 
     one = tmp_path / "one"
-    assert main(["-q", "margin", "ch2_ude1_sin_tau1ms", "--set", "duration=1.0", "--set",
-                 "metrics.window=[0.5,1.0]", "--vary", "controller.ude.tau=0.001,0.2",
-                 "--criterion", "ub_e_tilde < 1", "--coarse", "3", "--tol", "0.1",
-                 "--workers", "2", "--out", str(one)]) == 0
+    assert (
+        main(
+            [
+                "-q",
+                "margin",
+                "ch2_ude1_sin_tau1ms",
+                "--set",
+                "duration=1.0",
+                "--set",
+                "metrics.window=[0.5,1.0]",
+                "--vary",
+                "controller.ude.tau=0.001,0.2",
+                "--criterion",
+                "ub_e_tilde < 1",
+                "--coarse",
+                "3",
+                "--tol",
+                "0.1",
+                "--workers",
+                "2",
+                "--out",
+                str(one),
+            ]
+        )
+        == 0
+    )
     html = write_report([out, one], tmp_path / "r.html").read_text()
     assert html.count("margins: ch2_ude1_sin_tau1ms") == 4  # two sections: contents + heading
     assert "(2.48): the sigma bound inside the layer" in html  # the theory's limit, as a tooltip
@@ -241,15 +310,32 @@ def test_a_margin_on_dask_equals_the_local_one(tmp_path):
     and a batchable field's runs go through mujoco.batch chunks."""
     from distributed import LocalCluster
 
-    argv = ["-q", "margin", "ch3_pendulum_ude1_dist", "--set", "duration=1.0", "--set",
-            "metrics.window=[0.5,1.0]", "--vary", "perturbations.0.scale=0.1,1.5",
-            "--criterion", "within_limits", "--coarse", "3", "--tol", "0.05"]
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
-        assert main([*argv, "--backend", "dask", "--scheduler", cluster.scheduler_address,
-                     "--out", str(tmp_path / "d")]) == 0
+    argv = [
+        "-q",
+        "margin",
+        "ch3_pendulum_ude1_dist",
+        "--set",
+        "duration=1.0",
+        "--set",
+        "metrics.window=[0.5,1.0]",
+        "--vary",
+        "perturbations.0.scale=0.1,1.5",
+        "--criterion",
+        "within_limits",
+        "--coarse",
+        "3",
+        "--tol",
+        "0.05",
+    ]
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        assert (
+            main([*argv, "--backend", "dask", "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "d")])
+            == 0
+        )
     assert main([*argv, "--workers", "2", "--out", str(tmp_path / "l")]) == 0
-    d, l = (json.loads((tmp_path / x / "margin.json").read_text()) for x in "dl")
-    assert d["margins"][0]["status"] == "found"
-    assert d["margins"][0]["safe"] == l["margins"][0]["safe"]
-    assert [r["rms_tracking"] for r in d["runs"]] == [r["rms_tracking"] for r in l["runs"]]
+    dask, local = (json.loads((tmp_path / x / "margin.json").read_text()) for x in "dl")
+    assert dask["margins"][0]["status"] == "found"
+    assert dask["margins"][0]["safe"] == local["margins"][0]["safe"]
+    assert [r["rms_tracking"] for r in dask["runs"]] == [r["rms_tracking"] for r in local["runs"]]

@@ -14,10 +14,19 @@ def record(t, *, sigma=None, u=None, e=None, e_hat=None, x=None, x_hat=None) -> 
     n = len(t)
     z = np.zeros(n)
     x = np.zeros((n, 2)) if x is None else x
-    return Record(t=t, x=x, x_dot=np.zeros_like(x), x_hat=x.copy() if x_hat is None else x_hat,
-                  y=np.zeros((n, 1)), u=(z if u is None else u).reshape(n, 1),
-                  sigma=z if sigma is None else sigma, e=(z if e is None else e).reshape(n, 1),
-                  e_hat=z if e_hat is None else e_hat, ref=np.zeros((n, 0)), qpos=np.zeros((n, 1)))
+    return Record(
+        t=t,
+        x=x,
+        x_dot=np.zeros_like(x),
+        x_hat=x.copy() if x_hat is None else x_hat,
+        y=np.zeros((n, 1)),
+        u=(z if u is None else u).reshape(n, 1),
+        sigma=z if sigma is None else sigma,
+        e=(z if e is None else e).reshape(n, 1),
+        e_hat=z if e_hat is None else e_hat,
+        ref=np.zeros((n, 0)),
+        qpos=np.zeros((n, 1)),
+    )
 
 
 T = np.arange(0.0, 4.0, DT)  # 4000 samples, the default window is [2, 4] s
@@ -131,8 +140,9 @@ def test_nan_samples_are_left_out_of_rms_and_bound():
 
 
 def test_checks():
-    res = metrics.evaluate_checks({"rms_sigma": 1e-3, "ub_sigma": float("nan")},
-                                  ["rms_sigma < 2e-3", "rms_sigma >= 2e-3", "ub_sigma < 1"])
+    res = metrics.evaluate_checks(
+        {"rms_sigma": 1e-3, "ub_sigma": float("nan")}, ["rms_sigma < 2e-3", "rms_sigma >= 2e-3", "ub_sigma < 1"]
+    )
     assert [ok for _, ok, _ in res] == [True, False, False]  # NaN never passes
 
 
@@ -179,8 +189,7 @@ def test_mu_is_measured_away_from_the_jumps_of_e_and_the_jumps_are_counted():
     e = 2.0 * (T % 1.0)
     m = metrics.compute(record(T, e=e, e_hat=e), bound=metrics.Bound(1, lambda mu: mu))
     assert m["mu_measured"] == pytest.approx(2.0, rel=1e-6) and m["e_jumps"] == 2
-    smooth = metrics.compute(record(T, e=np.sin(T), e_hat=np.sin(T)),
-                             bound=metrics.Bound(1, lambda mu: mu))
+    smooth = metrics.compute(record(T, e=np.sin(T), e_hat=np.sin(T)), bound=metrics.Bound(1, lambda mu: mu))
     assert smooth["e_jumps"] == 0
     rec = record(T, e=3.0 * np.where(T < 3.0, 0.0, 1.0) + np.sin(T))  # e jumps with the reference
     rec.ref = np.where(T < 3.0, 1.0, -1.0).reshape(-1, 1)

@@ -17,15 +17,25 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.slow  # builds a wheel and a venv (about a minute here)
 def test_the_wheel_installs_and_runs_outside_the_repository(tmp_path):
     wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(ROOT)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(ROOT)],
+        check=True,
+        capture_output=True,
+    )
     (whl,) = wheels.glob("smc_mj-*.whl")
     names = zipfile.ZipFile(whl).namelist()
-    for f in ("smc_mj/models/cartpole.xml", "smc_mj/models/common.xml", "smc_mj/scenarios/_ch2_base.toml",
-              "smc_mj/scenarios/ch3_pendulum_ude2_dist.toml", "smc_mj/data/ledger.toml",
-              "smc_mj/data/thesis_tables.json"):
+    for f in (
+        "smc_mj/models/cartpole.xml",
+        "smc_mj/models/common.xml",
+        "smc_mj/scenarios/_ch2_base.toml",
+        "smc_mj/scenarios/ch3_pendulum_ude2_dist.toml",
+        "smc_mj/data/ledger.toml",
+        "smc_mj/data/thesis_tables.json",
+    ):
         assert f in names, f
-    assert len([n for n in names if n.startswith("smc_mj/scenarios/")]) == len(list((ROOT / "scenarios").glob("*.toml")))
+    assert len([n for n in names if n.startswith("smc_mj/scenarios/")]) == len(
+        list((ROOT / "scenarios").glob("*.toml"))
+    )
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     py, cli = venv / "bin" / "python", venv / "bin" / "smc-mj"
@@ -36,12 +46,21 @@ def test_the_wheel_installs_and_runs_outside_the_repository(tmp_path):
     env["MUJOCO_GL"] = "egl"
 
     def run(*args):
-        return subprocess.run([str(cli), *args], cwd=away, env=env, capture_output=True, text=True,
-                              timeout=600)
+        return subprocess.run([str(cli), *args], cwd=away, env=env, capture_output=True, text=True, timeout=600)
 
-    where = subprocess.run([str(py), "-c", "import smc_mj.shipped as s, smc_mj; print(smc_mj.__file__);"
-                            "print(s.models_dir()); print(s.scenarios_dir())"],
-                           cwd=away, env=env, capture_output=True, text=True, check=True).stdout.split()
+    where = subprocess.run(
+        [
+            str(py),
+            "-c",
+            "import smc_mj.shipped as s, smc_mj; print(smc_mj.__file__);"
+            "print(s.models_dir()); print(s.scenarios_dir())",
+        ],
+        cwd=away,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     assert all(str(venv) in w for w in where), where  # the installed copy, not this checkout
     listed = run("list")
     assert listed.returncode == 0 and "ch3_pendulum_ude2_dist" in listed.stdout
@@ -49,8 +68,9 @@ def test_the_wheel_installs_and_runs_outside_the_repository(tmp_path):
     res = run("run", "ch2_ude2_sin", *short, "--out", str(away / "a"))
     assert res.returncode == 0, res.stderr
     assert (away / "a" / "metrics.json").exists()
-    (away / "mine.toml").write_text('extends = "_ch2_base.toml"\ndescription = "mine"\nduration = 0.05\n'
-                                    '[metrics]\nwindow = [0.0, 0.05]\n')
+    (away / "mine.toml").write_text(
+        'extends = "_ch2_base.toml"\ndescription = "mine"\nduration = 0.05\n[metrics]\nwindow = [0.0, 0.05]\n'
+    )
     res = run("run", "./mine.toml", "--out", str(away / "b"))
     assert res.returncode == 0, res.stderr
     res = run("check-models")

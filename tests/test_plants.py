@@ -10,9 +10,11 @@ from smc_mj.plants.models import ECP220, MSD, CartPole, FlexibleJoint
 from smc_mj.plants.perturb import Perturbation, apply_perturbations
 from smc_mj.runner import run_closed_loop
 
-CH2_PERTURBED = [Perturbation("joint_stiffness", "x", value=3.0),
-                 Perturbation("joint_damping", "x", value=5.0),
-                 Perturbation("actuator_gear", "force", scale=0.6)]
+CH2_PERTURBED = [
+    Perturbation("joint_stiffness", "x", value=3.0),
+    Perturbation("joint_damping", "x", value=5.0),
+    Perturbation("actuator_gear", "force", scale=0.6),
+]
 
 
 def _rel(a, b):
@@ -20,6 +22,7 @@ def _rel(a, b):
 
 
 # ------------------------------------------------------------------ linearisations (2 %)
+
 
 def test_msd_linearisation_is_249_nominal_and_perturbed():
     p = MSD(control_period=1e-3)
@@ -81,9 +84,11 @@ def test_perturbed_pole_mass_changes_the_linearisation_as_the_analytic_model():
 
 # ------------------------------------------------------------------ open-loop responses
 
+
 def _analytic_run(rhs, x0, u_of_t, period, duration):
-    ts, xs, _ = analytic.simulate_sampled(rhs, x0, lambda k, t, x: np.array([u_of_t(t)]),
-                                          period=period, duration=duration, substeps=10)
+    ts, xs, _ = analytic.simulate_sampled(
+        rhs, x0, lambda k, t, x: np.array([u_of_t(t)]), period=period, duration=duration, substeps=10
+    )
     return xs[:, 0]
 
 
@@ -136,10 +141,12 @@ def test_runner_records_the_true_lumped_uncertainty():
     p = MSD(control_period=1e-3)
     apply_perturbations(p.model, CH2_PERTURBED)
     v = p.view()
-    ctl = boundary_layer_smc([4.0, 1.0], v.A, v.B[:, 0], k=5.0, rho=20.0, eps=0.02,
-                             period=1e-3, ude=UDEParams(1e-2, 2), alpha=10.0)
-    rec = run_closed_loop(p, ctl, duration=2.0, x0=[1.0, 0.0],
-                          disturbances=[JointForce("x", build_signal({"type": "sine"}), label="v")])
+    ctl = boundary_layer_smc(
+        [4.0, 1.0], v.A, v.B[:, 0], k=5.0, rho=20.0, eps=0.02, period=1e-3, ude=UDEParams(1e-2, 2), alpha=10.0
+    )
+    rec = run_closed_loop(
+        p, ctl, duration=2.0, x0=[1.0, 0.0], disturbances=[JointForce("x", build_signal({"type": "sine"}), label="v")]
+    )
     e_ref = analytic.Ch2Example().lumped_uncertainty(rec.x, rec.u[:, 0], rec.disturbances["v"])
     np.testing.assert_allclose(rec.e[:, 0], e_ref, rtol=1e-9, atol=1e-9)
     # and the estimator is scored against it: the UDE converges after the transient
@@ -153,8 +160,7 @@ def test_table_4_2_disagrees_with_table_4_1_where_the_docstring_says():
     from smc_mj.plants.analytic import TABLE_4_2_PRINTED, ABSRig
 
     ours = ABSRig().table_4_2()
-    assert sorted(k for k, v in ours.items() if v < 0) == ["c13", "c14", "c16", "c21", "c23",
-                                                           "c24", "c25"]
+    assert sorted(k for k, v in ours.items() if v < 0) == ["c13", "c14", "c16", "c21", "c23", "c24", "c25"]
     off = {k: TABLE_4_2_PRINTED[k] / abs(v) - 1 for k, v in ours.items()}
     # c11 is printed to 2 digits (0.0015 for 0.00156); the rest to 4-6
     beyond = sorted(k for k, d in off.items() if abs(d) > 5e-4 and k != "c11")

@@ -24,8 +24,9 @@ SHORT = ["--set", "duration=0.2", "--set", "metrics.window=[0.0,0.2]", "--set", 
 
 def cli(*args, env=None, **kw):
     cmd = [SMC_MJ] if SMC_MJ else [sys.executable, "-m", "smc_mj.cli"]
-    return subprocess.run([*cmd, *map(str, args)], capture_output=True, text=True,
-                          env={**os.environ, **(env or {})}, **kw)
+    return subprocess.run(
+        [*cmd, *map(str, args)], capture_output=True, text=True, env={**os.environ, **(env or {})}, **kw
+    )
 
 
 def _terminal_sigint():
@@ -36,9 +37,15 @@ def _terminal_sigint():
 
 def popen(*args, env=None):
     cmd = [SMC_MJ] if SMC_MJ else [sys.executable, "-m", "smc_mj.cli"]
-    return subprocess.Popen([*cmd, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env={**os.environ, **(env or {})}, start_new_session=True,
-                            preexec_fn=_terminal_sigint)
+    return subprocess.Popen(
+        [*cmd, *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, **(env or {})},
+        start_new_session=True,
+        preexec_fn=_terminal_sigint,
+    )
 
 
 BAR = re.compile(r"\[[# ]{30}\] ")
@@ -63,6 +70,7 @@ def strict_load(path: Path):
 
 # ------------------------------------------------------------------ bad input: rc 2, nothing run
 
+
 def test_row1_nan_in_x0_is_bad_input_naming_the_field(tmp_path):
     res = cli("run", "ch2_ude2_sin", "--set", "x0=[nan,0.0]", "--out", tmp_path / "r")
     assert res.returncode == 2
@@ -71,10 +79,13 @@ def test_row1_nan_in_x0_is_bad_input_naming_the_field(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
-@pytest.mark.parametrize("window, match", [("[5.0,2.0]", r"must be \[t0, t1\] with 0 <= t0 < t1"),
-                                           ("[50.0,60.0]", "after the run's last sample")])
+@pytest.mark.parametrize(
+    "window, match",
+    [("[5.0,2.0]", r"must be \[t0, t1\] with 0 <= t0 < t1"), ("[50.0,60.0]", "after the run's last sample")],
+)
 def test_row2_metric_window_reversed_or_past_the_end_is_refused_before_the_run(tmp_path, window, match):
     import re
+
     res = cli("run", "ch2_ude2_sin", "--set", f"metrics.window={window}", "--out", tmp_path / "r")
     assert res.returncode == 2 and re.search(match, one_line(res))
     assert "metrics.window" in one_line(res) and not (tmp_path / "r").exists()
@@ -88,24 +99,44 @@ def test_a_window_that_an_early_ending_run_never_reaches_is_an_error_not_nan():
     from smc_mj.runner import Record
 
     n = 10
-    rec = Record(t=np.arange(n) * 0.1, x=np.zeros((n, 2)), x_dot=np.zeros((n, 2)),
-                 x_hat=np.zeros((n, 2)), y=np.zeros((n, 1)), u=np.zeros((n, 1)), sigma=np.zeros(n),
-                 e=np.zeros((n, 1)), e_hat=np.zeros(n), ref=np.zeros((n, 0)), qpos=np.zeros((n, 1)))
+    rec = Record(
+        t=np.arange(n) * 0.1,
+        x=np.zeros((n, 2)),
+        x_dot=np.zeros((n, 2)),
+        x_hat=np.zeros((n, 2)),
+        y=np.zeros((n, 1)),
+        u=np.zeros((n, 1)),
+        sigma=np.zeros(n),
+        e=np.zeros((n, 1)),
+        e_hat=np.zeros(n),
+        ref=np.zeros((n, 0)),
+        qpos=np.zeros((n, 1)),
+    )
     with pytest.raises(ConfigError, match=r"holds no sample of the run \(0..0.9 s\)"):
         metrics.compute(rec, window=(5.0, 6.0))
 
 
-@pytest.mark.parametrize("vary, match", [
-    ("controller.kk=1,2", r"controller\.boundary_layer\.kk: unknown field \(did you mean 'k'\?\); valid: alpha, eps, inner, k,"),
-    ("controller.k=-1,2", r"--vary controller\.k=-1: .*controller\.boundary_layer\.k: Input should be greater than 0"),
-    ("controller.k=loguniform(-1,0.01)", r"loguniform\(a, b\) needs 0 < a < b, got \(-1, 0\.01\)"),
-    ("controller.k=loguniform(0.02,0.01)", r"loguniform\(a, b\) needs 0 < a < b"),
-    ("controller.k=uniform(2,1)", r"uniform\(a, b\) needs a < b"),
-    ("controller.k=unifrm(1,2)", r"unknown distribution 'unifrm' \(did you mean 'uniform'\?\); valid: linspace"),
-    ("controller.k=logspace(1,400,3)", r"logspace\(1, 400\) overflows"),
-])
+@pytest.mark.parametrize(
+    "vary, match",
+    [
+        (
+            "controller.kk=1,2",
+            r"controller\.boundary_layer\.kk: unknown field \(did you mean 'k'\?\); valid: alpha, eps, inner, k,",
+        ),
+        (
+            "controller.k=-1,2",
+            r"--vary controller\.k=-1: .*controller\.boundary_layer\.k: Input should be greater than 0",
+        ),
+        ("controller.k=loguniform(-1,0.01)", r"loguniform\(a, b\) needs 0 < a < b, got \(-1, 0\.01\)"),
+        ("controller.k=loguniform(0.02,0.01)", r"loguniform\(a, b\) needs 0 < a < b"),
+        ("controller.k=uniform(2,1)", r"uniform\(a, b\) needs a < b"),
+        ("controller.k=unifrm(1,2)", r"unknown distribution 'unifrm' \(did you mean 'uniform'\?\); valid: linspace"),
+        ("controller.k=logspace(1,400,3)", r"logspace\(1, 400\) overflows"),
+    ],
+)
 def test_rows3_to_5_every_sweep_point_is_validated_before_the_first_run(tmp_path, vary, match):
     import re
+
     res = cli("sweep", "ch2_ude1_sin_tau1ms", "--vary", vary, "--samples", "2", "--out", tmp_path / "s")
     assert res.returncode == 2
     assert re.search(match, one_line(res)), one_line(res)
@@ -113,6 +144,7 @@ def test_rows3_to_5_every_sweep_point_is_validated_before_the_first_run(tmp_path
 
 
 # ------------------------------------------------------------------ sweeps: one definition per dir
+
 
 def _sweep(out, *vary, extra=()):
     args = ["sweep", "ch2_ude1_sin_tau1ms", *SHORT, "--workers", "2", "--out", out]
@@ -139,6 +171,7 @@ def test_row6_a_sweep_dir_holds_one_sweep_resumed_only_with_the_same_definition(
     meta = strict_load(out / "sweep.json")
     assert meta["points"] == 3 and len(meta["definition"]["run_ids"]) == 3
     from smc_mj.sweep import read_table
+
     rows = read_table(out / "results.csv")
     assert sorted(json.loads(r["in:controller.k"]) for r in rows) == [6.0, 7.0, 8.0]
     for f in (out / "rows").glob("*.json"):
@@ -157,8 +190,20 @@ def test_a_sweep_with_diverged_runs_exits_1_unless_failures_are_data(tmp_path):
 @pytest.mark.slow
 def test_row7_ctrl_c_stops_a_sweep_within_2_s_keeping_every_finished_run(tmp_path):
     out = tmp_path / "s"
-    args = ["sweep", "ch2_ude1_sin_tau1ms", "--set", "duration=1.0", "--set", "metrics.window=[0.0,1.0]",
-            "--vary", "controller.k=linspace(4.0,6.0,40)", "--workers", "2", "--out", out]
+    args = [
+        "sweep",
+        "ch2_ude1_sin_tau1ms",
+        "--set",
+        "duration=1.0",
+        "--set",
+        "metrics.window=[0.0,1.0]",
+        "--vary",
+        "controller.k=linspace(4.0,6.0,40)",
+        "--workers",
+        "2",
+        "--out",
+        out,
+    ]
     proc = popen(*args)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list((out / "rows").glob("*.json"))) < 2:
@@ -175,6 +220,7 @@ def test_row7_ctrl_c_stops_a_sweep_within_2_s_keeping_every_finished_run(tmp_pat
     assert "of 40 runs kept in" in lines[0] and "run the same command again to resume" in lines[0]
     assert elapsed < 2.0, elapsed
     from smc_mj.sweep import read_table
+
     assert kept >= 2 and len(read_table(out / "results.csv")) == kept
     res = cli(*args)  # resume: only the missing runs, each run once
     assert res.returncode == 0, res.stderr
@@ -183,6 +229,7 @@ def test_row7_ctrl_c_stops_a_sweep_within_2_s_keeping_every_finished_run(tmp_pat
 
 
 # ------------------------------------------------------------------ output paths
+
 
 def test_row8_an_out_that_is_a_file_or_unwritable_is_rc_2(tmp_path):
     f = tmp_path / "file"
@@ -217,6 +264,7 @@ def test_row15_report_of_a_missing_directory_says_it_does_not_exist(tmp_path):
 
 # ------------------------------------------------------------------ GL selection
 
+
 def test_row9_bogus_mujoco_gl_names_the_valid_values_and_writes_the_numbers(tmp_path):
     res = cli("run", "ch2_ude2_sin", *SHORT, "--render", "--out", tmp_path / "r", env={"MUJOCO_GL": "bogus"})
     assert res.returncode == 0
@@ -231,9 +279,22 @@ def test_row10_osmesa_asked_for_renders_with_what_exists_and_says_so(tmp_path):
     to EGL, says so in one line and the manifest records it; where OSMesa exists it is used
     with no note. Either way a video is written and the manifest names the backend."""
     import ctypes.util
+
     has_osmesa = ctypes.util.find_library("OSMesa") is not None
-    res = cli("run", "ch3_pendulum_ude1_dist", "--set", "duration=0.2", "--set", "metrics.window=[0.0,0.2]",
-              "--set", "metrics.checks=[]", "--render", "--out", tmp_path / "r", env={"MUJOCO_GL": "osmesa"})
+    res = cli(
+        "run",
+        "ch3_pendulum_ude1_dist",
+        "--set",
+        "duration=0.2",
+        "--set",
+        "metrics.window=[0.0,0.2]",
+        "--set",
+        "metrics.checks=[]",
+        "--render",
+        "--out",
+        tmp_path / "r",
+        env={"MUJOCO_GL": "osmesa"},
+    )
     assert res.returncode == 0, res.stderr
     man = strict_load(tmp_path / "r" / "manifest.json")
     assert (tmp_path / "r" / "video.mp4").exists()
@@ -247,6 +308,7 @@ def test_row10_osmesa_asked_for_renders_with_what_exists_and_says_so(tmp_path):
 
 def test_row10_fallback_logic_when_a_backend_library_is_missing(monkeypatch):
     from smc_mj import gl
+
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     monkeypatch.setattr(gl, "_available", lambda b: b != "osmesa")
     monkeypatch.setattr(gl, "NOTE", "")
@@ -259,8 +321,12 @@ def test_row11_glfw_without_a_display_names_the_real_cause(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env["MUJOCO_GL"] = "glfw"
     cmd = [SMC_MJ] if SMC_MJ else [sys.executable, "-m", "smc_mj.cli"]
-    res = subprocess.run([*cmd, "run", "ch2_ude2_sin", *SHORT, "--render", "--out", str(tmp_path / "r")],
-                         capture_output=True, text=True, env=env)
+    res = subprocess.run(
+        [*cmd, "run", "ch2_ude2_sin", *SHORT, "--render", "--out", str(tmp_path / "r")],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert res.returncode == 0
     line = one_line(res)  # no GLFW warnings before it
     assert "DISPLAY is not set" in line and "unset MUJOCO_GL or export MUJOCO_GL=egl" in line
@@ -269,12 +335,23 @@ def test_row11_glfw_without_a_display_names_the_real_cause(tmp_path):
 
 # ------------------------------------------------------------------ one run, one directory
 
+
 @pytest.mark.slow
 def test_row12_a_second_run_into_the_same_out_refuses_while_the_first_writes(tmp_path):
     out = tmp_path / "r"
     # long enough that the second command (its start-up included) meets the lock
-    first = popen("run", "ch3_pendulum_ude1_dist", "--set", "duration=15.0", "--set",
-                  "metrics.window=[0.0,15.0]", "--set", "metrics.checks=[]", "--out", out)
+    first = popen(
+        "run",
+        "ch3_pendulum_ude1_dist",
+        "--set",
+        "duration=15.0",
+        "--set",
+        "metrics.window=[0.0,15.0]",
+        "--set",
+        "metrics.checks=[]",
+        "--out",
+        out,
+    )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not list(tmp_path.glob(".r.tmp-*")):
         time.sleep(0.02)  # the first run holds the lock once its temporary dir exists
@@ -308,6 +385,7 @@ def test_row14_a_diverged_run_records_status_time_and_joint_and_the_report_shows
     assert m["diverged"]["time"] == pytest.approx(3e-4)
     assert strict_load(out / "manifest.json")["status"] == "diverged"
     import numpy as np
+
     t = np.load(out / "trajectory.npz", allow_pickle=False)["t"]
     assert len(t) == 3 and (out / "states.png").exists()  # the samples up to the divergence
     rep = tmp_path / "report.html"
@@ -331,16 +409,22 @@ def test_metrics_and_manifest_are_strict_json_without_nan(tmp_path):
 def test_exit_codes_are_documented_in_help():
     res = cli("--help")
     assert res.returncode == 0
-    for code in ("0    ok", "1    a check failed or a plant diverged", "2    bad input or environment",
-                 "130  interrupted"):
+    for code in (
+        "0    ok",
+        "1    a check failed or a plant diverged",
+        "2    bad input or environment",
+        "130  interrupted",
+    ):
         assert code in res.stdout
 
 
 # ------------------------------------------------------------------ kill -9 at random moments
 
+
 def _table_is_whole(out: Path) -> set:
     """results.csv (when present) parses, has one header and complete rows; the run ids."""
     from smc_mj.sweep import read_table
+
     ids = set()
     if (out / "results.csv").exists():
         rows = read_table(out / "results.csv")
@@ -356,11 +440,25 @@ def _table_is_whole(out: Path) -> set:
 @pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume_keeps_every_run_exactly_once(tmp_path):
     import numpy as np
+
     rng = np.random.default_rng(13)
     out = tmp_path / "s"
-    args = ["sweep", "ch2_ude1_sin_tau1ms", "--set", "duration=0.3", "--set", "metrics.window=[0.0,0.3]",
-            "--set", "metrics.checks=[]", "--vary", "controller.k=linspace(4.0,6.0,30)",
-            "--workers", "2", "--out", out]
+    args = [
+        "sweep",
+        "ch2_ude1_sin_tau1ms",
+        "--set",
+        "duration=0.3",
+        "--set",
+        "metrics.window=[0.0,0.3]",
+        "--set",
+        "metrics.checks=[]",
+        "--vary",
+        "controller.k=linspace(4.0,6.0,30)",
+        "--workers",
+        "2",
+        "--out",
+        out,
+    ]
     kills = 0
     for _ in range(20):
         proc = popen(*args)
@@ -376,6 +474,7 @@ def test_sigkill_at_random_moments_then_resume_keeps_every_run_exactly_once(tmp_
     res = cli(*args)
     assert res.returncode == 0, res.stderr
     from smc_mj.sweep import read_table
+
     rows = read_table(out / "results.csv")
     assert len(rows) == 30 and len({r["run_id"] for r in rows}) == 30
     assert sorted(json.loads(r["in:controller.k"]) for r in rows) == sorted(np.linspace(4, 6, 30).tolist())
@@ -384,10 +483,21 @@ def test_sigkill_at_random_moments_then_resume_keeps_every_run_exactly_once(tmp_
 @pytest.mark.slow
 def test_sigkill_of_a_run_leaves_the_old_complete_dir_or_none(tmp_path):
     import numpy as np
+
     rng = np.random.default_rng(7)
     out = tmp_path / "r"
-    args = ["run", "ch2_ude2_sin", "--set", "duration=0.5", "--set", "metrics.window=[0.0,0.5]",
-            "--set", "metrics.checks=[]", "--out", out]
+    args = [
+        "run",
+        "ch2_ude2_sin",
+        "--set",
+        "duration=0.5",
+        "--set",
+        "metrics.window=[0.0,0.5]",
+        "--set",
+        "metrics.checks=[]",
+        "--out",
+        out,
+    ]
     complete = 0
     for i in range(8):
         proc = popen(*args, "--seed", str(i))
@@ -408,10 +518,23 @@ def test_sigkill_of_a_run_leaves_the_old_complete_dir_or_none(tmp_path):
 def test_a_batched_sweep_reports_only_the_runs_that_diverge(tmp_path):
     """One simulation of a mujoco.batch chunk diverging must not mark its batch-mates."""
     out = tmp_path / "s"
-    res = cli("sweep", "ch2_ude1_sin_tau1ms", *SHORT, "--vary", "x0=[1.0,0.0],[1e30,0.0],[0.5,0.0]",
-              "--batch", "3", "--workers", "1", "--allow-failures", "--out", out)
+    res = cli(
+        "sweep",
+        "ch2_ude1_sin_tau1ms",
+        *SHORT,
+        "--vary",
+        "x0=[1.0,0.0],[1e30,0.0],[0.5,0.0]",
+        "--batch",
+        "3",
+        "--workers",
+        "1",
+        "--allow-failures",
+        "--out",
+        out,
+    )
     assert res.returncode == 0, res.stderr
     from smc_mj.sweep import read_table
+
     status = {r["in:x0"]: r["status"] for r in read_table(out / "results.csv")}
     assert status == {"[1.0, 0.0]": "ok", "[1e+30, 0.0]": "diverged", "[0.5, 0.0]": "ok"}, status
 

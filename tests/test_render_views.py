@@ -13,8 +13,16 @@ BELTS = ("drive_belt_upper", "drive_belt_lower", "load_belt_upper", "load_belt_l
 def test_the_ecp220_belts_pulleys_and_base_are_visual_only():
     plant = ECP220(control_period=0.01)
     m = plant.model
-    for name in (*BELTS, "base", "drive_pinion", "sr_pulley_72", "sr_pulley_18", "load_pulley_72",
-                 "drive_shaft", "drive_motor_housing"):
+    for name in (
+        *BELTS,
+        "base",
+        "drive_pinion",
+        "sr_pulley_72",
+        "sr_pulley_18",
+        "load_pulley_72",
+        "drive_shaft",
+        "drive_motor_housing",
+    ):
         g = plant.geom_id(name)
         assert m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0, name
     # the reflected inertia is still the thesis' J_r = 4.633e-4 kg m^2 (Table 6.1): the
@@ -31,13 +39,14 @@ def test_the_belts_join_the_pulleys_at_their_rims():
     plant = ECP220(control_period=0.01)
     m, d = plant.model, plant.data
     import mujoco
+
     mujoco.mj_forward(m, d)
 
     def rim(geom):
         g = plant.geom_id(geom)
         return d.geom_xpos[g], m.geom_size[g, 0]
-    for belt, a, b in (("drive_belt", "drive_pinion", "sr_pulley_72"),
-                       ("load_belt", "sr_pulley_18", "load_pulley_72")):
+
+    for belt, a, b in (("drive_belt", "drive_pinion", "sr_pulley_72"), ("load_belt", "sr_pulley_18", "load_pulley_72")):
         (pa, ra), (pb, rb) = rim(a), rim(b)
         for side, sign in (("upper", 1), ("lower", -1)):
             g = plant.geom_id(f"{belt}_{side}")
@@ -95,14 +104,19 @@ def test_render_presets_draft_is_the_default_and_report_adds_shadows(tmp_path):
     plant = CartPole(control_period=0.01)
     before = int(plant.model.vis.quality.offsamples)
     n = 10
-    arrays = {"t": np.arange(n) * 0.01, "qpos": np.tile(plant.data.qpos, (n, 1)),
-              "sigma": np.zeros(n), "u": np.zeros((n, 1))}
+    arrays = {
+        "t": np.arange(n) * 0.01,
+        "qpos": np.tile(plant.data.qpos, (n, 1)),
+        "sigma": np.zeros(n),
+        "u": np.zeros((n, 1)),
+    }
     frames = {}
     for preset in ("draft", "report"):
         path = tmp_path / f"{preset}.mp4"
         info = render_run(plant, arrays, path, preset=preset, units={"u": "N"})
         assert info["quality"] == preset and read_video_info(path)["frames"] == info["frames"] == 3
         import imageio_ffmpeg
+
         reader = imageio_ffmpeg.read_frames(str(path))
         w, h = next(reader)["size"]
         frames[preset] = np.frombuffer(next(reader), np.uint8).reshape(h, w, 3).astype(float)

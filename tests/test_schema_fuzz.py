@@ -104,8 +104,13 @@ def mutated(draw):
 
 @pytest.mark.slow  # 120 examples, about a minute on this machine
 @pytest.mark.filterwarnings("error::RuntimeWarning")
-@settings(max_examples=120, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=120,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 @given(case=mutated())
 def test_mutated_scenarios_run_or_fail_in_one_line(tmp_path, case):
     check_case(tmp_path, case)
@@ -174,8 +179,9 @@ def check_case(tmp_path, case):
     if rc == 2:
         assert len(lines) == 1 and lines[0].startswith("smc-mj: "), where
         return
-    res = json.loads((out / "metrics.json").read_text(),
-                     parse_constant=lambda c: pytest.fail(f"{where}: bare {c} in metrics.json"))
+    res = json.loads(
+        (out / "metrics.json").read_text(), parse_constant=lambda c: pytest.fail(f"{where}: bare {c} in metrics.json")
+    )
     if rc == 0:
         assert res["status"] == "ok", where
         assert res["metrics"]["rms_u"] is not None and np.isfinite(res["metrics"]["rms_u"]), where

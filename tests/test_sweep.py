@@ -7,8 +7,8 @@ import pytest
 
 from smc_mj import sweep
 from smc_mj.cli import main
-from smc_mj.runs import sweep_worker
 from smc_mj.errors import ConfigError
+from smc_mj.runs import sweep_worker
 
 BASE = ["--set", "duration=0.6", "--set", "metrics.window=[0.2,0.6]"]
 
@@ -32,8 +32,19 @@ def test_parse_and_expand():
 
 def test_sweep_records_divergence_goes_on_and_resumes(tmp_path, capsys):
     out = tmp_path / "sw"
-    args = ["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.k=2.0,5.0,1e9",
-            "--workers", "2", "--out", str(out), *BASE, "--set", 'actuators="ideal"']
+    args = [
+        "sweep",
+        "ch2_ude1_sin_tau1ms",
+        "--vary",
+        "controller.k=2.0,5.0,1e9",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+        *BASE,
+        "--set",
+        'actuators="ideal"',
+    ]
     assert main(args) == 1  # a diverged run: the sweep says so in its exit code
     rows = sweep.read_table(out / "results.csv")
     assert [r["status"] for r in rows] == ["ok", "ok", "diverged"]
@@ -55,9 +66,27 @@ def test_sweep_records_divergence_goes_on_and_resumes(tmp_path, capsys):
 
 def test_sweep_report_draws_robustness_plots(tmp_path):
     out = tmp_path / "sw"
-    assert main(["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.ude.tau=loguniform(0.0005,0.005)",
-                 "--samples", "4", "--workers", "2", "--out", str(out), *BASE,
-                 "--set", 'metrics.checks=["rms_sigma < 1e-3"]', "--allow-failures"]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "ch2_ude1_sin_tau1ms",
+                "--vary",
+                "controller.ude.tau=loguniform(0.0005,0.005)",
+                "--samples",
+                "4",
+                "--workers",
+                "2",
+                "--out",
+                str(out),
+                *BASE,
+                "--set",
+                'metrics.checks=["rms_sigma < 1e-3"]',
+                "--allow-failures",
+            ]
+        )
+        == 0
+    )
     page = tmp_path / "r.html"
     assert main(["report", str(out), "--out", str(page)]) == 0
     assert (out / "sweep_controller_ude_tau.png").exists()
@@ -69,15 +98,45 @@ def test_sweep_report_draws_robustness_plots(tmp_path):
 def test_dask_backend_on_a_local_cluster(tmp_path):
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         out = tmp_path / "dask"
-        assert main(["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.k=3.0,5.0",
-                     "--backend", "dask", "--scheduler", cluster.scheduler_address,
-                     "--out", str(out), *BASE]) == 0
+        assert (
+            main(
+                [
+                    "sweep",
+                    "ch2_ude1_sin_tau1ms",
+                    "--vary",
+                    "controller.k=3.0,5.0",
+                    "--backend",
+                    "dask",
+                    "--scheduler",
+                    cluster.scheduler_address,
+                    "--out",
+                    str(out),
+                    *BASE,
+                ]
+            )
+            == 0
+        )
     local = tmp_path / "local"
-    assert main(["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.k=3.0,5.0",
-                 "--workers", "1", "--out", str(local), *BASE]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "ch2_ude1_sin_tau1ms",
+                "--vary",
+                "controller.k=3.0,5.0",
+                "--workers",
+                "1",
+                "--out",
+                str(local),
+                *BASE,
+            ]
+        )
+        == 0
+    )
     a, b = sweep.read_table(out / "results.csv"), sweep.read_table(local / "results.csv")
     assert [r["rms_sigma"] for r in a] == [r["rms_sigma"] for r in b]  # same numbers either way
     assert np.isfinite(float(a[0]["rms_sigma"]))
@@ -103,35 +162,71 @@ def test_dask_backend_honours_batch_with_one_blas_thread(tmp_path):
     seen = []
     assert sweep._one_blas_thread(lambda: seen.extend(p["num_threads"] for p in threadpool_info())) is None
     assert seen and set(seen) == {1}
-    common = ["--vary", "perturbations.0.scale=1.0,1.5", "--vary", "x0=[0.2,0.0],[0.1,0.0]",
-              "--set", "duration=0.3", "--set", "metrics.window=[0.1,0.3]",
-              "--set", "metrics.checks=[]"]
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
-        assert main(["sweep", "ch3_pendulum_ude1_dist", "--batch", "4", "--backend", "dask",
-                     "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "d"),
-                     *common]) == 0
-    assert main(["sweep", "ch3_pendulum_ude1_dist", "--batch", "0", "--workers", "1",
-                 "--out", str(tmp_path / "p"), *common]) == 0
+    common = [
+        "--vary",
+        "perturbations.0.scale=1.0,1.5",
+        "--vary",
+        "x0=[0.2,0.0],[0.1,0.0]",
+        "--set",
+        "duration=0.3",
+        "--set",
+        "metrics.window=[0.1,0.3]",
+        "--set",
+        "metrics.checks=[]",
+    ]
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        assert (
+            main(
+                [
+                    "sweep",
+                    "ch3_pendulum_ude1_dist",
+                    "--batch",
+                    "4",
+                    "--backend",
+                    "dask",
+                    "--scheduler",
+                    cluster.scheduler_address,
+                    "--out",
+                    str(tmp_path / "d"),
+                    *common,
+                ]
+            )
+            == 0
+        )
+    assert (
+        main(
+            ["sweep", "ch3_pendulum_ude1_dist", "--batch", "0", "--workers", "1", "--out", str(tmp_path / "p"), *common]
+        )
+        == 0
+    )
     a = sweep.read_table(tmp_path / "d" / "results.csv")
     b = sweep.read_table(tmp_path / "p" / "results.csv")
     assert [r["run_id"] for r in a] == [r["run_id"] for r in b] and len(a) == 4
-    for ra, rb in zip(a, b):
+    for ra, rb in zip(a, b, strict=True):
         assert float(ra["rms_tracking"]) == pytest.approx(float(rb["rms_tracking"]), rel=1e-9)
 
 
 def test_batched_sweep_on_mujoco_batch_matches_the_process_pool(tmp_path):
-    common = ["--vary", "perturbations.0.scale=1.0,1.5,2.0", "--vary", "x0=[0.2,0.0],[0.1,0.0]",
-              "--set", "duration=0.6", "--set", "metrics.window=[0.2,0.6]",
-              "--set", "metrics.checks=[]"]  # the scenario's 6 s checks do not apply to 0.6 s
-    assert main(["sweep", "ch3_pendulum_ude1_dist", "--batch", "6", "--out", str(tmp_path / "b"),
-                 *common]) == 0
-    assert main(["sweep", "ch3_pendulum_ude1_dist", "--workers", "2", "--out", str(tmp_path / "p"),
-                 *common]) == 0
+    common = [
+        "--vary",
+        "perturbations.0.scale=1.0,1.5,2.0",
+        "--vary",
+        "x0=[0.2,0.0],[0.1,0.0]",
+        "--set",
+        "duration=0.6",
+        "--set",
+        "metrics.window=[0.2,0.6]",
+        "--set",
+        "metrics.checks=[]",
+    ]  # the scenario's 6 s checks do not apply to 0.6 s
+    assert main(["sweep", "ch3_pendulum_ude1_dist", "--batch", "6", "--out", str(tmp_path / "b"), *common]) == 0
+    assert main(["sweep", "ch3_pendulum_ude1_dist", "--workers", "2", "--out", str(tmp_path / "p"), *common]) == 0
     a = sweep.read_table(tmp_path / "b" / "results.csv")
     b = sweep.read_table(tmp_path / "p" / "results.csv")
     assert [r["run_id"] for r in a] == [r["run_id"] for r in b] and len(a) == 6
-    for ra, rb in zip(a, b):
+    for ra, rb in zip(a, b, strict=True):
         for key in ("rms_sigma", "rms_tracking", "ub_e_tilde", "rms_u"):
             assert float(ra[key]) == pytest.approx(float(rb[key]), rel=1e-9)
     # the sweep sees the pole mass: from x0 = [0.2, 0] the observer-controller's
@@ -145,20 +240,20 @@ def test_batched_sweep_on_mujoco_batch_matches_the_process_pool(tmp_path):
 def test_batch_refuses_runs_that_differ_in_the_controller(tmp_path):
     with pytest.raises(ConfigError, match="field 'controller' differs between runs"):
         from smc_mj.runs import sweep_batch_worker
-        sweep_batch_worker("ch2_ude1_sin_tau1ms", [["controller.k=4.0"], ["controller.k=5.0"]],
-                           [None, None])
+
+        sweep_batch_worker("ch2_ude1_sin_tau1ms", [["controller.k=4.0"], ["controller.k=5.0"]], [None, None])
 
 
 def test_set_reaches_into_lists():
     from smc_mj.scenario import load_scenario
+
     spec, _ = load_scenario("ch3_pendulum_ude1", overrides=["perturbations.0.scale=2.0"])
     assert spec.perturbations[0].scale == 2.0
     with pytest.raises(ConfigError, match="'3' is not an index of a list of 1 entries"):
         load_scenario("ch3_pendulum_ude1", overrides=["perturbations.3.scale=2.0"])
 
 
-@pytest.mark.parametrize("vary, batched", [("perturbations.0.scale=1.0,1.5", True),
-                                          ("controller.k=4.0,5.0", False)])
+@pytest.mark.parametrize("vary, batched", [("perturbations.0.scale=1.0,1.5", True), ("controller.k=4.0,5.0", False)])
 def test_default_batches_runs_of_one_model_and_pools_the_rest(monkeypatch, tmp_path, vary, batched):
     seen = {}
 
@@ -170,8 +265,7 @@ def test_default_batches_runs_of_one_model_and_pools_the_rest(monkeypatch, tmp_p
         return out / "results.csv"
 
     monkeypatch.setattr(sweep, "run_sweep", fake_run_sweep)
-    assert main(["sweep", "ch3_pendulum_ude1_dist", "--vary", vary, "--workers", "2",
-                 "--out", str(tmp_path)]) == 0
+    assert main(["sweep", "ch3_pendulum_ude1_dist", "--vary", vary, "--workers", "2", "--out", str(tmp_path)]) == 0
     assert (seen["batch"] > 0) is batched
 
 
@@ -185,11 +279,12 @@ def test_an_explicit_batch_still_fills_every_worker(tmp_path, monkeypatch):
         for _, points in calls:
             for p in points:
                 record(p, {"status": "ok", "reason": ""})
+
     monkeypatch.setattr(sweep, "_local_pool", fake_pool)
-    points = sweep.expand([sweep.parse_vary("controller.k=" + ",".join(str(3.0 + i) for i in range(32)))],
-                          samples=1, seed=0)
+    points = sweep.expand(
+        [sweep.parse_vary("controller.k=" + ",".join(str(3.0 + i) for i in range(32)))], samples=1, seed=0
+    )
     for batch, want in ((32, [16, 16]), (8, [8, 8, 8, 8]), (5, [5] * 6 + [2])):
         out = tmp_path / f"b{batch}"
-        sweep.run_sweep(None, "ch2_ude1_sin_tau1ms", points, out=out, workers=2, batch=batch,
-                        batch_worker=object())
+        sweep.run_sweep(None, "ch2_ude1_sin_tau1ms", points, out=out, workers=2, batch=batch, batch_worker=object())
         assert seen[-1] == (2, want), (batch, seen[-1])

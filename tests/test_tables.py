@@ -35,8 +35,24 @@ def test_the_record_as_a_table_equals_the_npz(tmp_path, fmt):
 
 def test_the_sweep_table_as_parquet_is_typed(tmp_path):
     out = tmp_path / "s"
-    assert main(["sweep", "ch2_ude1_sin_tau1ms", "--vary", "controller.k=4.0,5.0", *SHORT,
-                 "--workers", "1", "--format", "parquet", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "ch2_ude1_sin_tau1ms",
+                "--vary",
+                "controller.k=4.0,5.0",
+                *SHORT,
+                "--workers",
+                "1",
+                "--format",
+                "parquet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     t = pq.read_table(out / "results.parquet")
     assert t.num_rows == 2 and str(t.schema.field("rms_sigma").type) == "double"
     with open(out / "results.csv", newline="") as f:

@@ -9,7 +9,6 @@ import pytest
 
 from smc_mj import cli, sweep, tune
 from smc_mj.cli import main
-from smc_mj.errors import ConfigError
 from smc_mj.runs import sweep_worker
 from smc_mj.scenario import load_scenario
 
@@ -19,10 +18,26 @@ ROBUST = ["perturbations.0.value=uniform(1,5)"]
 
 
 def _argv(out, trials, *extra):
-    return ["-q", "tune", "ch2_ude1_sin_tau1ms", *[a for s in SHORT for a in ("--set", s)],
-            *[a for p in PARAMS for a in ("--param", p)], "--objective", "rms_sigma",
-            "--robust", ROBUST[0], "--samples", "2", "--trials", str(trials), "--workers", "2",
-            "--out", str(out), *extra]
+    return [
+        "-q",
+        "tune",
+        "ch2_ude1_sin_tau1ms",
+        *[a for s in SHORT for a in ("--set", s)],
+        *[a for p in PARAMS for a in ("--param", p)],
+        "--objective",
+        "rms_sigma",
+        "--robust",
+        ROBUST[0],
+        "--samples",
+        "2",
+        "--trials",
+        str(trials),
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+        *extra,
+    ]
 
 
 def test_objective_is_the_worst_case_or_a_sample_percentile_and_failures_are_inf():
@@ -40,14 +55,18 @@ def test_params_parse_and_bad_inputs_are_one_line_errors(capsys):
     assert p.scale and p.value(2.0) == [-300.0, -400.0, -500.0, -600.0] and p.start() == 1.0
     assert not p.log and tune.parse_param("controller.k=0.5,50", spec).log
     assert cli.SAMPLER_CHOICES == tune.SAMPLERS
-    for argv, msg in ((["--param", "controller.k=5,1"], "needs finite LO < HI"),
-                      (["--param", "perturbations.0.scale=1,2"], "list entry cannot be tuned"),
-                      (["--param", "controller.nope=1,2"], "no such field"),
-                      (["--param", "controller.k=1,2", "--objective", "rms_sigmaa"], "did you mean"),
-                      (["--param", "controller.k=0,2"], "not a valid scenario"),
-                      (["--param", "controller.k=1,2", "--robust", "perturbations.0.scale=uniform(-2,1)",
-                        "--samples", "4"], "not a valid scenario"),
-                      (["--param", "controller.k=1,2", "--percentile", "120"], "--percentile")):
+    for argv, msg in (
+        (["--param", "controller.k=5,1"], "needs finite LO < HI"),
+        (["--param", "perturbations.0.scale=1,2"], "list entry cannot be tuned"),
+        (["--param", "controller.nope=1,2"], "no such field"),
+        (["--param", "controller.k=1,2", "--objective", "rms_sigmaa"], "did you mean"),
+        (["--param", "controller.k=0,2"], "not a valid scenario"),
+        (
+            ["--param", "controller.k=1,2", "--robust", "perturbations.0.scale=uniform(-2,1)", "--samples", "4"],
+            "not a valid scenario",
+        ),
+        (["--param", "controller.k=1,2", "--percentile", "120"], "--percentile"),
+    ):
         if "--objective" not in argv:
             argv = [*argv, "--objective", "rms_tracking"]
         assert main(["tune", "ch3_pendulum_ude2_dist", *argv, "--out", "/tmp/never"]) == 2
@@ -68,8 +87,7 @@ def test_same_seed_same_trials_and_a_resumed_study_continues_as_if_uninterrupted
     best, _ = load_scenario(tmp_path / "a" / "best.toml")
     assert best.controller.k == rec["best"]["values"]["controller.k"]
     pts = sweep.expand([sweep.parse_vary(ROBUST[0])], samples=2, seed=0)
-    worst = max(sweep_worker(str(tmp_path / "a" / "best.toml"), sweep.overrides_of(p), None)["rms_sigma"]
-                for p in pts)
+    worst = max(sweep_worker(str(tmp_path / "a" / "best.toml"), sweep.overrides_of(p), None)["rms_sigma"] for p in pts)
     assert worst == rec["best"]["objective"]
     assert (tmp_path / "a" / "convergence.png").stat().st_size > 5000
     # another definition in the same directory is refused, --force discards it
@@ -85,16 +103,30 @@ def test_tuning_from_poor_gains_beats_the_start_and_the_shipped_gains_on_a_held_
     base = ["duration=2.5", "metrics.window=[1.0,2.5]"]
     poor = ["controller.k=0.5", "controller.ude.tau=0.02"]
     out = tmp_path / "t"
-    argv = ["-q", "tune", "ch2_ude1_sin_tau1ms", *[a for s in base + poor for a in ("--set", s)],
-            *[a for p in PARAMS for a in ("--param", p)], "--objective", "rms_sigma",
-            "--robust", ROBUST[0], "--samples", "4", "--trials", "24", "--workers", "2",
-            "--out", str(out)]
+    argv = [
+        "-q",
+        "tune",
+        "ch2_ude1_sin_tau1ms",
+        *[a for s in base + poor for a in ("--set", s)],
+        *[a for p in PARAMS for a in ("--param", p)],
+        "--objective",
+        "rms_sigma",
+        "--robust",
+        ROBUST[0],
+        "--samples",
+        "4",
+        "--trials",
+        "24",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     held = sweep.expand([sweep.parse_vary(ROBUST[0])], samples=8, seed=12345)
 
     def worst(scenario, extra):
-        return max(sweep_worker(scenario, [*base, *extra, *sweep.overrides_of(p)], None)["rms_sigma"]
-                   for p in held)
+        return max(sweep_worker(scenario, [*base, *extra, *sweep.overrides_of(p)], None)["rms_sigma"] for p in held)
 
     tuned = worst(str(out / "best.toml"), [])
     start = worst("ch2_ude1_sin_tau1ms", poor)

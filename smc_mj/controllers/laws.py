@@ -15,10 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from smc_mj.errors import ConfigError
-
 from smc_mj.controllers.smc import SlidingModeController
 from smc_mj.controllers.switching import BoundaryLayer, ReachingLaw
+from smc_mj.errors import ConfigError
 from smc_mj.estimators.observers import AugmentedObserver
 from smc_mj.estimators.ude import UDEParams
 from smc_mj.surfaces import (
@@ -29,9 +28,20 @@ from smc_mj.surfaces import (
 )
 
 
-def boundary_layer_smc(s, A, b, *, k: float, rho: float, eps: float, period: float,
-                       inner: str = "ude", ude: UDEParams | None = None,
-                       alpha: float | None = None, batch: int = 1) -> SlidingModeController:
+def boundary_layer_smc(
+    s,
+    A,
+    b,
+    *,
+    k: float,
+    rho: float,
+    eps: float,
+    period: float,
+    inner: str = "ude",
+    ude: UDEParams | None = None,
+    alpha: float | None = None,
+    batch: int = 1,
+) -> SlidingModeController:
     """Chapter 2: ``-rho sgn`` outside ``|sigma s b| <= eps``, ``sat`` or UDE inside.
 
     ``inner`` is ``"sat"`` (corrected (2.14)) or ``"ude"`` ((2.38) for
@@ -40,18 +50,18 @@ def boundary_layer_smc(s, A, b, *, k: float, rho: float, eps: float, period: flo
     (``sigma*``), so a run starting with ``sigma*(0) = 0`` starts inside the layer.
     With ``inner="sat"`` a UDE may still be given: it then only reports ``e_hat``.
     """
-    surface = LinearSurface(s, A, b)
+    surface: LinearSurface | ModifiedSurface = LinearSurface(s, A, b)
     if alpha is not None:
         surface = ModifiedSurface(surface, alpha)
     if inner == "ude" and ude is None:
         raise ConfigError("ude: inner='ude' needs UDE parameters")
     layer = BoundaryLayer(rho=rho, eps=eps, inner="sat" if inner == "sat" else "estimate")
-    return SlidingModeController(surface, ReachingLaw(k), period=period, ude=ude,
-                                 boundary=layer, batch=batch)
+    return SlidingModeController(surface, ReachingLaw(k), period=period, ude=ude, boundary=layer, batch=batch)
 
 
-def model_following_ude(b, A_m, b_m, *, f, g, k: float, ude: UDEParams, period: float,
-                        batch: int = 1) -> SlidingModeController:
+def model_following_ude(
+    b, A_m, b_m, *, f, g, k: float, ude: UDEParams, period: float, batch: int = 1
+) -> SlidingModeController:
     """Chapter 3: model following of ``x' = f + g (u + e)`` with a k-th order UDE.
 
     ``u_eq = -L + M u_m - (b^T g)^-1 k sigma`` (3.19) where ``L, M`` of Assumption 3.3
@@ -62,18 +72,27 @@ def model_following_ude(b, A_m, b_m, *, f, g, k: float, ude: UDEParams, period: 
     return SlidingModeController(surface, ReachingLaw(k), period=period, ude=ude, batch=batch)
 
 
-def observer_model_following(observer: AugmentedObserver, A_m, b_m, *, k: float,
-                             period: float, batch: int = 1) -> SlidingModeController:
+def observer_model_following(
+    observer: AugmentedObserver, A_m, b_m, *, k: float, period: float, batch: int = 1
+) -> SlidingModeController:
     """Chapter 3 observer-controller (3.52)-(3.55) (or chapter 6's (6.55) in delta form):
     the model-following law on ``x_hat`` with ``e_hat`` from the observer."""
     B = observer.B[:, 0]
     surface = ModelFollowingSurface(B, A_m, b_m, A=observer.A, B=B, period=period)
-    return SlidingModeController(surface, ReachingLaw(k), period=period, observer=observer,
-                                 batch=batch)
+    return SlidingModeController(surface, ReachingLaw(k), period=period, observer=observer, batch=batch)
 
 
-def smc_with_eid(observer: AugmentedObserver, S=None, *, k_l: float, k_s: float, eps: float,
-                 alpha: float | None, period: float, batch: int = 1) -> SlidingModeController:
+def smc_with_eid(
+    observer: AugmentedObserver,
+    S=None,
+    *,
+    k_l: float,
+    k_s: float,
+    eps: float,
+    alpha: float | None,
+    period: float,
+    batch: int = 1,
+) -> SlidingModeController:
     """Chapters 4-5: ``u = u_eq - d_hat`` with the output-tracking surface on ``x_hat``.
 
     ``u_eq = -(S B)^-1 {S A x_hat + alpha sigma(0) e^(-alpha t) - y_d' + k_l sigma* +
@@ -82,16 +101,24 @@ def smc_with_eid(observer: AugmentedObserver, S=None, *, k_l: float, k_s: float,
     The reference is ``[y_d, y_d']``.
     """
     S = observer.C[0] if S is None else np.asarray(S, dtype=float)
-    surface = OutputTrackingSurface(S, observer.A, observer.B[:, 0])
+    surface: OutputTrackingSurface | ModifiedSurface = OutputTrackingSurface(S, observer.A, observer.B[:, 0])
     if alpha is not None:
         surface = ModifiedSurface(surface, alpha)
-    return SlidingModeController(surface, ReachingLaw(k_l, k_s, eps), period=period,
-                                 observer=observer, batch=batch)
+    return SlidingModeController(surface, ReachingLaw(k_l, k_s, eps), period=period, observer=observer, batch=batch)
 
 
-def delta_model_following(A, B, A_m, b_m, *, k: float, period: float,
-                          ude: UDEParams | None = None, observer: AugmentedObserver | None = None,
-                          batch: int = 1) -> SlidingModeController:
+def delta_model_following(
+    A,
+    B,
+    A_m,
+    b_m,
+    *,
+    k: float,
+    period: float,
+    ude: UDEParams | None = None,
+    observer: AugmentedObserver | None = None,
+    batch: int = 1,
+) -> SlidingModeController:
     """Chapter 6: discrete model following in the delta domain (6.20)-(6.25).
 
     ``A, B, A_m, b_m`` are delta-domain matrices (:func:`smc_mj.delta.delta_model`).
@@ -105,5 +132,4 @@ def delta_model_following(A, B, A_m, b_m, *, k: float, period: float,
     if observer is not None:
         return observer_model_following(observer, A_m, b_m, k=k, period=period, batch=batch)
     surface = ModelFollowingSurface(B, A_m, b_m, A=A, B=B, period=period)
-    return SlidingModeController(surface, ReachingLaw(k), period=period, ude=ude,
-                                 time_base="delta", batch=batch)
+    return SlidingModeController(surface, ReachingLaw(k), period=period, ude=ude, time_base="delta", batch=batch)

@@ -71,14 +71,24 @@ class SlidingModeController:
 
     ESTIMATOR_INPUTS = ("applied", "demanded")
 
-    def __init__(self, surface, reaching: ReachingLaw, *, period: float,
-                 ude: UDEParams | None = None, observer: AugmentedObserver | None = None,
-                 boundary: BoundaryLayer | None = None, time_base: str = "continuous",
-                 batch: int = 1, limits: InputLimits | None = None,
-                 estimator_input: str = "applied"):
+    def __init__(
+        self,
+        surface,
+        reaching: ReachingLaw,
+        *,
+        period: float,
+        ude: UDEParams | None = None,
+        observer: AugmentedObserver | None = None,
+        boundary: BoundaryLayer | None = None,
+        time_base: str = "continuous",
+        batch: int = 1,
+        limits: InputLimits | None = None,
+        estimator_input: str = "applied",
+    ):
         if estimator_input not in self.ESTIMATOR_INPUTS:
-            raise ConfigError(f"estimator_input: unknown {estimator_input!r}; valid: "
-                              f"{', '.join(self.ESTIMATOR_INPUTS)}")
+            raise ConfigError(
+                f"estimator_input: unknown {estimator_input!r}; valid: {', '.join(self.ESTIMATOR_INPUTS)}"
+            )
         self.limits, self.estimator_input = limits, estimator_input
         if ude is not None and observer is not None:
             raise ConfigError("ude, observer: choose one source of e_hat, not both")
@@ -87,12 +97,12 @@ class SlidingModeController:
         self.surface, self.reaching, self.boundary = surface, reaching, boundary
         self.period, self.batch = float(period), int(batch)
         self.observer = observer
-        self.ude = None if ude is None else UDE(ude, period=period, time_base=time_base,
-                                                batch=batch)
+        self.ude = None if ude is None else UDE(ude, period=period, time_base=time_base, batch=batch)
         self.telemetry: ControlTelemetry | None = None
 
-    def reset(self, t0: float, measurement0, ref0=None, *, x_hat0=None, d_hat0=None,
-              literal_ude_start: bool = False) -> None:
+    def reset(
+        self, t0: float, measurement0, ref0=None, *, x_hat0=None, d_hat0=None, literal_ude_start: bool = False
+    ) -> None:
         """Start at ``t0`` with the first measurement and reference.
 
         With an observer, ``x_hat0`` is its initial estimate (default zeros), ``d_hat0``
@@ -105,12 +115,10 @@ class SlidingModeController:
             self.observer.reset(x_hat0, d_hat0)
             x0 = self.observer.x_hat.copy()
         else:
-            x0 = np.broadcast_to(np.atleast_2d(measurement0), (self.batch,
-                                                               np.shape(measurement0)[-1]))
+            x0 = np.broadcast_to(np.atleast_2d(measurement0), (self.batch, np.shape(measurement0)[-1]))
         self.surface.reset(t0, x0, ref0)
         if self.ude is not None:
-            self.ude.reset(self.surface.evaluate(t0, x0, ref0)[0].reshape(-1, 1),
-                           literal=literal_ude_start)
+            self.ude.reset(self.surface.evaluate(t0, x0, ref0)[0].reshape(-1, 1), literal=literal_ude_start)
 
     def update(self, t: float, measurement, ref=None) -> np.ndarray:
         """Control ``u`` ``(batch,)`` at time ``t`` [s]; advances all states one period.
@@ -121,9 +129,11 @@ class SlidingModeController:
         x = self.observer.x_hat if self.observer is not None else np.atleast_2d(measurement)
         sigma, phi, beta = self.surface.evaluate(t, x, ref)
         if not np.all(beta != 0):  # sigma' does not depend on u: the law (2.10) is undefined
-            raise ConfigError(f"controller: the surface's input gain (s B, b^T g or S B) is 0 at "
-                              f"t = {t:.6g} s, so the input cannot act on sigma; choose the surface "
-                              "vector (s, b or S) with a nonzero input gain")
+            raise ConfigError(
+                f"controller: the surface's input gain (s B, b^T g or S B) is 0 at "
+                f"t = {t:.6g} s, so the input cannot act on sigma; choose the surface "
+                "vector (s, b or S) with a nonzero input gain"
+            )
         if self.ude is not None:
             e_hat = self.ude.estimate(sigma.reshape(-1, 1))[:, 0, 0] / beta
         elif self.observer is not None:
@@ -137,8 +147,9 @@ class SlidingModeController:
             u_n, inside = self.boundary(sigma * beta, e_hat)
         u_demand = u_eq + u_n
         u = u_demand if self.limits is None else self.limits.clip(t, u_demand)
-        self.telemetry = ControlTelemetry(sigma=sigma, e_hat=e_hat, u_eq=u_eq, u_n=u_n, u=u,
-                                          inside=inside, x_hat=np.array(x), u_demand=u_demand)
+        self.telemetry = ControlTelemetry(
+            sigma=sigma, e_hat=e_hat, u_eq=u_eq, u_n=u_n, u=u, inside=inside, x_hat=np.array(x), u_demand=u_demand
+        )
         seen = u if self.estimator_input == "applied" else u_demand
         self.surface.advance(x, ref)  # before the observer overwrites x_hat
         if self.ude is not None:

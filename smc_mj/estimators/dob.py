@@ -27,11 +27,11 @@ def do_chain_gains(L, J) -> np.ndarray:
     return J @ L
 
 
-def disturbance_observer(A, B, C, L, J, *, period: float, time_base: str = "continuous",
-                         batch: int = 1) -> AugmentedObserver:
+def disturbance_observer(
+    A, B, C, L, J, *, period: float, time_base: str = "continuous", batch: int = 1
+) -> AugmentedObserver:
     """DO of order ``k = len(J)`` with gains ``J (k, m, n)``."""
-    return AugmentedObserver(A, B, C, L, do_chain_gains(L, J), period=period,
-                             time_base=time_base, batch=batch)
+    return AugmentedObserver(A, B, C, L, do_chain_gains(L, J), period=period, time_base=time_base, batch=batch)
 
 
 def auxiliary_p(observer: AugmentedObserver, J) -> np.ndarray:

@@ -28,8 +28,9 @@ def lowpass_chain_gains(B, L, chain) -> np.ndarray:
     return np.asarray(chain, dtype=float).reshape(-1, 1, 1) * BpL[None]
 
 
-def lowpass_eid(A, B, C, L, *, tau: float, order: int = 1, period: float,
-                time_base: str = "continuous", chain=None, batch: int = 1) -> AugmentedObserver:
+def lowpass_eid(
+    A, B, C, L, *, tau: float, order: int = 1, period: float, time_base: str = "continuous", chain=None, batch: int = 1
+) -> AugmentedObserver:
     """EID observer of order ``k`` with the (4.26) filter of time constant ``tau`` [s].
 
     ``chain`` overrides the binomial coefficients with those of a generalised
@@ -37,5 +38,6 @@ def lowpass_eid(A, B, C, L, *, tau: float, order: int = 1, period: float,
     """
     if chain is None:
         chain = binomial_gains(order, rate_for(tau, period=period, time_base=time_base))
-    return AugmentedObserver(A, B, C, L, lowpass_chain_gains(B, L, chain), period=period,
-                             time_base=time_base, batch=batch)
+    return AugmentedObserver(
+        A, B, C, L, lowpass_chain_gains(B, L, chain), period=period, time_base=time_base, batch=batch
+    )

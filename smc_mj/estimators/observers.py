@@ -97,8 +97,7 @@ class AugmentedObserver:
       batch: number of runs advanced together.
     """
 
-    def __init__(self, A, B, C, L, K_chain, *, period: float,
-                 time_base: str = "continuous", batch: int = 1):
+    def __init__(self, A, B, C, L, K_chain, *, period: float, time_base: str = "continuous", batch: int = 1):
         A = np.atleast_2d(np.asarray(A, dtype=float))
         n = A.shape[0]
         A = check_shape("A", A, (n, n))

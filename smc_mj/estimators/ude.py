@@ -90,12 +90,10 @@ class UDE:
       batch: number of runs advanced together.
     """
 
-    def __init__(self, params: UDEParams, *, period: float, time_base: str = "continuous",
-                 m: int = 1, batch: int = 1):
+    def __init__(self, params: UDEParams, *, period: float, time_base: str = "continuous", m: int = 1, batch: int = 1):
         self.params = params
         self.m = int(m)
-        self.gains = binomial_gains(params.order, rate_for(params.tau, period=period,
-                                                           time_base=time_base))
+        self.gains = binomial_gains(params.order, rate_for(params.tau, period=period, time_base=time_base))
         F, G, _, D = ude_realisation(self.gains, self.m)
         self._c = D[:, : self.m]  # (km, m)
         self._block = SampledLTI(F, G, period=period, time_base=time_base, batch=batch)
@@ -111,8 +109,7 @@ class UDE:
         of sigma zero): ``e_hat(0) = c_1 sigma(0) / beta`` (``sigma(0)/tau`` for k = 1),
         the large initial control that the modified surface (2.26) removes.
         """
-        w0 = np.broadcast_to(np.asarray(w0, dtype=float).reshape(-1, self.m),
-                             (self._block.batch, self.m))
+        w0 = np.broadcast_to(np.asarray(w0, dtype=float).reshape(-1, self.m), (self._block.batch, self.m))
         if literal:
             self._block.reset(None)
             return

@@ -88,7 +88,7 @@ class SlipView(NonlinearView):
     units = ("1", "N m")
     input_units = ("PWM",)  # duty cycle, 0..1
 
-    def __init__(self, plant: "ABSRigPlant"):
+    def __init__(self, plant: ABSRigPlant):
         self.p = plant
         A, b, _ = plant.analytic.control_model()
         self.A, self.B = A, b.reshape(2, 1)
@@ -147,8 +147,7 @@ class ABSRigPlant(ModelPlant):
     # ------------------------------------------------------------------ physics
     def speeds(self, data) -> tuple[float, float]:
         """``(z_1, z_2)`` [rad/s]: car wheel (absolute) and road wheel."""
-        return (float(data.qvel[self.dof_wheel] - data.qvel[self.dof_lever]),
-                float(data.qvel[self.dof_road]))
+        return (float(data.qvel[self.dof_wheel] - data.qvel[self.dof_lever]), float(data.qvel[self.dof_road]))
 
     def contact_normal_force(self, data) -> float:
         """Sum of the normal forces [N] of the wheel-wheel contacts in ``data``."""
@@ -246,9 +245,10 @@ class ABSRigPlant(ModelPlant):
                 flat = read_other(data)
                 pos = 0
                 for n, size in sizes_other:
-                    vals[n] = flat[pos:pos + size]
+                    vals[n] = flat[pos : pos + size]
                     pos += size
             return np.concatenate([vals[n] for n in names])
+
         sizes = dict(sizes_other, slip=1)
         return read, [(n, sizes[n]) for n in names]
 
@@ -261,8 +261,7 @@ class ABSRigPlant(ModelPlant):
         t_end = float(record.t[-1] + self.control_period)
         q = record.qpos[:, self.qpos_road]
         dist = self.r2 * float(self.data.qpos[self.qpos_road] - q[0])
-        return {"stopping_time": t_end, "stopping_distance": dist,
-                "stopped": bool(self.finished())}
+        return {"stopping_time": t_end, "stopping_distance": dist, "stopped": bool(self.finished())}
 
     def render_options(self, arrays: dict) -> dict:
         """The front camera and a slip gauge (target lambda_d = 0.2)."""

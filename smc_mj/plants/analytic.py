@@ -55,8 +55,7 @@ def rk4_step(rhs, t: float, x, u, dt: float, *args):
     return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
-def simulate_sampled(rhs, x0, controller, *, period: float, duration: float,
-                     substeps: int = 1, t0: float = 0.0):
+def simulate_sampled(rhs, x0, controller, *, period: float, duration: float, substeps: int = 1, t0: float = 0.0):
     """Reference sampled-data simulation of an analytic plant.
 
     ``controller(k, t, x) -> u`` is called once per period and its output held
@@ -79,6 +78,7 @@ def simulate_sampled(rhs, x0, controller, *, period: float, duration: float,
 
 
 # --------------------------------------------------------------------------- chapter 2
+
 
 @dataclass(frozen=True)
 class Ch2Example:
@@ -136,8 +136,9 @@ class FlexibleJoint:
 
     @property
     def F1(self) -> float:
-        return (self.eta_m * self.eta_g * self.K_t * self.K_m * self.K_g**2
-                + self.B_eq * self.R_m) / (self.J_eq * self.R_m)
+        return (self.eta_m * self.eta_g * self.K_t * self.K_m * self.K_g**2 + self.B_eq * self.R_m) / (
+            self.J_eq * self.R_m
+        )
 
     @property
     def F2(self) -> float:
@@ -156,8 +157,7 @@ class FlexibleJoint:
     def thesis_ss(self):
         """``(A, B)`` of (2.53) in ``x = [y, y', theta, theta']``, ``y = theta + alpha``."""
         k, Je, Ja, F1, F2 = self.K_stiff, self.J_eq, self.J_arm, self.F1, self.F2
-        A = np.array([[0, 1, 0, 0], [-k / Ja, 0, k / Ja, 0], [0, 0, 0, 1],
-                      [k / Je, 0, -k / Je, -F1]], dtype=float)
+        A = np.array([[0, 1, 0, 0], [-k / Ja, 0, k / Ja, 0], [0, 0, 0, 1], [k / Je, 0, -k / Je, -F1]], dtype=float)
         return A, np.array([0.0, 0.0, 0.0, F2])
 
     def phase_ss(self):
@@ -177,6 +177,7 @@ class FlexibleJoint:
 
 
 # --------------------------------------------------------------------------- chapter 3
+
 
 @dataclass(frozen=True)
 class Ch3Example:
@@ -206,9 +207,14 @@ class Ch3Example:
         if self.perturbed:
             x1, x2 = x[..., 0], x[..., 1]
             w = self.disturbance_rate
-            dx[..., 1] += (0.2 * np.sin(x2) * x1 + 0.1 * np.cos(x2) * x2
-                           + self.g_uncertainty * np.sin(x2) * u
-                           + x1**2 * np.sin(w * t) + x2 * np.cos(w * t) + 1.0)
+            dx[..., 1] += (
+                0.2 * np.sin(x2) * x1
+                + 0.1 * np.cos(x2) * x2
+                + self.g_uncertainty * np.sin(x2) * u
+                + x1**2 * np.sin(w * t)
+                + x2 * np.cos(w * t)
+                + 1.0
+            )
         return dx
 
 
@@ -218,7 +224,7 @@ class InvertedPendulum:
 
     m_c: float = 1.0
     m: float = 0.1
-    l: float = 0.5  # half length [m]
+    l: float = 0.5  # noqa: E741 - the half length [m], named as in (3.85)
     g_acc: float = 9.81
 
     def _den(self, x1):
@@ -226,14 +232,12 @@ class InvertedPendulum:
 
     def f(self, x):
         x1, x2 = x[..., 0], x[..., 1]
-        num = (self.g_acc * np.sin(x1)
-               - self.m * self.l * x2**2 * np.cos(x1) * np.sin(x1) / (self.m_c + self.m))
+        num = self.g_acc * np.sin(x1) - self.m * self.l * x2**2 * np.cos(x1) * np.sin(x1) / (self.m_c + self.m)
         return np.stack([x2, num / self._den(x1)], axis=-1)
 
     def g(self, x):
         x1 = x[..., 0]
-        return np.stack([np.zeros_like(x1),
-                         np.cos(x1) / (self.m_c + self.m) / self._den(x1)], axis=-1)
+        return np.stack([np.zeros_like(x1), np.cos(x1) / (self.m_c + self.m) / self._den(x1)], axis=-1)
 
     def rhs(self, t, x, u, d=0.0):
         dx = self.f(x) + self.g(x) * np.asarray(u)[..., None]
@@ -271,9 +275,19 @@ _INTECO = Inteco()
 
 
 #: Table 4.2 as printed (magnitudes; see the module docstring)
-TABLE_4_2_PRINTED = {"c11": 0.0015, "c12": 2.5933e2, "c13": 0.0159, "c14": 0.3985,
-                     "c15": 13.2171, "c16": 132.8356, "c21": 0.000464, "c22": 75.8696,
-                     "c23": 0.00878, "c24": 3.6323, "c25": 3.8667}
+TABLE_4_2_PRINTED = {
+    "c11": 0.0015,
+    "c12": 2.5933e2,
+    "c13": 0.0159,
+    "c14": 0.3985,
+    "c15": 13.2171,
+    "c16": 132.8356,
+    "c21": 0.000464,
+    "c22": 75.8696,
+    "c23": 0.00878,
+    "c24": 3.6323,
+    "c25": 3.8667,
+}
 
 
 @dataclass(frozen=True)
@@ -304,10 +318,19 @@ class ABSRig:
         """The constants of (4.66)-(4.67) by Table 4.2's formulas from Table 4.1's
         parameters (``s_1 = s_2 = 1``: both wheels rolling forward)."""
         r1, r2, J1, J2 = self.r1, self.r2, self.J1, self.J2
-        return {"c11": r1 * self.q1 / J1, "c12": (self.M10 + self.Mg) * r1 / J1,
-                "c13": -self.q1 / J1, "c14": -self.M10 / J1, "c15": r1 / J1, "c16": -1.0 / J1,
-                "c21": -r2 * self.q1 / J2, "c22": (self.M10 + self.Mg) * r2 / J2,
-                "c23": -self.q2 / J2, "c24": -self.M20 / J2, "c25": -r2 / J2}
+        return {
+            "c11": r1 * self.q1 / J1,
+            "c12": (self.M10 + self.Mg) * r1 / J1,
+            "c13": -self.q1 / J1,
+            "c14": -self.M10 / J1,
+            "c15": r1 / J1,
+            "c16": -1.0 / J1,
+            "c21": -r2 * self.q1 / J2,
+            "c22": (self.M10 + self.Mg) * r2 / J2,
+            "c23": -self.q2 / J2,
+            "c24": -self.M20 / J2,
+            "c25": -r2 / J2,
+        }
 
     def slip(self, z1, z2):
         """Wheel slip (4.69)."""
@@ -333,7 +356,8 @@ class ABSRig:
         S = np.sign(self.r2 * z2 - self.r1 * z1)
         s1 = np.sign(z1)
         return (self.Mg + s1 * Tb + s1 * self.M10 + self.q1 * z1) / (
-            self.L * np.sin(phi) - S * mu * (self.L * np.cos(phi) - self.tangential_arm_offset))
+            self.L * np.sin(phi) - S * mu * (self.L * np.cos(phi) - self.tangential_arm_offset)
+        )
 
     def rhs(self, t, x, u, friction=_INTECO):
         z1, z2, Tb = x[..., 0], x[..., 1], x[..., 2]
@@ -361,6 +385,7 @@ class ABSRig:
 
 # --------------------------------------------------------------------------- chapter 5
 
+
 @dataclass(frozen=True)
 class Bicycle:
     """Single-track vehicle (5.59)-(5.78), Table 5.1. State ``[beta, psi']``, input ``delta``."""
@@ -378,8 +403,12 @@ class Bicycle:
         """``(A, B, C, D)`` of (5.76) at speed ``v_x`` [m/s] and adhesion ``mu``."""
         m, J, lf, lr = self.m, self.J, self.l_f, self.l_r
         Cf, Cr = mu * self.C_f, mu * self.C_r
-        A = np.array([[(-Cf - Cr) / (m * v_x), (-lf * Cf + lr * Cr) / (m * v_x**2) - 1.0],
-                      [(-lf * Cf + lr * Cr) / J, (-lf**2 * Cf - lr**2 * Cr) / (J * v_x)]])
+        A = np.array(
+            [
+                [(-Cf - Cr) / (m * v_x), (-lf * Cf + lr * Cr) / (m * v_x**2) - 1.0],
+                [(-lf * Cf + lr * Cr) / J, (-(lf**2) * Cf - lr**2 * Cr) / (J * v_x)],
+            ]
+        )
         B = np.array([Cf / (m * v_x), lf * Cf / J])
         C = np.array([[(-Cf - Cr) / m, (-lf * Cf + lr * Cr) / (m * v_x)], [0.0, 1.0]])
         D = np.array([Cf / m, 0.0])
@@ -387,9 +416,9 @@ class Bicycle:
 
     def understeer(self, mu: float = 1.0) -> float:
         """``K_u`` of (5.78) [s^2/m] with the cornering stiffnesses at adhesion ``mu``."""
-        l = self.l_f + self.l_r
+        wheelbase = self.l_f + self.l_r
         Cf, Cr = mu * self.C_f, mu * self.C_r
-        return self.m * (self.l_r * Cr - self.l_f * Cf) / (l * Cf * Cr)
+        return self.m * (self.l_r * Cr - self.l_f * Cf) / (wheelbase * Cf * Cr)
 
     def reference_yaw_rate(self, delta, v_x: float, *, mu: float = 1.0):
         """``psi'_d = v_x delta / (l + K_u v_x^2)`` (5.77), with ``beta_d = 0`` and ``K_u``
@@ -406,6 +435,7 @@ class Bicycle:
 
 
 # --------------------------------------------------------------------------- chapter 6
+
 
 @dataclass(frozen=True)
 class ECP220:
@@ -472,6 +502,7 @@ class ECP220:
 
 # --------------------------------------------------------------------------- sampled plant
 
+
 @dataclass(frozen=True)
 class LinearView:
     """Names, units and the nominal linear ``(A, B)`` of an analytic plant's state."""
@@ -494,12 +525,16 @@ class AnalyticPlant:
       control_period: [s]; substeps: RK4 steps per period.
     """
 
-    def __init__(self, model, *, names, units, input_unit: str, A, B, control_period: float,
-                 substeps: int = 10):
+    def __init__(self, model, *, names, units, input_unit: str, A, B, control_period: float, substeps: int = 10):
         self.model = model
-        self._view = LinearView("analytic", tuple(names), np.asarray(A, dtype=float),
-                                np.asarray(B, dtype=float).reshape(len(names), -1),
-                                units=tuple(units), input_units=(input_unit,))
+        self._view = LinearView(
+            "analytic",
+            tuple(names),
+            np.asarray(A, dtype=float),
+            np.asarray(B, dtype=float).reshape(len(names), -1),
+            units=tuple(units),
+            input_units=(input_unit,),
+        )
         self.control_period, self.substeps = float(control_period), int(substeps)
         self.time, self.x = 0.0, np.zeros(len(names))
 
@@ -522,30 +557,47 @@ class AnalyticPlant:
         self.x = x[0]
         self.time += self.control_period
         if not np.all(np.isfinite(self.x)):
-            raise PlantDiverged(f"analytic plant diverged at t = {self.time:.6g} s",
-                                time=self.time, joint=None)
+            raise PlantDiverged(f"analytic plant diverged at t = {self.time:.6g} s", time=self.time, joint=None)
 
 
-def pendulum_plant(*, control_period: float, pole_mass_scale: float = 1.0,
-                   disturbance_amplitude: float = 0.0, disturbance_frequency: float = 1.0,
-                   substeps: int = 5) -> AnalyticPlant:
+def pendulum_plant(
+    *,
+    control_period: float,
+    pole_mass_scale: float = 1.0,
+    disturbance_amplitude: float = 0.0,
+    disturbance_frequency: float = 1.0,
+    substeps: int = 5,
+) -> AnalyticPlant:
     """Section 3.8's pendulum (3.85) as a sampled plant (:class:`PerturbedPendulum`), the
     analytic twin of ``cartpole.xml``'s ``"pendulum"`` view; its nominal linear model is
     (3.85) linearised upright with the nominal masses."""
     A, b = InvertedPendulum().linear()
-    return AnalyticPlant(PerturbedPendulum(pole_mass_scale, disturbance_amplitude,
-                                           disturbance_frequency),
-                         names=("angle", "rate"), units=("rad", "rad/s"), input_unit="N", A=A, B=b,
-                         control_period=control_period, substeps=substeps)
+    return AnalyticPlant(
+        PerturbedPendulum(pole_mass_scale, disturbance_amplitude, disturbance_frequency),
+        names=("angle", "rate"),
+        units=("rad", "rad/s"),
+        input_unit="N",
+        A=A,
+        B=b,
+        control_period=control_period,
+        substeps=substeps,
+    )
 
 
-def ch3_example_plant(*, control_period: float, g_uncertainty: float = 0.1,
-                      disturbance_rate: float = 1.0, perturbed: bool = True) -> AnalyticPlant:
+def ch3_example_plant(
+    *, control_period: float, g_uncertainty: float = 0.1, disturbance_rate: float = 1.0, perturbed: bool = True
+) -> AnalyticPlant:
     """The chapter 3 example (3.79)-(3.84) as a sampled plant; its nominal linear model
     is the linearisation of ``f, g`` at the origin."""
     A = np.array([[0.0, 1.0], [0.0, 0.6]])
     B = np.array([0.0, 0.6])
-    return AnalyticPlant(Ch3Example(g_uncertainty=g_uncertainty, disturbance_rate=disturbance_rate,
-                                    perturbed=perturbed), names=("x1", "x2"), units=("1", "1/s"),
-                         input_unit="1", A=A, B=B,
-                         control_period=control_period, substeps=2)
+    return AnalyticPlant(
+        Ch3Example(g_uncertainty=g_uncertainty, disturbance_rate=disturbance_rate, perturbed=perturbed),
+        names=("x1", "x2"),
+        units=("1", "1/s"),
+        input_unit="1",
+        A=A,
+        B=B,
+        control_period=control_period,
+        substeps=2,
+    )

@@ -32,13 +32,23 @@ from smc_mj.plants.mujoco_plant import NonlinearView
 
 _T = mujoco.mjtSensor
 _JOINT_UNITS = {  # (sensor type, joint is a slide) -> unit
-    (_T.mjSENS_JOINTPOS, False): "rad", (_T.mjSENS_JOINTPOS, True): "m",
-    (_T.mjSENS_JOINTVEL, False): "rad/s", (_T.mjSENS_JOINTVEL, True): "m/s",
-    (_T.mjSENS_JOINTACTFRC, False): "N m", (_T.mjSENS_JOINTACTFRC, True): "N",
+    (_T.mjSENS_JOINTPOS, False): "rad",
+    (_T.mjSENS_JOINTPOS, True): "m",
+    (_T.mjSENS_JOINTVEL, False): "rad/s",
+    (_T.mjSENS_JOINTVEL, True): "m/s",
+    (_T.mjSENS_JOINTACTFRC, False): "N m",
+    (_T.mjSENS_JOINTACTFRC, True): "N",
 }
-_UNITS = {_T.mjSENS_ACCELEROMETER: "m/s^2", _T.mjSENS_GYRO: "rad/s", _T.mjSENS_VELOCIMETER: "m/s",
-          _T.mjSENS_FRAMEPOS: "m", _T.mjSENS_FRAMELINVEL: "m/s", _T.mjSENS_FRAMEANGVEL: "rad/s",
-          _T.mjSENS_FORCE: "N", _T.mjSENS_TORQUE: "N m"}
+_UNITS = {
+    _T.mjSENS_ACCELEROMETER: "m/s^2",
+    _T.mjSENS_GYRO: "rad/s",
+    _T.mjSENS_VELOCIMETER: "m/s",
+    _T.mjSENS_FRAMEPOS: "m",
+    _T.mjSENS_FRAMELINVEL: "m/s",
+    _T.mjSENS_FRAMEANGVEL: "rad/s",
+    _T.mjSENS_FORCE: "N",
+    _T.mjSENS_TORQUE: "N m",
+}
 
 
 def sensor_unit(model: mujoco.MjModel, i: int) -> str:
@@ -83,24 +93,25 @@ class PlantTask(control.Task):
       reference: ``t -> x_ref`` for the reward (default zeros).
     """
 
-    def __init__(self, plant, *, x0, view=None, sensors=None, disturbances=(), corruptions=(),
-                 seed: int = 0, reference=None):
+    def __init__(
+        self, plant, *, x0, view=None, sensors=None, disturbances=(), corruptions=(), seed: int = 0, reference=None
+    ):
         super().__init__()
         self.plant, self.view = plant, plant.view(view)
         self.x0 = np.asarray(x0, dtype=float).reshape(-1)
         if self.x0.size != len(self.view.names) or not np.isfinite(self.x0).all():
-            raise ConfigError(f"x0: need {len(self.view.names)} finite values for the states "
-                              f"{', '.join(self.view.names)} of view {self.view.name!r}, got "
-                              f"{np.asarray(x0).tolist()}")
-        every = [mujoco.mj_id2name(plant.model, mujoco.mjtObj.mjOBJ_SENSOR, i)
-                 for i in range(plant.model.nsensor)]
+            raise ConfigError(
+                f"x0: need {len(self.view.names)} finite values for the states "
+                f"{', '.join(self.view.names)} of view {self.view.name!r}, got "
+                f"{np.asarray(x0).tolist()}"
+            )
+        every = [mujoco.mj_id2name(plant.model, mujoco.mjtObj.mjOBJ_SENSOR, i) for i in range(plant.model.nsensor)]
         if isinstance(sensors, str):
             raise ConfigError(f"sensors: give a list of names, not the string {sensors!r}")
         self.sensors = tuple(sensors) if sensors else tuple(every)
         unknown = [n for n in self.sensors if n not in every]
         if unknown:
-            raise ConfigError(f"sensors: unknown {unknown[0]!r} in {plant.MODEL}; valid: "
-                              f"{', '.join(every)}")
+            raise ConfigError(f"sensors: unknown {unknown[0]!r} in {plant.MODEL}; valid: {', '.join(every)}")
         self._slices = [plant.sensor_slice(s) for s in self.sensors]
         self._units = {n: sensor_unit(plant.model, every.index(n)) for n in self.sensors}
         self._channels, self._corruptions = list(disturbances), list(corruptions)
@@ -111,7 +122,7 @@ class PlantTask(control.Task):
         rng = np.random.default_rng(self.seed)
         self.dist = DisturbanceSet(self.plant, self._channels, rng=rng)
         offsets, pos = {}, 0
-        for name, sl in zip(self.sensors, self._slices):
+        for name, sl in zip(self.sensors, self._slices, strict=True):
             offsets[name] = np.arange(pos, pos + sl.stop - sl.start)
             pos += sl.stop - sl.start
         self.corrupt = Corruptor(offsets.__getitem__, self._corruptions, rng=rng)
@@ -136,14 +147,12 @@ class PlantTask(control.Task):
         n = self.plant.act_ids.size
         lim = self.plant.command_limits()
         lo, hi = (np.full(n, -np.inf), np.full(n, np.inf)) if lim is None else (lim.lo, lim.hi)
-        return specs.BoundedArray(shape=(n,), dtype=float, minimum=lo, maximum=hi,
-                                  name=",".join(self.plant.actuators))
+        return specs.BoundedArray(shape=(n,), dtype=float, minimum=lo, maximum=hi, name=",".join(self.plant.actuators))
 
     def observation_spec(self, physics):
         obs = collections.OrderedDict()
-        for name, sl in zip(self.sensors, self._slices):
-            obs[name] = specs.Array(shape=(sl.stop - sl.start,), dtype=float,
-                                    name=f"{name} [{self._units[name]}]")
+        for name, sl in zip(self.sensors, self._slices, strict=True):
+            obs[name] = specs.Array(shape=(sl.stop - sl.start,), dtype=float, name=f"{name} [{self._units[name]}]")
         obs["time"] = specs.Array(shape=(1,), dtype=float, name="time [s]")
         return obs
 
@@ -157,7 +166,7 @@ class PlantTask(control.Task):
         y = self.corrupt(np.concatenate([data[sl] for sl in self._slices]))
         obs = collections.OrderedDict()
         pos = 0
-        for name, sl in zip(self.sensors, self._slices):
+        for name, sl in zip(self.sensors, self._slices, strict=True):
             obs[name] = y[pos : pos + sl.stop - sl.start].copy()
             pos += sl.stop - sl.start
         obs["time"] = np.array([physics.data.time])

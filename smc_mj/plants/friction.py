@@ -32,8 +32,9 @@ class Inteco:
     scale: float = 1.0
 
     def __call__(self, lam):
-        return self.scale * _odd(lambda x: self.w4 * x**self.p / (self.a + x**self.p)
-                                 + self.w3 * x**3 + self.w2 * x**2 + self.w1 * x, lam)
+        return self.scale * _odd(
+            lambda x: self.w4 * x**self.p / (self.a + x**self.p) + self.w3 * x**3 + self.w2 * x**2 + self.w1 * x, lam
+        )
 
 
 @dataclass(frozen=True)

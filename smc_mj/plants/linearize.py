@@ -34,6 +34,7 @@ def linearize(plant: MujocoPlant, view: StateView, x0=None, u0=None, *, eps: flo
         return view.rate(d)
 
     if not isinstance(view, StateView):  # a nonlinear view: the plant sets its own state
+
         def rate(x, u):  # noqa: F811
             plant.reset_view(x)
             pd = plant.data

@@ -16,8 +16,7 @@ from smc_mj.plants import analytic
 from smc_mj.plants.mujoco_plant import MujocoPlant, StateView
 
 
-def _view(plant: MujocoPlant, name, names, pos_terms, vel_terms, A, B, inputs, lift=None, *,
-          units, input_units):
+def _view(plant: MujocoPlant, name, names, pos_terms, vel_terms, A, B, inputs, lift=None, *, units, input_units):
     """Build a view from ``{state index: [(joint, coef), ...]}`` position/velocity terms;
     ``units`` per state and ``input_units`` per input (SI).
 
@@ -38,9 +37,19 @@ def _view(plant: MujocoPlant, name, names, pos_terms, vel_terms, A, B, inputs, l
         for joint, (ip, iv, coef) in lift.items():
             Lq[m.jnt_qposadr[plant.joint_id(joint)], ip] = coef
             Lv[plant.dof_of(joint), iv] = coef
-    return StateView(name=name, names=tuple(names), Sq=Sq, Sv=Sv, Lq=Lq, Lv=Lv,
-                     A=np.asarray(A, dtype=float), B=np.asarray(B, dtype=float).reshape(n, -1),
-                     inputs=tuple(inputs), units=tuple(units), input_units=tuple(input_units))
+    return StateView(
+        name=name,
+        names=tuple(names),
+        Sq=Sq,
+        Sv=Sv,
+        Lq=Lq,
+        Lv=Lv,
+        A=np.asarray(A, dtype=float),
+        B=np.asarray(B, dtype=float).reshape(n, -1),
+        inputs=tuple(inputs),
+        units=tuple(units),
+        input_units=tuple(input_units),
+    )
 
 
 class ModelPlant(MujocoPlant, abc.ABC):
@@ -78,8 +87,20 @@ class MSD(ModelPlant):
 
     def _build_views(self):
         a = self.analytic
-        return {"ch2": _view(self, "ch2", ("x1", "x2"), {0: [("x", 1.0)]}, {1: [("x", 1.0)]},
-                             a.A, a.b, ("force",), units=("m", "m/s"), input_units=("N",))}
+        return {
+            "ch2": _view(
+                self,
+                "ch2",
+                ("x1", "x2"),
+                {0: [("x", 1.0)]},
+                {1: [("x", 1.0)]},
+                a.A,
+                a.b,
+                ("force",),
+                units=("m", "m/s"),
+                input_units=("N",),
+            )
+        }
 
 
 class CartPole(ModelPlant):
@@ -110,13 +131,30 @@ class CartPole(ModelPlant):
         A2, b2 = self.analytic.linear()
         A4, B4 = self.linear4()
         return {
-            "pendulum": _view(self, "pendulum", ("angle", "rate"), {0: [("hinge", 1.0)]},
-                              {1: [("hinge", 1.0)]}, A2, b2, ("force",), units=("rad", "rad/s"),
-                              input_units=("N",)),
-            "cartpole": _view(self, "cartpole", ("cart", "angle", "cart_rate", "rate"),
-                              {0: [("slider", 1.0)], 1: [("hinge", 1.0)]},
-                              {2: [("slider", 1.0)], 3: [("hinge", 1.0)]}, A4, B4, ("force",),
-                              units=("m", "rad", "m/s", "rad/s"), input_units=("N",)),
+            "pendulum": _view(
+                self,
+                "pendulum",
+                ("angle", "rate"),
+                {0: [("hinge", 1.0)]},
+                {1: [("hinge", 1.0)]},
+                A2,
+                b2,
+                ("force",),
+                units=("rad", "rad/s"),
+                input_units=("N",),
+            ),
+            "cartpole": _view(
+                self,
+                "cartpole",
+                ("cart", "angle", "cart_rate", "rate"),
+                {0: [("slider", 1.0)], 1: [("hinge", 1.0)]},
+                {2: [("slider", 1.0)], 3: [("hinge", 1.0)]},
+                A4,
+                B4,
+                ("force",),
+                units=("m", "rad", "m/s", "rad/s"),
+                input_units=("N",),
+            ),
         }
 
 
@@ -138,20 +176,41 @@ class FlexibleJoint(ModelPlant):
         At, Bt = a.thesis_ss()
         kj = a.K_stiff / a.J_arm
         return {
-            "physical": _view(self, "physical", ("theta", "alpha", "theta_rate", "alpha_rate"),
-                              {0: [("theta", 1.0)], 1: [("alpha", 1.0)]},
-                              {2: [("theta", 1.0)], 3: [("alpha", 1.0)]}, Ap, Bp, ("motor",),
-                              units=("rad", "rad", "rad/s", "rad/s"), input_units=("V",)),
-            "thesis": _view(self, "thesis", ("y", "y_rate", "theta", "theta_rate"),
-                            {0: [("theta", 1.0), ("alpha", 1.0)], 2: [("theta", 1.0)]},
-                            {1: [("theta", 1.0), ("alpha", 1.0)], 3: [("theta", 1.0)]},
-                            At, Bt, ("motor",), units=("rad", "rad/s", "rad", "rad/s"),
-                            input_units=("V",)),
-            "phase": _view(self, "phase", ("y", "y_rate", "y_acc", "y_jerk"),
-                           {0: [("theta", 1.0), ("alpha", 1.0)], 2: [("alpha", -kj)]},
-                           {1: [("theta", 1.0), ("alpha", 1.0)], 3: [("alpha", -kj)]},
-                           *a.phase_ss(), ("motor",),
-                           units=("rad", "rad/s", "rad/s^2", "rad/s^3"), input_units=("V",)),
+            "physical": _view(
+                self,
+                "physical",
+                ("theta", "alpha", "theta_rate", "alpha_rate"),
+                {0: [("theta", 1.0)], 1: [("alpha", 1.0)]},
+                {2: [("theta", 1.0)], 3: [("alpha", 1.0)]},
+                Ap,
+                Bp,
+                ("motor",),
+                units=("rad", "rad", "rad/s", "rad/s"),
+                input_units=("V",),
+            ),
+            "thesis": _view(
+                self,
+                "thesis",
+                ("y", "y_rate", "theta", "theta_rate"),
+                {0: [("theta", 1.0), ("alpha", 1.0)], 2: [("theta", 1.0)]},
+                {1: [("theta", 1.0), ("alpha", 1.0)], 3: [("theta", 1.0)]},
+                At,
+                Bt,
+                ("motor",),
+                units=("rad", "rad/s", "rad", "rad/s"),
+                input_units=("V",),
+            ),
+            "phase": _view(
+                self,
+                "phase",
+                ("y", "y_rate", "y_acc", "y_jerk"),
+                {0: [("theta", 1.0), ("alpha", 1.0)], 2: [("alpha", -kj)]},
+                {1: [("theta", 1.0), ("alpha", 1.0)], 3: [("alpha", -kj)]},
+                *a.phase_ss(),
+                ("motor",),
+                units=("rad", "rad/s", "rad/s^2", "rad/s^3"),
+                input_units=("V",),
+            ),
         }
 
 
@@ -168,24 +227,38 @@ class ECP220(ModelPlant):
     def _build_views(self):
         A, B, _ = self.analytic.matrices()
         gp, g = self.analytic.gr_prime, self.analytic.gr
-        return {"reflected": _view(self, "reflected", ("theta", "theta_rate"),
-                                   {0: [("drive", 1.0)]}, {1: [("drive", 1.0)]}, A, B,
-                                   ("drive_motor",),
-                                   lift={"drive": (0, 1, 1.0), "sr": (0, 1, 1.0 / gp),
-                                         "load": (0, 1, 1.0 / g)},
-                                   units=("rad", "rad/s"), input_units=("V",))}
+        return {
+            "reflected": _view(
+                self,
+                "reflected",
+                ("theta", "theta_rate"),
+                {0: [("drive", 1.0)]},
+                {1: [("drive", 1.0)]},
+                A,
+                B,
+                ("drive_motor",),
+                lift={"drive": (0, 1, 1.0), "sr": (0, 1, 1.0 / gp), "load": (0, 1, 1.0 / g)},
+                units=("rad", "rad/s"),
+                input_units=("V",),
+            )
+        }
 
     def render_options(self, arrays: dict) -> dict:
         """The top camera with the drive, speed-reduction and load assemblies named."""
-        return {"camera": "top", "labels": [
-            ("drive (motor)", self.body_id("drive_disk"), (0.0, -0.09, 0.0)),
-            ("SR (belts 6:1, 4:1)", self.body_id("sr_pulley"), (0.0, 0.11, 0.0)),
-            ("load", self.body_id("load_disk"), (0.0, -0.17, 0.0))]}
+        return {
+            "camera": "top",
+            "labels": [
+                ("drive (motor)", self.body_id("drive_disk"), (0.0, -0.09, 0.0)),
+                ("SR (belts 6:1, 4:1)", self.body_id("sr_pulley"), (0.0, 0.11, 0.0)),
+                ("load", self.body_id("load_disk"), (0.0, -0.17, 0.0)),
+            ],
+        }
 
 
 def plant_classes() -> dict:
     """Every shipped plant class by model name (:data:`smc_mj.plants.registry.PLANTS`)."""
     from smc_mj.plants.registry import PLANTS, plant_class
+
     return {name: plant_class(name) for name in PLANTS}
 
 

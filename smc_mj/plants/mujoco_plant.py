@@ -12,9 +12,9 @@ time and the joint instead of letting a reset pass unnoticed.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import mujoco
 import numpy as np
@@ -36,12 +36,24 @@ _OBJ = {
     "geom": mujoco.mjtObj.mjOBJ_GEOM,
     "numeric": mujoco.mjtObj.mjOBJ_NUMERIC,
 }
-_COUNT = {"joint": "njnt", "actuator": "nu", "sensor": "nsensor", "body": "nbody",
-          "site": "nsite", "equality": "neq", "tendon": "ntendon",
-          "geom": "ngeom", "numeric": "nnumeric"}
-_WATCHED = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
-            mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL,
-            mujoco.mjtWarning.mjWARN_INERTIA)
+_COUNT = {
+    "joint": "njnt",
+    "actuator": "nu",
+    "sensor": "nsensor",
+    "body": "nbody",
+    "site": "nsite",
+    "equality": "neq",
+    "tendon": "ntendon",
+    "geom": "ngeom",
+    "numeric": "nnumeric",
+}
+_WATCHED = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADCTRL,
+    mujoco.mjtWarning.mjWARN_INERTIA,
+)
 
 
 def model_path(name: str | Path) -> Path:
@@ -150,8 +162,10 @@ class MujocoPlant:
         dt = float(self.model.opt.timestep)
         ratio = control_period / dt
         if not control_period > 0 or abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1) or round(ratio) < 1:
-            raise ConfigError(f"control_period: {control_period!r} s is not a whole multiple of the "
-                              f"MJCF timestep {dt:g} s; use e.g. {max(round(ratio), 1) * dt:g}")
+            raise ConfigError(
+                f"control_period: {control_period!r} s is not a whole multiple of the "
+                f"MJCF timestep {dt:g} s; use e.g. {max(round(ratio), 1) * dt:g}"
+            )
         self.timestep, self.control_period, self.substeps = dt, float(control_period), int(round(ratio))
         names = actuators if actuators is not None else tuple(names_of(self.model, "actuator"))
         self.actuators = tuple(names)
@@ -261,6 +275,7 @@ class MujocoPlant:
             own(data)
             if extra is not None:
                 extra(data, clear=False)
+
         return write
 
     def measurement(self, names) -> tuple[Callable[[mujoco.MjData], np.ndarray], list]:
@@ -288,8 +303,7 @@ class MujocoPlant:
         """``mj_forward``: accelerations and sensors for the current state and inputs."""
         mujoco.mj_forward(self.model, self.data)
 
-    def step(self, per_step: Callable[[mujoco.MjData], None] | None = None, *,
-             written: bool = False) -> None:
+    def step(self, per_step: Callable[[mujoco.MjData], None] | None = None, *, written: bool = False) -> None:
         """Advance one control period (``substeps`` physics steps, input held).
 
         ``per_step(data)`` is called before every physics step, e.g. to write
@@ -315,8 +329,9 @@ class MujocoPlant:
         """
         d = self.data
         # fast path: no new warning and every sum finite (a NaN or Inf makes the sum so)
-        if (np.array_equal(d.warning.number[self._watch_idx], self._warn0)
-                and np.isfinite(d.qacc.sum() + d.qvel.sum() + d.qpos.sum())):
+        if np.array_equal(d.warning.number[self._watch_idx], self._warn0) and np.isfinite(
+            d.qacc.sum() + d.qvel.sum() + d.qpos.sum()
+        ):
             return
         t_fail = getattr(self, "_t_start", d.time) + self.control_period
         bad_dof = None
@@ -325,21 +340,23 @@ class MujocoPlant:
                 info = int(d.warning[w].lastinfo)
                 bad_dof = info if 0 <= info < self.model.nv else 0
                 what = mujoco.mjtWarning(w).name
-                raise PlantDiverged(self._diverged_msg(what, bad_dof, t_fail), time=t_fail,
-                                    joint=self._joint_name(bad_dof))
+                raise PlantDiverged(
+                    self._diverged_msg(what, bad_dof, t_fail), time=t_fail, joint=self._joint_name(bad_dof)
+                )
         for arr, what in ((d.qacc, "qacc"), (d.qvel, "qvel")):
             finite = np.isfinite(arr)
             if not finite.all():
                 bad_dof = int(np.argmin(finite))
-                raise PlantDiverged(self._diverged_msg(f"non-finite {what}", bad_dof, t_fail),
-                                    time=t_fail, joint=self._joint_name(bad_dof))
+                raise PlantDiverged(
+                    self._diverged_msg(f"non-finite {what}", bad_dof, t_fail),
+                    time=t_fail,
+                    joint=self._joint_name(bad_dof),
+                )
         if not np.isfinite(d.qpos).all():
-            raise PlantDiverged(f"{self.where}: non-finite qpos at t = {t_fail:.6g} s",
-                                time=t_fail, joint=None)
+            raise PlantDiverged(f"{self.where}: non-finite qpos at t = {t_fail:.6g} s", time=t_fail, joint=None)
 
     def _joint_name(self, dof: int) -> str:
         return names_of(self.model, "joint")[int(self._jnt_of_dof[dof])]
 
     def _diverged_msg(self, what: str, dof: int, t: float) -> str:
-        return (f"{self.where}: plant diverged at t = {t:.6g} s in joint "
-                f"{self._joint_name(dof)!r} ({what})")
+        return f"{self.where}: plant diverged at t = {t:.6g} s in joint {self._joint_name(dof)!r} ({what})"

@@ -33,8 +33,16 @@ import numpy as np
 from smc_mj.errors import ConfigError
 from smc_mj.plants.mujoco_plant import resolve
 
-TARGETS = ("body_mass", "body_inertia", "joint_stiffness", "joint_damping",
-           "joint_frictionloss", "actuator_gear", "actuator_gain", "gravity_angle")
+TARGETS = (
+    "body_mass",
+    "body_inertia",
+    "joint_stiffness",
+    "joint_damping",
+    "joint_frictionloss",
+    "actuator_gear",
+    "actuator_gain",
+    "gravity_angle",
+)
 
 
 @dataclass(frozen=True)
@@ -52,8 +60,7 @@ class Perturbation:
         if (self.scale is None) == (self.value is None):
             raise ConfigError(f"{self.target} {self.name!r}: give exactly one of scale or value")
         if self.scale is not None and not (np.isfinite(self.scale) and self.scale >= 0):
-            raise ConfigError(f"{self.target} {self.name!r}: scale must be finite and >= 0, "
-                              f"got {self.scale!r}")
+            raise ConfigError(f"{self.target} {self.name!r}: scale must be finite and >= 0, got {self.scale!r}")
         if self.target == "gravity_angle" and self.value is None:
             raise ConfigError("gravity_angle: give the tilt as value [rad]")
 

@@ -30,9 +30,16 @@ def compile_mjcf(root) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
 
 
-def ecp220_variant(*, belt: str = "rigid", belt_stiffness: float = 5.0,
-                   belt_damping: float = 0.01, backlash: float | None = None, weights: int = 4,
-                   weight_radius: float = 0.1, brake_friction: float = 0.0) -> mujoco.MjModel:
+def ecp220_variant(
+    *,
+    belt: str = "rigid",
+    belt_stiffness: float = 5.0,
+    belt_damping: float = 0.01,
+    backlash: float | None = None,
+    weights: int = 4,
+    weight_radius: float = 0.1,
+    brake_friction: float = 0.0,
+) -> mujoco.MjModel:
     """The ECP 220 with the options above; the defaults reproduce ``models/ecp220.xml``."""
     if belt not in ("rigid", "compliant"):
         raise ConfigError(f"belt: unknown {belt!r}; valid: rigid, compliant")
@@ -43,16 +50,16 @@ def ecp220_variant(*, belt: str = "rigid", belt_stiffness: float = 5.0,
     root = mjcf.from_path(str(model_path("ecp220")))
     if belt == "compliant":
         root.find("equality", "load_belt").remove()
-        ten = root.tendon.add("fixed", name="load_belt_spring", stiffness=belt_stiffness,
-                              damping=belt_damping)
+        ten = root.tendon.add("fixed", name="load_belt_spring", stiffness=belt_stiffness, damping=belt_damping)
         ten.add("joint", joint="sr", coef=0.25)
         ten.add("joint", joint="load", coef=-1.0)
     if backlash is not None:
         if backlash <= 0:
             raise ConfigError(f"backlash: a half-width > 0 rad, got {backlash!r}")
         root.find("equality", "drive_belt").remove()
-        ten = root.tendon.add("fixed", name="sr_backlash", limited=True, range=[-backlash, backlash],
-                              solreflimit=[0.001, 1.0])
+        ten = root.tendon.add(
+            "fixed", name="sr_backlash", limited=True, range=[-backlash, backlash], solreflimit=[0.001, 1.0]
+        )
         ten.add("joint", joint="drive", coef=1.0 / 6.0)
         ten.add("joint", joint="sr", coef=-1.0)
     for i in range(4, weights, -1):

@@ -36,8 +36,8 @@ stay bounded, which is what a higher-order DO needs).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -46,7 +46,6 @@ from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
 from smc_mj.plants.models import ModelPlant
 from smc_mj.plants.mujoco_plant import NonlinearView
-
 
 SMOOTH_PEAK = 2.0 * (3.0**0.5 / 2.0) ** 3 * 0.5  # max of sin(2 pi s) sin^2(pi s), at s = 1/3
 
@@ -116,8 +115,7 @@ class VehicleOptions:
         if self.tyre not in ("linear", "magic_formula"):
             raise ConfigError(f"vehicle.tyre: unknown {self.tyre!r}; valid: linear, magic_formula")
         if self.reference_adhesion not in ("design", "road"):
-            raise ConfigError(f"vehicle.reference_adhesion: unknown {self.reference_adhesion!r}; "
-                              "valid: design, road")
+            raise ConfigError(f"vehicle.reference_adhesion: unknown {self.reference_adhesion!r}; valid: design, road")
         if self.command not in ("correction", "steer"):
             raise ConfigError(f"vehicle.command: unknown {self.command!r}; valid: correction, steer")
         if not self.mu > 0 or not -0.9 < self.mass_change < 5:
@@ -133,7 +131,7 @@ class LateralView(NonlinearView):
     units = ("rad", "rad/s")
     input_units = ("rad",)  # road-wheel steering angle
 
-    def __init__(self, plant: "VehiclePlant"):
+    def __init__(self, plant: VehiclePlant):
         self.p = plant
         A, B, C, D = plant.nominal.matrices(plant.options.design_speed, plant.options.design_mu)
         self.A, self.B, self.C, self.D = A, B.reshape(2, 1), C, D
@@ -158,7 +156,6 @@ class LateralView(NonlinearView):
         return np.array([(vx * vyd - vy * vxd) / (vx * vx + vy * vy), float(data.qacc[p.d_yaw])])
 
 
-
 class VehiclePlant(ModelPlant):
     """Single-track vehicle; the only view is ``"lateral"`` (:class:`LateralView`)."""
 
@@ -178,16 +175,22 @@ class VehiclePlant(ModelPlant):
         self.a_f, self.a_r = self.numeric("relaxation_f"), self.numeric("relaxation_r")
         self.shape = self.numeric("tyre_shape")
         # nominal (design) model from the MJCF's own numbers, before the case edits
-        self.nominal = analytic.Bicycle(m=float(m.body_mass[self.body]),
-                                        J=float(m.body_inertia[self.body, 2]), l_f=self.l_f,
-                                        l_r=self.l_r, C_f=self.C_f, C_r=self.C_r,
-                                        a_f=self.a_f, a_r=self.a_r)
+        self.nominal = analytic.Bicycle(
+            m=float(m.body_mass[self.body]),
+            J=float(m.body_inertia[self.body, 2]),
+            l_f=self.l_f,
+            l_r=self.l_r,
+            C_f=self.C_f,
+            C_r=self.C_r,
+            a_f=self.a_f,
+            a_r=self.a_r,
+        )
         m.body_mass[self.body] *= 1.0 + o.mass_change
         m.body_inertia[self.body] *= 1.0 + o.mass_change
         self.mass = float(m.body_mass[self.body])
-        l = self.l_f + self.l_r
+        wheelbase = self.l_f + self.l_r
         g = -float(m.opt.gravity[2])
-        self.F_z = (self.mass * g * self.l_r / l, self.mass * g * self.l_f / l)
+        self.F_z = (self.mass * g * self.l_r / wheelbase, self.mass * g * self.l_f / wheelbase)
         self.steer_id = int(self.act_ids[0])
         self.views = {"lateral": LateralView(self)}
         self.tyre_forces = np.zeros(2)
@@ -207,8 +210,7 @@ class VehiclePlant(ModelPlant):
         lim = super().command_limits()
         if lim is None or self.options.command == "steer":
             return lim
-        return InputLimits(lim.lo, lim.hi, offset=lambda t: np.array([self.options.manoeuvre(t)]),
-                           names=lim.names)
+        return InputLimits(lim.lo, lim.hi, offset=lambda t: np.array([self.options.manoeuvre(t)]), names=lim.names)
 
     def lift_limits(self) -> None:
         """Ideal actuators: no steering lock and no rate limit."""
@@ -323,8 +325,7 @@ class VehiclePlant(ModelPlant):
         vx, vy, r = self.views["lateral"].body_velocity(data)
         delta = self.steer_angle(data)
         vxa = max(abs(vx), 0.5)
-        return (vxa, delta - np.arctan2(vy + self.l_f * r, vxa),
-                -np.arctan2(vy - self.l_r * r, vxa))
+        return (vxa, delta - np.arctan2(vy + self.l_f * r, vxa), -np.arctan2(vy - self.l_r * r, vxa))
 
     def reference(self, t) -> float:
         """Desired yaw rate (5.77) [rad/s] from the driver's angle and the speed profile, with
@@ -343,25 +344,28 @@ class VehiclePlant(ModelPlant):
             return super().measurement(names)
         unknown = [n for n in names if n not in derived]
         if unknown:
-            raise ConfigError(f"sensors: {unknown[0]!r} cannot be mixed with the derived vehicle "
-                              f"sensors; valid: {', '.join(derived)}")
+            raise ConfigError(
+                f"sensors: {unknown[0]!r} cannot be mixed with the derived vehicle sensors; valid: {', '.join(derived)}"
+            )
         acc, gyro = self.sensor_slice("imu_acc"), self.sensor_slice("imu_gyro")
         D = float(self.views["lateral"].D[0])
 
         def read(data):
             s = data.sensordata
             ay, r, delta = s[acc.start + 1], s[gyro.start + 2], self.steer_angle(data)
-            vals = {"lateral_acc": ay, "yaw_rate": r, "steer_angle": delta,
-                    "lateral_acc_state": ay - D * delta}
+            vals = {"lateral_acc": ay, "yaw_rate": r, "steer_angle": delta, "lateral_acc_state": ay - D * delta}
             return np.array([vals[n] for n in names])
+
         return read, [(n, 1) for n in names]
 
     def run_metrics(self, record) -> dict:
         """Peak lateral offset [m] of the path, and the share of physics steps at which
         the steering rate limit held the road wheel back from the demand."""
         q_y = int(self.model.jnt_qposadr[self.joint_id("y")])
-        return {"peak_lateral_offset": float(np.max(np.abs(record.qpos[:, q_y]))),
-                "steer_rate_limited": self.steer_rate_hits / max(self.steer_steps, 1)}
+        return {
+            "peak_lateral_offset": float(np.max(np.abs(record.qpos[:, q_y]))),
+            "steer_rate_limited": self.steer_rate_hits / max(self.steer_steps, 1),
+        }
 
     def render_options(self, arrays: dict) -> dict:
         """The top camera following the car, and its path so far."""
