@@ -5,6 +5,12 @@ The control maths (``surfaces``, ``estimators``, ``controllers``, ``delta``,
 python-control only; MuJoCo enters through ``smc_mj.plants`` wrappers.
 """
 
+from importlib.metadata import PackageNotFoundError as _NotInstalled
+from importlib.metadata import version as _version
+
 from smc_mj import gl as _gl  # noqa: F401  (MUJOCO_GL is chosen before mujoco loads)
 
-__version__ = "0.1.0"
+try:
+    __version__ = _version("smc_mj")  # one version: pyproject.toml's, through the metadata
+except _NotInstalled:  # pragma: no cover - a source tree that was never installed
+    __version__ = "0+unknown"
