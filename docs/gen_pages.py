@@ -76,6 +76,7 @@ write(
     "verdicts.md", "# Verdicts: bands, bounds and the ruler\n" + readme_section("Verdicts: bands, bounds and the ruler")
 )
 write("architecture.md", "# Architecture\n" + readme_section("Architecture"))
+write("own_model.md", "# Use it on your own model\n" + readme_section("Use it on your own model"))
 
 # ----------------------------------------------------------------------------- CLI reference
 
@@ -161,13 +162,14 @@ CHAPTERS = {
     ),
     "mismatched": (
         "Beyond the thesis: mismatched disturbances",
-        "mm_",
+        ("mm_", "dmc_"),
         (),
         "mm_cartpole_eid",
         "Disturbances outside the input's range on three plants (a pole-tip force on the "
         "4-state cart-pole, an arm torque on the flexible joint, a load behind the ECP 220's "
-        "compliant belt), each with plain SMC, the UDE and SMC + EID. The label matched / "
-        "mismatched is computed from MuJoCo against range(B).",
+        "compliant belt), each with plain SMC, the UDE and SMC + EID; and the same tip force "
+        "on dm_control's own suite cart-pole, read as a bare MJCF (`dmc_cartpole_eid`). The "
+        "label matched / mismatched is computed from MuJoCo against range(B).",
     ),
 }
 

@@ -257,6 +257,30 @@ def ude_bounds(sb: float, k: float, tau: float, mu: float) -> tuple[float, float
     return mu / gap, abs(sb) * mu / (k * gap)
 
 
+def sliding_surface(A, B, poles) -> np.ndarray:
+    """The surface row ``S`` of a single-input ``(A, B)`` (``n`` states) whose sliding
+    dynamics on ``S x = 0`` have the ``n - 1`` eigenvalues ``poles``: Ackermann's formula
+    for sliding surfaces, ``S = e_n^T ctrb(A, B)^-1 prod_i (A - p_i I)``, scaled to ``S B =
+    1``. ``S x`` is then the flat output's ``(n-1)``-th derivative combination, so the
+    surface has relative degree 1 whatever the plant's outputs (the mismatched cart-pole's
+    ``S = C_f (A + 4 I)^3``)."""
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(B, dtype=float).reshape(-1, 1)
+    n = A.shape[0]
+    p = np.asarray(poles, dtype=complex).ravel()
+    if p.size != n - 1:
+        raise DesignError(f"sliding_poles: {p.size} poles given; a {n}-state sliding surface needs {n - 1}")
+    if (p.real >= 0).any():
+        raise DesignError("sliding_poles: every pole must have a negative real part")
+    ctrb = np.asarray(control.ctrb(A, b), dtype=float)
+    if np.linalg.matrix_rank(ctrb) < n:
+        raise DesignError("sliding_poles: (A, B) is not controllable; no surface places the sliding dynamics")
+    coeffs = np.real(np.poly(p))  # the sliding dynamics' characteristic polynomial
+    poly = sum(c * np.linalg.matrix_power(A, len(coeffs) - 1 - i) for i, c in enumerate(coeffs))
+    S = np.linalg.solve(ctrb.T, np.eye(n)[-1]) @ poly
+    return S / float(S @ b[:, 0])
+
+
 def ude_tau_limit(sb: float) -> float:
     """The largest UDE filter time constant [s] for which the Lyapunov argument of
     (2.47)-(2.48) holds: ``1/tau > s b / 2``, i.e. ``tau < 2 / |s b|`` (``inf`` for ``s b = 0``)."""

@@ -88,6 +88,7 @@ FAST_CASES = {
     "ch5_steering_dlc_case1_mu0p5": ["duration=3.0", "metrics.window=[0.0,3.0]"],
     "ch6_ecp220_T10ms_order1": ["duration=3.0", "metrics.window=[1.0,3.0]"],
     "mm_cartpole_eid": ["duration=2.0", "metrics.window=[1.0,2.0]"],
+    "dmc_cartpole_eid": ["duration=4.0", "metrics.window=[2.0,4.0]"],
 }
 
 
@@ -117,7 +118,9 @@ def tunable_fields(spec) -> list[str]:
         out.append("controller.k_l")
         if c.k_s > 0:
             out += ["controller.k_s", "controller.eps"]
-        if c.S is not None and c.S[0] != 0:  # the surface weight (a zero entry has none)
+        if c.sliding_poles is not None:  # a designed surface: its sliding poles
+            out.append("controller.sliding_poles")
+        elif c.S is not None and c.S[0] != 0:  # the surface weight (a zero entry has none)
             out.append("controller.S.0")
     elif kind == "delta_model_following":
         out += ["controller.k", "control_period"]

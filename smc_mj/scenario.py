@@ -176,11 +176,20 @@ class ModelFollowingSpec(Strict):
 
 class SMCEIDSpec(Strict):
     """SMC + EID (4.39)/(5.36) on the observer's ``x_hat``; ``S`` the surface row (default
-    C's first row). The reference signal is the surface reference ``r(t)``; its
-    derivative is taken numerically. ``observer.order = 0`` is plain SMC."""
+    C's first row), or ``sliding_poles``: the ``n - 1`` eigenvalues of the sliding dynamics,
+    from which ``S`` is designed on the observer's ``(A, B)``
+    (:func:`smc_mj.design.sliding_surface`). The reference signal is the surface reference
+    ``r(t)``; its derivative is taken numerically. ``observer.order = 0`` is plain SMC."""
+
+    @model_validator(mode="after")
+    def _one_surface(self):
+        if self.S is not None and self.sliding_poles is not None:
+            raise ValueError("S, sliding_poles: give the surface row or its sliding poles, not both")
+        return self
 
     type: Literal["smc_eid"]
     S: list[float] | None = None
+    sliding_poles: list[float] | None = None
     k_l: PositiveFloat
     k_s: NonNegFloat = 0.0
     eps: PositiveFloat = 1.0
@@ -412,9 +421,51 @@ class MarginSpec(Strict):
         return f"{self.field}:{self.direction}"
 
 
+class MJCFSpec(Strict):
+    """The view of a plant read from any MJCF (``model`` a file): the ``joints`` whose
+    positions and velocities form the state (hinge or slide), the ``actuators`` that form
+    the input, linear ``outputs`` of joint positions the MJCF has no sensor for
+    (``{name = {joint = coefficient, ...}}``, measured like sensors), and the
+    ``operating_point`` (the state at which MuJoCo's dynamics are linearised into the
+    nominal ``(A, B)``; default zeros). See :mod:`smc_mj.plants.generic`."""
+
+    joints: Annotated[list[str], Field(min_length=1)]
+    actuators: Annotated[list[str], Field(min_length=1)]
+    outputs: dict[str, dict[str, float]] = {}
+    operating_point: list[float] | None = None
+
+
+SHIPPED_MODELS = ("msd", "cartpole", "flexible_joint", "ecp220", "abs_rig", "vehicle", "ch3_example", "pendulum")
+DM_CONTROL = "dm_control:"
+
+
+def is_mjcf_file(model: str) -> bool:
+    """``model`` names an MJCF file (a path, or ``dm_control:suite/cartpole.xml``), not a
+    shipped plant."""
+    return model.endswith(".xml")
+
+
+def mjcf_file(model: str) -> Path:
+    """The file of an MJCF ``model``: a path (already absolute: resolved beside the scenario
+    that names it), or a model inside the installed dm_control package."""
+    if model.startswith(DM_CONTROL):
+        import importlib.util
+
+        spec = importlib.util.find_spec("dm_control")
+        if spec is None or spec.origin is None:  # pragma: no cover - dm-control is a dependency
+            raise ConfigError(f"model: {model!r}: dm_control is not installed")
+        path = Path(spec.origin).parent / model[len(DM_CONTROL) :]
+    else:
+        path = Path(model)
+    if not path.is_file():
+        raise ConfigError(f"model: {model!r}: no such MJCF file ({path})")
+    return path
+
+
 class Scenario(Strict):
     description: str
-    model: Literal["msd", "cartpole", "flexible_joint", "ecp220", "abs_rig", "vehicle", "ch3_example", "pendulum"]
+    model: str
+    mjcf: MJCFSpec | None = None
     analytic: AnalyticSpec | None = None
     abs: ABSSpec | None = None
     vehicle: VehicleSpec | None = None
@@ -435,6 +486,24 @@ class Scenario(Strict):
     assumptions: Literal["enforce", "warn"] = "enforce"
     margins: list[MarginSpec] = []
     extends: str | None = None
+
+    @field_validator("model")
+    @classmethod
+    def _model(cls, v):
+        if v not in SHIPPED_MODELS and not is_mjcf_file(v):
+            raise ValueError(
+                f"unknown {v!r}{did_you_mean(v, SHIPPED_MODELS)}; valid: {', '.join(SHIPPED_MODELS)}, or an MJCF "
+                "file (a path ending in .xml, relative to the scenario, or dm_control:suite/NAME.xml) with [mjcf]"
+            )
+        return v
+
+    @model_validator(mode="after")
+    def _mjcf_view(self):
+        if is_mjcf_file(self.model) and self.mjcf is None:
+            raise ValueError("mjcf: a model read from an MJCF file needs [mjcf] (joints, actuators)")
+        if not is_mjcf_file(self.model) and self.mjcf is not None:
+            raise ValueError(f"mjcf: only for a model read from an MJCF file, not the shipped {self.model!r}")
+        return self
 
     @model_validator(mode="after")
     def _run_length(self):
@@ -483,6 +552,9 @@ def _read_toml(path: Path, seen=()) -> dict:
         raise ConfigError(f"{path}: no such scenario file") from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    model = data.get("model")
+    if isinstance(model, str) and model.endswith(".xml") and not model.startswith(DM_CONTROL):
+        data["model"] = str((path.parent / model).resolve())  # beside the file that names it
     if "extends" in data:
         base = path.parent / str(data["extends"])
         if not base.exists() and (SCENARIOS_DIR / Path(str(data["extends"])).name).exists():
@@ -760,7 +832,19 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
                 raise ConfigError(f"{where}: {field}: only for model {model_name!r}")
             if spec.model == model_name:
                 plant_kw["options"] = opts.options() if opts is not None else None
-        plant = make_plant(spec.model, control_period=spec.control_period, source=source, **plant_kw)
+        if spec.mjcf is not None:
+            from smc_mj.plants.generic import MJCFPlant
+
+            plant = MJCFPlant(
+                mjcf_file(spec.model),
+                control_period=spec.control_period,
+                joints=spec.mjcf.joints,
+                actuators=spec.mjcf.actuators,
+                outputs=spec.mjcf.outputs,
+                operating_point=spec.mjcf.operating_point,
+            )
+        else:
+            plant = make_plant(spec.model, control_period=spec.control_period, source=source, **plant_kw)
         apply_perturbations(plant.model, [Perturbation(**p.model_dump()) for p in spec.perturbations], where=where)
     if analytic_run and spec.actuators == "hardware":
         raise ConfigError(
@@ -826,6 +910,12 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         ref_kind = "model_input"
     elif isinstance(c, SMCEIDSpec):
         obs, design = _observer(c.observer, A, B, T, "continuous", batch)
+        if c.sliding_poles is not None:  # the surface designed on the observer's (A, B)
+            from smc_mj.design import sliding_surface
+
+            S = [float(v) for v in sliding_surface(obs.A, obs.B, c.sliding_poles)]
+            c = c.model_copy(update={"S": S})
+            spec = spec.model_copy(update={"controller": c})
         ctl = laws.smc_with_eid(obs, c.S, k_l=c.k_l, k_s=c.k_s, eps=c.eps, alpha=c.alpha, period=T, batch=batch)
         ref_kind = "surface"
     else:

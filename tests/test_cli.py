@@ -212,8 +212,8 @@ def _cli(*args):
         ('extends = "ch2_ude2_sin.toml"\nduration = "long"\n', r"duration: Input should be a valid number"),
         (
             'extends = "ch2_ude2_sin.toml"\nmodel = "segway"\n',
-            r"model: Input should be 'msd', 'cartpole', 'flexible_joint', 'ecp220', 'abs_rig', 'vehicle', "
-            r"'ch3_example' or 'pendulum'",
+            r"model: unknown 'segway'; valid: msd, cartpole, flexible_joint, ecp220, abs_rig, vehicle, "
+            r"ch3_example, pendulum, or an MJCF file",
         ),
         (
             'extends = "ch2_ude2_sin.toml"\n[controller]\ntype = "pid"\n',
