@@ -136,30 +136,31 @@ def test_tuning_from_poor_gains_beats_the_start_and_the_shipped_gains_on_a_held_
 
 def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path):
     import signal
+    import sqlite3
     import subprocess
     import sys
     import time
 
-    import optuna
-
     out = tmp_path / "i"
-    argv = [sys.executable, "-m", "smc_mj.cli", *_argv(out, 50)]
+    argv = [sys.executable, "-m", "smc_mj.cli", *_argv(out, 500)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
-    def complete():
+    def complete():  # read the study's storage directly (no second optuna engine on it)
         try:
-            s = optuna.load_study(study_name=tune.STUDY, storage=f"sqlite:///{out / 'study.db'}")
-        except Exception:  # noqa: BLE001 - not created yet
+            with sqlite3.connect(out / "study.db", timeout=5) as db:
+                return db.execute("SELECT count(*) FROM trials WHERE state = 'COMPLETE'").fetchone()[0]
+        except sqlite3.Error:  # not created yet
             return 0
-        return sum(t.state == optuna.trial.TrialState.COMPLETE for t in s.trials)
 
-    deadline = time.monotonic() + 120
-    while complete() < 2 and time.monotonic() < deadline:
-        time.sleep(0.5)
+    deadline = time.monotonic() + 240
+    while complete() < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert proc.poll() is None, "the study ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err
     kept = complete()
-    assert f"interrupted: {kept} of 50 trials kept" in err and "run the same command again" in err
+    assert kept >= 2
+    assert f"interrupted: {kept} of 500 trials kept" in err and "run the same command again" in err
     assert main(_argv(out, kept + 1)) == 0
     assert len((out / "trials.csv").read_text().splitlines()) == kept + 2  # header + trials
