@@ -926,6 +926,13 @@ def cmd_report(args) -> int:
     return 0
 
 
+def _backend_args(p: argparse.ArgumentParser) -> None:
+    """Where the runs of a sweep, a margin search or a tuning go (:func:`smc_mj.sweep.dispatch`)."""
+    p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    p.add_argument("--backend", choices=("local", "dask"), default="local")
+    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="smc-mj",
@@ -1059,9 +1066,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--samples", type=int, default=1, help="draws per grid point for random fields")
     p.add_argument("--seed", type=int, default=0, help="seed of the Monte-Carlo draws")
-    p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
-    p.add_argument("--backend", choices=("local", "dask"), default="local")
-    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
+    _backend_args(p)
     p.add_argument("--trajectories", action="store_true", help="also keep every run's trajectory")
     p.add_argument(
         "--format",
@@ -1132,9 +1137,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--coarse", type=int, default=8, help="bracketing points per direction (two fields: grid points per axis)"
     )
     p.add_argument("--set", action="append", metavar="FIELD=VALUE", help="override a field in every run")
-    p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
-    p.add_argument("--backend", choices=("local", "dask"), default="local")
-    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
+    _backend_args(p)
     p.add_argument("--out", required=True, help="the directory for margin.json and margin.png")
     p.set_defaults(func=cmd_margin)
     p = sub.add_parser(
@@ -1178,9 +1181,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FIELD=VALUE",
         help="override a field in every run (the start may be deliberately poor)",
     )
-    p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
-    p.add_argument("--backend", choices=("local", "dask"), default="local")
-    p.add_argument("--scheduler", help="dask scheduler address, e.g. tcp://127.0.0.1:8786")
+    _backend_args(p)
     p.add_argument(
         "--out",
         required=True,
