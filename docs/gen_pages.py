@@ -180,9 +180,11 @@ CLAIMS = ledger.claims()
 
 def golden_metrics(name: str) -> dict | None:
     """A scenario's golden values (banded and information), as the ledger test reads them."""
+    from smc_mj.errors import ConfigError
+
     try:
         rec = golden.load(name)
-    except FileNotFoundError:
+    except ConfigError:  # no record (yet)
         return None
     return {**{k: v["value"] for k, v in rec["metrics"].items()}, **rec.get("information", {})}
 

@@ -397,20 +397,48 @@ def actuator_summary(built) -> dict:
     }
 
 
+def golden_targets(items) -> list[str]:
+    """``smc-mj golden``'s scenarios: shipped names as given, scenario files, and the
+    scenario files of directories (:func:`smc_mj.project.scenario_files`)."""
+    from pathlib import Path
+
+    from smc_mj.project import scenario_files
+
+    out: list[str] = []
+    for it in items:
+        p = Path(it)
+        out += [str(f) for f in scenario_files([p])] if (p.is_dir() or p.suffix == ".toml") else [it]
+    return out
+
+
 def cmd_golden(args) -> int:
     """Compare scenarios' metrics with their golden bands; ``--update`` measures the bands
     from each metric's sensitivity to every tunable field +-10 % (:mod:`smc_mj.golden`)."""
-    from importlib import metadata
+    from pathlib import Path
 
-    from smc_mj import golden
+    from smc_mj import golden, project
     from smc_mj.scenario import list_scenarios, load_scenario
 
-    directory = golden.FAST_DIR if args.fast else golden.GOLDEN_DIR
-    names = args.scenarios or (list(golden.FAST_CASES) if args.fast else [n for n, _ in list_scenarios()])
+    proj = project.find()  # a user's [tool.smc-mj]: their scenarios and golden directory
+    if args.fast:
+        names = args.scenarios or list(golden.FAST_CASES)
+        directory = golden.FAST_DIR
+    else:
+        if args.scenarios:
+            names = golden_targets(args.scenarios)
+        elif proj is not None:
+            names = [str(f) for f in proj.scenario_files()]
+        else:
+            names = [n for n, _ in list_scenarios()]
+        directory = proj.golden_dir if proj is not None else golden.GOLDEN_DIR
+    if args.golden_dir:
+        directory = Path(args.golden_dir)
     base_of = lambda n: [*(golden.FAST_CASES.get(n, []) if args.fast else []), *(args.set or [])]  # noqa: E731
+    label = lambda n: Path(n).stem if n.endswith(".toml") else n  # noqa: E731
     if args.update:
-        existing = {n: golden.load(n, directory) for n in names if (directory / f"{n}.json").exists()}
-        plans = {n: golden.plan(n, base_of(n)) for n in names}
+        existing = {n: golden.load(n, directory) for n in names if golden.record_path(n, directory).exists()}
+        seeds = proj.seeds if proj is not None and not args.fast else None
+        plans = {n: golden.plan(n, base_of(n), seeds=seeds) for n in names}
         jobs = [j for n in names for j in plans[n][0]]
         print(f"measuring bands: {len(jobs)} runs over {args.workers or 'all'} cores", file=sys.stderr)
         results = iter(golden.run_many(jobs, workers=args.workers))
@@ -418,12 +446,7 @@ def cmd_golden(args) -> int:
         for n in names:
             res = {lab: next(results) for lab in plans[n][1]}
             spec, _ = load_scenario(n)
-            rec = golden.make_golden(
-                res,
-                mujoco_version=metadata.version("mujoco"),
-                insensitive=spec.metrics.insensitive,
-                overrides=base_of(n),
-            )
+            rec = golden.record_of(n, res, base_of(n))
             if spec.margins and not args.fast and not args.no_margins:
                 rec["margins"] = golden.margins_of(n, spec, base_of(n), workers=args.workers)
             elif not args.fast and n in existing and "margins" in existing[n]:
@@ -432,7 +455,7 @@ def cmd_golden(args) -> int:
             loose = golden.unbitten(rec)
             bad += bool(loose)
             print(
-                f"{n:<34} {len(rec['metrics'])} banded, {len(rec['bites'])} perturbations"
+                f"{label(n):<34} {len(rec['metrics'])} banded, {len(rec['bites'])} perturbations"
                 + (
                     f"; NO METRIC LEAVES ITS BAND for {', '.join(loose)} (declare them in "
                     "metrics.insensitive with the reason)"
@@ -459,7 +482,7 @@ def cmd_golden(args) -> int:
         rows = golden.compare(m, golden.load(n, directory))
         out = [r for r in rows if not r[3]]
         failed += bool(out)
-        print(f"{n:<34} {'ok' if not out else 'OUT OF BAND'} ({len(rows)} banded)")
+        print(f"{label(n):<34} {'ok' if not out else 'OUT OF BAND'} ({len(rows)} banded)")
         for metric, v, g, _ in out:
             band = golden.load(n, directory)["metrics"][metric]["atol"]
             print(f"    {metric:<14} {v:.6g} vs golden {g:.6g} +- {band:.3g}")
@@ -562,6 +585,19 @@ def cmd_tune(args) -> int:
     for k, v in best["values"].items():
         print(f"    {k} = {v!r}")
     print(f"wrote {rec['best_scenario']}, {Path(args.out) / 'trials.csv'} and {Path(args.out) / 'convergence.png'}")
+    return 0
+
+
+def cmd_init(args) -> int:
+    """A starter project for a user's own regression suite (:mod:`smc_mj.starter`)."""
+    from pathlib import Path
+
+    from smc_mj.starter import write_starter
+
+    files = write_starter(Path(args.dir), force=args.force, workers=args.workers)
+    for f in files:
+        print(f"wrote {f}")
+    print(f"next: cd {args.dir} && pytest")
     return 0
 
 
@@ -1029,11 +1065,22 @@ def build_parser() -> argparse.ArgumentParser:
         + "smc-mj golden ch2_ude2_sin\n  smc-mj golden --fast\n  smc-mj golden --update ch4_abs_case1_nominal",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("scenarios", nargs="*", help="scenario names (default: all shipped)")
+    p.add_argument(
+        "scenarios",
+        nargs="*",
+        help="scenario names, files or directories (default: [tool.smc-mj] scenarios of the nearest "
+        "pyproject.toml, else every shipped scenario)",
+    )
+    p.add_argument(
+        "--golden-dir",
+        metavar="DIR",
+        help="where the golden records are (default: [tool.smc-mj] golden_dir, else tests/golden/)",
+    )
     p.add_argument(
         "--update",
         action="store_true",
-        help="measure the bands again (every tunable field +-10 %%) and rewrite tests/golden/ (review the diff)",
+        help="measure the bands again (every tunable field +-10 %%) and rewrite the golden records "
+        "(tests/golden/, or --golden-dir; review the diff)",
     )
     p.add_argument(
         "--set", action="append", metavar="FIELD=VALUE", help="override a field in every scenario (to probe the bands)"
@@ -1189,6 +1236,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--force", action="store_true", help="discard what --out holds when it is another tuning")
     p.set_defaults(func=cmd_tune)
+    p = sub.add_parser(
+        "init",
+        help="a starter project: a scenario on your MJCF, its golden bands, pytest configured",
+        epilog="example:\n  smc-mj init my_suite && cd my_suite && pytest",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("dir", help="the directory to write (new or empty)")
+    p.add_argument("--force", action="store_true", help="write into a directory that is not empty")
+    p.add_argument("--workers", type=int, default=0, help="processes for the golden runs (default: all cores)")
+    p.set_defaults(func=cmd_init)
     p = sub.add_parser(
         "bench",
         help="closed-loop and render throughput as ratios (one run)",

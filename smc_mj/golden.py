@@ -215,9 +215,13 @@ def run_many(jobs: list[tuple[str, list[str]]], *, workers: int = 0):
         yield from pool.map(_job, jobs, chunksize=1)
 
 
-def plan(scenario: str, base: list[str] = ()) -> tuple[list[tuple[str, list[str]]], list[str]]:
+def plan(
+    scenario: str, base: list[str] = (), *, seeds: tuple[int, ...] | None = None
+) -> tuple[list[tuple[str, list[str]]], list[str]]:
     """The runs that set a scenario's bands: ``(jobs, labels)``; label ``"base"``, then
-    ``"FIELD-10%"``/``"FIELD+10%"`` per tunable field, then ``"seed+1"``, ``"seed+2"``."""
+    ``"FIELD-10%"``/``"FIELD+10%"`` per tunable field, then, for a stochastic scenario,
+    ``"seed+1"``, ``"seed+2"`` or, given ``seeds`` (a project's ``[tool.smc-mj] seeds``),
+    ``"seed=S"`` for each of them other than the scenario's own."""
     from smc_mj.scenario import build, load_scenario
 
     spec, _ = load_scenario(scenario, overrides=list(base))
@@ -231,10 +235,37 @@ def plan(scenario: str, base: list[str] = ()) -> tuple[list[tuple[str, list[str]
                 jobs.append((scenario, [*base, o]))
                 labels.append(f"{field}{sign}{STEP:.0%}")
     if is_stochastic(spec):
-        for d in (1, 2):
-            jobs.append((scenario, [*base, f"seed={spec.seed + d}"]))
-            labels.append(f"seed+{d}")
+        if seeds is None:
+            others = [(spec.seed + d, f"seed+{d}") for d in (1, 2)]
+        else:
+            others = [(s, f"seed={s}") for s in seeds if s != spec.seed]
+        for s, lab in others:
+            jobs.append((scenario, [*base, f"seed={s}"]))
+            labels.append(lab)
     return jobs, labels
+
+
+def record_of(scenario: str, results: dict[str, dict], base=()) -> dict:
+    """The golden record of ``scenario`` from the runs of its :func:`plan` (``label ->
+    metrics``), with this mujoco's version and the scenario's declared insensitive fields."""
+    from importlib import metadata
+
+    from smc_mj.scenario import load_scenario
+
+    spec, _ = load_scenario(scenario)
+    return make_golden(
+        results, mujoco_version=metadata.version("mujoco"), insensitive=spec.metrics.insensitive, overrides=list(base)
+    )
+
+
+def update(
+    scenario: str, base=(), *, workers: int = 0, directory: Path = GOLDEN_DIR, seeds: tuple[int, ...] | None = None
+) -> tuple[dict, Path]:
+    """Measure one scenario's bands (:func:`plan`, :func:`record_of`) and save them."""
+    jobs, labels = plan(scenario, list(base), seeds=seeds)
+    results = dict(zip(labels, run_many(jobs, workers=workers), strict=True))
+    rec = record_of(scenario, results, base)
+    return rec, save(scenario, rec, directory)
 
 
 def make_golden(
@@ -312,15 +343,31 @@ def compare(metrics: dict, golden: dict) -> list[tuple[str, float, float, bool]]
     return rows
 
 
+def record_path(name: str, directory: Path = GOLDEN_DIR) -> Path:
+    """Where the golden record of a scenario lives: ``<directory>/<name>.json``, the name
+    being a shipped scenario's or a scenario file's stem."""
+    stem = Path(name).stem if str(name).endswith(".toml") else str(name)
+    return Path(directory) / f"{stem}.json"
+
+
 def load(name: str, directory: Path = GOLDEN_DIR) -> dict:
-    return json.loads((directory / f"{name}.json").read_text())
+    """A scenario's golden record; a missing one is a one-line error saying how to make it."""
+    path = record_path(name, directory)
+    if not path.exists():
+        from smc_mj.errors import ConfigError
+
+        raise ConfigError(
+            f"{path}: no golden record for {name}; make it with smc-mj golden --update {name}"
+            + ("" if Path(directory) == GOLDEN_DIR else f" --golden-dir {directory}")
+        )
+    return json.loads(path.read_text())
 
 
 def save(name: str, record: dict, directory: Path = GOLDEN_DIR) -> Path:
     from smc_mj.atomic import write_json
 
-    directory.mkdir(parents=True, exist_ok=True)
-    return write_json(directory / f"{name}.json", record, sort_keys=True)
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    return write_json(record_path(name, directory), record, sort_keys=True)
 
 
 # ----------------------------------------------------------------------------- margins

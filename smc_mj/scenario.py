@@ -462,6 +462,38 @@ def mjcf_file(model: str) -> Path:
     return path
 
 
+class RobustnessSpec(Strict):
+    """A robustness check the pytest plugin runs as one test (:mod:`smc_mj.pytest_plugin`):
+    the scenario over ``samples`` draws (seeded ``seed``) of the ``vary`` specs (as
+    ``smc-mj sweep --vary``), passing when every ``worst_case`` check holds on every run
+    (a run that diverges fails it)."""
+
+    vary: Annotated[list[str], Field(min_length=1)]
+    samples: Annotated[int, Field(ge=1, le=10_000)] = 8
+    seed: Annotated[int, Field(ge=0)] = 0
+    worst_case: Annotated[list[str], Field(min_length=1)]
+
+    @field_validator("vary")
+    @classmethod
+    def _vary(cls, v):
+        from smc_mj.sweep import parse_vary
+
+        for spec in v:
+            parse_vary(spec)  # a ConfigError names the bad spec
+        return v
+
+    @field_validator("worst_case")
+    @classmethod
+    def _worst(cls, v):
+        from smc_mj.metrics import check_error
+
+        for c in v:
+            err = check_error(c)
+            if err:
+                raise ValueError(err)
+        return v
+
+
 class Scenario(Strict):
     description: str
     model: str
@@ -485,6 +517,7 @@ class Scenario(Strict):
     actuators: Literal["hardware", "ideal"] | None = None
     assumptions: Literal["enforce", "warn"] = "enforce"
     margins: list[MarginSpec] = []
+    robustness: RobustnessSpec | None = None
     extends: str | None = None
 
     @field_validator("model")

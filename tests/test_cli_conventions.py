@@ -5,7 +5,20 @@ import pytest
 
 from smc_mj.cli import build_parser, main
 
-COMMANDS = ("validate", "fit", "check-models", "list", "run", "golden", "sweep", "margin", "tune", "bench", "report")
+COMMANDS = (
+    "validate",
+    "fit",
+    "check-models",
+    "list",
+    "run",
+    "golden",
+    "sweep",
+    "margin",
+    "tune",
+    "bench",
+    "report",
+    "init",
+)
 
 
 @pytest.mark.parametrize("cmd", COMMANDS)

@@ -75,3 +75,27 @@ def test_the_wheel_installs_and_runs_outside_the_repository(tmp_path):
     assert res.returncode == 0, res.stderr
     res = run("check-models")
     assert res.returncode == 0 and " 0 failed" in res.stdout, res.stdout + res.stderr
+    # a user's own suite with only the wheel (and pytest) installed: smc-mj init, then
+    # pytest inside it passes (the plugin comes with the wheel), and fails after a 20 % gain change
+    subprocess.run([str(py), "-m", "pip", "install", "-q", "pytest", "pytest-xdist"], check=True, capture_output=True)
+    res = run("init", "suite")
+    assert res.returncode == 0, res.stderr
+    suite = away / "suite"
+
+    def pytest_suite(*args):
+        return subprocess.run(
+            [str(py), "-m", "pytest", "-q", "-p", "no:cacheprovider", *args],
+            cwd=suite,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+
+    res = pytest_suite("-n", "2", "--junitxml", "j.xml")
+    assert res.returncode == 0 and "2 passed" in res.stdout, res.stdout[-3000:] + res.stderr[-2000:]
+    assert 'name="robot_smc_ude[robustness]"' in (suite / "j.xml").read_text()
+    scen = suite / "scenarios" / "robot_smc_ude.toml"
+    scen.write_text(scen.read_text().replace("k = 5.0", "k = 6.0"))
+    res = pytest_suite()
+    assert res.returncode == 1 and "out of their golden bands" in res.stdout, res.stdout[-3000:]
