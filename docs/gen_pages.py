@@ -76,6 +76,7 @@ write(
     "verdicts.md", "# Verdicts: bands, bounds and the ruler\n" + readme_section("Verdicts: bands, bounds and the ruler")
 )
 write("architecture.md", "# Architecture\n" + readme_section("Architecture"))
+write("baselines.md", "# Baselines beside the thesis\n" + readme_section("Baselines beside the thesis"))
 write("own_model.md", "# Use it on your own model\n" + readme_section("Use it on your own model"))
 
 # ----------------------------------------------------------------------------- CLI reference

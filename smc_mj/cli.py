@@ -499,6 +499,33 @@ def cmd_golden(args) -> int:
     return 1 if failed else 0
 
 
+def cmd_compare(args) -> int:
+    """The thesis' designs beside the baselines, one table per plant (:mod:`smc_mj.compare`)."""
+    from pathlib import Path
+
+    from smc_mj import compare, progress
+
+    bar = {}
+
+    def done(n: int) -> None:
+        if "b" not in bar:
+            bar["b"] = progress.bar("compare runs", None)
+        bar["b"].update(n - bar["b"].n)
+
+    try:
+        result = compare.compare(args.scenarios or None, workers=args.workers, margins=args.margins, on_done=done)
+    finally:
+        if "b" in bar:
+            progress.close(bar["b"])
+    paths = compare.write(result, Path(args.out))
+    print(compare.markdown(result))
+    print(f"wrote {', '.join(str(p) for p in paths[:2])} and {len(paths) - 2} plot(s)")
+    bad = [r["scenario"] for g in result["groups"] for r in g["rows"] if r["status"] != "ok"]
+    if bad:
+        print(f"diverged: {', '.join(bad)}")
+    return 1 if bad else 0
+
+
 def cmd_margin(args) -> int:
     """How far fields may move before a criterion fails (:mod:`smc_mj.margin`)."""
     from pathlib import Path
@@ -1258,6 +1285,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="renders/bench.json", help="the JSON file to write")
     p.set_defaults(func=cmd_bench)
+    p = sub.add_parser(
+        "compare",
+        help="the thesis' designs beside super-twisting, ADRC and LQR on the same plants",
+        epilog="example:\n  smc-mj compare --out renders/compare\n"
+        "  smc-mj compare mm_cartpole_eid --margins --out renders/compare_cartpole",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "scenarios",
+        nargs="*",
+        help="thesis scenarios (with their shipped baselines) or baseline scenarios (with the "
+        "scenario they extend); default: every shipped group",
+    )
+    p.add_argument(
+        "--margins", action="store_true", help="also measure the thesis scenario's declared plant margins for every row"
+    )
+    p.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
+    p.add_argument("--out", default="renders/compare", help="the directory for compare.json, compare.md and the plots")
+    p.set_defaults(func=cmd_compare)
     p = sub.add_parser(
         "report",
         help="one HTML page for run directories",

@@ -6,8 +6,9 @@ The bands are not fixed constants. ``--update`` runs the scenario as shipped, on
 with every tunable field of its controller family (:func:`tunable_fields`: the
 gains ``k``, ``k_l``, ``k_s``, the layer ``eps`` and ``rho``, the UDE/EID ``tau``,
 the observer poles, the surface weight, the reference model's ``wn`` and ``zeta``,
-the delta period) at -10 % and +10 %, and, when the scenario has random inputs,
-with two more seeds. Then, per metric (:data:`CANDIDATES`):
+the delta period; for the baselines the super-twisting gains or their ``lipschitz``
+bound, ADRC's ``omega_c`` and ``omega_o``, the LQR's ``bandwidth`` or ``r``) at -10 %
+and +10 %, and, when the scenario has random inputs, with two more seeds. Then, per metric (:data:`CANDIDATES`):
 
 * the noise floor is ``max(3 x the seed-to-seed spread, 1e-6 |golden|, 1e-12)``
   (runs are bit-identical for one seed; the relative 1e-6 absorbs BLAS and
@@ -126,6 +127,16 @@ def tunable_fields(spec) -> list[str]:
         out += ["controller.k", "control_period"]
         if c.ude is not None:
             out.append("controller.ude.tau")
+    elif kind == "super_twisting":
+        out += ["controller.lipschitz"] if c.lipschitz is not None else ["controller.k1", "controller.k2"]
+        if c.s[0] != 0:
+            out.append("controller.s.0")
+    elif kind == "adrc":
+        out += ["controller.omega_c", "controller.omega_o"]
+    elif kind == "lqr":
+        out.append("controller.bandwidth" if c.bandwidth is not None else "controller.r")
+    if kind in ("super_twisting", "lqr") and c.omega_o is not None:  # the Luenberger observer's bandwidth
+        out.append("controller.omega_o")
     model = getattr(c, "model", None)
     if model is not None and model.wn is not None:
         out += ["controller.model.wn", "controller.model.zeta"]
@@ -202,17 +213,18 @@ def _job(args):
     return metrics_of(*args)
 
 
-def run_many(jobs: list[tuple[str, list[str]]], *, workers: int = 0):
-    """:func:`metrics_of` for every ``(scenario, overrides)``, over the cores; yields the
-    results in the order of ``jobs`` as they become available."""
+def run_many(jobs: list, *, workers: int = 0, job=_job):
+    """``job`` (default :func:`metrics_of` of ``(scenario, overrides)``; any picklable
+    module-level function) for every entry of ``jobs``, over the cores; yields the results
+    in the order of ``jobs`` as they become available."""
     workers = workers or os.cpu_count() or 1
     if workers == 1 or len(jobs) == 1:
-        yield from (_job(j) for j in jobs)
+        yield from (job(j) for j in jobs)
         return
     from smc_mj.sweep import _worker_init
 
     with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
-        yield from pool.map(_job, jobs, chunksize=1)
+        yield from pool.map(job, jobs, chunksize=1)
 
 
 def plan(

@@ -145,14 +145,14 @@ def write_report(dirs: list[Path], out: Path) -> Path:
         if (d / "results.csv").exists():
             sweeps.append(d)
             continue
-        if (d / "margin.json").exists() or (d / "tune.json").exists():
+        if (d / "margin.json").exists() or (d / "tune.json").exists() or (d / "compare.json").exists():
             searches.append(d)
             continue
         mfile = d / "metrics.json"
         if not mfile.exists():
             raise ConfigError(
-                f"{d}: no metrics.json, results.csv, margin.json or tune.json (not "
-                "a directory written by smc-mj run, sweep, margin or tune)"
+                f"{d}: no metrics.json, results.csv, margin.json, tune.json or compare.json (not "
+                "a directory written by smc-mj run, sweep, margin, tune or compare)"
             )
         runs.append((d, json.loads(mfile.read_text())))
     from smc_mj import progress
@@ -166,7 +166,7 @@ def write_report(dirs: list[Path], out: Path) -> Path:
     ]
     work = (
         [(sweep_section, (d,)) for d in sweeps]
-        + [(margin_section if (d / "margin.json").exists() else tune_section, (d,)) for d in searches]
+        + [(_search_section(d), (d,)) for d in searches]
         + [(run_section, (d, r, assets)) for d, r in runs]
     )
     sections += [make(*a) for make, a in progress.over(work, "report")]  # plots, videos
@@ -510,6 +510,50 @@ def margin_section(d: Path) -> Section:
         margin.plot(rec, png)
     s.images = [{"src": _data_uri(png), "alt": png.name}]
     return s
+
+
+def _search_section(d: Path):
+    if (d / "margin.json").exists():
+        return margin_section
+    return tune_section if (d / "tune.json").exists() else compare_sections
+
+
+def compare_sections(d: Path) -> Section:
+    """A comparison (``smc-mj compare``): per plant, the thesis' design and the baselines on
+    the thesis scenario's ruler, the winner of each column marked, the overlaid plot."""
+    from smc_mj import compare
+
+    rec = compare.read(d)
+    s = Section("", "baselines beside the thesis", paras=[Cell(compare.__doc__.split("\n\n")[1].replace("\n", " "))])
+    for grp in rec["groups"]:
+        heads = [f"{h} [{grp['units'][k]}]" if grp["units"].get(k) else h for k, h, _, _ in compare.COLUMNS]
+        mkeys = list(grp.get("margins", {}))
+        t = Table(
+            ["controller", *heads, *[f"margin {k}" for k in mkeys]], caption=f"{grp['group']}: {grp['description']}"
+        )
+        for r in grp["rows"]:
+            if r["status"] != "ok":
+                t.add(Cell(_row_name(r)), Cell(f"{r['status']}: {r['reason']}", "fail"))
+                continue
+            cells = []
+            for key, _, _, _ in compare.COLUMNS:
+                v = r.get(key)
+                won = grp["winners"].get(key) == r["scenario"]
+                cells.append(Cell(DASH if v is None else _fmt(v), "pass" if won else "", "best" if won else ""))
+            for k in mkeys:
+                v = grp["margins"][k].get(r["scenario"])
+                won = grp["winners"].get(f"margin {k}") == r["scenario"]
+                cells.append(Cell("fails at nominal" if v is None else _fmt(v), "pass" if won else ""))
+            t.add(Cell(_row_name(r)), *cells)
+        s.tables.append(t)
+        png = d / f"{grp['group']}.png"
+        if png.exists():
+            s.images.append({"src": _data_uri(png), "alt": png.name})
+    return s
+
+
+def _row_name(row: dict) -> str:
+    return f"{'thesis: ' if row.get('thesis') else ''}{row['label']} ({row['scenario']})"
 
 
 def tune_section(d: Path) -> Section:

@@ -4,7 +4,9 @@ A scenario names a model and state view, the initial state, the control
 period, the reference, the controller and its estimator, the disturbances per
 channel, measurement corruption, parameter perturbations, the duration, the
 seed and the metric checks. ``extends = "base.toml"`` merges a base file
-(tables merge recursively, lists and values are replaced); ``--set a.b=value``
+(tables merge recursively, lists and values are replaced; a ``[controller]`` of another
+``type`` replaces the base's whole table and drops its ``metrics.thesis_*`` cells and
+``metrics.insensitive``); ``--set a.b=value``
 overrides a dotted field, with the value parsed as TOML. Every error is one
 line ``FILE: dotted.field: message`` that names the valid choices.
 
@@ -207,7 +209,74 @@ class DeltaSpec(Strict):
     observer: ObserverSpec | None = None
 
 
-ControllerSpec = Annotated[BoundaryLayerSpec | ModelFollowingSpec | SMCEIDSpec | DeltaSpec, Field(discriminator="type")]
+class BaselineCommon(Strict):
+    """What the baseline controllers share (:mod:`smc_mj.controllers.baseline`): an
+    optional reference ``model`` to follow (none: regulate the state to 0), the row
+    ``output`` of the measured output (with one sensor: the observer's ``C``), and
+    ``omega_o`` [rad/s], the observer bandwidth (every observer pole at ``-omega_o``) when
+    only that output is measured."""
+
+    model: ModelSpec | None = None
+    output: list[float] | None = None
+    omega_o: PositiveFloat | None = None
+
+
+class SuperTwistingSpec(BaselineCommon):
+    """Super-twisting SMC on ``sigma = s (x - x_r)`` (:mod:`smc_mj.controllers.super_twisting`):
+    the gains ``k1``, ``k2``, or ``lipschitz`` = L, the bound on ``|d/dt (s B e)|``, from
+    which :func:`smc_mj.baseline_design.super_twisting_gains` designs them."""
+
+    type: Literal["super_twisting"]
+    s: list[float]
+    k1: PositiveFloat | None = None
+    k2: PositiveFloat | None = None
+    lipschitz: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _gains(self):
+        if (self.lipschitz is None) == (self.k1 is None or self.k2 is None) or (
+            self.lipschitz is not None and (self.k1 is not None or self.k2 is not None)
+        ):
+            raise ValueError("give the gains k1 and k2, or lipschitz (the bound L they are designed from), not both")
+        return self
+
+
+class ADRCSpec(BaselineCommon):
+    """Linear ADRC (:mod:`smc_mj.controllers.adrc`): the extended-state observer on the
+    measured ``output`` (one sensor) with its poles at ``-omega_o``, the state feedback's at
+    ``-omega_c``."""
+
+    type: Literal["adrc"]
+    omega_c: PositiveFloat
+    output: list[float]
+    omega_o: PositiveFloat
+
+
+class LQRSpec(BaselineCommon):
+    """LQR with integral action on the regulated ``output`` ``z = output x``
+    (:mod:`smc_mj.controllers.lqr`): the weights ``q`` (diagonal, the states then the
+    integral) and ``r``, or ``bandwidth`` [rad/s], the slowest closed-loop pole, from which
+    :func:`smc_mj.baseline_design.lqr_bandwidth_weights` sets the output weight."""
+
+    type: Literal["lqr"]
+    output: list[float]
+    q: list[float] | None = None
+    r: PositiveFloat = 1.0
+    bandwidth: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _weights(self):
+        if (self.q is None) == (self.bandwidth is None):
+            raise ValueError("give the weights q (and r) or the bandwidth they are set from, not both")
+        return self
+
+
+BASELINES = (SuperTwistingSpec, ADRCSpec, LQRSpec)
+
+ControllerSpec = Annotated[
+    BoundaryLayerSpec | ModelFollowingSpec | SMCEIDSpec | DeltaSpec | SuperTwistingSpec | ADRCSpec | LQRSpec,
+    Field(discriminator="type"),
+]
 
 
 class DisturbanceSpec(Strict):
@@ -594,6 +663,17 @@ def _read_toml(path: Path, seen=()) -> dict:
             base = SCENARIOS_DIR / Path(str(data["extends"])).name  # a shipped base, by name
         inherited = _read_toml(base, seen + (path,))
         inherited.pop("margins", None)  # a margin guards the file that declares it, not its children
+        mine, theirs = data.get("controller"), inherited.get("controller")
+        if (
+            isinstance(mine, dict)
+            and isinstance(theirs, dict)
+            and mine.get("type", theirs.get("type")) != theirs.get("type")
+        ):
+            # a controller of another family shares no field with the base's, and the base's
+            # thesis cells and insensitive fields describe the base's controller, not this one
+            inherited.pop("controller")
+            for key in [k for k in inherited.get("metrics", {}) if k.startswith("thesis_") or k == "insensitive"]:
+                inherited["metrics"].pop(key)
         data = _merge(inherited, {k: v for k, v in data.items() if k != "extends"})
     return data
 
@@ -774,6 +854,59 @@ def _reference_fn(spec: Scenario, kind: str, plant=None):
     return surface_ref
 
 
+def _baseline(c, A, B, T, batch, sensors, where):
+    """A baseline controller (:data:`BASELINES`) and its reference model for the
+    harness (``(A_m, b_m, x0, "continuous")`` or ``None``)."""
+    from smc_mj import baseline_design
+    from smc_mj.controllers.adrc import ADRCController
+    from smc_mj.controllers.lqr import LQRIntegralController
+    from smc_mj.controllers.super_twisting import SuperTwistingController
+    from smc_mj.design import observer_gain
+    from smc_mj.estimators.observers import AugmentedObserver
+
+    n = A.shape[0]
+    ref_model = None
+    if c.model is not None:
+        A_m, b_m = c.model.matrices()
+        ref_model = (A_m, b_m, c.model.x0)
+    observer = None
+    if sensors and not isinstance(c, ADRCSpec):
+        if len(sensors) != 1 or c.output is None or c.omega_o is None:
+            raise ConfigError(
+                f"{where}: controller: with measured outputs (sensors) the baseline needs one sensor, "
+                "its row (output) and the observer bandwidth (omega_o)"
+            )
+        row = np.asarray(c.output, dtype=float).reshape(1, -1)
+        L = observer_gain(A, row, [-c.omega_o] * n)
+        observer = AugmentedObserver(A, B, row, L, np.empty((0, 1, 1)), period=T, batch=batch)
+    if isinstance(c, ADRCSpec):
+        if len(sensors) != 1:
+            raise ConfigError(
+                f"{where}: sensors: ADRC's extended-state observer measures one output; "
+                f"give its sensor (sensors = [NAME]), got {len(sensors)}"
+            )
+        ctl = ADRCController(
+            A, B, c.output, omega_c=c.omega_c, omega_o=c.omega_o, period=T, model=ref_model, batch=batch
+        )
+    elif isinstance(c, LQRSpec):
+        if c.q is not None:
+            Q = np.asarray(c.q, dtype=float)
+            if Q.size != n + 1:
+                raise ConfigError(f"{where}: controller.q: {Q.size} weights for the {n} states and the integral")
+        else:
+            Q = baseline_design.lqr_bandwidth_weights(A, B, c.output, c.bandwidth, R=c.r)
+        ctl = LQRIntegralController(
+            A, B, c.output, Q=Q, R=c.r, period=T, model=ref_model, observer=observer, batch=batch
+        )
+    else:
+        k1, k2 = (c.k1, c.k2) if c.lipschitz is None else baseline_design.super_twisting_gains(c.lipschitz)
+        ctl = SuperTwistingController(
+            c.s, A, B, k1=k1, k2=k2, period=T, model=ref_model, observer=observer, batch=batch
+        )
+    model = None if ref_model is None else (*ref_model[:2], c.model.x0, "continuous")
+    return ctl, model
+
+
 def _observer(spec: ObserverSpec, A, B, T, time_base, batch=1):
     from smc_mj.design import design_observer
     from smc_mj.estimators.dob import disturbance_observer
@@ -951,6 +1084,9 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
             spec = spec.model_copy(update={"controller": c})
         ctl = laws.smc_with_eid(obs, c.S, k_l=c.k_l, k_s=c.k_s, eps=c.eps, alpha=c.alpha, period=T, batch=batch)
         ref_kind = "surface"
+    elif isinstance(c, BASELINES):
+        ctl, model = _baseline(c, A, B, T, batch, sensors, where)
+        ref_kind = "model_input" if model is not None else None
     else:
         A_m, b_m = c.model.matrices()
         Ad, Bd = delta_model(A, B, T)
@@ -979,11 +1115,13 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
                 f"{where}: sensors: an observer-based controller needs the measured "
                 "sensors (the rows of observer.C in order)"
             )
-        ospec = c.observer
+        ospec = getattr(c, "observer", None)  # a baseline's observer starts at zero
         reset_kw["x_hat0"] = (
-            np.zeros(len(view.names)) if ospec.x_hat0 is None else np.asarray(ospec.x_hat0, dtype=float)
+            np.zeros(len(view.names))
+            if ospec is None or ospec.x_hat0 is None
+            else np.asarray(ospec.x_hat0, dtype=float)
         )
-        if ospec.d_hat0 is not None:
+        if ospec is not None and ospec.d_hat0 is not None:
             if len(ospec.d_hat0) != obs_used.order * obs_used.m:
                 raise ConfigError(
                     f"{where}: controller.observer.d_hat0: {len(ospec.d_hat0)} values "
@@ -1106,7 +1244,7 @@ def _check_dimensions(spec: Scenario, view, where: str) -> None:
     n = len(view.names)
     states = f"the {n} states {', '.join(view.names)} of view {view.name!r}"
     c = spec.controller
-    for field in ("s", "b", "S"):
+    for field in ("s", "b", "S", "output"):
         check_vector(where, f"controller.{field}", getattr(c, field, None), n, states)
     model = getattr(c, "model", None)
     if model is not None:

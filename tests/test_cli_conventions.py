@@ -18,6 +18,7 @@ COMMANDS = (
     "bench",
     "report",
     "init",
+    "compare",
 )
 
 

@@ -155,7 +155,9 @@ def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path)
     deadline = time.monotonic() + 240
     while complete() < 2 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert proc.poll() is None, "the study ended before it could be interrupted"
+    if proc.poll() is not None:
+        out_, err_ = proc.communicate()
+        raise AssertionError(f"the study ended (rc {proc.returncode}) before it could be interrupted: {err_[-3000:]}")
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
