@@ -8,14 +8,16 @@ is measured with the thesis scenario's ruler over its window:
 
 * ``error``: the RMS of the thesis scenario's tracking error (the model-following error
   ``x_1 - x_m1`` against the same reference model, or its ``metrics.tracking_output``)
-  computed on each row's own run; for a regulation scenario with neither, the first state
-  (its set point is 0);
+  computed on each row's own run; for a scenario with neither, the first state less its
+  set point ``metrics.x1_reference`` (the regulation cases' position, the ABS slip error);
 * ``rms_e_tilde`` where the controller estimates the disturbance (the UDE/EID/DO, the
   super-twisting integral, ADRC's extended state; LQR makes no estimate), ``rms_u``,
   ``peak_u``, ``chattering`` (total variation of ``u`` per second) and ``reaching_time``
   (sliding-mode rows: the first time after which ``|sigma|`` stays in its 5 % band);
 * the margins the thesis scenario declares (``[[margins]]``) on fields every row has (the
-  plant's perturbations and disturbances, not a controller's gains), with ``--margins``.
+  plant's perturbations and disturbances, not a controller's gains), with ``--margins``:
+  how far the field may move before the row's own error doubles (the thesis criterion's
+  thresholds set at twice the row's nominal values, :func:`row_criterion`).
 
 Lower wins every column (for a margin, higher). :func:`compare` returns the groups'
 tables; :func:`write` saves ``compare.json``, ``compare.md`` and, per group, the overlaid
@@ -154,27 +156,33 @@ def _row(job) -> dict:
     win = (rec.t >= lo) & (rec.t <= hi)
     step = max(1, rec.t.size // POINTS)
     sliding = spec.controller.type not in ("adrc", "lqr")
+    estimates = bool(np.any(np.isfinite(rec.e_hat) & (rec.e_hat != 0)))  # a row with no estimate has no e - e_hat
     return {
         **row,
         "status": "ok",
         "error": float(np.sqrt(np.mean(err[win] ** 2))),
-        "rms_e_tilde": _finite(m.get("rms_e_tilde")),
+        "rms_e_tilde": _finite(m.get("rms_e_tilde")) if estimates else None,
         "rms_u": _finite(m.get("rms_u")),
         "peak_u": _finite(m.get("peak_u")),
         "chattering": _finite(m.get("chattering")),
         "reaching_time": _finite(m.get("reaching_time")) if sliding else None,
         "within_limits": bool(m.get("within_limits", True)),
+        "metrics": {k: v for k, v in m.items() if isinstance(v, bool) or _finite(v) is not None},
         "trace": {"t": rec.t[::step].tolist(), "error": err[::step].tolist(), "u": rec.u[::step, 0].tolist()},
     }
 
 
 def _ruler(tbuilt, rec, tracking_error) -> np.ndarray:
+    """The thesis scenario's error on a row's run: its declared ``tracking_output`` or its
+    model-following error, else the first state from its set point (``metrics.x1_reference``:
+    the ABS rig's slip error, the regulation cases' position)."""
     if tbuilt.model is not None and rec.ref.shape[1] == 0:
         raise ConfigError(
             f"{tbuilt.spec.description}: the thesis scenario follows a model but the row has no reference"
         )
-    err = tracking_error(tbuilt, rec)
-    return rec.x[:, 0] if err is None else np.asarray(err, dtype=float).reshape(-1)
+    if tbuilt.model is None and tbuilt.spec.metrics.tracking_output is None:
+        return rec.x[:, 0] - tbuilt.spec.metrics.x1_reference
+    return np.asarray(tracking_error(tbuilt, rec), dtype=float).reshape(-1)
 
 
 def _finite(v):
@@ -202,7 +210,7 @@ def compare(names: list[str] | None = None, *, workers: int = 0, margins: bool =
             "rows": [next(rows) for _ in members],
         }
         if margins:
-            grp["margins"] = _margins(g, members, workers)
+            grp["margins"] = _margins(g, grp["rows"], workers)
         grp["winners"] = winners(grp)
         out.append(grp)
     return {"columns": [c[0] for c in COLUMNS], "groups": out}
@@ -217,10 +225,37 @@ def _run(jobs, workers, on_done):
         yield r
 
 
-def _margins(thesis: str, members: list[str], workers: int) -> dict:
+MARGIN_FACTOR = 2.0  # a row's margin ends where its criterion metric reaches this many times its own nominal
+
+
+def row_criterion(thesis_criterion: list[str], nominal: dict) -> list[str] | None:
+    """The thesis margin's criterion made relative to one row: each ``metric < value``
+    becomes ``metric < MARGIN_FACTOR x`` the row's own nominal value (its own error may
+    double, whatever it is), truth-valued checks (``within_limits``) stay; ``None`` when
+    the row lacks one of the metrics."""
+    from smc_mj.metrics import CHECK_RE
+
+    out = []
+    for c in thesis_criterion:
+        m = CHECK_RE.match(c)
+        if m is None:  # a truth-valued metric, or "diverged"
+            out.append(c)
+            continue
+        name, op = m.group(1), m.group(2)
+        if name not in nominal or isinstance(nominal[name], bool) or op not in ("<", "<="):
+            return None
+        out.append(f"{name} {op} {MARGIN_FACTOR * float(nominal[name])!r}")
+    return out
+
+
+def _margins(thesis: str, rows: list[dict], workers: int) -> dict:
     """The thesis scenario's declared margins on plant fields (not a controller's own, nor
-    the control period), measured for every row with the thesis' criterion (its declared
-    one, else its checks): ``{key: {scenario: margin or None (fails at nominal)}}``."""
+    the control period), measured for every row with the thesis' criterion (declared, else
+    its checks) made relative to the row (:func:`row_criterion`: how far the field may move
+    before the row's own error doubles): ``{key: {scenario: {"margin": float | None,
+    "status": ..., "criterion": [...]}}}``, the status of :func:`smc_mj.margin.measure`
+    or ``not_applicable`` (the row has no such field, e.g. a sensor's delay on a
+    state-feedback row, or lacks the criterion's metric), with the reason."""
     from smc_mj.golden import margin_of
     from smc_mj.scenario import load_scenario
     from smc_mj.sweep import worker_pool
@@ -233,27 +268,57 @@ def _margins(thesis: str, members: list[str], workers: int) -> dict:
     pool = worker_pool(workers)
     try:
         for d in shared:
-            d = d if d.criterion else d.model_copy(update={"criterion": list(spec.metrics.checks)})
             out[d.key] = {}
-            for n in members:
-                m = margin_of(n, d, workers=workers, pool=pool)
-                out[d.key][n] = None if m["status"] == "nominal_fails" else m["margin"]
+            for r in rows:
+                crit = (
+                    None
+                    if r["status"] != "ok"
+                    else row_criterion(d.criterion or list(spec.metrics.checks), r["metrics"])
+                )
+                if crit is None:
+                    out[d.key][r["scenario"]] = {"margin": None, "status": "not_applicable", "reason": "no nominal run"}
+                    continue
+                try:
+                    m = margin_of(r["scenario"], d.model_copy(update={"criterion": crit}), workers=workers, pool=pool)
+                except ConfigError as err:
+                    out[d.key][r["scenario"]] = {"margin": None, "status": "not_applicable", "reason": str(err)}
+                    continue
+                found = m["status"] != "nominal_fails"
+                out[d.key][r["scenario"]] = {
+                    "margin": m["margin"] if found else None,
+                    "status": m["status"],
+                    "criterion": crit,
+                }
     finally:
         pool.shutdown(wait=True)
     return out
 
 
+def margin_text(m: dict) -> str:
+    """A margin cell: the margin, or why there is none."""
+    if m["margin"] is not None:
+        return f"{m['margin']:.3g}" + (" (to the range's end)" if m["status"] == "beyond_range" else "")
+    return "fails at nominal" if m["status"] == "nominal_fails" else "n/a"
+
+
 def winners(group: dict) -> dict[str, str | None]:
-    """The scenario that wins each column of a group (``None`` where no row has a value)."""
+    """The scenario that wins each column of a group: the best value, unless another row
+    ties it (to 1e-9 relative: then no row wins); ``None`` also where no row has a value."""
     out: dict[str, str | None] = {}
     ok = [r for r in group["rows"] if r["status"] == "ok"]
     for key, _, _, higher in COLUMNS:
-        vals = [(r[key], r["scenario"]) for r in ok if r.get(key) is not None]
-        out[key] = (max(vals) if higher else min(vals))[1] if vals else None
+        out[key] = _best([(r[key], r["scenario"]) for r in ok if r.get(key) is not None], higher)
     for key, per in group.get("margins", {}).items():
-        vals = [(v, n) for n, v in per.items() if v is not None]
-        out[f"margin {key}"] = max(vals)[1] if vals else None
+        out[f"margin {key}"] = _best([(m["margin"], n) for n, m in per.items() if m["margin"] is not None], True)
     return out
+
+
+def _best(vals: list[tuple[float, str]], higher: bool) -> str | None:
+    if not vals:
+        return None
+    v, n = max(vals) if higher else min(vals)
+    ties = [x for x, _ in vals if abs(x - v) <= 1e-9 * max(abs(v), 1e-300)]
+    return n if len(ties) == 1 else None
 
 
 def markdown(result: dict) -> str:
@@ -276,8 +341,7 @@ def markdown(result: dict) -> str:
                 cell = "-" if v is None else f"{v:.3g}"
                 cells.append(f"**{cell}**" if grp["winners"].get(key) == r["scenario"] else cell)
             for k in mkeys:
-                v = grp["margins"][k].get(r["scenario"])
-                cell = "fails at nominal" if v is None else f"{v:.3g}"
+                cell = margin_text(grp["margins"][k][r["scenario"]])
                 cells.append(f"**{cell}**" if grp["winners"].get(f"margin {k}") == r["scenario"] else cell)
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")

@@ -90,6 +90,9 @@ FAST_CASES = {
     "ch6_ecp220_T10ms_order1": ["duration=3.0", "metrics.window=[1.0,3.0]"],
     "mm_cartpole_eid": ["duration=2.0", "metrics.window=[1.0,2.0]"],
     "dmc_cartpole_eid": ["duration=4.0", "metrics.window=[2.0,4.0]"],
+    "baseline_mm_ecp220_sta": ["duration=5.0", "metrics.window=[2.0,5.0]"],
+    "baseline_mm_ecp220_adrc": ["duration=5.0", "metrics.window=[2.0,5.0]"],
+    "baseline_mm_ecp220_lqr": ["duration=5.0", "metrics.window=[2.0,5.0]"],
 }
 
 

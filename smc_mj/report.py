@@ -541,9 +541,9 @@ def compare_sections(d: Path) -> Section:
                 won = grp["winners"].get(key) == r["scenario"]
                 cells.append(Cell(DASH if v is None else _fmt(v), "pass" if won else "", "best" if won else ""))
             for k in mkeys:
-                v = grp["margins"][k].get(r["scenario"])
+                m = grp["margins"][k][r["scenario"]]
                 won = grp["winners"].get(f"margin {k}") == r["scenario"]
-                cells.append(Cell("fails at nominal" if v is None else _fmt(v), "pass" if won else ""))
+                cells.append(Cell(compare.margin_text(m), "pass" if won else "", m.get("reason", "")))
             t.add(Cell(_row_name(r)), *cells)
         s.tables.append(t)
         png = d / f"{grp['group']}.png"

@@ -211,14 +211,26 @@ class DeltaSpec(Strict):
 
 class BaselineCommon(Strict):
     """What the baseline controllers share (:mod:`smc_mj.controllers.baseline`): an
-    optional reference ``model`` to follow (none: regulate the state to 0), the row
+    optional reference ``model`` to follow or a constant ``setpoint`` state (neither:
+    regulate the state to 0), the row
     ``output`` of the measured output (with one sensor: the observer's ``C``), and
     ``omega_o`` [rad/s], the observer bandwidth (every observer pole at ``-omega_o``) when
-    only that output is measured."""
+    only that output is measured, and which observer gives the state then:
+    ``state_observer = "luenberger"`` (the plant's model alone) or ``"eso"`` (extended by a
+    disturbance state, whose estimate the law does not use: an unbiased state under a
+    persistent disturbance; ADRC always has its ESO)."""
 
     model: ModelSpec | None = None
+    setpoint: list[float] | None = None
     output: list[float] | None = None
     omega_o: PositiveFloat | None = None
+    state_observer: Literal["luenberger", "eso"] = "luenberger"
+
+    @model_validator(mode="after")
+    def _one_reference(self):
+        if self.model is not None and self.setpoint is not None:
+            raise ValueError("model, setpoint: follow a reference model or hold a set point, not both")
+        return self
 
 
 class SuperTwistingSpec(BaselineCommon):
@@ -877,8 +889,11 @@ def _baseline(c, A, B, T, batch, sensors, where):
                 "its row (output) and the observer bandwidth (omega_o)"
             )
         row = np.asarray(c.output, dtype=float).reshape(1, -1)
-        L = observer_gain(A, row, [-c.omega_o] * n)
-        observer = AugmentedObserver(A, B, row, L, np.empty((0, 1, 1)), period=T, batch=batch)
+        if c.state_observer == "eso":
+            L, K_chain = baseline_design.eso_gains(A, B, row, c.omega_o)
+        else:
+            L, K_chain = observer_gain(A, row, [-c.omega_o] * n), np.empty((0, 1, 1))
+        observer = AugmentedObserver(A, B, row, L, K_chain, period=T, batch=batch)
     if isinstance(c, ADRCSpec):
         if len(sensors) != 1:
             raise ConfigError(
@@ -886,7 +901,15 @@ def _baseline(c, A, B, T, batch, sensors, where):
                 f"give its sensor (sensors = [NAME]), got {len(sensors)}"
             )
         ctl = ADRCController(
-            A, B, c.output, omega_c=c.omega_c, omega_o=c.omega_o, period=T, model=ref_model, batch=batch
+            A,
+            B,
+            c.output,
+            omega_c=c.omega_c,
+            omega_o=c.omega_o,
+            period=T,
+            model=ref_model,
+            batch=batch,
+            setpoint=c.setpoint,
         )
     elif isinstance(c, LQRSpec):
         if c.q is not None:
@@ -896,12 +919,12 @@ def _baseline(c, A, B, T, batch, sensors, where):
         else:
             Q = baseline_design.lqr_bandwidth_weights(A, B, c.output, c.bandwidth, R=c.r)
         ctl = LQRIntegralController(
-            A, B, c.output, Q=Q, R=c.r, period=T, model=ref_model, observer=observer, batch=batch
+            A, B, c.output, Q=Q, R=c.r, period=T, model=ref_model, observer=observer, batch=batch, setpoint=c.setpoint
         )
     else:
         k1, k2 = (c.k1, c.k2) if c.lipschitz is None else baseline_design.super_twisting_gains(c.lipschitz)
         ctl = SuperTwistingController(
-            c.s, A, B, k1=k1, k2=k2, period=T, model=ref_model, observer=observer, batch=batch
+            c.s, A, B, k1=k1, k2=k2, period=T, model=ref_model, observer=observer, batch=batch, setpoint=c.setpoint
         )
     model = None if ref_model is None else (*ref_model[:2], c.model.x0, "continuous")
     return ctl, model
@@ -1244,7 +1267,7 @@ def _check_dimensions(spec: Scenario, view, where: str) -> None:
     n = len(view.names)
     states = f"the {n} states {', '.join(view.names)} of view {view.name!r}"
     c = spec.controller
-    for field in ("s", "b", "S", "output"):
+    for field in ("s", "b", "S", "output", "setpoint"):
         check_vector(where, f"controller.{field}", getattr(c, field, None), n, states)
     model = getattr(c, "model", None)
     if model is not None:

@@ -27,7 +27,7 @@ import os
 import re
 import time
 import tomllib
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, as_completed, wait
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -485,20 +485,28 @@ def worker_pool(workers: int = 0) -> ProcessPoolExecutor:
 def _local_pool(calls, workers: int, record, *, batched: bool, pool: ProcessPoolExecutor | None = None) -> None:
     """Run ``calls`` (``((fn, *args), points)``) on a process pool (``pool``, kept open
     for its owner, or one of ``workers`` made for these calls); on Ctrl-C cancel what
-    has not started and kill the workers (their runs in flight are lost, nothing else)."""
+    has not started and kill the workers (their runs in flight are lost, nothing else).
+    Another error (a call that raises) kills a pool made here, but only cancels the rest
+    of these calls on an owner's pool, which stays usable for its next calls."""
     own = pool is None
     pool = worker_pool(workers) if own else pool
+    futs: dict = {}
     try:
         futs = {pool.submit(*call): pts for call, pts in calls}
         for fut in as_completed(futs):
             rows = fut.result() if batched else [fut.result()]
             for p, row in zip(futs[fut], rows, strict=True):
                 record(p, row)
-    except BaseException:
-        procs = list((getattr(pool, "_processes", None) or {}).values())  # no public kill in the API
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in procs:
-            proc.kill()
+    except BaseException as exc:
+        if own or isinstance(exc, KeyboardInterrupt):
+            procs = list((getattr(pool, "_processes", None) or {}).values())  # no public kill in the API
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in procs:
+                proc.kill()
+        else:  # an error of these calls (e.g. a bad field): the owner's pool stays usable
+            for fut in futs:
+                fut.cancel()
+            wait(futs)
         raise
     if own:
         pool.shutdown(wait=True)

@@ -145,6 +145,23 @@ def test_a_baseline_follows_the_reference_model_with_its_feedforward():
         assert np.abs(xs[:, 0, 0] - np.array(xm)[:, 0]).max() < 1e-2 * np.abs(np.array(xm)[:, 0]).max()
 
 
+def test_a_set_point_and_the_eso_state_source_on_the_abs_rig():
+    """The ABS baselines hold the slip at 0.2 (a set point, not a model) from an observer
+    extended by a disturbance state: the plain Luenberger estimate is biased by the wheel
+    dynamics the chain model leaves out, and the law never brakes."""
+    from smc_mj import golden
+    from smc_mj.scenario import build, load_scenario
+
+    spec, _ = load_scenario("baseline_ch4_abs_lqr")
+    ctl = build(spec).controller
+    assert ctl.observer.order == 1 and list(ctl.reference.setpoint) == [0.2, 0.0]
+    np.testing.assert_allclose(np.poly(ctl.observer.error_matrix), np.poly([-20.0] * 3), rtol=1e-9)
+    eso = golden.metrics_of("baseline_ch4_abs_lqr", [])
+    plain = golden.metrics_of("baseline_ch4_abs_lqr", ['controller.state_observer="luenberger"'])
+    assert eso["rms_x1_error"] < 0.06 and eso["stopping_distance"] < 15.0
+    assert plain["rms_x1_error"] > 0.19 and plain["stopping_distance"] > 60.0
+
+
 def test_a_baseline_controller_refuses_what_it_cannot_do():
     with pytest.raises(ConfigError, match="s B = 0"):
         SuperTwistingController([1.0, 0.0], A2, B2, k1=1.0, k2=1.0, period=1e-3)
@@ -183,6 +200,14 @@ def test_baseline_schemas_are_strict(tmp_path):
     head = 'extends = "ch2_ude1_sin_tau1ms.toml"\ndescription = "x"\n[controller]\n'
     with pytest.raises(ConfigError, match="give the gains k1 and k2, or lipschitz"):
         _spec(tmp_path, head + 'type = "super_twisting"\ns = [4.0, 1.0]\nk1 = 2.0\nlipschitz = 3.0\n')
+    with pytest.raises(ConfigError, match="model, setpoint: follow a reference model or hold a set point"):
+        _spec(
+            tmp_path,
+            head + 'type = "lqr"\nbandwidth = 4.0\noutput = [1.0, 0.0]\nsetpoint = [0.1, 0.0]\n'
+            "model = { zeta = 1.0, wn = 4.0 }\n",
+        )
+    with pytest.raises(ConfigError, match="state_observer"):
+        _spec(tmp_path, head + 'type = "lqr"\nbandwidth = 4.0\noutput = [1.0, 0.0]\nstate_observer = "kalman"\n')
     with pytest.raises(ConfigError, match="give the weights q"):
         _spec(tmp_path, head + 'type = "lqr"\noutput = [1.0, 0.0]\n')
     with pytest.raises(ConfigError, match="omega_o"):
@@ -216,6 +241,7 @@ def test_every_shipped_baseline_joins_the_thesis_scenario_it_extends():
         "mm_cartpole_eid",
         "mm_ecp220_eid",
         "mm_flexible_joint_eid",
+        "ch4_abs_case1_nominal",
     }
     kinds = {g: sorted(n.rsplit("_", 1)[1] for n in v[1:] if n.startswith("baseline_")) for g, v in groups.items()}
     assert all(k == ["adrc", "lqr", "sta"] for k in kinds.values()), kinds
@@ -260,3 +286,25 @@ def test_compare_scores_every_row_with_the_thesis_ruler(tmp_path, capsys):
     assert "baselines beside the thesis" in page and "linear ADRC (baseline_mm_ecp220_adrc)" in page
     assert "thesis: SMC + EID (low-pass, order 1) (mm_ecp220_eid)" in page
     assert 'title="best"' in page and "data:image/png;base64" in page
+
+
+def test_an_error_in_one_margin_search_leaves_the_owners_pool_usable():
+    """A margin whose field a row lacks (a sensor's delay on a state-feedback row) is
+    'not applicable' for that row, and the pool the comparison shares serves the next row
+    (it used to be killed with the failing search, breaking every later row)."""
+    from smc_mj import golden
+    from smc_mj.errors import ConfigError
+    from smc_mj.scenario import load_scenario
+    from smc_mj.sweep import worker_pool
+
+    spec, _ = load_scenario("ch6_ecp220_T10ms_order1")
+    (delay,) = [d for d in spec.margins if d.field == "measurement.0.delay"]
+    delay = delay.model_copy(update={"criterion": ["diverged"], "limit": 2})
+    pool = worker_pool(2)
+    try:
+        with pytest.raises(ConfigError, match="drive_pos"):  # state feedback: no sensor to delay
+            golden.margin_of("ch6_ecp220_T10ms_plain_smc", delay, workers=2, pool=pool)
+        m = golden.margin_of("ch6_ecp220_T10ms_order1", delay, workers=2, pool=pool)
+        assert m["status"] == "beyond_range" and m["margin"] == 2
+    finally:
+        pool.shutdown(wait=True)

@@ -28,14 +28,16 @@ class ADRCController(BaselineController):
     Args:
       A, B: nominal model; c: ``(n,)`` the measured output's row.
       omega_c: controller bandwidth [rad/s]; omega_o: observer bandwidth [rad/s].
-      period, model, batch, limits: as :class:`BaselineController`.
+      period, model, batch, limits, setpoint: as :class:`BaselineController`.
     """
 
-    def __init__(self, A, B, c, *, omega_c: float, omega_o: float, period: float, model=None, batch=1, limits=None):
+    def __init__(
+        self, A, B, c, *, omega_c: float, omega_o: float, period: float, model=None, batch=1, limits=None, setpoint=None
+    ):
         c = np.asarray(c, dtype=float).reshape(1, -1)
         L, K_chain = eso_gains(A, B, c, omega_o)
         eso = AugmentedObserver(A, B, c, L, K_chain, period=period, batch=batch)
-        super().__init__(A, B, period=period, model=model, observer=eso, batch=batch, limits=limits)
+        super().__init__(A, B, period=period, model=model, observer=eso, batch=batch, limits=limits, setpoint=setpoint)
         self.eso, self.c = eso, c[0]
         self.K = bandwidth_gain(self.A, self.B, omega_c)[0]
         self.omega_c, self.omega_o = float(omega_c), float(omega_o)

@@ -9,7 +9,8 @@ per control period, the input held). They act on
   ``x_hat`` when only an output ``y = c x`` is measured (``observer``: an
   :class:`~smc_mj.estimators.observers.AugmentedObserver`, order 0 for a Luenberger
   observer, order 1 for ADRC's extended-state observer);
-* the error ``x_hat - x_r`` from a reference state: ``x_r = 0`` (regulation), or the state
+* the error ``x_hat - x_r`` from a reference state: a constant set point ``x_r`` (default
+  0: regulation; e.g. the ABS rig's slip target), or the state
   of a reference model ``x_m' = A_m x_m + b_m u_m`` advanced exactly under ZOH from the
   reference input ``u_m`` passed to :meth:`update` (model following, as chapters 3 and 6;
   the same block and start as the harness' ``model_states``, so the tracking error is
@@ -35,14 +36,18 @@ class ReferenceState:
 
     Args:
       n: state dimension.
-      model: ``(A_m (n, n), b_m (n,), x0 (n,) or None)`` or ``None`` (regulation to 0).
+      model: ``(A_m (n, n), b_m (n,), x0 (n,) or None)`` or ``None`` (a set point).
       period: control period [s].
       batch: runs advanced together.
+      setpoint: ``(n,)`` the constant ``x_r`` without a model (default 0).
     """
 
-    def __init__(self, n: int, model=None, *, period: float, batch: int = 1):
+    def __init__(self, n: int, model=None, *, period: float, batch: int = 1, setpoint=None):
         self.n, self.batch = int(n), int(batch)
         self.block = None
+        if model is not None and setpoint is not None:
+            raise ConfigError("setpoint, model: a reference model or a set point, not both")
+        self.setpoint = np.zeros(n) if setpoint is None else check_shape("setpoint", np.asarray(setpoint, float), (n,))
         if model is not None:
             A_m, b_m, x0 = model
             self.A_m = check_shape("A_m", np.atleast_2d(np.asarray(A_m, dtype=float)), (n, n))
@@ -58,8 +63,7 @@ class ReferenceState:
     def current(self, ref) -> tuple[np.ndarray, np.ndarray]:
         """``(x_r, x_r')`` ``(batch, n)`` for the reference input ``ref`` (``u_m``)."""
         if self.block is None:
-            z = np.zeros((self.batch, self.n))
-            return z, z
+            return np.broadcast_to(self.setpoint, (self.batch, self.n)), np.zeros((self.batch, self.n))
         um = self._um(ref)
         x_r = self.block.state
         return x_r, x_r @ self.A_m.T + um * self.b_m
@@ -81,7 +85,8 @@ class BaselineController:
     Args:
       A, B: ``(n, n)``, ``(n,)``/``(n, 1)`` nominal model.
       period: control period ``T`` [s].
-      model: the reference model ``(A_m, b_m, x0)`` or ``None`` (regulation).
+      model: the reference model ``(A_m, b_m, x0)`` or ``None`` (a set point).
+      setpoint: ``(n,)`` the constant reference state without a model (default 0).
       observer: an :class:`AugmentedObserver` when only an output is measured, or ``None``.
       batch: runs advanced together.
       limits: the actuator range (:class:`InputLimits`) or ``None``.
@@ -97,6 +102,7 @@ class BaselineController:
         observer: AugmentedObserver | None = None,
         batch: int = 1,
         limits: InputLimits | None = None,
+        setpoint=None,
     ):
         self.A = np.atleast_2d(np.asarray(A, dtype=float))
         self.n = self.A.shape[0]
@@ -106,7 +112,7 @@ class BaselineController:
         if observer is not None and (observer.m != 1 or observer.n != self.n):
             raise ConfigError("observer: a single-input observer of the same state is needed")
         self.observer, self.limits = observer, limits
-        self.reference = ReferenceState(self.n, model, period=period, batch=batch)
+        self.reference = ReferenceState(self.n, model, period=period, batch=batch, setpoint=setpoint)
         self.telemetry: ControlTelemetry | None = None
 
     def reset(self, t0: float, measurement0, ref0=None, *, x_hat0=None, d_hat0=None) -> None:

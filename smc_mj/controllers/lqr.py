@@ -25,11 +25,15 @@ class LQRIntegralController(BaselineController):
     Args:
       A, B: nominal model; c: ``(n,)`` the regulated output's row.
       Q: ``(n+1, n+1)`` weights (or their diagonal) on ``[e_x, q]``; R: the input's weight.
-      period, model, observer, batch, limits: as :class:`BaselineController`.
+      period, model, observer, batch, limits, setpoint: as :class:`BaselineController`.
     """
 
-    def __init__(self, A, B, c, *, Q, R: float, period: float, model=None, observer=None, batch=1, limits=None):
-        super().__init__(A, B, period=period, model=model, observer=observer, batch=batch, limits=limits)
+    def __init__(
+        self, A, B, c, *, Q, R: float, period: float, model=None, observer=None, batch=1, limits=None, setpoint=None
+    ):
+        super().__init__(
+            A, B, period=period, model=model, observer=observer, batch=batch, limits=limits, setpoint=setpoint
+        )
         self.c = np.asarray(c, dtype=float).reshape(-1)
         K = lqr_integral(self.A, self.B, self.c, Q, R)[0]
         self.K_x, self.K_i = K[: self.n], float(K[self.n])

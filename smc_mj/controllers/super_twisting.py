@@ -31,13 +31,27 @@ class SuperTwistingController(BaselineController):
       A, B: nominal model.
       k1: the ``|sigma|^(1/2)`` gain [sigma-unit^(1/2) / s]; k2: the integral gain
         [sigma-unit / s^2].
-      period, model, observer, batch, limits: as :class:`BaselineController`.
+      period, model, observer, batch, limits, setpoint: as :class:`BaselineController`.
     """
 
     def __init__(
-        self, s, A, B, *, k1: float, k2: float, period: float, model=None, observer=None, batch=1, limits=None
+        self,
+        s,
+        A,
+        B,
+        *,
+        k1: float,
+        k2: float,
+        period: float,
+        model=None,
+        observer=None,
+        batch=1,
+        limits=None,
+        setpoint=None,
     ):
-        super().__init__(A, B, period=period, model=model, observer=observer, batch=batch, limits=limits)
+        super().__init__(
+            A, B, period=period, model=model, observer=observer, batch=batch, limits=limits, setpoint=setpoint
+        )
         self.s = np.asarray(s, dtype=float).reshape(-1)
         if self.s.size != self.n:
             raise ConfigError(f"s: {self.s.size} values for {self.n} states")
