@@ -185,6 +185,14 @@ def _ruler(tbuilt, rec, tracking_error) -> np.ndarray:
     return np.asarray(tracking_error(tbuilt, rec), dtype=float).reshape(-1)
 
 
+def _unit_key(tspec, tbuilt, key: str) -> str:
+    """The metric whose unit a column carries: the ruler's is the first state's when the
+    ruler is the first state's error (:func:`_ruler`)."""
+    if key == "rms_tracking" and tbuilt.model is None and tspec.metrics.tracking_output is None:
+        return "rms_x1_error"
+    return key
+
+
 def _finite(v):
     return float(v) if isinstance(v, (int, float)) and np.isfinite(v) else None
 
@@ -200,13 +208,14 @@ def compare(names: list[str] | None = None, *, workers: int = 0, margins: bool =
     out = []
     for g, members in groups.items():
         tspec, _ = load_scenario(g)
-        units = run_units(build(tspec))
+        built_t = build(tspec)
+        units = run_units(built_t)
         grp = {
             "group": g,
             "model": tspec.model,
             "description": tspec.description,
             "window": list(tspec.metrics.window),
-            "units": {k: units.get(u, "") for k, _, u, _ in COLUMNS},
+            "units": {k: units.get(_unit_key(tspec, built_t, u), "") for k, _, u, _ in COLUMNS},
             "rows": [next(rows) for _ in members],
         }
         if margins:
@@ -303,7 +312,8 @@ def margin_text(m: dict) -> str:
 
 def winners(group: dict) -> dict[str, str | None]:
     """The scenario that wins each column of a group: the best value, unless another row
-    ties it (to 1e-9 relative: then no row wins); ``None`` also where no row has a value."""
+    ties it (to 1e-9 relative: then no row wins); ``None`` also where fewer than two rows
+    have a value."""
     out: dict[str, str | None] = {}
     ok = [r for r in group["rows"] if r["status"] == "ok"]
     for key, _, _, higher in COLUMNS:
@@ -314,7 +324,7 @@ def winners(group: dict) -> dict[str, str | None]:
 
 
 def _best(vals: list[tuple[float, str]], higher: bool) -> str | None:
-    if not vals:
+    if len(vals) < 2:  # nothing to win against
         return None
     v, n = max(vals) if higher else min(vals)
     ties = [x for x, _ in vals if abs(x - v) <= 1e-9 * max(abs(v), 1e-300)]
@@ -356,12 +366,13 @@ def plot(group: dict, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
-    for r in group["rows"]:
-        if r["status"] != "ok":
-            continue
-        tr = r["trace"]
-        a1.plot(tr["t"], tr["error"], lw=0.9, label=r["label"])
-        a2.plot(tr["t"], tr["u"], lw=0.9, label=r["label"])
+    ok = [r for r in group["rows"] if r["status"] == "ok"]
+    for r in sorted(ok, key=lambda r: bool(r.get("thesis"))):  # the thesis' design drawn on top
+        tr, thesis = r["trace"], bool(r.get("thesis"))
+        style = {"lw": 1.6 if thesis else 0.8, "alpha": 1.0 if thesis else 0.75, "zorder": 3 if thesis else 2}
+        label = f"{r['label']} (thesis)" if thesis else r["label"]
+        a1.plot(tr["t"], tr["error"], label=label, **style)
+        a2.plot(tr["t"], tr["u"], label=label, **style)
     unit = group["units"].get("error", "")
     a1.set_ylabel(f"error [{unit}]" if unit else "error")
     a2.set_ylabel(f"u [{group['units'].get('rms_u', '')}]")

@@ -5,8 +5,8 @@ period, the reference, the controller and its estimator, the disturbances per
 channel, measurement corruption, parameter perturbations, the duration, the
 seed and the metric checks. ``extends = "base.toml"`` merges a base file
 (tables merge recursively, lists and values are replaced; a ``[controller]`` of another
-``type`` replaces the base's whole table and drops its ``metrics.thesis_*`` cells and
-``metrics.insensitive``); ``--set a.b=value``
+``type`` replaces the base's whole table and drops its ``metrics.thesis_*`` cells,
+``metrics.insensitive`` and ``assumptions``); ``--set a.b=value``
 overrides a dotted field, with the value parsed as TOML. Every error is one
 line ``FILE: dotted.field: message`` that names the valid choices.
 
@@ -218,13 +218,16 @@ class BaselineCommon(Strict):
     only that output is measured, and which observer gives the state then:
     ``state_observer = "luenberger"`` (the plant's model alone) or ``"eso"`` (extended by a
     disturbance state, whose estimate the law does not use: an unbiased state under a
-    persistent disturbance; ADRC always has its ESO)."""
+    persistent disturbance; ADRC always has its ESO); ``x_hat0`` and ``d_hat0``, the
+    observer's start (default zeros), as the thesis scenario's observer starts."""
 
     model: ModelSpec | None = None
     setpoint: list[float] | None = None
     output: list[float] | None = None
     omega_o: PositiveFloat | None = None
     state_observer: Literal["luenberger", "eso"] = "luenberger"
+    x_hat0: list[float] | None = None
+    d_hat0: list[float] | None = None
 
     @model_validator(mode="after")
     def _one_reference(self):
@@ -684,6 +687,7 @@ def _read_toml(path: Path, seen=()) -> dict:
             # a controller of another family shares no field with the base's, and the base's
             # thesis cells and insensitive fields describe the base's controller, not this one
             inherited.pop("controller")
+            inherited.pop("assumptions", None)  # the base's "warn" is about its own controller
             for key in [k for k in inherited.get("metrics", {}) if k.startswith("thesis_") or k == "insensitive"]:
                 inherited["metrics"].pop(key)
         data = _merge(inherited, {k: v for k, v in data.items() if k != "extends"})
@@ -1138,7 +1142,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
                 f"{where}: sensors: an observer-based controller needs the measured "
                 "sensors (the rows of observer.C in order)"
             )
-        ospec = getattr(c, "observer", None)  # a baseline's observer starts at zero
+        ospec = c if isinstance(c, BASELINES) else getattr(c, "observer", None)  # where x_hat0, d_hat0 are
         reset_kw["x_hat0"] = (
             np.zeros(len(view.names))
             if ospec is None or ospec.x_hat0 is None
@@ -1267,7 +1271,7 @@ def _check_dimensions(spec: Scenario, view, where: str) -> None:
     n = len(view.names)
     states = f"the {n} states {', '.join(view.names)} of view {view.name!r}"
     c = spec.controller
-    for field in ("s", "b", "S", "output", "setpoint"):
+    for field in ("s", "b", "S", "output", "setpoint", "x_hat0"):
         check_vector(where, f"controller.{field}", getattr(c, field, None), n, states)
     model = getattr(c, "model", None)
     if model is not None:

@@ -145,7 +145,7 @@ def test_a_baseline_follows_the_reference_model_with_its_feedforward():
         assert np.abs(xs[:, 0, 0] - np.array(xm)[:, 0]).max() < 1e-2 * np.abs(np.array(xm)[:, 0]).max()
 
 
-def test_a_set_point_and_the_eso_state_source_on_the_abs_rig():
+def test_a_set_point_and_the_eso_state_source_on_the_abs_rig(tmp_path):
     """The ABS baselines hold the slip at 0.2 (a set point, not a model) from an observer
     extended by a disturbance state: the plain Luenberger estimate is biased by the wheel
     dynamics the chain model leaves out, and the law never brakes."""
@@ -157,7 +157,12 @@ def test_a_set_point_and_the_eso_state_source_on_the_abs_rig():
     assert ctl.observer.order == 1 and list(ctl.reference.setpoint) == [0.2, 0.0]
     np.testing.assert_allclose(np.poly(ctl.observer.error_matrix), np.poly([-20.0] * 3), rtol=1e-9)
     eso = golden.metrics_of("baseline_ch4_abs_lqr", [])
-    plain = golden.metrics_of("baseline_ch4_abs_lqr", ['controller.state_observer="luenberger"'])
+    plain_file = tmp_path / "plain.toml"  # the same LQR from a plain Luenberger observer (no d_hat0)
+    plain_file.write_text(
+        'extends = "ch4_abs_case1_nominal.toml"\ndescription = "x"\n[controller]\ntype = "lqr"\nbandwidth = 262.2\n'
+        "setpoint = [0.2, 0.0]\noutput = [1.0, 0.0]\nomega_o = 20.0\n"
+    )
+    plain = golden.metrics_of(str(plain_file), [])
     assert eso["rms_x1_error"] < 0.06 and eso["stopping_distance"] < 15.0
     assert plain["rms_x1_error"] > 0.19 and plain["stopping_distance"] > 60.0
 
@@ -265,10 +270,12 @@ def test_compare_scores_every_row_with_the_thesis_ruler(tmp_path, capsys):
     rows = {r["scenario"]: r for r in grp["rows"]}
     assert list(rows) == [
         "mm_ecp220_eid",
+        "mm_ecp220_smc",
         "baseline_mm_ecp220_adrc",
         "baseline_mm_ecp220_lqr",
         "baseline_mm_ecp220_sta",
     ]
+    assert rows["mm_ecp220_smc"]["label"] == "SMC + observer (no estimate)"
     # the ruler is the thesis scenario's tracking output over its window: the same number
     # as each run's own rms_tracking (they share metrics.tracking_output and the window)
     for n in ("mm_ecp220_eid", "baseline_mm_ecp220_sta"):

@@ -257,7 +257,7 @@ def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, body, match):
     [
         (
             ["run", "ch2_ude9"],
-            r"ch2_ude9: no such scenario \(did you mean 'ch2_ude2_sin'\?\); valid: ch2_fig2_3_modified_surface",
+            r"ch2_ude9: no such scenario \(did you mean 'ch2_ude2_sin'\?\); valid: baseline_ch2_flexible_joint_adrc",
         ),
         (
             ["run", "ch2_ude2_sin", "--set", "controller.eps=-1"],

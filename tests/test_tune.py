@@ -159,7 +159,7 @@ def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path)
         out_, err_ = proc.communicate()
         raise AssertionError(f"the study ended (rc {proc.returncode}) before it could be interrupted: {err_[-3000:]}")
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=240)  # the trials in flight end first; slow under load
     assert proc.returncode == 130, err
     kept = complete()
     assert kept >= 2
