@@ -32,7 +32,7 @@ from smc_mj.sampled import SampledLTI
 
 
 class ReferenceState:
-    """``x_r`` and ``x_r'`` at each sample: zero, or a reference model under ZOH.
+    """``x_r`` and ``x_r'`` at each sample: a set point (default zero), or a reference model under ZOH.
 
     Args:
       n: state dimension.
