@@ -138,7 +138,7 @@ def tunable_fields(spec) -> list[str]:
         out += ["controller.omega_c", "controller.omega_o"]
     elif kind == "lqr":
         out.append("controller.bandwidth" if c.bandwidth is not None else "controller.r")
-    if kind in ("super_twisting", "lqr") and c.omega_o is not None:  # the Luenberger observer's bandwidth
+    if kind in ("super_twisting", "lqr") and c.omega_o is not None:  # the state observer's bandwidth
         out.append("controller.omega_o")
     model = getattr(c, "model", None)
     if model is not None and model.wn is not None:
