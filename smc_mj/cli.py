@@ -1343,6 +1343,17 @@ def _quiet_libraries() -> None:
     logging.getLogger("absl").setLevel(logging.ERROR)
 
 
+def _exit_interrupted() -> None:
+    """End an interrupted command line now (exit 130), its output flushed: the process
+    pools whose workers Ctrl-C killed are not joined at exit, where the pool's feeder thread
+    can block forever on a pipe no killed worker reads (it did, under load)."""
+    import os
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(130)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -1358,10 +1369,14 @@ def main(argv: list[str] | None = None) -> int:
     except SmcMjError as err:
         _close_bar()
         print(f"smc-mj: {err}", file=sys.stderr)
+        if err.exit_code == 130 and argv is None:
+            _exit_interrupted()
         return err.exit_code
     except KeyboardInterrupt:
         _close_bar()
         print("smc-mj: interrupted; nothing was written to the run's output", file=sys.stderr)
+        if argv is None:
+            _exit_interrupted()
         return 130
     except BrokenPipeError:  # the reader went away (smc-mj list | head): not an error of ours
         import os

@@ -79,6 +79,7 @@ def starter(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow  # four pytest runs of the suite (~60 s); the wheel test does init + pytest too
 def test_init_writes_a_project_whose_suite_passes_and_bites(starter, tmp_path):
     import shutil
 
