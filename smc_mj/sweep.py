@@ -482,6 +482,14 @@ def worker_pool(workers: int = 0) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, initializer=_worker_init)
 
 
+def kill_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and kill the workers (Ctrl-C: their runs in flight are lost)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # no public kill in the API
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        proc.kill()
+
+
 def _local_pool(calls, workers: int, record, *, batched: bool, pool: ProcessPoolExecutor | None = None) -> None:
     """Run ``calls`` (``((fn, *args), points)``) on a process pool (``pool``, kept open
     for its owner, or one of ``workers`` made for these calls); on Ctrl-C cancel what
@@ -499,10 +507,7 @@ def _local_pool(calls, workers: int, record, *, batched: bool, pool: ProcessPool
                 record(p, row)
     except BaseException as exc:
         if own or isinstance(exc, KeyboardInterrupt):
-            procs = list((getattr(pool, "_processes", None) or {}).values())  # no public kill in the API
-            pool.shutdown(wait=False, cancel_futures=True)
-            for proc in procs:
-                proc.kill()
+            kill_pool(pool)
         else:  # an error of these calls (e.g. a bad field): the owner's pool stays usable
             for fut in futs:
                 fut.cancel()

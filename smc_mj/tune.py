@@ -268,6 +268,10 @@ def run_study(
             if on_trial is not None:
                 on_trial(done + 1, trials, value, _best_value(study))
     except KeyboardInterrupt:
+        if pool is not None:  # wherever Ctrl-C landed (asking, telling, running), the workers stop now
+            from smc_mj.sweep import kill_pool
+
+            kill_pool(pool)
         raise Interrupted(
             f"interrupted: {_complete(study)} of {trials} trials kept in {db}; run the same command again to resume"
         ) from None
