@@ -32,9 +32,9 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from smc_mj.design import place
+from smc_mj.design import design_observer, place
 from smc_mj.errors import DesignError
-from smc_mj.estimators.observers import as_input_matrix, augmented_pair
+from smc_mj.estimators.observers import as_input_matrix
 
 # ----------------------------------------------------------------------------- super-twisting
 
@@ -96,14 +96,16 @@ def super_twisting_time_bound(k1: float, k2: float, L: float, sigma0: float, z0:
 
     # the certificate exists on an interval (0, eps_max): bracket its end, then minimise
     hi = max(k1, 1.0)
-    while hi > 1e-9 and not np.isfinite(bound(hi)):
+    at_hi = bound(hi)
+    while hi > 1e-9 and not np.isfinite(at_hi):
         hi *= 0.5
-    if not np.isfinite(bound(hi)):
+        at_hi = bound(hi)
+    if not np.isfinite(at_hi):
         return float("inf")
     res = scipy.optimize.minimize_scalar(
-        lambda e: bound(e) if np.isfinite(bound(e)) else 1e300, bounds=(1e-6 * hi, 2.0 * hi), method="bounded"
-    )
-    return float(min(res.fun, bound(hi)))
+        lambda e: min(bound(e), 1e300), bounds=(1e-6 * hi, 2.0 * hi), method="bounded"
+    )  # an eps without a certificate is inf: capped so the search stays finite
+    return float(min(res.fun, at_hi))
 
 
 # ----------------------------------------------------------------------------- ADRC
@@ -112,18 +114,18 @@ def super_twisting_time_bound(k1: float, k2: float, L: float, sigma0: float, z0:
 def eso_gains(A, B, C, omega_o: float) -> tuple[np.ndarray, np.ndarray]:
     """Gains ``(L (n, 1), K (1, 1, 1))`` of the linear extended-state observer of
     ``x' = A x + B (u + d)``, ``y = C x`` (one output) with ``d`` as an extra state
-    (``d' = 0``): every eigenvalue of its error matrix at ``-omega_o``."""
-    A = np.atleast_2d(np.asarray(A, dtype=float))
+    (``d' = 0``): every eigenvalue of its error matrix at ``-omega_o``. This is the
+    first-order composite observer of :func:`smc_mj.design.design_observer` (a DO, whose
+    chain gain ``K_1 = J_1 L`` is the ESO's) with its ``n + 1`` poles at ``-omega_o``."""
     B = as_input_matrix(B)
     C = np.atleast_2d(np.asarray(C, dtype=float))
     if C.shape[0] != 1 or B.shape[1] != 1:
         raise DesignError("output: the bandwidth-parameterised ESO takes one output and one input")
     if not omega_o > 0:
         raise DesignError(f"omega_o: {omega_o:g}; the observer bandwidth must be positive")
-    n = A.shape[0]
-    H, G, _ = augmented_pair(A, B, C, 1)
-    K = place(H.T, G.T, [-float(omega_o)] * (n + 1)).T
-    return K[:n], K[n:].reshape(1, 1, 1)
+    n = B.shape[0]
+    d = design_observer(A, B, C, [-float(omega_o)] * (n + 1), order=1, kind="do")
+    return d.L, d.K_chain
 
 
 def bandwidth_gain(A, B, omega_c: float) -> np.ndarray:

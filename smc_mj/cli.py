@@ -479,14 +479,14 @@ def cmd_golden(args) -> int:
     results = list(golden.run_many([(n, base_of(n)) for n in names], workers=args.workers))
     failed = 0
     for n, m in zip(names, results, strict=True):
-        rows = golden.compare(m, golden.load(n, directory))
+        record = golden.load(n, directory)
+        rows = golden.compare(m, record)
         out = [r for r in rows if not r[3]]
         failed += bool(out)
         print(f"{label(n):<34} {'ok' if not out else 'OUT OF BAND'} ({len(rows)} banded)")
-        for metric, v, g, _ in out:
-            band = golden.load(n, directory)["metrics"][metric]["atol"]
-            print(f"    {metric:<14} {v:.6g} vs golden {g:.6g} +- {band:.3g}")
-        recorded = golden.load(n, directory).get("margins", {})
+        for line in golden.band_table(rows, record, indent="    "):
+            print(line)
+        recorded = record.get("margins", {})
         if recorded and not args.fast and not args.no_margins:
             spec, _ = load_scenario(n, overrides=base_of(n))
             rows = golden.compare_margins(golden.margins_of(n, spec, base_of(n), workers=args.workers), recorded)
@@ -505,18 +505,9 @@ def cmd_compare(args) -> int:
 
     from smc_mj import compare, progress
 
-    bar = {}
-
-    def done(n: int) -> None:
-        if "b" not in bar:
-            bar["b"] = progress.bar("compare runs", None)
-        bar["b"].update(n - bar["b"].n)
-
-    try:
-        result = compare.compare(args.scenarios or None, workers=args.workers, margins=args.margins, on_done=done)
-    finally:
-        if "b" in bar:
-            progress.close(bar["b"])
+    result = compare.compare(
+        args.scenarios or None, workers=args.workers, margins=args.margins, on_done=progress.callback("compare runs")
+    )
     paths = compare.write(result, Path(args.out))
     print(compare.markdown(result))
     print(f"wrote {', '.join(str(p) for p in paths[:2])} and {len(paths) - 2} plot(s)")

@@ -199,7 +199,8 @@ def _finite(v):
 
 def compare(names: list[str] | None = None, *, workers: int = 0, margins: bool = False, on_done=None) -> dict:
     """The comparison of ``names`` (default: every shipped group), ``{"groups": [...]}``
-    each with its rows and the winner of each column (:data:`COLUMNS`)."""
+    each with its rows and the winner of each column (:data:`COLUMNS`); ``on_done(k, n)``
+    after each of the ``n`` runs (:func:`smc_mj.progress.callback`)."""
     from smc_mj.scenario import build, load_scenario, run_units
 
     groups = shipped_groups() if not names else groups_of(names)
@@ -230,7 +231,7 @@ def _run(jobs, workers, on_done):
 
     for i, r in enumerate(run_many(jobs, workers=workers, job=_row)):
         if on_done is not None:
-            on_done(i + 1)
+            on_done(i + 1, len(jobs))
         yield r
 
 
@@ -331,29 +332,44 @@ def _best(vals: list[tuple[float, str]], higher: bool) -> str | None:
     return n if len(ties) == 1 else None
 
 
+def headings(group: dict) -> list[str]:
+    """A group's column headings after ``controller``: the metrics with their units, then
+    its margins."""
+    heads = [f"{h} [{group['units'][k]}]" if group["units"].get(k) else h for k, h, _, _ in COLUMNS]
+    return heads + [f"margin {k}" for k in group.get("margins", {})]
+
+
+def cells(group: dict, row: dict) -> list[tuple[str, bool, str]]:
+    """A finished row's cells under :func:`headings`: ``(text, wins, note)`` each (``-``
+    where the row has no value; a margin's note says why it has none)."""
+    out = []
+    for key, _, _, _ in COLUMNS:
+        v = row.get(key)
+        out.append(("-" if v is None else f"{v:.3g}", group["winners"].get(key) == row["scenario"], ""))
+    for k, per in group.get("margins", {}).items():
+        m = per[row["scenario"]]
+        out.append((margin_text(m), group["winners"].get(f"margin {k}") == row["scenario"], m.get("reason", "")))
+    return out
+
+
+def row_name(row: dict) -> str:
+    return f"{'thesis: ' if row.get('thesis') else ''}{row['label']} ({row['scenario']})"
+
+
 def markdown(result: dict) -> str:
     """The groups' tables in Markdown (the winner of each column in bold)."""
     lines = []
     for grp in result["groups"]:
+        heads = headings(grp)
         lines += [f"### {grp['group']} ({grp['model']})", "", grp["description"], ""]
-        heads = [f"{h} [{grp['units'][k]}]" if grp["units"].get(k) else h for k, h, _, _ in COLUMNS]
-        mkeys = list(grp.get("margins", {}))
-        lines.append("| controller | " + " | ".join(heads + [f"margin {k}" for k in mkeys]) + " |")
-        lines.append("|---" * (1 + len(heads) + len(mkeys)) + "|")
+        lines += ["| controller | " + " | ".join(heads) + " |", "|---" * (1 + len(heads)) + "|"]
         for r in grp["rows"]:
             name = f"{'**thesis:** ' if r.get('thesis') else ''}{r['label']} (`{r['scenario']}`)"
             if r["status"] != "ok":
-                lines.append(f"| {name} | {r['status']}: {r['reason']} |" + " |" * (len(heads) + len(mkeys) - 1))
+                lines.append(f"| {name} | {r['status']}: {r['reason']} |" + " |" * (len(heads) - 1))
                 continue
-            cells = []
-            for key, _, _, _ in COLUMNS:
-                v = r.get(key)
-                cell = "-" if v is None else f"{v:.3g}"
-                cells.append(f"**{cell}**" if grp["winners"].get(key) == r["scenario"] else cell)
-            for k in mkeys:
-                cell = margin_text(grp["margins"][k][r["scenario"]])
-                cells.append(f"**{cell}**" if grp["winners"].get(f"margin {k}") == r["scenario"] else cell)
-            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+            texts = [f"**{text}**" if wins else text for text, wins, _ in cells(grp, r)]
+            lines.append(f"| {name} | " + " | ".join(texts) + " |")
         lines.append("")
     return "\n".join(lines)
 

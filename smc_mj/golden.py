@@ -358,6 +358,19 @@ def compare(metrics: dict, golden: dict) -> list[tuple[str, float, float, bool]]
     return rows
 
 
+def band_table(rows: list[tuple[str, float, float, bool]], record: dict, *, indent: str = "  ") -> list[str]:
+    """The out-of-band rows of :func:`compare` as a table (metric, value, band, golden),
+    one line each after a header; empty when every metric is inside its band."""
+    out = [r for r in rows if not r[3]]
+    if not out:
+        return []
+    lines = [f"{indent}{'metric':<22} {'value':>14} {'band':>12} {'golden':>14}"]
+    for name, v, g, _ in out:
+        band = "+-" + format(record["metrics"][name]["atol"], ".3g")
+        lines.append(f"{indent}{name:<22} {v:>14.6g} {band:>12} {g:>14.6g}")
+    return lines
+
+
 def record_path(name: str, directory: Path = GOLDEN_DIR) -> Path:
     """Where the golden record of a scenario lives: ``<directory>/<name>.json``, the name
     being a shipped scenario's or a scenario file's stem."""

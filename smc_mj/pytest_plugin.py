@@ -99,10 +99,7 @@ class ScenarioItem(pytest.Item):
         out = [r for r in rows if not r[3]]
         if out:
             lines.append(f"{len(out)} of {len(rows)} banded metrics out of their golden bands:")
-            lines.append(f"  {'metric':<22} {'value':>14} {'band':>12} {'golden':>14}")
-            for name, v, g, _ in out:
-                band = rec["metrics"][name]["atol"]
-                lines.append(f"  {name:<22} {v:>14.6g} {'+-' + format(band, '.3g'):>12} {g:>14.6g}")
+            lines += golden.band_table(rows, rec)
         if lines:
             raise ScenarioFailure([f"{self.name}:", *lines])
 

@@ -526,34 +526,21 @@ def compare_sections(d: Path) -> Section:
     rec = compare.read(d)
     s = Section("", "baselines beside the thesis", paras=[Cell(compare.__doc__.split("\n\n")[1].replace("\n", " "))])
     for grp in rec["groups"]:
-        heads = [f"{h} [{grp['units'][k]}]" if grp["units"].get(k) else h for k, h, _, _ in compare.COLUMNS]
-        mkeys = list(grp.get("margins", {}))
-        t = Table(
-            ["controller", *heads, *[f"margin {k}" for k in mkeys]], caption=f"{grp['group']}: {grp['description']}"
-        )
+        t = Table(["controller", *compare.headings(grp)], caption=f"{grp['group']}: {grp['description']}")
         for r in grp["rows"]:
             if r["status"] != "ok":
-                t.add(Cell(_row_name(r)), Cell(f"{r['status']}: {r['reason']}", "fail"))
+                t.add(Cell(compare.row_name(r)), Cell(f"{r['status']}: {r['reason']}", "fail"))
                 continue
-            cells = []
-            for key, _, _, _ in compare.COLUMNS:
-                v = r.get(key)
-                won = grp["winners"].get(key) == r["scenario"]
-                cells.append(Cell(DASH if v is None else _fmt(v), "pass" if won else "", "best" if won else ""))
-            for k in mkeys:
-                m = grp["margins"][k][r["scenario"]]
-                won = grp["winners"].get(f"margin {k}") == r["scenario"]
-                cells.append(Cell(compare.margin_text(m), "pass" if won else "", m.get("reason", "")))
-            t.add(Cell(_row_name(r)), *cells)
+            row = [
+                Cell(DASH if text == "-" else text, "pass" if wins else "", note or ("best" if wins else ""))
+                for text, wins, note in compare.cells(grp, r)
+            ]
+            t.add(Cell(compare.row_name(r)), *row)
         s.tables.append(t)
         png = d / f"{grp['group']}.png"
         if png.exists():
             s.images.append({"src": _data_uri(png), "alt": png.name})
     return s
-
-
-def _row_name(row: dict) -> str:
-    return f"{'thesis: ' if row.get('thesis') else ''}{row['label']} ({row['scenario']})"
 
 
 def tune_section(d: Path) -> Section:

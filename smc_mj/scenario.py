@@ -107,6 +107,18 @@ def _matrix(name: str, rows) -> tuple[int, int]:
     return len(rows), len(rows[0])
 
 
+def valid_checks(checks: list[str], *, also: tuple[str, ...] = ()) -> list[str]:
+    """``checks`` when each is a valid check (:func:`smc_mj.metrics.check_error`) or one of
+    ``also``; else a ValueError naming the first bad one (a validator's one line)."""
+    from smc_mj.metrics import check_error
+
+    for c in checks:
+        err = None if c.strip() in also else check_error(c)
+        if err:
+            raise ValueError(err)
+    return checks
+
+
 def check_vector(where: str, field: str, values, n: int, what: str) -> None:
     """A ConfigError unless ``values`` has ``n`` entries (``what`` names them)."""
     if values is not None and len(values) != n:
@@ -439,13 +451,7 @@ class MetricsSpec(Strict):
     @field_validator("checks")
     @classmethod
     def _checks(cls, v):
-        from smc_mj.metrics import check_error
-
-        for c in v:
-            err = check_error(c)
-            if err:
-                raise ValueError(err)
-        return v
+        return valid_checks(v)
 
 
 class AnalyticSpec(Strict):
@@ -492,13 +498,7 @@ class MarginSpec(Strict):
     @field_validator("criterion")
     @classmethod
     def _criterion(cls, v):
-        from smc_mj.metrics import check_error
-
-        for c in v:
-            err = None if c.strip() in ("diverged", "checks") else check_error(c)
-            if err:
-                raise ValueError(err)
-        return v
+        return valid_checks(v, also=("diverged", "checks"))
 
     @property
     def key(self) -> str:
@@ -569,13 +569,7 @@ class RobustnessSpec(Strict):
     @field_validator("worst_case")
     @classmethod
     def _worst(cls, v):
-        from smc_mj.metrics import check_error
-
-        for c in v:
-            err = check_error(c)
-            if err:
-                raise ValueError(err)
-        return v
+        return valid_checks(v)
 
 
 class Scenario(Strict):
@@ -877,8 +871,6 @@ def _baseline(c, A, B, T, batch, sensors, where):
     from smc_mj.controllers.adrc import ADRCController
     from smc_mj.controllers.lqr import LQRIntegralController
     from smc_mj.controllers.super_twisting import SuperTwistingController
-    from smc_mj.design import observer_gain
-    from smc_mj.estimators.observers import AugmentedObserver
 
     n = A.shape[0]
     ref_model = None
@@ -892,12 +884,10 @@ def _baseline(c, A, B, T, batch, sensors, where):
                 f"{where}: controller: with measured outputs (sensors) the baseline needs one sensor, "
                 "its row (output) and the observer bandwidth (omega_o)"
             )
-        row = np.asarray(c.output, dtype=float).reshape(1, -1)
-        if c.state_observer == "eso":
-            L, K_chain = baseline_design.eso_gains(A, B, row, c.omega_o)
-        else:
-            L, K_chain = observer_gain(A, row, [-c.omega_o] * n), np.empty((0, 1, 1))
-        observer = AugmentedObserver(A, B, row, L, K_chain, period=T, batch=batch)
+        # every pole at -omega_o: a Luenberger observer (order 0) or the ESO (a first-order DO)
+        eso = c.state_observer == "eso"
+        ospec = ObserverSpec(poles=[-c.omega_o] * (n + eso), order=int(eso), kind="do", C=[list(map(float, c.output))])
+        observer, _ = _observer(ospec, A, B, T, "continuous", batch)
     if isinstance(c, ADRCSpec):
         if len(sensors) != 1:
             raise ConfigError(

@@ -97,7 +97,7 @@ def test_adrc_and_lqr_reject_a_constant_input_disturbance():
     ts, xs, _ = simulate_sampled(rhs, [0.3, 0.0], lambda k, t, x: lqr.update(t, x), period=T, duration=8.0)
     assert abs(xs[-1, 0, 0]) < 1e-5  # the integral removes the offset d would leave
     # without the integral's share the same d leaves the offset of the proportional loop
-    assert abs(lqr.K_i * lqr.q[0]) == pytest.approx(d, rel=1e-3)
+    assert abs(lqr.K_i * lqr.integral[0]) == pytest.approx(d, rel=1e-3)
 
 
 def test_the_lqr_gain_is_python_controls_and_solves_scipys_riccati():

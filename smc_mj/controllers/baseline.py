@@ -16,11 +16,18 @@ per control period, the input held). They act on
   the same block and start as the harness' ``model_states``, so the tracking error is
   scored on the same ``x_m``), with the feedforward ``u_ff = B^+ (x_r' - A x_r)``.
 
+A law may keep one integral state per run (:attr:`BaselineController.integral`: the
+super-twisting's ``v``, the LQR's integral of the output error), advanced by forward Euler
+over each period from :meth:`~BaselineController.integrand` and held while the actuator
+range clips ``u`` (no wind-up).
+
 All arrays carry a leading batch dimension; telemetry is a
 :class:`~smc_mj.controllers.smc.ControlTelemetry`.
 """
 
 from __future__ import annotations
+
+from abc import ABC, abstractmethod
 
 import numpy as np
 
@@ -78,9 +85,9 @@ class ReferenceState:
         return np.broadcast_to(np.asarray(ref, dtype=float).reshape(-1, 1)[:1], (self.batch, 1))
 
 
-class BaselineController:
-    """The shared loop of a baseline law (module docstring); a subclass gives
-    :meth:`law` and may extend :meth:`advance` and :meth:`reset`.
+class BaselineController(ABC):
+    """The shared loop of a baseline law (module docstring); a subclass gives :meth:`law`
+    and, if it integrates, :meth:`integrand`.
 
     Args:
       A, B: ``(n, n)``, ``(n,)``/``(n, 1)`` nominal model.
@@ -113,6 +120,7 @@ class BaselineController:
             raise ConfigError("observer: a single-input observer of the same state is needed")
         self.observer, self.limits = observer, limits
         self.reference = ReferenceState(self.n, model, period=period, batch=batch, setpoint=setpoint)
+        self.integral = np.zeros(self.batch)
         self.telemetry: ControlTelemetry | None = None
 
     def reset(self, t0: float, measurement0, ref0=None, *, x_hat0=None, d_hat0=None) -> None:
@@ -120,6 +128,7 @@ class BaselineController:
         if self.observer is not None:
             self.observer.reset(x_hat0, d_hat0)
         self.reference.reset()
+        self.integral = np.zeros(self.batch)
 
     def state_of(self, measurement) -> np.ndarray:
         """The state the law acts on ``(batch, n)``."""
@@ -133,13 +142,15 @@ class BaselineController:
             )
         return x
 
+    @abstractmethod
     def law(self, t: float, x, e_x, xr, xr_dot, u_ff):
         """``(u_eq, u_n, sigma, e_hat)`` ``(batch,)`` each, from the state ``x``, its error
         ``e_x = x - x_r``, the reference ``x_r``, ``x_r'`` and the feedforward ``u_ff``."""
-        raise NotImplementedError
 
-    def advance(self, x, e_x, sigma, u_applied, clipped) -> None:
-        """The law's own states over the period (``clipped``: where the range cut ``u``)."""
+    def integrand(self, sigma) -> np.ndarray | None:
+        """The rate of :attr:`integral` ``(batch,)`` given this sample's ``sigma``, or
+        ``None`` for a law without one."""
+        return None
 
     def update(self, t: float, measurement, ref=None) -> np.ndarray:
         """Control ``u`` ``(batch,)`` at ``t`` [s]; advances every state one period."""
@@ -160,7 +171,9 @@ class BaselineController:
             x_hat=np.array(x),
             u_demand=u_demand,
         )
-        self.advance(x, e_x, sigma, u, u != u_demand)
+        rate = self.integrand(sigma)
+        if rate is not None:  # held where the range clipped u
+            self.integral = np.where(u != u_demand, self.integral, self.integral + self.period * rate)
         self.reference.advance(ref)
         if self.observer is not None:
             self.observer.update(u, measurement)

@@ -6,8 +6,9 @@ On the error ``e_x = x - x_r`` and the integral ``q`` of ``z = c e_x``:
 
 with ``[K_x, K_i]`` from ``control.lqr`` on the plant with the integral appended
 (:func:`smc_mj.baseline_design.lqr_integral`). The integral removes a constant
-disturbance's offset from ``z`` whether it is matched or not; it is held while the
-actuator range clips ``u`` (no wind-up) and advances by forward Euler. ``sigma`` in the
+disturbance's offset from ``z`` whether it is matched or not; ``q`` is the base's
+:attr:`~smc_mj.controllers.baseline.BaselineController.integral` (forward Euler, held
+while the actuator range clips ``u``). ``sigma`` in the
 telemetry is ``z``; LQR makes no disturbance estimate (``e_hat`` is NaN).
 """
 
@@ -37,15 +38,10 @@ class LQRIntegralController(BaselineController):
         self.c = np.asarray(c, dtype=float).reshape(-1)
         K = lqr_integral(self.A, self.B, self.c, Q, R)[0]
         self.K_x, self.K_i = K[: self.n], float(K[self.n])
-        self.q = np.zeros(self.batch)
-
-    def reset(self, t0: float, measurement0, ref0=None, *, x_hat0=None, d_hat0=None) -> None:
-        super().reset(t0, measurement0, ref0, x_hat0=x_hat0, d_hat0=d_hat0)
-        self.q = np.zeros(self.batch)
 
     def law(self, t, x, e_x, xr, xr_dot, u_ff):
         z = e_x @ self.c
-        return u_ff - e_x @ self.K_x, -self.K_i * self.q, z, np.full(z.shape, np.nan)
+        return u_ff - e_x @ self.K_x, -self.K_i * self.integral, z, np.full(z.shape, np.nan)
 
-    def advance(self, x, e_x, sigma, u_applied, clipped) -> None:
-        self.q = np.where(clipped, self.q, self.q + self.period * sigma)
+    def integrand(self, sigma) -> np.ndarray:
+        return sigma  # q' = z

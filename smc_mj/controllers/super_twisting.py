@@ -10,9 +10,9 @@ zero in finite time when ``|d/dt (beta e)| <= L`` and the gains meet Levant's co
 (:func:`smc_mj.baseline_design.super_twisting_condition`), with a continuous ``u`` and no
 bound on ``e`` itself. ``v`` converges to ``-beta e``, so ``e_hat = -v / beta`` is the
 law's estimate of the matched disturbance (scored against the ground truth like the
-UDE's); ``u_eq`` is the first part, ``u_n = -e_hat``. ``v`` advances by forward Euler
-over the period (the algorithm's usual sampled realisation); while the actuator range
-clips ``u`` it is held (no wind-up).
+UDE's); ``u_eq`` is the first part, ``u_n = -e_hat``. ``v`` is the base's
+:attr:`~smc_mj.controllers.baseline.BaselineController.integral` (forward Euler over the
+period, the algorithm's usual sampled realisation; held while the range clips ``u``).
 """
 
 from __future__ import annotations
@@ -62,18 +62,13 @@ class SuperTwistingController(BaselineController):
             raise ConfigError(f"k1, k2: {k1:g}, {k2:g}; both gains must be positive")
         self.k1, self.k2 = float(k1), float(k2)
         self.sA = self.s @ self.A
-        self.v = np.zeros(self.batch)
-
-    def reset(self, t0: float, measurement0, ref0=None, *, x_hat0=None, d_hat0=None) -> None:
-        super().reset(t0, measurement0, ref0, x_hat0=x_hat0, d_hat0=d_hat0)
-        self.v = np.zeros(self.batch)
 
     def law(self, t, x, e_x, xr, xr_dot, u_ff):
         sigma = e_x @ self.s
         phi = x @ self.sA - xr_dot @ self.s
         u_eq = -(phi + self.k1 * np.sqrt(np.abs(sigma)) * np.sign(sigma)) / self.beta
-        e_hat = -self.v / self.beta
+        e_hat = -self.integral / self.beta  # the integral is v
         return u_eq, -e_hat, sigma, e_hat
 
-    def advance(self, x, e_x, sigma, u_applied, clipped) -> None:
-        self.v = np.where(clipped, self.v, self.v - self.period * self.k2 * np.sign(sigma))
+    def integrand(self, sigma) -> np.ndarray:
+        return -self.k2 * np.sign(sigma)  # v' = -k2 sgn(sigma)
