@@ -8,18 +8,26 @@ gains ``k``, ``k_l``, ``k_s``, the layer ``eps`` and ``rho``, the UDE/EID ``tau`
 the observer poles, the surface weight, the reference model's ``wn`` and ``zeta``,
 the delta period; for the baselines the super-twisting gains or their ``lipschitz``
 bound, ADRC's ``omega_c`` and ``omega_o``, the LQR's ``bandwidth`` or ``r``) at -10 %
-and +10 %, and, when the scenario has random inputs, with two more seeds. Then, per metric (:data:`CANDIDATES`):
+and +10 %, twice more with every one of those fields moved by a relative 1e-12 (the
+*rounding probes*), and, when the scenario has random inputs, with two more seeds.
+Then, per metric (:data:`CANDIDATES`):
 
-* the noise floor is ``max(3 x the seed-to-seed spread, 1e-6 |golden|, 1e-12)``
-  (runs are bit-identical for one seed; the relative 1e-6 absorbs BLAS and
-  platform rounding amplified by switching laws);
+* the noise floor is ``max(3 x the spread, 1e-6 |golden|, 1e-12)``, the spread being
+  the widest move of the seed runs and the rounding probes. Runs are bit-identical for
+  one seed on one machine, but another machine's (or library version's) rounding moves
+  a switching law's trajectory, and a metric that counts samples near the sliding
+  surface can move by percents under it (the ch. 6 nominal run's share of samples
+  meeting (6.18) moves 3 % under a 1e-12 gain change): the probes measure that
+  amplification per metric and scenario, where a fixed relative floor would guess it;
+  the relative 1e-6 stays as the floor of the well-conditioned metrics;
 * a move is *significant* when it exceeds twice that floor;
 * the band is half the smallest significant move, so every perturbation that
   moves the metric significantly leaves it; a metric that no perturbation moves
   significantly is not banded (kept in the record as information).
 
 The record also holds the whole sensitivity matrix (every perturbation's move of
-every metric), the fields a scenario declares insensitive
+every metric), the spread per metric (the widest move of the seed runs and rounding
+probes, where it is not zero), the fields a scenario declares insensitive
 (``metrics.insensitive``, with the reason) and the band rule, so the bite matrix
 (every field +-10 % takes at least one metric out of its band) can be checked
 from the record and re-measured (``tests/test_golden.py``).
@@ -66,11 +74,12 @@ CANDIDATES = (
 )
 STEP = 0.10  # the perturbation of every tunable field
 PLATFORM_RTOL = 1e-6  # relative floor: rounding across BLAS builds and machines
-NOISE_FACTOR = 3.0  # the floor is this many seed-to-seed spreads
+NOISE_FACTOR = 3.0  # the floor is this many spreads (seed runs and rounding probes)
+ROUNDING = 1e-12  # the rounding probes' relative move of every tunable field
 SIGNIFICANT = 2.0  # a move counts when it exceeds this many floors
 BAND_FRACTION = 0.5  # the band is this fraction of the smallest significant move
 BAND_RULE = (
-    f"fields +-{STEP:.0%}; floor = max({NOISE_FACTOR:g} x seed spread, "
+    f"fields +-{STEP:.0%}; floor = max({NOISE_FACTOR:g} x spread of seeds and fields +-{ROUNDING:g}, "
     f"{PLATFORM_RTOL:g} |golden|, 1e-12); significant move > {SIGNIFICANT:g} floors; "
     f"band = {BAND_FRACTION:g} x smallest significant move"
 )
@@ -234,7 +243,9 @@ def plan(
     scenario: str, base: list[str] = (), *, seeds: tuple[int, ...] | None = None
 ) -> tuple[list[tuple[str, list[str]]], list[str]]:
     """The runs that set a scenario's bands: ``(jobs, labels)``; label ``"base"``, then
-    ``"FIELD-10%"``/``"FIELD+10%"`` per tunable field, then, for a stochastic scenario,
+    ``"FIELD-10%"``/``"FIELD+10%"`` per tunable field, the rounding probes
+    ``"rounding-"``/``"rounding+"`` (every field moved by a relative :data:`ROUNDING`),
+    then, for a stochastic scenario,
     ``"seed+1"``, ``"seed+2"`` or, given ``seeds`` (a project's ``[tool.smc-mj] seeds``),
     ``"seed=S"`` for each of them other than the scenario's own."""
     from smc_mj.scenario import build, load_scenario
@@ -243,12 +254,19 @@ def plan(
     built = build(spec)
     timestep = getattr(built.plant, "timestep", None)
     jobs, labels = [(scenario, list(base))], ["base"]
-    for field in tunable_fields(spec):
+    fields = tunable_fields(spec)
+    for field in fields:
         for sign, factor in (("-", 1 - STEP), ("+", 1 + STEP)):
             o = perturbation(spec, field, factor, timestep=timestep)
             if o is not None:
                 jobs.append((scenario, [*base, o]))
                 labels.append(f"{field}{sign}{STEP:.0%}")
+    for sign, factor in (("-", 1 - ROUNDING), ("+", 1 + ROUNDING)):
+        # every field at once (the control period has no admissible move this small)
+        probe = [o for f in fields if (o := perturbation(spec, f, factor, timestep=timestep)) is not None]
+        if probe:
+            jobs.append((scenario, [*base, *probe]))
+            labels.append(f"rounding{sign}")
     if is_stochastic(spec):
         if seeds is None:
             others = [(spec.seed + d, f"seed+{d}") for d in (1, 2)]
@@ -292,15 +310,25 @@ def make_golden(
         from smc_mj.errors import ConfigError
 
         raise ConfigError(f"golden: the scenario as shipped did not run ({base.get('reason')})")
-    perts = {k: v for k, v in results.items() if k not in ("base",) and not k.startswith("seed")}
-    seeds = [v for k, v in results.items() if k.startswith("seed")]
+    for k, v in results.items():
+        if k.startswith("rounding") and v.get("status") != "ok":
+            from smc_mj.errors import ConfigError
+
+            raise ConfigError(
+                f"golden: the rounding probe {k} ({ROUNDING:g} on every field) did not run ({v.get('reason')}): "
+                "the scenario as shipped sits on the edge of what it tests; move it inside"
+            )
+    perts = {k: v for k, v in results.items() if k != "base" and not is_spread_label(k)}
+    spreads = [v for k, v in results.items() if is_spread_label(k)]
     metrics, moves = {}, {lab: {} for lab in perts}
-    info = {}
+    info, noise = {}, {}
     for name in CANDIDATES:
         g = base.get(name)
         if not _finite(g):
             continue
-        spread = max([abs(s[name] - g) for s in seeds if _finite(s.get(name))], default=0.0)
+        spread = max([abs(s[name] - g) for s in spreads if _finite(s.get(name))], default=0.0)
+        if spread:
+            noise[name] = spread
         floor = max(NOISE_FACTOR * spread, PLATFORM_RTOL * abs(g), 1e-12)
         sig = []
         for lab, m in perts.items():
@@ -323,12 +351,19 @@ def make_golden(
         "overrides": list(overrides),
         "metrics": metrics,
         "information": info,
+        "spread": noise,
         "sensitivity": {
             lab: {n: (d if math.isfinite(d) else None) for n, d in mv.items()} for lab, mv in moves.items()
         },
         "bites": bites,
         "insensitive": dict(insensitive or {}),
     }
+
+
+def is_spread_label(label: str) -> bool:
+    """True for the runs of :func:`plan` that measure the noise floor (seeds, rounding
+    probes), false for the base run and the field perturbations."""
+    return label.startswith(("seed", "rounding"))
 
 
 def _finite(v) -> bool:

@@ -654,6 +654,21 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
+def _extended(path: Path, name: str) -> Path:
+    """The file ``extends = name`` in ``path`` names: a path beside ``path`` or a shipped
+    scenario by name (``.toml`` optional)."""
+    for candidate in (path.parent / name, path.parent / f"{name}.toml"):
+        if candidate.is_file():
+            return candidate
+    shipped = SCENARIOS_DIR / Path(name).name
+    for candidate in (shipped, shipped.with_name(f"{shipped.name}.toml")):
+        if candidate.is_file():
+            return candidate  # a shipped base, by name
+    raise ConfigError(
+        f"{path}: extends: {name!r} is neither a file beside it nor a shipped scenario (smc-mj list names them)"
+    )
+
+
 def _read_toml(path: Path, seen=()) -> dict:
     if path in seen:
         raise ConfigError(f"{path}: extends: circular chain {' -> '.join(map(str, seen + (path,)))}")
@@ -667,9 +682,9 @@ def _read_toml(path: Path, seen=()) -> dict:
     if isinstance(model, str) and model.endswith(".xml") and not model.startswith(DM_CONTROL):
         data["model"] = str((path.parent / model).resolve())  # beside the file that names it
     if "extends" in data:
-        base = path.parent / str(data["extends"])
-        if not base.exists() and (SCENARIOS_DIR / Path(str(data["extends"])).name).exists():
-            base = SCENARIOS_DIR / Path(str(data["extends"])).name  # a shipped base, by name
+        if not isinstance(data["extends"], str):
+            raise ConfigError(f"{path}: extends: write a scenario file's path or a shipped scenario's name")
+        base = _extended(path, data["extends"])
         inherited = _read_toml(base, seen + (path,))
         inherited.pop("margins", None)  # a margin guards the file that declares it, not its children
         mine, theirs = data.get("controller"), inherited.get("controller")

@@ -180,6 +180,7 @@ def test_the_mismatched_residual_is_zero_when_matched_and_counted_when_not():
     assert m["margin_e_tilde"] < 1.0 and m["within_bound"] is True
 
 
+@pytest.mark.slow  # three pendulum runs at T, T/2, T/4 (about 2 min)
 def test_the_pendulums_model_following_bound_is_left_by_sampling_and_regained_as_t_falls():
     """The pendulum with the second-order observer (poles -150 .. -300) at T = 0.5 ms: the
     sampled loop's model-following error exceeds the continuous-time (3.78) 1.9-fold,

@@ -6,14 +6,21 @@ import pytest
 from smc_mj import reproduce as ex
 from smc_mj.design import ude_bounds
 
+TABLE_2_1_EPS = (ex.EPS, 0.2, 2.0)
+
 
 @pytest.fixture(scope="module")
 def baseline():
-    return {"sat": ex.run("sat"), "ude1": ex.run("ude", order=1), "ude2": ex.run("ude", order=2)}
+    # Table 2.1's three layers in one batch ([eps0 sin, eps0 saw, eps1 sin, ...]: the
+    # shipped eps = 0.02 is its first pair; per-run layers are tested in test_fit.py)
+    eps = np.repeat(TABLE_2_1_EPS, 2)
+    sat_eps = ex.run("sat", eps=eps, settings=(ex.SHIPPED,) * len(TABLE_2_1_EPS))
+    return {"sat_eps": sat_eps, "ude1": ex.run("ude", order=1), "ude2": ex.run("ude", order=2)}
 
 
 def test_table_2_3_ranking(baseline):
-    r = {k: ex.rms_sigma(v) for k, v in baseline.items()}
+    r = {k: ex.rms_sigma(v) for k, v in baseline.items() if k != "sat_eps"}
+    r["sat"] = ex.rms_sigma(baseline["sat_eps"])[:2]
     for i in (0, 1):  # sinusoidal and sawtooth
         assert r["sat"][i] > r["ude1"][i] > r["ude2"][i]
     # the sinusoidal improvements are substantial, as in Table 2.3 (2.3x and 3x there)
@@ -22,8 +29,7 @@ def test_table_2_3_ranking(baseline):
 
 
 def test_table_2_1_sat_rms_grows_with_eps(baseline):
-    r = [ex.rms_sigma(baseline["sat"])] + [ex.rms_sigma(ex.run("sat", eps=e)) for e in (0.2, 2.0)]
-    r = np.array(r)
+    r = ex.rms_sigma(baseline["sat_eps"]).reshape(len(TABLE_2_1_EPS), 2)  # rows eps, columns sin, saw
     assert np.all(np.diff(r, axis=0) > 0), r
 
 

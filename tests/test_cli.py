@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from smc_mj.cli import main
+from smc_mj.scenario import build, load_scenario
 
 
 def _run(name, out, *extra):
@@ -19,27 +20,18 @@ def _run(name, out, *extra):
 def runs(tmp_path_factory):
     """Every scenario the assertions below need, run once through the CLI."""
     root = tmp_path_factory.mktemp("runs")
-    names = [f"ch2_sat_{d}_eps{e}" for d in ("sin", "saw") for e in ("0p02", "0p2", "2p0")]
-    names += [f"ch2_ude1_{d}_tau{t}" for d in ("sin", "saw") for t in ("1ms", "10ms", "100ms")]
+    # the ch. 2 runs the report shows (the tables' orderings over all fourteen are checked
+    # from the golden records below, which the slow job holds every run to)
+    names = ["ch2_sat_sin_eps0p02", "ch2_ude1_sin_tau1ms", "ch2_ude2_sin"]
     names += [
-        "ch2_ude2_sin",
-        "ch2_ude2_saw",
         "ch3_pendulum_ude1",
         "ch3_pendulum_ude1_dist",
         "ch3_pendulum_ude2_dist",
         "ch6_ecp220_T20ms_order1",
         "ch6_ecp220_T20ms_order2",
-        "ch2_fig2_3_plain_surface",
-        "ch2_fig2_3_modified_surface",
     ]
-    names += [f"mm_{m}_{c}" for m in ("cartpole", "flexible_joint", "ecp220") for c in ("smc", "ude", "eid")]
-    names += [
-        "ch3_example_case1",
-        "ch3_example_case2_g",
-        "ch3_example_case2_fast",
-        "ch3_example_case3",
-        "ch3_example_observer",
-    ]
+    names += [f"mm_{m}_{c}" for m in ("cartpole", "flexible_joint", "ecp220") for c in ("smc", "eid")]
+    names += ["ch3_example_observer"]  # the other ch. 3 example cases: from their records below
     out = {}
     for n in names:
         code, res = _run(n, root / n)
@@ -72,18 +64,45 @@ def test_every_run_wrote_its_outputs(runs):
         assert {"mujoco", "numpy", "control", "smc_mj"} <= set(man["versions"])
 
 
+def _banded(name, key):
+    """``(lowest, highest)`` a run of ``name`` may give for ``key`` and stay in its golden
+    band (the slow job's ``smc-mj golden`` holds every shipped run to it)."""
+    from smc_mj import golden
+
+    band = golden.load(name)["metrics"][key]
+    half = band["atol"] + band["rtol"] * abs(band["value"])
+    return band["value"] - half, band["value"] + half
+
+
+def _ordered(names, key):
+    """True when every run of ``names`` inside its band gives ``key`` rising strictly
+    along ``names`` (the bands do not overlap, in that order)."""
+    bands = [_banded(n, key) for n in names]
+    return all(hi < lo for (_, hi), (lo, _) in zip(bands[:-1], bands[1:], strict=True))
+
+
 @pytest.mark.parametrize("dist", ["sin", "saw"])
-def test_ch2_tables_2_1_to_2_3_orderings_through_the_cli(runs, dist):
-    sat = [_m(runs, f"ch2_sat_{dist}_eps{e}", "rms_sigma") for e in ("0p02", "0p2", "2p0")]
-    ude = [_m(runs, f"ch2_ude1_{dist}_tau{t}", "rms_sigma") for t in ("1ms", "10ms", "100ms")]
-    assert sat[0] < sat[1] < sat[2]  # Table 2.1
-    assert ude[0] < ude[1] < ude[2]  # Table 2.2
-    assert sat[0] > ude[0] > _m(runs, f"ch2_ude2_{dist}", "rms_sigma")  # Table 2.3
+def test_ch2_tables_2_1_to_2_3_orderings_hold_for_every_run_inside_the_golden_bands(runs, dist):
+    """Tables 2.1-2.3's orderings in physics, for any run the golden bands admit (the
+    records' values, bands that do not overlap; the slow job runs all fourteen against
+    them), and for the three the report shows, run here through the CLI."""
+    sat = [f"ch2_sat_{dist}_eps{e}" for e in ("0p02", "0p2", "2p0")]
+    ude = [f"ch2_ude1_{dist}_tau{t}" for t in ("1ms", "10ms", "100ms")]
+    assert _ordered(sat, "rms_sigma")  # Table 2.1: rises with eps
+    assert _ordered(ude, "rms_sigma")  # Table 2.2: rises with tau
+    assert _ordered([f"ch2_ude2_{dist}", ude[0], sat[0]], "rms_sigma")  # Table 2.3
+    if dist == "sin":
+        got = [_m(runs, n, "rms_sigma") for n in ("ch2_ude2_sin", "ch2_ude1_sin_tau1ms", "ch2_sat_sin_eps0p02")]
+        assert got[0] < got[1] < got[2]
+        for n, v in zip(("ch2_ude2_sin", "ch2_ude1_sin_tau1ms", "ch2_sat_sin_eps0p02"), got, strict=True):
+            lo, hi = _banded(n, "rms_sigma")
+            assert lo <= v <= hi, (n, v, lo, hi)
 
 
-def test_fig_2_3_modified_surface_initial_control(runs):
-    assert _m(runs, "ch2_fig2_3_plain_surface", "initial_u") > 2000
-    assert _m(runs, "ch2_fig2_3_modified_surface", "initial_u") < 50
+def test_fig_2_3_modified_surface_initial_control():
+    """Fig. 2.3's kick, for any run inside the golden bands."""
+    assert _banded("ch2_fig2_3_plain_surface", "initial_u")[0] > 2000
+    assert _banded("ch2_fig2_3_modified_surface", "initial_u")[1] < 50
 
 
 def test_ch3_pendulum_tracks_and_second_order_lowers_the_e_tilde_bound(runs):
@@ -99,18 +118,23 @@ def test_ch3_pendulum_tracks_and_second_order_lowers_the_e_tilde_bound(runs):
 
 def test_ch3_example_cases_on_the_analytic_plant(runs):
     """Cases 1-3 track the model; the second-order UDE cuts the sigma bound by ~10x
-    (Fig. 3.5); the observer-controller keeps x_tilde bounded with only x1 measured."""
-    for n in (
-        "ch3_example_case1",
-        "ch3_example_case2_g",
-        "ch3_example_case2_fast",
-        "ch3_example_case3",
-        "ch3_example_observer",
-    ):
-        assert all(c["passed"] for c in runs[n][1]["checks"]), n
-    assert _m(runs, "ch3_example_case3", "rms_sigma") < 0.12 * _m(runs, "ch3_example_case1", "rms_sigma")
-    assert _m(runs, "ch3_example_case3", "ub_sigma") < 0.15 * _m(runs, "ch3_example_case1", "ub_sigma")
+    (Fig. 3.5); the observer-controller keeps x_tilde bounded with only x1 measured. The
+    observer-controller runs here through the CLI; cases 1-3 hold for every run inside
+    their golden bands (each check at both ends of its metric's band; the slow job runs
+    them against the bands)."""
+    from smc_mj.metrics import CHECK_RE, evaluate_checks
+
+    assert all(c["passed"] for c in runs["ch3_example_observer"][1]["checks"])
     assert _m(runs, "ch3_example_observer", "ub_x_tilde") < 0.05
+    for n in ("ch3_example_case1", "ch3_example_case2_g", "ch3_example_case2_fast", "ch3_example_case3"):
+        checks = load_scenario(n)[0].metrics.checks
+        assert checks, n
+        for end in (0, 1):
+            names = {CHECK_RE.match(c).group(1) for c in checks}
+            ends = {k: _banded(n, k)[end] for k in names}
+            assert all(ok for _, ok, _ in evaluate_checks(ends, checks)), (n, end, ends)
+    assert _banded("ch3_example_case3", "rms_sigma")[1] < 0.12 * _banded("ch3_example_case1", "rms_sigma")[0]
+    assert _banded("ch3_example_case3", "ub_sigma")[1] < 0.15 * _banded("ch3_example_case1", "ub_sigma")[0]
 
 
 def test_ch6_sigma_bounded_at_20ms_and_second_order_narrows_the_band(runs):
@@ -125,9 +149,11 @@ def test_mismatched_smc_eid_halves_the_output_error(runs, model):
     plain = _m(runs, f"mm_{model}_smc", "rms_tracking")
     eid = _m(runs, f"mm_{model}_eid", "rms_tracking")
     assert eid < 0.5 * plain
-    for c in ("smc", "ude", "eid"):
+    for c in ("smc", "eid"):
         labels = runs[f"mm_{model}_{c}"][1]["disturbances"]
         assert set(labels.values()) == {"mismatched"}
+    spec, path = load_scenario(f"mm_{model}_ude")  # labelled at build, without a run
+    assert set(build(spec, where=str(path)).labels.values()) == {"mismatched"}
 
 
 def test_report_puts_thesis_numbers_beside_ours(runs, tmp_path):
@@ -237,6 +263,27 @@ def _cli(*args):
             'extends = "ch2_ude2_sin.toml"\n[metrics]\nchecks = ["rms_sigmaa < 1"]\n',
             r"unknown metric 'rms_sigmaa'; valid: rms_sigma",
         ),
+        # a baseline's controller table, a shipped base named without .toml
+        (
+            'extends = "baseline_mm_ecp220_lqr"\n[controller]\ntype = "lqr"\nbandwidth = "x"\n',
+            r"controller\.lqr\.bandwidth: Input should be a valid number",
+        ),
+        (
+            'extends = "baseline_mm_ecp220_lqr"\n[controller]\ntype = "lqr"\nbandwith = 4.0\n',
+            r"controller\.lqr\.bandwith: unknown field \(did you mean 'bandwidth'\?\); valid: bandwidth,",
+        ),
+        (
+            'extends = "baseline_mm_ecp220_adrc"\n[controller]\ntype = "adrc"\nomega_o = nan\n',
+            r"controller\.adrc\.omega_o: Input should be a finite number",
+        ),
+        (
+            'extends = "baseline_mm_ecp220_sta"\n[controller]\ntype = "super_twisting"\nlipschitz = -1.0\n',
+            r"controller\.super_twisting\.lipschitz: Input should be greater than 0",
+        ),
+        ('extends = "nope"\n', r"extends: 'nope' is neither a file beside it nor a shipped scenario"),
+        ("extends = 3\n", r"extends: write a scenario file's path or a shipped scenario's name"),
+        ("", r"description: Field required"),
+        ("duration = = 3\n", r"not valid TOML: Invalid value \(at line 1, column 12\)"),
     ],
 )
 def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, body, match):

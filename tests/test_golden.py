@@ -13,6 +13,7 @@ import pytest
 
 from smc_mj import golden
 from smc_mj.cli import main
+from smc_mj.errors import ConfigError
 from smc_mj.scenario import list_scenarios, load_scenario
 
 NAMES = [n for n, _ in list_scenarios()]
@@ -49,6 +50,34 @@ def test_metrics_that_cannot_move_are_not_banded():
     assert "rms_x_tilde" not in rec["metrics"] and "ub_x_tilde" not in rec["metrics"]
     for n in (n for n in NAMES if n.startswith("ch4_abs")):
         assert "ub_tracking" not in golden.load(n)["metrics"], n
+
+
+def test_rounding_probes_set_the_floor_of_a_metric_rounding_moves():
+    """Two runs with every tunable field moved by a relative 1e-12 measure how far
+    rounding alone moves each metric; a metric they move as far as the +-10 % fields do
+    is information, not a band (CI's libraries moved the ch. 6 nominal share of samples
+    meeting (6.18) 1 % out of a one-sample band)."""
+    jobs, labels = golden.plan("ch6_ecp220_T10ms_nominal")
+    assert labels[-2:] == ["rounding-", "rounding+"] and not any(lab.startswith("seed") for lab in labels)
+    probe = jobs[-1][1]
+    assert "controller.k=2.000000000002" in probe and len(probe) == 4  # every field but the period
+    ok = {"status": "ok"}
+    res = {
+        "base": {**ok, "rms_sigma": 1.0, "chattering": 10.0},
+        "f+10%": {**ok, "rms_sigma": 1.5, "chattering": 12.0},
+        "rounding+": {**ok, "rms_sigma": 1.1, "chattering": 10.0},
+    }
+    rec = golden.make_golden(res, mujoco_version="x")
+    assert "rms_sigma" not in rec["metrics"] and rec["information"]["rms_sigma"] == 1.0  # 0.5 < 2 x 3 x 0.1
+    assert rec["spread"] == {"rms_sigma": pytest.approx(0.1)} and list(rec["sensitivity"]) == ["f+10%"]
+    assert rec["metrics"]["chattering"] == {"value": 10.0, "atol": 1.0, "rtol": 0.0, "floor": pytest.approx(1e-5)}
+    res["rounding+"] = {"status": "diverged", "reason": "x"}  # a probe that fails is the scenario's edge
+    with pytest.raises(ConfigError, match="rounding probe rounding\\+"):
+        golden.make_golden(res, mujoco_version="x")
+    # the shipped record: the share is information, its spread recorded; the bands that stay bite
+    rec = golden.load("ch6_ecp220_T10ms_nominal")
+    assert "sliding_condition_share" in rec["information"] and rec["spread"]["sliding_condition_share"] > 1e-3
+    assert "quasi_sliding_band" in rec["metrics"] and golden.unbitten(rec) == []
 
 
 @pytest.mark.parametrize("name", list(golden.FAST_CASES))

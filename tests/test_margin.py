@@ -175,6 +175,7 @@ def test_the_cli_writes_the_margin_and_its_plot(tmp_path, capsys):
     assert "disturbances.0.signal.amplitude up" in capsys.readouterr().out
 
 
+@pytest.mark.slow  # measures two declared margins twice (about 70 s)
 def test_declared_margins_are_recorded_with_bands_that_a_weakened_observer_leaves(capsys):
     """mm_ecp220_eid: its amplitude margin, re-measured as shipped, equals the record
     (runs are bit-identical); with the EID's observer poles 20 % slower the margin
@@ -305,6 +306,7 @@ def test_two_fields_from_the_cli_and_the_report_draws_both_kinds(tmp_path):
     assert html.count("data:image/png;base64") >= 2
 
 
+@pytest.mark.slow  # a local Dask cluster beside the process pool (about 25 s)
 def test_a_margin_on_dask_equals_the_local_one(tmp_path):
     """The same search on a Dask cluster gives the same record (same runs, same bracket),
     and a batchable field's runs go through mujoco.batch chunks."""
