@@ -228,6 +228,7 @@ def test_every_guarded_scenario_declares_what_the_issue_asks():
     assert ch2["theory"][0]["limit"] <= ch2["safe"] < 1.2 * ch2["theory"][0]["limit"]
 
 
+@pytest.mark.slow  # two two-field searches and a report (about 40 s)
 def test_two_fields_from_the_cli_and_the_report_draws_both_kinds(tmp_path):
     """The UDE's tau against the reaching gain k on a shortened (2.49): the safe region's
     boundary points each sit between a safe and an unsafe run; the report shows it."""

@@ -8,7 +8,6 @@ and what is left on disk.
 import json
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -16,8 +15,8 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_process import SMC_MJ, popen
 
-SMC_MJ = shutil.which("smc-mj")
 IDEAL = ["--set", 'actuators="ideal"']  # unlimited input: a huge gain diverges
 SHORT = ["--set", "duration=0.2", "--set", "metrics.window=[0.0,0.2]", "--set", "metrics.checks=[]"]
 
@@ -26,25 +25,6 @@ def cli(*args, env=None, **kw):
     cmd = [SMC_MJ] if SMC_MJ else [sys.executable, "-m", "smc_mj.cli"]
     return subprocess.run(
         [*cmd, *map(str, args)], capture_output=True, text=True, env={**os.environ, **(env or {})}, **kw
-    )
-
-
-def _terminal_sigint():
-    """In the child: Ctrl-C as from a terminal. A parent that ignores SIGINT (pytest-xdist's
-    workers do) passes the ignore on, and Python then installs no KeyboardInterrupt handler."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-def popen(*args, env=None):
-    cmd = [SMC_MJ] if SMC_MJ else [sys.executable, "-m", "smc_mj.cli"]
-    return subprocess.Popen(
-        [*cmd, *map(str, args)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, **(env or {})},
-        start_new_session=True,
-        preexec_fn=_terminal_sigint,
     )
 
 

@@ -135,15 +135,15 @@ def test_tuning_from_poor_gains_beats_the_start_and_the_shipped_gains_on_a_held_
 
 
 def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path):
+    import os
     import signal
     import sqlite3
-    import subprocess
-    import sys
     import time
 
+    from cli_process import popen
+
     out = tmp_path / "i"
-    argv = [sys.executable, "-m", "smc_mj.cli", *_argv(out, 500)]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = popen(*_argv(out, 500))  # Ctrl-C means Ctrl-C even where the tests run with SIGINT ignored
 
     def complete():  # read the study's storage directly (no second optuna engine on it)
         try:
@@ -158,7 +158,7 @@ def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path)
     if proc.poll() is not None:
         out_, err_ = proc.communicate()
         raise AssertionError(f"the study ended (rc {proc.returncode}) before it could be interrupted: {err_[-3000:]}")
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)  # a terminal's Ctrl-C: the command and its pool's workers
     _, err = proc.communicate(timeout=240)  # the trials in flight end first; slow under load
     assert proc.returncode == 130, err
     kept = complete()
