@@ -352,7 +352,10 @@ def cells(group: dict, row: dict) -> list[tuple[str, bool, str]]:
     return out
 
 
-def row_name(row: dict) -> str:
+def row_name(row: dict, *, markdown: bool = False) -> str:
+    """A row's name: its label and scenario, marked when it is the thesis' design."""
+    if markdown:
+        return f"{'**thesis:** ' if row.get('thesis') else ''}{row['label']} (`{row['scenario']}`)"
     return f"{'thesis: ' if row.get('thesis') else ''}{row['label']} ({row['scenario']})"
 
 
@@ -364,7 +367,7 @@ def markdown(result: dict) -> str:
         lines += [f"### {grp['group']} ({grp['model']})", "", grp["description"], ""]
         lines += ["| controller | " + " | ".join(heads) + " |", "|---" * (1 + len(heads)) + "|"]
         for r in grp["rows"]:
-            name = f"{'**thesis:** ' if r.get('thesis') else ''}{r['label']} (`{r['scenario']}`)"
+            name = row_name(r, markdown=True)
             if r["status"] != "ok":
                 lines.append(f"| {name} | {r['status']}: {r['reason']} |" + " |" * (len(heads) - 1))
                 continue

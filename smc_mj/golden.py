@@ -305,15 +305,13 @@ def make_golden(
     results: dict[str, dict], *, mujoco_version: str, insensitive: dict | None = None, overrides: list[str] = ()
 ) -> dict:
     """The golden record from the runs of :func:`plan` (``label -> metrics``)."""
+    from smc_mj.errors import ConfigError
+
     base = results["base"]
     if base.get("status") != "ok":
-        from smc_mj.errors import ConfigError
-
         raise ConfigError(f"golden: the scenario as shipped did not run ({base.get('reason')})")
     for k, v in results.items():
         if k.startswith("rounding") and v.get("status") != "ok":
-            from smc_mj.errors import ConfigError
-
             raise ConfigError(
                 f"golden: the rounding probe {k} ({ROUNDING:g} on every field) did not run ({v.get('reason')}): "
                 "the scenario as shipped sits on the edge of what it tests; move it inside"
@@ -382,14 +380,21 @@ def field_of(label: str) -> str:
     return label[: -len(f"+{STEP:.0%}")]
 
 
+def band_range(band: dict) -> tuple[float, float]:
+    """``(lowest, highest)`` value inside one metric's band of a record
+    (``value -+ (atol + rtol |value|)``)."""
+    half = band["atol"] + band["rtol"] * abs(band["value"])
+    return band["value"] - half, band["value"] + half
+
+
 def compare(metrics: dict, golden: dict) -> list[tuple[str, float, float, bool]]:
     """``(metric, value, golden, inside)`` for every banded metric."""
     rows = []
     for name, g in golden["metrics"].items():
         v = metrics.get(name)
         v = float("nan") if v is None else v
-        ok = _finite(v) and abs(v - g["value"]) <= g["atol"] + g["rtol"] * abs(g["value"])
-        rows.append((name, float(v), g["value"], bool(ok)))
+        lo, hi = band_range(g)
+        rows.append((name, float(v), g["value"], bool(_finite(v) and lo <= v <= hi)))
     return rows
 
 
@@ -401,7 +406,8 @@ def band_table(rows: list[tuple[str, float, float, bool]], record: dict, *, inde
         return []
     lines = [f"{indent}{'metric':<22} {'value':>14} {'band':>12} {'golden':>14}"]
     for name, v, g, _ in out:
-        band = "+-" + format(record["metrics"][name]["atol"], ".3g")
+        lo, hi = band_range(record["metrics"][name])
+        band = "+-" + format((hi - lo) / 2, ".3g")
         lines.append(f"{indent}{name:<22} {v:>14.6g} {band:>12} {g:>14.6g}")
     return lines
 

@@ -657,13 +657,15 @@ def _merge(base: dict, over: dict) -> dict:
 def _extended(path: Path, name: str) -> Path:
     """The file ``extends = name`` in ``path`` names: a path beside ``path`` or a shipped
     scenario by name (``.toml`` optional)."""
-    for candidate in (path.parent / name, path.parent / f"{name}.toml"):
+    shipped = Path(name).name  # a shipped base, by name
+    for candidate in (
+        path.parent / name,
+        path.parent / f"{name}.toml",
+        SCENARIOS_DIR / shipped,
+        SCENARIOS_DIR / f"{shipped}.toml",
+    ):
         if candidate.is_file():
             return candidate
-    shipped = SCENARIOS_DIR / Path(name).name
-    for candidate in (shipped, shipped.with_name(f"{shipped.name}.toml")):
-        if candidate.is_file():
-            return candidate  # a shipped base, by name
     raise ConfigError(
         f"{path}: extends: {name!r} is neither a file beside it nor a shipped scenario (smc-mj list names them)"
     )

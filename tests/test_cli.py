@@ -69,9 +69,7 @@ def _banded(name, key):
     band (the slow job's ``smc-mj golden`` holds every shipped run to it)."""
     from smc_mj import golden
 
-    band = golden.load(name)["metrics"][key]
-    half = band["atol"] + band["rtol"] * abs(band["value"])
-    return band["value"] - half, band["value"] + half
+    return golden.band_range(golden.load(name)["metrics"][key])
 
 
 def _ordered(names, key):
