@@ -64,9 +64,9 @@ def test_every_cell_is_where_the_ledger_says():
     # ch. 2: explained by smc-mj fit table_2's evidence; ch. 4: within 2x at the settings
     # smc-mj fit table_4 recovered (sigma: another definition); ch. 5 at the settings of
     # smc-mj fit table_5: 19 within, u and the second-order DO's side slip explained, the
-    # yaw-rate and output errors outside 2x not yet traced
-    assert counts == {"within factor": 54, "explained deviation": 40, "unexplained": 21}, counts
-    assert all(r.cell.table.startswith("table_5") for r in rows if r.verdict == "unexplained")
+    # yaw-rate and output errors outside 2x by the loop's L2 bound (no setting reaches
+    # both columns: tests/test_l2_bound.py), the DLC mu = 0.3 side slip by the amplitude
+    assert counts == {"within factor": 54, "explained deviation": 61, "unexplained": 0}, counts
     # an explanation that no longer applies (ours came inside the factor) is stale
     assert all(not (1 / r.cell.factor <= r.ratio <= r.cell.factor) for r in rows if r.cell.explained)
 
@@ -74,7 +74,7 @@ def test_every_cell_is_where_the_ledger_says():
 def test_a_cell_that_moves_leaves_its_place():
     """The guard bites: a metric 30 % off today's value fails its cell."""
     c = min(
-        (r for r in ledger.evaluate(CELLS, _golden_metrics, TABLES) if r.verdict == "unexplained"),
+        (r for r in ledger.evaluate(CELLS, _golden_metrics, TABLES) if r.verdict == "explained deviation"),
         key=lambda r: r.ratio,
     ).cell  # far from the band
     ours = _golden_metrics(c.scenario)[c.metric]
