@@ -509,6 +509,8 @@ def _loop(
 
     def measured():
         raw = backend.measure()
+        if not corruptions:  # what the Corruptors would give: a copy, as floats
+            return np.array(raw, dtype=float)
         return np.stack([corrupt[i](raw[i]) for i in range(B)])
 
     n_steps = int(round(duration / control_period))

@@ -128,7 +128,8 @@ class SlidingModeController:
         """
         x = self.observer.x_hat if self.observer is not None else np.atleast_2d(measurement)
         sigma, phi, beta = self.surface.evaluate(t, x, ref)
-        if not np.all(beta != 0):  # sigma' does not depend on u: the law (2.10) is undefined
+        # sigma' does not depend on u: the law (2.10) is undefined (a float beta tested as one)
+        if not (beta != 0 if isinstance(beta, float) else np.all(beta != 0)):
             raise ConfigError(
                 f"controller: the surface's input gain (s B, b^T g or S B) is 0 at "
                 f"t = {t:.6g} s, so the input cannot act on sigma; choose the surface "

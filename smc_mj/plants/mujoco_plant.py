@@ -12,6 +12,7 @@ time and the joint instead of letting a reset pass unnoticed.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -328,8 +329,9 @@ class MujocoPlant:
         is the end of the control period in which it happened.
         """
         d = self.data
-        # fast path: no new warning and every sum finite (a NaN or Inf makes the sum so)
-        if np.array_equal(d.warning.number[self._watch_idx], self._warn0) and np.isfinite(
+        # fast path: no new warning and every sum finite (a NaN or Inf makes the sum so);
+        # lists and math.isfinite cost a third of np.array_equal and np.isfinite here
+        if d.warning.number[self._watch_idx].tolist() == self._warn0.tolist() and math.isfinite(
             d.qacc.sum() + d.qvel.sum() + d.qpos.sum()
         ):
             return
