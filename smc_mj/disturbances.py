@@ -345,6 +345,7 @@ class DisturbanceSet:
                 raise ConfigError(f"disturbance {i}: unknown channel {type(ch).__name__}")
         self.values = {label: 0.0 for label in self.labels}
         self._x = None
+        self._steps, self._none = np.arange(0), np.zeros((0, 0))  # substep_values' buffers
         self._has_forces = bool(self.joint or self.wrench)
         import mujoco
 
@@ -406,14 +407,19 @@ class DisturbanceSet:
         ``t0 + j h`` of one control period (the state they read held at the sample's), for
         the compiled substeps (:mod:`smc_mj.compiled`); what :meth:`apply_forces` evaluates
         one step at a time."""
-        t = t0 + h * np.arange(n)
+        if self._steps.size != n:
+            self._steps, self._none = np.arange(n), np.zeros((n, 0))
+        t = t0 + h * self._steps
 
-        def column(sig):
-            return np.broadcast_to(np.asarray(sig(t, self._x), dtype=float).reshape(-1), (n,))
+        def columns(sigs):
+            if not sigs:
+                return self._none
+            cols = [np.asarray(sig(t, self._x), dtype=float) for sig in sigs]
+            if len(cols) == 1 and cols[0].shape == (n,):  # one time-varying channel: no copies
+                return cols[0].reshape(n, 1)
+            return np.ascontiguousarray(np.stack([np.broadcast_to(c.reshape(-1), (n,)) for c in cols], axis=1))
 
-        j = np.stack([column(sig) for _, sig, _ in self.joint], axis=1) if self.joint else np.zeros((n, 0))
-        w = np.stack([column(sig) for _, sig, *_ in self.wrench], axis=1) if self.wrench else np.zeros((n, 0))
-        return np.ascontiguousarray(j), np.ascontiguousarray(w)
+        return columns([sig for _, sig, _ in self.joint]), columns([sig for _, sig, *_ in self.wrench])
 
     @property
     def per_step(self):
