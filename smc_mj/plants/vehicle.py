@@ -72,9 +72,14 @@ class Manoeuvre:
         wave = np.sin(2 * np.pi * s)
         if self.shape == "smooth":
             wave = wave * np.sin(np.pi * s) ** 2 / SMOOTH_PEAK
+        if isinstance(s, float):  # a scalar time: the same operations, without the arrays
+            return self.amplitude * wave if 0 <= s <= 1 else 0.0
         return np.where((s >= 0) & (s <= 1), self.amplitude * wave, 0.0)
 
     def __call__(self, t):
+        if isinstance(t, float) and self.kind != "none":  # the per-step callers' scalar time
+            out = self._sine(t, self.start)
+            return out - self._sine(t, self.start + self.period + self.hold) if self.kind == "dlc" else out
         t = np.asarray(t, dtype=float)
         if self.kind == "none":
             return np.zeros_like(t)
@@ -137,10 +142,7 @@ class LateralView(NonlinearView):
         self.A, self.B, self.C, self.D = A, B.reshape(2, 1), C, D
 
     def body_velocity(self, data):
-        p = self.p
-        c, s = np.cos(data.qpos[p.q_yaw]), np.sin(data.qpos[p.q_yaw])
-        xd, yd = data.qvel[p.d_x], data.qvel[p.d_y]
-        return c * xd + s * yd, -s * xd + c * yd, float(data.qvel[p.d_yaw])
+        return self.p.motion(data)[2:]
 
     def state(self, data) -> np.ndarray:
         vx, vy, r = self.body_velocity(data)
@@ -261,11 +263,18 @@ class VehiclePlant(ModelPlant):
         self._steer = self._steer_prev + (np.copysign(step, move) if self._steer_limited else move)
         return self._steer
 
+    def motion(self, data) -> tuple[float, float, float, float, float]:
+        """``(cos psi, sin psi, v_x, v_y, r)``: the heading's cosine and sine, the body-frame
+        velocity [m/s] and the yaw rate [rad/s]."""
+        c, s = np.cos(data.qpos[self.q_yaw]), np.sin(data.qpos[self.q_yaw])
+        xd, yd = data.qvel[self.d_x], data.qvel[self.d_y]
+        return c, s, c * xd + s * yd, -s * xd + c * yd, float(data.qvel[self.d_yaw])
+
     def _forces(self, data) -> None:
         o = self.options
-        vx, vy, r = self.views["lateral"].body_velocity(data)
+        c, s, vx, vy, r = self.motion(data)
         delta = self.steer_angle(data)
-        vxa, alpha_f, alpha_r = self.slip_angles(data)
+        vxa, alpha_f, alpha_r = self._slips(vx, vy, r, delta)
         h = data.time - self._t_tyre
         if h > 0:  # the tyre lag advances once per physics step (idempotent within one)
             for i, (alpha, a) in enumerate(((alpha_f, self.a_f), (alpha_r, self.a_r))):
@@ -279,7 +288,6 @@ class VehiclePlant(ModelPlant):
         # cancels the front tyre's longitudinal component -F_f sin(delta): the net body-x force
         fbx = self.mass * (self.speed_rate(t) + o.speed_gain * (v_ref - vx) - vy * r)
         fby = Ff * np.cos(delta) + Fr
-        c, s = np.cos(data.qpos[self.q_yaw]), np.sin(data.qpos[self.q_yaw])
         data.xfrc_applied[self.body, 0] += c * fbx - s * fby
         data.xfrc_applied[self.body, 1] += s * fbx + c * fby
         data.xfrc_applied[self.body, 5] += self.l_f * Ff * np.cos(delta) - self.l_r * Fr
@@ -323,7 +331,9 @@ class VehiclePlant(ModelPlant):
     def slip_angles(self, data) -> tuple[float, float, float]:
         """``(|v_x|, alpha_f, alpha_r)``: speed (at least 0.5 m/s) and slip angles [rad]."""
         vx, vy, r = self.views["lateral"].body_velocity(data)
-        delta = self.steer_angle(data)
+        return self._slips(vx, vy, r, self.steer_angle(data))
+
+    def _slips(self, vx, vy, r, delta) -> tuple[float, float, float]:
         vxa = max(abs(vx), 0.5)
         return (vxa, delta - np.arctan2(vy + self.l_f * r, vxa), -np.arctan2(vy - self.l_r * r, vxa))
 
