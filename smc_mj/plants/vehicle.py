@@ -287,10 +287,12 @@ class VehiclePlant(ModelPlant):
         # the speed loop's drive force F_x = m (v_ref' + k_v (v_ref - v_x) - v_y r) + F_f sin(delta)
         # cancels the front tyre's longitudinal component -F_f sin(delta): the net body-x force
         fbx = self.mass * (self.speed_rate(t) + o.speed_gain * (v_ref - vx) - vy * r)
-        fby = Ff * np.cos(delta) + Fr
-        data.xfrc_applied[self.body, 0] += c * fbx - s * fby
-        data.xfrc_applied[self.body, 1] += s * fbx + c * fby
-        data.xfrc_applied[self.body, 5] += self.l_f * Ff * np.cos(delta) - self.l_r * Fr
+        cos_delta = np.cos(delta)
+        fby = Ff * cos_delta + Fr
+        wrench = data.xfrc_applied[self.body]
+        wrench[0] += c * fbx - s * fby
+        wrench[1] += s * fbx + c * fby
+        wrench[5] += self.l_f * Ff * cos_delta - self.l_r * Fr
 
     @property
     def internal_forces(self):
