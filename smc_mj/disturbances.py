@@ -309,6 +309,11 @@ class SensorCorruption:
             raise ConfigError("measurement: noise_std, quantum and delay must be >= 0")
 
 
+def _scalar(v) -> float:
+    """A signal's value at one instant as a float (a float as it is; else its first entry)."""
+    return float(v) if isinstance(v, float) else float(np.asarray(v).reshape(-1)[0])
+
+
 class DisturbanceSet:
     """The disturbances of one run, bound to a plant (names resolved once).
 
@@ -364,7 +369,7 @@ class DisturbanceSet:
         data.ctrl[:] = 0.0
         data.ctrl[self.plant.act_ids] = self.plant.ctrl_of(u, time=t)
         for aid, sig, label in self.matched:
-            v = float(np.asarray(sig(t, self._x)).reshape(-1)[0])
+            v = _scalar(sig(t, self._x))
             self.values[label] = v
             data.ctrl[aid] += v
 
@@ -381,7 +386,7 @@ class DisturbanceSet:
             if clear:
                 data.qfrc_applied[:] = 0.0
             for dof, sig, label in self.joint:
-                v = float(np.asarray(sig(t, self._x)).reshape(-1)[0])
+                v = _scalar(sig(t, self._x))
                 self.values[label] = v
                 data.qfrc_applied[dof] += v
         if self.wrench:
@@ -390,7 +395,7 @@ class DisturbanceSet:
             if clear:
                 data.xfrc_applied[:] = 0.0
             for bid, sig, f, tq, point, label in self.wrench:
-                v = float(np.asarray(sig(t, self._x)).reshape(-1)[0])
+                v = _scalar(sig(t, self._x))
                 self.values[label] = v
                 force = v * f
                 p_world = data.xpos[bid] + data.xmat[bid].reshape(3, 3) @ point
