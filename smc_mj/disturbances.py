@@ -350,7 +350,6 @@ class DisturbanceSet:
                 raise ConfigError(f"disturbance {i}: unknown channel {type(ch).__name__}")
         self.values = {label: 0.0 for label in self.labels}
         self._x = None
-        self._steps, self._none = np.arange(0), np.zeros((0, 0))  # substep_values' buffers
         self._has_forces = bool(self.joint or self.wrench)
         import mujoco
 
@@ -412,13 +411,11 @@ class DisturbanceSet:
         ``t0 + j h`` of one control period (the state they read held at the sample's), for
         the compiled substeps (:mod:`smc_mj.compiled`); what :meth:`apply_forces` evaluates
         one step at a time."""
-        if self._steps.size != n:
-            self._steps, self._none = np.arange(n), np.zeros((n, 0))
-        t = t0 + h * self._steps
+        t = t0 + h * np.arange(n)
 
         def columns(sigs):
             if not sigs:
-                return self._none
+                return np.zeros((n, 0))
             cols = [np.asarray(sig(t, self._x), dtype=float) for sig in sigs]
             if len(cols) == 1 and cols[0].shape == (n,):  # one time-varying channel: no copies
                 return cols[0].reshape(n, 1)

@@ -47,14 +47,20 @@ class L2Bound:
     gain: np.ndarray
 
 
-def injection_gain(controller) -> np.ndarray:
-    """``S L / k_l`` ``(p,)`` of an observer-based sliding-mode controller: the innovation's
-    gain into the surface, divided by the linear reaching gain."""
+def _design(controller) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(S, L, k_l)`` of an observer-based sliding-mode controller (the modified surface's
+    base row)."""
     observer = getattr(controller, "observer", None)
     if observer is None or not hasattr(controller, "reaching"):
         raise ConfigError("l2 bound: needs a sliding-mode controller with an observer (smc_eid)")
-    base = getattr(controller.surface, "base", controller.surface)
-    return (base.s @ observer.L) / float(controller.reaching.k_l)
+    return getattr(controller.surface, "base", controller.surface).s, observer.L, float(controller.reaching.k_l)
+
+
+def injection_gain(controller) -> np.ndarray:
+    """``S L / k_l`` ``(p,)`` of an observer-based sliding-mode controller: the innovation's
+    gain into the surface, divided by the linear reaching gain."""
+    S, L, k_l = _design(controller)
+    return (S @ L) / k_l
 
 
 def _rms(v) -> float:
@@ -66,9 +72,8 @@ def l2_bound(controller, record, *, window: tuple[float, float] | None = None) -
     (its ``t, x, x_hat, y, ref, sigma, u, u_demand`` arrays), over ``window`` [s]
     (default: the whole run). Raises :class:`ConfigError` if the input was clipped in the
     window (the identity needs ``u = u_eq - d_hat``)."""
-    g = injection_gain(controller)
-    base = getattr(controller.surface, "base", controller.surface)
-    k_l = float(controller.reaching.k_l)
+    S, L, k_l = _design(controller)
+    g = (S @ L) / k_l
     t = np.asarray(record.t, dtype=float)
     lo, hi = (t[0], t[-1]) if window is None else window
     m = (t >= lo) & (t <= hi)
@@ -84,9 +89,9 @@ def l2_bound(controller, record, *, window: tuple[float, float] | None = None) -
     sigma_bound = float(np.sqrt(_rms(w) ** 2 + sigma[0] ** 2 / (k_l * duration)))
     ref = np.asarray(record.ref, dtype=float).reshape(len(t), -1)[m, 0]
     x, x_hat = np.asarray(record.x)[m], np.asarray(record.x_hat)[m]
-    tracking = x @ base.s - ref
-    decay = (x_hat @ base.s - ref) - sigma  # the modified surface's sigma(0) e^(-alpha t); 0 without
-    estimation = (x - x_hat) @ base.s
+    tracking = x @ S - ref
+    decay = (x_hat @ S - ref) - sigma  # the modified surface's sigma(0) e^(-alpha t); 0 without
+    estimation = (x - x_hat) @ S
     return L2Bound(
         sigma_hat=_rms(sigma),
         sigma_hat_bound=sigma_bound,

@@ -63,6 +63,13 @@ def _gain(design_mu=0.3174):
     return injection_gain(b.controller)
 
 
+def _ay_needed(g, table, row):
+    """Read as the yaw-rate output alone, the a_y channel's estimation error [m/s^2] the
+    thesis' row needs for its yaw-rate error: (e - (1 + |g_r|) y~) / |g_ay|."""
+    e, y = (ledger.thesis_value(TABLES, table, row, col) for col in (YAW, OUT))
+    return (e - (1 + abs(g[1])) * y) / abs(g[0])
+
+
 def test_the_thesis_rows_exceed_what_the_stated_design_allows():
     """The ledger's numbers for the yaw-rate and output-error cells of Tables 5.2-5.3."""
     g = _gain()
@@ -74,8 +81,7 @@ def test_the_thesis_rows_exceed_what_the_stated_design_allows():
         for row in (r[1] for r in TABLES[table]["rows"]):
             e, y = (ledger.thesis_value(TABLES, table, row, col) for col in (YAW, OUT))
             ratios.append(e / y)
-            # read as the yaw-rate output alone, the a_y channel's error the row needs [m/s^2]
-            needs.append((e - (1 + abs(g[1])) * y) / abs(g[0]))
+            needs.append(_ay_needed(g, table, row))
     assert min(ratios) > max(factors)  # read as both outputs, no row can hold
     assert min(ratios) == pytest.approx(5.48, abs=0.01) and max(ratios) == pytest.approx(72.96, abs=0.01)
     assert min(needs) == pytest.approx(0.101, abs=1e-3) and max(needs) == pytest.approx(2.882, abs=1e-3)
@@ -83,8 +89,7 @@ def test_the_thesis_rows_exceed_what_the_stated_design_allows():
     for c in _cells(OUT):
         m = _golden(c.scenario)
         ours_ay = math.sqrt(m["rms_y_tilde"] ** 2 - m["rms_y_tilde_last"] ** 2)
-        e, y = (ledger.thesis_value(TABLES, c.table, c.row, col) for col in (YAW, OUT))
-        need = (e - (1 + abs(g[1])) * y) / abs(g[0])
+        need = _ay_needed(g, c.table, c.row)
         assert ours_ay < need / 3, (c.table, c.row, ours_ay, need)
         assert 0.0026 < ours_ay < 0.17, (c.row, ours_ay)
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from smc_mj.controllers.switching import clip
 from smc_mj.errors import ConfigError
 
 
@@ -66,4 +67,4 @@ class InputLimits:
         u = np.asarray(u, dtype=float)
         if u.ndim == 1:  # single-input controllers carry (batch,)
             lo, hi = lo[0], hi[0]
-        return np.minimum(np.maximum(u, lo), hi)  # np.clip's values, at a third of its cost
+        return clip(u, lo, hi)

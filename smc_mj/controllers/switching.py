@@ -22,9 +22,14 @@ def sign(x) -> np.ndarray:
     return np.sign(x)
 
 
+def clip(x, lo, hi) -> np.ndarray:
+    """``np.clip``'s values (NaN kept) at a third of its cost on the loop's small arrays."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
 def sat(x, eps: float) -> np.ndarray:
     """``sat(x/eps) = clip(x/eps, -1, 1)`` for a boundary-layer width ``eps > 0``."""
-    return np.minimum(np.maximum(np.asarray(x) / eps, -1.0), 1.0)  # np.clip's values, a third of its cost
+    return clip(np.asarray(x) / eps, -1.0, 1.0)
 
 
 def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:

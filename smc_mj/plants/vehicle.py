@@ -77,12 +77,11 @@ class Manoeuvre:
         return np.where((s >= 0) & (s <= 1), self.amplitude * wave, 0.0)
 
     def __call__(self, t):
-        if isinstance(t, float) and self.kind != "none":  # the per-step callers' scalar time
-            out = self._sine(t, self.start)
-            return out - self._sine(t, self.start + self.period + self.hold) if self.kind == "dlc" else out
-        t = np.asarray(t, dtype=float)
+        scalar = isinstance(t, float)  # the per-step callers' time: kept a scalar
+        if not scalar:
+            t = np.asarray(t, dtype=float)
         if self.kind == "none":
-            return np.zeros_like(t)
+            return 0.0 if scalar else np.zeros_like(t)
         out = self._sine(t, self.start)
         if self.kind == "dlc":
             out = out - self._sine(t, self.start + self.period + self.hold)
