@@ -319,14 +319,15 @@ def test_row11_glfw_without_a_display_names_the_real_cause(tmp_path):
 @pytest.mark.slow
 def test_row12_a_second_run_into_the_same_out_refuses_while_the_first_writes(tmp_path):
     out = tmp_path / "r"
-    # long enough that the second command (its start-up included) meets the lock
+    # long enough that the second command (its start-up included) meets the lock: 60 s of
+    # simulated time, ~10 s here since the loop got faster (15 s lost the race in CI)
     first = popen(
         "run",
         "ch3_pendulum_ude1_dist",
         "--set",
-        "duration=15.0",
+        "duration=60.0",
         "--set",
-        "metrics.window=[0.0,15.0]",
+        "metrics.window=[0.0,60.0]",
         "--set",
         "metrics.checks=[]",
         "--out",
