@@ -12,6 +12,7 @@ import os
 import llvmlite.binding as llvm
 import mujoco
 import numba
+import numpy as np
 from numba.core import types
 
 _LIB = sorted(
@@ -24,6 +25,60 @@ llvm.load_library_permanently(_LIB[0])
 # mj_step(const mjModel*, mjData*) and mj_kinematics(...): pointers passed as integers
 mj_step = types.ExternalFunction("mj_step", types.void(types.uintp, types.uintp))
 mj_kinematics = types.ExternalFunction("mj_kinematics", types.void(types.uintp, types.uintp))
+
+
+# ---------------------------------------------------------------- the channels' writes
+
+
+@numba.njit(cache=True)
+def _write_channels(
+    m_ptr,
+    d_ptr,
+    j,
+    clear,
+    kinematics,
+    qfrc,
+    xfrc,
+    xpos,
+    xmat,
+    xipos,
+    j_dof,
+    j_vals,
+    w_bid,
+    w_force,
+    w_torque,
+    w_point,
+    w_vals,
+):
+    """Physics step ``j``'s channel values written as
+    :meth:`smc_mj.disturbances.DisturbanceSet.apply_forces` does: joint torques into
+    ``qfrc`` and body wrenches (at their current pose, redone first when ``kinematics``)
+    into ``xfrc``, each array cleared first when ``clear`` and its kind is present."""
+    if j_dof.size:
+        if clear:
+            qfrc[:] = 0.0
+        for c in range(j_dof.size):
+            qfrc[j_dof[c]] += j_vals[j, c]
+    if w_bid.size:
+        if kinematics:
+            mj_kinematics(m_ptr, d_ptr)
+        if clear:
+            xfrc[:, :] = 0.0
+        for c in range(w_bid.size):
+            b = w_bid[c]
+            v = w_vals[j, c]
+            # r = xpos + R point - xipos (R row-major in xmat), no allocation
+            px, py, pz = w_point[c, 0], w_point[c, 1], w_point[c, 2]
+            rx = xpos[b, 0] + (xmat[b, 0] * px + xmat[b, 1] * py + xmat[b, 2] * pz) - xipos[b, 0]
+            ry = xpos[b, 1] + (xmat[b, 3] * px + xmat[b, 4] * py + xmat[b, 5] * pz) - xipos[b, 1]
+            rz = xpos[b, 2] + (xmat[b, 6] * px + xmat[b, 7] * py + xmat[b, 8] * pz) - xipos[b, 2]
+            fx, fy, fz = v * w_force[c, 0], v * w_force[c, 1], v * w_force[c, 2]
+            xfrc[b, 0] += fx
+            xfrc[b, 1] += fy
+            xfrc[b, 2] += fz
+            xfrc[b, 3] += v * w_torque[c, 0] + (ry * fz - rz * fy)
+            xfrc[b, 4] += v * w_torque[c, 1] + (rz * fx - rx * fz)
+            xfrc[b, 5] += v * w_torque[c, 2] + (rx * fy - ry * fx)
 
 
 @numba.njit(cache=True)
@@ -54,27 +109,158 @@ def run_substeps(
     poses first (integrators other than RK4)."""
     for j in range(n):
         if j > 0 or not written:
-            if j_dof.size:
-                qfrc[:] = 0.0
-                for c in range(j_dof.size):
-                    qfrc[j_dof[c]] += j_vals[j, c]
-            if w_bid.size:
-                if kinematics:
-                    mj_kinematics(m_ptr, d_ptr)
-                xfrc[:, :] = 0.0
-                for c in range(w_bid.size):
-                    b = w_bid[c]
-                    v = w_vals[j, c]
-                    # r = xpos + R point - xipos (R row-major in xmat), no allocation
-                    px, py, pz = w_point[c, 0], w_point[c, 1], w_point[c, 2]
-                    rx = xpos[b, 0] + (xmat[b, 0] * px + xmat[b, 1] * py + xmat[b, 2] * pz) - xipos[b, 0]
-                    ry = xpos[b, 1] + (xmat[b, 3] * px + xmat[b, 4] * py + xmat[b, 5] * pz) - xipos[b, 1]
-                    rz = xpos[b, 2] + (xmat[b, 6] * px + xmat[b, 7] * py + xmat[b, 8] * pz) - xipos[b, 2]
-                    fx, fy, fz = v * w_force[c, 0], v * w_force[c, 1], v * w_force[c, 2]
-                    xfrc[b, 0] += fx
-                    xfrc[b, 1] += fy
-                    xfrc[b, 2] += fz
-                    xfrc[b, 3] += v * w_torque[c, 0] + (ry * fz - rz * fy)
-                    xfrc[b, 4] += v * w_torque[c, 1] + (rz * fx - rx * fz)
-                    xfrc[b, 5] += v * w_torque[c, 2] + (rx * fy - ry * fx)
+            _write_channels(
+                m_ptr,
+                d_ptr,
+                j,
+                True,
+                kinematics,
+                qfrc,
+                xfrc,
+                xpos,
+                xmat,
+                xipos,
+                j_dof,
+                j_vals,
+                w_bid,
+                w_force,
+                w_torque,
+                w_point,
+                w_vals,
+            )
         mj_step(m_ptr, d_ptr)
+
+
+# ---------------------------------------------------------------- the vehicle's force law
+# Layouts of the arrays :class:`smc_mj.plants.vehicle.VehiclePlant` packs for the kernel
+# (its ``law_*`` methods): integers, parameters and the law's state (read and written).
+V_INTS = ("q_yaw", "d_x", "d_y", "d_yaw", "body", "steer_id", "linear")
+V_PARAMS = ("l_f", "l_r", "a_f", "a_r", "C_f", "C_r", "mu", "F_zf", "F_zr", "shape", "mass", "speed_gain", "rate_max")
+V_STATE = ("steer", "steer_prev", "t_steer", "t_prev", "fresh", "limited", "steps", "hits", "F_f", "F_r", "t_tyre")
+
+
+@numba.njit(cache=True)
+def _steady_force(alpha, C, F_z, linear, mu, shape):
+    if linear:
+        return mu * C * alpha
+    B = C / (shape * F_z)
+    return mu * F_z * np.sin(shape * np.arctan(B * alpha))
+
+
+@numba.njit(cache=True)
+def _vehicle_law(t, v_ref, v_rate, qpos, qvel, ctrl, xfrc, ip, fp, st):
+    """:meth:`smc_mj.plants.vehicle.VehiclePlant._forces` at time ``t`` with the speed
+    profile's ``v_ref``/``v_rate`` there: the steering rate limit, the tyre lag, the
+    lateral tyre forces and the speed loop, added to ``xfrc``; the same operations in the
+    same order."""
+    l_f, l_r, a_f, a_r, C_f, C_r = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
+    mu, F_zf, F_zr, shape, mass, gain, rate_max = fp[6], fp[7], fp[8], fp[9], fp[10], fp[11], fp[12]
+    yaw = qpos[ip[0]]
+    c, s = np.cos(yaw), np.sin(yaw)
+    xd, yd = qvel[ip[1]], qvel[ip[2]]
+    vx, vy, r = c * xd + s * yd, -s * xd + c * yd, qvel[ip[3]]
+    # the road-wheel angle (VehiclePlant.steer_angle)
+    demand = ctrl[ip[5]]
+    if t < st[2]:  # the clock went back
+        st[0] = st[1] = st[2] = st[3] = 0.0
+        st[4], st[5], st[6], st[7] = 1.0, 0.0, 0.0, 0.0
+    if t > st[2]:
+        if st[4] == 0.0:
+            st[6] += 1.0
+            st[7] += st[5]
+        st[1], st[3] = st[0], st[2]
+        st[2], st[4] = t, 0.0
+    if st[4] != 0.0:
+        st[0], st[5] = demand, 0.0
+        delta = demand
+    else:
+        step = rate_max * (t - st[3])
+        move = demand - st[1]
+        limited = abs(move) > step * (1 + 1e-9)
+        st[5] = 1.0 if limited else 0.0
+        st[0] = st[1] + (np.copysign(step, move) if limited else move)
+        delta = st[0]
+    vxa = max(abs(vx), 0.5)
+    alpha_f = delta - np.arctan2(vy + l_f * r, vxa)
+    alpha_r = -np.arctan2(vy - l_r * r, vxa)
+    h = t - st[10]
+    if h > 0:
+        k = 1.0 - np.exp(-h * vxa / a_f)
+        st[8] += k * (_steady_force(alpha_f, C_f, F_zf, ip[6], mu, shape) - st[8])
+        k = 1.0 - np.exp(-h * vxa / a_r)
+        st[9] += k * (_steady_force(alpha_r, C_r, F_zr, ip[6], mu, shape) - st[9])
+        st[10] = t
+    Ff, Fr = st[8], st[9]
+    fbx = mass * (v_rate + gain * (v_ref - vx) - vy * r)
+    cos_delta = np.cos(delta)
+    fby = Ff * cos_delta + Fr
+    b = ip[4]
+    xfrc[b, 0] += c * fbx - s * fby
+    xfrc[b, 1] += s * fbx + c * fby
+    xfrc[b, 5] += l_f * Ff * cos_delta - l_r * Fr
+
+
+@numba.njit(cache=True)
+def run_vehicle_substeps(
+    m_ptr,
+    d_ptr,
+    n,
+    written,
+    kinematics,
+    t0,
+    h,
+    v_ref,
+    v_rate,
+    qpos,
+    qvel,
+    ctrl,
+    qfrc,
+    xfrc,
+    xpos,
+    xmat,
+    xipos,
+    ip,
+    fp,
+    st,
+    j_dof,
+    j_vals,
+    w_bid,
+    w_force,
+    w_torque,
+    w_point,
+    w_vals,
+):
+    """``n`` physics steps ``h`` [s] of the vehicle (:mod:`smc_mj.plants.vehicle`) from
+    ``t0`` [s], the clock advanced as MuJoCo advances it (``t += h``): before each (before
+    the first only when not ``written``) the applied forces are
+    cleared, the vehicle's law adds its forces (``v_ref``, ``v_rate (n,)``: the speed
+    profile and its rate at those times; ``ip``, ``fp``, ``st``: :data:`V_INTS`,
+    :data:`V_PARAMS`, :data:`V_STATE`, the state updated in place) and the channels add
+    theirs, as :meth:`smc_mj.plants.mujoco_plant.MujocoPlant.force_callback`'s writer does."""
+    t = t0
+    for j in range(n):
+        if j > 0 or not written:
+            qfrc[:] = 0.0
+            xfrc[:, :] = 0.0
+            _vehicle_law(t, v_ref[j], v_rate[j], qpos, qvel, ctrl, xfrc, ip, fp, st)
+            _write_channels(
+                m_ptr,
+                d_ptr,
+                j,
+                False,
+                kinematics,
+                qfrc,
+                xfrc,
+                xpos,
+                xmat,
+                xipos,
+                j_dof,
+                j_vals,
+                w_bid,
+                w_force,
+                w_torque,
+                w_point,
+                w_vals,
+            )
+        mj_step(m_ptr, d_ptr)
+        t += h

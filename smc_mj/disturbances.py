@@ -43,9 +43,12 @@ if TYPE_CHECKING:  # annotations only: building a signal needs no mujoco
 
 
 class Signal:
-    """Base of all signals: ``__call__(t, x)``; ``bind(rng)`` draws any randomness."""
+    """Base of all signals: ``__call__(t, x)``; ``bind(rng)`` draws any randomness. ``t``
+    may be an array of times: the value is each time's, element by element (or one value
+    for all), as the compiled substeps evaluate a control period at once."""
 
     kind: ClassVar[str] = ""
+    vectorised: ClassVar[bool] = True  # what a plain ``t -> value`` callable may not be
 
     def __call__(self, t: float, x=None):  # pragma: no cover - interface
         raise TypeError(f"{type(self).__name__} does not define a value")
@@ -74,6 +77,8 @@ class Step(Signal):
     before: float = 0.0
 
     def __call__(self, t, x=None):
+        if isinstance(t, np.ndarray):
+            return np.where(t >= self.time, self.after, self.before)
         return self.after if t >= self.time else self.before
 
 
@@ -87,6 +92,8 @@ class Pulse(Signal):
     amplitude: float = 1.0
 
     def __call__(self, t, x=None):
+        if isinstance(t, np.ndarray):
+            return np.where((self.start <= t) & (t < self.start + self.width), self.amplitude, 0.0)
         return self.amplitude if self.start <= t < self.start + self.width else 0.0
 
 
@@ -112,6 +119,8 @@ class Square(Sine):
 
     def __call__(self, t, x=None):
         s = np.sin(self.frequency * t + self.phase)
+        if isinstance(t, np.ndarray):
+            return self.bias + np.where(s >= 0, self.amplitude, -self.amplitude)
         return self.bias + (self.amplitude if s >= 0 else -self.amplitude)
 
 
@@ -139,9 +148,10 @@ class Chirp(Signal):
     duration: float = 10.0
 
     def __call__(self, t, x=None):
-        tc = min(t, self.duration)
+        array = isinstance(t, np.ndarray)
+        tc = np.minimum(t, self.duration) if array else min(t, self.duration)
         phase = self.f0 * tc + 0.5 * (self.f1 - self.f0) / self.duration * tc**2
-        phase += self.f1 * max(t - self.duration, 0.0)
+        phase += self.f1 * (np.maximum(t - self.duration, 0.0) if array else max(t - self.duration, 0.0))
         return self.amplitude * np.sin(phase)
 
 
@@ -168,6 +178,8 @@ class Noise(Signal):
         if not self.freqs:
             raise ConfigError("noise: the signal was not bound to the run's random generator")
         amp = self.rms * np.sqrt(2.0 / self.components)
+        if isinstance(t, np.ndarray):  # an array of times: the same sum for each, over the last axis
+            return amp * np.sum(np.sin(np.asarray(t)[..., None] * np.asarray(self.freqs) + self.phases), axis=-1)
         return amp * float(np.sum(np.sin(np.asarray(self.freqs) * t + np.asarray(self.phases))))
 
 

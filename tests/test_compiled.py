@@ -37,6 +37,103 @@ def test_compiled_substeps_record_the_reference_runs_arrays(monkeypatch, name):
     assert np.abs(ref["dist_" + next(k[5:] for k in ref if k.startswith("dist_"))]).max() > 0
 
 
+def _vehicle_both(monkeypatch, name, *over, edit=None):
+    out, periods = [], []
+    step = compiled.CompiledSubsteps.step
+
+    def counted(self, t0):
+        periods.append(t0)
+        step(self, t0)
+
+    monkeypatch.setattr(compiled.CompiledSubsteps, "step", counted)
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        b = build(load_scenario(name, overrides=["duration=3.0", "metrics.window=[0.0,3.0]", *over])[0])
+        if edit is not None:
+            edit(b.plant)
+        rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+        assert len(periods) == (0 if mode == "0" else len(rec.t))  # the path asked for
+        out.append((rec.arrays(), b.plant.steer_steps, b.plant.steer_rate_hits, b.plant.tyre_forces.copy()))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("name", "over"),
+    [
+        ("ch5_steering_slc_case1_mu0p5", ()),  # linear tyres, a constant speed
+        (
+            "ch5_steering_dlc_case3_varying_speed",
+            (),
+        ),  # the speed profile (a signal) and a wind wrench (Euler: poses redone)
+        ("ch5_steering_dlc_case4_do2", ("vehicle.tyre='magic_formula'",)),  # the saturating tyre curve
+    ],
+)
+def test_the_vehicles_compiled_law_records_the_reference_runs_arrays(monkeypatch, name, over):
+    """The vehicle's force law in the kernel (steering rate limit, tyre lag and curves,
+    speed loop, then the channels): every recorded array within 1e-9 of its scale of the
+    Python path's (they agree to the bit here), and the law's own state after the run."""
+    (ref, steps_r, hits_r, tyres_r), (fast, steps_f, hits_f, tyres_f) = _vehicle_both(monkeypatch, name, *over)
+    _agree(ref, fast)
+    assert steps_f == steps_r > 0 and hits_f == hits_r
+    np.testing.assert_allclose(tyres_f, tyres_r, rtol=1e-9)
+    assert np.abs(tyres_r).max() > 10.0  # the tyres carry the manoeuvre's side force
+
+
+def test_the_vehicles_compiled_law_limits_the_steering_rate_as_the_reference(monkeypatch):
+    """A road wheel held to 0.05 rad/s: the rate limit acts at most physics steps, in the
+    kernel as in Python (same count of limited steps, same arrays)."""
+
+    def slow(plant):
+        plant.steer_rate_max = 0.05
+
+    (ref, steps_r, hits_r, _), (fast, steps_f, hits_f, _) = _vehicle_both(
+        monkeypatch, "ch5_steering_slc_case1_mu0p5", "vehicle.manoeuvre.start=0.2", edit=slow
+    )
+    _agree(ref, fast)
+    assert hits_f == hits_r and hits_r > 0.3 * steps_r
+
+
+def test_a_plain_speed_callable_is_evaluated_one_time_at_a_time(monkeypatch):
+    """A user's ``t -> v_x`` that takes no arrays (not a Signal): the kernel's profile is
+    built from the plant's own scalar speed and rate, and the runs agree."""
+    import dataclasses
+
+    def ramp(plant):
+        plant.options = dataclasses.replace(plant.options, speed=lambda t: 40.0 + (2.0 * t if t > 1.0 else 0.0))
+
+    (ref, *_), (fast, *_) = _vehicle_both(monkeypatch, "ch5_steering_slc_case1_mu0p5", edit=ramp)
+    _agree(ref, fast)
+
+
+def test_every_signal_gives_each_time_of_an_array_its_scalar_value():
+    """The compiled substeps evaluate a control period's times at once: each signal's value
+    at an array of times is its value at each time, to the bit (edges included)."""
+    from smc_mj.disturbances import SIGNALS, build_signal
+
+    t = np.concatenate([np.linspace(0.0, 3.0, 301), [1.0, 1.5, 2.5]])
+    specs = {
+        "constant": {"value": 2.0},
+        "step": {"time": 1.0, "after": 3.0, "before": -1.0},
+        "pulse": {"start": 1.0, "width": 1.5, "amplitude": 4.0},
+        "sine": {"amplitude": 2.0, "frequency": 3.0, "phase": 0.5, "bias": 1.0},
+        "square": {"amplitude": 2.0, "frequency": 3.0, "bias": 0.5},
+        "sawtooth": {"amplitude": 2.0, "period": 0.7},
+        "chirp": {"f0": 0.5, "f1": 5.0, "duration": 2.0},
+        "noise": {"rms": 0.3, "components": 16},
+        "state": {"index": 1, "power": 2.0},
+        "sum": {"terms": [{"type": "sine"}, {"type": "pulse", "start": 1.0}]},
+        "product": {"terms": [{"type": "sine"}, {"type": "step", "time": 1.5}]},
+    }
+    assert set(specs) == set(SIGNALS)
+    x = np.array([0.3, -0.7])
+    for kind, fields in specs.items():
+        sig = build_signal({"type": kind, **fields}).bind(np.random.default_rng(1))
+        whole = np.broadcast_to(np.asarray(sig(t, x), dtype=float), t.shape)
+        each = np.array([float(sig(float(ti), x)) for ti in t])
+        np.testing.assert_array_equal(whole, each, err_msg=kind)
+        assert kind in ("constant", "state") or np.ptp(each) > 0
+
+
 def test_compiled_substeps_redo_the_poses_where_the_integrator_leaves_them_stale(monkeypatch):
     """Under Euler the kernel calls mj_kinematics before each wrench write, as the
     reference path does: the runs agree."""
@@ -60,19 +157,24 @@ def test_when_the_compiled_substeps_are_taken(monkeypatch):
     from smc_mj.disturbances import DisturbanceSet
     from smc_mj.errors import ConfigError
 
-    def case(name, samples):
-        b = build(load_scenario(name)[0])
+    def case(name, samples, *over):
+        b = build(load_scenario(name, overrides=list(over))[0])
         d = DisturbanceSet(b.plant, list(b.run_kwargs["disturbances"]), rng=np.random.default_rng(0))
         return compiled.use_for(b.plant, d, samples)
 
     monkeypatch.delenv(compiled.ENV, raising=False)
-    monkeypatch.setattr(compiled, "cached", lambda: True)
+    monkeypatch.setattr(compiled, "cached", lambda kernel: True)
     assert case("mm_cartpole_eid", 6000) is True
     assert case("mm_cartpole_eid", 100) is False
     assert case("ch3_pendulum_ude1_dist", 100000) is False
-    assert case("ch5_steering_dlc_case3_varying_speed", 100000) is False  # the tyres' own law
+    assert case("ch5_steering_dlc_case3_varying_speed", 6000) is True  # the tyres' compiled law
+    assert case("ch5_steering_dlc_case3_varying_speed", 1000) is False
+    assert case("ch5_steering_dlc_case3_varying_speed", 100000) is True
+    assert case("ch4_abs_case1_nominal", 100000) is False  # the wheel law stays in Python
+    assert case("ch5_steering_slc_case1_mu0p5", 100000) is True  # the law alone, no channels
+    assert case("ch5_steering_slc_case1_mu0p5", 100000, "control_period=1e-3") is False  # 2 steps a period
     assert case("ch6_ecp220_T10ms_order1", 100000) is False
-    monkeypatch.setattr(compiled, "cached", lambda: False)  # a first run compiles: only long ones
+    monkeypatch.setattr(compiled, "cached", lambda kernel: False)  # a first run compiles: only long ones
     assert case("mm_cartpole_eid", 4000) is False and case("mm_cartpole_eid", 6000) is True
     monkeypatch.setenv(compiled.ENV, "1")
     assert case("ch3_pendulum_ude1_dist", 10) is True
@@ -90,6 +192,7 @@ def test_the_kernel_cache_is_found_beside_the_module_or_under_numba_cache_dir(mo
     (tmp_path / "pkg" / "__pycache__").mkdir(parents=True)
     (tmp_path / "pkg" / "__pycache__" / "_substeps.run_substeps-28.py311.nbi").write_bytes(b"")
     assert compiled.cached() is True
+    assert compiled.cached("run_vehicle_substeps") is False  # each kernel its own entry
     (tmp_path / "pkg" / "__pycache__" / "_substeps.run_substeps-28.py311.nbi").unlink()
     elsewhere = tmp_path / "cache" / "smc_mj"
     elsewhere.mkdir(parents=True)

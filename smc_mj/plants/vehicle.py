@@ -47,6 +47,7 @@ from smc_mj.plants import analytic
 from smc_mj.plants.models import ModelPlant
 from smc_mj.plants.mujoco_plant import NonlinearView
 
+SPEED_RATE_STEP = 1e-6  # [s] the central difference of the speed profile's rate
 SMOOTH_PEAK = 2.0 * (3.0**0.5 / 2.0) ** 3 * 0.5  # max of sin(2 pi s) sin^2(pi s), at s = 1/3
 
 
@@ -200,6 +201,7 @@ class VehiclePlant(ModelPlant):
         # the road-wheel actuator's rate limit [rad/s] (MJCF numeric steer_rate_max)
         self.steer_rate_max = self.numeric("steer_rate_max")
         self._reset_steer()
+        self._profile = None  # a constant speed profile's arrays (law_profile)
 
     def _build_views(self):
         return {}  # built after the names are resolved (see __init__)
@@ -297,6 +299,70 @@ class VehiclePlant(ModelPlant):
     def internal_forces(self):
         return self._forces
 
+    # ------------------------------------------------------------------ the compiled law
+    # :mod:`smc_mj.compiled` runs :meth:`_forces` as ``smc_mj._substeps._vehicle_law``
+    # between samples; these pack what it reads and writes (layouts ``V_INTS``,
+    # ``V_PARAMS``, ``V_STATE`` there) and unpack its state afterwards.
+    COMPILED_LAW = "vehicle"
+
+    def law_layout(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(ints (7,), params (13,))``: the addresses and parameters of the law."""
+        o = self.options
+        ints = [self.q_yaw, self.d_x, self.d_y, self.d_yaw, self.body, self.steer_id, o.tyre == "linear"]
+        params = [self.l_f, self.l_r, self.a_f, self.a_r, self.C_f, self.C_r, o.mu, *self.F_z, self.shape]
+        params += [self.mass, o.speed_gain, self.steer_rate_max]
+        return np.array(ints, dtype=np.int64), np.array(params, dtype=float)
+
+    def law_state(self) -> np.ndarray:
+        """The law's state ``(11,)``: the steering limiter's, the tyre forces, their clock."""
+        F_f, F_r = self.tyre_forces.tolist()
+        return np.array(
+            [
+                self._steer,
+                self._steer_prev,
+                self._t_steer,
+                self._t_prev,
+                self._steer_fresh,
+                self._steer_limited,
+                self.steer_steps,
+                self.steer_rate_hits,
+                F_f,
+                F_r,
+                self._t_tyre,
+            ]
+        )
+
+    def law_restore(self, st: np.ndarray) -> None:
+        """Take the state :meth:`law_state` packed, as the compiled law left it."""
+        (steer, prev, t_steer, t_prev, fresh, limited, steps, hits, F_f, F_r, t_tyre) = st.tolist()
+        self._steer, self._steer_prev, self._t_steer, self._t_prev = steer, prev, t_steer, t_prev
+        self._steer_fresh, self._steer_limited = bool(fresh), bool(limited)
+        self.steer_steps, self.steer_rate_hits = int(steps), int(hits)
+        self.tyre_forces[0], self.tyre_forces[1] = F_f, F_r
+        self._t_tyre = t_tyre
+
+    def law_profile(self, t0: float, h: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The speed profile and its rate ``(n,)`` at the physics steps ``h`` [s] apart from
+        ``t0`` [s] (the clock as MuJoCo advances it), as :meth:`speed` and
+        :meth:`speed_rate` give them one time at a time."""
+        s = self.options.speed
+        if not callable(s):
+            if self._profile is None or self._profile[0].shape != (n,):
+                self._profile = np.full(n, float(s)), np.zeros(n)
+            return self._profile
+        times = np.cumsum(np.concatenate(([t0], np.full(n - 1, h))))  # t0, t0 + h, (t0 + h) + h, ...
+        if not getattr(s, "vectorised", False):  # a plain t -> v_x callable
+            return (
+                np.array([self.speed(t) for t in times.tolist()]),
+                np.array([self.speed_rate(t) for t in times.tolist()]),
+            )
+        dt = SPEED_RATE_STEP
+
+        def v(t):
+            return np.broadcast_to(np.asarray(s(t), dtype=float), (n,))
+
+        return v(times), (v(times + dt) - v(times - dt)) / (2.0 * dt)
+
     # ------------------------------------------------------------------ state
     def reset_view(self, x0, view: str | None = None) -> None:
         """Speed ``v_x(0)`` of the profile, side slip ``x0[0]``, yaw rate ``x0[1]``, heading 0,
@@ -316,7 +382,7 @@ class VehiclePlant(ModelPlant):
         s = self.options.speed
         return float(s(t)) if callable(s) else float(s)
 
-    def speed_rate(self, t: float, h: float = 1e-6) -> float:
+    def speed_rate(self, t: float, h: float = SPEED_RATE_STEP) -> float:
         """``v_x'(t)`` [m/s^2] of the profile (central difference; 0 for a constant)."""
         if not callable(self.options.speed):
             return 0.0
