@@ -25,6 +25,7 @@ llvm.load_library_permanently(_LIB[0])
 # mj_step(const mjModel*, mjData*) and mj_kinematics(...): pointers passed as integers
 mj_step = types.ExternalFunction("mj_step", types.void(types.uintp, types.uintp))
 mj_kinematics = types.ExternalFunction("mj_kinematics", types.void(types.uintp, types.uintp))
+mj_forward = types.ExternalFunction("mj_forward", types.void(types.uintp, types.uintp))
 
 
 # ---------------------------------------------------------------- the channels' writes
@@ -264,3 +265,220 @@ def run_vehicle_substeps(
             )
         mj_step(m_ptr, d_ptr)
         t += h
+
+
+# ---------------------------------------------------------------- the whole sample loop
+# Layouts of the sliding-mode controller's numbers for :func:`run_sample_loop`
+# (:mod:`smc_mj.compiled_loop` packs them from a SlidingModeController).
+C_FLOATS = ("beta", "k_l", "k_s", "eps_reach", "alpha", "sigma0", "t0", "rho", "eps_layer", "lo", "hi")
+C_INTS = ("ude", "modified", "layer", "limited", "applied")  # layer: 0 none, 1 sat inside, 2 estimate inside
+
+
+@numba.njit(cache=True)
+def run_sample_loop(
+    m_ptr,
+    d_ptr,
+    k0,
+    k1,
+    n_sub,
+    kinematics,
+    times,
+    qpos,
+    qvel,
+    qacc,
+    ctrl,
+    qfrc,
+    xfrc,
+    xpos,
+    xmat,
+    xipos,
+    warn,
+    watch,
+    warn0,
+    Sq,
+    Sv,
+    A,
+    Bv,
+    Bpinv,
+    act,
+    cf,
+    ci,
+    s,
+    sA,
+    ude_c,
+    ude_state,
+    ude_stacked,
+    m_aid,
+    m_vals,
+    j_dof,
+    j_vals,
+    w_bid,
+    w_force,
+    w_torque,
+    w_point,
+    w_vals,
+    X,
+    XD,
+    U,
+    UD,
+    SIG,
+    EH,
+    E,
+    QP,
+):
+    """Control samples ``k0 .. k1 - 1`` of :func:`smc_mj.runner._loop` for a single-input
+    sliding-mode controller on a linear state view, every step as the reference path
+    takes it: the state ``x = Sq qpos + Sv qvel`` (measured as it is); the surface
+    (``s``, ``sA``; modified by ``sigma0 e^(-alpha (t - t0))``), the UDE (``ude_c``, the
+    sampled block's ``ude_state`` advanced in place by ``ude_stacked``), the reaching law,
+    the boundary layer and the input range (``cf``/``ci``: :data:`C_FLOATS`,
+    :data:`C_INTS`); ``ctrl`` (driven actuators ``act``, matched channels ``m_aid`` with
+    values ``m_vals (N, M)``), the force channels at the sample, ``mj_forward`` and the
+    true ``x' = Sq qvel + Sv qacc`` with ``e = B^+ (x' - A x - B u)``; the records
+    ``X, XD (N, n)``, ``U, UD, E (N, m)``, ``SIG, EH (N,)``, ``QP (N, nq)``; then the
+    ``n_sub`` physics steps at ``times (N n_sub,)`` with the channels written before each
+    but the first (:func:`_write_channels`), and the divergence check: a MuJoCo warning
+    count (``warn[watch]``) above ``warn0`` or a non-finite ``qpos``/``qvel``/``qacc``
+    (hinge and slide joints: ``nq = nv``). Returns the samples
+    done (``k1``, or the diverged sample + 1) and whether it diverged."""
+    n, nq = Sq.shape[0], qpos.size
+    nz = ude_state.size
+    buf = np.empty(nz + 2)
+    x = np.empty(n)
+    beta, k_l, k_s, eps_r, alpha, sigma0, t0 = cf[0], cf[1], cf[2], cf[3], cf[4], cf[5], cf[6]
+    rho, eps_b, lo, hi = cf[7], cf[8], cf[9], cf[10]
+    for k in range(k0, k1):
+        t = times[k * n_sub]
+        for i in range(n):
+            acc = 0.0
+            for j in range(nq):
+                acc += Sq[i, j] * qpos[j]
+            acc2 = 0.0
+            for j in range(qvel.size):
+                acc2 += Sv[i, j] * qvel[j]
+            x[i] = acc + acc2
+        # the controller (SlidingModeController.update)
+        sigma = 0.0
+        phi = 0.0
+        for i in range(n):
+            sigma += x[i] * s[i]
+            phi += x[i] * sA[i]
+        if ci[1]:
+            decay = sigma0 * np.exp(-alpha * (t - t0))
+            sigma = sigma - decay
+            phi = phi + alpha * decay
+        e_hat = 0.0
+        if ci[0]:
+            e_hat = (sigma * ude_c[0] + ude_state[0]) / beta
+        reach = k_l * sigma
+        if k_s:
+            r = sigma / eps_r
+            reach = reach + k_s * min(max(r, -1.0), 1.0)
+        u_eq = -(phi + reach) / beta
+        if ci[2] == 0:
+            u_n = -e_hat
+        else:
+            sb = sigma * beta
+            if abs(sb) <= eps_b:
+                u_n = -rho * sb / eps_b if ci[2] == 1 else -e_hat
+            else:
+                u_n = -rho * np.sign(sb)
+        u_d = u_eq + u_n
+        u = u_d
+        if ci[3]:
+            if u < lo:
+                u = lo
+            if u > hi:
+                u = hi
+        seen = u if ci[4] else u_d
+        if ci[0]:
+            for i in range(nz):
+                buf[i] = ude_state[i]
+            buf[nz] = sigma
+            buf[nz + 1] = phi + beta * seen
+            for j in range(nz):
+                acc = 0.0
+                for i in range(nz + 2):
+                    acc += buf[i] * ude_stacked[i, j]
+                ude_state[j] = acc
+        # inputs and disturbances of this sample, the ground truth
+        ctrl[:] = 0.0
+        ctrl[act[0]] = u
+        for c in range(m_aid.size):
+            ctrl[m_aid[c]] += m_vals[k, c]
+        _write_channels(
+            m_ptr,
+            d_ptr,
+            k * n_sub,
+            True,
+            kinematics,
+            qfrc,
+            xfrc,
+            xpos,
+            xmat,
+            xipos,
+            j_dof,
+            j_vals,
+            w_bid,
+            w_force,
+            w_torque,
+            w_point,
+            w_vals,
+        )
+        mj_forward(m_ptr, d_ptr)
+        for i in range(n):
+            a1 = 0.0
+            for j in range(qvel.size):
+                a1 += Sq[i, j] * qvel[j]
+            a2 = 0.0
+            for j in range(qacc.size):
+                a2 += Sv[i, j] * qacc[j]
+            XD[k, i] = a1 + a2
+            X[k, i] = x[i]
+        for c in range(E.shape[1]):
+            acc = 0.0
+            for i in range(n):
+                ax = 0.0
+                for j in range(n):
+                    ax += A[i, j] * x[j]
+                r = XD[k, i] - ax - Bv[i, 0] * u
+                acc += Bpinv[c, i] * r
+            E[k, c] = acc
+        U[k, 0], UD[k, 0], SIG[k], EH[k] = u, u_d, sigma, e_hat
+        for j in range(nq):
+            QP[k, j] = qpos[j]
+        # the control period
+        for j in range(n_sub):
+            if j > 0:
+                _write_channels(
+                    m_ptr,
+                    d_ptr,
+                    k * n_sub + j,
+                    True,
+                    kinematics,
+                    qfrc,
+                    xfrc,
+                    xpos,
+                    xmat,
+                    xipos,
+                    j_dof,
+                    j_vals,
+                    w_bid,
+                    w_force,
+                    w_torque,
+                    w_point,
+                    w_vals,
+                )
+            mj_step(m_ptr, d_ptr)
+        total = 0.0
+        for j in range(qacc.size):
+            total += qacc[j] + qvel[j]
+        for j in range(nq):
+            total += qpos[j]
+        bad = not np.isfinite(total)
+        for w in range(warn0.size):
+            if warn[watch[w]] > warn0[w]:
+                bad = True
+        if bad:
+            return k + 1, True
+    return k1, False

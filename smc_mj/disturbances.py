@@ -50,6 +50,11 @@ class Signal:
     kind: ClassVar[str] = ""
     vectorised: ClassVar[bool] = True  # what a plain ``t -> value`` callable may not be
 
+    @property
+    def reads_state(self) -> bool:
+        """Whether the value depends on the sampled state ``x`` (else on time alone)."""
+        return False
+
     def __call__(self, t: float, x=None):  # pragma: no cover - interface
         raise TypeError(f"{type(self).__name__} does not define a value")
 
@@ -191,6 +196,10 @@ class State(Signal):
     index: int = 0
     power: float = 1.0
 
+    @property
+    def reads_state(self) -> bool:
+        return True
+
     def __call__(self, t, x=None):
         if x is None:
             raise ConfigError("state: this channel has no state to read")
@@ -202,6 +211,10 @@ class State(Signal):
 class Sum(Signal):
     kind: ClassVar[str] = "sum"
     terms: tuple = ()
+
+    @property
+    def reads_state(self) -> bool:
+        return any(term.reads_state for term in self.terms)
 
     def bind(self, rng):
         return dataclasses.replace(self, terms=tuple(s.bind(rng) for s in self.terms))

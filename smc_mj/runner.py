@@ -108,14 +108,26 @@ def run_closed_loop(
       truth: ``(x, x_dot, u) -> e`` for a nominal model that is not the view's linear
         ``(A, B)`` (e.g. the nonlinear ``f, g`` of chapter 3); default ``B^+ (x' - A x - B u)``.
     """
-    from smc_mj import compiled
+    from smc_mj import compiled, compiled_loop
 
     rng = np.random.default_rng(seed)
     v = plant.view(view)
     dist = DisturbanceSet(plant, list(disturbances), rng=rng)
-    fast = compiled.use_for(plant, dist, int(round(duration / plant.control_period)))
+    n_samples = int(round(duration / plant.control_period))
+    fast = compiled.use_for(plant, dist, n_samples)
     backend = _MujocoBackend(plant, v, sensors, dist, compiled=fast)
     backend.reset(np.asarray(x0, dtype=float), view)
+    if compiled_loop.use_for(backend, v, controller, corruptions=corruptions, truth=truth, n_samples=n_samples):
+        return compiled_loop.run(
+            backend,
+            v,
+            controller,
+            duration=duration,
+            control_period=plant.control_period,
+            reference=reference,
+            controller_reset=controller_reset,
+            progress=progress,
+        )
     return _loop(
         backend,
         v,
@@ -495,6 +507,44 @@ class _BatchBackend:
 # ------------------------------------------------------------------------ the loop core
 
 
+class _Recording:
+    """The loop's per-sample arrays for ``B`` runs of ``n_steps`` samples, one vectorised
+    write per sample (``T (N,)``, ``X, XD, XH (N, B, n)``, ``Y (N, B, p)``, ``U, UD, E
+    (N, B, m)``, ``SIG, EH (N, B)``, ``REF (N, q)``, ``QP (N, B, nq)``, ``DIST[i][label]
+    (N,)``), split into one :class:`Record` per run at the end."""
+
+    def __init__(self, n_steps: int, B: int, n: int, p: int, m: int, q: int, nq: int, labels: list):
+        self.T = np.empty(n_steps)
+        self.X, self.XD = np.empty((n_steps, B, n)), np.empty((n_steps, B, n))
+        self.XH = np.full((n_steps, B, n), np.nan)
+        self.Y, self.U, self.E = np.empty((n_steps, B, p)), np.empty((n_steps, B, m)), np.empty((n_steps, B, m))
+        self.UD = np.empty((n_steps, B, m))
+        self.SIG, self.EH = np.full((n_steps, B), np.nan), np.full((n_steps, B), np.nan)
+        self.REF, self.QP = np.empty((n_steps, q)), np.empty((n_steps, B, nq))
+        self.DIST = [{k: np.empty(n_steps) for k in run} for run in labels]
+
+    def records(self, upto: int) -> list[Record]:
+        """One :class:`Record` per run of the first ``upto`` samples (copies)."""
+        return [
+            Record(
+                t=self.T[:upto].copy(),
+                x=self.X[:upto, i].copy(),
+                x_dot=self.XD[:upto, i].copy(),
+                x_hat=self.XH[:upto, i].copy(),
+                y=self.Y[:upto, i].copy(),
+                u=self.U[:upto, i].copy(),
+                sigma=self.SIG[:upto, i].copy(),
+                e=self.E[:upto, i].copy(),
+                e_hat=self.EH[:upto, i].copy(),
+                ref=self.REF[:upto].copy(),
+                qpos=self.QP[:upto, i].copy(),
+                disturbances={k: a[:upto].copy() for k, a in self.DIST[i].items()},
+                u_demand=self.UD[:upto, i].copy(),
+            )
+            for i in range(self.X.shape[1])
+        ]
+
+
 def _loop(
     backend, v, controller, *, duration, control_period, reference, corruptions, rngs, controller_reset, progress, truth
 ) -> list[Record]:
@@ -522,36 +572,23 @@ def _loop(
     ref0 = ref_of(0.0)
     q = 0 if ref0 is None else np.asarray(ref0).size
     dists = backend.dists
-    # the batch is recorded in (n_steps, B, ...) arrays, one vectorised write per sample;
-    # they are split into one Record per run at the end
-    T_ = np.empty(n_steps)
-    X, XD = np.empty((n_steps, B, n)), np.empty((n_steps, B, n))
-    XH = np.full((n_steps, B, n), np.nan)
-    Y, U, E = np.empty((n_steps, B, y0.shape[1])), np.empty((n_steps, B, m)), np.empty((n_steps, B, m))
-    UD = np.empty((n_steps, B, m))
-    SIG, EH = np.full((n_steps, B), np.nan), np.full((n_steps, B), np.nan)
-    REF, QP = np.empty((n_steps, q)), np.empty((n_steps, B, backend.nq))
-    DIST = [{k: np.empty(n_steps) for k in (d.labels if d is not None else [])} for d in dists]
-
-    def records(upto: int) -> list[Record]:
-        return [
-            Record(
-                t=T_[:upto].copy(),
-                x=X[:upto, i].copy(),
-                x_dot=XD[:upto, i].copy(),
-                x_hat=XH[:upto, i].copy(),
-                y=Y[:upto, i].copy(),
-                u=U[:upto, i].copy(),
-                sigma=SIG[:upto, i].copy(),
-                e=E[:upto, i].copy(),
-                e_hat=EH[:upto, i].copy(),
-                ref=REF[:upto].copy(),
-                qpos=QP[:upto, i].copy(),
-                disturbances={k: a[:upto].copy() for k, a in DIST[i].items()},
-                u_demand=UD[:upto, i].copy(),
-            )
-            for i in range(B)
-        ]
+    rec = _Recording(n_steps, B, n, y0.shape[1], m, q, backend.nq, [d.labels if d is not None else [] for d in dists])
+    T_, X, XD, XH, Y, U, E, UD, SIG, EH, REF, QP, DIST = (
+        rec.T,
+        rec.X,
+        rec.XD,
+        rec.XH,
+        rec.Y,
+        rec.U,
+        rec.E,
+        rec.UD,
+        rec.SIG,
+        rec.EH,
+        rec.REF,
+        rec.QP,
+        rec.DIST,
+    )
+    records = rec.records
 
     for k in range(n_steps):
         t = backend.time

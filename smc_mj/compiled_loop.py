@@ -1,0 +1,249 @@
+"""The whole closed loop compiled (issue 10, second part): every control sample of a run
+in one numba kernel (:func:`smc_mj._substeps.run_sample_loop`, cached on disk) that calls
+``mj_forward`` and ``mj_step`` through MuJoCo's C entry points, for the runs it covers:
+
+* a :class:`~smc_mj.controllers.smc.SlidingModeController` on the measured state (no
+  observer, one input, one run): the linear surface (2.6) or the modified one (2.26),
+  the reaching law ``k_l sigma + k_s sat(sigma/eps)``, no layer or the boundary layer
+  (sat or the estimate inside), a UDE of any order in either time base or none, a
+  constant input range applied or demanded to the estimator (the chapter 2 family and
+  its baselines on the mass-spring-damper and the flexible joint);
+* a plant with a linear state view ``x = Sq qpos + Sv qvel`` of hinge and slide joints,
+  the driven actuator's ``ctrl = u``, no force law of its own, no sensors (the state is
+  measured) and no sensor corruption;
+* disturbance channels (matched, joint, body) whose signals are functions of time alone:
+  their values at every physics step of the run are evaluated at once beforehand (each
+  as it is at that instant, to the bit), and written as the reference path writes them.
+
+Every step is the reference path's (:func:`smc_mj.runner._loop`), which stays: the test
+runs the covered scenarios both ways and the recorded arrays agree to 1e-9 of their scale
+(matrix products summed in another order differ in the last bits). Anything else runs
+on the reference path. ``SMC_MJ_COMPILED`` (:mod:`smc_mj.compiled`) chooses: ``0`` never,
+``1`` wherever it applies, ``auto`` for runs of at least :data:`AUTO_MIN_SAMPLES`
+samples (:data:`AUTO_MIN_SAMPLES_COLD` before the kernel is in the on-disk cache), so
+that loading numba and the kernel (~0.3 s; compiling it, the first run after an install,
+a few seconds: ``smc-mj bench`` measures both) never makes a short run slower.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+AUTO_MIN_SAMPLES = 5_000  # ~125 us saved each: 0.6 s, over loading numba and the kernel (~0.5 s)
+AUTO_MIN_SAMPLES_COLD = 50_000  # ~6 s saved, over the first compilation (~5.4 s)
+KERNEL = "run_sample_loop"
+
+
+def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
+    """Why the compiled loop does not cover this run (``None``: it does)."""
+    from smc_mj.controllers.saturation import InputLimits
+    from smc_mj.controllers.smc import SlidingModeController
+    from smc_mj.controllers.switching import BoundaryLayer
+    from smc_mj.plants.mujoco_plant import MujocoPlant, StateView
+    from smc_mj.runner import _MujocoBackend
+    from smc_mj.surfaces import LinearSurface, ModifiedSurface
+
+    if type(backend) is not _MujocoBackend or backend.read is not None or corruptions or truth is not None:
+        return "not a state-measured MuJoCo run without corruptions and with the linear truth"
+    p = backend.plant
+    if p.internal_forces is not None or type(p).ctrl_of is not MujocoPlant.ctrl_of or len(p.act_ids) != 1:
+        return "the plant has its own force law or input map"
+    if type(p).finished is not MujocoPlant.finished:
+        return "the plant ends runs early"
+    if type(v).state is not StateView.state or type(v).rate is not StateView.rate:
+        return "the state view is nonlinear"
+    if p.model.nq != p.model.nv or v.B.shape[1] != 1:
+        return "ball or free joints, or more than one input"
+    d = backend.dist
+    sigs = [sig for _, sig, _ in d.matched] + [sig for _, sig, _ in d.joint] + [sig for _, sig, *_ in d.wrench]
+    if any(getattr(sig, "reads_state", True) or not getattr(sig, "vectorised", False) for sig in sigs):
+        return "a disturbance signal reads the state"
+    c = controller
+    if type(c) is not SlidingModeController or c.observer is not None or c.batch != 1:
+        return "not a state-feedback sliding-mode controller of one run"
+    surface = c.surface.base if type(c.surface) is ModifiedSurface else c.surface
+    if type(surface) is not LinearSurface or (type(c.surface) is ModifiedSurface and np.ndim(c.surface.alpha)):
+        return "not the linear or modified surface"
+    b = c.boundary
+    if b is not None and (type(b) is not BoundaryLayer or np.ndim(b.rho) or np.ndim(b.eps)):
+        return "a boundary layer per run"
+    lim = c.limits
+    if lim is not None and (type(lim) is not InputLimits or lim.offset is not None):
+        return "a moving input range"
+    return None
+
+
+def use_for(backend, v, controller, *, corruptions, truth, n_samples: int) -> bool:
+    """Whether a run of ``n_samples`` samples takes the compiled loop."""
+    from smc_mj import compiled
+
+    m = compiled.mode()
+    if m == "0" or why_not(backend, v, controller, corruptions=corruptions, truth=truth) is not None:
+        return False
+    if m == "auto" and n_samples < (AUTO_MIN_SAMPLES if compiled.cached(KERNEL) else AUTO_MIN_SAMPLES_COLD):
+        return False
+    return compiled.available()
+
+
+def _controller_arrays(c):
+    """``(floats, ints, s, sA, ude_c, ude_state, ude_stacked)`` of the controller (layouts
+    ``C_FLOATS``/``C_INTS`` of :mod:`smc_mj._substeps`); the UDE state is the sampled
+    block's own row, advanced in place."""
+    from smc_mj.surfaces import ModifiedSurface
+
+    modified = type(c.surface) is ModifiedSurface
+    base = c.surface.base if modified else c.surface
+    r, b, lim = c.reaching, c.boundary, c.limits
+    layer = 0 if b is None else (1 if b.inner == "sat" else 2)
+    lo, hi = (-np.inf, np.inf) if lim is None else (float(lim.lo[0]), float(lim.hi[0]))
+    floats = [base.beta, r.k_l, r.k_s, r.eps]
+    floats += [c.surface.alpha, float(c.surface.sigma0.reshape(-1)[0]), c.surface.t0] if modified else [0.0, 0.0, 0.0]
+    floats += [0.0, 1.0] if b is None else [float(b.rho), float(b.eps)]
+    floats += [lo, hi]
+    ints = [c.ude is not None, modified, layer, lim is not None, c.estimator_input == "applied"]
+    if c.ude is not None:
+        block = c.ude._block
+        ude = (np.ascontiguousarray(c.ude._c[:, 0]), block.state[0], block._stacked)
+    else:
+        ude = (np.zeros(1), np.zeros(0), np.zeros((2, 0)))
+    return (np.array(floats, dtype=float), np.array(ints, dtype=np.int64), base.s, base.sA, *ude)
+
+
+def _columns(sigs, t, n: int) -> np.ndarray:
+    """The signals' values at the times ``t`` as columns ``(n, len(sigs))``."""
+    if not sigs:
+        return np.zeros((n, 0))
+    return np.ascontiguousarray(
+        np.stack([np.broadcast_to(np.asarray(sig(t, None), dtype=float), (n,)) for sig in sigs], axis=1)
+    )
+
+
+def run(backend, v, controller, *, duration, control_period, reference, controller_reset, progress):
+    """The run of :func:`smc_mj.runner._loop` on the compiled loop: the same
+    :class:`~smc_mj.runner.Record`, and the same :class:`~smc_mj.errors.PlantDiverged`
+    (with ``err.record``, the samples up to it) if the plant diverges."""
+    from smc_mj._substeps import run_sample_loop
+    from smc_mj.controllers.smc import ControlTelemetry
+    from smc_mj.errors import PlantDiverged
+    from smc_mj.runner import _Recording
+
+    p, dist, d = backend.plant, backend.dist, backend.plant.data
+    n_steps = int(round(duration / control_period))
+    n, n_sub = len(v.names), p.substeps
+    y0 = backend.state().copy()  # the reset's measurement (the state, measured as it is)
+    ref_of = reference if reference is not None else (lambda t: None)
+    controller.reset(0.0, y0, ref_of(0.0), **(controller_reset or {}))
+    ref0 = ref_of(0.0)
+    q = 0 if ref0 is None else np.asarray(ref0).size
+    rec = _Recording(n_steps, 1, n, n, 1, q, p.model.nq, [dist.labels])
+    # the physics steps' clock as MuJoCo advances it (time += timestep), and the channels there
+    total = n_steps * n_sub
+    times = np.cumsum(np.concatenate(([d.time], np.full(total - 1, p.timestep)))) if total else np.zeros(0)
+    samples = times[::n_sub]
+    m_vals = _columns([sig for _, sig, _ in dist.matched], samples, n_steps)
+    j_vals = _columns([sig for _, sig, _ in dist.joint], times, total)
+    w_vals = _columns([sig for _, sig, *_ in dist.wrench], times, total)
+    w = dist.wrench
+    channels = (
+        np.array([aid for aid, _, _ in dist.matched], dtype=np.int64),
+        m_vals,
+        np.array([dof for dof, _, _ in dist.joint], dtype=np.int64),
+        j_vals,
+        np.array([bid for bid, *_ in w], dtype=np.int64),
+        np.array([f for _, _, f, *_ in w], dtype=float).reshape(-1, 3),
+        np.array([tq for *_, tq, _, _ in w], dtype=float).reshape(-1, 3),
+        np.array([pt for *_, pt, _ in w], dtype=float).reshape(-1, 3),
+        w_vals,
+    )
+    X, XD, U, UD, E = (a[:, 0] for a in (rec.X, rec.XD, rec.U, rec.UD, rec.E))
+    SIG, EH, QP = rec.SIG[:, 0], rec.EH[:, 0], rec.QP[:, 0]
+    args = (
+        p.model._address,
+        d._address,
+    )
+    fixed = (
+        n_sub,
+        dist.stale_poses,
+        times,
+        d.qpos,
+        d.qvel,
+        d.qacc,
+        d.ctrl,
+        d.qfrc_applied,
+        d.xfrc_applied,
+        d.xpos,
+        d.xmat,
+        d.xipos,
+        d.warning.number,
+        p._watch_idx.astype(np.int64),
+        p._warn0.astype(np.int64),
+        np.ascontiguousarray(v.Sq, dtype=float),
+        np.ascontiguousarray(v.Sv, dtype=float),
+        np.ascontiguousarray(v.A, dtype=float),
+        np.ascontiguousarray(v.B, dtype=float),
+        np.ascontiguousarray(np.linalg.pinv(v.B)),
+        np.asarray(p.act_ids, dtype=np.int64),
+        *_controller_arrays(controller),
+        *channels,
+        X,
+        XD,
+        U,
+        UD,
+        SIG,
+        EH,
+        E,
+        QP,
+    )
+    every = max(n_steps // 100, 1)  # progress as the reference path reports it
+    k = 0
+    while k < n_steps:
+        k1 = min(n_steps, 1 if k == 0 else k + every)
+        done, diverged = run_sample_loop(*args, k, k1, *fixed)
+        if diverged:
+            p._t_start = float(samples[done - 1])
+            _finish(rec, X, samples, ref_of, q, dist, m_vals, j_vals, w_vals, n_sub, done)
+            try:
+                p.check()
+            except PlantDiverged as err:
+                err.record = rec.records(done)[0]
+                raise
+            t_fail = p._t_start + control_period
+            raise PlantDiverged(f"{p.where}: plant diverged at t = {t_fail:.6g} s", time=t_fail, joint=None)
+        k = done
+        if progress is not None:
+            progress(k, n_steps)
+    _finish(rec, X, samples, ref_of, q, dist, m_vals, j_vals, w_vals, n_sub, n_steps)
+    if n_steps:
+        last = n_steps - 1
+        controller.telemetry = ControlTelemetry(
+            sigma=SIG[last : last + 1].copy(),
+            e_hat=EH[last : last + 1].copy(),
+            u_eq=np.full(1, np.nan),
+            u_n=np.full(1, np.nan),
+            u=U[last].copy(),
+            inside=np.ones(1, dtype=bool),
+            x_hat=X[last : last + 1].copy(),
+            u_demand=UD[last].copy(),
+        )
+    return rec.records(n_steps)[0]
+
+
+def _finish(rec, X, samples, ref_of, q, dist, m_vals, j_vals, w_vals, n_sub, upto) -> None:
+    """What the kernel leaves to Python: the sample times, the measurement and the
+    surface's state (both the state here), the reference and the channels' values."""
+    rec.T[:upto] = samples[:upto]
+    rec.Y[:upto, 0] = X[:upto]
+    rec.XH[:upto, 0] = X[:upto]
+    if q:
+        for k in range(upto):
+            rec.REF[k] = np.asarray(ref_of(float(samples[k]))).reshape(-1)
+    labels = iter(dist.labels)
+    cols = {}
+    for i, (_, _, label) in enumerate(dist.matched):
+        cols[label] = m_vals[:upto, i]
+    for i, (_, _, label) in enumerate(dist.joint):
+        cols[label] = j_vals[: upto * n_sub : n_sub, i]
+    for i, (*_, label) in enumerate(dist.wrench):
+        cols[label] = w_vals[: upto * n_sub : n_sub, i]
+    for label in labels:
+        rec.DIST[0][label][:upto] = cols[label]

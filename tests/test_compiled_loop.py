@@ -1,0 +1,190 @@
+"""The whole closed loop compiled (smc_mj.compiled_loop) against the reference path: the
+same experiment, sample for sample."""
+
+import numpy as np
+import pytest
+
+from smc_mj import compiled, compiled_loop
+from smc_mj.disturbances import BodyWrench, Matched, build_signal
+from smc_mj.errors import PlantDiverged
+from smc_mj.runner import run_closed_loop
+from smc_mj.scenario import build, load_scenario
+
+SHORT = ("duration=0.6", "metrics.window=[0.3,0.6]")
+
+
+def _runs(monkeypatch, name, *over, edit=None):
+    """The reference run and the compiled run of one scenario, and how many runs took
+    the compiled loop (to be sure the second one did)."""
+    taken = []
+    real = compiled_loop.run
+
+    def counted(*a, **k):
+        taken.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(compiled_loop, "run", counted)
+    out = []
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        b = build(load_scenario(name, overrides=[*SHORT, *over])[0])
+        kw = dict(b.run_kwargs)
+        if edit is not None:
+            edit(b, kw)
+        out.append(run_closed_loop(b.plant, b.controller, **kw).arrays())
+    assert len(taken) == 1
+    return out
+
+
+def _agree(ref, fast, tol=1e-9):
+    assert ref.keys() == fast.keys()
+    for k in ref:
+        assert ref[k].shape == fast[k].shape, k
+        np.testing.assert_array_equal(np.isnan(ref[k]), np.isnan(fast[k]), err_msg=k)
+        scale = max(1.0, float(np.nanmax(np.abs(ref[k])))) if ref[k].size else 1.0
+        np.testing.assert_allclose(fast[k], ref[k], rtol=0, atol=tol * scale, err_msg=k)
+
+
+@pytest.mark.parametrize(
+    ("name", "over"),
+    [
+        ("ch2_ude2_sin", ()),  # second-order UDE inside the layer, the modified surface, the +-100 N range
+        ("ch2_ude1_saw_tau10ms", ()),  # first-order UDE, a sawtooth joint force
+        ("ch2_sat_sin_eps0p02", ()),  # sat inside the layer, no estimate used
+        ("ch2_fig2_3_plain_surface", ('actuators="ideal"',)),  # the plain surface's kick, no range
+        ("mm_cartpole_ude", ()),  # another model (slide and hinge), its own channels
+    ],
+)
+def test_the_compiled_loop_records_the_reference_runs_arrays(monkeypatch, name, over):
+    """Every recorded array (t, x, x', y, u, the demand, sigma, e, e_hat, the reference,
+    qpos, the channels) within 1e-9 of its scale of the Python loop's."""
+    ref, fast = _runs(monkeypatch, name, *over)
+    _agree(ref, fast)
+    assert np.abs(ref["u"]).max() > 0 and np.isfinite(ref["e_hat"]).all()
+
+
+def test_the_compiled_loop_writes_matched_and_body_channels_as_the_reference(monkeypatch):
+    """A matched input disturbance (a step), a body wrench following the mass (a pulse at
+    an offset point, with a torque), and the estimator fed the demand, not the applied
+    input: the arrays agree and the channels' records are the signals' values."""
+
+    def extra(b, kw):
+        kw["disturbances"] = [
+            *kw["disturbances"],
+            Matched("force", build_signal({"type": "step", "time": 0.2, "after": 30.0}), "bias"),
+            BodyWrench(
+                "mass",
+                build_signal({"type": "pulse", "start": 0.1, "width": 0.3, "amplitude": 4.0}),
+                force=(1.0, 0.0, 0.0),
+                torque=(0.0, 0.5, 0.0),
+                point=(0.0, 0.0, 0.05),
+                label="push",
+            ),
+        ]
+        b.controller.estimator_input = "demanded"
+
+    ref, fast = _runs(monkeypatch, "ch2_ude2_sin", edit=extra)
+    _agree(ref, fast)
+    t = ref["t"]
+    np.testing.assert_array_equal(fast["dist_bias"], np.where(t >= 0.2, 30.0, 0.0))
+    np.testing.assert_array_equal(fast["dist_push"], np.where((t >= 0.1) & (t < 0.4), 4.0, 0.0))
+
+
+def test_a_diverging_run_fails_at_the_same_time_and_joint_with_the_same_samples(monkeypatch):
+    """A joint force of 1e30 N from 0.25 s: both paths raise PlantDiverged at the same
+    period's end naming the same joint, with the same message and the samples up to it."""
+
+    def blow_up(b, kw):
+        kw["disturbances"] = [
+            *kw["disturbances"],
+            Matched("force", build_signal({"type": "step", "time": 0.25, "after": 1e30}), "huge"),
+        ]
+        b.plant.lift_limits()
+
+    errs = []
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        b = build(load_scenario("ch2_ude2_sin", overrides=list(SHORT))[0])
+        kw = dict(b.run_kwargs)
+        blow_up(b, kw)
+        with pytest.raises(PlantDiverged) as info:
+            run_closed_loop(b.plant, b.controller, **kw)
+        errs.append(info.value)
+    ref, fast = errs
+    assert (fast.time, fast.joint, str(fast)) == (ref.time, ref.joint, str(ref))
+    assert 0.25 <= ref.time < 0.26 and ref.joint == "x"
+    _agree(ref.record.arrays(), fast.record.arrays())
+    assert len(fast.record.t) == len(ref.record.t) > 2000
+
+
+def test_progress_is_reported_as_the_reference_reports_it(monkeypatch):
+    calls = {}
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        b = build(load_scenario("ch2_ude2_sin", overrides=list(SHORT))[0])
+        seen = []
+        run_closed_loop(b.plant, b.controller, **b.run_kwargs, progress=lambda k, n, seen=seen: seen.append((k, n)))
+        calls[mode] = seen
+    assert calls["1"] == calls["0"] and calls["0"][-1] == (6000, 6000) and len(calls["0"]) == 101
+
+
+def test_the_same_seed_gives_the_same_bits_on_the_compiled_loop(monkeypatch):
+    monkeypatch.setenv(compiled.ENV, "1")
+    runs = []
+    for _ in range(2):
+        b = build(load_scenario("ch2_ude1_saw_tau10ms", overrides=list(SHORT))[0])
+        runs.append(run_closed_loop(b.plant, b.controller, **b.run_kwargs).arrays())
+    for k in runs[0]:
+        np.testing.assert_array_equal(runs[0][k], runs[1][k], err_msg=k)
+
+
+def test_which_runs_the_compiled_loop_takes(monkeypatch):
+    """auto: covered runs of at least AUTO_MIN_SAMPLES samples (more before the kernel is
+    compiled on disk); never an observer, sensors, a plant law or a state-reading signal;
+    1 takes every covered run; 0 none. Each refusal says why."""
+    from smc_mj.disturbances import DisturbanceSet
+    from smc_mj.runner import _MujocoBackend
+
+    def case(name, samples, *over):
+        b = build(load_scenario(name, overrides=list(over))[0])
+        kw = b.run_kwargs
+        v = b.plant.view(kw.get("view"))
+        d = DisturbanceSet(b.plant, list(kw.get("disturbances", ())), rng=np.random.default_rng(0))
+        be = _MujocoBackend(b.plant, v, kw.get("sensors"), d)
+        args = dict(corruptions=kw.get("corruptions", ()), truth=kw.get("truth"))
+        return compiled_loop.use_for(be, v, b.controller, **args, n_samples=samples), compiled_loop.why_not(
+            be, v, b.controller, **args
+        )
+
+    monkeypatch.delenv(compiled.ENV, raising=False)
+    monkeypatch.setattr(compiled, "cached", lambda kernel: True)
+    assert case("ch2_ude2_sin", 60000) == (True, None)
+    assert case("ch2_ude2_sin", 1000) == (False, None)
+    assert case("ch2_ude2_sin", 60000, "controller.ude.tau=0.01")[0] is True
+    assert case("ch6_ecp220_T10ms_order1", 60000)[1] is not None
+    assert case("ch3_pendulum_ude2_dist", 60000) == (
+        False,
+        "not a state-measured MuJoCo run without corruptions and with the linear truth",
+    )
+    assert case("ch5_steering_slc_case1_mu0p5", 60000)[0] is False
+    assert case("ch4_abs_case1_nominal", 60000)[0] is False
+    monkeypatch.setattr(compiled, "cached", lambda kernel: False)
+    assert case("ch2_ude2_sin", 40000)[0] is False and case("ch2_ude2_sin", 60000)[0] is True
+    monkeypatch.setenv(compiled.ENV, "1")
+    assert case("ch2_ude2_sin", 10)[0] is True
+    monkeypatch.setenv(compiled.ENV, "0")
+    assert case("ch2_ude2_sin", 60000)[0] is False
+
+
+def test_a_state_reading_signal_keeps_the_run_on_the_reference_path(monkeypatch):
+    from smc_mj.disturbances import JointForce
+
+    monkeypatch.setenv(compiled.ENV, "1")
+    sig = build_signal({"type": "sum", "terms": [{"type": "sine"}, {"type": "state", "index": 1}]})
+    assert sig.reads_state and not build_signal({"type": "sum", "terms": [{"type": "sine"}]}).reads_state
+    b = build(load_scenario("ch2_ude2_sin", overrides=list(SHORT))[0])
+    kw = {**b.run_kwargs, "disturbances": [JointForce("x", sig, "drag")]}
+    taken = []
+    monkeypatch.setattr(compiled_loop, "run", lambda *a, **k: taken.append(1))
+    rec = run_closed_loop(b.plant, b.controller, **kw)
+    assert not taken and np.abs(rec.disturbances["drag"]).max() > 0
