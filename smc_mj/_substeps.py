@@ -270,8 +270,10 @@ def run_vehicle_substeps(
 # ---------------------------------------------------------------- the whole sample loop
 # Layouts of the sliding-mode controller's numbers for :func:`run_sample_loop`
 # (:mod:`smc_mj.compiled_loop` packs them from a SlidingModeController).
-C_FLOATS = ("beta", "k_l", "k_s", "eps_reach", "alpha", "sigma0", "t0", "rho", "eps_layer", "lo", "hi")
-C_INTS = ("ude", "modified", "layer", "limited", "applied")  # layer: 0 none, 1 sat inside, 2 estimate inside
+C_FLOATS = ("beta", "k_l", "k_s", "eps_reach", "alpha", "sigma0", "t0", "rho", "eps_layer", "lo", "hi", "period", "bbm")
+C_INTS = ("estimator", "modified", "layer", "limited", "applied", "surface", "order")
+# estimator: 0 none, 1 UDE on sigma, 2 augmented observer (x_hat, d_hat); layer: 0 none,
+# 1 sat inside, 2 the estimate inside; surface: 0 s x, 1 S x - y_d, 2 b x + z (model following)
 
 
 @numba.njit(cache=True)
@@ -292,22 +294,27 @@ def run_sample_loop(
     xpos,
     xmat,
     xipos,
+    sensordata,
+    sidx,
     warn,
     watch,
     warn0,
     Sq,
     Sv,
-    A,
-    Bv,
-    Bpinv,
+    A_t,
+    B_t,
+    Bpinv_t,
     act,
     cf,
     ci,
     s,
     sA,
-    ude_c,
-    ude_state,
-    ude_stacked,
+    bAm,
+    z_mf,
+    est_c,
+    est_state,
+    est_stacked,
+    REF,
     m_aid,
     m_vals,
     j_dof,
@@ -319,6 +326,8 @@ def run_sample_loop(
     w_vals,
     X,
     XD,
+    XH,
+    Y,
     U,
     UD,
     SIG,
@@ -328,25 +337,33 @@ def run_sample_loop(
 ):
     """Control samples ``k0 .. k1 - 1`` of :func:`smc_mj.runner._loop` for a single-input
     sliding-mode controller on a linear state view, every step as the reference path
-    takes it: the state ``x = Sq qpos + Sv qvel`` (measured as it is); the surface
-    (``s``, ``sA``; modified by ``sigma0 e^(-alpha (t - t0))``), the UDE (``ude_c``, the
-    sampled block's ``ude_state`` advanced in place by ``ude_stacked``), the reaching law,
-    the boundary layer and the input range (``cf``/``ci``: :data:`C_FLOATS`,
-    :data:`C_INTS`); ``ctrl`` (driven actuators ``act``, matched channels ``m_aid`` with
-    values ``m_vals (N, M)``), the force channels at the sample, ``mj_forward`` and the
-    true ``x' = Sq qvel + Sv qacc`` with ``e = B^+ (x' - A x - B u)``; the records
-    ``X, XD (N, n)``, ``U, UD, E (N, m)``, ``SIG, EH (N,)``, ``QP (N, nq)``; then the
-    ``n_sub`` physics steps at ``times (N n_sub,)`` with the channels written before each
-    but the first (:func:`_write_channels`), and the divergence check: a MuJoCo warning
-    count (``warn[watch]``) above ``warn0`` or a non-finite ``qpos``/``qvel``/``qacc``
-    (hinge and slide joints: ``nq = nv``). Returns the samples
-    done (``k1``, or the diverged sample + 1) and whether it diverged."""
+    takes it. The measurement: the state ``x = Sq qpos + Sv qvel`` or, with sensors
+    (``sidx`` into ``sensordata``), the channels written at the sample, ``mj_forward``
+    and the sensors (``Y[0]`` is the reset's). The controller (``cf``/``ci``:
+    :data:`C_FLOATS`, :data:`C_INTS`): the surface on the state or the observer's
+    ``x_hat`` (``s``, ``sA``; ``S x - y_d`` with ``REF[k] = [y_d, y_d']``; ``b x + z`` with
+    ``z_mf`` advanced in place by ``-T (bAm x + bbm u_m)``, ``u_m = REF[k, 0]``), modified
+    by ``sigma0 e^(-alpha (t - t0))``; the estimate from the UDE (``est_c``) or the
+    observer's ``d_hat_1`` (a sampled block: ``est_state`` advanced in place by
+    ``est_stacked``); the reaching law, the boundary layer and the input range. Then
+    ``ctrl`` (actuator ``act``, matched channels ``m_aid`` with values ``m_vals (N, M)``),
+    the force channels at the sample, ``mj_forward``, the true ``x' = Sq qvel + Sv qacc``
+    and ``e = B_t^+ (x' - A_t x - B_t u)``; the records; the ``n_sub`` physics steps at
+    ``times (N n_sub,)`` with the channels written before each but the first
+    (:func:`_write_channels`); the divergence check: a MuJoCo warning count
+    (``warn[watch]``) above ``warn0`` or a non-finite ``qpos``/``qvel``/``qacc`` (hinge and
+    slide joints: ``nq = nv``). Returns the samples done (``k1``, or the diverged sample
+    + 1) and whether it diverged."""
     n, nq = Sq.shape[0], qpos.size
-    nz = ude_state.size
-    buf = np.empty(nz + 2)
+    nz = est_state.size
+    kind, order = ci[0], ci[6]
+    nin = est_stacked.shape[0] - nz
+    buf = np.empty(nz + nin)
     x = np.empty(n)
+    xs = np.empty(n)
     beta, k_l, k_s, eps_r, alpha, sigma0, t0 = cf[0], cf[1], cf[2], cf[3], cf[4], cf[5], cf[6]
-    rho, eps_b, lo, hi = cf[7], cf[8], cf[9], cf[10]
+    rho, eps_b, lo, hi, period, bbm = cf[7], cf[8], cf[9], cf[10], cf[11], cf[12]
+    p = Y.shape[1]
     for k in range(k0, k1):
         t = times[k * n_sub]
         for i in range(n):
@@ -354,22 +371,63 @@ def run_sample_loop(
             for j in range(nq):
                 acc += Sq[i, j] * qpos[j]
             acc2 = 0.0
-            for j in range(qvel.size):
+            for j in range(nq):
                 acc2 += Sv[i, j] * qvel[j]
             x[i] = acc + acc2
-        # the controller (SlidingModeController.update)
+        if sidx.size:
+            if k > 0:  # the reset's measurement is sample 0's
+                _write_channels(
+                    m_ptr,
+                    d_ptr,
+                    k * n_sub,
+                    True,
+                    kinematics,
+                    qfrc,
+                    xfrc,
+                    xpos,
+                    xmat,
+                    xipos,
+                    j_dof,
+                    j_vals,
+                    w_bid,
+                    w_force,
+                    w_torque,
+                    w_point,
+                    w_vals,
+                )
+                mj_forward(m_ptr, d_ptr)
+                for i in range(p):
+                    Y[k, i] = sensordata[sidx[i]]
+        else:
+            for i in range(n):
+                Y[k, i] = x[i]
+        # the controller (SlidingModeController.update): the state its surface sees
+        for i in range(n):
+            xs[i] = est_state[i] if kind == 2 else x[i]
         sigma = 0.0
         phi = 0.0
         for i in range(n):
-            sigma += x[i] * s[i]
-            phi += x[i] * sA[i]
+            sigma += xs[i] * s[i]
+            phi += xs[i] * sA[i]
+        if ci[5] == 1:
+            sigma = sigma - REF[k, 0]
+            phi = phi - REF[k, 1]
+        elif ci[5] == 2:
+            um = REF[k, 0]
+            xam = 0.0
+            for i in range(n):
+                xam += xs[i] * bAm[i]
+            sigma = sigma + z_mf[0]
+            phi = phi - xam - bbm * um
         if ci[1]:
             decay = sigma0 * np.exp(-alpha * (t - t0))
             sigma = sigma - decay
             phi = phi + alpha * decay
         e_hat = 0.0
-        if ci[0]:
-            e_hat = (sigma * ude_c[0] + ude_state[0]) / beta
+        if kind == 1:
+            e_hat = (sigma * est_c[0] + est_state[0]) / beta
+        elif kind == 2 and order:
+            e_hat = est_state[n]
         reach = k_l * sigma
         if k_s:
             r = sigma / eps_r
@@ -391,16 +449,28 @@ def run_sample_loop(
             if u > hi:
                 u = hi
         seen = u if ci[4] else u_d
-        if ci[0]:
+        for i in range(n):
+            XH[k, i] = xs[i]
+        if ci[5] == 2:  # the surface's own state, before the observer moves x_hat
+            xam = 0.0
+            for i in range(n):
+                xam += xs[i] * bAm[i]
+            z_mf[0] = z_mf[0] - period * (xam + bbm * REF[k, 0])
+        if kind:
             for i in range(nz):
-                buf[i] = ude_state[i]
-            buf[nz] = sigma
-            buf[nz + 1] = phi + beta * seen
+                buf[i] = est_state[i]
+            if kind == 1:
+                buf[nz] = sigma
+                buf[nz + 1] = phi + beta * seen
+            else:
+                buf[nz] = seen
+                for i in range(p):
+                    buf[nz + 1 + i] = Y[k, i]
             for j in range(nz):
                 acc = 0.0
-                for i in range(nz + 2):
-                    acc += buf[i] * ude_stacked[i, j]
-                ude_state[j] = acc
+                for i in range(nz + nin):
+                    acc += buf[i] * est_stacked[i, j]
+                est_state[j] = acc
         # inputs and disturbances of this sample, the ground truth
         ctrl[:] = 0.0
         ctrl[act[0]] = u
@@ -428,10 +498,10 @@ def run_sample_loop(
         mj_forward(m_ptr, d_ptr)
         for i in range(n):
             a1 = 0.0
-            for j in range(qvel.size):
+            for j in range(nq):
                 a1 += Sq[i, j] * qvel[j]
             a2 = 0.0
-            for j in range(qacc.size):
+            for j in range(nq):
                 a2 += Sv[i, j] * qacc[j]
             XD[k, i] = a1 + a2
             X[k, i] = x[i]
@@ -440,11 +510,15 @@ def run_sample_loop(
             for i in range(n):
                 ax = 0.0
                 for j in range(n):
-                    ax += A[i, j] * x[j]
-                r = XD[k, i] - ax - Bv[i, 0] * u
-                acc += Bpinv[c, i] * r
+                    ax += A_t[i, j] * x[j]
+                r = XD[k, i] - ax - B_t[i, 0] * u
+                acc += Bpinv_t[c, i] * r
             E[k, c] = acc
         U[k, 0], UD[k, 0], SIG[k], EH[k] = u, u_d, sigma, e_hat
+        if kind == 2 and order:
+            # as the reference records it: its telemetry's e_hat is a view of the observer's
+            # state, which the update has moved on to the next sample's d_hat_1
+            EH[k] = est_state[n]
         for j in range(nq):
             QP[k, j] = qpos[j]
         # the control period
@@ -471,10 +545,8 @@ def run_sample_loop(
                 )
             mj_step(m_ptr, d_ptr)
         total = 0.0
-        for j in range(qacc.size):
-            total += qacc[j] + qvel[j]
         for j in range(nq):
-            total += qpos[j]
+            total += qacc[j] + qvel[j] + qpos[j]
         bad = not np.isfinite(total)
         for w in range(warn0.size):
             if warn[watch[w]] > warn0[w]:

@@ -21,8 +21,9 @@ runs the covered scenarios both ways and the recorded arrays agree to 1e-9 of th
 on the reference path. ``SMC_MJ_COMPILED`` (:mod:`smc_mj.compiled`) chooses: ``0`` never,
 ``1`` wherever it applies, ``auto`` for runs of at least :data:`AUTO_MIN_SAMPLES`
 samples (:data:`AUTO_MIN_SAMPLES_COLD` before the kernel is in the on-disk cache), so
-that loading numba and the kernel (~0.3 s; compiling it, the first run after an install,
-a few seconds: ``smc-mj bench`` measures both) never makes a short run slower.
+that loading numba and the kernel (~0.5 s; compiling it, the first run after an install,
+~5 s) never makes a short run slower. The choice depends on the run and the cache alone,
+not on what the process ran before.
 """
 
 from __future__ import annotations
@@ -39,31 +40,43 @@ def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
     from smc_mj.controllers.saturation import InputLimits
     from smc_mj.controllers.smc import SlidingModeController
     from smc_mj.controllers.switching import BoundaryLayer
+    from smc_mj.estimators.observers import AugmentedObserver
     from smc_mj.plants.mujoco_plant import MujocoPlant, StateView
-    from smc_mj.runner import _MujocoBackend
-    from smc_mj.surfaces import LinearSurface, ModifiedSurface
+    from smc_mj.runner import LinearTruth, _MujocoBackend
+    from smc_mj.surfaces import LinearSurface, ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
 
-    if type(backend) is not _MujocoBackend or backend.read is not None or corruptions or truth is not None:
-        return "not a state-measured MuJoCo run without corruptions and with the linear truth"
+    if type(backend) is not _MujocoBackend or corruptions:
+        return "not a MuJoCo run without sensor corruptions"
+    if truth is not None and type(truth) is not LinearTruth:
+        return "the ground truth is a nonlinear model's"
     p = backend.plant
     if p.internal_forces is not None or type(p).ctrl_of is not MujocoPlant.ctrl_of or len(p.act_ids) != 1:
         return "the plant has its own force law or input map"
-    if type(p).finished is not MujocoPlant.finished:
-        return "the plant ends runs early"
+    if type(p).finished is not MujocoPlant.finished or type(p).measurement is not MujocoPlant.measurement:
+        return "the plant ends runs early or derives its measurements"
     if type(v).state is not StateView.state or type(v).rate is not StateView.rate:
         return "the state view is nonlinear"
     if p.model.nq != p.model.nv or v.B.shape[1] != 1:
         return "ball or free joints, or more than one input"
     d = backend.dist
-    sigs = [sig for _, sig, _ in d.matched] + [sig for _, sig, _ in d.joint] + [sig for _, sig, *_ in d.wrench]
+    sigs = [sig for _, sig, _ in d.matched] + [sig for _, sig, *_ in d.joint] + [sig for _, sig, *_ in d.wrench]
     if any(getattr(sig, "reads_state", True) or not getattr(sig, "vectorised", False) for sig in sigs):
         return "a disturbance signal reads the state"
     c = controller
-    if type(c) is not SlidingModeController or c.observer is not None or c.batch != 1:
-        return "not a state-feedback sliding-mode controller of one run"
-    surface = c.surface.base if type(c.surface) is ModifiedSurface else c.surface
-    if type(surface) is not LinearSurface or (type(c.surface) is ModifiedSurface and np.ndim(c.surface.alpha)):
-        return "not the linear or modified surface"
+    if type(c) is not SlidingModeController or c.batch != 1:
+        return "not a sliding-mode controller of one run"
+    if c.observer is not None and (type(c.observer) is not AugmentedObserver or c.observer.m != 1):
+        return "not the augmented observer"
+    if (backend.sensors is None) != (c.observer is None):
+        return "sensors without an observer"
+    modified = type(c.surface) is ModifiedSurface
+    surface = c.surface.base if modified else c.surface
+    if modified and np.ndim(c.surface.alpha):
+        return "a modified surface's alpha per run"
+    if type(surface) not in (LinearSurface, OutputTrackingSurface, ModelFollowingSurface):
+        return "not the linear, output-tracking or model-following surface"
+    if type(surface) is ModelFollowingSurface and (surface.bA is None or surface.beta is None):
+        return "a model-following surface on a nonlinear nominal f, g"
     b = c.boundary
     if b is not None and (type(b) is not BoundaryLayer or np.ndim(b.rho) or np.ndim(b.eps)):
         return "a boundary layer per run"
@@ -86,27 +99,40 @@ def use_for(backend, v, controller, *, corruptions, truth, n_samples: int) -> bo
 
 
 def _controller_arrays(c):
-    """``(floats, ints, s, sA, ude_c, ude_state, ude_stacked)`` of the controller (layouts
-    ``C_FLOATS``/``C_INTS`` of :mod:`smc_mj._substeps`); the UDE state is the sampled
-    block's own row, advanced in place."""
-    from smc_mj.surfaces import ModifiedSurface
+    """``(floats, ints, s, sA, bAm, z, est_c, est_state, est_stacked)`` of the controller
+    (layouts ``C_FLOATS``/``C_INTS`` of :mod:`smc_mj._substeps`); the states (the
+    model-following surface's ``z``, the UDE's or observer's sampled block) are the
+    objects' own arrays, advanced in place."""
+    from smc_mj.surfaces import ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
 
     modified = type(c.surface) is ModifiedSurface
     base = c.surface.base if modified else c.surface
     r, b, lim = c.reaching, c.boundary, c.limits
     layer = 0 if b is None else (1 if b.inner == "sat" else 2)
     lo, hi = (-np.inf, np.inf) if lim is None else (float(lim.lo[0]), float(lim.hi[0]))
+    if type(base) is ModelFollowingSurface:
+        kind, s, sA, bAm, z = 2, base.b, base.bA, base.bAm, base.z
+        if z.shape != (1,):
+            base.z = z = np.array(z, dtype=float).reshape(1)
+        period, bbm = base.period, base.bbm
+    else:
+        kind = 1 if type(base) is OutputTrackingSurface else 0
+        s, sA, bAm, z, period, bbm = base.s, base.sA, np.zeros(0), np.zeros(1), 0.0, 0.0
     floats = [base.beta, r.k_l, r.k_s, r.eps]
     floats += [c.surface.alpha, float(c.surface.sigma0.reshape(-1)[0]), c.surface.t0] if modified else [0.0, 0.0, 0.0]
     floats += [0.0, 1.0] if b is None else [float(b.rho), float(b.eps)]
-    floats += [lo, hi]
-    ints = [c.ude is not None, modified, layer, lim is not None, c.estimator_input == "applied"]
+    floats += [lo, hi, period, bbm]
     if c.ude is not None:
-        block = c.ude._block
-        ude = (np.ascontiguousarray(c.ude._c[:, 0]), block.state[0], block._stacked)
+        block, est, order = c.ude._block, 1, c.ude.params.order
+        c_est = np.ascontiguousarray(c.ude._c[:, 0])
+    elif c.observer is not None:
+        block, est, order, c_est = c.observer._block, 2, c.observer.order, np.zeros(1)
     else:
-        ude = (np.zeros(1), np.zeros(0), np.zeros((2, 0)))
-    return (np.array(floats, dtype=float), np.array(ints, dtype=np.int64), base.s, base.sA, *ude)
+        block, est, order, c_est = None, 0, 0, np.zeros(1)
+    state, stacked = (np.zeros(0), np.zeros((2, 0))) if block is None else (block.state[0], block._stacked)
+    ints = [est, modified, layer, lim is not None, c.estimator_input == "applied", kind, order]
+    arrays = (np.asarray(s, dtype=float), np.asarray(sA, dtype=float), np.asarray(bAm, dtype=float), z)
+    return (np.array(floats, dtype=float), np.array(ints, dtype=np.int64), *arrays, c_est, state, stacked)
 
 
 def _columns(sigs, t, n: int) -> np.ndarray:
@@ -118,7 +144,7 @@ def _columns(sigs, t, n: int) -> np.ndarray:
     )
 
 
-def run(backend, v, controller, *, duration, control_period, reference, controller_reset, progress):
+def run(backend, v, controller, *, duration, control_period, reference, controller_reset, progress, truth=None):
     """The run of :func:`smc_mj.runner._loop` on the compiled loop: the same
     :class:`~smc_mj.runner.Record`, and the same :class:`~smc_mj.errors.PlantDiverged`
     (with ``err.record``, the samples up to it) if the plant diverges."""
@@ -130,16 +156,25 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     p, dist, d = backend.plant, backend.dist, backend.plant.data
     n_steps = int(round(duration / control_period))
     n, n_sub = len(v.names), p.substeps
-    y0 = backend.state().copy()  # the reset's measurement (the state, measured as it is)
+    y0 = np.array(backend.measure(), dtype=float)  # the reset's measurement is sample 0's
     ref_of = reference if reference is not None else (lambda t: None)
     controller.reset(0.0, y0, ref_of(0.0), **(controller_reset or {}))
     ref0 = ref_of(0.0)
     q = 0 if ref0 is None else np.asarray(ref0).size
-    rec = _Recording(n_steps, 1, n, n, 1, q, p.model.nq, [dist.labels])
-    # the physics steps' clock as MuJoCo advances it (time += timestep), and the channels there
+    rec = _Recording(n_steps, 1, n, y0.shape[1], 1, q, p.model.nq, [dist.labels])
+    # the physics steps' clock as MuJoCo advances it (time += timestep), the channels and
+    # the reference there
     total = n_steps * n_sub
     times = np.cumsum(np.concatenate(([d.time], np.full(total - 1, p.timestep)))) if total else np.zeros(0)
     samples = times[::n_sub]
+    rec.T[:] = samples
+    refs = np.zeros((n_steps, 2))
+    if q:
+        for k, t in enumerate(samples.tolist()):
+            rec.REF[k] = np.asarray(ref_of(t)).reshape(-1)
+        refs[:, : min(q, 2)] = rec.REF[:, :2]
+    if n_steps:
+        rec.Y[0] = y0
     m_vals = _columns([sig for _, sig, _ in dist.matched], samples, n_steps)
     j_vals = _columns([sig for _, sig, _ in dist.joint], times, total)
     w_vals = _columns([sig for _, sig, *_ in dist.wrench], times, total)
@@ -155,12 +190,12 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         np.array([pt for *_, pt, _ in w], dtype=float).reshape(-1, 3),
         w_vals,
     )
-    X, XD, U, UD, E = (a[:, 0] for a in (rec.X, rec.XD, rec.U, rec.UD, rec.E))
+    sidx = np.zeros(0, dtype=np.int64) if backend.sensors is None else p.sensor_index(backend.sensors)
+    A_t, B_t = (v.A, v.B) if truth is None else (truth.A, truth.B)
+    X, XD, XH, Y, U, UD, E = (a[:, 0] for a in (rec.X, rec.XD, rec.XH, rec.Y, rec.U, rec.UD, rec.E))
     SIG, EH, QP = rec.SIG[:, 0], rec.EH[:, 0], rec.QP[:, 0]
-    args = (
-        p.model._address,
-        d._address,
-    )
+    cf, ci, s, sA, bAm, z, est_c, est_state, est_stacked = _controller_arrays(controller)
+    head = (p.model._address, d._address)
     fixed = (
         n_sub,
         dist.stale_poses,
@@ -174,19 +209,32 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         d.xpos,
         d.xmat,
         d.xipos,
+        d.sensordata,
+        np.asarray(sidx, dtype=np.int64),
         d.warning.number,
         p._watch_idx.astype(np.int64),
         p._warn0.astype(np.int64),
         np.ascontiguousarray(v.Sq, dtype=float),
         np.ascontiguousarray(v.Sv, dtype=float),
-        np.ascontiguousarray(v.A, dtype=float),
-        np.ascontiguousarray(v.B, dtype=float),
-        np.ascontiguousarray(np.linalg.pinv(v.B)),
+        np.ascontiguousarray(A_t, dtype=float),
+        np.ascontiguousarray(np.asarray(B_t, dtype=float).reshape(n, 1)),
+        np.ascontiguousarray(np.linalg.pinv(np.asarray(B_t, dtype=float).reshape(n, 1))),
         np.asarray(p.act_ids, dtype=np.int64),
-        *_controller_arrays(controller),
+        cf,
+        ci,
+        s,
+        sA,
+        bAm,
+        z,
+        est_c,
+        est_state,
+        est_stacked,
+        refs,
         *channels,
         X,
         XD,
+        XH,
+        Y,
         U,
         UD,
         SIG,
@@ -198,10 +246,10 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     k = 0
     while k < n_steps:
         k1 = min(n_steps, 1 if k == 0 else k + every)
-        done, diverged = run_sample_loop(*args, k, k1, *fixed)
+        done, diverged = run_sample_loop(*head, k, k1, *fixed)
         if diverged:
             p._t_start = float(samples[done - 1])
-            _finish(rec, X, samples, ref_of, q, dist, m_vals, j_vals, w_vals, n_sub, done)
+            _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, done)
             try:
                 p.check()
             except PlantDiverged as err:
@@ -212,7 +260,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         k = done
         if progress is not None:
             progress(k, n_steps)
-    _finish(rec, X, samples, ref_of, q, dist, m_vals, j_vals, w_vals, n_sub, n_steps)
+    _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, n_steps)
     if n_steps:
         last = n_steps - 1
         controller.telemetry = ControlTelemetry(
@@ -222,22 +270,14 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
             u_n=np.full(1, np.nan),
             u=U[last].copy(),
             inside=np.ones(1, dtype=bool),
-            x_hat=X[last : last + 1].copy(),
+            x_hat=XH[last : last + 1].copy(),
             u_demand=UD[last].copy(),
         )
     return rec.records(n_steps)[0]
 
 
-def _finish(rec, X, samples, ref_of, q, dist, m_vals, j_vals, w_vals, n_sub, upto) -> None:
-    """What the kernel leaves to Python: the sample times, the measurement and the
-    surface's state (both the state here), the reference and the channels' values."""
-    rec.T[:upto] = samples[:upto]
-    rec.Y[:upto, 0] = X[:upto]
-    rec.XH[:upto, 0] = X[:upto]
-    if q:
-        for k in range(upto):
-            rec.REF[k] = np.asarray(ref_of(float(samples[k]))).reshape(-1)
-    labels = iter(dist.labels)
+def _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, upto) -> None:
+    """The channels' values at the first ``upto`` samples, as the reference records them."""
     cols = {}
     for i, (_, _, label) in enumerate(dist.matched):
         cols[label] = m_vals[:upto, i]
@@ -245,5 +285,5 @@ def _finish(rec, X, samples, ref_of, q, dist, m_vals, j_vals, w_vals, n_sub, upt
         cols[label] = j_vals[: upto * n_sub : n_sub, i]
     for i, (*_, label) in enumerate(dist.wrench):
         cols[label] = w_vals[: upto * n_sub : n_sub, i]
-    for label in labels:
+    for label in dist.labels:
         rec.DIST[0][label][:upto] = cols[label]

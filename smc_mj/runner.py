@@ -73,6 +73,18 @@ class Record:
         return out
 
 
+class LinearTruth:
+    """The ground truth ``e = B^+ (x' - A x - B u)`` of a linear nominal ``(A, B)`` that is
+    not the view's (e.g. an observer's own model (3.43)/(4.3)), as ``truth(x, x', u)``."""
+
+    def __init__(self, A, B):
+        self.A, self.B = np.asarray(A, dtype=float), np.asarray(B, dtype=float)
+        self.B_pinv = np.linalg.pinv(self.B)
+
+    def __call__(self, x, xd, u):
+        return self.B_pinv @ (xd - self.A @ x - self.B @ u)
+
+
 def run_closed_loop(
     plant,
     controller,
@@ -127,6 +139,7 @@ def run_closed_loop(
             reference=reference,
             controller_reset=controller_reset,
             progress=progress,
+            truth=truth,
         )
     return _loop(
         backend,
@@ -275,6 +288,7 @@ class _MujocoBackend:
         else:
             self._compiled = None
         self.nq = plant.model.nq
+        self.sensors = list(sensors) if sensors else None
         if sensors:
             self.read, sizes = plant.measurement(list(sensors))
             self.index_of = _index_of_factory(sizes, "measured")

@@ -1137,11 +1137,9 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
     ctl.limits = hardware if actuators == "hardware" else None
     obs_used = getattr(ctl, "observer", None)
     if obs_used is not None and truth is None and not isinstance(c, DeltaSpec):
-        Ao, Bo_pinv, Bo = obs_used.A, np.linalg.pinv(obs_used.B), obs_used.B
+        from smc_mj.runner import LinearTruth
 
-        def truth(x, xd, u, Ao=Ao, Bo=Bo, Bo_pinv=Bo_pinv):
-            """e of the observer's own model (3.43)/(4.3): B^+ (x' - A x - B u)."""
-            return Bo_pinv @ (xd - Ao @ x - Bo @ u)
+        truth = LinearTruth(obs_used.A, obs_used.B)  # e of the observer's own model (3.43)/(4.3)
 
     if obs_used is not None:
         if not sensors:

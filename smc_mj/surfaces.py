@@ -127,17 +127,21 @@ class ModelFollowingSurface:
         n = self.b.size
         self.bAm = self.b @ check_shape("A_m", A_m, (n, n))
         self.bbm = float(self.b @ np.asarray(b_m, dtype=float).reshape(n))
+        # the linear nominal's b^T A and b^T B (None for a nonlinear f or g), as the
+        # compiled loop (smc_mj.compiled_loop) reads them
+        self.bA: np.ndarray | None = None
+        self.beta: float | None = None
         if f is None:
             if A is None:
                 raise ConfigError("f: give the drift f(x) or the linear A")
-            bA = self.b @ check_shape("A", A, (n, n))
+            bA = self.bA = self.b @ check_shape("A", A, (n, n))
             f_b = lambda x: x @ bA  # noqa: E731
         else:
             f_b = lambda x: f(x) @ self.b  # noqa: E731
         if g is None:
             if B is None:
                 raise ConfigError("g: give the input field g(x) or the linear B")
-            beta = float(self.b @ as_input_matrix(B).reshape(n))
+            beta = self.beta = float(self.b @ as_input_matrix(B).reshape(n))
             _nonzero_gain(beta, "b")
             g_b = lambda x: beta  # noqa: E731
         else:

@@ -53,6 +53,11 @@ def _agree(ref, fast, tol=1e-9):
         ("ch2_sat_sin_eps0p02", ()),  # sat inside the layer, no estimate used
         ("ch2_fig2_3_plain_surface", ('actuators="ideal"',)),  # the plain surface's kick, no range
         ("mm_cartpole_ude", ()),  # another model (slide and hinge), its own channels
+        # the observer-controllers, measured by sensors, scored on the observer's model:
+        ("ch3_pendulum_ude2_dist", ()),  # model following (3.9) on x_hat, the UDE observer, order 2
+        ("mm_cartpole_eid", ()),  # output tracking, the EID observer, a body wrench at the pole's tip
+        ("ch6_ecp220_T10ms_order2", ("duration=1.0", "metrics.window=[0.5,1.0]")),  # the delta domain
+        ("ch6_ecp220_T10ms_state_feedback", ("duration=1.0", "metrics.window=[0.5,1.0]")),  # delta UDE
     ],
 )
 def test_the_compiled_loop_records_the_reference_runs_arrays(monkeypatch, name, over):
@@ -140,7 +145,8 @@ def test_the_same_seed_gives_the_same_bits_on_the_compiled_loop(monkeypatch):
 
 def test_which_runs_the_compiled_loop_takes(monkeypatch):
     """auto: covered runs of at least AUTO_MIN_SAMPLES samples (more before the kernel is
-    compiled on disk); never an observer, sensors, a plant law or a state-reading signal;
+    compiled on disk); never sensor corruptions, another controller, a nonlinear nominal,
+    a plant law or a state-reading signal;
     1 takes every covered run; 0 none. Each refusal says why."""
     from smc_mj.disturbances import DisturbanceSet
     from smc_mj.runner import _MujocoBackend
@@ -161,13 +167,13 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     assert case("ch2_ude2_sin", 60000) == (True, None)
     assert case("ch2_ude2_sin", 1000) == (False, None)
     assert case("ch2_ude2_sin", 60000, "controller.ude.tau=0.01")[0] is True
-    assert case("ch6_ecp220_T10ms_order1", 60000)[1] is not None
-    assert case("ch3_pendulum_ude2_dist", 60000) == (
-        False,
-        "not a state-measured MuJoCo run without corruptions and with the linear truth",
-    )
-    assert case("ch5_steering_slc_case1_mu0p5", 60000)[0] is False
-    assert case("ch4_abs_case1_nominal", 60000)[0] is False
+    assert case("ch6_ecp220_T10ms_order1", 60000) == (True, None)
+    assert case("ch3_pendulum_ude2_dist", 60000) == (True, None)
+    assert case("ch3_pendulum_ude2_dist_encoder", 60000) == (False, "not a MuJoCo run without sensor corruptions")
+    assert case("baseline_mm_cartpole_lqr", 60000) == (False, "not a sliding-mode controller of one run")
+    assert case("ch2_flexible_joint_tau1ms", 60000)[1] == "a model-following surface on a nonlinear nominal f, g"
+    assert case("ch5_steering_slc_case1_mu0p5", 60000)[1] == "the plant has its own force law or input map"
+    assert case("ch4_abs_case1_nominal", 60000)[1] == "the plant has its own force law or input map"
     monkeypatch.setattr(compiled, "cached", lambda kernel: False)
     assert case("ch2_ude2_sin", 40000)[0] is False and case("ch2_ude2_sin", 60000)[0] is True
     monkeypatch.setenv(compiled.ENV, "1")
