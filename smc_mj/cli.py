@@ -705,47 +705,39 @@ BREAKDOWN_CASE = "mm_cartpole_eid"  # the body force written before every physic
 def _bench_breakdown(nstep: int) -> dict:
     """Where :data:`BREAKDOWN_CASE`'s loop (control every 10 physics steps) spends its time,
     measured (:func:`smc_mj.bench.section_breakdown`), in us per control sample, on the
-    reference path and on the compiled substeps (:mod:`smc_mj.compiled`)."""
-    import os
-
+    reference path and on the compiled path (:mod:`smc_mj.compiled_loop` where it covers
+    the run, else :mod:`smc_mj.compiled`'s substeps)."""
     from smc_mj import compiled
 
     out = {}
-    saved = os.environ.get(compiled.ENV)
-    try:
-        for mode, label in (("0", "reference"), ("1", "compiled")):
-            if mode == "1" and not compiled.available():
-                print("smc-mj: compiled substeps unavailable here (numba did not load)", file=sys.stderr)
-                continue
-            os.environ[compiled.ENV] = mode
+    for mode, label in (("0", "reference"), ("1", "compiled")):
+        if mode == "1" and not compiled.available():
+            print("smc-mj: compiled substeps unavailable here (numba did not load)", file=sys.stderr)
+            continue
+        with _compiled_mode(mode):
             out[label] = _bench_sections(nstep, label)
-    finally:
-        if saved is None:
-            os.environ.pop(compiled.ENV, None)
-        else:
-            os.environ[compiled.ENV] = saved
     if "compiled" in out:
         ref, fast = out["reference"]["us_per_sample"], out["compiled"]["us_per_sample"]
         out["speedup"] = ref / fast
         out["first_call_s"] = {"cached": _kernel_first_call(cold=False), "compiling": _kernel_first_call(cold=True)}
+        out["loop_first_call_s"] = {
+            "cached": _kernel_first_call(cold=False, kernel="loop"),
+            "compiling": _kernel_first_call(cold=True, kernel="loop"),
+        }
         print(
-            f"compiled substeps: {ref:.0f} -> {fast:.0f} us per sample ({ref / fast:.2f}x); "
-            f"the first call in a process {out['first_call_s']['cached']:.2f} s with the "
+            f"compiled: {ref:.0f} -> {fast:.0f} us per sample ({ref / fast:.2f}x); "
+            f"the substeps kernel's first call in a process {out['first_call_s']['cached']:.2f} s with the "
             f"on-disk cache, {out['first_call_s']['compiling']:.2f} s compiling (a first run "
-            "after an install)"
+            f"after an install); the compiled loop's first run {out['loop_first_call_s']['cached']:.2f} s "
+            f"cached, {out['loop_first_call_s']['compiling']:.2f} s compiling"
         )
     return out
 
 
-def _kernel_first_call(*, cold: bool) -> float:
-    """Seconds the compiled substeps' first call takes in a fresh process (numba's import,
-    the kernel's load or, ``cold``, its compilation into an empty cache)."""
-    import os
-    import subprocess
-    import tempfile
-
-    code = (
-        "import time, numpy as np\n"
+_FIRST_CALLS = {
+    # the compiled substeps' first period (the breakdown case's channels)
+    "substeps": (
+        "import numpy as np\n"
         "from smc_mj.scenario import build, load_scenario\n"
         "from smc_mj.disturbances import DisturbanceSet\n"
         f"b = build(load_scenario({BREAKDOWN_CASE!r})[0])\n"
@@ -754,8 +746,29 @@ def _kernel_first_call(*, cold: bool) -> float:
         "t = time.perf_counter()\n"
         "from smc_mj.compiled import CompiledSubsteps\n"
         "CompiledSubsteps(b.plant, d).step(0.0)\n"
-        "print(time.perf_counter() - t)\n"
-    )
+    ),
+    # the compiled loop's first run (ten samples of the ch. 2 example)
+    "loop": (
+        "import os\n"
+        "os.environ['SMC_MJ_COMPILED'] = '1'\n"
+        "from smc_mj.runner import run_closed_loop\n"
+        "from smc_mj.scenario import build, load_scenario\n"
+        "b = build(load_scenario('ch2_ude2_sin', overrides=['duration=1e-3', 'metrics.window=[0.0,1e-3]'])[0])\n"
+        "t = time.perf_counter()\n"
+        "run_closed_loop(b.plant, b.controller, **b.run_kwargs)\n"
+    ),
+}
+
+
+def _kernel_first_call(*, cold: bool, kernel: str = "substeps") -> float:
+    """Seconds a compiled ``kernel``'s first call (:data:`_FIRST_CALLS`) takes in a fresh
+    process (numba's import, the kernel's load or, ``cold``, its compilation into an empty
+    cache)."""
+    import os
+    import subprocess
+    import tempfile
+
+    code = "import time\n" + _FIRST_CALLS[kernel] + "print(time.perf_counter() - t)\n"
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, **({"NUMBA_CACHE_DIR": tmp} if cold else {})}
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
@@ -765,7 +778,7 @@ def _kernel_first_call(*, cold: bool) -> float:
 def _bench_sections(nstep: int, label: str) -> dict:
     import mujoco
 
-    from smc_mj import bench
+    from smc_mj import bench, compiled
     from smc_mj.compiled import CompiledSubsteps
     from smc_mj.controllers.smc import SlidingModeController
     from smc_mj.disturbances import DisturbanceSet
@@ -790,6 +803,10 @@ def _bench_sections(nstep: int, label: str) -> dict:
         (_MujocoBackend, "measure", "measurement (Python)"),
         (CompiledSubsteps, "step", "compiled substeps (kernel and C)"),
     ]
+    if compiled.available():
+        import smc_mj._substeps as kernels
+
+        sections.append((kernels, "run_sample_loop", "compiled loop (kernel: all of a sample, and C)"))
     run_closed_loop(built.plant, built.controller, **{**built.run_kwargs, "duration": 10 * dt})
     spent = bench.section_breakdown(
         lambda: run_closed_loop(built.plant, built.controller, **{**built.run_kwargs, "duration": samples * 10 * dt}),
@@ -814,6 +831,53 @@ def _bench_sections(nstep: int, label: str) -> dict:
         "us_per_sample": 1e6 * total / samples,
         "sections": rows,
     }
+
+
+def _loop_path(built) -> str:
+    """Which compiled path a run of ``built`` takes under the current SMC_MJ_COMPILED."""
+    import numpy as np
+
+    from smc_mj import compiled, compiled_loop
+    from smc_mj.disturbances import DisturbanceSet
+    from smc_mj.runner import _MujocoBackend
+
+    kw = built.run_kwargs
+    if not hasattr(built.plant, "data"):
+        return "reference (analytic)"
+    v = built.plant.view(kw.get("view"))
+    d = DisturbanceSet(built.plant, list(kw.get("disturbances", ())), rng=np.random.default_rng(0))
+    n = int(round(kw["duration"] / built.plant.control_period))
+    be = _MujocoBackend(built.plant, v, kw.get("sensors"), d)
+    if compiled_loop.use_for(
+        be, v, built.controller, corruptions=kw.get("corruptions", ()), truth=kw.get("truth"), n_samples=n
+    ):
+        return "loop"
+    return "substeps" if compiled.use_for(built.plant, d, n) else "reference"
+
+
+class _compiled_mode:
+    """``with _compiled_mode("1"):`` sets SMC_MJ_COMPILED for the block."""
+
+    def __init__(self, value: str):
+        self.value = value
+
+    def __enter__(self):
+        import os
+
+        from smc_mj import compiled
+
+        self.saved = os.environ.get(compiled.ENV)
+        os.environ[compiled.ENV] = self.value
+
+    def __exit__(self, *exc):
+        import os
+
+        from smc_mj import compiled
+
+        if self.saved is None:
+            os.environ.pop(compiled.ENV, None)
+        else:
+            os.environ[compiled.ENV] = self.saved
 
 
 def cmd_bench(args) -> int:
@@ -842,9 +906,12 @@ def cmd_bench(args) -> int:
                 b = build(spec)  # fresh controller state for every repetition
                 run_closed_loop(b.plant, b.controller, **{**kwargs, "x0": built.run_kwargs["x0"]})
 
-            t_loop = bench.best_of(loop, 2)
+            t_loop = bench.best_of(loop, 2)  # as a run gets it by default (SMC_MJ_COMPILED=auto)
+            with _compiled_mode("1"):  # the compiled paths wherever they apply, whatever the run's length
+                t_fast = bench.best_of(loop, 2)
+                path = _loop_path(built)
             t_bare = bench.bare_stepping_time(built.plant.model, nstep)
-            ratio = t_bare / t_loop
+            ratio, ratio_c = t_bare / t_loop, t_bare / t_fast
             rows.append(
                 {
                     "model": label,
@@ -853,13 +920,31 @@ def cmd_bench(args) -> int:
                     "loop_us_per_step": 1e6 * t_loop / nstep,
                     "bare_us_per_step": 1e6 * t_bare / nstep,
                     "ratio": ratio,
+                    "ratio_compiled": ratio_c,
+                    "compiled_path": path,
                     "target": bench.TARGETS[key],
-                    "shortfall": max(bench.TARGETS[key] / ratio, 1.0),
+                    "shortfall": max(bench.TARGETS[key] / max(ratio, ratio_c), 1.0),
                 }
             )
     print(
+        "ratio: as a run of this length gets it (SMC_MJ_COMPILED=auto); ratio_compiled: with "
+        "SMC_MJ_COMPILED=1 (the compiled path named, where it applies); shortfall: the target "
+        "over the better of the two"
+    )
+    print(
         bench.table(
-            rows, ["model", "control_every", "loop_us_per_step", "bare_us_per_step", "ratio", "target", "shortfall"]
+            rows,
+            [
+                "model",
+                "control_every",
+                "loop_us_per_step",
+                "bare_us_per_step",
+                "ratio",
+                "ratio_compiled",
+                "compiled_path",
+                "target",
+                "shortfall",
+            ],
         )
     )
     result = {"closed_loop": rows, "breakdown": _bench_breakdown(int(args.steps))}

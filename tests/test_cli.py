@@ -418,11 +418,17 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     assert {"physics (C, mj_step)", "controller", "channels", "rest"} <= names
     assert sum(r["share"] for r in br["sections"]) == pytest.approx(1.0, abs=1e-9)
     assert all(r["us_per_sample"] > 0 for r in br["sections"] if r["section"] != "rest")
-    fast = {r["section"] for r in data["breakdown"]["compiled"]["sections"]}
-    assert "compiled substeps (kernel and C)" in fast and "channels" in fast  # truth's write
+    fast = {r["section"]: r for r in data["breakdown"]["compiled"]["sections"]}
+    # the breakdown case (a body wrench, an EID observer) is one the compiled loop covers
+    assert fast["compiled loop (kernel: all of a sample, and C)"]["share"] > 0.5
+    assert "controller" not in fast and "compiled substeps (kernel and C)" not in fast
     assert data["breakdown"]["speedup"] > 0
-    first = data["breakdown"]["first_call_s"]  # measured in fresh processes, not asserted on
-    assert first["cached"] > 0 and first["compiling"] > 0
+    for key in ("first_call_s", "loop_first_call_s"):  # measured in fresh processes, not asserted on
+        first = data["breakdown"][key]
+        assert first["cached"] > 0 and first["compiling"] > 0
+    paths = {(r["model"], r["control_every"]): r["compiled_path"] for r in rows}
+    assert paths[("msd", 10)] == "loop" and paths[("vehicle", 10)] == "substeps"
+    assert paths[("abs_rig", 10)] == "reference" and all(r["ratio_compiled"] > 0 for r in rows)
     assert "ratio" in capsys.readouterr().out
 
 
