@@ -32,29 +32,15 @@ mj_forward = types.ExternalFunction("mj_forward", types.void(types.uintp, types.
 
 
 @numba.njit(cache=True)
-def _write_channels(
-    m_ptr,
-    d_ptr,
-    j,
-    clear,
-    kinematics,
-    qfrc,
-    xfrc,
-    xpos,
-    xmat,
-    xipos,
-    j_dof,
-    j_vals,
-    w_bid,
-    w_force,
-    w_torque,
-    w_point,
-    w_vals,
-):
+def _write_channels(m_ptr, d_ptr, j, clear, kinematics, frc, chan):
     """Physics step ``j``'s channel values written as
     :meth:`smc_mj.disturbances.DisturbanceSet.apply_forces` does: joint torques into
     ``qfrc`` and body wrenches (at their current pose, redone first when ``kinematics``)
-    into ``xfrc``, each array cleared first when ``clear`` and its kind is present."""
+    into ``xfrc``, each array cleared first when ``clear`` and its kind is present.
+    ``frc``: ``(qfrc_applied, xfrc_applied, xpos, xmat, xipos)`` of the MjData; ``chan``:
+    ``(j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)``, the channels."""
+    qfrc, xfrc, xpos, xmat, xipos = frc
+    j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals = chan
     if j_dof.size:
         if clear:
             qfrc[:] = 0.0
@@ -83,26 +69,9 @@ def _write_channels(
 
 
 @numba.njit(cache=True)
-def run_substeps(
-    m_ptr,
-    d_ptr,
-    n,
-    written,
-    kinematics,
-    qfrc,
-    xfrc,
-    xpos,
-    xmat,
-    xipos,
-    j_dof,
-    j_vals,
-    w_bid,
-    w_force,
-    w_torque,
-    w_point,
-    w_vals,
-):
-    """``n`` physics steps with the channels' values ``j_vals (n, J)`` (joints ``j_dof``)
+def run_substeps(m_ptr, d_ptr, n, written, kinematics, frc, chan):
+    """``n`` physics steps with the channels' values (``chan``, ``frc``: see
+    :func:`_write_channels`) ``j_vals (n, J)`` (joints ``j_dof``)
     and ``w_vals (n, K)`` (wrenches on bodies ``w_bid``: ``force``/``torque`` directions
     ``(K, 3)``, application ``point`` in the body frame ``(K, 3)``) written afresh before
     each (before the first only when not ``written``), exactly as
@@ -110,25 +79,7 @@ def run_substeps(
     poses first (integrators other than RK4)."""
     for j in range(n):
         if j > 0 or not written:
-            _write_channels(
-                m_ptr,
-                d_ptr,
-                j,
-                True,
-                kinematics,
-                qfrc,
-                xfrc,
-                xpos,
-                xmat,
-                xipos,
-                j_dof,
-                j_vals,
-                w_bid,
-                w_force,
-                w_torque,
-                w_point,
-                w_vals,
-            )
+            _write_channels(m_ptr, d_ptr, j, True, kinematics, frc, chan)
         mj_step(m_ptr, d_ptr)
 
 
@@ -202,67 +153,24 @@ def _vehicle_law(t, v_ref, v_rate, qpos, qvel, ctrl, xfrc, ip, fp, st):
 
 
 @numba.njit(cache=True)
-def run_vehicle_substeps(
-    m_ptr,
-    d_ptr,
-    n,
-    written,
-    kinematics,
-    t0,
-    h,
-    v_ref,
-    v_rate,
-    qpos,
-    qvel,
-    ctrl,
-    qfrc,
-    xfrc,
-    xpos,
-    xmat,
-    xipos,
-    ip,
-    fp,
-    st,
-    j_dof,
-    j_vals,
-    w_bid,
-    w_force,
-    w_torque,
-    w_point,
-    w_vals,
-):
+def run_vehicle_substeps(m_ptr, d_ptr, n, written, kinematics, t0, h, v_ref, v_rate, mj, frc, ip, fp, st, chan):
     """``n`` physics steps ``h`` [s] of the vehicle (:mod:`smc_mj.plants.vehicle`) from
     ``t0`` [s], the clock advanced as MuJoCo advances it (``t += h``): before each (before
     the first only when not ``written``) the applied forces are
     cleared, the vehicle's law adds its forces (``v_ref``, ``v_rate (n,)``: the speed
     profile and its rate at those times; ``ip``, ``fp``, ``st``: :data:`V_INTS`,
     :data:`V_PARAMS`, :data:`V_STATE`, the state updated in place) and the channels add
-    theirs, as :meth:`smc_mj.plants.mujoco_plant.MujocoPlant.force_callback`'s writer does."""
+    theirs, as :meth:`smc_mj.plants.mujoco_plant.MujocoPlant.force_callback`'s writer does.
+    ``mj``: ``(qpos, qvel, ctrl)`` of the MjData; ``frc``, ``chan``: see :func:`_write_channels`."""
+    qpos, qvel, ctrl = mj
+    qfrc, xfrc = frc[0], frc[1]
     t = t0
     for j in range(n):
         if j > 0 or not written:
             qfrc[:] = 0.0
             xfrc[:, :] = 0.0
             _vehicle_law(t, v_ref[j], v_rate[j], qpos, qvel, ctrl, xfrc, ip, fp, st)
-            _write_channels(
-                m_ptr,
-                d_ptr,
-                j,
-                False,
-                kinematics,
-                qfrc,
-                xfrc,
-                xpos,
-                xmat,
-                xipos,
-                j_dof,
-                j_vals,
-                w_bid,
-                w_force,
-                w_torque,
-                w_point,
-                w_vals,
-            )
+            _write_channels(m_ptr, d_ptr, j, False, kinematics, frc, chan)
         mj_step(m_ptr, d_ptr)
         t += h
 
@@ -277,6 +185,19 @@ C_INTS = ("estimator", "modified", "layer", "limited", "applied", "surface", "or
 
 
 @numba.njit(cache=True)
+def _view_row(Sq, Sv, a, b, i):
+    """Row ``i`` of a linear state view: ``(Sq a + Sv b)_i`` (``x`` from ``qpos, qvel``,
+    ``x'`` from ``qvel, qacc``), each product summed in order."""
+    acc = 0.0
+    for j in range(a.size):
+        acc += Sq[i, j] * a[j]
+    acc2 = 0.0
+    for j in range(b.size):
+        acc2 += Sv[i, j] * b[j]
+    return acc + acc2
+
+
+@numba.njit(cache=True)
 def run_sample_loop(
     m_ptr,
     d_ptr,
@@ -285,55 +206,22 @@ def run_sample_loop(
     n_sub,
     kinematics,
     times,
-    qpos,
-    qvel,
-    qacc,
-    ctrl,
-    qfrc,
-    xfrc,
-    xpos,
-    xmat,
-    xipos,
-    sensordata,
+    mj,
+    frc,
     sidx,
     warn,
     watch,
     warn0,
-    Sq,
-    Sv,
-    A_t,
-    B_t,
-    Bpinv_t,
+    view,
     act,
     cf,
     ci,
-    s,
-    sA,
-    bAm,
-    z_mf,
-    est_c,
-    est_state,
-    est_stacked,
+    ctl,
     REF,
     m_aid,
     m_vals,
-    j_dof,
-    j_vals,
-    w_bid,
-    w_force,
-    w_torque,
-    w_point,
-    w_vals,
-    X,
-    XD,
-    XH,
-    Y,
-    U,
-    UD,
-    SIG,
-    EH,
-    E,
-    QP,
+    chan,
+    out,
 ):
     """Control samples ``k0 .. k1 - 1`` of :func:`smc_mj.runner._loop` for a single-input
     sliding-mode controller on a linear state view, every step as the reference path
@@ -353,7 +241,14 @@ def run_sample_loop(
     (:func:`_write_channels`); the divergence check: a MuJoCo warning count
     (``warn[watch]``) above ``warn0`` or a non-finite ``qpos``/``qvel``/``qacc`` (hinge and
     slide joints: ``nq = nv``). Returns the samples done (``k1``, or the diverged sample
-    + 1) and whether it diverged."""
+    + 1) and whether it diverged. Tuples: ``mj = (qpos, qvel, qacc, ctrl, sensordata)``;
+    ``frc``, ``chan``: see :func:`_write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;
+    ``ctl = (s, sA, bAm, z_mf, est_c, est_state, est_stacked)``; ``out = (X, XD, XH, Y, U,
+    UD, SIG, EH, E, QP)``."""
+    qpos, qvel, qacc, ctrl, sensordata = mj
+    Sq, Sv, A_t, B_t, Bpinv_t = view
+    s, sA, bAm, z_mf, est_c, est_state, est_stacked = ctl
+    X, XD, XH, Y, U, UD, SIG, EH, E, QP = out
     n, nq = Sq.shape[0], qpos.size
     nz = est_state.size
     kind, order = ci[0], ci[6]
@@ -367,34 +262,10 @@ def run_sample_loop(
     for k in range(k0, k1):
         t = times[k * n_sub]
         for i in range(n):
-            acc = 0.0
-            for j in range(nq):
-                acc += Sq[i, j] * qpos[j]
-            acc2 = 0.0
-            for j in range(nq):
-                acc2 += Sv[i, j] * qvel[j]
-            x[i] = acc + acc2
+            x[i] = _view_row(Sq, Sv, qpos, qvel, i)
         if sidx.size:
             if k > 0:  # the reset's measurement is sample 0's
-                _write_channels(
-                    m_ptr,
-                    d_ptr,
-                    k * n_sub,
-                    True,
-                    kinematics,
-                    qfrc,
-                    xfrc,
-                    xpos,
-                    xmat,
-                    xipos,
-                    j_dof,
-                    j_vals,
-                    w_bid,
-                    w_force,
-                    w_torque,
-                    w_point,
-                    w_vals,
-                )
+                _write_channels(m_ptr, d_ptr, k * n_sub, True, kinematics, frc, chan)
                 mj_forward(m_ptr, d_ptr)
                 for i in range(p):
                     Y[k, i] = sensordata[sidx[i]]
@@ -476,34 +347,10 @@ def run_sample_loop(
         ctrl[act[0]] = u
         for c in range(m_aid.size):
             ctrl[m_aid[c]] += m_vals[k, c]
-        _write_channels(
-            m_ptr,
-            d_ptr,
-            k * n_sub,
-            True,
-            kinematics,
-            qfrc,
-            xfrc,
-            xpos,
-            xmat,
-            xipos,
-            j_dof,
-            j_vals,
-            w_bid,
-            w_force,
-            w_torque,
-            w_point,
-            w_vals,
-        )
+        _write_channels(m_ptr, d_ptr, k * n_sub, True, kinematics, frc, chan)
         mj_forward(m_ptr, d_ptr)
         for i in range(n):
-            a1 = 0.0
-            for j in range(nq):
-                a1 += Sq[i, j] * qvel[j]
-            a2 = 0.0
-            for j in range(nq):
-                a2 += Sv[i, j] * qacc[j]
-            XD[k, i] = a1 + a2
+            XD[k, i] = _view_row(Sq, Sv, qvel, qacc, i)
             X[k, i] = x[i]
         for c in range(E.shape[1]):
             acc = 0.0
@@ -524,25 +371,7 @@ def run_sample_loop(
         # the control period
         for j in range(n_sub):
             if j > 0:
-                _write_channels(
-                    m_ptr,
-                    d_ptr,
-                    k * n_sub + j,
-                    True,
-                    kinematics,
-                    qfrc,
-                    xfrc,
-                    xpos,
-                    xmat,
-                    xipos,
-                    j_dof,
-                    j_vals,
-                    w_bid,
-                    w_force,
-                    w_torque,
-                    w_point,
-                    w_vals,
-                )
+                _write_channels(m_ptr, d_ptr, k * n_sub + j, True, kinematics, frc, chan)
             mj_step(m_ptr, d_ptr)
         total = 0.0
         for j in range(nq):

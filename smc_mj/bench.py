@@ -62,12 +62,15 @@ def section_breakdown(run, sections, *, clock=time.perf_counter) -> dict[str, fl
     return spent
 
 
-def best_of(fn, repeat: int = 3) -> float:
-    """The fastest of ``repeat`` wall-clock timings of ``fn()`` [s]."""
+def best_of(fn, repeat: int = 3, *, prepare=None) -> float:
+    """The fastest of ``repeat`` wall-clock timings of ``fn()`` [s]; with ``prepare``, each
+    repetition times ``fn(prepare())`` and not ``prepare()`` (e.g. building a fresh
+    controller)."""
     best = float("inf")
     for _ in range(repeat):
+        arg = () if prepare is None else (prepare(),)
         t0 = time.perf_counter()
-        fn()
+        fn(*arg)
         best = min(best, time.perf_counter() - t0)
     return best
 

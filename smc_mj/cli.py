@@ -902,13 +902,15 @@ def cmd_bench(args) -> int:
             built = build(spec)
             kwargs = {**built.run_kwargs, "duration": duration}
 
-            def loop(built=built, kwargs=kwargs, spec=spec):
-                b = build(spec)  # fresh controller state for every repetition
-                run_closed_loop(b.plant, b.controller, **{**kwargs, "x0": built.run_kwargs["x0"]})
+            def loop(b, kwargs=kwargs):
+                run_closed_loop(b.plant, b.controller, **{**kwargs, "x0": b.run_kwargs["x0"]})
 
-            t_loop = bench.best_of(loop, 2)  # as a run gets it by default (SMC_MJ_COMPILED=auto)
+            def fresh(spec=spec):
+                return build(spec)  # a fresh plant and controller for every repetition, not timed
+
+            t_loop = bench.best_of(loop, 2, prepare=fresh)  # as a run gets it (SMC_MJ_COMPILED=auto)
             with _compiled_mode("1"):  # the compiled paths wherever they apply, whatever the run's length
-                t_fast = bench.best_of(loop, 2)
+                t_fast = bench.best_of(loop, 2, prepare=fresh)
                 path = _loop_path(built)
             t_bare = bench.bare_stepping_time(built.plant.model, nstep)
             ratio, ratio_c = t_bare / t_loop, t_bare / t_fast

@@ -113,26 +113,17 @@ class CompiledSubsteps:
 
         self.plant, self.dist = plant, dist
         d = plant.data
-        self._ptrs = (plant.model._address, d._address)
-        self._j_dof = np.array([dof for dof, _, _ in dist.joint], dtype=np.int64)
-        w = dist.wrench
-        self._channels = (
-            np.array([bid for bid, *_ in w], dtype=np.int64),
-            np.array([f for _, _, f, *_ in w], dtype=float).reshape(-1, 3),
-            np.array([tq for *_, tq, _, _ in w], dtype=float).reshape(-1, 3),
-            np.array([pt for *_, pt, _ in w], dtype=float).reshape(-1, 3),
-        )
-        self._poses = (d.xpos, d.xmat, d.xipos)
+        self._layout = dist.kernel_layout()  # j_dof, w_bid, w_force, w_torque, w_point
+        self._frc = (d.qfrc_applied, d.xfrc_applied, d.xpos, d.xmat, d.xipos)
         self._none = (np.zeros((plant.substeps, 0)), np.zeros((plant.substeps, 0)))
         self._law = getattr(plant, "COMPILED_LAW", None) if plant.internal_forces is not None else None
-        head = (plant.model._address, d._address, plant.substeps, True, dist.stale_poses)
+        self._head = (plant.model._address, d._address, plant.substeps, True, dist.stale_poses)
         if self._law == "vehicle":
             self._run = kernels.run_vehicle_substeps
-            self._head = head
-            self._mid = (d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xfrc_applied, *self._poses, *plant.law_layout())
+            self._mj = (d.qpos, d.qvel, d.ctrl)
+            self._params = plant.law_layout()
         else:
             self._run = kernels.run_substeps
-            self._head = (*head, d.qfrc_applied, d.xfrc_applied, *self._poses)
 
     def _values(self, t0: float, n: int):
         if self.dist.per_step is None:  # no channels (a plant law alone)
@@ -142,28 +133,14 @@ class CompiledSubsteps:
     def step(self, t0: float) -> None:
         p = self.plant
         j_vals, w_vals = self._values(t0, p.substeps)
-        w_bid, w_force, w_torque, w_point = self._channels
+        j_dof, w_bid, w_force, w_torque, w_point = self._layout
+        chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
         p._t_start = t0
         if self._law is None:
-            self._run(*self._head, self._j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
+            self._run(*self._head, self._frc, chan)
         else:
             v_ref, v_rate = p.law_profile(t0, p.timestep, p.substeps)
             st = p.law_state()
-            self._run(
-                *self._head,
-                t0,
-                p.timestep,
-                v_ref,
-                v_rate,
-                *self._mid,
-                st,
-                self._j_dof,
-                j_vals,
-                w_bid,
-                w_force,
-                w_torque,
-                w_point,
-                w_vals,
-            )
+            self._run(*self._head, t0, p.timestep, v_ref, v_rate, self._mj, self._frc, *self._params, st, chan)
             p.law_restore(st)
         p.check()

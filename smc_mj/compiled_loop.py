@@ -178,69 +178,43 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     m_vals = _columns([sig for _, sig, _ in dist.matched], samples, n_steps)
     j_vals = _columns([sig for _, sig, _ in dist.joint], times, total)
     w_vals = _columns([sig for _, sig, *_ in dist.wrench], times, total)
-    w = dist.wrench
-    channels = (
-        np.array([aid for aid, _, _ in dist.matched], dtype=np.int64),
-        m_vals,
-        np.array([dof for dof, _, _ in dist.joint], dtype=np.int64),
-        j_vals,
-        np.array([bid for bid, *_ in w], dtype=np.int64),
-        np.array([f for _, _, f, *_ in w], dtype=float).reshape(-1, 3),
-        np.array([tq for *_, tq, _, _ in w], dtype=float).reshape(-1, 3),
-        np.array([pt for *_, pt, _ in w], dtype=float).reshape(-1, 3),
-        w_vals,
-    )
+    j_dof, w_bid, w_force, w_torque, w_point = dist.kernel_layout()
+    m_aid = np.array([aid for aid, _, _ in dist.matched], dtype=np.int64)
+    chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
     sidx = np.zeros(0, dtype=np.int64) if backend.sensors is None else p.sensor_index(backend.sensors)
     A_t, B_t = (v.A, v.B) if truth is None else (truth.A, truth.B)
-    X, XD, XH, Y, U, UD, E = (a[:, 0] for a in (rec.X, rec.XD, rec.XH, rec.Y, rec.U, rec.UD, rec.E))
-    SIG, EH, QP = rec.SIG[:, 0], rec.EH[:, 0], rec.QP[:, 0]
-    cf, ci, s, sA, bAm, z, est_c, est_state, est_stacked = _controller_arrays(controller)
+    B_t = np.ascontiguousarray(np.asarray(B_t, dtype=float).reshape(n, 1))
+    view = (
+        np.ascontiguousarray(v.Sq, dtype=float),
+        np.ascontiguousarray(v.Sv, dtype=float),
+        np.ascontiguousarray(A_t, dtype=float),
+        B_t,
+        np.ascontiguousarray(np.linalg.pinv(B_t)),
+    )
+    out = tuple(a[:, 0] for a in (rec.X, rec.XD, rec.XH, rec.Y, rec.U, rec.UD, rec.SIG, rec.EH, rec.E, rec.QP))
+    SIG, EH, U, UD, XH = out[6], out[7], out[4], out[5], out[2]
+    cf, ci, *ctl = _controller_arrays(controller)
     head = (p.model._address, d._address)
     fixed = (
         n_sub,
         dist.stale_poses,
         times,
-        d.qpos,
-        d.qvel,
-        d.qacc,
-        d.ctrl,
-        d.qfrc_applied,
-        d.xfrc_applied,
-        d.xpos,
-        d.xmat,
-        d.xipos,
-        d.sensordata,
+        (d.qpos, d.qvel, d.qacc, d.ctrl, d.sensordata),
+        (d.qfrc_applied, d.xfrc_applied, d.xpos, d.xmat, d.xipos),
         np.asarray(sidx, dtype=np.int64),
         d.warning.number,
         p._watch_idx.astype(np.int64),
         p._warn0.astype(np.int64),
-        np.ascontiguousarray(v.Sq, dtype=float),
-        np.ascontiguousarray(v.Sv, dtype=float),
-        np.ascontiguousarray(A_t, dtype=float),
-        np.ascontiguousarray(np.asarray(B_t, dtype=float).reshape(n, 1)),
-        np.ascontiguousarray(np.linalg.pinv(np.asarray(B_t, dtype=float).reshape(n, 1))),
+        view,
         np.asarray(p.act_ids, dtype=np.int64),
         cf,
         ci,
-        s,
-        sA,
-        bAm,
-        z,
-        est_c,
-        est_state,
-        est_stacked,
+        tuple(ctl),
         refs,
-        *channels,
-        X,
-        XD,
-        XH,
-        Y,
-        U,
-        UD,
-        SIG,
-        EH,
-        E,
-        QP,
+        m_aid,
+        m_vals,
+        chan,
+        out,
     )
     every = max(n_steps // 100, 1)  # progress as the reference path reports it
     k = 0

@@ -448,6 +448,18 @@ class DisturbanceSet:
 
         return columns([sig for _, sig, _ in self.joint]), columns([sig for _, sig, *_ in self.wrench])
 
+    def kernel_layout(self) -> tuple[np.ndarray, ...]:
+        """The force channels for the compiled kernels: ``j_dof (J,)``, ``w_bid (K,)``,
+        ``w_force``, ``w_torque``, ``w_point (K, 3)`` (values from :meth:`substep_values`)."""
+        w = self.wrench
+        return (
+            np.array([dof for dof, _, _ in self.joint], dtype=np.int64),
+            np.array([bid for bid, *_ in w], dtype=np.int64),
+            np.array([f for _, _, f, *_ in w], dtype=float).reshape(-1, 3),
+            np.array([tq for *_, tq, _, _ in w], dtype=float).reshape(-1, 3),
+            np.array([pt for *_, pt, _ in w], dtype=float).reshape(-1, 3),
+        )
+
     @property
     def per_step(self):
         """The per-physics-step callback, or ``None`` when no force channel exists."""
