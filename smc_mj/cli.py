@@ -833,8 +833,9 @@ def _bench_sections(nstep: int, label: str) -> dict:
     }
 
 
-def _loop_path(built) -> str:
-    """Which compiled path a run of ``built`` takes under the current SMC_MJ_COMPILED."""
+def _loop_path(built) -> tuple[str, str | None]:
+    """Which compiled path a run of ``built`` takes under the current SMC_MJ_COMPILED, and
+    why the compiled loop does not cover it (``None`` where it does)."""
     import numpy as np
 
     from smc_mj import compiled, compiled_loop
@@ -843,16 +844,16 @@ def _loop_path(built) -> str:
 
     kw = built.run_kwargs
     if not hasattr(built.plant, "data"):
-        return "reference (analytic)"
+        return "reference (analytic)", "an analytic plant"
     v = built.plant.view(kw.get("view"))
     d = DisturbanceSet(built.plant, list(kw.get("disturbances", ())), rng=np.random.default_rng(0))
     n = int(round(kw["duration"] / built.plant.control_period))
     be = _MujocoBackend(built.plant, v, kw.get("sensors"), d)
-    if compiled_loop.use_for(
-        be, v, built.controller, corruptions=kw.get("corruptions", ()), truth=kw.get("truth"), n_samples=n
-    ):
-        return "loop"
-    return "substeps" if compiled.use_for(built.plant, d, n) else "reference"
+    cover = {"corruptions": kw.get("corruptions", ()), "truth": kw.get("truth")}
+    if compiled_loop.use_for(be, v, built.controller, **cover, n_samples=n):
+        return "loop", None
+    why = compiled_loop.why_not(be, v, built.controller, **cover)
+    return ("substeps" if compiled.use_for(built.plant, d, n) else "reference"), why
 
 
 class _compiled_mode:
@@ -911,7 +912,7 @@ def cmd_bench(args) -> int:
             t_loop = bench.best_of(loop, 2, prepare=fresh)  # as a run gets it (SMC_MJ_COMPILED=auto)
             with _compiled_mode("1"):  # the compiled paths wherever they apply, whatever the run's length
                 t_fast = bench.best_of(loop, 2, prepare=fresh)
-                path = _loop_path(built)
+                path, why = _loop_path(built)
             t_bare = bench.bare_stepping_time(built.plant.model, nstep)
             ratio, ratio_c = t_bare / t_loop, t_bare / t_fast
             rows.append(
@@ -924,6 +925,7 @@ def cmd_bench(args) -> int:
                     "ratio": ratio,
                     "ratio_compiled": ratio_c,
                     "compiled_path": path,
+                    "not_in_compiled_loop": why,
                     "target": bench.TARGETS[key],
                     "shortfall": max(bench.TARGETS[key] / max(ratio, ratio_c), 1.0),
                 }
@@ -1033,18 +1035,40 @@ def cmd_bench(args) -> int:
             scaling[w] = _time.perf_counter() - t0
     ws = sorted(scaling)
     ratio_w = scaling[ws[0]] / scaling[ws[-1]]
+    scale_target = 0.9 * ws[-1]
     print(
         f"sweep of {len(points)} runs: {scaling[ws[0]]:.2f} s on 1 worker, {scaling[ws[-1]]:.2f} s on "
-        f"{ws[-1]}: scaling {ratio_w:.2f}x (target 1.8x on 2 cores)"
+        f"{ws[-1]}: scaling {ratio_w:.2f}x (target {scale_target:.2g}x on {ws[-1]} cores)"
     )
     result["batch"] = per_run
-    result["sweep_scaling"] = {"seconds": scaling, "ratio": ratio_w, "target": 1.8}
-    missed = [r for r in rows if r["ratio"] < r["target"]]
-    for r in missed:
+    result["sweep_scaling"] = {"seconds": scaling, "ratio": ratio_w, "target": scale_target}
+    from smc_mj.compiled_loop import AUTO_MIN_SAMPLES
+
+    for r in rows:
+        best = max(r["ratio"], r["ratio_compiled"])
+        where = f"{r['model']} control every {r['control_every']} step(s)"
+        if best < r["target"]:
+            why = f"; not in the compiled loop: {r['not_in_compiled_loop']}" if r["not_in_compiled_loop"] else ""
+            cap = (
+                "; every sample runs mj_forward twice (the truth, the sensors) beside the one mj_step, "
+                "which caps this row near 0.67-0.8"
+                if r["control_every"] == 1 and r["compiled_path"] == "loop"
+                else ""
+            )
+            print(
+                f"target missed: {where}: best ratio {best:.3g} ({r['compiled_path']} path) < {r['target']} "
+                f"(x{r['shortfall']:.2f} short){why}{cap}"
+            )
+        elif r["ratio"] < r["target"]:
+            print(
+                f"note: {where}: {r['ratio']:.3g} as a run of {args.steps // r['control_every']} samples gets it "
+                f"(auto takes the compiled loop from {AUTO_MIN_SAMPLES} samples, where loading it pays off); "
+                f"{r['ratio_compiled']:.3g} with SMC_MJ_COMPILED=1 meets {r['target']}"
+            )
+    if ratio_w < scale_target:
         print(
-            f"target missed: {r['model']} control every {r['control_every']} step(s): ratio "
-            f"{r['ratio']:.3g} < {r['target']} (x{r['shortfall']:.1f} short); see the measured "
-            "breakdown above for where a sample's time goes"
+            f"target missed: sweep scaling {ratio_w:.2f}x < {scale_target:.2g}x on {ws[-1]} cores "
+            f"(x{scale_target / ratio_w:.2f} short)"
         )
     from smc_mj.atomic import prepare_parent, write_json
 

@@ -428,8 +428,18 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
         assert first["cached"] > 0 and first["compiling"] > 0
     paths = {(r["model"], r["control_every"]): r["compiled_path"] for r in rows}
     assert paths[("msd", 10)] == "loop" and paths[("vehicle", 10)] == "substeps"
+    why = {(r["model"], r["control_every"]): r["not_in_compiled_loop"] for r in rows}
+    assert why[("msd", 10)] is None and "vehicle" not in str(why[("msd", 1)])
+    assert all(isinstance(why[(m, 10)], str) and why[(m, 10)] for m in ("flexible_joint", "abs_rig", "vehicle"))
+    # a miss is flagged on the better of the two ratios, with why the compiled loop does not cover the row
+    printed = capsys.readouterr().out
+    for r in rows:
+        flagged = f"target missed: {r['model']} control every {r['control_every']} step(s):" in printed
+        assert flagged == (max(r["ratio"], r["ratio_compiled"]) < r["target"])
+        if flagged and r["not_in_compiled_loop"]:
+            assert r["not_in_compiled_loop"] in printed
     assert paths[("abs_rig", 10)] == "reference" and all(r["ratio_compiled"] > 0 for r in rows)
-    assert "ratio" in capsys.readouterr().out
+    assert "ratio_compiled" in printed
 
 
 def test_section_breakdown_times_exclusively_and_restores():
