@@ -1093,12 +1093,12 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
             if c.ude is None:
                 raise ConfigError(f"{where}: controller.ude: model following needs a UDE or an observer")
             if c.nominal == "linear":
-                f = lambda x: x @ A.T  # noqa: E731
-                g = lambda x: np.broadcast_to(B, x.shape)  # noqa: E731
+                nom_kw = {"A": A, "B": B}
             else:
                 nom = analytic.InvertedPendulum() if c.nominal == "pendulum" else analytic.Ch3Example()
                 f, g = nom.f, nom.g
                 nominal = (f, g)
+                nom_kw = {"f": f, "g": g}
                 bvec = np.asarray(c.b, dtype=float)
 
                 def truth(x, xd, u, f=f, g=g, bvec=bvec):
@@ -1106,7 +1106,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
                     gb = float(g(x) @ bvec)
                     return np.array([float((xd - f(x) - g(x) * u[0]) @ bvec) / gb])
 
-            ctl = laws.model_following_ude(c.b, A_m, b_m, f=f, g=g, k=c.k, ude=ude(c.ude), period=T, batch=batch)
+            ctl = laws.model_following_ude(c.b, A_m, b_m, **nom_kw, k=c.k, ude=ude(c.ude), period=T, batch=batch)
         ref_kind = "model_input"
     elif isinstance(c, SMCEIDSpec):
         obs, design = _observer(c.observer, A, B, T, "continuous", batch)

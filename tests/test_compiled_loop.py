@@ -53,6 +53,7 @@ def _agree(ref, fast, tol=1e-9):
         ("ch2_sat_sin_eps0p02", ()),  # sat inside the layer, no estimate used
         ("ch2_fig2_3_plain_surface", ('actuators="ideal"',)),  # the plain surface's kick, no range
         ("mm_cartpole_ude", ()),  # another model (slide and hinge), its own channels
+        ("ch2_flexible_joint_tau1ms", ("duration=0.2", "metrics.window=[0.1,0.2]")),  # model following, linear
         # the observer-controllers, measured by sensors, scored on the observer's model:
         ("ch3_pendulum_ude2_dist", ()),  # model following (3.9) on x_hat, the UDE observer, order 2
         ("mm_cartpole_eid", ()),  # output tracking, the EID observer, a body wrench at the pole's tip
@@ -151,13 +152,13 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     from smc_mj.disturbances import DisturbanceSet
     from smc_mj.runner import _MujocoBackend
 
-    def case(name, samples, *over):
+    def case(name, samples, *over, **truth):
         b = build(load_scenario(name, overrides=list(over))[0])
         kw = b.run_kwargs
         v = b.plant.view(kw.get("view"))
         d = DisturbanceSet(b.plant, list(kw.get("disturbances", ())), rng=np.random.default_rng(0))
         be = _MujocoBackend(b.plant, v, kw.get("sensors"), d)
-        args = dict(corruptions=kw.get("corruptions", ()), truth=kw.get("truth"))
+        args = dict(corruptions=kw.get("corruptions", ()), truth=truth.get("truth", kw.get("truth")))
         return compiled_loop.use_for(be, v, b.controller, **args, n_samples=samples), compiled_loop.why_not(
             be, v, b.controller, **args
         )
@@ -171,7 +172,11 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     assert case("ch3_pendulum_ude2_dist", 60000) == (True, None)
     assert case("ch3_pendulum_ude2_dist_encoder", 60000) == (False, "not a MuJoCo run without sensor corruptions")
     assert case("baseline_mm_cartpole_lqr", 60000) == (False, "not a sliding-mode controller of one run")
-    assert case("ch2_flexible_joint_tau1ms", 60000)[1] == "a model-following surface on a nonlinear nominal f, g"
+    assert case("ch2_flexible_joint_tau1ms", 60000) == (True, None)  # model following on the linear nominal
+    truth = "the ground truth is a nonlinear model's"
+    assert case("ch3_pendulum_ude1_dist_state_feedback", 60000)[1] == truth
+    nonlinear = "a model-following surface on a nonlinear nominal f, g"
+    assert case("ch3_pendulum_ude1_dist_state_feedback", 60000, truth=None)[1] == nonlinear
     assert case("ch5_steering_slc_case1_mu0p5", 60000)[1] == "the plant has its own force law or input map"
     assert case("ch4_abs_case1_nominal", 60000)[1] == "the plant has its own force law or input map"
     monkeypatch.setattr(compiled, "cached", lambda kernel: False)

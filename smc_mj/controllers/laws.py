@@ -60,15 +60,27 @@ def boundary_layer_smc(
 
 
 def model_following_ude(
-    b, A_m, b_m, *, f, g, k: float, ude: UDEParams, period: float, batch: int = 1
+    b,
+    A_m,
+    b_m,
+    *,
+    f=None,
+    g=None,
+    A=None,
+    B=None,
+    k: float,
+    ude: UDEParams,
+    period: float,
+    batch: int = 1,
 ) -> SlidingModeController:
-    """Chapter 3: model following of ``x' = f + g (u + e)`` with a k-th order UDE.
+    """Chapter 3: model following of ``x' = f + g (u + e)`` with a k-th order UDE
+    (``f, g`` the nonlinear nominal, or ``A, B`` a linear one: ``f = A x``, ``g = B``).
 
     ``u_eq = -L + M u_m - (b^T g)^-1 k sigma`` (3.19) where ``L, M`` of Assumption 3.3
     are taken along ``b``: ``L = (b^T g)^-1 b^T (f - A_m x)``, ``M = (b^T g)^-1 b^T b_m``.
     The reference passed to ``update`` is ``u_m``.
     """
-    surface = ModelFollowingSurface(b, A_m, b_m, f=f, g=g, period=period)
+    surface = ModelFollowingSurface(b, A_m, b_m, f=f, g=g, A=A, B=B, period=period)
     return SlidingModeController(surface, ReachingLaw(k), period=period, ude=ude, batch=batch)
 
 
