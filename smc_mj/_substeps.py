@@ -26,6 +26,11 @@ llvm.load_library_permanently(_LIB[0])
 mj_step = types.ExternalFunction("mj_step", types.void(types.uintp, types.uintp))
 mj_kinematics = types.ExternalFunction("mj_kinematics", types.void(types.uintp, types.uintp))
 mj_forward = types.ExternalFunction("mj_forward", types.void(types.uintp, types.uintp))
+# mj_step's own parts (mujoco/src/engine/engine_forward.c): the checks and the RK4 integrator
+mj_checkPos = types.ExternalFunction("mj_checkPos", types.void(types.uintp, types.uintp))
+mj_checkVel = types.ExternalFunction("mj_checkVel", types.void(types.uintp, types.uintp))
+mj_checkAcc = types.ExternalFunction("mj_checkAcc", types.void(types.uintp, types.uintp))
+mj_RungeKutta = types.ExternalFunction("mj_RungeKutta", types.void(types.uintp, types.uintp, types.intc))
 
 
 # ---------------------------------------------------------------- the channels' writes
@@ -198,6 +203,24 @@ def _view_row(Sq, Sv, a, b, i):
 
 
 @numba.njit(cache=True)
+def _step_after_forward(m_ptr, d_ptr, warn, fuse):
+    """``mj_step`` of an RK4 model whose ``mj_forward`` has just run on this very state,
+    ``ctrl`` and applied forces: mj_step's own sequence (``mj_checkPos``, ``mj_checkVel``,
+    ``mj_forward``, ``mj_checkAcc``, ``mj_RungeKutta(m, d, 4)``) without repeating the
+    forward pass, which would compute the same ``qacc`` from the same inputs (it reads
+    ``qacc_warmstart``, which only the integrator writes). If a check reset the state (its
+    warning count ``warn[fuse[1]]``/``warn[fuse[2]]`` went up) the forward pass runs again,
+    as in ``mj_step``."""
+    before = warn[fuse[1]] + warn[fuse[2]]
+    mj_checkPos(m_ptr, d_ptr)
+    mj_checkVel(m_ptr, d_ptr)
+    if warn[fuse[1]] + warn[fuse[2]] != before:
+        mj_forward(m_ptr, d_ptr)
+    mj_checkAcc(m_ptr, d_ptr)
+    mj_RungeKutta(m_ptr, d_ptr, 4)
+
+
+@numba.njit(cache=True)
 def run_sample_loop(
     m_ptr,
     d_ptr,
@@ -212,6 +235,7 @@ def run_sample_loop(
     warn,
     watch,
     warn0,
+    fuse,
     view,
     act,
     cf,
@@ -240,9 +264,11 @@ def run_sample_loop(
     ``times (N n_sub,)`` with the channels written before each but the first
     (:func:`_write_channels`); the divergence check: a MuJoCo warning count
     (``warn[watch]``) above ``warn0`` or a non-finite ``qpos``/``qvel``/``qacc`` (hinge and
-    slide joints: ``nq = nv``). Returns the samples done (``k1``, or the diverged sample
-    + 1) and whether it diverged. Tuples: ``mj = (qpos, qvel, qacc, ctrl, sensordata)``;
-    ``frc``, ``chan``: see :func:`_write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;
+    slide joints: ``nq = nv``). With ``fuse[0]`` (an RK4 model) the period's first step
+    reuses the truth's forward pass (:func:`_step_after_forward`). Returns the samples
+    done (``k1``, or the diverged sample + 1) and whether it diverged. Tuples:
+    ``mj = (qpos, qvel, qacc, ctrl, sensordata)``; ``frc``, ``chan``: see
+    :func:`_write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;
     ``ctl = (s, sA, bAm, z_mf, est_c, est_state, est_stacked)``; ``out = (X, XD, XH, Y, U,
     UD, SIG, EH, E, QP)``."""
     qpos, qvel, qacc, ctrl, sensordata = mj
@@ -368,11 +394,15 @@ def run_sample_loop(
             EH[k] = est_state[n]
         for j in range(nq):
             QP[k, j] = qpos[j]
-        # the control period
+        # the control period; its first step starts from the ground truth's forward pass
         for j in range(n_sub):
             if j > 0:
                 _write_channels(m_ptr, d_ptr, k * n_sub + j, True, kinematics, frc, chan)
-            mj_step(m_ptr, d_ptr)
+                mj_step(m_ptr, d_ptr)
+            elif fuse[0]:
+                _step_after_forward(m_ptr, d_ptr, warn, fuse)
+            else:
+                mj_step(m_ptr, d_ptr)
         total = 0.0
         for j in range(nq):
             total += qacc[j] + qvel[j] + qpos[j]

@@ -1050,8 +1050,8 @@ def cmd_bench(args) -> int:
         if best < r["target"]:
             why = f"; not in the compiled loop: {r['not_in_compiled_loop']}" if r["not_in_compiled_loop"] else ""
             cap = (
-                "; every sample runs mj_forward twice (the truth, the sensors) beside the one mj_step, "
-                "which caps this row near 0.67-0.8"
+                "; what caps it: a run with sensors adds their mj_forward (before u is known) to the "
+                "one physics step of each sample, near 0.8 (the truth's forward pass is the step's own)"
                 if r["control_every"] == 1 and r["compiled_path"] == "loop"
                 else ""
             )

@@ -205,6 +205,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         d.warning.number,
         p._watch_idx.astype(np.int64),
         p._warn0.astype(np.int64),
+        _fuse(p.model),
         view,
         np.asarray(p.act_ids, dtype=np.int64),
         cf,
@@ -248,6 +249,19 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
             u_demand=UD[last].copy(),
         )
     return rec.records(n_steps)[0]
+
+
+def _fuse(model) -> np.ndarray:
+    """``[on, mjWARN_BADQPOS, mjWARN_BADQVEL]``: ``on`` where a period's first ``mj_step``
+    may reuse the ground truth's ``mj_forward`` of the same state and inputs (RK4, no
+    forward-inverse comparison), see :func:`smc_mj._substeps._step_after_forward`."""
+    import mujoco
+
+    on = model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 and not (
+        model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_FWDINV
+    )
+    w = mujoco.mjtWarning
+    return np.array([int(on), int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL)], dtype=np.int64)
 
 
 def _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, upto) -> None:

@@ -123,6 +123,31 @@ def test_a_diverging_run_fails_at_the_same_time_and_joint_with_the_same_samples(
     assert len(fast.record.t) == len(ref.record.t) > 2000
 
 
+def test_a_state_mujoco_resets_in_the_first_step_of_a_period_ends_as_the_reference_does(monkeypatch):
+    """A slide position of 2e10 m (finite, beyond MuJoCo's 1e10): the period's first step,
+    which reuses the truth's forward pass, meets mj_checkPos's reset as mj_step does
+    (the forward pass then runs again): the same divergence, and the same MjData after
+    it (qpos, qvel, qacc, time: the reset state stepped once; the spring's rest length
+    moved off qpos0 so that the reset state accelerates)."""
+    seen = []
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        b = build(load_scenario("ch2_ude2_sin", overrides=list(SHORT))[0])
+        b.plant.lift_limits()
+        b.plant.model.qpos_spring[0] = 0.5
+        kw = {**b.run_kwargs, "x0": [2e10, 0.0]}
+        with pytest.raises(PlantDiverged) as info:
+            run_closed_loop(b.plant, b.controller, **kw)
+        d = b.plant.data
+        seen.append((info.value, d.qpos.copy(), d.qvel.copy(), d.qacc.copy(), d.time))
+    (ref, *ref_data), (fast, *fast_data) = seen
+    assert (fast.time, fast.joint, str(fast)) == (ref.time, ref.joint, str(ref))
+    assert "mjWARN_BADQPOS" in str(ref) and ref.joint == "x"
+    for a, c in zip(ref_data, fast_data, strict=True):
+        np.testing.assert_array_equal(c, a)
+    assert 0.0 < abs(ref_data[0][0]) < 1.0 and abs(ref_data[2][0]) > 1.0  # the reset state, moving
+
+
 def test_progress_is_reported_as_the_reference_reports_it(monkeypatch):
     calls = {}
     for mode in ("0", "1"):
