@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
+from functools import lru_cache
 from math import log
 
 import control
@@ -357,6 +358,17 @@ def l1_gains(A, B, C, *, groups=None, discrete: bool = False, matrix_norm: bool 
     B = np.atleast_2d(np.asarray(B, dtype=float)).reshape(A.shape[0], -1)
     C = np.atleast_2d(np.asarray(C, dtype=float))
     groups = [list(range(B.shape[1]))] if groups is None else [list(g) for g in groups]
+    # a sweep's runs ask for the same design's gains again and again: computed once per
+    # process (the key is the exact bits of every argument)
+    key = tuple((a.shape, a.tobytes()) for a in (A, B, C))
+    return _l1_gains(key, tuple(tuple(g) for g in groups), discrete, matrix_norm).copy()
+
+
+@lru_cache(maxsize=256)
+def _l1_gains(key, groups, discrete: bool, matrix_norm: bool) -> np.ndarray:
+    """:func:`l1_gains` of the arrays ``key`` holds as ``((shape, bytes), ...)``."""
+    A, B, C = (np.frombuffer(raw, dtype=float).reshape(shape) for shape, raw in key)
+    groups = [list(g) for g in groups]
     eig = np.linalg.eigvals(A)
     if discrete:
         radius = float(np.max(np.abs(eig)))

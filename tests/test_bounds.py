@@ -92,6 +92,26 @@ def test_the_peak_gain_is_the_l1_norm_of_the_impulse_response():
         peak_gain([[1.0]], [1.0], discrete=True)
 
 
+def test_the_l1_gains_are_computed_once_per_design_and_handed_out_as_copies():
+    """A sweep asks for one design's gains in every run: the second call is the cache's
+    (same bits, no recomputation), a caller's edit of its array does not reach the next
+    caller, and a design differing in one bit is computed afresh."""
+    import numpy as np
+
+    from smc_mj import design
+
+    design._l1_gains.cache_clear()
+    A, B, C = np.array([[0.0, 1.0], [-36.0, -12.0]]), np.array([[0.0], [1.0]]), np.eye(2)
+    first = design.l1_gains(A, B, C)
+    first[0, 0] = -1.0  # the caller's copy
+    second = design.l1_gains(A.copy(), B.copy(), C.copy())
+    info = design._l1_gains.cache_info()
+    assert (info.hits, info.misses) == (1, 1)
+    assert second[0, 0] > 0 and second[0, 0] == design.l1_gains(A, B, C)[0, 0]
+    other = design.l1_gains(np.nextafter(A, 0.0), B, C)
+    assert design._l1_gains.cache_info().misses == 2 and other[0, 0] != second[0, 0]
+
+
 def test_the_l1_gain_is_reached_by_the_sign_of_the_reversed_impulse_response():
     """The composite error system of the ch. 3 example's observer (3.58), output e~: the
     input v = mu sgn h(t1 - t) drives |e~(t1)| to mu times the gain (so no smaller bound
