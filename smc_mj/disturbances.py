@@ -436,7 +436,12 @@ class DisturbanceSet:
         ``t0 + j h`` of one control period (the state they read held at the sample's), for
         the compiled substeps (:mod:`smc_mj.compiled`); what :meth:`apply_forces` evaluates
         one step at a time."""
-        t = t0 + h * np.arange(n)
+        return self.values_at(t0 + h * np.arange(n))
+
+    def values_at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The joint and wrench channels' values ``(n, J)``, ``(n, K)`` at the times ``t
+        (n,)`` [s], the state they read held at this sample's."""
+        n = t.size
 
         def columns(sigs):
             if not sigs:

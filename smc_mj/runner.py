@@ -411,6 +411,74 @@ BATCH_FIELDS = (
 )
 
 
+class _BatchForces:
+    """The joint and body-wrench channels of a batch's runs written for all of them at
+    once, one physics step at a time: the same operations as
+    :meth:`~smc_mj.disturbances.DisturbanceSet.apply_forces` per run, on ``(B, ...)``
+    rows (the per-run loop was most of a batched period's Python time). The channels'
+    values of a whole period come from one call per run and signal
+    (:meth:`~smc_mj.disturbances.DisturbanceSet.values_at`) at the physics steps' clock
+    as MuJoCo advances it. Built only where every run has the same channels (dofs,
+    bodies, directions, points) and every signal evaluates arrays of times, and for two
+    runs or more (one run writes its own faster; :meth:`of`)."""
+
+    def __init__(self, dists, layout):
+        self.dists = dists
+        self.j_dof, self.w_bid, self.w_force, self.w_torque, self.w_point = layout
+        self.J = self.K = None
+
+    @classmethod
+    def of(cls, dists) -> _BatchForces | None:
+        if len(dists) < 2 or any(d is None or not d._has_forces for d in dists):
+            return None
+        sigs = [sig for d in dists for _, sig, _ in d.joint] + [sig for d in dists for _, sig, *_ in d.wrench]
+        if not all(getattr(sig, "vectorised", False) for sig in sigs):
+            return None
+        layouts = [d.kernel_layout() for d in dists]
+        same = all(all(np.array_equal(a, b) for a, b in zip(lay, layouts[0], strict=True)) for lay in layouts[1:])
+        return cls(dists, layouts[0]) if same else None
+
+    def load(self, t0: float, h: float, n: int) -> None:
+        """Every run's channel values at the period's ``n`` physics steps from ``t0`` (the
+        clock as MuJoCo advances it, ``t += h``); ``d.values`` are the first step's."""
+        times = [t0]
+        for _ in range(n - 1):
+            times.append(times[-1] + h)
+        t = np.array(times)
+        pairs = [d.values_at(t) for d in self.dists]
+        self.J = np.stack([jv for jv, _ in pairs])  # (B, n, J)
+        self.K = np.stack([wv for _, wv in pairs])  # (B, n, K)
+        for i, d in enumerate(self.dists):
+            for c, (_, _, label) in enumerate(d.joint):
+                d.values[label] = float(self.J[i, 0, c])
+            for c, (*_, label) in enumerate(d.wrench):
+                d.values[label] = float(self.K[i, 0, c])
+
+    def write(self, f: dict, j: int) -> None:
+        """``qfrc_applied``/``xfrc_applied`` of every run for the period's step ``j`` (the
+        poses in ``f`` current)."""
+        if self.j_dof.size:
+            qfrc = f["qfrc_applied"]
+            qfrc[:] = 0.0
+            for c, dof in enumerate(self.j_dof.tolist()):
+                qfrc[:, dof] += self.J[:, j, c]
+        if self.w_bid.size:
+            xfrc = f["xfrc_applied"]
+            xfrc[:] = 0.0
+            B = xfrc.shape[0]
+            for c, bid in enumerate(self.w_bid.tolist()):
+                v = self.K[:, j, c : c + 1]  # (B, 1)
+                force = v * self.w_force[c]
+                p_world = f["xpos"][:, bid] + f["xmat"][:, bid].reshape(B, 3, 3) @ self.w_point[c]
+                r = p_world - f["xipos"][:, bid]
+                rx, ry, rz = r[:, 0], r[:, 1], r[:, 2]
+                fx, fy, fz = force[:, 0], force[:, 1], force[:, 2]
+                xfrc[:, bid, :3] += force
+                xfrc[:, bid, 3:] += v * self.w_torque[c] + np.stack(
+                    [ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx], axis=1
+                )
+
+
 class _BatchBackend:
     """``B`` runs of one model on ``mujoco.batch.Batch`` (see :func:`run_batched`)."""
 
@@ -434,6 +502,7 @@ class _BatchBackend:
         self.any_forces = any(ps is not None for ps in self.per_step)
         self.any_dist = any(d.labels for d in dists)
         self.any_wrench = any(d.stale_poses for d in dists)  # wrenches that need the poses redone
+        self.forces = _BatchForces.of(dists)  # all runs' force channels at once, where it can
         self._t = 0.0
 
     def reset(self, x0s, view_name):
@@ -474,8 +543,11 @@ class _BatchBackend:
             for i, d in enumerate(self.dists):
                 d.set_state(x[i : i + 1])
                 d.write_control(self.sims[i], t, u[i])
-                if self.per_step[i] is not None:
+                if self.per_step[i] is not None and self.forces is None:
                     self.per_step[i](self.sims[i])
+            if self.forces is not None:
+                self.forces.load(float(f["time"][0]), self.p0.timestep, self.p0.substeps)
+                self.forces.write(f, 0)
         else:
             f["ctrl"][:] = 0.0
             f["ctrl"][:, self.p0.act_ids] = u
@@ -493,9 +565,12 @@ class _BatchBackend:
                 if j:
                     if self.any_wrench:
                         self.bat.forward()
-                    for i, ps in enumerate(self.per_step):
-                        if ps is not None:
-                            ps(self.sims[i])
+                    if self.forces is not None:
+                        self.forces.write(self.f, j)
+                    else:
+                        for i, ps in enumerate(self.per_step):
+                            if ps is not None:
+                                ps(self.sims[i])
                 self.bat.step()
         else:
             self.bat.step(nstep=p0.substeps)

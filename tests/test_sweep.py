@@ -288,3 +288,63 @@ def test_an_explicit_batch_still_fills_every_worker(tmp_path, monkeypatch):
         out = tmp_path / f"b{batch}"
         sweep.run_sweep(None, "ch2_ude1_sin_tau1ms", points, out=out, workers=2, batch=batch, batch_worker=object())
         assert seen[-1] == (2, want), (batch, seen[-1])
+
+
+@pytest.mark.parametrize(
+    ("scenario", "vary", "values"),
+    [
+        ("ch3_pendulum_ude1_dist", "perturbations.0.scale={!r}", (1.0, 1.3, 1.6)),  # a joint force, pole masses
+        ("mm_cartpole_eid", "x0=[0.0,{!r},0.0,0.0]", (0.0, 0.02, 0.04)),  # a wrench following the pole, sensors
+    ],
+)
+def test_a_batch_writes_its_runs_force_channels_at_once_to_the_bit(monkeypatch, scenario, vary, values):
+    """The batch's joint and wrench channels written for all runs in one go give, to the
+    bit, the records of the same batch written run by run (what apply_forces does)."""
+    from smc_mj import runner
+    from smc_mj.scenario import build, load_scenario
+
+    def batch(vectorised: bool):
+        if not vectorised:
+            monkeypatch.setattr(runner._BatchForces, "of", classmethod(lambda cls, dists: None))
+        specs = [
+            load_scenario(scenario, overrides=["duration=0.3", "metrics.window=[0.1,0.3]", vary.format(v)])[0]
+            for v in values
+        ]
+        builts = [build(sp, batch=len(specs)) for sp in specs]
+        kw = builts[0].run_kwargs
+        made = []
+        real_of = runner._BatchForces.of.__func__
+
+        def spy(cls, dists):
+            made.append(real_of(cls, dists))
+            return made[-1]
+
+        if vectorised:
+            monkeypatch.setattr(runner._BatchForces, "of", classmethod(spy))
+        recs = runner.run_batched(
+            [b.plant for b in builts],
+            builts[0].controller,
+            duration=kw["duration"],
+            x0s=[b.run_kwargs["x0"] for b in builts],
+            view=kw["view"],
+            sensors=kw["sensors"],
+            reference=kw["reference"],
+            disturbances=[b.run_kwargs["disturbances"] for b in builts],
+            seeds=[sp.seed for sp in specs],
+            controller_reset=kw["controller_reset"],
+            truth=kw["truth"],
+            nthread=1,
+        )
+        monkeypatch.undo()
+        if vectorised:
+            assert made and made[0] is not None  # the batch did take the all-runs writer
+        return [r.arrays() for r in recs]
+
+    fast, slow = batch(True), batch(False)
+    for a, b in zip(fast, slow, strict=True):
+        assert a.keys() == b.keys()
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    d = [k for k in fast[0] if k.startswith("dist")]
+    assert d and np.abs(fast[0][d[0]]).max() > 0  # the channel acted
+    assert not np.array_equal(fast[0]["x"], fast[2]["x"])  # and the runs differ
