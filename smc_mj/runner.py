@@ -84,6 +84,10 @@ class LinearTruth:
     def __call__(self, x, xd, u):
         return self.B_pinv @ (xd - self.A @ x - self.B @ u)
 
+    def rows(self, X, XD, U) -> np.ndarray:
+        """``e`` of every run of a batch at once: ``X, XD (B, n)``, ``U (B, m)`` -> ``(B, m)``."""
+        return (XD - X @ self.A.T - U @ self.B.T) @ self.B_pinv.T
+
 
 def run_closed_loop(
     plant,
@@ -689,6 +693,8 @@ def _loop(
         T_[k], X[k], XD[k], Y[k], U[k], QP[k] = t, x, xd, y, u, backend.qpos()
         if truth is None:
             E[k] = (xd - x @ v.A.T - u @ v.B.T) @ Bpinv.T
+        elif B > 1 and type(truth) is LinearTruth:
+            E[k] = truth.rows(x, xd, u)
         else:
             E[k] = [truth(x[i], xd[i], u[i]) for i in range(B)]
         if q:

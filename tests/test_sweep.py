@@ -348,3 +348,18 @@ def test_a_batch_writes_its_runs_force_channels_at_once_to_the_bit(monkeypatch, 
     d = [k for k in fast[0] if k.startswith("dist")]
     assert d and np.abs(fast[0][d[0]]).max() > 0  # the channel acted
     assert not np.array_equal(fast[0]["x"], fast[2]["x"])  # and the runs differ
+
+
+def test_a_batch_takes_the_linear_ground_truth_of_all_its_runs_at_once():
+    """LinearTruth.rows (the batch's e = B^+ (x' - A x - B u), every run at once) is the
+    single-run call row by row, to rounding (one matrix product against B matrix-vector
+    products)."""
+    from smc_mj.runner import LinearTruth
+
+    rng = np.random.default_rng(7)
+    A, Bm = rng.standard_normal((3, 3)), rng.standard_normal((3, 1))
+    truth = LinearTruth(A, Bm)
+    X, XD, U = rng.standard_normal((5, 3)), rng.standard_normal((5, 3)), rng.standard_normal((5, 1))
+    rows = truth.rows(X, XD, U)
+    assert rows.shape == (5, 1)
+    np.testing.assert_allclose(rows, [truth(X[i], XD[i], U[i]) for i in range(5)], rtol=1e-13, atol=1e-15)
