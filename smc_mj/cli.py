@@ -1025,7 +1025,9 @@ def cmd_bench(args) -> int:
     print("per-run cost against batch size (mujoco.batch):")
     print(bench.table(per_run, ["batch", "s_per_run", "relative_to_batch_1"]))
     scaling = {}
-    points = [{"perturbations.0.scale": 1.0 + 0.05 * i} for i in range(8)]
+    # 16 runs: each worker pays its start-up (imports, the kernels loaded) once, as a real sweep does;
+    # with 8 that start-up was a third of the 2-worker time
+    points = [{"perturbations.0.scale": 1.0 + 0.05 * i} for i in range(16)]
     for w in (1, os.cpu_count() or 1):
         with tempfile.TemporaryDirectory() as tmp:
             t0 = _time.perf_counter()
