@@ -1025,8 +1025,8 @@ def cmd_bench(args) -> int:
     print("per-run cost against batch size (mujoco.batch):")
     print(bench.table(per_run, ["batch", "s_per_run", "relative_to_batch_1"]))
     scaling = {}
-    # 16 runs: each worker pays its start-up (imports, the kernels loaded) once, as a real sweep does;
-    # with 8 that start-up was a third of the 2-worker time
+    # 16 runs: each worker pays its start-up (imports, the kernels loaded) once, as a real sweep
+    # does; over 8 that one-off cost weighed more (1.72x on 2 workers against 1.99x over 16)
     points = [{"perturbations.0.scale": 1.0 + 0.05 * i} for i in range(16)]
     for w in (1, os.cpu_count() or 1):
         with tempfile.TemporaryDirectory() as tmp:
