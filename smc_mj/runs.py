@@ -51,7 +51,6 @@ def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs
     """Runs of one scenario that differ only in plant parameters, initial state,
     disturbances, seed or measurement, advanced together on ``mujoco.batch``."""
     from smc_mj.errors import ConfigError, PlantDiverged
-    from smc_mj.runner import run_batched
     from smc_mj.scenario import build, load_scenario
 
     specs = [load_scenario(scenario, overrides=o)[0] for o in overrides_list]
@@ -67,28 +66,36 @@ def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs
     b0 = builts[0]
     if b0.analytic:
         raise ConfigError("--batch: analytic plants are not batched; use the process pool")
-    kw = b0.run_kwargs
     try:
-        recs = run_batched(
-            [b.plant for b in builts],
-            b0.controller,
-            duration=kw["duration"],
-            x0s=[b.run_kwargs["x0"] for b in builts],
-            view=kw["view"],
-            sensors=kw["sensors"],
-            reference=kw["reference"],
-            disturbances=[b.run_kwargs["disturbances"] for b in builts],
-            corruptions=kw["corruptions"],
-            seeds=[sp.seed for sp in specs],
-            controller_reset=kw["controller_reset"],
-            truth=kw["truth"],
-            nthread=1,
-        )  # the process pool is the parallelism: no oversubscription
+        recs = batched_records(builts, specs)
     except PlantDiverged:
         # one simulation of the batch diverged: run each alone, so that only the runs that
         # truly diverge are reported so (the batch stops as a whole)
         return [sweep_worker(scenario, o, t) for o, t in zip(overrides_list, traj_dirs, strict=True)]
     return [_sweep_row(b, sp, rec, tdir) for b, sp, rec, tdir in zip(builts, specs, recs, traj_dirs, strict=True)]
+
+
+def batched_records(builts, specs) -> list:
+    """The :class:`~smc_mj.runner.Record` of each built run (one scenario's runs, built
+    with ``batch=len(builts)``), advanced together on ``mujoco.batch`` in this process."""
+    from smc_mj.runner import run_batched
+
+    kw = builts[0].run_kwargs
+    return run_batched(
+        [b.plant for b in builts],
+        builts[0].controller,
+        duration=kw["duration"],
+        x0s=[b.run_kwargs["x0"] for b in builts],
+        view=kw["view"],
+        sensors=kw["sensors"],
+        reference=kw["reference"],
+        disturbances=[b.run_kwargs["disturbances"] for b in builts],
+        corruptions=kw["corruptions"],
+        seeds=[sp.seed for sp in specs],
+        controller_reset=kw["controller_reset"],
+        truth=kw["truth"],
+        nthread=1,  # the process pool is the parallelism: no oversubscription
+    )
 
 
 def default_batch(spec, fields, n_points: int, *, workers: int = 0, backend: str = "local") -> int:

@@ -301,6 +301,7 @@ def test_a_batch_writes_its_runs_force_channels_at_once_to_the_bit(monkeypatch, 
     """The batch's joint and wrench channels written for all runs in one go give, to the
     bit, the records of the same batch written run by run (what apply_forces does)."""
     from smc_mj import runner
+    from smc_mj.runs import batched_records
     from smc_mj.scenario import build, load_scenario
 
     def batch(vectorised: bool):
@@ -311,7 +312,6 @@ def test_a_batch_writes_its_runs_force_channels_at_once_to_the_bit(monkeypatch, 
             for v in values
         ]
         builts = [build(sp, batch=len(specs)) for sp in specs]
-        kw = builts[0].run_kwargs
         made = []
         real_of = runner._BatchForces.of.__func__
 
@@ -321,20 +321,7 @@ def test_a_batch_writes_its_runs_force_channels_at_once_to_the_bit(monkeypatch, 
 
         if vectorised:
             monkeypatch.setattr(runner._BatchForces, "of", classmethod(spy))
-        recs = runner.run_batched(
-            [b.plant for b in builts],
-            builts[0].controller,
-            duration=kw["duration"],
-            x0s=[b.run_kwargs["x0"] for b in builts],
-            view=kw["view"],
-            sensors=kw["sensors"],
-            reference=kw["reference"],
-            disturbances=[b.run_kwargs["disturbances"] for b in builts],
-            seeds=[sp.seed for sp in specs],
-            controller_reset=kw["controller_reset"],
-            truth=kw["truth"],
-            nthread=1,
-        )
+        recs = batched_records(builts, specs)
         monkeypatch.undo()
         if vectorised:
             assert made and made[0] is not None  # the batch did take the all-runs writer
