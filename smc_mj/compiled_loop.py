@@ -217,10 +217,12 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         chan,
         out,
     )
-    every = max(n_steps // 100, 1)  # progress as the reference path reports it
+    # progress as the reference path reports it (after sample 1 and every 1 %); without a
+    # progress callback the whole run is one kernel call (each call unboxes ~40 arrays)
+    every = max(n_steps // 100, 1) if progress is not None else n_steps
     k = 0
     while k < n_steps:
-        k1 = min(n_steps, 1 if k == 0 else k + every)
+        k1 = min(n_steps, 1 if k == 0 and progress is not None else k + every)
         done, diverged = run_sample_loop(*head, k, k1, *fixed)
         if diverged:
             p._t_start = float(samples[done - 1])
