@@ -203,6 +203,37 @@ def _view_row(Sq, Sv, a, b, i):
 
 
 @numba.njit(cache=True)
+def _forces_at(m_ptr, d_ptr, t, j, kinematics, mj, frc, chan, veh):
+    """The applied forces of physics step ``j`` at ``t`` [s]: the channels alone (cleared
+    first), or, with a vehicle law (``veh``), the arrays cleared, the law's forces, then
+    the channels added, as :meth:`~smc_mj.plants.mujoco_plant.MujocoPlant.force_callback`."""
+    ip, fp, st, v_ref, v_rate = veh[0], veh[1], veh[2], veh[3], veh[4]
+    if ip.size:
+        frc[0][:] = 0.0
+        frc[1][:, :] = 0.0
+        _vehicle_law(t, v_ref[j], v_rate[j], mj[0], mj[1], mj[3], frc[1], ip, fp, st)
+        _write_channels(m_ptr, d_ptr, j, False, kinematics, frc, chan)
+    else:
+        _write_channels(m_ptr, d_ptr, j, True, kinematics, frc, chan)
+
+
+@numba.njit(cache=True)
+def _lateral(qpos, qvel, qacc, ip, x, xd, rate):
+    """The vehicle's ``x = [beta, r]`` (:class:`~smc_mj.plants.vehicle.LateralView`) into
+    ``x``, or with ``rate`` its ``x'`` into ``xd``; the same operations in the same order."""
+    c, s = np.cos(qpos[ip[0]]), np.sin(qpos[ip[0]])
+    xdot, ydot = qvel[ip[1]], qvel[ip[2]]
+    vx, vy, r = c * xdot + s * ydot, -s * xdot + c * ydot, qvel[ip[3]]
+    if not rate:
+        x[0], x[1] = np.arctan2(vy, vx), r
+        return
+    ax, ay = qacc[ip[1]], qacc[ip[2]]
+    vxd = c * ax + s * ay + r * vy
+    vyd = -s * ax + c * ay - r * vx
+    xd[0], xd[1] = (vx * vyd - vy * vxd) / (vx * vx + vy * vy), qacc[ip[3]]
+
+
+@numba.njit(cache=True)
 def _step_after_forward(m_ptr, d_ptr, warn, fuse):
     """``mj_step`` of an RK4 model whose ``mj_forward`` has just run on this very state,
     ``ctrl`` and applied forces: mj_step's own sequence (``mj_checkPos``, ``mj_checkVel``,
@@ -245,6 +276,7 @@ def run_sample_loop(
     m_aid,
     m_vals,
     chan,
+    veh,
     out,
 ):
     """Control samples ``k0 .. k1 - 1`` of :func:`smc_mj.runner._loop` for a single-input
@@ -270,7 +302,13 @@ def run_sample_loop(
     ``mj = (qpos, qvel, qacc, ctrl, sensordata)``; ``frc``, ``chan``: see
     :func:`_write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;
     ``ctl = (s, sA, bAm, z_mf, est_c, est_state, est_stacked)``; ``out = (X, XD, XH, Y, U,
-    UD, SIG, EH, E, QP)``."""
+    UD, SIG, EH, E, QP)``. ``veh = (ip, fp, st, v_ref, v_rate, OFF, LIM, mk, Dv)``: with a
+    vehicle (``ip.size``; :data:`V_INTS`, :data:`V_PARAMS`, :data:`V_STATE`, the speed
+    profile at every physics step) its law writes forces with the channels (before the
+    sensors, the truth and every step), the state is its lateral view, ``ctrl = u +
+    OFF[k]`` (the driver's angle), sensor ``i`` reads ``sensordata[sidx[i]]`` (``mk[i] =
+    0``), less ``Dv[0]`` times the road-wheel angle (1), or that angle (2); ``LIM (N, 2)``
+    (or no rows: the constant range) is the input range at each sample."""
     qpos, qvel, qacc, ctrl, sensordata = mj
     Sq, Sv, A_t, B_t, Bpinv_t = view
     s, sA, bAm, z_mf, est_c, est_state, est_stacked = ctl
@@ -285,16 +323,28 @@ def run_sample_loop(
     beta, k_l, k_s, eps_r, alpha, sigma0, t0 = cf[0], cf[1], cf[2], cf[3], cf[4], cf[5], cf[6]
     rho, eps_b, lo, hi, period, bbm = cf[7], cf[8], cf[9], cf[10], cf[11], cf[12]
     p = Y.shape[1]
+    vip, vst, OFF, LIM, mk, Dv = veh[0], veh[2], veh[5], veh[6], veh[7], veh[8]
+    vehicle = vip.size > 0
     for k in range(k0, k1):
         t = times[k * n_sub]
-        for i in range(n):
-            x[i] = _view_row(Sq, Sv, qpos, qvel, i)
+        if vehicle:
+            _lateral(qpos, qvel, qacc, vip, x, x, False)
+        else:
+            for i in range(n):
+                x[i] = _view_row(Sq, Sv, qpos, qvel, i)
+        if LIM.shape[0]:
+            lo, hi = LIM[k, 0], LIM[k, 1]
         if sidx.size:
             if k > 0:  # the reset's measurement is sample 0's
-                _write_channels(m_ptr, d_ptr, k * n_sub, True, kinematics, frc, chan)
+                _forces_at(m_ptr, d_ptr, t, k * n_sub, kinematics, mj, frc, chan, veh)
                 mj_forward(m_ptr, d_ptr)
                 for i in range(p):
-                    Y[k, i] = sensordata[sidx[i]]
+                    if mk[i] == 0:
+                        Y[k, i] = sensordata[sidx[i]]
+                    elif mk[i] == 1:
+                        Y[k, i] = sensordata[sidx[i]] - Dv[0] * vst[0]
+                    else:
+                        Y[k, i] = vst[0]
         else:
             for i in range(n):
                 Y[k, i] = x[i]
@@ -370,13 +420,16 @@ def run_sample_loop(
                 est_state[j] = acc
         # inputs and disturbances of this sample, the ground truth
         ctrl[:] = 0.0
-        ctrl[act[0]] = u
+        ctrl[act[0]] = u + OFF[k] if OFF.size else u
         for c in range(m_aid.size):
             ctrl[m_aid[c]] += m_vals[k, c]
-        _write_channels(m_ptr, d_ptr, k * n_sub, True, kinematics, frc, chan)
+        _forces_at(m_ptr, d_ptr, t, k * n_sub, kinematics, mj, frc, chan, veh)
         mj_forward(m_ptr, d_ptr)
+        if vehicle:
+            _lateral(qpos, qvel, qacc, vip, x, XD[k], True)
         for i in range(n):
-            XD[k, i] = _view_row(Sq, Sv, qvel, qacc, i)
+            if not vehicle:
+                XD[k, i] = _view_row(Sq, Sv, qvel, qacc, i)
             X[k, i] = x[i]
         for c in range(E.shape[1]):
             acc = 0.0
@@ -397,7 +450,7 @@ def run_sample_loop(
         # the control period; its first step starts from the ground truth's forward pass
         for j in range(n_sub):
             if j > 0:
-                _write_channels(m_ptr, d_ptr, k * n_sub + j, True, kinematics, frc, chan)
+                _forces_at(m_ptr, d_ptr, times[k * n_sub + j], k * n_sub + j, kinematics, mj, frc, chan, veh)
                 mj_step(m_ptr, d_ptr)
             elif fuse[0]:
                 _step_after_forward(m_ptr, d_ptr, warn, fuse)

@@ -9,8 +9,12 @@ in one numba kernel (:func:`smc_mj._substeps.run_sample_loop`, cached on disk) t
   constant input range applied or demanded to the estimator (the chapter 2 family and
   its baselines on the mass-spring-damper and the flexible joint);
 * a plant with a linear state view ``x = Sq qpos + Sv qvel`` of hinge and slide joints,
-  the driven actuator's ``ctrl = u``, no force law of its own, no sensors (the state is
-  measured) and no sensor corruption;
+  the driven actuator's ``ctrl = u``, no force law of its own, plain sensors or none
+  (the state is measured) and no sensor corruption; or the single-track vehicle
+  (chapter 5) with its own law (steering rate limit, tyre lag and curves, speed loop:
+  :func:`smc_mj._substeps._vehicle_law`), its lateral view ``[beta, r]``, its derived
+  sensors (``lateral_acc_state = a_y - D delta``, ``yaw_rate``, ``steer_angle``) and the
+  driver's angle added to ``ctrl`` and taken off the input range;
 * disturbance channels (matched, joint, body) whose signals are functions of time alone:
   their values at every physics step of the run are evaluated at once beforehand (each
   as it is at that instant, to the bit), and written as the reference path writes them.
@@ -42,6 +46,7 @@ def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
     from smc_mj.controllers.switching import BoundaryLayer
     from smc_mj.estimators.observers import AugmentedObserver
     from smc_mj.plants.mujoco_plant import MujocoPlant, StateView
+    from smc_mj.plants.vehicle import LateralView
     from smc_mj.runner import LinearTruth, _MujocoBackend
     from smc_mj.surfaces import LinearSurface, ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
 
@@ -50,11 +55,17 @@ def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
     if truth is not None and type(truth) is not LinearTruth:
         return "the ground truth is a nonlinear model's"
     p = backend.plant
-    if p.internal_forces is not None or type(p).ctrl_of is not MujocoPlant.ctrl_of or len(p.act_ids) != 1:
+    vehicle = _vehicle(p)
+    if vehicle and type(v) is not LateralView:
+        return "the vehicle's state view is not its lateral one"
+    own = p.internal_forces is not None or type(p).ctrl_of is not MujocoPlant.ctrl_of
+    if (own and not vehicle) or len(p.act_ids) != 1:
         return "the plant has its own force law or input map"
-    if type(p).finished is not MujocoPlant.finished or type(p).measurement is not MujocoPlant.measurement:
+    if type(p).finished is not MujocoPlant.finished or (
+        type(p).measurement is not MujocoPlant.measurement and not vehicle
+    ):
         return "the plant ends runs early or derives its measurements"
-    if type(v).state is not StateView.state or type(v).rate is not StateView.rate:
+    if not vehicle and (type(v).state is not StateView.state or type(v).rate is not StateView.rate):
         return "the state view is nonlinear"
     if p.model.nq != p.model.nv or v.B.shape[1] != 1:
         return "ball or free joints, or more than one input"
@@ -81,9 +92,58 @@ def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
     if b is not None and (type(b) is not BoundaryLayer or np.ndim(b.rho) or np.ndim(b.eps)):
         return "a boundary layer per run"
     lim = c.limits
-    if lim is not None and (type(lim) is not InputLimits or lim.offset is not None):
+    if lim is not None and (type(lim) is not InputLimits or (lim.offset is not None and not vehicle)):
         return "a moving input range"
     return None
+
+
+def _vehicle(plant) -> bool:
+    """The plant is the single-track vehicle with its law compiled (the loop runs it)."""
+    from smc_mj.plants.vehicle import VehiclePlant
+
+    return type(plant) is VehiclePlant and plant.internal_forces is not None
+
+
+def _vehicle_arrays(p, backend, controller, times, samples, n_steps):
+    """``veh`` of :func:`smc_mj._substeps.run_sample_loop`: the vehicle's law layout and
+    state, its speed profile at every physics step, the driver's angle added to ``ctrl``
+    at each sample, the input range there, the sensors' kinds and the feedthrough ``D``;
+    for any other plant, empty arrays and the kinds of plain sensors."""
+    p_out = 0 if backend.sensors is None else len(backend.sensors)
+    lim = controller.limits
+    LIM = np.zeros((0, 2))
+    if lim is not None and lim.offset is not None:
+        LIM = np.array([[float(b[0]) for b in lim.bounds(t)] for t in samples.tolist()]).reshape(n_steps, 2)
+    if not _vehicle(p):
+        e = np.zeros(0)
+        return (np.zeros(0, dtype=np.int64), e, e, e, e, e, LIM, np.zeros(p_out, dtype=np.int64), np.zeros(1))
+    ip, fp = p.law_layout()
+    total = times.size
+    v_ref, v_rate = p.law_profile(float(times[0]), p.timestep, total) if total else (np.zeros(0), np.zeros(0))
+    OFF = np.zeros(0)
+    if p.options.command != "steer":
+        OFF = np.array([float(p.ctrl_of(np.zeros(1), time=t)[0]) for t in samples.tolist()])
+    kinds = {"lateral_acc_state": 1, "steer_angle": 2}
+    mk = np.array([kinds.get(name, 0) for name in backend.sensors or ()], dtype=np.int64)
+    D = float(p.views["lateral"].D[0])
+    law = (ip, fp, p.law_state(), np.ascontiguousarray(v_ref), np.ascontiguousarray(v_rate))
+    return (*law, OFF, LIM, mk, np.array([D]))
+
+
+def _restore_law(p, veh) -> None:
+    """The vehicle's law state back on the plant, as the kernel left it (run metrics read it)."""
+    if veh[0].size:
+        p.law_restore(veh[2])
+
+
+def _vehicle_sidx(p, names) -> np.ndarray:
+    """The ``sensordata`` index each of the vehicle's sensors reads (``steer_angle``: none)."""
+    acc, gyro = p.sensor_slice("imu_acc"), p.sensor_slice("imu_gyro")
+    where = {"lateral_acc": acc.start + 1, "lateral_acc_state": acc.start + 1, "yaw_rate": gyro.start + 2}
+    derived = ("lateral_acc", "yaw_rate", "steer_angle", "lateral_acc_state")
+    if not any(n in derived for n in names):
+        return np.asarray(p.sensor_index(list(names)), dtype=np.int64)
+    return np.array([where.get(n, 0) for n in names], dtype=np.int64)
 
 
 def use_for(backend, v, controller, *, corruptions, truth, n_samples: int) -> bool:
@@ -181,12 +241,18 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     j_dof, w_bid, w_force, w_torque, w_point = dist.kernel_layout()
     m_aid = np.array([aid for aid, _, _ in dist.matched], dtype=np.int64)
     chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
-    sidx = np.zeros(0, dtype=np.int64) if backend.sensors is None else p.sensor_index(backend.sensors)
+    if backend.sensors is None:
+        sidx = np.zeros(0, dtype=np.int64)
+    elif _vehicle(p):
+        sidx = _vehicle_sidx(p, backend.sensors)
+    else:
+        sidx = p.sensor_index(backend.sensors)
+    veh = _vehicle_arrays(p, backend, controller, times, samples, n_steps)
     A_t, B_t = (v.A, v.B) if truth is None else (truth.A, truth.B)
     B_t = np.ascontiguousarray(np.asarray(B_t, dtype=float).reshape(n, 1))
     view = (
-        np.ascontiguousarray(v.Sq, dtype=float),
-        np.ascontiguousarray(v.Sv, dtype=float),
+        np.ascontiguousarray(getattr(v, "Sq", np.zeros((n, 0))), dtype=float),  # none: the vehicle's view
+        np.ascontiguousarray(getattr(v, "Sv", np.zeros((n, 0))), dtype=float),
         np.ascontiguousarray(A_t, dtype=float),
         B_t,
         np.ascontiguousarray(np.linalg.pinv(B_t)),
@@ -215,6 +281,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         m_aid,
         m_vals,
         chan,
+        veh,
         out,
     )
     # progress as the reference path reports it (after sample 1 and every 1 %); without a
@@ -225,6 +292,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         k1 = min(n_steps, 1 if k == 0 and progress is not None else k + every)
         done, diverged = run_sample_loop(*head, k, k1, *fixed)
         if diverged:
+            _restore_law(p, veh)
             p._t_start = float(samples[done - 1])
             _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, done)
             try:
@@ -237,6 +305,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         k = done
         if progress is not None:
             progress(k, n_steps)
+    _restore_law(p, veh)
     _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, n_steps)
     if n_steps:
         last = n_steps - 1

@@ -427,10 +427,10 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
         first = data["breakdown"][key]
         assert first["cached"] > 0 and first["compiling"] > 0
     paths = {(r["model"], r["control_every"]): r["compiled_path"] for r in rows}
-    assert paths[("msd", 10)] == "loop" and paths[("vehicle", 10)] == "substeps"
+    assert paths[("msd", 10)] == "loop" and paths[("vehicle", 10)] == "loop"
     why = {(r["model"], r["control_every"]): r["not_in_compiled_loop"] for r in rows}
-    assert why[("msd", 10)] is None and "vehicle" not in str(why[("msd", 1)])
-    assert all(isinstance(why[(m, 10)], str) and why[(m, 10)] for m in ("flexible_joint", "abs_rig", "vehicle"))
+    assert why[("msd", 10)] is None and why[("vehicle", 10)] is None and why[("flexible_joint", 10)] is None
+    assert "force law" in why[("abs_rig", 10)] and "force law" in why[("abs_rig", 1)]
     # a miss is flagged on the better of the two ratios, with why the compiled loop does not cover the row
     printed = capsys.readouterr().out
     for r in rows:

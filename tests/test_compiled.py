@@ -37,24 +37,42 @@ def test_compiled_substeps_record_the_reference_runs_arrays(monkeypatch, name):
     assert np.abs(ref["dist_" + next(k[5:] for k in ref if k.startswith("dist_"))]).max() > 0
 
 
-def _vehicle_both(monkeypatch, name, *over, edit=None):
+def _vehicle_both(monkeypatch, name, *over, edit=None, path="substeps"):
+    """The reference run and the compiled one (``path``: the substeps kernel between
+    samples, the compiled loop kept off; or the whole loop), each plant's law state after."""
+    from smc_mj import compiled_loop
+
     out, periods = [], []
-    step = compiled.CompiledSubsteps.step
+    if path == "substeps":
+        step = compiled.CompiledSubsteps.step
 
-    def counted(self, t0):
-        periods.append(t0)
-        step(self, t0)
+        def counted(self, t0):
+            periods.append(t0)
+            step(self, t0)
 
-    monkeypatch.setattr(compiled.CompiledSubsteps, "step", counted)
+        monkeypatch.setattr(compiled.CompiledSubsteps, "step", counted)
+        monkeypatch.setattr(compiled_loop, "use_for", lambda *a, **k: False)
+    else:
+        run = compiled_loop.run
+
+        def counted_run(*a, **k):
+            periods.append(0.0)
+            return run(*a, **k)
+
+        monkeypatch.setattr(compiled_loop, "run", counted_run)
     for mode in ("0", "1"):
         monkeypatch.setenv(compiled.ENV, mode)
         b = build(load_scenario(name, overrides=["duration=3.0", "metrics.window=[0.0,3.0]", *over])[0])
         if edit is not None:
             edit(b.plant)
         rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
-        assert len(periods) == (0 if mode == "0" else len(rec.t))  # the path asked for
+        taken = len(rec.t) if path == "substeps" else 1
+        assert len(periods) == (0 if mode == "0" else taken)  # the path asked for
         out.append((rec.arrays(), b.plant.steer_steps, b.plant.steer_rate_hits, b.plant.tyre_forces.copy()))
     return out
+
+
+PATHS = pytest.mark.parametrize("path", ["substeps", "loop"])
 
 
 @pytest.mark.parametrize(
@@ -66,20 +84,27 @@ def _vehicle_both(monkeypatch, name, *over, edit=None):
             (),
         ),  # the speed profile (a signal) and a wind wrench (Euler: poses redone)
         ("ch5_steering_dlc_case4_do2", ("vehicle.tyre='magic_formula'",)),  # the saturating tyre curve
+        ("ch5_steering_slc_case1_mu0p5", ("vehicle.command='steer'",)),  # u is the road-wheel angle itself
     ],
 )
-def test_the_vehicles_compiled_law_records_the_reference_runs_arrays(monkeypatch, name, over):
-    """The vehicle's force law in the kernel (steering rate limit, tyre lag and curves,
-    speed loop, then the channels): every recorded array within 1e-9 of its scale of the
-    Python path's (they agree to the bit here), and the law's own state after the run."""
-    (ref, steps_r, hits_r, tyres_r), (fast, steps_f, hits_f, tyres_f) = _vehicle_both(monkeypatch, name, *over)
+@PATHS
+def test_the_vehicles_compiled_law_records_the_reference_runs_arrays(monkeypatch, name, over, path):
+    """The vehicle's force law in the kernels (steering rate limit, tyre lag and curves,
+    speed loop, then the channels), between samples or with the whole loop (its lateral
+    state, derived sensors, the driver's angle in ctrl and in the input range): every
+    recorded array within 1e-9 of its scale of the Python path's (the substeps agree to
+    the bit here, the loop within 1.2e-13), and the law's own state after the run."""
+    (ref, steps_r, hits_r, tyres_r), (fast, steps_f, hits_f, tyres_f) = _vehicle_both(
+        monkeypatch, name, *over, path=path
+    )
     _agree(ref, fast)
     assert steps_f == steps_r > 0 and hits_f == hits_r
     np.testing.assert_allclose(tyres_f, tyres_r, rtol=1e-9)
     assert np.abs(tyres_r).max() > 10.0  # the tyres carry the manoeuvre's side force
 
 
-def test_the_vehicles_compiled_law_limits_the_steering_rate_as_the_reference(monkeypatch):
+@PATHS
+def test_the_vehicles_compiled_law_limits_the_steering_rate_as_the_reference(monkeypatch, path):
     """A road wheel held to 0.05 rad/s: the rate limit acts at most physics steps, in the
     kernel as in Python (same count of limited steps, same arrays)."""
 
@@ -87,13 +112,14 @@ def test_the_vehicles_compiled_law_limits_the_steering_rate_as_the_reference(mon
         plant.steer_rate_max = 0.05
 
     (ref, steps_r, hits_r, _), (fast, steps_f, hits_f, _) = _vehicle_both(
-        monkeypatch, "ch5_steering_slc_case1_mu0p5", "vehicle.manoeuvre.start=0.2", edit=slow
+        monkeypatch, "ch5_steering_slc_case1_mu0p5", "vehicle.manoeuvre.start=0.2", edit=slow, path=path
     )
     _agree(ref, fast)
     assert hits_f == hits_r and hits_r > 0.3 * steps_r
 
 
-def test_a_plain_speed_callable_is_evaluated_one_time_at_a_time(monkeypatch):
+@PATHS
+def test_a_plain_speed_callable_is_evaluated_one_time_at_a_time(monkeypatch, path):
     """A user's ``t -> v_x`` that takes no arrays (not a Signal): the kernel's profile is
     built from the plant's own scalar speed and rate, and the runs agree."""
     import dataclasses
@@ -101,7 +127,7 @@ def test_a_plain_speed_callable_is_evaluated_one_time_at_a_time(monkeypatch):
     def ramp(plant):
         plant.options = dataclasses.replace(plant.options, speed=lambda t: 40.0 + (2.0 * t if t > 1.0 else 0.0))
 
-    (ref, *_), (fast, *_) = _vehicle_both(monkeypatch, "ch5_steering_slc_case1_mu0p5", edit=ramp)
+    (ref, *_), (fast, *_) = _vehicle_both(monkeypatch, "ch5_steering_slc_case1_mu0p5", edit=ramp, path=path)
     _agree(ref, fast)
 
 

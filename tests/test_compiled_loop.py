@@ -172,7 +172,7 @@ def test_the_same_seed_gives_the_same_bits_on_the_compiled_loop(monkeypatch):
 def test_which_runs_the_compiled_loop_takes(monkeypatch):
     """auto: covered runs of at least AUTO_MIN_SAMPLES samples (more before the kernel is
     compiled on disk); never sensor corruptions, another controller, a nonlinear nominal,
-    a plant law or a state-reading signal;
+    a plant law other than the vehicle's or a state-reading signal;
     1 takes every covered run; 0 none. Each refusal says why."""
     from smc_mj.disturbances import DisturbanceSet
     from smc_mj.runner import _MujocoBackend
@@ -202,7 +202,7 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     assert case("ch3_pendulum_ude1_dist_state_feedback", 60000)[1] == truth
     nonlinear = "a model-following surface on a nonlinear nominal f, g"
     assert case("ch3_pendulum_ude1_dist_state_feedback", 60000, truth=None)[1] == nonlinear
-    assert case("ch5_steering_slc_case1_mu0p5", 60000)[1] == "the plant has its own force law or input map"
+    assert case("ch5_steering_slc_case1_mu0p5", 60000) == (True, None)  # the vehicle's law is the kernel's
     assert case("ch4_abs_case1_nominal", 60000)[1] == "the plant has its own force law or input map"
     monkeypatch.setattr(compiled, "cached", lambda kernel: False)
     assert case("ch2_ude2_sin", 40000)[0] is False and case("ch2_ude2_sin", 60000)[0] is True
