@@ -885,6 +885,7 @@ def cmd_bench(args) -> int:
     """Closed-loop throughput against bare C stepping, and render throughput, in one run."""
     from pathlib import Path
 
+    import mujoco
     import numpy as np
 
     from smc_mj import bench
@@ -926,6 +927,9 @@ def cmd_bench(args) -> int:
                     "ratio_compiled": ratio_c,
                     "compiled_path": path,
                     "not_in_compiled_loop": why,
+                    # RK4: the kernel's first step of a period reuses the truth's forward pass
+                    "rk4": built.plant.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4,
+                    "sensors": bool(built.run_kwargs.get("sensors")),
                     "target": bench.TARGETS[key],
                     "shortfall": max(bench.TARGETS[key] / max(ratio, ratio_c), 1.0),
                 }
@@ -1051,12 +1055,18 @@ def cmd_bench(args) -> int:
         where = f"{r['model']} control every {r['control_every']} step(s)"
         if best < r["target"]:
             why = f"; not in the compiled loop: {r['not_in_compiled_loop']}" if r["not_in_compiled_loop"] else ""
-            cap = (
-                "; what caps it: a run with sensors adds their mj_forward (before u is known) to the "
-                "one physics step of each sample, near 0.8 (the truth's forward pass is the step's own)"
-                if r["control_every"] == 1 and r["compiled_path"] == "loop"
-                else ""
-            )
+            cap = ""
+            if r["compiled_path"] == "loop" and not r["rk4"]:
+                cap = (
+                    "; what caps it: a step of this integrator is about one forward pass, so the truth's "
+                    "and the sensors' mj_forward each add about a step a sample (RK4 shares the truth's "
+                    "with the step), and the reference and input range are evaluated in Python per sample"
+                )
+            elif r["control_every"] == 1 and r["compiled_path"] == "loop" and r["sensors"]:
+                cap = (
+                    "; what caps it: the sensors' mj_forward (before u is known) beside the one physics "
+                    "step of each sample, near 0.8 (the truth's forward pass is the step's own)"
+                )
             print(
                 f"target missed: {where}: best ratio {best:.3g} ({r['compiled_path']} path) < {r['target']} "
                 f"(x{r['shortfall']:.2f} short){why}{cap}"
