@@ -989,28 +989,32 @@ def cmd_bench(args) -> int:
     )
     holder = {}
 
-    def ours():
-        b = build(spec)
+    def ours(b):
         holder["rec"] = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
 
-    t_ours = bench.best_of(ours, 2)
-    ours_err = float(np.max(np.abs(holder["rec"].x - ref)))
-    tools = [
-        {
-            "tool": "smc_mj (MuJoCo RK4)",
-            "tolerance": None,
-            "final_error": ours_err,
-            "wall_s": t_ours,
-            "ratio_to_smc_mj": 1.0,
-        }
-    ]
+    def fresh_ch2():
+        return build(spec)  # the MJCF load and the design are not timed (the other tools have neither)
+
+    tools = []
+    for label, mode in (("smc_mj (MuJoCo RK4, auto)", "auto"), ("smc_mj (MuJoCo RK4, compiled loop)", "1")):
+        with _compiled_mode(mode):
+            wall = bench.best_of(ours, 2, prepare=fresh_ch2)
+        err = float(np.max(np.abs(holder["rec"].x - ref)))
+        tools.append({"tool": label, "tolerance": None, "final_error": err, "wall_s": wall})
+    t_ours = min(r["wall_s"] for r in tools)
     for tool in ("solve_ivp", "python-control"):
-        r = bench.matched_accuracy(tool, ref)
+        tools.append(bench.matched_accuracy(tool, ref))
+    for r in tools:
         r["ratio_to_smc_mj"] = r["wall_s"] / t_ours
-        tools.append(r)
-    print("sampled ch. 2 loop, 2 s at T = 1 ms, all within 1e-3 of an RK4 reference at every sample:")
+    print(
+        "sampled ch. 2 loop, 2 s at T = 1 ms, all within 1e-3 of an RK4 reference at every sample "
+        "(ratio_to_smc_mj: wall time over the faster of ours):"
+    )
     print(bench.table(tools, ["tool", "tolerance", "final_error", "wall_s", "ratio_to_smc_mj"]))
     result["other_tools"] = tools
+    for r in tools[2:]:
+        if r["ratio_to_smc_mj"] < 1.0:
+            print(f"target missed: {r['tool']} runs the sampled loop faster ({r['ratio_to_smc_mj']:.2f} of our time)")
     # per-run cost against batch size (mujoco.batch), and process-pool scaling
     import os
     import tempfile

@@ -408,7 +408,8 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     assert {r["control_every"] for r in rows} == {1, 10}
     assert all(r["ratio"] > 0 and r["bare_us_per_step"] > 0 for r in rows)
     tools = {t["tool"]: t for t in data["other_tools"]}
-    assert {"solve_ivp", "python-control"} <= set(tools)
+    assert {"solve_ivp", "python-control", "smc_mj (MuJoCo RK4, compiled loop)"} <= set(tools)
+    assert min(t["ratio_to_smc_mj"] for t in tools.values()) == 1.0  # over the faster of ours
     assert all(t["final_error"] <= 1e-3 and t["ratio_to_smc_mj"] > 0 for t in tools.values())
     assert [b["batch"] for b in data["batch"]] == [1, 4, 16, 64]
     assert data["sweep_scaling"]["ratio"] > 0
