@@ -84,5 +84,9 @@
     <jointvel name="car_speed" joint="wheel"/>
     <jointvel name="road_speed" joint="road"/>
     <jointvel name="lever_rate" joint="lever"/>
+    <!-- the wheel contact's normal force [N] (found, then the contact-frame force): what
+         the tangential force law reads, kept in sensordata for the compiled loop -->
+    <contact name="wheel_normal_force" geom1="road_contact" geom2="wheel_contact" num="1" data="found force"
+             reduce="none"/>
   </sensor>
 </mujoco>

@@ -31,6 +31,10 @@ mj_checkPos = types.ExternalFunction("mj_checkPos", types.void(types.uintp, type
 mj_checkVel = types.ExternalFunction("mj_checkVel", types.void(types.uintp, types.uintp))
 mj_checkAcc = types.ExternalFunction("mj_checkAcc", types.void(types.uintp, types.uintp))
 mj_RungeKutta = types.ExternalFunction("mj_RungeKutta", types.void(types.uintp, types.uintp, types.intc))
+# mj_applyFT(m, d, force[3], torque[3], point[3], body, qfrc_target): the arrays as addresses
+mj_applyFT = types.ExternalFunction(
+    "mj_applyFT", types.void(types.uintp, types.uintp, types.uintp, types.uintp, types.uintp, types.intc, types.uintp)
+)
 
 
 # ---------------------------------------------------------------- the channels' writes
@@ -202,16 +206,73 @@ def _view_row(Sq, Sv, a, b, i):
     return acc + acc2
 
 
+# The ABS rig's law (:mod:`smc_mj.plants.abs_rig`, :mod:`smc_mj.plants.friction`): layouts
+A_INTS = ("dof_road", "dof_lever", "dof_wheel", "b_road", "b_wheel", "fn_adr", "act_adr", "friction")
+A_INTS += ("car_speed", "road_speed", "lever_rate")  # sensordata indices of the slip sensor
+A_PARAMS = ("r1", "r2", "grade_torque", "b1", "b2", "u0", "stop_speed", "r12", "scale", "c0", "c1", "c2", "c3")
+A_PARAMS += ("c4", "c5")  # the friction curve's coefficients (friction: 0 Inteco, 1 magic formula, 2 Burckhardt)
+A_STATE = ("normal_force", "contacts_over_one")
+
+
 @numba.njit(cache=True)
-def _forces_at(m_ptr, d_ptr, t, j, kinematics, mj, frc, chan, veh):
+def _friction(lam, kind, fp):
+    """``mu(lambda)`` of the friction curves (:mod:`smc_mj.plants.friction`), the same
+    operations in the same order; coefficients from ``fp[9]``."""
+    c = fp[9:]
+    if kind == 1:  # magic formula: scale D sin(C atan(B l - E (B l - atan(B l))))
+        bl = c[2] * lam
+        return fp[8] * c[0] * np.sin(c[1] * np.arctan(bl - c[3] * (bl - np.arctan(bl))))
+    x = abs(lam)
+    if kind == 0:  # Inteco: w4 x^p / (a + x^p) + w3 x^3 + w2 x^2 + w1 x; c = a, p, w1, w2, w3, w4
+        curve = c[5] * x ** c[1] / (c[0] + x ** c[1]) + c[4] * x**3.0 + c[3] * x**2 + c[2] * x
+    else:  # Burckhardt: c1 (1 - exp(-c2 x)) - c3 x
+        curve = c[0] * (1.0 - np.exp(-c[1] * x)) - c[2] * x
+    return fp[8] * (np.sign(lam) * curve)
+
+
+@numba.njit(cache=True)
+def _abs_law(m_ptr, d_ptr, qvel, sensordata, xpos, qfrc, ip, fp, st, buf):
+    """:meth:`smc_mj.plants.abs_rig.ABSRigPlant._forces`: the tangential force ``mu(lambda)
+    F_n`` at the contact point (+x on the car wheel, -x on the road wheel, by
+    ``mj_applyFT``) and the road-gradient torque, added to ``qfrc``; ``F_n`` from the
+    ``wheel_normal_force`` contact sensor of the last forward pass (what
+    ``mj_contactForce`` gives there; more than one contact is flagged in ``st[1]``)."""
+    z1 = qvel[ip[2]] - qvel[ip[1]]
+    z2 = qvel[ip[0]]
+    found = sensordata[ip[5]]
+    fn = sensordata[ip[5] + 1] if found > 0 else 0.0
+    if found > 1:
+        st[1] = 1.0
+    st[0] = fn
+    lam = 1.0 - fp[0] * z1 / (fp[1] * z2) if z2 > 1e-9 else 0.0
+    ft = _friction(lam, ip[7], fp) * fn
+    b = ip[3]
+    buf[0], buf[1], buf[2] = ft, 0.0, 0.0  # the force on the car wheel
+    buf[3], buf[4], buf[5] = 0.0, 0.0, 0.0  # no torque
+    buf[6], buf[7], buf[8] = xpos[b, 0] + 0.0, xpos[b, 1] + 0.0, xpos[b, 2] + fp[1]  # the contact point
+    buf[9], buf[10], buf[11] = -ft, -0.0, -0.0  # the reaction on the road wheel
+    a = buf.ctypes.data
+    q = qfrc.ctypes.data
+    mj_applyFT(m_ptr, d_ptr, a, a + 24, a + 48, ip[4], q)
+    mj_applyFT(m_ptr, d_ptr, a + 72, a + 24, a + 48, ip[3], q)
+    qfrc[ip[0]] -= fp[2]
+
+
+@numba.njit(cache=True)
+def _forces_at(m_ptr, d_ptr, t, j, kinematics, mj, frc, chan, veh, absl):
     """The applied forces of physics step ``j`` at ``t`` [s]: the channels alone (cleared
-    first), or, with a vehicle law (``veh``), the arrays cleared, the law's forces, then
-    the channels added, as :meth:`~smc_mj.plants.mujoco_plant.MujocoPlant.force_callback`."""
+    first), or, with a plant law (the vehicle's ``veh``, the ABS rig's ``absl``), the
+    arrays cleared, the law's forces, then the channels added, as
+    :meth:`~smc_mj.plants.mujoco_plant.MujocoPlant.force_callback`."""
     ip, fp, st, v_ref, v_rate = veh[0], veh[1], veh[2], veh[3], veh[4]
-    if ip.size:
+    aip = absl[0]
+    if ip.size or aip.size:
         frc[0][:] = 0.0
         frc[1][:, :] = 0.0
-        _vehicle_law(t, v_ref[j], v_rate[j], mj[0], mj[1], mj[3], frc[1], ip, fp, st)
+        if ip.size:
+            _vehicle_law(t, v_ref[j], v_rate[j], mj[0], mj[1], mj[3], frc[1], ip, fp, st)
+        else:
+            _abs_law(m_ptr, d_ptr, mj[1], mj[4], frc[2], frc[0], aip, absl[1], absl[2], absl[3])
         _write_channels(m_ptr, d_ptr, j, False, kinematics, frc, chan)
     else:
         _write_channels(m_ptr, d_ptr, j, True, kinematics, frc, chan)
@@ -277,6 +338,7 @@ def run_sample_loop(
     m_vals,
     chan,
     veh,
+    absl,
     out,
 ):
     """Control samples ``k0 .. k1 - 1`` of :func:`smc_mj.runner._loop` for a single-input
@@ -298,7 +360,7 @@ def run_sample_loop(
     (``warn[watch]``) above ``warn0`` or a non-finite ``qpos``/``qvel``/``qacc`` (hinge and
     slide joints: ``nq = nv``). With ``fuse[0]`` (an RK4 model) the period's first step
     reuses the truth's forward pass (:func:`_step_after_forward`). Returns the samples
-    done (``k1``, or the diverged sample + 1) and whether it diverged. Tuples:
+    done (``k1``, or the diverged sample + 1) and a status (below). Tuples:
     ``mj = (qpos, qvel, qacc, ctrl, sensordata)``; ``frc``, ``chan``: see
     :func:`_write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;
     ``ctl = (s, sA, bAm, z_mf, est_c, est_state, est_stacked)``; ``out = (X, XD, XH, Y, U,
@@ -308,7 +370,12 @@ def run_sample_loop(
     sensors, the truth and every step), the state is its lateral view, ``ctrl = u +
     OFF[k]`` (the driver's angle), sensor ``i`` reads ``sensordata[sidx[i]]`` (``mk[i] =
     0``), less ``Dv[0]`` times the road-wheel angle (1), or that angle (2); ``LIM (N, 2)``
-    (or no rows: the constant range) is the input range at each sample."""
+    (or no rows: the constant range) is the input range at each sample. ``absl = (aip,
+    afp, ast, buf, act, act_dot)``: with the ABS rig (``aip.size``; :data:`A_INTS`,
+    :data:`A_PARAMS`, :data:`A_STATE`, a scratch ``(12,)``) its law writes forces the same
+    way, the state is the slip view, ``ctrl = b(u)``, sensor kind 3 is the slip, and the
+    run ends when the car wheel's rim speed is below ``stop_speed``. Returns the samples
+    done and 0, 1 (diverged) or 2 (the rig stopped: the run ends there)."""
     qpos, qvel, qacc, ctrl, sensordata = mj
     Sq, Sv, A_t, B_t, Bpinv_t = view
     s, sA, bAm, z_mf, est_c, est_state, est_stacked = ctl
@@ -325,10 +392,15 @@ def run_sample_loop(
     p = Y.shape[1]
     vip, vst, OFF, LIM, mk, Dv = veh[0], veh[2], veh[5], veh[6], veh[7], veh[8]
     vehicle = vip.size > 0
+    aip, afp, act_, act_dot = absl[0], absl[1], absl[4], absl[5]
+    rig = aip.size > 0
     for k in range(k0, k1):
         t = times[k * n_sub]
         if vehicle:
             _lateral(qpos, qvel, qacc, vip, x, x, False)
+        elif rig:
+            z1, z2 = qvel[aip[2]] - qvel[aip[1]], qvel[aip[0]]
+            x[0], x[1] = 1.0 - afp[0] * z1 / (afp[1] * z2), act_[aip[6]]
         else:
             for i in range(n):
                 x[i] = _view_row(Sq, Sv, qpos, qvel, i)
@@ -336,15 +408,18 @@ def run_sample_loop(
             lo, hi = LIM[k, 0], LIM[k, 1]
         if sidx.size:
             if k > 0:  # the reset's measurement is sample 0's
-                _forces_at(m_ptr, d_ptr, t, k * n_sub, kinematics, mj, frc, chan, veh)
+                _forces_at(m_ptr, d_ptr, t, k * n_sub, kinematics, mj, frc, chan, veh, absl)
                 mj_forward(m_ptr, d_ptr)
                 for i in range(p):
                     if mk[i] == 0:
                         Y[k, i] = sensordata[sidx[i]]
                     elif mk[i] == 1:
                         Y[k, i] = sensordata[sidx[i]] - Dv[0] * vst[0]
-                    else:
+                    elif mk[i] == 2:
                         Y[k, i] = vst[0]
+                    else:  # the ABS slip from the wheel-speed sensors
+                        sv = sensordata
+                        Y[k, i] = 1.0 - afp[7] * (sv[aip[8]] - sv[aip[10]]) / sv[aip[9]]
         else:
             for i in range(n):
                 Y[k, i] = x[i]
@@ -420,15 +495,23 @@ def run_sample_loop(
                 est_state[j] = acc
         # inputs and disturbances of this sample, the ground truth
         ctrl[:] = 0.0
-        ctrl[act[0]] = u + OFF[k] if OFF.size else u
+        if rig:  # b(u) of (4.74): b1 u + b2 above the dead zone u0
+            ctrl[act[0]] = afp[3] * u + afp[4] if u >= afp[5] else 0.0
+        else:
+            ctrl[act[0]] = u + OFF[k] if OFF.size else u
         for c in range(m_aid.size):
             ctrl[m_aid[c]] += m_vals[k, c]
-        _forces_at(m_ptr, d_ptr, t, k * n_sub, kinematics, mj, frc, chan, veh)
+        _forces_at(m_ptr, d_ptr, t, k * n_sub, kinematics, mj, frc, chan, veh, absl)
         mj_forward(m_ptr, d_ptr)
         if vehicle:
             _lateral(qpos, qvel, qacc, vip, x, XD[k], True)
+        elif rig:
+            z1, z2 = qvel[aip[2]] - qvel[aip[1]], qvel[aip[0]]
+            a1, a2 = qacc[aip[2]] - qacc[aip[1]], qacc[aip[0]]
+            XD[k, 0] = -afp[0] / afp[1] * (a1 / z2 - z1 * a2 / z2**2.0)
+            XD[k, 1] = act_dot[aip[6]]
         for i in range(n):
-            if not vehicle:
+            if not vehicle and not rig:
                 XD[k, i] = _view_row(Sq, Sv, qvel, qacc, i)
             X[k, i] = x[i]
         for c in range(E.shape[1]):
@@ -450,7 +533,7 @@ def run_sample_loop(
         # the control period; its first step starts from the ground truth's forward pass
         for j in range(n_sub):
             if j > 0:
-                _forces_at(m_ptr, d_ptr, times[k * n_sub + j], k * n_sub + j, kinematics, mj, frc, chan, veh)
+                _forces_at(m_ptr, d_ptr, times[k * n_sub + j], k * n_sub + j, kinematics, mj, frc, chan, veh, absl)
                 mj_step(m_ptr, d_ptr)
             elif fuse[0]:
                 _step_after_forward(m_ptr, d_ptr, warn, fuse)
@@ -464,5 +547,7 @@ def run_sample_loop(
             if warn[watch[w]] > warn0[w]:
                 bad = True
         if bad:
-            return k + 1, True
-    return k1, False
+            return k + 1, 1
+        if rig and afp[0] * (qvel[aip[2]] - qvel[aip[1]]) < afp[6]:  # the car wheel's rim has stopped
+            return k + 1, 2
+    return k1, 0

@@ -26,7 +26,8 @@ period (the first is written by the sample's ground truth) and at least
 and the cached kernel, ~0.3 s. Before the kernel is in the on-disk cache (the first run
 after an install compiles it, ~0.9 s; ``smc-mj bench`` measures both) auto asks for
 :data:`AUTO_MIN_SUBSTEPS_COLD` instead, so that a short first run is not made slower. The
-ABS rig's wheel law (contact forces through ``mj_contactForce``) stays in Python.
+ABS rig's wheel law has no substeps twin: between samples it stays in Python, and the
+whole compiled loop (:mod:`smc_mj.compiled_loop`) runs it.
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ def cached(kernel: str = "run_substeps") -> bool:
 def applies(plant, dist) -> bool:
     """The compiled substeps reproduce this run's reference path: forces to write every
     substep, from the disturbance channels and from a plant force law with a compiled
-    twin (:attr:`COMPILED_LAWS`; the ABS rig's stays in Python)."""
+    twin (:attr:`COMPILED_LAWS`; the ABS rig's is the compiled loop's alone)."""
     if dist is None:
         return False
     if plant.internal_forces is not None:

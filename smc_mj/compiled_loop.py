@@ -14,7 +14,11 @@ in one numba kernel (:func:`smc_mj._substeps.run_sample_loop`, cached on disk) t
   (chapter 5) with its own law (steering rate limit, tyre lag and curves, speed loop:
   :func:`smc_mj._substeps._vehicle_law`), its lateral view ``[beta, r]``, its derived
   sensors (``lateral_acc_state = a_y - D delta``, ``yaw_rate``, ``steer_angle``) and the
-  driver's angle added to ``ctrl`` and taken off the input range;
+  driver's angle added to ``ctrl`` and taken off the input range; or the ABS rig
+  (chapter 4) with its own law (the tangential force ``mu(lambda) F_n`` of a shipped
+  friction curve, ``F_n`` from the MJCF's ``wheel_normal_force`` contact sensor, which is
+  ``mj_contactForce``'s number; the gradient torque), its slip view and sensor, the
+  command map ``b(u)`` and its end when the wheel stops;
 * disturbance channels (matched, joint, body) whose signals are functions of time alone:
   their values at every physics step of the run are evaluated at once beforehand (each
   as it is at that instant, to the bit), and written as the reference path writes them.
@@ -56,16 +60,21 @@ def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
         return "the ground truth is a nonlinear model's"
     p = backend.plant
     vehicle = _vehicle(p)
+    rig_why = _rig_refusal(p, v, backend.sensors)  # None: not the rig; "": the rig, covered
+    if rig_why:
+        return rig_why
+    rig = rig_why == ""
     if vehicle and type(v) is not LateralView:
         return "the vehicle's state view is not its lateral one"
     own = p.internal_forces is not None or type(p).ctrl_of is not MujocoPlant.ctrl_of
-    if (own and not vehicle) or len(p.act_ids) != 1:
+    if (own and not (vehicle or rig)) or len(p.act_ids) != 1:
         return "the plant has its own force law or input map"
-    if type(p).finished is not MujocoPlant.finished or (
-        type(p).measurement is not MujocoPlant.measurement and not vehicle
+    if not rig and (
+        type(p).finished is not MujocoPlant.finished
+        or (type(p).measurement is not MujocoPlant.measurement and not vehicle)
     ):
         return "the plant ends runs early or derives its measurements"
-    if not vehicle and (type(v).state is not StateView.state or type(v).rate is not StateView.rate):
+    if not (vehicle or rig) and (type(v).state is not StateView.state or type(v).rate is not StateView.rate):
         return "the state view is nonlinear"
     if p.model.nq != p.model.nv or v.B.shape[1] != 1:
         return "ball or free joints, or more than one input"
@@ -104,6 +113,52 @@ def _vehicle(plant) -> bool:
     return type(plant) is VehiclePlant and plant.internal_forces is not None
 
 
+def _rig_refusal(plant, v, sensors) -> str | None:
+    """``None`` for any plant but the ABS rig; for the rig, why the loop cannot run it, or
+    ``""`` where it can (its slip view, the slip or plain sensors, a shipped friction
+    curve, the wheel contact's normal-force sensor in the MJCF)."""
+    from smc_mj.plants.abs_rig import ABSRigPlant, SlipView
+    from smc_mj.plants.friction import Burckhardt, Inteco, MagicFormula
+
+    if type(plant) is not ABSRigPlant:
+        return None
+    if type(v) is not SlipView:
+        return "the ABS rig's state view is not its slip view"
+    if type(plant.friction) not in (Inteco, MagicFormula, Burckhardt):
+        return "the ABS rig's friction curve is not one of the shipped models"
+    import mujoco
+
+    if mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_SENSOR, "wheel_normal_force") < 0:
+        return "the ABS rig's MJCF has no wheel_normal_force contact sensor"
+    return ""
+
+
+def _rig_arrays(p, v, backend):
+    """``absl`` of :func:`smc_mj._substeps.run_sample_loop` (layouts ``A_INTS``,
+    ``A_PARAMS``, ``A_STATE`` there): the ABS rig's addresses, parameters and friction
+    curve, its law's state, a scratch array and the activation arrays; empty arrays for
+    any other plant."""
+    from smc_mj.plants.friction import Inteco, MagicFormula
+
+    d = p.data
+    if _rig_refusal(p, v, backend.sensors) != "":
+        e = np.zeros(0)
+        return (np.zeros(0, dtype=np.int64), e, e, e, e, e)
+    f = p.friction
+    if type(f) is Inteco:
+        kind, coeffs = 0, [f.a, f.p, f.w1, f.w2, f.w3, f.w4]
+    elif type(f) is MagicFormula:
+        kind, coeffs = 1, [f.D, f.C, f.B, f.E, 0.0, 0.0]
+    else:
+        kind, coeffs = 2, [f.c1, f.c2, f.c3, 0.0, 0.0, 0.0]
+    i1, i2, il = (p.sensor_index([n])[0] for n in ("car_speed", "road_speed", "lever_rate"))
+    fn_adr = p.sensor_slice("wheel_normal_force").start
+    ints = [p.dof_road, p.dof_lever, p.dof_wheel, p.b_road, p.b_wheel, fn_adr, p.act_adr, kind, i1, i2, il]
+    params = [p.r1, p.r2, p.grade_torque, p.b1, p.b2, p.u0, p.options.stop_speed, p.r1 / p.r2, f.scale, *coeffs]
+    state = np.array([p.normal_force, 0.0])
+    return (np.array(ints, dtype=np.int64), np.array(params, dtype=float), state, np.zeros(12), d.act, d.act_dot)
+
+
 def _vehicle_arrays(p, backend, controller, times, samples, n_steps):
     """``veh`` of :func:`smc_mj._substeps.run_sample_loop`: the vehicle's law layout and
     state, its speed profile at every physics step, the driver's angle added to ``ctrl``
@@ -130,10 +185,22 @@ def _vehicle_arrays(p, backend, controller, times, samples, n_steps):
     return (*law, OFF, LIM, mk, np.array([D]))
 
 
-def _restore_law(p, veh) -> None:
-    """The vehicle's law state back on the plant, as the kernel left it (run metrics read it)."""
+def _restore_law(p, veh, absl) -> None:
+    """The plant law's state back on the plant, as the kernel left it (run metrics read
+    it): the vehicle's steering and tyres, the ABS rig's last normal force. Two wheel
+    contacts at once (the sensor reports one) would make the loop's run another
+    experiment: that is an error, never a silent difference."""
+    from smc_mj.errors import ModelError
+
     if veh[0].size:
         p.law_restore(veh[2])
+    if absl[0].size:
+        p.normal_force = float(absl[2][0])
+        if absl[2][1]:
+            raise ModelError(
+                f"{p.where}: the wheels touched at more than one contact; the compiled loop reads one "
+                "(wheel_normal_force): rerun with SMC_MJ_COMPILED=0"
+            )
 
 
 def _vehicle_sidx(p, names) -> np.ndarray:
@@ -241,13 +308,18 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     j_dof, w_bid, w_force, w_torque, w_point = dist.kernel_layout()
     m_aid = np.array([aid for aid, _, _ in dist.matched], dtype=np.int64)
     chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
+    veh = _vehicle_arrays(p, backend, controller, times, samples, n_steps)
+    absl = _rig_arrays(p, v, backend)
     if backend.sensors is None:
         sidx = np.zeros(0, dtype=np.int64)
     elif _vehicle(p):
         sidx = _vehicle_sidx(p, backend.sensors)
+    elif absl[0].size:  # the slip (kind 3) from the wheel speeds, or a plain sensor
+        names = list(backend.sensors)
+        sidx = np.array([0 if n == "slip" else int(p.sensor_index([n])[0]) for n in names], dtype=np.int64)
+        veh[7][:] = [3 if n == "slip" else 0 for n in names]
     else:
         sidx = p.sensor_index(backend.sensors)
-    veh = _vehicle_arrays(p, backend, controller, times, samples, n_steps)
     A_t, B_t = (v.A, v.B) if truth is None else (truth.A, truth.B)
     B_t = np.ascontiguousarray(np.asarray(B_t, dtype=float).reshape(n, 1))
     view = (
@@ -282,17 +354,23 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         m_vals,
         chan,
         veh,
+        absl,
         out,
     )
     # progress as the reference path reports it (after sample 1 and every 1 %); without a
     # progress callback the whole run is one kernel call (each call unboxes ~40 arrays)
     every = max(n_steps // 100, 1) if progress is not None else n_steps
-    k = 0
+    k, n_done = 0, n_steps
     while k < n_steps:
         k1 = min(n_steps, 1 if k == 0 and progress is not None else k + every)
-        done, diverged = run_sample_loop(*head, k, k1, *fixed)
-        if diverged:
-            _restore_law(p, veh)
+        done, status = run_sample_loop(*head, k, k1, *fixed)
+        if status == 2:  # the plant ended the run (the ABS wheel stopped) after sample done - 1
+            if progress is not None and done == k1:
+                progress(done, n_steps)  # the reference reports it before it sees the end
+            n_done = done
+            break
+        if status == 1:
+            _restore_law(p, veh, absl)
             p._t_start = float(samples[done - 1])
             _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, done)
             try:
@@ -305,10 +383,10 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         k = done
         if progress is not None:
             progress(k, n_steps)
-    _restore_law(p, veh)
-    _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, n_steps)
-    if n_steps:
-        last = n_steps - 1
+    _restore_law(p, veh, absl)
+    _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, n_done)
+    if n_done:
+        last = n_done - 1
         controller.telemetry = ControlTelemetry(
             sigma=SIG[last : last + 1].copy(),
             e_hat=EH[last : last + 1].copy(),
@@ -319,7 +397,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
             x_hat=XH[last : last + 1].copy(),
             u_demand=UD[last].copy(),
         )
-    return rec.records(n_steps)[0]
+    return rec.records(n_done)[0]
 
 
 def _fuse(model) -> np.ndarray:

@@ -431,7 +431,7 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     assert paths[("msd", 10)] == "loop" and paths[("vehicle", 10)] == "loop"
     why = {(r["model"], r["control_every"]): r["not_in_compiled_loop"] for r in rows}
     assert why[("msd", 10)] is None and why[("vehicle", 10)] is None and why[("flexible_joint", 10)] is None
-    assert "force law" in why[("abs_rig", 10)] and "force law" in why[("abs_rig", 1)]
+    assert why[("abs_rig", 10)] is None and why[("abs_rig", 1)] is None
     # a miss is flagged on the better of the two ratios, with why the compiled loop does not cover the row
     printed = capsys.readouterr().out
     for r in rows:
@@ -439,7 +439,7 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
         assert flagged == (max(r["ratio"], r["ratio_compiled"]) < r["target"])
         if flagged and r["not_in_compiled_loop"]:
             assert r["not_in_compiled_loop"] in printed
-    assert paths[("abs_rig", 10)] == "reference" and all(r["ratio_compiled"] > 0 for r in rows)
+    assert paths[("abs_rig", 10)] == "loop" and all(r["ratio_compiled"] > 0 for r in rows)
     assert "ratio_compiled" in printed
 
 

@@ -172,7 +172,7 @@ def test_the_same_seed_gives_the_same_bits_on_the_compiled_loop(monkeypatch):
 def test_which_runs_the_compiled_loop_takes(monkeypatch):
     """auto: covered runs of at least AUTO_MIN_SAMPLES samples (more before the kernel is
     compiled on disk); never sensor corruptions, another controller, a nonlinear nominal,
-    a plant law other than the vehicle's or a state-reading signal;
+    a plant law other than the vehicle's and the ABS rig's, or a state-reading signal;
     1 takes every covered run; 0 none. Each refusal says why."""
     from smc_mj.disturbances import DisturbanceSet
     from smc_mj.runner import _MujocoBackend
@@ -203,7 +203,8 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     nonlinear = "a model-following surface on a nonlinear nominal f, g"
     assert case("ch3_pendulum_ude1_dist_state_feedback", 60000, truth=None)[1] == nonlinear
     assert case("ch5_steering_slc_case1_mu0p5", 60000) == (True, None)  # the vehicle's law is the kernel's
-    assert case("ch4_abs_case1_nominal", 60000)[1] == "the plant has its own force law or input map"
+    assert case("ch4_abs_case1_nominal", 60000) == (True, None)  # the rig's law, view and end are the kernel's
+    assert case("baseline_ch4_abs_lqr", 60000)[1] == "not a sliding-mode controller of one run"
     monkeypatch.setattr(compiled, "cached", lambda kernel: False)
     assert case("ch2_ude2_sin", 40000)[0] is False and case("ch2_ude2_sin", 60000)[0] is True
     monkeypatch.setenv(compiled.ENV, "1")
@@ -224,3 +225,57 @@ def test_a_state_reading_signal_keeps_the_run_on_the_reference_path(monkeypatch)
     monkeypatch.setattr(compiled_loop, "run", lambda *a, **k: taken.append(1))
     rec = run_closed_loop(b.plant, b.controller, **kw)
     assert not taken and np.abs(rec.disturbances["drag"]).max() > 0
+
+
+@pytest.mark.parametrize(
+    ("name", "over"),
+    [
+        ("ch4_abs_case1_nominal", ()),  # Inteco's curve, the whole stop: the run ends at the same sample
+        ("ch4_abs_case3_grade_30deg", ("duration=0.5", "metrics.window=[0.0,0.5]")),  # the gradient torque
+        ("ch4_abs_case4_magic_formula", ("duration=0.5", "metrics.window=[0.0,0.5]")),
+        ("ch4_abs_case4_burckhardt", ("duration=0.5", "metrics.window=[0.0,0.5]")),
+    ],
+)
+def test_the_compiled_loop_runs_the_abs_rig_as_the_reference(monkeypatch, name, over):
+    """The ABS rig in the kernel (the tangential force mu(lambda) F_n by mj_applyFT, the
+    gradient torque, the slip view and sensor, b(u), the stop): every recorded array
+    within 1e-9 of its scale of the Python loop's (5.6e-12 over the 16 ch. 4 runs), the
+    same stopping time, distance and last normal force."""
+    out = []
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        b = build(load_scenario(name, overrides=list(over))[0])
+        rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+        out.append((rec.arrays(), b.plant.run_metrics(rec), b.plant.normal_force))
+    (ref, m_ref, fn_ref), (fast, m_fast, fn_fast) = out
+    _agree(ref, fast)
+    assert m_fast["stopping_time"] == m_ref["stopping_time"] and m_fast["stopped"] == m_ref["stopped"]
+    assert m_fast["stopping_distance"] == pytest.approx(m_ref["stopping_distance"], rel=1e-9)
+    assert fn_fast == pytest.approx(fn_ref, rel=1e-9) and fn_ref > 10.0
+    if name == "ch4_abs_case1_nominal":
+        assert m_ref["stopped"] and len(ref["t"]) < 6000  # ended by the stop, not the 6 s duration
+
+
+def test_the_wheel_contact_sensor_reads_what_mj_contact_force_gives(monkeypatch):
+    """The compiled loop reads F_n from the MJCF's wheel_normal_force contact sensor; the
+    reference path sums mj_contactForce over the wheel contacts: at every call of the law
+    over a whole stop the two are the same number."""
+    from smc_mj.plants.abs_rig import ABSRigPlant
+
+    seen = []
+    real = ABSRigPlant.contact_normal_force
+
+    def both(self, data):
+        fn = real(self, data)
+        sl = self.sensor_slice("wheel_normal_force")
+        found, f_normal = data.sensordata[sl.start], data.sensordata[sl.start + 1]
+        seen.append((fn, f_normal if found > 0 else 0.0, found))
+        return fn
+
+    monkeypatch.setattr(ABSRigPlant, "contact_normal_force", both)
+    monkeypatch.setenv(compiled.ENV, "0")
+    b = build(load_scenario("ch4_abs_case1_nominal")[0])
+    run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+    fn, sensed, found = (np.array(c) for c in zip(*seen, strict=True))
+    assert fn.size > 10000 and (found == 1).all()
+    np.testing.assert_array_equal(sensed, fn)
