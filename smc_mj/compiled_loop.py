@@ -167,17 +167,22 @@ def _vehicle_arrays(p, backend, controller, times, samples, n_steps):
     p_out = 0 if backend.sensors is None else len(backend.sensors)
     lim = controller.limits
     LIM = np.zeros((0, 2))
+    vehicle = _vehicle(p)
     if lim is not None and lim.offset is not None:
-        LIM = np.array([[float(b[0]) for b in lim.bounds(t)] for t in samples.tolist()]).reshape(n_steps, 2)
-    if not _vehicle(p):
+        if vehicle:  # the offset is the driver's angle: at every sample at once
+            m = np.asarray(p.options.manoeuvre(samples), dtype=float)
+            LIM = np.ascontiguousarray(np.stack([lim.lo[0] - m, lim.hi[0] - m], axis=1))
+        else:
+            LIM = np.array([[float(b[0]) for b in lim.bounds(t)] for t in samples.tolist()]).reshape(n_steps, 2)
+    if not vehicle:
         e = np.zeros(0)
         return (np.zeros(0, dtype=np.int64), e, e, e, e, e, LIM, np.zeros(p_out, dtype=np.int64), np.zeros(1))
     ip, fp = p.law_layout()
     total = times.size
     v_ref, v_rate = p.law_profile(float(times[0]), p.timestep, total) if total else (np.zeros(0), np.zeros(0))
     OFF = np.zeros(0)
-    if p.options.command != "steer":
-        OFF = np.array([float(p.ctrl_of(np.zeros(1), time=t)[0]) for t in samples.tolist()])
+    if p.options.command != "steer":  # ctrl = u + the driver's angle (VehiclePlant.ctrl_of)
+        OFF = np.ascontiguousarray(p.options.manoeuvre(samples), dtype=float)
     kinds = {"lateral_acc_state": 1, "steer_angle": 2}
     mk = np.array([kinds.get(name, 0) for name in backend.sensors or ()], dtype=np.int64)
     D = float(p.views["lateral"].D[0])
@@ -297,8 +302,11 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     rec.T[:] = samples
     refs = np.zeros((n_steps, 2))
     if q:
-        for k, t in enumerate(samples.tolist()):
-            rec.REF[k] = np.asarray(ref_of(t)).reshape(-1)
+        if hasattr(ref_of, "many"):  # the reference at every sample at once
+            rec.REF[:] = ref_of.many(samples)
+        else:
+            for k, t in enumerate(samples.tolist()):
+                rec.REF[k] = np.asarray(ref_of(t)).reshape(-1)
         refs[:, : min(q, 2)] = rec.REF[:, :2]
     if n_steps:
         rec.Y[0] = y0

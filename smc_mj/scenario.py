@@ -878,6 +878,19 @@ def _reference_fn(spec: Scenario, kind: str, plant=None):
             [[float(sig(t)), (float(sig(t + h)) - float(sig(max(t - h, 0.0)))) / (t + h - max(t - h, 0.0))]]
         )
 
+    # the same at a run's sample times at once (N, 2), where the signal takes arrays
+    at_once = None
+    if spec.reference is None and hasattr(plant, "references"):
+        at_once = plant.references
+    elif getattr(sig, "vectorised", False) and not getattr(sig, "reads_state", True):
+        at_once = lambda t: np.broadcast_to(np.asarray(sig(t, None), dtype=float), t.shape)  # noqa: E731
+    if at_once is not None:
+
+        def many(t):
+            lo = np.maximum(t - h, 0.0)
+            return np.stack([at_once(t), (at_once(t + h) - at_once(lo)) / (t + h - lo)], axis=1)
+
+        surface_ref.many = many
     return surface_ref
 
 

@@ -411,6 +411,20 @@ class VehiclePlant(ModelPlant):
         mu = o.mu if o.reference_adhesion == "road" else o.design_mu
         return float(self.nominal.reference_yaw_rate(o.manoeuvre(t), self.speed(t), mu=mu))
 
+    def references(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`reference` at the times ``t (N,)`` at once (a run's samples, for the
+        compiled loop; equal to it up to the last bits of the vectorised sine)."""
+        o = self.options
+        mu = o.mu if o.reference_adhesion == "road" else o.design_mu
+        s = o.speed
+        if not callable(s):
+            v = float(s)
+        elif getattr(s, "vectorised", False):
+            v = np.broadcast_to(np.asarray(s(t), dtype=float), t.shape)
+        else:
+            v = np.array([self.speed(x) for x in t.tolist()])
+        return np.asarray(self.nominal.reference_yaw_rate(o.manoeuvre(t), v, mu=mu), dtype=float)
+
     def measurement(self, names):
         """MJCF sensors, or ``"lateral_acc"`` (IMU y), ``"yaw_rate"`` (IMU z), ``"steer_angle"``
         and ``"lateral_acc_state"``: ``a_y - D delta``, the lateral acceleration less the
