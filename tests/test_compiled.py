@@ -93,7 +93,7 @@ def test_the_vehicles_compiled_law_records_the_reference_runs_arrays(monkeypatch
     speed loop, then the channels), between samples or with the whole loop (its lateral
     state, derived sensors, the driver's angle in ctrl and in the input range): every
     recorded array within 1e-9 of its scale of the Python path's (the substeps agree to
-    the bit here, the loop within 1.2e-13), and the law's own state after the run."""
+    the bit here, the loop within 4.2e-11), and the law's own state after the run."""
     (ref, steps_r, hits_r, tyres_r), (fast, steps_f, hits_f, tyres_f) = _vehicle_both(
         monkeypatch, name, *over, path=path
     )
