@@ -31,6 +31,8 @@ mj_checkPos = types.ExternalFunction("mj_checkPos", types.void(types.uintp, type
 mj_checkVel = types.ExternalFunction("mj_checkVel", types.void(types.uintp, types.uintp))
 mj_checkAcc = types.ExternalFunction("mj_checkAcc", types.void(types.uintp, types.uintp))
 mj_RungeKutta = types.ExternalFunction("mj_RungeKutta", types.void(types.uintp, types.uintp, types.intc))
+mj_Euler = types.ExternalFunction("mj_Euler", types.void(types.uintp, types.uintp))
+mj_implicit = types.ExternalFunction("mj_implicit", types.void(types.uintp, types.uintp))
 # mj_applyFT(m, d, force[3], torque[3], point[3], body, qfrc_target): the arrays as addresses
 mj_applyFT = types.ExternalFunction(
     "mj_applyFT", types.void(types.uintp, types.uintp, types.uintp, types.uintp, types.uintp, types.intc, types.uintp)
@@ -296,20 +298,26 @@ def _lateral(qpos, qvel, qacc, ip, x, xd, rate):
 
 @numba.njit(cache=True)
 def _step_after_forward(m_ptr, d_ptr, warn, fuse):
-    """``mj_step`` of an RK4 model whose ``mj_forward`` has just run on this very state,
+    """``mj_step`` of a model whose ``mj_forward`` has just run on this very state,
     ``ctrl`` and applied forces: mj_step's own sequence (``mj_checkPos``, ``mj_checkVel``,
-    ``mj_forward``, ``mj_checkAcc``, ``mj_RungeKutta(m, d, 4)``) without repeating the
-    forward pass, which would compute the same ``qacc`` from the same inputs (it reads
-    ``qacc_warmstart``, which only the integrator writes). If a check reset the state (its
-    warning count ``warn[fuse[1]]``/``warn[fuse[2]]`` went up) the forward pass runs again,
-    as in ``mj_step``."""
+    ``mj_forward``, ``mj_checkAcc``, then the integrator: ``fuse[0]`` 1 ``mj_RungeKutta(m,
+    d, 4)``, 2 ``mj_Euler``, 3 ``mj_implicit``) without repeating the forward pass, which
+    would compute the same ``qacc`` from the same inputs (it reads ``qacc_warmstart``,
+    which only the integrator writes). If a check reset the state (its warning count
+    ``warn[fuse[1]]``/``warn[fuse[2]]`` went up) the forward pass runs again, as in
+    ``mj_step``."""
     before = warn[fuse[1]] + warn[fuse[2]]
     mj_checkPos(m_ptr, d_ptr)
     mj_checkVel(m_ptr, d_ptr)
     if warn[fuse[1]] + warn[fuse[2]] != before:
         mj_forward(m_ptr, d_ptr)
     mj_checkAcc(m_ptr, d_ptr)
-    mj_RungeKutta(m_ptr, d_ptr, 4)
+    if fuse[0] == 1:
+        mj_RungeKutta(m_ptr, d_ptr, 4)
+    elif fuse[0] == 2:
+        mj_Euler(m_ptr, d_ptr)
+    else:
+        mj_implicit(m_ptr, d_ptr)
 
 
 @numba.njit(cache=True)
@@ -358,8 +366,8 @@ def run_sample_loop(
     ``times (N n_sub,)`` with the channels written before each but the first
     (:func:`_write_channels`); the divergence check: a MuJoCo warning count
     (``warn[watch]``) above ``warn0`` or a non-finite ``qpos``/``qvel``/``qacc`` (hinge and
-    slide joints: ``nq = nv``). With ``fuse[0]`` (an RK4 model) the period's first step
-    reuses the truth's forward pass (:func:`_step_after_forward`). Returns the samples
+    slide joints: ``nq = nv``). With ``fuse[0]`` (RK4, Euler or implicit) the period's
+    first step reuses the truth's forward pass (:func:`_step_after_forward`). Returns the samples
     done (``k1``, or the diverged sample + 1) and a status (below). Tuples:
     ``mj = (qpos, qvel, qacc, ctrl, sensordata)``; ``frc``, ``chan``: see
     :func:`_write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;

@@ -927,7 +927,7 @@ def cmd_bench(args) -> int:
                     "ratio_compiled": ratio_c,
                     "compiled_path": path,
                     "not_in_compiled_loop": why,
-                    # RK4: the kernel's first step of a period reuses the truth's forward pass
+                    # RK4: a forward pass is a quarter of a step (other integrators: about a whole one)
                     "rk4": built.plant.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4,
                     "sensors": bool(built.run_kwargs.get("sensors")),
                     "target": bench.TARGETS[key],
@@ -1060,16 +1060,11 @@ def cmd_bench(args) -> int:
         if best < r["target"]:
             why = f"; not in the compiled loop: {r['not_in_compiled_loop']}" if r["not_in_compiled_loop"] else ""
             cap = ""
-            if r["compiled_path"] == "loop" and not r["rk4"]:
+            if r["compiled_path"] == "loop" and r["sensors"]:
+                cost = "a quarter of an RK4 step" if r["rk4"] else "about a whole step of this integrator"
                 cap = (
-                    "; what caps it: a step of this integrator is about one forward pass, so the truth's "
-                    "and the sensors' mj_forward each add about a step a sample (RK4 shares the truth's "
-                    "with the step), and the reference and input range are evaluated in Python per sample"
-                )
-            elif r["control_every"] == 1 and r["compiled_path"] == "loop" and r["sensors"]:
-                cap = (
-                    "; what caps it: the sensors' mj_forward (before u is known) beside the one physics "
-                    "step of each sample, near 0.8 (the truth's forward pass is the step's own)"
+                    "; what caps it: the sensors' mj_forward at each sample (before u is known; the "
+                    f"truth's forward pass is the first step's own), {cost}"
                 )
             print(
                 f"target missed: {where}: best ratio {best:.3g} ({r['compiled_path']} path) < {r['target']} "

@@ -409,16 +409,20 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
 
 
 def _fuse(model) -> np.ndarray:
-    """``[on, mjWARN_BADQPOS, mjWARN_BADQVEL]``: ``on`` where a period's first ``mj_step``
-    may reuse the ground truth's ``mj_forward`` of the same state and inputs (RK4, no
-    forward-inverse comparison), see :func:`smc_mj._substeps._step_after_forward`."""
+    """``[integrator, mjWARN_BADQPOS, mjWARN_BADQVEL]``: the integrator (1 RK4, 2 Euler, 3
+    implicit or implicitfast) where a period's first ``mj_step`` may reuse the ground
+    truth's ``mj_forward`` of the same state and inputs (no forward-inverse comparison),
+    else 0 (the discrete integrator: plain ``mj_step``); see
+    :func:`smc_mj._substeps._step_after_forward`."""
     import mujoco
 
-    on = model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4 and not (
-        model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_FWDINV
-    )
+    kinds = mujoco.mjtIntegrator
+    codes = {kinds.mjINT_RK4: 1, kinds.mjINT_EULER: 2, kinds.mjINT_IMPLICIT: 3, kinds.mjINT_IMPLICITFAST: 3}
+    on = codes.get(int(model.opt.integrator), 0)
+    if model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_FWDINV:
+        on = 0
     w = mujoco.mjtWarning
-    return np.array([int(on), int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL)], dtype=np.int64)
+    return np.array([on, int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL)], dtype=np.int64)
 
 
 def _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, upto) -> None:

@@ -1,6 +1,7 @@
 """The whole closed loop compiled (smc_mj.compiled_loop) against the reference path: the
 same experiment, sample for sample."""
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -123,7 +124,8 @@ def test_a_diverging_run_fails_at_the_same_time_and_joint_with_the_same_samples(
     assert len(fast.record.t) == len(ref.record.t) > 2000
 
 
-def test_a_state_mujoco_resets_in_the_first_step_of_a_period_ends_as_the_reference_does(monkeypatch):
+@pytest.mark.parametrize("integrator", ["mjINT_RK4", "mjINT_EULER", "mjINT_IMPLICITFAST"])
+def test_a_state_mujoco_resets_in_the_first_step_of_a_period_ends_as_the_reference_does(monkeypatch, integrator):
     """A slide position of 2e10 m (finite, beyond MuJoCo's 1e10): the period's first step,
     which reuses the truth's forward pass, meets mj_checkPos's reset as mj_step does
     (the forward pass then runs again): the same divergence, and the same MjData after
@@ -135,6 +137,7 @@ def test_a_state_mujoco_resets_in_the_first_step_of_a_period_ends_as_the_referen
         b = build(load_scenario("ch2_ude2_sin", overrides=list(SHORT))[0])
         b.plant.lift_limits()
         b.plant.model.qpos_spring[0] = 0.5
+        b.plant.model.opt.integrator = getattr(mujoco.mjtIntegrator, integrator)  # each fused step
         kw = {**b.run_kwargs, "x0": [2e10, 0.0]}
         with pytest.raises(PlantDiverged) as info:
             run_closed_loop(b.plant, b.controller, **kw)
