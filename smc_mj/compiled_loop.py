@@ -29,8 +29,8 @@ runs the covered scenarios both ways and the recorded arrays agree to 1e-9 of th
 on the reference path. ``SMC_MJ_COMPILED`` (:mod:`smc_mj.compiled`) chooses: ``0`` never,
 ``1`` wherever it applies, ``auto`` for runs of at least :data:`AUTO_MIN_SAMPLES`
 samples (:data:`AUTO_MIN_SAMPLES_COLD` before the kernel is in the on-disk cache), so
-that loading numba and the kernel (~0.5 s; compiling it, the first run after an install,
-~5 s) never makes a short run slower. The choice depends on the run and the cache alone,
+that loading numba and the kernel (0.3-0.45 s; compiling it, the first run after an
+install, ~6 s) never makes a short run slower. The choice depends on the run and the cache alone,
 not on what the process ran before.
 """
 
@@ -38,8 +38,10 @@ from __future__ import annotations
 
 import numpy as np
 
-AUTO_MIN_SAMPLES = 5_000  # ~125 us saved each: 0.6 s, over loading numba and the kernel (~0.5 s)
-AUTO_MIN_SAMPLES_COLD = 50_000  # ~6 s saved, over the first compilation (~5.4 s)
+# measured (smc-mj bench, 2026-12-19): a sample saves 50 us (the vehicle) to 140 us (the
+# EID cart-pole); loading numba and the cached kernel takes 0.3-0.45 s, compiling it ~6 s
+AUTO_MIN_SAMPLES = 10_000  # 0.5-1.4 s saved, over the 0.3-0.45 s load
+AUTO_MIN_SAMPLES_COLD = 120_000  # 6-17 s saved, over the first compilation
 KERNEL = "run_sample_loop"
 
 

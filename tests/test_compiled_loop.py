@@ -194,7 +194,7 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     monkeypatch.delenv(compiled.ENV, raising=False)
     monkeypatch.setattr(compiled, "cached", lambda kernel: True)
     assert case("ch2_ude2_sin", 60000) == (True, None)
-    assert case("ch2_ude2_sin", 1000) == (False, None)
+    assert case("ch2_ude2_sin", 9000) == (False, None) and case("ch2_ude2_sin", 10000)[0] is True
     assert case("ch2_ude2_sin", 60000, "controller.ude.tau=0.01")[0] is True
     assert case("ch6_ecp220_T10ms_order1", 60000) == (True, None)
     assert case("ch3_pendulum_ude2_dist", 60000) == (True, None)
@@ -209,7 +209,7 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     assert case("ch4_abs_case1_nominal", 60000) == (True, None)  # the rig's law, view and end are the kernel's
     assert case("baseline_ch4_abs_lqr", 60000)[1] == "not a sliding-mode controller of one run"
     monkeypatch.setattr(compiled, "cached", lambda kernel: False)
-    assert case("ch2_ude2_sin", 40000)[0] is False and case("ch2_ude2_sin", 60000)[0] is True
+    assert case("ch2_ude2_sin", 100000)[0] is False and case("ch2_ude2_sin", 130000)[0] is True
     monkeypatch.setenv(compiled.ENV, "1")
     assert case("ch2_ude2_sin", 10)[0] is True
     monkeypatch.setenv(compiled.ENV, "0")
