@@ -331,7 +331,7 @@ def run_sample_loop(
     times,
     mj,
     frc,
-    sidx,
+    sens,
     warn,
     watch,
     warn0,
@@ -352,8 +352,9 @@ def run_sample_loop(
     """Control samples ``k0 .. k1 - 1`` of :func:`smc_mj.runner._loop` for a single-input
     sliding-mode controller on a linear state view, every step as the reference path
     takes it. The measurement: the state ``x = Sq qpos + Sv qvel`` or, with sensors
-    (``sidx`` into ``sensordata``), the channels written at the sample, ``mj_forward``
-    and the sensors (``Y[0]`` is the reset's). The controller (``cf``/``ci``:
+    (``sens = (sidx, mk)``: sensor ``i`` of kind ``mk[i]`` reads ``sensordata[sidx[i]]``,
+    see :meth:`smc_mj.plants.mujoco_plant.MujocoPlant.loop_sensors`), the channels written
+    at the sample, ``mj_forward`` and the sensors (``Y[0]`` is the reset's). The controller (``cf``/``ci``:
     :data:`C_FLOATS`, :data:`C_INTS`): the surface on the state or the observer's
     ``x_hat`` (``s``, ``sA``; ``S x - y_d`` with ``REF[k] = [y_d, y_d']``; ``b x + z`` with
     ``z_mf`` advanced in place by ``-T (bAm x + bbm u_m)``, ``u_m = REF[k, 0]``), modified
@@ -367,17 +368,17 @@ def run_sample_loop(
     (:func:`_write_channels`); the divergence check: a MuJoCo warning count
     (``warn[watch]``) above ``warn0`` or a non-finite ``qpos``/``qvel``/``qacc`` (hinge and
     slide joints: ``nq = nv``). With ``fuse[0]`` (RK4, Euler or implicit) the period's
-    first step reuses the truth's forward pass (:func:`_step_after_forward`). Returns the samples
-    done (``k1``, or the diverged sample + 1) and a status (below). Tuples:
+    first step reuses the truth's forward pass (:func:`_step_after_forward`). Returns
+    the samples done (``k1``, or the diverged sample + 1) and a status (below). Tuples:
     ``mj = (qpos, qvel, qacc, ctrl, sensordata)``; ``frc``, ``chan``: see
     :func:`_write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;
     ``ctl = (s, sA, bAm, z_mf, est_c, est_state, est_stacked)``; ``out = (X, XD, XH, Y, U,
-    UD, SIG, EH, E, QP)``. ``veh = (ip, fp, st, v_ref, v_rate, OFF, LIM, mk, Dv)``: with a
+    UD, SIG, EH, E, QP)``. ``veh = (ip, fp, st, v_ref, v_rate, OFF, LIM, Dv)``: with a
     vehicle (``ip.size``; :data:`V_INTS`, :data:`V_PARAMS`, :data:`V_STATE`, the speed
     profile at every physics step) its law writes forces with the channels (before the
     sensors, the truth and every step), the state is its lateral view, ``ctrl = u +
-    OFF[k]`` (the driver's angle), sensor ``i`` reads ``sensordata[sidx[i]]`` (``mk[i] =
-    0``), less ``Dv[0]`` times the road-wheel angle (1), or that angle (2); ``LIM (N, 2)``
+    OFF[k]`` (the driver's angle), sensor kind 1 is ``sensordata[sidx[i]]`` less ``Dv[0]``
+    times the road-wheel angle, kind 2 that angle; ``LIM (N, 2)``
     (or no rows: the constant range) is the input range at each sample. ``absl = (aip,
     afp, ast, buf, act, act_dot)``: with the ABS rig (``aip.size``; :data:`A_INTS`,
     :data:`A_PARAMS`, :data:`A_STATE`, a scratch ``(12,)``) its law writes forces the same
@@ -398,7 +399,8 @@ def run_sample_loop(
     beta, k_l, k_s, eps_r, alpha, sigma0, t0 = cf[0], cf[1], cf[2], cf[3], cf[4], cf[5], cf[6]
     rho, eps_b, lo, hi, period, bbm = cf[7], cf[8], cf[9], cf[10], cf[11], cf[12]
     p = Y.shape[1]
-    vip, vst, OFF, LIM, mk, Dv = veh[0], veh[2], veh[5], veh[6], veh[7], veh[8]
+    sidx, mk = sens
+    vip, vst, OFF, LIM, Dv = veh[0], veh[2], veh[5], veh[6], veh[7]
     vehicle = vip.size > 0
     aip, afp, act_, act_dot = absl[0], absl[1], absl[4], absl[5]
     rig = aip.size > 0

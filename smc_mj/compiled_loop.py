@@ -62,7 +62,7 @@ def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
         return "the ground truth is a nonlinear model's"
     p = backend.plant
     vehicle = _vehicle(p)
-    rig_why = _rig_refusal(p, v, backend.sensors)  # None: not the rig; "": the rig, covered
+    rig_why = _rig_refusal(p, v)  # None: not the rig; "": the rig, covered
     if rig_why:
         return rig_why
     rig = rig_why == ""
@@ -115,58 +115,44 @@ def _vehicle(plant) -> bool:
     return type(plant) is VehiclePlant and plant.internal_forces is not None
 
 
-def _rig_refusal(plant, v, sensors) -> str | None:
+def _rig_refusal(plant, v) -> str | None:
     """``None`` for any plant but the ABS rig; for the rig, why the loop cannot run it, or
-    ``""`` where it can (its slip view, the slip or plain sensors, a shipped friction
-    curve, the wheel contact's normal-force sensor in the MJCF)."""
+    ``""`` where it can (its slip view, a friction curve the kernel has, the wheel
+    contact's normal-force sensor in the MJCF)."""
+    import mujoco
+
     from smc_mj.plants.abs_rig import ABSRigPlant, SlipView
-    from smc_mj.plants.friction import Burckhardt, Inteco, MagicFormula
+    from smc_mj.plants.friction import kernel_layout
 
     if type(plant) is not ABSRigPlant:
         return None
     if type(v) is not SlipView:
         return "the ABS rig's state view is not its slip view"
-    if type(plant.friction) not in (Inteco, MagicFormula, Burckhardt):
+    if kernel_layout(plant.friction) is None:
         return "the ABS rig's friction curve is not one of the shipped models"
-    import mujoco
-
     if mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_SENSOR, "wheel_normal_force") < 0:
         return "the ABS rig's MJCF has no wheel_normal_force contact sensor"
     return ""
 
 
-def _rig_arrays(p, v, backend):
-    """``absl`` of :func:`smc_mj._substeps.run_sample_loop` (layouts ``A_INTS``,
-    ``A_PARAMS``, ``A_STATE`` there): the ABS rig's addresses, parameters and friction
-    curve, its law's state, a scratch array and the activation arrays; empty arrays for
-    any other plant."""
-    from smc_mj.plants.friction import Inteco, MagicFormula
-
-    d = p.data
-    if _rig_refusal(p, v, backend.sensors) != "":
+def _rig_arrays(p, rig: bool):
+    """``absl`` of :func:`smc_mj._substeps.run_sample_loop`: the ABS rig's law layout
+    (:meth:`~smc_mj.plants.abs_rig.ABSRigPlant.law_layout`), its state (the last normal
+    force, the two-contacts flag), a scratch array and the activation arrays; empty
+    arrays for any other plant."""
+    if not rig:
         e = np.zeros(0)
         return (np.zeros(0, dtype=np.int64), e, e, e, e, e)
-    f = p.friction
-    if type(f) is Inteco:
-        kind, coeffs = 0, [f.a, f.p, f.w1, f.w2, f.w3, f.w4]
-    elif type(f) is MagicFormula:
-        kind, coeffs = 1, [f.D, f.C, f.B, f.E, 0.0, 0.0]
-    else:
-        kind, coeffs = 2, [f.c1, f.c2, f.c3, 0.0, 0.0, 0.0]
-    i1, i2, il = (p.sensor_index([n])[0] for n in ("car_speed", "road_speed", "lever_rate"))
-    fn_adr = p.sensor_slice("wheel_normal_force").start
-    ints = [p.dof_road, p.dof_lever, p.dof_wheel, p.b_road, p.b_wheel, fn_adr, p.act_adr, kind, i1, i2, il]
-    params = [p.r1, p.r2, p.grade_torque, p.b1, p.b2, p.u0, p.options.stop_speed, p.r1 / p.r2, f.scale, *coeffs]
-    state = np.array([p.normal_force, 0.0])
-    return (np.array(ints, dtype=np.int64), np.array(params, dtype=float), state, np.zeros(12), d.act, d.act_dot)
+    ints, params = p.law_layout()
+    d = p.data
+    return (ints, params, np.array([p.normal_force, 0.0]), np.zeros(12), d.act, d.act_dot)
 
 
-def _vehicle_arrays(p, backend, controller, times, samples, n_steps):
+def _vehicle_arrays(p, controller, times, samples, n_steps):
     """``veh`` of :func:`smc_mj._substeps.run_sample_loop`: the vehicle's law layout and
     state, its speed profile at every physics step, the driver's angle added to ``ctrl``
-    at each sample, the input range there, the sensors' kinds and the feedthrough ``D``;
-    for any other plant, empty arrays and the kinds of plain sensors."""
-    p_out = 0 if backend.sensors is None else len(backend.sensors)
+    at each sample, the input range there and the feedthrough ``D``;
+    for any other plant, empty arrays."""
     lim = controller.limits
     LIM = np.zeros((0, 2))
     vehicle = _vehicle(p)
@@ -178,18 +164,16 @@ def _vehicle_arrays(p, backend, controller, times, samples, n_steps):
             LIM = np.array([[float(b[0]) for b in lim.bounds(t)] for t in samples.tolist()]).reshape(n_steps, 2)
     if not vehicle:
         e = np.zeros(0)
-        return (np.zeros(0, dtype=np.int64), e, e, e, e, e, LIM, np.zeros(p_out, dtype=np.int64), np.zeros(1))
+        return (np.zeros(0, dtype=np.int64), e, e, e, e, e, LIM, np.zeros(1))
     ip, fp = p.law_layout()
     total = times.size
     v_ref, v_rate = p.law_profile(float(times[0]), p.timestep, total) if total else (np.zeros(0), np.zeros(0))
     OFF = np.zeros(0)
     if p.options.command != "steer":  # ctrl = u + the driver's angle (VehiclePlant.ctrl_of)
         OFF = np.ascontiguousarray(p.options.manoeuvre(samples), dtype=float)
-    kinds = {"lateral_acc_state": 1, "steer_angle": 2}
-    mk = np.array([kinds.get(name, 0) for name in backend.sensors or ()], dtype=np.int64)
     D = float(p.views["lateral"].D[0])
     law = (ip, fp, p.law_state(), np.ascontiguousarray(v_ref), np.ascontiguousarray(v_rate))
-    return (*law, OFF, LIM, mk, np.array([D]))
+    return (*law, OFF, LIM, np.array([D]))
 
 
 def _restore_law(p, veh, absl) -> None:
@@ -208,16 +192,6 @@ def _restore_law(p, veh, absl) -> None:
                 f"{p.where}: the wheels touched at more than one contact; the compiled loop reads one "
                 "(wheel_normal_force): rerun with SMC_MJ_COMPILED=0"
             )
-
-
-def _vehicle_sidx(p, names) -> np.ndarray:
-    """The ``sensordata`` index each of the vehicle's sensors reads (``steer_angle``: none)."""
-    acc, gyro = p.sensor_slice("imu_acc"), p.sensor_slice("imu_gyro")
-    where = {"lateral_acc": acc.start + 1, "lateral_acc_state": acc.start + 1, "yaw_rate": gyro.start + 2}
-    derived = ("lateral_acc", "yaw_rate", "steer_angle", "lateral_acc_state")
-    if not any(n in derived for n in names):
-        return np.asarray(p.sensor_index(list(names)), dtype=np.int64)
-    return np.array([where.get(n, 0) for n in names], dtype=np.int64)
 
 
 def use_for(backend, v, controller, *, corruptions, truth, n_samples: int) -> bool:
@@ -318,18 +292,9 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     j_dof, w_bid, w_force, w_torque, w_point = dist.kernel_layout()
     m_aid = np.array([aid for aid, _, _ in dist.matched], dtype=np.int64)
     chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
-    veh = _vehicle_arrays(p, backend, controller, times, samples, n_steps)
-    absl = _rig_arrays(p, v, backend)
-    if backend.sensors is None:
-        sidx = np.zeros(0, dtype=np.int64)
-    elif _vehicle(p):
-        sidx = _vehicle_sidx(p, backend.sensors)
-    elif absl[0].size:  # the slip (kind 3) from the wheel speeds, or a plain sensor
-        names = list(backend.sensors)
-        sidx = np.array([0 if n == "slip" else int(p.sensor_index([n])[0]) for n in names], dtype=np.int64)
-        veh[7][:] = [3 if n == "slip" else 0 for n in names]
-    else:
-        sidx = p.sensor_index(backend.sensors)
+    veh = _vehicle_arrays(p, controller, times, samples, n_steps)
+    absl = _rig_arrays(p, _rig_refusal(p, v) == "")
+    sidx, mk = p.loop_sensors(backend.sensors or [])
     A_t, B_t = (v.A, v.B) if truth is None else (truth.A, truth.B)
     B_t = np.ascontiguousarray(np.asarray(B_t, dtype=float).reshape(n, 1))
     view = (
@@ -349,7 +314,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         times,
         (d.qpos, d.qvel, d.qacc, d.ctrl, d.sensordata),
         (d.qfrc_applied, d.xfrc_applied, d.xpos, d.xmat, d.xipos),
-        np.asarray(sidx, dtype=np.int64),
+        (sidx, mk),
         d.warning.number,
         p._watch_idx.astype(np.int64),
         p._warn0.astype(np.int64),

@@ -282,3 +282,45 @@ def test_the_wheel_contact_sensor_reads_what_mj_contact_force_gives(monkeypatch)
     fn, sensed, found = (np.array(c) for c in zip(*seen, strict=True))
     assert fn.size > 10000 and (found == 1).all()
     np.testing.assert_array_equal(sensed, fn)
+
+
+@pytest.mark.parametrize(
+    ("model", "names"),
+    [
+        ("abs_rig", ["slip", "car_speed", "wheel_normal_force"]),  # the slip, a plain and a 4-entry sensor
+        ("vehicle", ["lateral_acc_state", "yaw_rate", "steer_angle", "lateral_acc"]),
+        ("cartpole", None),  # every MJCF sensor of a plain plant
+    ],
+)
+def test_what_the_loop_reads_for_each_sensor_is_what_the_measurement_reads(model, names):
+    """MujocoPlant.loop_sensors against the plant's own measurement on one moving state:
+    each entry's index and kind (0 sensordata, 1 a_y - D delta, 2 the road-wheel angle,
+    3 the ABS slip) give the measured value."""
+    from smc_mj.plants.models import make_plant
+
+    p = make_plant(model, control_period=1e-2)
+    if names is None:
+        names = [mujoco.mj_id2name(p.model, mujoco.mjtObj.mjOBJ_SENSOR, i) for i in range(p.model.nsensor)]
+    d = p.data
+    d.qvel[:] = np.linspace(1.0, 2.0, p.model.nv) * (60.0 if model == "abs_rig" else 1.0)
+    d.ctrl[:] = 0.01
+    if p.internal_forces is not None:
+        p.internal_forces(d)
+    mujoco.mj_forward(p.model, d)
+    read, _ = p.measurement(names)
+    want = read(d)
+    index, kind = p.loop_sensors(names)
+    s = d.sensordata
+    got = np.empty(index.size)
+    for i, (j, k) in enumerate(zip(index, kind, strict=True)):
+        if k == 0:
+            got[i] = s[j]
+        elif k == 1:
+            got[i] = s[j] - float(p.views["lateral"].D[0]) * p.steer_angle(d)
+        elif k == 2:
+            got[i] = p.steer_angle(d)
+        else:
+            i1, i2, il = (p.sensor_index([n])[0] for n in ("car_speed", "road_speed", "lever_rate"))
+            got[i] = 1.0 - p.r1 / p.r2 * (s[i1] - s[il]) / s[i2]
+    np.testing.assert_array_equal(got, want)
+    assert np.abs(want).max() > 0

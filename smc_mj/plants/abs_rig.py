@@ -49,7 +49,7 @@ import numpy as np
 from smc_mj.controllers.saturation import InputLimits
 from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
-from smc_mj.plants.friction import Inteco
+from smc_mj.plants.friction import Inteco, kernel_layout
 from smc_mj.plants.models import ModelPlant
 from smc_mj.plants.mujoco_plant import NonlinearView
 
@@ -225,6 +225,31 @@ class ABSRigPlant(ModelPlant):
         for _ in range(2):  # F_n, then the tangential force from it
             self.force_callback()(self.data)
             mujoco.mj_forward(self.model, self.data)
+
+    # ------------------------------------------------------------------ the compiled law
+    # :mod:`smc_mj.compiled_loop` runs :meth:`_forces` as ``smc_mj._substeps._abs_law``;
+    # this packs what it reads (layouts ``A_INTS``, ``A_PARAMS`` there), or ``None`` where
+    # the kernel has no twin of the friction curve.
+    def law_layout(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(ints (11,), params (15,))`` of the law, the slip sensor and the stop."""
+        curve = kernel_layout(self.friction)
+        if curve is None:
+            return None
+        kind, coeffs = curve
+        i1, i2, il = (self.sensor_index([n])[0] for n in ("car_speed", "road_speed", "lever_rate"))
+        fn_adr = self.sensor_slice("wheel_normal_force").start
+        ints = [self.dof_road, self.dof_lever, self.dof_wheel, self.b_road, self.b_wheel, fn_adr, self.act_adr]
+        params = [self.r1, self.r2, self.grade_torque, self.b1, self.b2, self.u0, self.options.stop_speed]
+        params += [self.r1 / self.r2, self.friction.scale, *coeffs]
+        return np.array([*ints, kind, i1, i2, il], dtype=np.int64), np.array(params, dtype=float)
+
+    def loop_sensors(self, names) -> tuple[np.ndarray, np.ndarray]:
+        """``"slip"`` (kind 3, from the wheel-speed sensors) or any MJCF sensor (kind 0)."""
+        pairs = []
+        for n in names:
+            pairs += [(0, 3)] if n == "slip" else [(int(i), 0) for i in self.sensor_index([n])]
+        index, kind = zip(*pairs, strict=True) if pairs else ((), ())
+        return np.array(index, dtype=np.int64), np.array(kind, dtype=np.int64)
 
     # ------------------------------------------------------------------ runs
     def measurement(self, names):

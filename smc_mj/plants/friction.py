@@ -78,6 +78,19 @@ def _odd(curve, lam):
 FRICTION_MODELS = {"inteco": Inteco, "magic_formula": MagicFormula, "burckhardt": Burckhardt}
 
 
+def kernel_layout(curve) -> tuple[int, list[float]] | None:
+    """``(kind, [6 coefficients])`` of a shipped curve for the compiled ABS law
+    (``smc_mj._substeps._friction``: 0 Inteco ``a, p, w1, w2, w3, w4``; 1 magic formula
+    ``D, C, B, E``; 2 Burckhardt ``c1, c2, c3``; zeros after), ``None`` for any other."""
+    if type(curve) is Inteco:
+        return 0, [curve.a, curve.p, curve.w1, curve.w2, curve.w3, curve.w4]
+    if type(curve) is MagicFormula:
+        return 1, [curve.D, curve.C, curve.B, curve.E, 0.0, 0.0]
+    if type(curve) is Burckhardt:
+        return 2, [curve.c1, curve.c2, curve.c3, 0.0, 0.0, 0.0]
+    return None
+
+
 def make_friction(name: str, *, scale: float = 1.0):
     """A friction model by name (``inteco``, ``magic_formula``, ``burckhardt``)."""
     if name not in FRICTION_MODELS:

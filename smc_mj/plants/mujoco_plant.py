@@ -285,6 +285,16 @@ class MujocoPlant:
         sizes = [(s, self.sensor_slice(s).stop - self.sensor_slice(s).start) for s in names]
         return (lambda data: data.sensordata[idx].copy()), sizes
 
+    def loop_sensors(self, names) -> tuple[np.ndarray, np.ndarray]:
+        """What the compiled loop reads for each entry of :meth:`measurement`'s ``names``
+        (a sensor of several entries gives each): ``(index (p,), kind (p,))``, kind 0
+        ``sensordata[index]``; a plant with derived
+        sensors adds its kinds (1 the vehicle's ``a_y - D delta``, 2 its road-wheel angle,
+        3 the ABS slip; ``smc_mj._substeps.run_sample_loop``)."""
+        names = list(names)
+        index = np.asarray(self.sensor_index(names) if names else [], dtype=np.int64)
+        return index, np.zeros(index.size, dtype=np.int64)
+
     def finished(self) -> bool:
         """True when the run should end early (e.g. the ABS wheel has stopped)."""
         return False

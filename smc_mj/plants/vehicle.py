@@ -351,17 +351,18 @@ class VehiclePlant(ModelPlant):
                 self._profile = np.full(n, float(s)), np.zeros(n)
             return self._profile
         times = np.cumsum(np.concatenate(([t0], np.full(n - 1, h))))  # t0, t0 + h, (t0 + h) + h, ...
-        if not getattr(s, "vectorised", False):  # a plain t -> v_x callable
-            return (
-                np.array([self.speed(t) for t in times.tolist()]),
-                np.array([self.speed_rate(t) for t in times.tolist()]),
-            )
         dt = SPEED_RATE_STEP
+        return self.speeds(times), (self.speeds(times + dt) - self.speeds(times - dt)) / (2.0 * dt)
 
-        def v(t):
-            return np.broadcast_to(np.asarray(s(t), dtype=float), (n,))
-
-        return v(times), (v(times + dt) - v(times - dt)) / (2.0 * dt)
+    def speeds(self, t: np.ndarray) -> np.ndarray:
+        """:meth:`speed` at the times ``t (N,)``: a profile that takes arrays in one call, a
+        plain ``t -> v_x`` callable one time at a time."""
+        s = self.options.speed
+        if not callable(s):
+            return np.full(t.shape, float(s))
+        if not getattr(s, "vectorised", False):
+            return np.array([self.speed(x) for x in t.tolist()])
+        return np.broadcast_to(np.asarray(s(t), dtype=float), t.shape)
 
     # ------------------------------------------------------------------ state
     def reset_view(self, x0, view: str | None = None) -> None:
@@ -408,46 +409,65 @@ class VehiclePlant(ModelPlant):
         """Desired yaw rate (5.77) [rad/s] from the driver's angle and the speed profile, with
         the understeer gradient (5.78) at ``options.reference_adhesion``; ``beta_d = 0``."""
         o = self.options
-        mu = o.mu if o.reference_adhesion == "road" else o.design_mu
-        return float(self.nominal.reference_yaw_rate(o.manoeuvre(t), self.speed(t), mu=mu))
+        return float(self.nominal.reference_yaw_rate(o.manoeuvre(t), self.speed(t), mu=self._reference_mu))
 
     def references(self, t: np.ndarray) -> np.ndarray:
         """:meth:`reference` at the times ``t (N,)`` at once (a run's samples, for the
         compiled loop; equal to it up to the last bits of the vectorised sine)."""
+        v = self.speeds(t)
+        return np.asarray(self.nominal.reference_yaw_rate(self.options.manoeuvre(t), v, mu=self._reference_mu))
+
+    @property
+    def _reference_mu(self) -> float:
         o = self.options
-        mu = o.mu if o.reference_adhesion == "road" else o.design_mu
-        s = o.speed
-        if not callable(s):
-            v = float(s)
-        elif getattr(s, "vectorised", False):
-            v = np.broadcast_to(np.asarray(s(t), dtype=float), t.shape)
-        else:
-            v = np.array([self.speed(x) for x in t.tolist()])
-        return np.asarray(self.nominal.reference_yaw_rate(o.manoeuvre(t), v, mu=mu), dtype=float)
+        return o.mu if o.reference_adhesion == "road" else o.design_mu
 
     def measurement(self, names):
         """MJCF sensors, or ``"lateral_acc"`` (IMU y), ``"yaw_rate"`` (IMU z), ``"steer_angle"``
         and ``"lateral_acc_state"``: ``a_y - D delta``, the lateral acceleration less the
         nominal direct feedthrough of (5.75), which is what ``y = C x`` of the observer sees."""
         names = list(names)
-        derived = ("lateral_acc", "yaw_rate", "steer_angle", "lateral_acc_state")
-        if not any(n in derived for n in names):
+        if not self._derived(names):
             return super().measurement(names)
+        iy, ir = self._imu_index()
+        D = float(self.views["lateral"].D[0])
+
+        def read(data):
+            s = data.sensordata
+            ay, r, delta = s[iy], s[ir], self.steer_angle(data)
+            vals = {"lateral_acc": ay, "yaw_rate": r, "steer_angle": delta, "lateral_acc_state": ay - D * delta}
+            return np.array([vals[n] for n in names])
+
+        return read, [(n, 1) for n in names]
+
+    DERIVED_SENSORS = ("lateral_acc", "yaw_rate", "steer_angle", "lateral_acc_state")
+
+    def _derived(self, names: list) -> bool:
+        """Whether ``names`` are the derived sensors (all of them: they cannot be mixed)."""
+        derived = self.DERIVED_SENSORS
+        if not any(n in derived for n in names):
+            return False
         unknown = [n for n in names if n not in derived]
         if unknown:
             raise ConfigError(
                 f"sensors: {unknown[0]!r} cannot be mixed with the derived vehicle sensors; valid: {', '.join(derived)}"
             )
-        acc, gyro = self.sensor_slice("imu_acc"), self.sensor_slice("imu_gyro")
-        D = float(self.views["lateral"].D[0])
+        return True
 
-        def read(data):
-            s = data.sensordata
-            ay, r, delta = s[acc.start + 1], s[gyro.start + 2], self.steer_angle(data)
-            vals = {"lateral_acc": ay, "yaw_rate": r, "steer_angle": delta, "lateral_acc_state": ay - D * delta}
-            return np.array([vals[n] for n in names])
+    def _imu_index(self) -> tuple[int, int]:
+        """``sensordata`` indices of the IMU's lateral acceleration (y) and yaw rate (z)."""
+        return self.sensor_slice("imu_acc").start + 1, self.sensor_slice("imu_gyro").start + 2
 
-        return read, [(n, 1) for n in names]
+    def loop_sensors(self, names) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`measurement`'s derived sensors for the compiled loop: ``a_y`` (kind 0),
+        ``a_y - D delta`` (1), the yaw rate (0), the road-wheel angle (2)."""
+        names = list(names)
+        if not self._derived(names):
+            return super().loop_sensors(names)
+        iy, ir = self._imu_index()
+        where = {"lateral_acc": (iy, 0), "lateral_acc_state": (iy, 1), "yaw_rate": (ir, 0), "steer_angle": (0, 2)}
+        index, kind = zip(*(where[n] for n in names), strict=True)
+        return np.array(index, dtype=np.int64), np.array(kind, dtype=np.int64)
 
     def run_metrics(self, record) -> dict:
         """Peak lateral offset [m] of the path, and the share of physics steps at which
