@@ -26,6 +26,10 @@ llvm.load_library_permanently(_LIB[0])
 mj_step = types.ExternalFunction("mj_step", types.void(types.uintp, types.uintp))
 mj_kinematics = types.ExternalFunction("mj_kinematics", types.void(types.uintp, types.uintp))
 mj_forward = types.ExternalFunction("mj_forward", types.void(types.uintp, types.uintp))
+# mj_forwardSkip(m, d, skipstage, skipsensor): with mjSTAGE_VEL (2) only the actuation,
+# acceleration and constraint stages (and the acceleration sensors) run again
+mj_forwardSkip = types.ExternalFunction("mj_forwardSkip", types.void(types.uintp, types.uintp, types.intc, types.intc))
+_STAGE_VEL = 2  # mujoco.mjtStage.mjSTAGE_VEL
 # mj_step's own parts (mujoco/src/engine/engine_forward.c): the checks and the RK4 integrator
 mj_checkPos = types.ExternalFunction("mj_checkPos", types.void(types.uintp, types.uintp))
 mj_checkVel = types.ExternalFunction("mj_checkVel", types.void(types.uintp, types.uintp))
@@ -362,7 +366,9 @@ def run_sample_loop(
     observer's ``d_hat_1`` (a sampled block: ``est_state`` advanced in place by
     ``est_stacked``); the reaching law, the boundary layer and the input range. Then
     ``ctrl`` (actuator ``act``, matched channels ``m_aid`` with values ``m_vals (N, M)``),
-    the force channels at the sample, ``mj_forward``, the true ``x' = Sq qvel + Sv qacc``
+    the force channels at the sample, ``mj_forward`` (with sensors, whose pass ran on this
+    state, ``mj_forwardSkip`` from the velocity stage: the same numbers, tested against the
+    reference path), the true ``x' = Sq qvel + Sv qacc``
     and ``e = B_t^+ (x' - A_t x - B_t u)``; the records; the ``n_sub`` physics steps at
     ``times (N n_sub,)`` with the channels written before each but the first
     (:func:`_write_channels`); the divergence check: a MuJoCo warning count
@@ -512,7 +518,13 @@ def run_sample_loop(
         for c in range(m_aid.size):
             ctrl[m_aid[c]] += m_vals[k, c]
         _forces_at(m_ptr, d_ptr, t, k * n_sub, kinematics, mj, frc, chan, veh, absl)
-        mj_forward(m_ptr, d_ptr)
+        if sidx.size and k > 0:
+            # the sensors' forward pass ran on this very qpos, qvel: what its position and
+            # velocity stages computed holds; only what ctrl and the applied forces reach
+            # (actuation, acceleration, constraint forces, acceleration sensors) runs again
+            mj_forwardSkip(m_ptr, d_ptr, _STAGE_VEL, 0)
+        else:
+            mj_forward(m_ptr, d_ptr)
         if vehicle:
             _lateral(qpos, qvel, qacc, vip, x, XD[k], True)
         elif rig:

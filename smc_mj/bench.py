@@ -13,7 +13,7 @@ import mujoco.rollout
 import numpy as np
 
 # the closed loop against bare stepping (issue 10's targets): control every 10 physics
-# steps, and every step (two mj_forward per sample, truth and sensors, cap it near 0.67-0.8)
+# steps, and every step (with sensors, a forward pass more per sample caps it: see forward_cap)
 TARGETS = {"every_10": 0.85, "every_1": 0.6}
 
 
@@ -83,6 +83,42 @@ def bare_stepping_time(model: mujoco.MjModel, nstep: int, *, repeat: int = 3) ->
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     control = np.zeros((1, nstep, model.nu))
     return best_of(lambda: mujoco.rollout.rollout(model, data, state[None], control), repeat)
+
+
+def forward_cap(model: mujoco.MjModel, every: int, *, sensors: bool, calls: int = 2000) -> dict:
+    """What MuJoCo's own work per control sample allows against bare stepping, measured:
+    ``every`` physics steps (``step_us``: ``mj_step`` [us]) and, with ``sensors``, the
+    stages that ``ctrl`` and the forces reach run again once ``u`` is known (``skip_us``:
+    ``mj_forwardSkip`` from the velocity stage): the sensors' full forward pass
+    (``forward_us``) is the period's first step's own, as the truth's is without sensors
+    (``cap`` 1). ``cap = every step / (every step + skip)``. Each call is timed in a Python
+    loop of ``calls`` from ``qpos0``, less the loop's own cost (an empty call)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    vel = int(mujoco.mjtStage.mjSTAGE_VEL)
+
+    def per_call(fn) -> float:
+        def go():
+            for _ in range(calls):
+                fn(model, data)
+
+        return best_of(go, 3) / calls
+
+    empty = per_call(lambda m, d: None)
+    saved = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    step = max(per_call(mujoco.mj_step) - empty, 1e-9)
+    mujoco.mj_setState(model, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_forward(model, data)
+    forward = max(per_call(mujoco.mj_forward) - empty, 0.0)
+    skip = max(per_call(lambda m, d: mujoco.mj_forwardSkip(m, d, vel, 0)) - empty, 0.0)
+    extra = skip if sensors else 0.0
+    return {
+        "step_us": 1e6 * step,
+        "forward_us": 1e6 * forward,
+        "skip_us": 1e6 * skip,
+        "cap": every * step / (every * step + extra),
+    }
 
 
 def render_throughput(

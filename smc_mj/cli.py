@@ -885,7 +885,6 @@ def cmd_bench(args) -> int:
     """Closed-loop throughput against bare C stepping, and render throughput, in one run."""
     from pathlib import Path
 
-    import mujoco
     import numpy as np
 
     from smc_mj import bench
@@ -915,6 +914,7 @@ def cmd_bench(args) -> int:
                 t_fast = bench.best_of(loop, 2, prepare=fresh)
                 path, why = _loop_path(built)
             t_bare = bench.bare_stepping_time(built.plant.model, nstep)
+            cap = bench.forward_cap(built.plant.model, every, sensors=bool(built.run_kwargs.get("sensors")))
             ratio, ratio_c = t_bare / t_loop, t_bare / t_fast
             rows.append(
                 {
@@ -927,9 +927,8 @@ def cmd_bench(args) -> int:
                     "ratio_compiled": ratio_c,
                     "compiled_path": path,
                     "not_in_compiled_loop": why,
-                    # RK4: a forward pass is a quarter of a step (other integrators: about a whole one)
-                    "rk4": built.plant.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4,
                     "sensors": bool(built.run_kwargs.get("sensors")),
+                    "mujoco_cap": cap,  # what MuJoCo's own work per sample allows, measured
                     "target": bench.TARGETS[key],
                     "shortfall": max(bench.TARGETS[key] / max(ratio, ratio_c), 1.0),
                 }
@@ -1060,11 +1059,13 @@ def cmd_bench(args) -> int:
         if best < r["target"]:
             why = f"; not in the compiled loop: {r['not_in_compiled_loop']}" if r["not_in_compiled_loop"] else ""
             cap = ""
+            c = r["mujoco_cap"]
             if r["compiled_path"] == "loop" and r["sensors"]:
-                cost = "a quarter of an RK4 step" if r["rk4"] else "about a whole step of this integrator"
                 cap = (
-                    "; what caps it: the sensors' mj_forward at each sample (before u is known; the "
-                    f"truth's forward pass is the first step's own), {cost}"
+                    f"; what caps it: MuJoCo's own work allows {c['cap']:.2g} (per sample, "
+                    f"{r['control_every']} step(s) of {c['step_us']:.3g} us whose first starts from the "
+                    f"sensors' forward pass, and the stages ctrl and the forces reach once u is known, again: "
+                    f"{c['skip_us']:.3g} us), the rest is the loop's own work"
                 )
             print(
                 f"target missed: {where}: best ratio {best:.3g} ({r['compiled_path']} path) < {r['target']} "

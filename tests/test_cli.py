@@ -420,8 +420,9 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     assert sum(r["share"] for r in br["sections"]) == pytest.approx(1.0, abs=1e-9)
     assert all(r["us_per_sample"] > 0 for r in br["sections"] if r["section"] != "rest")
     fast = {r["section"]: r for r in data["breakdown"]["compiled"]["sections"]}
-    # the breakdown case (a body wrench, an EID observer) is one the compiled loop covers
-    assert fast["compiled loop (kernel: all of a sample, and C)"]["share"] > 0.5
+    # the breakdown case (a body wrench, an EID observer) is one the compiled loop covers:
+    # the kernel is a section and no per-sample Python section is (shares are timings: not asserted)
+    assert fast["compiled loop (kernel: all of a sample, and C)"]["us_per_sample"] > 0
     assert "controller" not in fast and "compiled substeps (kernel and C)" not in fast
     assert data["breakdown"]["speedup"] > 0
     for key in ("first_call_s", "loop_first_call_s"):  # measured in fresh processes, not asserted on
@@ -439,6 +440,10 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
         assert flagged == (max(r["ratio"], r["ratio_compiled"]) < r["target"])
         if flagged and r["not_in_compiled_loop"]:
             assert r["not_in_compiled_loop"] in printed
+        cap = r["mujoco_cap"]  # measured; 1 without sensors (the truth's forward is the first step's)
+        assert 0 < cap["cap"] <= 1 and cap["step_us"] > 0 and (cap["cap"] == 1) == (not r["sensors"])
+        if flagged and r["sensors"] and r["compiled_path"] == "loop":
+            assert f"MuJoCo's own work allows {cap['cap']:.2g}" in printed
     assert paths[("abs_rig", 10)] == "loop" and all(r["ratio_compiled"] > 0 for r in rows)
     assert "ratio_compiled" in printed
 

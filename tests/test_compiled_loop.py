@@ -324,3 +324,46 @@ def test_what_the_loop_reads_for_each_sensor_is_what_the_measurement_reads(model
             got[i] = 1.0 - p.r1 / p.r2 * (s[i1] - s[il]) / s[i2]
     np.testing.assert_array_equal(got, want)
     assert np.abs(want).max() > 0
+
+
+@pytest.mark.parametrize("model", ["msd", "cartpole", "flexible_joint", "ecp220", "abs_rig", "vehicle"])
+def test_forward_from_the_velocity_stage_is_the_full_forward_pass_for_new_inputs(model):
+    """The compiled loop's shortcut: after the sensors' ``mj_forward`` at a sample, new
+    ``ctrl`` and applied forces need only the stages from the velocity stage on
+    (``mj_forwardSkip(mjSTAGE_VEL)``); every number a step or the loop reads is then the
+    full pass's, to the bit, on every shipped model (a MuJoCo upgrade that moved an input
+    into an earlier stage fails here). On a moved state (what the kernel never does) the
+    shortcut is wrong, and the comparison sees it."""
+    from smc_mj.plants.models import make_plant
+
+    m = make_plant(model, control_period=1e-2).model
+    rng = np.random.default_rng(3)
+    fields = ("qacc", "sensordata", "efc_force", "act_dot", "qfrc_actuator", "qfrc_constraint", "cacc", "cfrc_ext")
+    for trial in range(5):
+        d = mujoco.MjData(m)
+        d.qpos[:] = m.qpos0 + 0.02 * rng.standard_normal(m.nq) * (trial > 0)
+        d.qvel[:] = 0.3 * rng.standard_normal(m.nv)
+        d.ctrl[:] = rng.uniform(-1, 1, m.nu)
+        for _ in range(20):
+            mujoco.mj_step(m, d)
+        mujoco.mj_forward(m, d)  # the sensors' pass, on the old inputs
+        d.ctrl[:] = rng.uniform(-1, 1, m.nu)
+        d.xfrc_applied[:] = rng.standard_normal(d.xfrc_applied.shape)
+        d.qfrc_applied[:] = rng.standard_normal(m.nv)
+        full, stale = mujoco.MjData(m), mujoco.MjData(m)
+        mujoco.mj_copyData(full, m, d)
+        mujoco.mj_copyData(stale, m, d)
+        mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        mujoco.mj_forward(m, full)
+        stale.qvel[:] += 0.1  # not the state the sensors' pass saw
+        moved = mujoco.MjData(m)
+        mujoco.mj_copyData(moved, m, stale)
+        mujoco.mj_forwardSkip(m, stale, mujoco.mjtStage.mjSTAGE_VEL, 0)
+        mujoco.mj_forward(m, moved)
+        for f in fields:
+            np.testing.assert_array_equal(getattr(d, f), getattr(full, f), err_msg=f"{model}: {f}")
+        assert not np.array_equal(stale.qacc, moved.qacc) or not np.array_equal(stale.sensordata, moved.sensordata)
+        mujoco.mj_step(m, d)
+        mujoco.mj_step(m, full)
+        np.testing.assert_array_equal(d.qpos, full.qpos)
+        np.testing.assert_array_equal(d.qvel, full.qvel)
