@@ -833,29 +833,6 @@ def _bench_sections(nstep: int, label: str) -> dict:
     }
 
 
-def _loop_path(built) -> tuple[str, str | None]:
-    """Which compiled path a run of ``built`` takes under the current SMC_MJ_COMPILED, and
-    why the compiled loop does not cover it (``None`` where it does)."""
-    import numpy as np
-
-    from smc_mj import compiled, compiled_loop
-    from smc_mj.disturbances import DisturbanceSet
-    from smc_mj.runner import _MujocoBackend
-
-    kw = built.run_kwargs
-    if not hasattr(built.plant, "data"):
-        return "reference (analytic)", "an analytic plant"
-    v = built.plant.view(kw.get("view"))
-    d = DisturbanceSet(built.plant, list(kw.get("disturbances", ())), rng=np.random.default_rng(0))
-    n = int(round(kw["duration"] / built.plant.control_period))
-    be = _MujocoBackend(built.plant, v, kw.get("sensors"), d)
-    cover = {"corruptions": kw.get("corruptions", ()), "truth": kw.get("truth")}
-    if compiled_loop.use_for(be, v, built.controller, **cover, n_samples=n):
-        return "loop", None
-    why = compiled_loop.why_not(be, v, built.controller, **cover)
-    return ("substeps" if compiled.use_for(built.plant, d, n) else "reference"), why
-
-
 class _compiled_mode:
     """``with _compiled_mode("1"):`` sets SMC_MJ_COMPILED for the block."""
 
@@ -887,7 +864,7 @@ def cmd_bench(args) -> int:
 
     import numpy as np
 
-    from smc_mj import bench
+    from smc_mj import bench, compiled_loop
     from smc_mj.runner import run_closed_loop
     from smc_mj.runs import sweep_batch_worker, sweep_worker
     from smc_mj.scenario import build, load_scenario
@@ -912,7 +889,7 @@ def cmd_bench(args) -> int:
             t_loop = bench.best_of(loop, 2, prepare=fresh)  # as a run gets it (SMC_MJ_COMPILED=auto)
             with _compiled_mode("1"):  # the compiled paths wherever they apply, whatever the run's length
                 t_fast = bench.best_of(loop, 2, prepare=fresh)
-                path, why = _loop_path(built)
+                path, why = compiled_loop.path_for(built)
             t_bare = bench.bare_stepping_time(built.plant.model, nstep)
             cap = bench.forward_cap(built.plant.model, every, sensors=bool(built.run_kwargs.get("sensors")))
             ratio, ratio_c = t_bare / t_loop, t_bare / t_fast
@@ -1051,6 +1028,27 @@ def cmd_bench(args) -> int:
     )
     result["batch"] = per_run
     result["sweep_scaling"] = {"seconds": scaling, "ratio": ratio_w, "target": scale_target}
+    # runs/s against cores x bare stepping (issue 10: >= 0.8): the same 16 runs on every
+    # core, as auto gives them and with the compiled loop (each run one per process)
+    spec_s, _ = load_scenario("ch3_pendulum_ude1_dist", overrides=base)
+    built_s = build(spec_s)
+    n_run = int(round(built_s.run_kwargs["duration"] / built_s.plant.timestep))
+    t_bare_run = bench.bare_stepping_time(built_s.plant.model, n_run)
+    cores = ws[-1]
+    throughput = {"auto": scaling[cores]}
+    with _compiled_mode("1"), tempfile.TemporaryDirectory() as tmp:
+        t0 = _time.perf_counter()
+        sweep_mod.run_sweep(
+            sweep_worker, "ch3_pendulum_ude1_dist", points, out=Path(tmp), workers=cores, base_overrides=base
+        )
+        throughput["compiled"] = _time.perf_counter() - t0
+    of_bare = {k: len(points) * t_bare_run / (cores * t) for k, t in throughput.items()}
+    print(
+        f"sweep of {len(points)} runs on {cores} workers against {cores} x bare stepping ({t_bare_run:.3g} s a run): "
+        + ", ".join(f"{k} {throughput[k]:.2f} s, {of_bare[k]:.2f}" for k in throughput)
+        + " (target 0.8)"
+    )
+    result["sweep_throughput"] = {"seconds": throughput, "bare_s_per_run": t_bare_run, "of_bare": of_bare}
     from smc_mj.compiled_loop import AUTO_MIN_SAMPLES
 
     for r in rows:
@@ -1077,6 +1075,11 @@ def cmd_bench(args) -> int:
                 f"(auto takes the compiled loop from {AUTO_MIN_SAMPLES} samples, where loading it pays off); "
                 f"{r['ratio_compiled']:.3g} with SMC_MJ_COMPILED=1 meets {r['target']}"
             )
+    if max(of_bare.values()) < 0.8:
+        print(
+            f"target missed: sweep runs/s {max(of_bare.values()):.2f} of {cores} x bare < 0.8 "
+            f"(x{0.8 / max(of_bare.values()):.2f} short)"
+        )
     if ratio_w < scale_target:
         print(
             f"target missed: sweep scaling {ratio_w:.2f}x < {scale_target:.2g}x on {ws[-1]} cores "

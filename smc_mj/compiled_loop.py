@@ -206,6 +206,30 @@ def use_for(backend, v, controller, *, corruptions, truth, n_samples: int) -> bo
     return compiled.available()
 
 
+def path_for(built) -> tuple[str, str | None]:
+    """Which path a run of ``built`` (a :class:`~smc_mj.scenario.Built`) takes under the
+    current ``SMC_MJ_COMPILED``: ``"loop"`` (this module), ``"substeps"`` (the reference
+    loop with the compiled physics steps of :mod:`smc_mj.compiled`), ``"reference"`` or
+    ``"reference (analytic)"``; and why the compiled loop does not cover it (``None``
+    where it does, whatever the run's length)."""
+    from smc_mj import compiled
+    from smc_mj.disturbances import DisturbanceSet
+    from smc_mj.runner import _MujocoBackend
+
+    kw = built.run_kwargs
+    if not hasattr(built.plant, "data"):
+        return "reference (analytic)", "an analytic plant"
+    v = built.plant.view(kw.get("view"))
+    d = DisturbanceSet(built.plant, list(kw.get("disturbances", ())), rng=np.random.default_rng(0))
+    n = int(round(kw["duration"] / built.plant.control_period))
+    be = _MujocoBackend(built.plant, v, kw.get("sensors"), d)
+    cover = {"corruptions": kw.get("corruptions", ()), "truth": kw.get("truth")}
+    if use_for(be, v, built.controller, **cover, n_samples=n):
+        return "loop", None
+    why = why_not(be, v, built.controller, **cover)
+    return ("substeps" if compiled.use_for(built.plant, d, n) else "reference"), why
+
+
 def _controller_arrays(c):
     """``(floats, ints, s, sA, bAm, z, est_c, est_state, est_stacked)`` of the controller
     (layouts ``C_FLOATS``/``C_INTS`` of :mod:`smc_mj._substeps`); the states (the

@@ -102,15 +102,20 @@ def default_batch(spec, fields, n_points: int, *, workers: int = 0, backend: str
     """The ``--batch`` a sweep of ``n_points`` runs varying ``fields`` of ``spec`` uses by
     default: runs of one MuJoCo model that differ only in the :data:`BATCHABLE` fields are
     batched (local: a chunk per worker; dask: all of them, shared out over the cluster's
-    threads); analytic models, plants with their own Python force law and structural
-    changes run one per process (0)."""
+    threads), unless a run of ``spec`` takes the compiled loop; runs the compiled loop
+    takes, analytic models, plants with their own Python force law and structural changes
+    run one per process (0). (Measured 2026-12-19, 32 six-second runs of
+    ``ch3_pendulum_ude1_dist`` on 2 workers: 13.4 s one per process on the compiled loop
+    against 18.7 s in batches of 16 on ``mujoco.batch``, whose loop is numpy's.)"""
     import os
 
+    from smc_mj import compiled_loop
     from smc_mj.plants.models import plant_classes
+    from smc_mj.scenario import build
 
     plant_cls = plant_classes().get(spec.model)
     batchable = {f.split(".")[0] for f in fields} <= set(BATCHABLE) and plant_cls is not None and plant_cls.BATCHABLE
-    if not batchable:
+    if not batchable or compiled_loop.path_for(build(spec))[0] == "loop":
         return 0
     workers = workers or os.cpu_count() or 1
     return -(-n_points // workers) if backend == "local" else n_points

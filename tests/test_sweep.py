@@ -253,8 +253,19 @@ def test_set_reaches_into_lists():
         load_scenario("ch3_pendulum_ude1", overrides=["perturbations.3.scale=2.0"])
 
 
-@pytest.mark.parametrize("vary, batched", [("perturbations.0.scale=1.0,1.5", True), ("controller.k=4.0,5.0", False)])
-def test_default_batches_runs_of_one_model_and_pools_the_rest(monkeypatch, tmp_path, vary, batched):
+@pytest.mark.parametrize(
+    "vary, mode, batched",
+    [
+        ("perturbations.0.scale=1.0,1.5", "0", True),
+        ("controller.k=4.0,5.0", "0", False),
+        # the compiled loop takes these runs: one per process beats mujoco.batch's numpy loop
+        ("perturbations.0.scale=1.0,1.5", "1", False),
+    ],
+)
+def test_default_batches_runs_of_one_model_and_pools_the_rest(monkeypatch, tmp_path, vary, mode, batched):
+    from smc_mj import compiled
+
+    monkeypatch.setenv(compiled.ENV, mode)
     seen = {}
 
     def fake_run_sweep(worker, scenario, points, **kw):
