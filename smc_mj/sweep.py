@@ -190,11 +190,18 @@ def run_id(point: dict) -> str:
 
 def _worker_init():
     """Worker processes: one BLAS thread each (the pool is the parallelism) and Ctrl-C
-    left to the parent, which stops them (no traceback from every worker)."""
+    left to the parent, which stops them (no traceback from every worker). A forked
+    worker inherits BLAS pools the parent already loaded, for which the environment
+    variables come too late: ``threadpoolctl`` limits them (measured 2026-12-19: with
+    the parent's two OpenBLAS threads left in each of 2 workers, a 0.19 s run took
+    0.23-0.34 s, its idle BLAS threads spinning on the other worker's core)."""
     import signal
+
+    from threadpoolctl import threadpool_limits
 
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
+    threadpool_limits(limits=1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 

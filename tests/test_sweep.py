@@ -361,3 +361,27 @@ def test_a_batch_takes_the_linear_ground_truth_of_all_its_runs_at_once():
     rows = truth.rows(X, XD, U)
     assert rows.shape == (5, 1)
     np.testing.assert_allclose(rows, [truth(X[i], XD[i], U[i]) for i in range(5)], rtol=1e-13, atol=1e-15)
+
+
+def _blas_threads() -> int:
+    from threadpoolctl import threadpool_info
+
+    return max((p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"), default=1)
+
+
+def test_pool_workers_run_one_blas_thread_even_when_forked_from_a_loaded_parent():
+    """A forked worker inherits the parent's BLAS pools (numpy is loaded before the pool
+    starts), which the environment variables cannot reach; each worker still has one
+    thread (its idle ones spun on the other worker's core: 0.23-0.34 s runs of 0.19 s)."""
+    import os
+
+    from smc_mj.sweep import worker_pool
+
+    pool = worker_pool(2)
+    try:
+        counts = {pool.submit(_blas_threads).result() for _ in range(4)}
+    finally:
+        pool.shutdown()
+    assert counts == {1}
+    if (os.cpu_count() or 1) > 1:  # the parent's own pools are untouched (more than one thread)
+        assert _blas_threads() > 1
