@@ -6,23 +6,15 @@ machine code can be cached)."""
 
 from __future__ import annotations
 
-import glob
-import os
-
 import llvmlite.binding as llvm
-import mujoco
 import numba
 import numpy as np
 from numba.core import types
 from numba.extending import intrinsic
 
-_LIB = sorted(
-    glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*"))
-    + glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*.dylib"))
-)
-if not _LIB:
-    raise ImportError("the MuJoCo shared library is not beside the mujoco package")
-llvm.load_library_permanently(_LIB[0])
+from smc_mj.plants.timers import library_path
+
+llvm.load_library_permanently(library_path())
 # mj_step(const mjModel*, mjData*) and mj_kinematics(...): pointers passed as integers
 mj_step = types.ExternalFunction("mj_step", types.void(types.uintp, types.uintp))
 mj_kinematics = types.ExternalFunction("mj_kinematics", types.void(types.uintp, types.uintp))

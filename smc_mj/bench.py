@@ -12,6 +12,8 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from smc_mj.plants.timers import timers_off
+
 # the closed loop against bare stepping (issue 10's targets): control every 10 physics
 # steps, and every step (with sensors, a forward pass more per sample caps it: see forward_cap)
 TARGETS = {"every_10": 0.85, "every_1": 0.6}
@@ -75,9 +77,11 @@ def best_of(fn, repeat: int = 3, *, prepare=None) -> float:
     return best
 
 
+@timers_off()  # as smc_mj's runs step (smc_mj.plants.timers): the comparison is like for like
 def bare_stepping_time(model: mujoco.MjModel, nstep: int, *, repeat: int = 3) -> float:
     """Wall time [s] of ``nstep`` physics steps with no Python in the loop
-    (``mujoco.rollout`` from ``qpos0``, zero control)."""
+    (``mujoco.rollout`` from ``qpos0``, zero control), MuJoCo's profiler timers off as in
+    smc_mj's runs."""
     data = mujoco.MjData(model)
     state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -85,6 +89,7 @@ def bare_stepping_time(model: mujoco.MjModel, nstep: int, *, repeat: int = 3) ->
     return best_of(lambda: mujoco.rollout.rollout(model, data, state[None], control), repeat)
 
 
+@timers_off()
 def forward_cap(model: mujoco.MjModel, every: int, *, sensors: bool, calls: int = 2000) -> dict:
     """What MuJoCo's own work per control sample allows against bare stepping, measured:
     ``every`` physics steps (``step_us``: ``mj_step`` [us]) and, with ``sensors``, the

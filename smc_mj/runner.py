@@ -23,6 +23,7 @@ import numpy as np
 
 from smc_mj.disturbances import Corruptor, DisturbanceSet
 from smc_mj.errors import ConfigError, PlantDiverged
+from smc_mj.plants.timers import timers_off
 
 
 @dataclass
@@ -89,6 +90,7 @@ class LinearTruth:
         return (XD - X @ self.A.T - U @ self.B.T) @ self.B_pinv.T
 
 
+@timers_off()  # MuJoCo's profiler timers: half of a step's cost here, no physics
 def run_closed_loop(
     plant,
     controller,
@@ -196,6 +198,7 @@ def run_analytic(
     )[0]
 
 
+@timers_off()
 def run_batched(
     plants,
     controller,
