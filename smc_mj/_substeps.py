@@ -36,24 +36,34 @@ mj_applyFT = types.ExternalFunction(
 )
 
 
+def _uncounted(context, builder, ty, value):
+    """An array value of type ``ty`` with ``value``'s memory, shape and strides and no
+    meminfo (what ``NRT_incref``/``NRT_decref`` skip)."""
+    ary = context.make_array(ty)(context, builder, value=value)
+    out = context.make_array(ty)(context, builder)
+    context.populate_array(
+        out, data=ary.data, shape=ary.shape, strides=ary.strides, itemsize=ary.itemsize, meminfo=None
+    )
+    return out._getvalue()
+
+
 @intrinsic
-def _bare(typingctx, arr):
-    """The array ``arr`` without its reference count (its memory, shape and strides, no
-    meminfo): the kernels hold the caller's arrays for the whole call, and a counted array
-    taken out of a tuple in a helper costs an atomic add and subtract at every physics
-    step (measured: 11-13 % of the vehicle's loop, as much as its force law)."""
-    if not isinstance(arr, types.Array):
+def _bare(typingctx, tup):
+    """The arrays of the tuple ``tup`` without their reference counts (the same memory,
+    shapes and strides, no meminfo): the kernels hold the caller's arrays for the whole
+    call, and a counted array taken out of a tuple in a helper costs an atomic add and
+    subtract at every physics step (measured: 11-13 % of the vehicle's loop, as much as
+    its force law)."""
+    if not isinstance(tup, types.BaseTuple) or not all(isinstance(t, types.Array) for t in tup):
         return None
 
     def codegen(context, builder, sig, args):
-        ary = context.make_array(sig.args[0])(context, builder, value=args[0])
-        out = context.make_array(sig.return_type)(context, builder)
-        context.populate_array(
-            out, data=ary.data, shape=ary.shape, strides=ary.strides, itemsize=ary.itemsize, meminfo=None
-        )
-        return out._getvalue()
+        items = [
+            _uncounted(context, builder, ty, builder.extract_value(args[0], i)) for i, ty in enumerate(sig.args[0])
+        ]
+        return context.make_tuple(builder, sig.return_type, items)
 
-    return arr(arr), codegen
+    return tup(tup), codegen
 
 
 # ---------------------------------------------------------------- the channels' writes
@@ -105,16 +115,7 @@ def run_substeps(m_ptr, d_ptr, n, written, kinematics, frc, chan):
     each (before the first only when not ``written``), exactly as
     :meth:`smc_mj.disturbances.DisturbanceSet.apply_forces` does; ``kinematics``: redo the
     poses first (integrators other than RK4)."""
-    frc = (_bare(frc[0]), _bare(frc[1]), _bare(frc[2]), _bare(frc[3]), _bare(frc[4]))
-    chan = (
-        _bare(chan[0]),
-        _bare(chan[1]),
-        _bare(chan[2]),
-        _bare(chan[3]),
-        _bare(chan[4]),
-        _bare(chan[5]),
-        _bare(chan[6]),
-    )
+    frc, chan = _bare(frc), _bare(chan)
     for j in range(n):
         if j > 0 or not written:
             _write_channels(m_ptr, d_ptr, j, True, kinematics, frc, chan)
@@ -201,16 +202,7 @@ def run_vehicle_substeps(m_ptr, d_ptr, n, written, kinematics, t0, h, v_ref, v_r
     theirs, as :meth:`smc_mj.plants.mujoco_plant.MujocoPlant.force_callback`'s writer does.
     ``mj``: ``(qpos, qvel, ctrl)`` of the MjData; ``frc``, ``chan``: see :func:`_write_channels`."""
     qpos, qvel, ctrl = mj
-    frc = (_bare(frc[0]), _bare(frc[1]), _bare(frc[2]), _bare(frc[3]), _bare(frc[4]))
-    chan = (
-        _bare(chan[0]),
-        _bare(chan[1]),
-        _bare(chan[2]),
-        _bare(chan[3]),
-        _bare(chan[4]),
-        _bare(chan[5]),
-        _bare(chan[6]),
-    )
+    frc, chan = _bare(frc), _bare(chan)
     qfrc, xfrc = frc[0], frc[1]
     t = t0
     for j in range(n):
@@ -425,28 +417,7 @@ def run_sample_loop(
     run ends when the car wheel's rim speed is below ``stop_speed``. Returns the samples
     done and 0, 1 (diverged) or 2 (the rig stopped: the run ends there)."""
     # the tuples the per-step helpers take, of uncounted views (see _bare)
-    mj = (_bare(mj[0]), _bare(mj[1]), _bare(mj[2]), _bare(mj[3]), _bare(mj[4]))
-    frc = (_bare(frc[0]), _bare(frc[1]), _bare(frc[2]), _bare(frc[3]), _bare(frc[4]))
-    chan = (
-        _bare(chan[0]),
-        _bare(chan[1]),
-        _bare(chan[2]),
-        _bare(chan[3]),
-        _bare(chan[4]),
-        _bare(chan[5]),
-        _bare(chan[6]),
-    )
-    veh = (
-        _bare(veh[0]),
-        _bare(veh[1]),
-        _bare(veh[2]),
-        _bare(veh[3]),
-        _bare(veh[4]),
-        _bare(veh[5]),
-        _bare(veh[6]),
-        _bare(veh[7]),
-    )
-    absl = (_bare(absl[0]), _bare(absl[1]), _bare(absl[2]), _bare(absl[3]), _bare(absl[4]), _bare(absl[5]))
+    mj, frc, chan, veh, absl = _bare(mj), _bare(frc), _bare(chan), _bare(veh), _bare(absl)
     qpos, qvel, qacc, ctrl, sensordata = mj
     Sq, Sv, A_t, B_t, Bpinv_t = view
     s, sA, bAm, z_mf, est_c, est_state, est_stacked = ctl
