@@ -139,13 +139,15 @@ def point_runner(
     from smc_mj.scenario import load_scenario
 
     spec, _ = load_scenario(scenario, overrides=list(base))
+    batches: dict[tuple, int] = {}  # a search asks again and again for the same fields
 
     def run(points: list[dict]) -> list[dict]:
         rows: dict[str, dict] = {}
         jobs = [(scenario, [*base, *sweep.overrides_of(p)], None, p) for p in points]
-        batch = default_batch(
-            spec, sorted({k for p in points for k in p}), len(points), workers=workers, backend=backend
-        )
+        key = (tuple(sorted({k for p in points for k in p})), len(points))
+        if key not in batches:
+            batches[key] = default_batch(spec, list(key[0]), key[1], workers=workers, backend=backend)
+        batch = batches[key]
 
         def record(point, row):
             rows[sweep.run_id(point)] = row

@@ -319,24 +319,18 @@ def test_row11_glfw_without_a_display_names_the_real_cause(tmp_path):
 @pytest.mark.slow
 def test_row12_a_second_run_into_the_same_out_refuses_while_the_first_writes(tmp_path):
     out = tmp_path / "r"
-    # long enough that the second command (its start-up included) meets the lock: 60 s of
-    # simulated time, ~10 s here since the loop got faster (15 s lost the race in CI)
-    first = popen(
-        "run",
-        "ch3_pendulum_ude1_dist",
-        "--set",
-        "duration=60.0",
-        "--set",
-        "metrics.window=[0.0,60.0]",
-        "--set",
-        "metrics.checks=[]",
-        "--out",
-        out,
-    )
+    # the first run is stopped (SIGSTOP) while it writes, so the second meets it whatever
+    # the machine's speed (a 60 s run raced and lost once the loop got faster), then resumed
+    first = popen("run", "ch3_pendulum_ude1_dist", "--set", "metrics.checks=[]", "--out", out)
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not list(tmp_path.glob(".r.tmp-*")):
-        time.sleep(0.02)  # the first run holds the lock once its temporary dir exists
-    second = cli("run", "ch2_ude2_sin", *SHORT, "--out", out)
+    while time.monotonic() < deadline and not list(tmp_path.glob(".r.tmp-*")) and first.poll() is None:
+        time.sleep(0.005)  # the first run holds the lock once its temporary dir exists
+    os.killpg(first.pid, signal.SIGSTOP)
+    try:
+        assert list(tmp_path.glob(".r.tmp-*")), "the first run never started writing"
+        second = cli("run", "ch2_ude2_sin", *SHORT, "--out", out)
+    finally:
+        os.killpg(first.pid, signal.SIGCONT)
     _, err = first.communicate(timeout=120)
     assert first.returncode == 0, err
     assert second.returncode == 2
