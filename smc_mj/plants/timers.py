@@ -28,7 +28,13 @@ from smc_mj.errors import ConfigError
 
 ENV = "SMC_MJ_MUJOCO_TIMERS"
 _lock = threading.Lock()
-_state = {"depth": 0, "saved": None}
+
+
+class _Cleared:
+    """How many :func:`timers_off` blocks are open, and the callback the first one found."""
+
+    depth: int = 0
+    saved: int | None = None
 
 
 def library_path() -> str:
@@ -74,14 +80,14 @@ def timers_off():
         return
     slot = _slot()
     with _lock:
-        if _state["depth"] == 0:
-            _state["saved"] = slot.value
+        if _Cleared.depth == 0:
+            _Cleared.saved = slot.value
             slot.value = None
-        _state["depth"] += 1
+        _Cleared.depth += 1
     try:
         yield
     finally:
         with _lock:
-            _state["depth"] -= 1
-            if _state["depth"] == 0:
-                slot.value = _state["saved"]
+            _Cleared.depth -= 1
+            if _Cleared.depth == 0:
+                slot.value = _Cleared.saved
