@@ -106,7 +106,7 @@ def _write_channels(m_ptr, d_ptr, j, clear, kinematics, frc, chan):
             xfrc[b, 5] += v * w_torque[c, 2] + (rx * fy - ry * fx)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)  # no Python inside: threads (Dask's) run side by side
 def run_substeps(m_ptr, d_ptr, n, written, kinematics, frc, chan):
     """``n`` physics steps with the channels' values (``chan``, ``frc``: see
     :func:`_write_channels`) ``j_vals (n, J)`` (joints ``j_dof``)
@@ -191,7 +191,7 @@ def _vehicle_law(t, v_ref, v_rate, qpos, qvel, ctrl, xfrc, ip, fp, st):
     xfrc[b, 5] += l_f * Ff * cos_delta - l_r * Fr
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)  # no Python inside: threads (Dask's) run side by side
 def run_vehicle_substeps(m_ptr, d_ptr, n, written, kinematics, t0, h, v_ref, v_rate, mj, frc, ip, fp, st, chan):
     """``n`` physics steps ``h`` [s] of the vehicle (:mod:`smc_mj.plants.vehicle`) from
     ``t0`` [s], the clock advanced as MuJoCo advances it (``t += h``): before each (before
@@ -349,7 +349,7 @@ def _step_after_forward(m_ptr, d_ptr, warn, fuse):
         mj_implicit(m_ptr, d_ptr)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)  # no Python inside: threads (Dask's) run side by side
 def run_sample_loop(
     m_ptr,
     d_ptr,

@@ -367,3 +367,32 @@ def test_forward_from_the_velocity_stage_is_the_full_forward_pass_for_new_inputs
         mujoco.mj_step(m, full)
         np.testing.assert_array_equal(d.qpos, full.qpos)
         np.testing.assert_array_equal(d.qvel, full.qvel)
+
+
+def test_compiled_runs_in_threads_side_by_side_record_what_one_run_alone_records(monkeypatch):
+    """Dask's workers run a sweep's runs in threads: the kernels run without the GIL and
+    MuJoCo's timer callback is cleared once for the overlapping runs; each run's arrays
+    are those of the same run alone, to the bit."""
+    import threading
+
+    from smc_mj.plants import timers
+
+    monkeypatch.setenv(compiled.ENV, "1")
+
+    def one(scale):
+        b = build(load_scenario("mm_cartpole_eid", overrides=[*SHORT, f"x0=[0.0,{scale!r},0.0,0.0]"])[0])
+        return run_closed_loop(b.plant, b.controller, **b.run_kwargs).arrays()
+
+    alone = [one(s) for s in (0.01, 0.03)]
+    before = timers._slot().value
+    got: dict = {}
+    threads = [threading.Thread(target=lambda i=i, s=s: got.__setitem__(i, one(s))) for i, s in enumerate((0.01, 0.03))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert sorted(got) == [0, 1] and timers._slot().value == before
+    for i in (0, 1):
+        for k in alone[i]:
+            np.testing.assert_array_equal(got[i][k], alone[i][k], err_msg=k)
+    assert not np.array_equal(alone[0]["x"], alone[1]["x"])
