@@ -262,14 +262,20 @@ def _friction(lam, kind, fp):
 
 
 @numba.njit(cache=True)
+def _rig_speeds(qvel, ip):
+    """:meth:`smc_mj.plants.abs_rig.ABSRigPlant.speeds`: the car wheel's angular speed
+    relative to the lever ``z1`` and the road wheel's ``z2`` [rad/s]."""
+    return qvel[ip[2]] - qvel[ip[1]], qvel[ip[0]]
+
+
+@numba.njit(cache=True)
 def _abs_law(m_ptr, d_ptr, qvel, sensordata, xpos, qfrc, ip, fp, st, buf):
     """:meth:`smc_mj.plants.abs_rig.ABSRigPlant._forces`: the tangential force ``mu(lambda)
     F_n`` at the contact point (+x on the car wheel, -x on the road wheel, by
     ``mj_applyFT``) and the road-gradient torque, added to ``qfrc``; ``F_n`` from the
     ``wheel_normal_force`` contact sensor of the last forward pass (what
     ``mj_contactForce`` gives there; more than one contact is flagged in ``st[1]``)."""
-    z1 = qvel[ip[2]] - qvel[ip[1]]
-    z2 = qvel[ip[0]]
+    z1, z2 = _rig_speeds(qvel, ip)
     found = sensordata[ip[5]]
     fn = sensordata[ip[5] + 1] if found > 0 else 0.0
     if found > 1:
@@ -437,12 +443,13 @@ def run_sample_loop(
     vehicle = vip.size > 0
     aip, afp, act_, act_dot = absl[0], absl[1], absl[4], absl[5]
     rig = aip.size > 0
+    z1 = z2 = 1.0  # the rig's speeds at the sample (set before use)
     for k in range(k0, k1):
         t = times[k * n_sub]
         if vehicle:
             _lateral(qpos, qvel, qacc, vip, x, x, False)
         elif rig:
-            z1, z2 = qvel[aip[2]] - qvel[aip[1]], qvel[aip[0]]
+            z1, z2 = _rig_speeds(qvel, aip)  # SlipView.state; its rate below, on the same state
             x[0], x[1] = 1.0 - afp[0] * z1 / (afp[1] * z2), act_[aip[6]]
         else:
             for i in range(n):
@@ -555,8 +562,7 @@ def run_sample_loop(
         if vehicle:
             _lateral(qpos, qvel, qacc, vip, x, XD[k], True)
         elif rig:
-            z1, z2 = qvel[aip[2]] - qvel[aip[1]], qvel[aip[0]]
-            a1, a2 = qacc[aip[2]] - qacc[aip[1]], qacc[aip[0]]
+            a1, a2 = _rig_speeds(qacc, aip)
             XD[k, 0] = -afp[0] / afp[1] * (a1 / z2 - z1 * a2 / z2**2.0)
             XD[k, 1] = act_dot[aip[6]]
         for i in range(n):
@@ -597,6 +603,6 @@ def run_sample_loop(
                 bad = True
         if bad:
             return k + 1, 1
-        if rig and afp[0] * (qvel[aip[2]] - qvel[aip[1]]) < afp[6]:  # the car wheel's rim has stopped
+        if rig and afp[0] * _rig_speeds(qvel, aip)[0] < afp[6]:  # the car wheel's rim has stopped
             return k + 1, 2
     return k1, 0

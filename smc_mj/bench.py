@@ -94,10 +94,10 @@ def forward_cap(model: mujoco.MjModel, every: int, *, sensors: bool, calls: int 
     """What MuJoCo's own work per control sample allows against bare stepping, measured:
     ``every`` physics steps (``step_us``: ``mj_step`` [us]) and, with ``sensors``, the
     stages that ``ctrl`` and the forces reach run again once ``u`` is known (``skip_us``:
-    ``mj_forwardSkip`` from the velocity stage): the sensors' full forward pass
-    (``forward_us``) is the period's first step's own, as the truth's is without sensors
-    (``cap`` 1). ``cap = every step / (every step + skip)``. Each call is timed in a Python
-    loop of ``calls`` from ``qpos0``, less the loop's own cost (an empty call)."""
+    ``mj_forwardSkip`` from the velocity stage): the sensors' full forward pass is the
+    period's first step's own, as the truth's is without sensors (``cap`` 1).
+    ``cap = every step / (every step + skip)``. Each call is timed in a Python loop of
+    ``calls`` from ``qpos0``, less the loop's own cost (an empty call)."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     vel = int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -115,12 +115,10 @@ def forward_cap(model: mujoco.MjModel, every: int, *, sensors: bool, calls: int 
     step = max(per_call(mujoco.mj_step) - empty, 1e-9)
     mujoco.mj_setState(model, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     mujoco.mj_forward(model, data)
-    forward = max(per_call(mujoco.mj_forward) - empty, 0.0)
     skip = max(per_call(lambda m, d: mujoco.mj_forwardSkip(m, d, vel, 0)) - empty, 0.0)
     extra = skip if sensors else 0.0
     return {
         "step_us": 1e6 * step,
-        "forward_us": 1e6 * forward,
         "skip_us": 1e6 * skip,
         "cap": every * step / (every * step + extra),
     }

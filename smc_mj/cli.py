@@ -891,7 +891,8 @@ def cmd_bench(args) -> int:
                 t_fast = bench.best_of(loop, 2, prepare=fresh)
                 path, why = compiled_loop.path_for(built)
             t_bare = bench.bare_stepping_time(built.plant.model, nstep)
-            cap = bench.forward_cap(built.plant.model, every, sensors=bool(built.run_kwargs.get("sensors")))
+            sensors = bool(built.run_kwargs.get("sensors"))
+            cap = bench.forward_cap(built.plant.model, every, sensors=sensors)
             ratio, ratio_c = t_bare / t_loop, t_bare / t_fast
             rows.append(
                 {
@@ -904,7 +905,7 @@ def cmd_bench(args) -> int:
                     "ratio_compiled": ratio_c,
                     "compiled_path": path,
                     "not_in_compiled_loop": why,
-                    "sensors": bool(built.run_kwargs.get("sensors")),
+                    "sensors": sensors,
                     "mujoco_cap": cap,  # what MuJoCo's own work per sample allows, measured
                     "target": bench.TARGETS[key],
                     "shortfall": max(bench.TARGETS[key] / max(ratio, ratio_c), 1.0),
@@ -1012,13 +1013,17 @@ def cmd_bench(args) -> int:
     # 16 runs: each worker pays its start-up (imports, the kernels loaded) once, as a real sweep
     # does; over 8 that one-off cost weighed more (1.72x on 2 workers against 1.99x over 16)
     points = [{"perturbations.0.scale": 1.0 + 0.05 * i} for i in range(16)]
-    for w in (1, os.cpu_count() or 1):
+
+    def timed_sweep(workers: int) -> float:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = _time.perf_counter()
             sweep_mod.run_sweep(
-                sweep_worker, "ch3_pendulum_ude1_dist", points, out=Path(tmp), workers=w, base_overrides=base
+                sweep_worker, "ch3_pendulum_ude1_dist", points, out=Path(tmp), workers=workers, base_overrides=base
             )
-            scaling[w] = _time.perf_counter() - t0
+            return _time.perf_counter() - t0
+
+    for w in (1, os.cpu_count() or 1):
+        scaling[w] = timed_sweep(w)
     ws = sorted(scaling)
     ratio_w = scaling[ws[0]] / scaling[ws[-1]]
     scale_target = 0.9 * ws[-1]
@@ -1036,12 +1041,8 @@ def cmd_bench(args) -> int:
     t_bare_run = bench.bare_stepping_time(built_s.plant.model, n_run)
     cores = ws[-1]
     throughput = {"auto": scaling[cores]}
-    with _compiled_mode("1"), tempfile.TemporaryDirectory() as tmp:
-        t0 = _time.perf_counter()
-        sweep_mod.run_sweep(
-            sweep_worker, "ch3_pendulum_ude1_dist", points, out=Path(tmp), workers=cores, base_overrides=base
-        )
-        throughput["compiled"] = _time.perf_counter() - t0
+    with _compiled_mode("1"):
+        throughput["compiled"] = timed_sweep(cores)
     of_bare = {k: len(points) * t_bare_run / (cores * t) for k, t in throughput.items()}
     print(
         f"sweep of {len(points)} runs on {cores} workers against {cores} x bare stepping ({t_bare_run:.3g} s a run): "

@@ -148,23 +148,19 @@ def _rig_arrays(p, rig: bool):
     return (ints, params, np.array([p.normal_force, 0.0]), np.zeros(12), d.act, d.act_dot)
 
 
-def _vehicle_arrays(p, controller, times, samples, n_steps):
+def _vehicle_arrays(p, controller, times, samples):
     """``veh`` of :func:`smc_mj._substeps.run_sample_loop`: the vehicle's law layout and
     state, its speed profile at every physics step, the driver's angle added to ``ctrl``
     at each sample, the input range there and the feedthrough ``D``;
     for any other plant, empty arrays."""
     lim = controller.limits
     LIM = np.zeros((0, 2))
-    vehicle = _vehicle(p)
-    if lim is not None and lim.offset is not None:
-        if vehicle:  # the offset is the driver's angle: at every sample at once
-            m = np.asarray(p.options.manoeuvre(samples), dtype=float)
-            LIM = np.ascontiguousarray(np.stack([lim.lo[0] - m, lim.hi[0] - m], axis=1))
-        else:
-            LIM = np.array([[float(b[0]) for b in lim.bounds(t)] for t in samples.tolist()]).reshape(n_steps, 2)
-    if not vehicle:
+    if not _vehicle(p):  # a moving range is the vehicle's alone (why_not refuses the rest)
         e = np.zeros(0)
         return (np.zeros(0, dtype=np.int64), e, e, e, e, e, LIM, np.zeros(1))
+    if lim is not None and lim.offset is not None:  # the driver's angle: at every sample at once
+        m = np.asarray(p.options.manoeuvre(samples), dtype=float)
+        LIM = np.ascontiguousarray(np.stack([lim.lo[0] - m, lim.hi[0] - m], axis=1))
     ip, fp = p.law_layout()
     total = times.size
     v_ref, v_rate = p.law_profile(float(times[0]), p.timestep, total) if total else (np.zeros(0), np.zeros(0))
@@ -316,7 +312,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     j_dof, w_bid, w_force, w_torque, w_point = dist.kernel_layout()
     m_aid = np.array([aid for aid, _, _ in dist.matched], dtype=np.int64)
     chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
-    veh = _vehicle_arrays(p, controller, times, samples, n_steps)
+    veh = _vehicle_arrays(p, controller, times, samples)
     absl = _rig_arrays(p, _rig_refusal(p, v) == "")
     sidx, mk = p.loop_sensors(backend.sensors or [])
     A_t, B_t = (v.A, v.B) if truth is None else (truth.A, truth.B)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import glob
 import os
 import threading
@@ -46,19 +47,10 @@ def library_path() -> str:
     return libs[0]
 
 
-def _callback_slot() -> ctypes.c_void_p:
+@functools.cache
+def _slot() -> ctypes.c_void_p:
     """MuJoCo's ``mjcb_time`` global, as a ``ctypes`` pointer slot of the loaded library."""
     return ctypes.c_void_p.in_dll(ctypes.CDLL(library_path()), "mjcb_time")
-
-
-_SLOT: ctypes.c_void_p | None = None
-
-
-def _slot() -> ctypes.c_void_p:
-    global _SLOT
-    if _SLOT is None:
-        _SLOT = _callback_slot()
-    return _SLOT
 
 
 def keep_timers() -> bool:
