@@ -408,10 +408,18 @@ def away_from_jumps(t, ref, settle: float) -> np.ndarray:
     w = JUMP_WINDOW
     padded = np.pad(step, w, mode="edge")
     around = np.lib.stride_tricks.sliding_window_view(padded, 2 * w + 1)
-    local = np.median(np.delete(around, w, axis=1), axis=1)  # the neighbours, not the step
     tiny = 1e-12 * max(float(np.max(np.abs(ref[:, 0]))), 1.0)
+    # a jump's step exceeds the neighbours' median, so their least: the medians (a sort
+    # each) only where that holds, most steps of a smooth signal ruled out by a minimum
+    n = len(step)
+    least = padded[:n].copy()
+    for o in range(1, 2 * w + 1):
+        if o != w:
+            np.minimum(least, padded[o : o + n], out=least)
+    maybe = np.flatnonzero(step > JUMP_FACTOR * least + tiny)
+    local = np.median(np.delete(around[maybe], w, axis=1), axis=1)  # the neighbours, not the step
     t = np.asarray(t, dtype=float)
-    starts = t[np.flatnonzero(step > JUMP_FACTOR * local + tiny) + 1]
+    starts = t[maybe[step[maybe] > JUMP_FACTOR * local + tiny] + 1]
     # each jump drops [t_j, t_j + settle): mark the span's ends and sum (no loop over jumps)
     edges = np.zeros(len(t) + 1, int)
     np.add.at(edges, np.searchsorted(t, starts, side="left"), 1)

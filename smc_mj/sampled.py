@@ -100,3 +100,43 @@ class SampledLTI:
         self._buf[:, self.nz :] = v
         np.matmul(self._buf, self._stacked, out=self.state)
         return self.state
+
+    def responses(self, v, *, chunk: int = 64) -> np.ndarray:
+        """The states before each input of a whole input sequence, from the current
+        state (which is left as it is): ``out[k] = z[k]`` with ``z[0]`` the state and
+        ``z[k+1] = Phi z[k] + Gamma v[k]`` for ``v`` ``(N, nv)`` (batch 1); ``(N, nz)``.
+
+        :meth:`update` sample by sample, in a few matrix products: the inputs cut into
+        chunks of ``chunk`` samples, each chunk's forced response
+        ``sum_j Phi^(i-1-j) Gamma v[c + j]`` is one product with a block Toeplitz matrix
+        of the powers of ``Phi``, and only the chunks' first states are a recursion (the
+        same sums as the recursion, grouped otherwise: agreement to rounding, ~1e-15
+        relative).
+        """
+        if self.batch != 1:
+            raise ConfigError(f"responses: a batch-1 block only (batch is {self.batch})")
+        v = check_shape("v", np.asarray(v, dtype=float).reshape(len(v), -1), (None, self.nv))
+        n, nz, nv = len(v), self.nz, self.nv
+        length = max(1, min(int(chunk), n))
+        powers = np.empty((length + 1, nz, nz))  # Phi^0 .. Phi^length
+        powers[0] = np.eye(nz)
+        for i in range(length):
+            powers[i + 1] = self.phi @ powers[i]
+        taps = powers[:length] @ self.gamma  # Phi^i Gamma, (length, nz, nv)
+        lag = np.arange(length)[:, None] - 1 - np.arange(length)[None, :]  # i - 1 - j
+        toeplitz = np.where((lag >= 0)[..., None, None], taps[np.maximum(lag, 0)], 0.0)  # (i, j, nz, nv)
+        forced_of = toeplitz.transpose(0, 2, 1, 3).reshape(length * nz, length * nv)
+        end_of = taps[::-1].transpose(1, 0, 2).reshape(nz, length * nv)  # a chunk's end state
+        chunks = -(-n // length)
+        vs = np.zeros((chunks * length, nv))
+        vs[:n] = v
+        vs = vs.reshape(chunks, length * nv)
+        forced = (vs @ forced_of.T).reshape(chunks, length, nz)
+        ends = vs @ end_of.T  # (chunks, nz)
+        starts = np.empty((chunks, nz))
+        z = self.state[0].copy()
+        for c in range(chunks):
+            starts[c] = z
+            z = powers[length] @ z + ends[c]
+        free = np.matmul(powers[:length], starts.T).transpose(2, 0, 1)  # Phi^i z[c], (chunks, length, nz)
+        return (free + forced).reshape(chunks * length, nz)[:n]

@@ -671,11 +671,28 @@ def _extended(path: Path, name: str) -> Path:
     )
 
 
+_PARSED: dict = {}  # (path, mtime_ns, size) -> the file's TOML tables, for the runs of a sweep
+
+
+def _parsed(path: Path) -> dict:
+    """A scenario file's TOML (a fresh copy; parsed once per process while the file is
+    unchanged: a sweep's runs read the same files again and again)."""
+    import copy
+
+    st = path.stat()
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _PARSED:
+        if len(_PARSED) > 256:
+            _PARSED.clear()
+        _PARSED[key] = tomllib.loads(path.read_text())
+    return copy.deepcopy(_PARSED[key])
+
+
 def _read_toml(path: Path, seen=()) -> dict:
     if path in seen:
         raise ConfigError(f"{path}: extends: circular chain {' -> '.join(map(str, seen + (path,)))}")
     try:
-        data = tomllib.loads(path.read_text())
+        data = _parsed(path)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such scenario file") from None
     except tomllib.TOMLDecodeError as err:
@@ -870,7 +887,14 @@ def _reference_fn(spec: Scenario, kind: str, plant=None):
         return (lambda t: np.zeros((1, 2))) if kind == "surface" else None
     sig = spec.reference.build() if spec.reference is not None else (lambda t, x=None: plant_ref(t))
     if kind == "model_input":
-        return lambda t: np.array([float(sig(t))])
+
+        def model_input(t):
+            return np.array([float(sig(t))])
+
+        if getattr(sig, "vectorised", False) and not getattr(sig, "reads_state", True):
+            # the reference at a run's sample times at once (N, 1), as surface_ref.many
+            model_input.many = lambda t: np.broadcast_to(np.asarray(sig(t, None), dtype=float), t.shape)[:, None]
+        return model_input
     h = 1e-6
 
     def surface_ref(t):
@@ -1382,14 +1406,10 @@ def model_states(built: Built, t, ref) -> np.ndarray | None:
     A_m, b_m, x0, time_base = built.model
     blk = SampledLTI(A_m, np.asarray(b_m).reshape(-1, 1), period=built.spec.control_period, time_base=time_base)
     blk.reset(None if x0 is None else np.asarray(x0, dtype=float))
-    out = np.empty((len(t), A_m.shape[0]))
     ref = np.asarray(ref, dtype=float).reshape(len(t), -1)
     if ref.shape[1] == 0:  # no reference signal: the model's free response (u_m = 0)
         ref = np.zeros((len(t), 1))
-    for k in range(len(t)):
-        out[k] = blk.state[0]
-        blk.update(ref[k].reshape(1, -1))
-    return out
+    return blk.responses(ref)
 
 
 def tracking_error(built: Built, rec) -> np.ndarray | None:

@@ -414,7 +414,8 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     assert [b["batch"] for b in data["batch"]] == [1, 4, 16, 64]
     assert data["sweep_scaling"]["ratio"] > 0
     thr = data["sweep_throughput"]  # runs/s against cores x bare, as auto gives them and compiled
-    assert set(thr["of_bare"]) == {"auto", "compiled"} and all(v > 0 for v in thr["of_bare"].values())
+    assert set(thr["of_bare"]) == {"auto", "compiled", "compiled, started"}
+    assert all(v > 0 for v in thr["of_bare"].values())
     assert thr["bare_s_per_run"] > 0
     assert {r["model"] for r in rows} >= {"abs_rig", "vehicle", "cartpole (EID)"}
     br = data["breakdown"]["reference"]  # measured, every section of the loop accounted for

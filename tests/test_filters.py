@@ -122,3 +122,31 @@ def test_delta_model_converges_with_order_T(T):
     np.testing.assert_allclose(Ad, A + A @ A * T / 2, atol=2 * T**2 * 10)
     np.testing.assert_allclose(Bd, B + A @ B * T / 2, atol=2 * T**2 * 10)
     assert np.linalg.norm(Ad - A) == pytest.approx(np.linalg.norm(A @ A) * T / 2, rel=0.05)
+
+
+@pytest.mark.parametrize("time_base", ["continuous", "delta"])
+@pytest.mark.parametrize("nz, nv, n", [(2, 1, 4001), (3, 2, 129), (1, 1, 64), (2, 1, 65), (2, 1, 1)])
+def test_block_responses_are_the_sample_by_sample_recursion(time_base, nz, nv, n):
+    """A whole input sequence at once (the reference model of a run's metrics) is the
+    block advanced sample by sample, and scipy's dlsim of the same (Phi, Gamma)."""
+    import scipy.signal
+
+    from smc_mj.sampled import SampledLTI
+
+    rng = np.random.default_rng(nz * 100 + n)
+    F = rng.normal(size=(nz, nz)) - 2.0 * np.eye(nz)
+    G = rng.normal(size=(nz, nv))
+    blk = SampledLTI(F, G, period=0.01, time_base=time_base)
+    z0 = rng.normal(size=nz)
+    blk.reset(z0)
+    v = rng.normal(size=(n, nv))
+    got = blk.responses(v, chunk=64)
+    np.testing.assert_array_equal(blk.state[0], z0)  # the block's own state is left alone
+    want = np.empty((n, nz))
+    for k in range(n):
+        want[k] = blk.state[0]
+        blk.update(v[k].reshape(1, -1))
+    scale = np.abs(want).max()
+    assert np.abs(got - want).max() <= 1e-13 * scale
+    _, _, xs = scipy.signal.dlsim((blk.phi, blk.gamma, np.eye(nz), np.zeros((nz, nv)), 0.01), v, x0=z0)
+    assert np.abs(got - xs).max() <= 1e-13 * scale
