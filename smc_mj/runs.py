@@ -49,7 +49,10 @@ BATCHABLE = ("perturbations", "x0", "disturbances", "seed", "measurement", "desc
 
 def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs) -> list[dict]:
     """Runs of one scenario that differ only in plant parameters, initial state,
-    disturbances, seed or measurement, advanced together on ``mujoco.batch``."""
+    disturbances, seed or measurement, advanced together on ``mujoco.batch``; where the
+    compiled loop takes the runs (``--batch`` asked of a scenario it covers), each on it
+    in turn, which is faster than ``mujoco.batch``'s numpy loop at every batch size."""
+    from smc_mj import compiled_loop
     from smc_mj.errors import ConfigError, PlantDiverged
     from smc_mj.scenario import build, load_scenario
 
@@ -62,6 +65,8 @@ def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs
                     f"--batch: field {k!r} differs between runs; a batch may vary only "
                     f"{', '.join(BATCHABLE[:-1])} (use the process pool otherwise)"
                 )
+    if compiled_loop.path_for(build(specs[0]))[0] == "loop":
+        return [sweep_worker(scenario, o, t) for o, t in zip(overrides_list, traj_dirs, strict=True)]
     builts = [build(sp, batch=len(specs)) for sp in specs]
     b0 = builts[0]
     if b0.analytic:

@@ -244,6 +244,29 @@ def test_batch_refuses_runs_that_differ_in_the_controller(tmp_path):
         sweep_batch_worker("ch2_ude1_sin_tau1ms", [["controller.k=4.0"], ["controller.k=5.0"]], [None, None])
 
 
+def test_a_batch_the_compiled_loop_covers_runs_each_on_it(monkeypatch):
+    """--batch asked of a scenario the compiled loop takes: each run of the chunk goes on
+    it in turn (not mujoco.batch's numpy loop), each row the run alone's, to the bit."""
+    from smc_mj import runner
+    from smc_mj.runs import sweep_batch_worker
+
+    monkeypatch.setenv("SMC_MJ_COMPILED", "1")
+    base = ["duration=0.6", "metrics.window=[0.2,0.6]"]
+    overrides = [[*base, f"perturbations.0.scale={s!r}"] for s in (1.0, 1.5)]
+    alone = [sweep_worker("ch3_pendulum_ude1_dist", o, None) for o in overrides]
+
+    def no_batch(*a, **k):
+        raise AssertionError("mujoco.batch's loop ran")
+
+    monkeypatch.setattr(runner, "run_batched", no_batch)
+    rows = sweep_batch_worker("ch3_pendulum_ude1_dist", overrides, [None, None])
+    assert repr(rows) == repr(alone) and all(r["status"] == "ok" for r in rows)  # nan == nan too
+    assert rows[0]["rms_tracking"] != rows[1]["rms_tracking"]  # the two runs are two runs
+    monkeypatch.setenv("SMC_MJ_COMPILED", "0")  # the reference path: the batch is batched
+    with pytest.raises(AssertionError, match="mujoco.batch's loop ran"):
+        sweep_batch_worker("ch3_pendulum_ude1_dist", overrides, [None, None])
+
+
 def test_set_reaches_into_lists():
     from smc_mj.scenario import load_scenario
 
