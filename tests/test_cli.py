@@ -412,7 +412,7 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     assert min(t["ratio_to_smc_mj"] for t in tools.values()) == 1.0  # over the faster of ours
     assert all(t["final_error"] <= 1e-3 and t["ratio_to_smc_mj"] > 0 for t in tools.values())
     assert [b["batch"] for b in data["batch"]] == [1, 4, 16, 64]
-    assert data["sweep_scaling"]["ratio"] > 0
+    assert data["sweep_scaling"]["ratio"] > 0 and data["sweep_scaling"]["started_ratio"] > 0
     thr = data["sweep_throughput"]  # runs/s against cores x bare, as auto gives them and compiled
     assert set(thr["of_bare"]) == {"auto", "compiled", "compiled, started"}
     assert all(v > 0 for v in thr["of_bare"].values())
