@@ -89,6 +89,56 @@ def bare_stepping_time(model: mujoco.MjModel, nstep: int, *, repeat: int = 3) ->
     return best_of(lambda: mujoco.rollout.rollout(model, data, state[None], control), repeat)
 
 
+_INPUTS = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+
+
+def run_periods(run) -> tuple[np.ndarray, np.ndarray]:
+    """The physics state (``mjSTATE_FULLPHYSICS``, ``(N, nstate)``) and the inputs
+    (``ctrl``, ``qfrc_applied``, ``xfrc_applied``, ``(N, ninput)``) from which each of the
+    ``N`` control periods of ``run()`` (a run on the reference path) starts its physics
+    steps, taken as :class:`smc_mj.runner._MujocoBackend` steps (not timed)."""
+    from smc_mj import runner
+
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    states: list[np.ndarray] = []
+    inputs: list[np.ndarray] = []
+    original = runner._MujocoBackend.step
+
+    def step(backend):
+        m, d = backend.plant.model, backend.d
+        for sig, into in ((full, states), (_INPUTS, inputs)):
+            into.append(np.empty(mujoco.mj_stateSize(m, sig)))
+            mujoco.mj_getState(m, d, into[-1], sig)
+        original(backend)
+
+    runner._MujocoBackend.step = step
+    try:
+        run()
+    finally:
+        runner._MujocoBackend.step = original
+    return np.array(states), np.array(inputs)
+
+
+@timers_off()
+def replay_stepping_time(model: mujoco.MjModel, states, inputs, every: int, *, repeat: int = 3) -> float:
+    """Wall time [s] of MuJoCo stepping a run's own physics steps with no Python in the
+    loop: ``mujoco.rollout`` of ``every`` steps from each period's state with its inputs
+    held (:func:`run_periods`), all periods in one call. A plant at rest with zero input
+    (:func:`bare_stepping_time`) costs MuJoCo less than the same plant moving under
+    control (measured: the ECP 220 every step 5.0-5.4 us at rest, 6.1-6.3 us along its
+    run), so this is bare stepping of the same steps."""
+    data = mujoco.MjData(model)
+    control = np.repeat(np.asarray(inputs)[:, None, :], every, axis=1)
+    return best_of(lambda: replay(model, data, states, control), repeat)
+
+
+def replay(model: mujoco.MjModel, data: mujoco.MjData, states, control) -> np.ndarray:
+    """``mujoco.rollout`` of ``control`` ``(N, every, ninput)`` (:data:`_INPUTS`) from each
+    of ``states`` ``(N, nstate)``; the states after every step ``(N, every, nstate)``."""
+    out, _ = mujoco.rollout.rollout(model, data, np.asarray(states), control, control_spec=_INPUTS)
+    return out
+
+
 @timers_off()
 def forward_cap(model: mujoco.MjModel, every: int, *, sensors: bool, calls: int = 2000) -> dict:
     """What MuJoCo's own work per control sample allows against bare stepping, measured:

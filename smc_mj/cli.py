@@ -888,33 +888,47 @@ def cmd_bench(args) -> int:
 
             t_loop = bench.best_of(loop, 2, prepare=fresh)  # as a run gets it (SMC_MJ_COMPILED=auto)
             with _compiled_mode("1"):  # the compiled paths wherever they apply, whatever the run's length
-                t_fast = bench.best_of(loop, 2, prepare=fresh)
+                t_fast = bench.best_of(loop, 3, prepare=fresh)  # as many as the stepping it is set against
                 path, why = compiled_loop.path_for(built)
             t_bare = bench.bare_stepping_time(built.plant.model, nstep)
+            # MuJoCo stepping the run's own steps: its states and inputs, taken from the
+            # reference path (the ABS rig's run ends when the wheel stops: its steps)
+            with _compiled_mode("0"):
+                states, inputs = bench.run_periods(lambda: loop(fresh()))
+            steps = len(states) * every
+            t_replay = bench.replay_stepping_time(built.plant.model, states, inputs, every)
             sensors = bool(built.run_kwargs.get("sensors"))
             cap = bench.forward_cap(built.plant.model, every, sensors=sensors)
-            ratio, ratio_c = t_bare / t_loop, t_bare / t_fast
+            ratio, ratio_c = t_bare / t_loop * steps / nstep, t_bare / t_fast * steps / nstep
+            of_run = t_replay / min(t_loop, t_fast)
             rows.append(
                 {
                     "model": label,
                     "scenario": scen,
                     "control_every": every,
-                    "loop_us_per_step": 1e6 * t_loop / nstep,
+                    "steps": steps,
+                    "loop_us_per_step": 1e6 * t_loop / steps,
+                    "compiled_us_per_step": 1e6 * t_fast / steps,
                     "bare_us_per_step": 1e6 * t_bare / nstep,
+                    "run_steps_us_per_step": 1e6 * t_replay / steps,
                     "ratio": ratio,
                     "ratio_compiled": ratio_c,
+                    "of_run_steps": of_run,
                     "compiled_path": path,
                     "not_in_compiled_loop": why,
                     "sensors": sensors,
                     "mujoco_cap": cap,  # what MuJoCo's own work per sample allows, measured
                     "target": bench.TARGETS[key],
-                    "shortfall": max(bench.TARGETS[key] / max(ratio, ratio_c), 1.0),
+                    "shortfall": max(bench.TARGETS[key] / of_run, 1.0),
                 }
             )
     print(
-        "ratio: as a run of this length gets it (SMC_MJ_COMPILED=auto); ratio_compiled: with "
-        "SMC_MJ_COMPILED=1 (the compiled path named, where it applies); shortfall: the target "
-        "over the better of the two"
+        "bare: MuJoCo stepping the model at rest (qpos0, zero input); run_steps: MuJoCo stepping "
+        "the run's own steps (each period from the run's state with its inputs held, mujoco.rollout); "
+        "ratio: bare against the loop as a run of this length gets it (SMC_MJ_COMPILED=auto); "
+        "ratio_compiled: with SMC_MJ_COMPILED=1 (the compiled path named, where it applies); "
+        "of_run_steps: run_steps against the faster of the two, which the target judges; "
+        "shortfall: the target over of_run_steps"
     )
     print(
         bench.table(
@@ -923,9 +937,12 @@ def cmd_bench(args) -> int:
                 "model",
                 "control_every",
                 "loop_us_per_step",
+                "compiled_us_per_step",
                 "bare_us_per_step",
+                "run_steps_us_per_step",
                 "ratio",
                 "ratio_compiled",
+                "of_run_steps",
                 "compiled_path",
                 "target",
                 "shortfall",
@@ -1078,7 +1095,7 @@ def cmd_bench(args) -> int:
     from smc_mj.compiled_loop import AUTO_MIN_SAMPLES
 
     for r in rows:
-        best = max(r["ratio"], r["ratio_compiled"])
+        best = r["of_run_steps"]
         where = f"{r['model']} control every {r['control_every']} step(s)"
         if best < r["target"]:
             why = f"; not in the compiled loop: {r['not_in_compiled_loop']}" if r["not_in_compiled_loop"] else ""
@@ -1092,14 +1109,15 @@ def cmd_bench(args) -> int:
                     f"{c['skip_us']:.3g} us), the rest is the loop's own work"
                 )
             print(
-                f"target missed: {where}: best ratio {best:.3g} ({r['compiled_path']} path) < {r['target']} "
+                f"target missed: {where}: {best:.3g} of MuJoCo stepping the run's steps "
+                f"({r['compiled_path']} path; {r['ratio_compiled']:.3g} of bare at rest) < {r['target']} "
                 f"(x{r['shortfall']:.2f} short){why}{cap}"
             )
-        elif r["ratio"] < r["target"]:
+        elif r["ratio"] < r["ratio_compiled"] * 0.9:
             print(
-                f"note: {where}: {r['ratio']:.3g} as a run of {args.steps // r['control_every']} samples gets it "
-                f"(auto takes the compiled loop from {AUTO_MIN_SAMPLES} samples, where loading it pays off); "
-                f"{r['ratio_compiled']:.3g} with SMC_MJ_COMPILED=1 meets {r['target']}"
+                f"note: {where}: {r['ratio']:.3g} of bare as a run of {args.steps // r['control_every']} samples "
+                f"gets it (auto takes the compiled loop from {AUTO_MIN_SAMPLES} samples, where loading it pays "
+                f"off); {r['ratio_compiled']:.3g} with SMC_MJ_COMPILED=1"
             )
     if max(of_bare.values()) < 0.8:
         print(

@@ -437,11 +437,13 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     why = {(r["model"], r["control_every"]): r["not_in_compiled_loop"] for r in rows}
     assert why[("msd", 10)] is None and why[("vehicle", 10)] is None and why[("flexible_joint", 10)] is None
     assert why[("abs_rig", 10)] is None and why[("abs_rig", 1)] is None
-    # a miss is flagged on the better of the two ratios, with why the compiled loop does not cover the row
+    # a miss is flagged against MuJoCo stepping the run's own steps, with why the compiled
+    # loop does not cover the row
     printed = capsys.readouterr().out
     for r in rows:
+        assert r["steps"] > 0 and r["run_steps_us_per_step"] > 0 and r["of_run_steps"] > 0
         flagged = f"target missed: {r['model']} control every {r['control_every']} step(s):" in printed
-        assert flagged == (max(r["ratio"], r["ratio_compiled"]) < r["target"])
+        assert flagged == (r["of_run_steps"] < r["target"])
         if flagged and r["not_in_compiled_loop"]:
             assert r["not_in_compiled_loop"] in printed
         cap = r["mujoco_cap"]  # measured; 1 without sensors (the truth's forward is the first step's)
@@ -450,6 +452,34 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
             assert f"MuJoCo's own work allows {cap['cap']:.2g}" in printed
     assert paths[("abs_rig", 10)] == "loop" and all(r["ratio_compiled"] > 0 for r in rows)
     assert "ratio_compiled" in printed
+
+
+@pytest.mark.parametrize("scenario", ["ch2_ude2_sin", "mm_cartpole_eid"])
+def test_the_bench_replays_the_runs_own_steps(scenario, monkeypatch):
+    """The bench's MuJoCo stepping of a run's steps starts each control period from the
+    run's state with its inputs (ctrl, and the EID run's body force as xfrc_applied): one
+    step replayed from period k is the run's state at period k + 1 (a plant at rest is
+    not what a controlled run steps)."""
+    import mujoco
+
+    from smc_mj import bench
+    from smc_mj.runner import run_closed_loop
+    from smc_mj.scenario import build, load_scenario
+
+    monkeypatch.setenv("SMC_MJ_COMPILED", "0")
+    spec, _ = load_scenario(scenario)
+    dt = build(spec).plant.timestep
+    window = f"metrics.window=[0.0,{300 * dt!r}]"
+    spec, _ = load_scenario(scenario, overrides=[f"control_period={dt!r}", f"duration={300 * dt!r}", window])
+    b = build(spec)
+    states, inputs = bench.run_periods(lambda: run_closed_loop(b.plant, b.controller, **b.run_kwargs))
+    assert states.shape[0] == inputs.shape[0] == 300
+    assert np.ptp(inputs[:, : b.plant.model.nu], axis=0).max() > 0  # the inputs move
+    m = b.plant.model
+    after = bench.replay(m, mujoco.MjData(m), states, inputs[:, None, :])
+    np.testing.assert_allclose(after[:-1, 0], states[1:], rtol=1e-12, atol=1e-12)
+    moved = np.abs(np.diff(states[:, 1 : 1 + m.nq], axis=0)).max()
+    assert moved > 1e-6  # the plant moves: the comparison can see a wrong replay
 
 
 def test_section_breakdown_times_exclusively_and_restores():
