@@ -1078,8 +1078,12 @@ def cmd_bench(args) -> int:
     # core, as auto gives them and with the compiled loop (each run one per process)
     spec_s, _ = load_scenario("ch3_pendulum_ude1_dist", overrides=base)
     built_s = build(spec_s)
-    n_run = int(round(built_s.run_kwargs["duration"] / built_s.plant.timestep))
-    t_bare_run = bench.bare_stepping_time(built_s.plant.model, n_run)
+    with _compiled_mode("0"):  # MuJoCo stepping a run's own steps, as the rows above
+        states, inputs = bench.run_periods(
+            lambda: run_closed_loop(built_s.plant, built_s.controller, **built_s.run_kwargs)
+        )
+    every_s = built_s.plant.substeps
+    t_bare_run = bench.replay_stepping_time(built_s.plant.model, states, inputs, every_s)
     cores = ws[-1]
     throughput = {"auto": scaling[cores]}
     with _compiled_mode("1"):
@@ -1087,7 +1091,8 @@ def cmd_bench(args) -> int:
         throughput["compiled, started"] = started_sweep(cores)
     of_bare = {k: len(points) * t_bare_run / (cores * t) for k, t in throughput.items()}
     print(
-        f"sweep of {len(points)} runs on {cores} workers against {cores} x bare stepping ({t_bare_run:.3g} s a run): "
+        f"sweep of {len(points)} runs on {cores} workers against {cores} x MuJoCo stepping a run's steps "
+        f"({t_bare_run:.3g} s a run): "
         + ", ".join(f"{k} {throughput[k]:.2f} s, {of_bare[k]:.2f}" for k in throughput)
         + " (target 0.8 once started)"
     )
@@ -1121,7 +1126,7 @@ def cmd_bench(args) -> int:
             )
     if max(of_bare.values()) < 0.8:
         print(
-            f"target missed: sweep runs/s {max(of_bare.values()):.2f} of {cores} x bare < 0.8 "
+            f"target missed: sweep runs/s {max(of_bare.values()):.2f} of {cores} x MuJoCo stepping a run's steps < 0.8 "
             f"(x{0.8 / max(of_bare.values()):.2f} short)"
         )
     if ratio_started < scale_target:
