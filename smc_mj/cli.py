@@ -886,17 +886,18 @@ def cmd_bench(args) -> int:
             def fresh(spec=spec):
                 return build(spec)  # a fresh plant and controller for every repetition, not timed
 
-            t_loop = bench.best_of(loop, 2, prepare=fresh)  # as a run gets it (SMC_MJ_COMPILED=auto)
+            # best of 5 each: on a noisy machine a row's figure is its quietest repetition
+            t_loop = bench.best_of(loop, 5, prepare=fresh)  # as a run gets it (SMC_MJ_COMPILED=auto)
             with _compiled_mode("1"):  # the compiled paths wherever they apply, whatever the run's length
-                t_fast = bench.best_of(loop, 3, prepare=fresh)  # as many as the stepping it is set against
+                t_fast = bench.best_of(loop, 5, prepare=fresh)
                 path, why = compiled_loop.path_for(built)
-            t_bare = bench.bare_stepping_time(built.plant.model, nstep)
+            t_bare = bench.bare_stepping_time(built.plant.model, nstep, repeat=5)
             # MuJoCo stepping the run's own steps: its states and inputs, taken from the
             # reference path (the ABS rig's run ends when the wheel stops: its steps)
             with _compiled_mode("0"):
                 states, inputs = bench.run_periods(lambda: loop(fresh()))
             steps = len(states) * every
-            t_replay = bench.replay_stepping_time(built.plant.model, states, inputs, every)
+            t_replay = bench.replay_stepping_time(built.plant.model, states, inputs, every, repeat=5)
             sensors = bool(built.run_kwargs.get("sensors"))
             cap = bench.forward_cap(built.plant.model, every, sensors=sensors)
             ratio, ratio_c = t_bare / t_loop * steps / nstep, t_bare / t_fast * steps / nstep
