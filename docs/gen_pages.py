@@ -100,9 +100,9 @@ write("cli.md", "\n".join(lines) + "\n")
 
 # ----------------------------------------------------------------------------- chapters
 
-from smc_mj import golden, ledger  # noqa: E402
-from smc_mj.reproduce import thesis_tables  # noqa: E402
 from smc_mj.scenario import list_scenarios  # noqa: E402
+from smc_mj.studies import golden, ledger  # noqa: E402
+from smc_mj.studies.reproduce import thesis_tables  # noqa: E402
 
 CHAPTERS = {
     "ch2": (

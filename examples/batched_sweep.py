@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 import os
 
-from smc_mj import sweep
-from smc_mj.runs import sweep_batch_worker, sweep_worker
+from smc_mj.studies import sweep
+from smc_mj.studies.runs import sweep_batch_worker, sweep_worker
 
 SCENARIO = "ch3_pendulum_ude1_dist"
 

@@ -19,13 +19,13 @@ from pathlib import Path
 import control
 import numpy as np
 
-from smc_mj.controllers.laws import boundary_layer_smc
-from smc_mj.design import ude_bounds
-from smc_mj.disturbances import Matched, Sine
-from smc_mj.estimators.ude import UDEParams
+from smc_mj.control.controllers.laws import boundary_layer_smc
+from smc_mj.control.design import ude_bounds
+from smc_mj.control.estimators.ude import UDEParams
+from smc_mj.harness.disturbances import Matched, Sine
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.plants.linearize import linearize
 from smc_mj.plants.models import make_plant
-from smc_mj.runner import run_closed_loop
 
 PERIOD = 1e-4  # control period [s]: a whole multiple of the MJCF timestep, well below tau
 

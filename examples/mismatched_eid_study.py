@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mj.runner import run_closed_loop
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario, run_metrics
 
 CASES = ("mm_flexible_joint_smc", "mm_flexible_joint_ude", "mm_flexible_joint_eid")

@@ -1,14 +1,15 @@
 """smc_mj: a validation harness for robust sliding-mode control on MuJoCo plants.
 
-The control maths (``surfaces``, ``estimators``, ``controllers``, ``delta``,
-``design``) and the analytic plants (``plants.analytic``) import numpy, scipy and
-python-control only; MuJoCo enters through ``smc_mj.plants`` wrappers.
+The folders are the roles, importing one way (README, "Architecture"): ``cli`` over
+``outputs`` over ``studies`` over ``scenario`` over ``harness`` (the loop core) over
+``plants`` over ``control`` (the control maths: numpy, scipy and python-control only;
+MuJoCo enters through the ``smc_mj.plants`` wrappers).
 """
 
 from importlib.metadata import PackageNotFoundError as _NotInstalled
 from importlib.metadata import version as _version
 
-from smc_mj import gl as _gl  # noqa: F401  (MUJOCO_GL is chosen before mujoco loads)
+from smc_mj.outputs import gl as _gl  # noqa: F401  (MUJOCO_GL is chosen before mujoco loads)
 
 try:
     __version__ = _version("smc_mj")  # one version: pyproject.toml's, through the metadata

@@ -65,7 +65,7 @@ class PlantDiverged(SmcMjError):
         super().__init__(message)
         self.time = float(time)
         self.joint = joint
-        #: the samples recorded up to the divergence (a :class:`smc_mj.runner.Record`), set
+        #: the samples recorded up to the divergence (a :class:`smc_mj.harness.runner.Record`), set
         #: by the runner so the outputs of a diverged run still show how it got there
         self.record = None
 
@@ -84,3 +84,11 @@ def check_shape(name: str, array, expected: tuple[int | None, ...]):
         want = "(" + ", ".join("any" if e is None else str(e) for e in expected) + ")"
         raise ShapeError(f"{name}: expected shape {want}, got {arr.shape}")
     return arr
+
+
+def did_you_mean(word: str, choices) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``choices``, or ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(str(word), list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""

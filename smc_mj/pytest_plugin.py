@@ -1,7 +1,7 @@
 """The pytest plugin: a user's scenario files as their regression suite.
 
 Installed with the package (a ``pytest11`` entry point), it does nothing unless the
-``pyproject.toml`` of the test run's root has ``[tool.smc-mj]`` (:mod:`smc_mj.project`).
+``pyproject.toml`` of the test run's root has ``[tool.smc-mj]`` (:mod:`smc_mj.scenario.project`).
 Then every scenario file under its ``scenarios`` paths is a test item named after the
 file (so ``-k`` selects scenarios by name):
 
@@ -35,7 +35,7 @@ def pytest_addoption(parser):
 
 def _project(config):
     if not hasattr(config, "_smc_project"):
-        from smc_mj import project
+        from smc_mj.scenario import project
 
         config._smc_project = project.find(config.rootpath)
     return config._smc_project
@@ -81,10 +81,10 @@ class ScenarioItem(pytest.Item):
             return self._robustness(scenario)
         if self.config.getoption("smc_update_golden"):
             return self._update(scenario, proj)
-        from smc_mj import golden
-        from smc_mj.metrics import evaluate_checks
-        from smc_mj.runs import sweep_worker
+        from smc_mj.harness.metrics import evaluate_checks
         from smc_mj.scenario import load_scenario
+        from smc_mj.studies import golden
+        from smc_mj.studies.runs import sweep_worker
 
         spec, _ = load_scenario(scenario)
         row = sweep_worker(scenario, [], None)
@@ -104,16 +104,16 @@ class ScenarioItem(pytest.Item):
             raise ScenarioFailure([f"{self.name}:", *lines])
 
     def _update(self, scenario: str, proj) -> None:
-        from smc_mj import golden
+        from smc_mj.studies import golden
 
         # pytest -n is the parallelism
         golden.update(scenario, workers=1, directory=proj.golden_dir, seeds=proj.seeds)
 
     def _robustness(self, scenario: str) -> None:
-        from smc_mj import sweep
-        from smc_mj.metrics import evaluate_checks
-        from smc_mj.runs import sweep_worker
+        from smc_mj.harness.metrics import evaluate_checks
         from smc_mj.scenario import load_scenario
+        from smc_mj.studies import sweep
+        from smc_mj.studies.runs import sweep_worker
 
         spec, _ = load_scenario(scenario)
         rb = spec.robustness

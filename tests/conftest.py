@@ -1,5 +1,5 @@
 """Import smc_mj before any test module imports mujoco, so that MUJOCO_GL (EGL, then
-OSMesa) is chosen before mujoco picks its GL backend (see smc_mj/gl.py).
+OSMesa) is chosen before mujoco picks its GL backend (see smc_mj/outputs/gl.py).
 
 The session also guards the tracked tree: no test may write into ``scenarios/``,
 ``models/``, ``tests/golden/`` or any other tracked path (tests write under their

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 import smc_mj  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
-from smc_mj.crosscheck import abs_comparison, abs_open_loop
 from smc_mj.errors import ConfigError
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.plants import analytic
 from smc_mj.plants.abs_rig import ABSOptions, ABSRigPlant
+from smc_mj.plants.crosscheck import abs_comparison, abs_open_loop
 from smc_mj.plants.friction import Burckhardt, Inteco, MagicFormula, make_friction
 from smc_mj.plants.linearize import linearize
 from smc_mj.plants.vehicle import Manoeuvre, VehicleOptions, VehiclePlant
-from smc_mj.runner import run_closed_loop
 from smc_mj.scenario import build, list_scenarios, load_scenario, run_metrics
 
 # ------------------------------------------------------------------ friction models
@@ -139,7 +139,7 @@ def test_vehicle_linearisation_is_576_at_40_m_s(mu):
 
 
 def test_vehicle_speed_loop_follows_the_profile_and_tyres_lag():
-    from smc_mj.disturbances import Sine
+    from smc_mj.harness.disturbances import Sine
 
     prof = Sine(bias=50.0, amplitude=40.0, frequency=2 * np.pi * 0.05)
     p = VehiclePlant(control_period=2e-3, options=VehicleOptions(speed=prof, manoeuvre=Manoeuvre("slc")))
@@ -298,7 +298,7 @@ def _frame(path, index: int) -> np.ndarray:
 
 def test_videos_of_the_rig_and_the_car_render(tmp_path):
     from smc_mj.cli import main
-    from smc_mj.render import read_video_info
+    from smc_mj.outputs.render import read_video_info
 
     assert main(["run", "ch4_abs_case1_nominal", "--render", "--out", str(tmp_path / "abs")]) == 0
     m = json.loads((tmp_path / "abs" / "metrics.json").read_text())
@@ -357,7 +357,7 @@ def test_magic_formula_tyre_has_the_cornering_stiffness_and_saturates_at_mu_fz()
 
 
 def test_dm_env_of_the_rig_and_the_car_steps_the_same_physics():
-    from smc_mj.plants.env import make_env
+    from smc_mj.harness.env import make_env
 
     rig = ABSRigPlant(control_period=1e-3)
     ref = abs_open_loop(ABSRigPlant(control_period=1e-3), lambda t: 0.7, 0.3)
@@ -413,7 +413,7 @@ def test_cause_of_the_noisy_wheel_contact_is_the_cylinder_normal_under_slip(tmp_
 
 
 def test_batched_runner_refuses_plants_with_their_own_force_law():
-    from smc_mj.runner import run_batched
+    from smc_mj.harness.runner import run_batched
 
     spec, path = load_scenario("ch4_abs_case1_nominal")
     built = build(spec, where=str(path), batch=2)
@@ -437,7 +437,7 @@ def test_the_slip_rise_dominates_the_table_4_4_slip_error_and_uphill_shortens_th
     0 -> 0.2 is nearly all of the slip error's sum of squares, the brake is not
     saturated during it (the modified surface paces it), and uphill grades shorten the
     stop, so the RMS over the run is not monotone in the grade."""
-    from smc_mj.runner import run_closed_loop
+    from smc_mj.harness.runner import run_closed_loop
     from smc_mj.scenario import build, load_scenario
 
     out = {}
@@ -464,7 +464,7 @@ def test_the_steering_output_error_is_the_lateral_acceleration_channel():
     """The ledger's reason for Tables 5.2-5.3's y - y_hat: ours is the norm over both
     outputs and a_y [m/s^2] is nearly all of it; the yaw-rate output alone is within a
     few times the thesis' (Table 5.2, mu = 0.5: 1.62e-3 against 0.66e-3)."""
-    from smc_mj.runner import run_closed_loop
+    from smc_mj.harness.runner import run_closed_loop
     from smc_mj.scenario import build, load_scenario
 
     b = build(load_scenario("ch5_steering_dlc_case1_mu0p5")[0])
@@ -478,8 +478,8 @@ def test_the_steering_output_error_is_the_lateral_acceleration_channel():
 def test_the_thesis_steering_u_column_is_not_one_quantity():
     """The ledger's reason for the u cells: in the thesis a +20 % mass raises u 10.8x and
     the second-order DO lowers it 25x; ours moves 1.05x and 1.00x."""
-    from smc_mj import golden
-    from smc_mj.reproduce import thesis_tables
+    from smc_mj.studies import golden
+    from smc_mj.studies.reproduce import thesis_tables
 
     rows = {r[1]: r[-1] for r in thesis_tables()["table_5_2"]["rows"]}
     assert rows["dm,dJ=+20%"] / rows["mu=0.5"] == pytest.approx(10.79, rel=1e-3)
@@ -498,8 +498,8 @@ def test_the_mu_orderings_follow_the_distance_from_the_design_adhesion():
     yaw-rate and output errors rise with mu as the thesis'; with the nominal model and the
     reference at mu = 1 the side slip falls (0.139, 0.114, 0.089) and the yaw-rate error
     falls from mu = 0.3."""
-    from smc_mj.golden import metrics_of
     from smc_mj.plants.analytic import Bicycle
+    from smc_mj.studies.golden import metrics_of
 
     C = Bicycle().matrices(40.0, 1.0)[2]
     at_one = [
@@ -519,7 +519,7 @@ def test_the_mu_orderings_follow_the_distance_from_the_design_adhesion():
 
 
 def golden_values(name):
-    from smc_mj import golden
+    from smc_mj.studies import golden
 
     return {k: v["value"] for k, v in golden.load(name)["metrics"].items()}
 
@@ -530,8 +530,8 @@ def test_the_whole_front_wheel_angle_as_the_command_moves_the_output_and_yaw_err
     it is and limited by the steering range alone; the driver's angle leaves the lumped
     uncertainty, so on the DLC at mu = 0.5 the yaw output's observer error falls 4.1x and
     the yaw-rate error 5.6x from the shipped (correction) reading."""
-    from smc_mj.golden import metrics_of
     from smc_mj.scenario import build, load_scenario
+    from smc_mj.studies.golden import metrics_of
 
     b = build(load_scenario("ch5_steering_dlc_case1_mu0p5", overrides=['vehicle.command="steer"'])[0])
     view = b.plant

@@ -5,11 +5,11 @@ applied input (no wind-up), and the per-run limit metrics."""
 import numpy as np
 import pytest
 
-from smc_mj import metrics
-from smc_mj.controllers.saturation import InputLimits
+from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.errors import ConfigError
+from smc_mj.harness import metrics
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.plants.models import make_plant, plant_classes
-from smc_mj.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario, run_metrics
 
 

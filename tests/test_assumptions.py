@@ -1,4 +1,4 @@
-"""The thesis' checkable assumptions at build (smc_mj/assumptions.py, scenario.build): a
+"""The thesis' checkable assumptions at build (smc_mj/control/assumptions.py, scenario.build): a
 scenario that violates one fails to build with one line naming it, the numbers and the
 fix; ``assumptions = "warn"`` builds it and carries the violation into metrics.json and
 the report; every other shipped scenario builds clean."""
@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from smc_mj import assumptions as asm
 from smc_mj.cli import main
+from smc_mj.control import assumptions as asm
 from smc_mj.errors import ConfigError
 from smc_mj.scenario import build, list_scenarios, load_scenario
 

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from smc_mj import baseline_design as bd
-from smc_mj.controllers.adrc import ADRCController
-from smc_mj.controllers.lqr import LQRIntegralController
-from smc_mj.controllers.super_twisting import SuperTwistingController
+from smc_mj.control import baseline_design as bd
+from smc_mj.control.controllers.adrc import ADRCController
+from smc_mj.control.controllers.lqr import LQRIntegralController
+from smc_mj.control.controllers.super_twisting import SuperTwistingController
 from smc_mj.errors import ConfigError, DesignError
 from smc_mj.plants.analytic import simulate_sampled
 
@@ -126,7 +126,7 @@ def test_a_baseline_follows_the_reference_model_with_its_feedforward():
     A_m, b_m = np.array([[0.0, 1.0], [-100.0, -20.0]]), np.array([0.0, 100.0])
     rhs = lambda t, x, u: x @ A.T + np.multiply.outer(u, B)  # noqa: E731
     T = 1e-3
-    from smc_mj.sampled import SampledLTI
+    from smc_mj.control.sampled import SampledLTI
 
     for ctl in (
         SuperTwistingController([10.0, 1.0], A, B, k1=5.0, k2=10.0, period=T, model=(A_m, b_m, None)),
@@ -149,8 +149,8 @@ def test_a_set_point_and_the_eso_state_source_on_the_abs_rig(tmp_path):
     """The ABS baselines hold the slip at 0.2 (a set point, not a model) from an observer
     extended by a disturbance state: the plain Luenberger estimate is biased by the wheel
     dynamics the chain model leaves out, and the law never brakes."""
-    from smc_mj import golden
     from smc_mj.scenario import build, load_scenario
+    from smc_mj.studies import golden
 
     spec, _ = load_scenario("baseline_ch4_abs_lqr")
     ctl = build(spec).controller
@@ -235,7 +235,7 @@ def test_baseline_schemas_are_strict(tmp_path):
 
 
 def test_every_shipped_baseline_joins_the_thesis_scenario_it_extends():
-    from smc_mj import compare
+    from smc_mj.studies import compare
 
     groups = compare.shipped_groups()
     assert set(groups) == {
@@ -258,8 +258,8 @@ def test_every_shipped_baseline_joins_the_thesis_scenario_it_extends():
 def test_compare_scores_every_row_with_the_thesis_ruler(tmp_path, capsys):
     import json
 
-    from smc_mj import golden
     from smc_mj.cli import main
+    from smc_mj.studies import golden
 
     out = tmp_path / "cmp"
     assert main(["-q", "compare", "mm_ecp220_eid", "--workers", "2", "--out", str(out)]) == 0
@@ -299,10 +299,10 @@ def test_an_error_in_one_margin_search_leaves_the_owners_pool_usable():
     """A margin whose field a row lacks (a sensor's delay on a state-feedback row) is
     'not applicable' for that row, and the pool the comparison shares serves the next row
     (it used to be killed with the failing search, breaking every later row)."""
-    from smc_mj import golden
     from smc_mj.errors import ConfigError
     from smc_mj.scenario import load_scenario
-    from smc_mj.sweep import worker_pool
+    from smc_mj.studies import golden
+    from smc_mj.studies.sweep import worker_pool
 
     spec, _ = load_scenario("ch6_ecp220_T10ms_order1")
     (delay,) = [d for d in spec.margins if d.field == "measurement.0.delay"]

@@ -2,7 +2,7 @@
 
 import pytest
 
-from smc_mj.runner import run_closed_loop
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario, run_metrics
 
 SHORT = ["duration=4.0", "metrics.window=[2.0,4.0]"]
@@ -72,7 +72,7 @@ def test_the_peak_gain_is_the_l1_norm_of_the_impulse_response():
     import scipy.integrate
     import scipy.linalg
 
-    from smc_mj.design import peak_gain
+    from smc_mj.control.design import peak_gain
 
     assert peak_gain([[-4.0]], [1.0]) == pytest.approx(0.25, rel=1e-5)
     A_m = np.array([[0.0, 1.0], [-36.0, -12.0]])
@@ -98,7 +98,7 @@ def test_the_l1_gains_are_computed_once_per_design_and_handed_out_as_copies():
     caller, and a design differing in one bit is computed afresh."""
     import numpy as np
 
-    from smc_mj import design
+    from smc_mj.control import design
 
     design._l1_gains.cache_clear()
     A, B, C = np.array([[0.0, 1.0], [-36.0, -12.0]]), np.array([[0.0], [1.0]]), np.eye(2)
@@ -119,8 +119,8 @@ def test_the_l1_gain_is_reached_by_the_sign_of_the_reversed_impulse_response():
     import numpy as np
     import scipy.linalg
 
-    from smc_mj.design import error_system_gains, lyapunov_bound
-    from smc_mj.estimators.observers import augmented_pair
+    from smc_mj.control.design import error_system_gains, lyapunov_bound
+    from smc_mj.control.estimators.observers import augmented_pair
 
     spec, _ = load_scenario("ch3_example_observer")
     b = build(spec)
@@ -152,7 +152,7 @@ def test_the_observer_controller_bounds_inside_outside_and_below_the_theorems():
     bound_*_theorem). The held measurement and input (hold_y, hold_u) enter; the plant's
     uncertainty is matched (no residual). Declared at 1e-6 of the measured |e'|, mu's
     part of the bounds shrinks and the run leaves sigma^'s and the tracking bound."""
-    from smc_mj.runner import run_analytic
+    from smc_mj.harness.runner import run_analytic
     from smc_mj.scenario import bound_for
 
     spec, _ = load_scenario("ch3_example_observer")
@@ -207,7 +207,7 @@ def test_the_pendulums_model_following_bound_is_left_by_sampling_and_regained_as
     beyond the allowance T max|eig| = 0.15 (the observer's chain moves e^ within a period
     while u holds e^_k: an O(T) effect the continuous error system does not have); at
     T / 2 and T / 4 the run is inside (0.92, 0.67), the limit the theorem describes."""
-    from smc_mj.runner import run_analytic
+    from smc_mj.harness.runner import run_analytic
 
     margins = []
     for T in (5e-4, 2.5e-4, 1.25e-4):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from smc_mj import reproduce as ex
-from smc_mj.design import ude_bounds
+from smc_mj.control.design import ude_bounds
+from smc_mj.studies import reproduce as ex
 
 TABLE_2_1_EPS = (ex.EPS, 0.2, 2.0)
 
@@ -105,7 +105,7 @@ def test_table_2_3_by_period_ude2_scales_with_the_sample_period():
     """Issue 12 item 4: inside the layer the sampled loop's sigma is set by the ZOH; sat
     does not depend on T, the first-order UDE a little, the second-order UDE in proportion
     to T (measured: 1.38e-4 at 1e-3 s, 1.17e-5 at 1e-4 s)."""
-    from smc_mj import reproduce
+    from smc_mj.studies import reproduce
 
     (T1, sat1, u11, u21), (T2, sat2, u12, u22) = reproduce.by_period([1e-3, 1e-4])
     assert sat1 == pytest.approx(sat2, rel=1e-4)

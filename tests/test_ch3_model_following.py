@@ -10,10 +10,10 @@ k = 2, tau = 1 ms, x(0) = [1, 0], x_m(0) = [0, 1], square u_m of amplitude 1 at
 import numpy as np
 import pytest
 
-from smc_mj.controllers.laws import model_following_ude, observer_model_following
-from smc_mj.design import design_observer
-from smc_mj.estimators.eid import lowpass_eid
-from smc_mj.estimators.ude import UDEParams
+from smc_mj.control.controllers.laws import model_following_ude, observer_model_following
+from smc_mj.control.design import design_observer
+from smc_mj.control.estimators.eid import lowpass_eid
+from smc_mj.control.estimators.ude import UDEParams
 from smc_mj.plants.analytic import Ch3Example, simulate_sampled
 
 WN, ZETA, K, TAU, T, DURATION = 6.0, 1.0, 2.0, 1e-3, 2e-4, 4.0
@@ -137,7 +137,7 @@ def test_pendulum_observer_controller_in_physics_matches_its_analytic_twin(tmp_p
     """The README's main job: the observer-controller with only the angle sensed on the
     MuJoCo cart-pole against the same design on (3.85) (+50 % m, d = 20 sin 2 pi t).
     Measured: RMS model-following error 2.039e-3 on both (to 4 digits)."""
-    from smc_mj.runner import run_analytic, run_closed_loop
+    from smc_mj.harness.runner import run_analytic, run_closed_loop
     from smc_mj.scenario import build, load_scenario, run_metrics
 
     mj = build(load_scenario("ch3_pendulum_ude2_dist")[0])

@@ -9,8 +9,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from smc_mj.controllers.openloop import OpenLoop
-from smc_mj.disturbances import (
+from smc_mj.control.controllers.openloop import OpenLoop
+from smc_mj.errors import ConfigError, ModelError, PlantDiverged
+from smc_mj.harness.disturbances import (
     BodyWrench,
     Corruptor,
     JointForce,
@@ -18,15 +19,14 @@ from smc_mj.disturbances import (
     SensorCorruption,
     build_signal,
 )
-from smc_mj.errors import ConfigError, ModelError, PlantDiverged
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.plants.models import MSD, CartPole, FlexibleJoint
 from smc_mj.plants.mujoco_plant import MujocoPlant
-from smc_mj.runner import run_closed_loop
 
 
 def _one_sample(plant, channels, u=0.3, x0=None, view=None):
     """Apply u and the channels at t = 0 and return the forward-computed data."""
-    from smc_mj.disturbances import DisturbanceSet
+    from smc_mj.harness.disturbances import DisturbanceSet
 
     v = plant.view(view)
     plant.reset_view(np.zeros(len(v.names)) if x0 is None else x0, view)
@@ -71,7 +71,7 @@ def test_a_body_wrench_follows_the_body_at_its_current_pose_after_a_step():
     qpos (1e-12). With the Euler integrator MjData's poses after mj_step are the step's
     start (stale by the pole's rotation over the step, 4e-4 m at the tip here); MuJoCo
     4.0's RK4 leaves them current to 1e-11, so this is checked under Euler."""
-    from smc_mj.disturbances import DisturbanceSet
+    from smc_mj.harness.disturbances import DisturbanceSet
 
     p = CartPole(control_period=1e-3)
     p.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
@@ -247,11 +247,11 @@ def test_unknown_names_list_the_valid_ones():
 
 RUN = textwrap.dedent("""
     import hashlib, numpy as np
-    from smc_mj.controllers.laws import boundary_layer_smc
-    from smc_mj.disturbances import JointForce, SensorCorruption, build_signal
-    from smc_mj.estimators.ude import UDEParams
+    from smc_mj.control.controllers.laws import boundary_layer_smc
+    from smc_mj.harness.disturbances import JointForce, SensorCorruption, build_signal
+    from smc_mj.control.estimators.ude import UDEParams
     from smc_mj.plants.models import MSD
-    from smc_mj.runner import run_closed_loop
+    from smc_mj.harness.runner import run_closed_loop
     p = MSD(control_period=1e-3)
     v = p.view()
     c = boundary_layer_smc([4.0, 1.0], v.A, v.B[:, 0], k=5.0, rho=20.0, eps=0.02,

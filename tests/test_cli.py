@@ -67,7 +67,7 @@ def test_every_run_wrote_its_outputs(runs):
 def _banded(name, key):
     """``(lowest, highest)`` a run of ``name`` may give for ``key`` and stay in its golden
     band (the slow job's ``smc-mj golden`` holds every shipped run to it)."""
-    from smc_mj import golden
+    from smc_mj.studies import golden
 
     return golden.band_range(golden.load(name)["metrics"][key])
 
@@ -120,7 +120,7 @@ def test_ch3_example_cases_on_the_analytic_plant(runs):
     observer-controller runs here through the CLI; cases 1-3 hold for every run inside
     their golden bands (each check at both ends of its metric's band; the slow job runs
     them against the bands)."""
-    from smc_mj.metrics import CHECK_RE, evaluate_checks
+    from smc_mj.harness.metrics import CHECK_RE, evaluate_checks
 
     assert all(c["passed"] for c in runs["ch3_example_observer"][1]["checks"])
     assert _m(runs, "ch3_example_observer", "ub_x_tilde") < 0.05
@@ -211,7 +211,7 @@ def test_list_and_check_models(capsys):
 
 
 def test_two_second_render_is_a_playable_mp4(tmp_path):
-    from smc_mj.render import read_video_info
+    from smc_mj.outputs.render import read_video_info
 
     code, res = _run(
         "ch3_pendulum_ude1_dist", tmp_path, "--render", "--set", "duration=2.0", "--set", "metrics.window=[0.0,2.0]"
@@ -462,8 +462,8 @@ def test_the_bench_replays_the_runs_own_steps(scenario, monkeypatch):
     not what a controlled run steps)."""
     import mujoco
 
-    from smc_mj import bench
-    from smc_mj.runner import run_closed_loop
+    from smc_mj.cli import bench
+    from smc_mj.harness.runner import run_closed_loop
     from smc_mj.scenario import build, load_scenario
 
     monkeypatch.setenv("SMC_MJ_COMPILED", "0")
@@ -486,7 +486,7 @@ def test_section_breakdown_times_exclusively_and_restores():
     """Nested timed calls count once, in their own section; the rest is what no section
     took; the wrapped attributes are the originals afterwards (a fake clock that each
     piece of work advances: no timing)."""
-    from smc_mj import bench
+    from smc_mj.cli import bench
 
     now = [0.0]
 

@@ -106,7 +106,7 @@ def test_the_report_is_self_contained_and_can_be_moved(tmp_path, capsys):
 def test_sweep_bands_cover_the_sampled_range_and_bin_in_log_space():
     import numpy as np
 
-    from smc_mj.report import _bands
+    from smc_mj.outputs.report import _bands
 
     rng = np.random.default_rng(0)
     x = np.exp(rng.uniform(np.log(1e-4), np.log(1e-2), 200))
@@ -135,7 +135,7 @@ def test_the_report_is_a_template_that_escapes_and_shows_units(tmp_path):
     shows its unit and description; a metric the run lacks is not shown at all."""
     import json
 
-    from smc_mj.report import write_report
+    from smc_mj.outputs.report import write_report
 
     d = tmp_path / "r"
     d.mkdir()

@@ -20,7 +20,7 @@ import control
 import numpy as np
 import pytest
 
-from smc_mj import reproduce as ex
+from smc_mj.studies import reproduce as ex
 
 # long sampled runs (up to 60 000 samples each): in the slow job
 pytestmark = pytest.mark.slow

@@ -1,10 +1,10 @@
-"""The compiled substeps (smc_mj.compiled) against the reference path: same experiment."""
+"""The compiled substeps (smc_mj.harness.compiled) against the reference path: same experiment."""
 
 import numpy as np
 import pytest
 
-from smc_mj import compiled
-from smc_mj.runner import run_closed_loop
+from smc_mj.harness import compiled
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario
 
 
@@ -40,7 +40,7 @@ def test_compiled_substeps_record_the_reference_runs_arrays(monkeypatch, name):
 def _vehicle_both(monkeypatch, name, *over, edit=None, path="substeps"):
     """The reference run and the compiled one (``path``: the substeps kernel between
     samples, the compiled loop kept off; or the whole loop), each plant's law state after."""
-    from smc_mj import compiled_loop
+    from smc_mj.harness import compiled_loop
 
     out, periods = [], []
     if path == "substeps":
@@ -134,7 +134,7 @@ def test_a_plain_speed_callable_is_evaluated_one_time_at_a_time(monkeypatch, pat
 def test_every_signal_gives_each_time_of_an_array_its_scalar_value():
     """The compiled substeps evaluate a control period's times at once: each signal's value
     at an array of times is its value at each time, to the bit (edges included)."""
-    from smc_mj.disturbances import SIGNALS, build_signal
+    from smc_mj.harness.disturbances import SIGNALS, build_signal
 
     t = np.concatenate([np.linspace(0.0, 3.0, 301), [1.0, 1.5, 2.5]])
     specs = {
@@ -180,8 +180,8 @@ def test_when_the_compiled_substeps_are_taken(monkeypatch):
     disk); not a short one, not joint torques only (the kernel's fixed cost exceeds their
     Python), not a plant with its own force law, not a run without force channels; 0
     never; a bad value is refused in one line. The cache is found where numba writes it."""
-    from smc_mj.disturbances import DisturbanceSet
     from smc_mj.errors import ConfigError
+    from smc_mj.harness.disturbances import DisturbanceSet
 
     def case(name, samples, *over):
         b = build(load_scenario(name, overrides=list(over))[0])

@@ -1,14 +1,14 @@
-"""The whole closed loop compiled (smc_mj.compiled_loop) against the reference path: the
+"""The whole closed loop compiled (smc_mj.harness.compiled_loop) against the reference path: the
 same experiment, sample for sample."""
 
 import mujoco
 import numpy as np
 import pytest
 
-from smc_mj import compiled, compiled_loop
-from smc_mj.disturbances import BodyWrench, Matched, build_signal
 from smc_mj.errors import PlantDiverged
-from smc_mj.runner import run_closed_loop
+from smc_mj.harness import compiled, compiled_loop
+from smc_mj.harness.disturbances import BodyWrench, Matched, build_signal
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario
 
 SHORT = ("duration=0.6", "metrics.window=[0.3,0.6]")
@@ -177,8 +177,8 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     compiled on disk); never sensor corruptions, another controller, a nonlinear nominal,
     a plant law other than the vehicle's and the ABS rig's, or a state-reading signal;
     1 takes every covered run; 0 none. Each refusal says why."""
-    from smc_mj.disturbances import DisturbanceSet
-    from smc_mj.runner import _MujocoBackend
+    from smc_mj.harness.disturbances import DisturbanceSet
+    from smc_mj.harness.runner import _MujocoBackend
 
     def case(name, samples, *over, **truth):
         b = build(load_scenario(name, overrides=list(over))[0])
@@ -217,7 +217,7 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
 
 
 def test_a_state_reading_signal_keeps_the_run_on_the_reference_path(monkeypatch):
-    from smc_mj.disturbances import JointForce
+    from smc_mj.harness.disturbances import JointForce
 
     monkeypatch.setenv(compiled.ENV, "1")
     sig = build_signal({"type": "sum", "terms": [{"type": "sine"}, {"type": "state", "index": 1}]})

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from smc_mj.controllers.laws import delta_model_following, smc_with_eid
-from smc_mj.delta import delta_model, quasi_sliding_band, sliding_condition
-from smc_mj.design import design_observer, eid_sigma_bound, lyapunov_bound
-from smc_mj.estimators.dob import disturbance_observer
-from smc_mj.estimators.eid import lowpass_eid
-from smc_mj.estimators.observers import AugmentedObserver, augmented_pair
-from smc_mj.estimators.ude import UDEParams
+from smc_mj.control.controllers.laws import delta_model_following, smc_with_eid
+from smc_mj.control.delta import delta_model, quasi_sliding_band, sliding_condition
+from smc_mj.control.design import design_observer, eid_sigma_bound, lyapunov_bound
+from smc_mj.control.estimators.dob import disturbance_observer
+from smc_mj.control.estimators.eid import lowpass_eid
+from smc_mj.control.estimators.observers import AugmentedObserver, augmented_pair
+from smc_mj.control.estimators.ude import UDEParams
 from smc_mj.plants.analytic import ECP220, simulate_sampled
 
 # ------------------------------------------------------- chapters 4-5: mismatched input
@@ -112,8 +112,8 @@ def test_eid_composite_error_against_the_tight_bound_and_the_theorem():
     # the harness' bound: (4.61)'s layer law with zeta the L1 gain of S L C x~ (the drive
     # row); inside, tighter than (4.61) from lambda_1, and left when mu is declared at a
     # tenth of the run's |d_e'| (it is linear in zeta here, inside the layer)
-    from smc_mj.design import eid_layer_bound, error_system_gains
-    from smc_mj.estimators.observers import stack_gains
+    from smc_mj.control.design import eid_layer_bound, error_system_gains
+    from smc_mj.control.estimators.observers import stack_gains
 
     gains = error_system_gains(
         M, E, 2, drive=S @ d.L @ augmented_pair(A, B, C, 1)[1], K=stack_gains(obs.L, obs.K_chain), drive_y=S @ d.L
@@ -182,7 +182,7 @@ def test_the_uncertain_delta_model_is_the_perturbed_plants_to_second_order():
     """(6.3), (6.5)-(6.6) against the exact delta model of the perturbed plant
     (A_nc + B_nc D_a, B_nc (1 + D_b), disturbance input B_nc D_f): the errors fall 4x per
     halving of T (second order), where taking Delta_A = D_a, b = D_b falls only 2x."""
-    from smc_mj.delta import uncertain_delta_model
+    from smc_mj.control.delta import uncertain_delta_model
 
     A_nc = np.array([[0.0, 1.0], [0.0, -2.0]])
     B_nc = np.array([[0.0], [30.0]])

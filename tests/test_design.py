@@ -5,8 +5,8 @@ from math import exp
 import numpy as np
 import pytest
 
-from smc_mj.delta import delta_model
-from smc_mj.design import (
+from smc_mj.control.delta import delta_model
+from smc_mj.control.design import (
     check_eid_exists,
     design_observer,
     invariant_zeros,

@@ -11,7 +11,7 @@ import pytest
 from dm_env import test_utils
 
 from smc_mj.errors import ConfigError
-from smc_mj.plants.env import make_env
+from smc_mj.harness.env import make_env
 from smc_mj.plants.models import make_plant
 
 # model -> (control period [s], view, x0): a state of each plant's first view

@@ -53,10 +53,10 @@ def test_the_cli_reference_has_every_command_and_the_api_every_module(site):
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     for name in sub.choices:
         assert f"smc-mj {name}" in cli, name
-    for mod in ("margin", "tune", "design", "controllers/smc", "estimators/ude", "plants/mujoco_plant"):
+    for mod in ("studies/margin", "studies/tune", "control/design", "control/controllers/smc", "plants/mujoco_plant"):
         page = site / "reference" / "smc_mj" / mod / "index.html"
         assert page.exists(), mod
-    ude = text(site / "reference" / "smc_mj" / "estimators" / "ude" / "index.html")
+    ude = text(site / "reference" / "smc_mj" / "control" / "estimators" / "ude" / "index.html")
     assert "UDEParams" in ude and "(2.23)" in ude  # the docstrings, rendered
 
 
@@ -93,7 +93,7 @@ def test_the_checkers_are_configured_and_pass_on_the_control_maths():
 
     cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]
     assert set(cfg["ruff"]["lint"]["select"]) >= {"F", "E", "W", "I", "UP", "B"}
-    assert "smc_mj/controllers" in cfg["mypy"]["files"]
+    assert "smc_mj/control" in cfg["mypy"]["files"]
     ci = (ROOT / ".ci" / "run").read_text()
     for cmd in ("ruff check .", "ruff format --check .", "mypy", "mkdocs build --strict"):
         assert cmd in ci

@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 
-from smc_mj.controllers.openloop import OpenLoop
-from smc_mj.disturbances import BodyWrench, SensorCorruption, build_signal
+from smc_mj.control.controllers.openloop import OpenLoop
 from smc_mj.errors import ConfigError
+from smc_mj.harness.disturbances import BodyWrench, SensorCorruption, build_signal
+from smc_mj.harness.env import make_env
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.plants import analytic
-from smc_mj.plants.env import make_env
 from smc_mj.plants.linearize import linearize
 from smc_mj.plants.models import ECP220, CartPole
 from smc_mj.plants.variants import ecp220_variant
-from smc_mj.runner import run_closed_loop
 
 TIP_FORCE = BodyWrench(
     "pole", build_signal({"type": "sine", "amplitude": 0.5, "frequency": 3.0}), point=(0.0, 0.0, 1.0), label="tip"

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from smc_mj.controllers.laws import boundary_layer_smc
-from smc_mj.design import design_observer
-from smc_mj.estimators.dob import disturbance_observer
-from smc_mj.estimators.eid import lowpass_eid
-from smc_mj.estimators.ude import UDEParams
+from smc_mj.control.controllers.laws import boundary_layer_smc
+from smc_mj.control.design import design_observer
+from smc_mj.control.estimators.dob import disturbance_observer
+from smc_mj.control.estimators.eid import lowpass_eid
+from smc_mj.control.estimators.ude import UDEParams
 from smc_mj.plants.analytic import Ch2Example, simulate_sampled
 
 A = np.array([[0.0, 1.0], [-2.0, -3.0]])

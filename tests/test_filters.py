@@ -4,9 +4,9 @@ import control
 import numpy as np
 import pytest
 
-from smc_mj.delta import delta_model
-from smc_mj.estimators.lowpass import binomial_gains, chain_matrices, delta_rate, lowpass_tf
-from smc_mj.estimators.ude import UDE, UDEParams, ude_realisation
+from smc_mj.control.delta import delta_model
+from smc_mj.control.estimators.lowpass import binomial_gains, chain_matrices, delta_rate, lowpass_tf
+from smc_mj.control.estimators.ude import UDE, UDEParams, ude_realisation
 
 FREQS = np.logspace(-1, 5, 25)  # rad/s, >= 20 frequencies
 TAU = 1e-3
@@ -131,7 +131,7 @@ def test_block_responses_are_the_sample_by_sample_recursion(time_base, nz, nv, n
     block advanced sample by sample, and scipy's dlsim of the same (Phi, Gamma)."""
     import scipy.signal
 
-    from smc_mj.sampled import SampledLTI
+    from smc_mj.control.sampled import SampledLTI
 
     rng = np.random.default_rng(nz * 100 + n)
     F = rng.normal(size=(nz, nz)) - 2.0 * np.eye(nz)

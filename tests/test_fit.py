@@ -6,9 +6,9 @@ from dataclasses import asdict
 import numpy as np
 import pytest
 
-from smc_mj import fit, reproduce
 from smc_mj.cli import main
-from smc_mj.reproduce import Ch2Settings
+from smc_mj.studies import fit, reproduce
+from smc_mj.studies.reproduce import Ch2Settings
 
 SHORT = dict(duration=1.5, period=1e-3)
 
@@ -137,9 +137,9 @@ def test_no_setting_grows_the_sinusoidal_columns_as_the_thesis_does():
 
 
 def test_per_run_design_parameters_are_validated():
-    from smc_mj.controllers.switching import BoundaryLayer
+    from smc_mj.control.controllers.switching import BoundaryLayer
+    from smc_mj.control.surfaces import LinearSurface, ModifiedSurface
     from smc_mj.errors import ConfigError
-    from smc_mj.surfaces import LinearSurface, ModifiedSurface
 
     layer = BoundaryLayer(rho=np.array([1.0, 2.0]), eps=0.1)
     u, inside = layer(np.array([0.05, 0.5]), np.zeros(2))

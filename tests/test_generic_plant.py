@@ -116,8 +116,8 @@ def test_dm_control_cart_pole_runs_smc_eid_on_a_mismatched_force():
     flat output within its design accuracy."""
     import control
 
-    from smc_mj.design import sliding_surface
-    from smc_mj.runner import run_closed_loop
+    from smc_mj.control.design import sliding_surface
+    from smc_mj.harness.runner import run_closed_loop
     from smc_mj.scenario import run_metrics
 
     spec, _ = load_scenario("dmc_cartpole_eid")
@@ -137,7 +137,7 @@ def test_dm_control_cart_pole_runs_smc_eid_on_a_mismatched_force():
 
 
 def test_sliding_surface_places_the_sliding_dynamics():
-    from smc_mj.design import sliding_surface
+    from smc_mj.control.design import sliding_surface
     from smc_mj.errors import DesignError
 
     ref = make_plant("cartpole", control_period=1e-3).view("cartpole")

@@ -1,6 +1,6 @@
 """The golden-metric regression suite and the proof that its bands bite.
 
-Bands are measured (:mod:`smc_mj.golden`): half the smallest significant move that
+Bands are measured (:mod:`smc_mj.studies.golden`): half the smallest significant move that
 any tunable field +-10 % causes. The record-level bite matrix is checked for every
 shipped scenario in the default run (no simulation); the slow job re-measures a
 deterministic sample of it and runs every scenario against its band.
@@ -11,10 +11,10 @@ from importlib import metadata
 
 import pytest
 
-from smc_mj import golden
 from smc_mj.cli import main
 from smc_mj.errors import ConfigError
 from smc_mj.scenario import list_scenarios, load_scenario
+from smc_mj.studies import golden
 
 NAMES = [n for n, _ in list_scenarios()]
 

@@ -1,4 +1,4 @@
-"""The L2 bound of the observer-based SMC + EID loop (smc_mj/l2_bound.py) on real runs,
+"""The L2 bound of the observer-based SMC + EID loop (smc_mj/control/l2_bound.py) on real runs,
 and what it says of Tables 5.2-5.3: the thesis' yaw-rate and output-estimation columns
 cannot hold together for the stated design (the ledger's reason for those cells)."""
 
@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from smc_mj import golden, ledger
+from smc_mj.control.l2_bound import injection_gain, l2_bound, tracking_factor
 from smc_mj.errors import ConfigError
-from smc_mj.l2_bound import injection_gain, l2_bound, tracking_factor
-from smc_mj.reproduce import thesis_tables
-from smc_mj.runner import run_closed_loop
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario
+from smc_mj.studies import golden, ledger
+from smc_mj.studies.reproduce import thesis_tables
 
 TABLES = thesis_tables()
 CH5 = ("table_5_2", "table_5_3")

@@ -6,11 +6,11 @@ import dataclasses
 
 import pytest
 
-from smc_mj import golden, ledger
 from smc_mj.errors import ConfigError
-from smc_mj.metrics import METRIC_NAMES
-from smc_mj.reproduce import thesis_tables
+from smc_mj.harness.metrics import METRIC_NAMES
 from smc_mj.scenario import list_scenarios, load_scenario
+from smc_mj.studies import golden, ledger
+from smc_mj.studies.reproduce import thesis_tables
 
 CELLS, TRENDS = ledger.load()
 TABLES = thesis_tables()
@@ -25,7 +25,7 @@ def _report_of_golden_runs(tmp_path, names) -> str:
     """The report page of run directories holding the scenarios' golden metrics."""
     import json
 
-    from smc_mj.report import write_report
+    from smc_mj.outputs.report import write_report
 
     dirs = []
     for name in names:

@@ -6,24 +6,24 @@ import sys
 import numpy as np
 import pytest
 
-from smc_mj.controllers.laws import boundary_layer_smc, model_following_ude
-from smc_mj.controllers.switching import BoundaryLayer, ReachingLaw, sat
+from smc_mj.control.controllers.laws import boundary_layer_smc, model_following_ude
+from smc_mj.control.controllers.switching import BoundaryLayer, ReachingLaw, sat
+from smc_mj.control.estimators.observers import AugmentedObserver
+from smc_mj.control.estimators.ude import UDE, UDEParams
+from smc_mj.control.sampled import SampledLTI
 from smc_mj.errors import ConfigError, ShapeError
-from smc_mj.estimators.observers import AugmentedObserver
-from smc_mj.estimators.ude import UDE, UDEParams
 from smc_mj.plants.analytic import Ch2Example, Ch3Example, simulate_sampled
-from smc_mj.sampled import SampledLTI
 
 CONTROL_MODULES = [
-    "smc_mj.surfaces",
-    "smc_mj.estimators.ude",
-    "smc_mj.estimators.eid",
-    "smc_mj.estimators.dob",
-    "smc_mj.estimators.observers",
-    "smc_mj.controllers.laws",
-    "smc_mj.delta",
-    "smc_mj.design",
-    "smc_mj.assumptions",
+    "smc_mj.control.surfaces",
+    "smc_mj.control.estimators.ude",
+    "smc_mj.control.estimators.eid",
+    "smc_mj.control.estimators.dob",
+    "smc_mj.control.estimators.observers",
+    "smc_mj.control.controllers.laws",
+    "smc_mj.control.delta",
+    "smc_mj.control.design",
+    "smc_mj.control.assumptions",
     "smc_mj.plants.analytic",
 ]
 

@@ -1,4 +1,4 @@
-"""Robustness margins (smc_mj.margin, smc-mj margin, golden margin guards).
+"""Robustness margins (smc_mj.studies.margin, smc-mj margin, golden margin guards).
 
 The search is checked on synthetic criteria whose boundary is known exactly (no
 physics), then on real scenarios: the CLI on a shortened run, and the margin's
@@ -12,11 +12,11 @@ import math
 
 import pytest
 
-from smc_mj import margin
 from smc_mj.cli import main
 from smc_mj.errors import ConfigError
-from smc_mj.margin import Axis, Criterion, Evaluator, parse_criterion, search_1d, search_2d
 from smc_mj.scenario import load_scenario
+from smc_mj.studies import margin
+from smc_mj.studies.margin import Axis, Criterion, Evaluator, parse_criterion, search_1d, search_2d
 
 
 def synthetic(safe):
@@ -180,7 +180,7 @@ def test_declared_margins_are_recorded_with_bands_that_a_weakened_observer_leave
     """mm_ecp220_eid: its amplitude margin, re-measured as shipped, equals the record
     (runs are bit-identical); with the EID's observer poles 20 % slower the margin
     shrinks past its band, and smc-mj golden says so and fails."""
-    from smc_mj import golden
+    from smc_mj.studies import golden
 
     n = "mm_ecp220_eid"
     spec, _ = load_scenario(n)
@@ -198,7 +198,7 @@ def test_declared_margins_are_recorded_with_bands_that_a_weakened_observer_leave
 
 
 def test_every_guarded_scenario_declares_what_the_issue_asks():
-    from smc_mj import golden
+    from smc_mj.studies import golden
 
     want = {
         "ch3_pendulum_ude2_dist": {"perturbations.0.scale:up", "disturbances.0.signal.amplitude:up"},
@@ -272,7 +272,7 @@ def test_two_fields_from_the_cli_and_the_report_draws_both_kinds(tmp_path):
             return json.dumps({b["along"]: v, other: fixed}, sort_keys=True)
 
         assert runs[key(b["safe"])] is True and runs[key(b["unsafe"])] is False
-    from smc_mj.report import write_report
+    from smc_mj.outputs.report import write_report
 
     one = tmp_path / "one"
     assert (

@@ -1,11 +1,11 @@
-"""The ruler itself: every metric of ``smc_mj.metrics`` on signals with a known answer."""
+"""The ruler itself: every metric of ``smc_mj.harness.metrics`` on signals with a known answer."""
 
 import numpy as np
 import pytest
 
-from smc_mj import metrics
 from smc_mj.errors import ConfigError
-from smc_mj.runner import Record
+from smc_mj.harness import metrics
+from smc_mj.harness.runner import Record
 
 DT = 1e-3
 
@@ -149,7 +149,7 @@ def test_checks():
 def test_the_smooth_bounds_leave_out_the_settling_after_a_reference_jump():
     """A square reference switching at t = 1 s: the samples in [1, 1 + settle) are out of
     the *_smooth bounds; a sine reference has no jump, so they equal the plain bounds."""
-    from smc_mj.metrics import away_from_jumps
+    from smc_mj.harness.metrics import away_from_jumps
 
     t = np.arange(0.0, 2.0, 1e-3)
     square = np.where(t < 1.0, 1.0, -1.0).reshape(-1, 1)
@@ -167,7 +167,7 @@ def test_the_discrete_sliding_condition_on_a_sequence():
     """(6.18): s_(k+1) = a s_k holds the condition for -1 < a < 1 at every sample (band
     0); a = -1.2 overshoots more each sample and fails at every one (band = max |s|);
     a = 1.05 moves away from the surface."""
-    from smc_mj.metrics import discrete_sliding
+    from smc_mj.harness.metrics import discrete_sliding
 
     T = 0.01
     keep = np.ones(50, bool)

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from smc_mj.controllers.openloop import OpenLoop
+from smc_mj.control.controllers.openloop import OpenLoop
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.plants import analytic
 from smc_mj.plants.linearize import linearize
 from smc_mj.plants.models import ECP220, MSD, CartPole, FlexibleJoint
 from smc_mj.plants.perturb import Perturbation, apply_perturbations
-from smc_mj.runner import run_closed_loop
 
 CH2_PERTURBED = [
     Perturbation("joint_stiffness", "x", value=3.0),
@@ -134,9 +134,9 @@ def test_ecp220_open_loop_matches_674():
 
 def test_runner_records_the_true_lumped_uncertainty():
     """e = B^+ (x' - A x - B u) from MuJoCo equals (2.2)-(2.4)'s e = D x + E u + v."""
-    from smc_mj.controllers.laws import boundary_layer_smc
-    from smc_mj.disturbances import JointForce, build_signal
-    from smc_mj.estimators.ude import UDEParams
+    from smc_mj.control.controllers.laws import boundary_layer_smc
+    from smc_mj.control.estimators.ude import UDEParams
+    from smc_mj.harness.disturbances import JointForce, build_signal
 
     p = MSD(control_period=1e-3)
     apply_perturbations(p.model, CH2_PERTURBED)

@@ -74,9 +74,9 @@ def test_row2_metric_window_reversed_or_past_the_end_is_refused_before_the_run(t
 def test_a_window_that_an_early_ending_run_never_reaches_is_an_error_not_nan():
     import numpy as np
 
-    from smc_mj import metrics
     from smc_mj.errors import ConfigError
-    from smc_mj.runner import Record
+    from smc_mj.harness import metrics
+    from smc_mj.harness.runner import Record
 
     n = 10
     rec = Record(
@@ -150,7 +150,7 @@ def test_row6_a_sweep_dir_holds_one_sweep_resumed_only_with_the_same_definition(
     assert forced.returncode == 0 and "3 runs: 3 ok" in forced.stdout
     meta = strict_load(out / "sweep.json")
     assert meta["points"] == 3 and len(meta["definition"]["run_ids"]) == 3
-    from smc_mj.sweep import read_table
+    from smc_mj.studies.sweep import read_table
 
     rows = read_table(out / "results.csv")
     assert sorted(json.loads(r["in:controller.k"]) for r in rows) == [6.0, 7.0, 8.0]
@@ -199,7 +199,7 @@ def test_row7_ctrl_c_stops_a_sweep_within_2_s_keeping_every_finished_run(tmp_pat
     kept = int(lines[0].split("interrupted: ")[1].split(" of ")[0])
     assert "of 40 runs kept in" in lines[0] and "run the same command again to resume" in lines[0]
     assert elapsed < 2.0, elapsed
-    from smc_mj.sweep import read_table
+    from smc_mj.studies.sweep import read_table
 
     assert kept >= 2 and len(read_table(out / "results.csv")) == kept
     res = cli(*args)  # resume: only the missing runs, each run once
@@ -287,7 +287,7 @@ def test_row10_osmesa_asked_for_renders_with_what_exists_and_says_so(tmp_path):
 
 
 def test_row10_fallback_logic_when_a_backend_library_is_missing(monkeypatch):
-    from smc_mj import gl
+    from smc_mj.outputs import gl
 
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     monkeypatch.setattr(gl, "_available", lambda b: b != "osmesa")
@@ -398,7 +398,7 @@ def test_exit_codes_are_documented_in_help():
 
 def _table_is_whole(out: Path) -> set:
     """results.csv (when present) parses, has one header and complete rows; the run ids."""
-    from smc_mj.sweep import read_table
+    from smc_mj.studies.sweep import read_table
 
     ids = set()
     if (out / "results.csv").exists():
@@ -448,7 +448,7 @@ def test_sigkill_at_random_moments_then_resume_keeps_every_run_exactly_once(tmp_
     assert kills >= 5
     res = cli(*args)
     assert res.returncode == 0, res.stderr
-    from smc_mj.sweep import read_table
+    from smc_mj.studies.sweep import read_table
 
     rows = read_table(out / "results.csv")
     assert len(rows) == 30 and len({r["run_id"] for r in rows}) == 30
@@ -508,7 +508,7 @@ def test_a_batched_sweep_reports_only_the_runs_that_diverge(tmp_path):
         out,
     )
     assert res.returncode == 0, res.stderr
-    from smc_mj.sweep import read_table
+    from smc_mj.studies.sweep import read_table
 
     status = {r["in:x0"]: r["status"] for r in read_table(out / "results.csv")}
     assert status == {"[1.0, 0.0]": "ok", "[1e+30, 0.0]": "diverged", "[0.5, 0.0]": "ok"}, status

@@ -62,7 +62,7 @@ def test_the_belts_join_the_pulleys_at_their_rims():
 def test_labels_name_the_assemblies_where_they_are_seen():
     import mujoco
 
-    from smc_mj.render import _labels
+    from smc_mj.outputs.render import _labels
 
     plant = ECP220(control_period=0.01)
     opts = plant.render_options({})
@@ -81,7 +81,7 @@ def test_labels_name_the_assemblies_where_they_are_seen():
 
 
 def test_the_overlay_scales_with_the_frame():
-    from smc_mj.render import _font, _overlay
+    from smc_mj.outputs.render import _font, _overlay
 
     assert _font(480).size == 17 and _font(960).size == 34 and _font(120).size == 11
     small = _overlay(np.zeros((480, 640, 3), np.uint8), ["u =  1.5 V"])
@@ -94,8 +94,8 @@ def test_render_presets_draft_is_the_default_and_report_adds_shadows(tmp_path):
     """``--render-quality``: draft (no shadows, reflection or anti-aliasing) by default,
     report with all three; the plant's model is left as it was."""
     from smc_mj.errors import ConfigError
+    from smc_mj.outputs.render import QUALITY, quality, read_video_info, render_run
     from smc_mj.plants.models import CartPole
-    from smc_mj.render import QUALITY, quality, read_video_info, render_run
 
     assert QUALITY["draft"].samples == 0 and not QUALITY["draft"].shadows
     assert QUALITY["report"].shadows and QUALITY["report"].reflection

@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from smc_mj import sweep
 from smc_mj.cli import main
 from smc_mj.errors import ConfigError
-from smc_mj.runs import sweep_worker
+from smc_mj.studies import sweep
+from smc_mj.studies.runs import sweep_worker
 
 BASE = ["--set", "duration=0.6", "--set", "metrics.window=[0.2,0.6]"]
 
@@ -239,7 +239,7 @@ def test_batched_sweep_on_mujoco_batch_matches_the_process_pool(tmp_path):
 
 def test_batch_refuses_runs_that_differ_in_the_controller(tmp_path):
     with pytest.raises(ConfigError, match="field 'controller' differs between runs"):
-        from smc_mj.runs import sweep_batch_worker
+        from smc_mj.studies.runs import sweep_batch_worker
 
         sweep_batch_worker("ch2_ude1_sin_tau1ms", [["controller.k=4.0"], ["controller.k=5.0"]], [None, None])
 
@@ -247,8 +247,8 @@ def test_batch_refuses_runs_that_differ_in_the_controller(tmp_path):
 def test_a_batch_the_compiled_loop_covers_runs_each_on_it(monkeypatch):
     """--batch asked of a scenario the compiled loop takes: each run of the chunk goes on
     it in turn (not mujoco.batch's numpy loop), each row the run alone's, to the bit."""
-    from smc_mj import runner
-    from smc_mj.runs import sweep_batch_worker
+    from smc_mj.harness import runner
+    from smc_mj.studies.runs import sweep_batch_worker
 
     monkeypatch.setenv("SMC_MJ_COMPILED", "1")
     base = ["duration=0.6", "metrics.window=[0.2,0.6]"]
@@ -286,7 +286,7 @@ def test_set_reaches_into_lists():
     ],
 )
 def test_default_batches_runs_of_one_model_and_pools_the_rest(monkeypatch, tmp_path, vary, mode, batched):
-    from smc_mj import compiled
+    from smc_mj.harness import compiled
 
     monkeypatch.setenv(compiled.ENV, mode)
     seen = {}
@@ -334,27 +334,27 @@ def test_an_explicit_batch_still_fills_every_worker(tmp_path, monkeypatch):
 def test_a_batch_writes_its_runs_force_channels_at_once_to_the_bit(monkeypatch, scenario, vary, values):
     """The batch's joint and wrench channels written for all runs in one go give, to the
     bit, the records of the same batch written run by run (what apply_forces does)."""
-    from smc_mj import runner
-    from smc_mj.runs import batched_records
+    from smc_mj.harness import backends
     from smc_mj.scenario import build, load_scenario
+    from smc_mj.studies.runs import batched_records
 
     def batch(vectorised: bool):
         if not vectorised:
-            monkeypatch.setattr(runner._BatchForces, "of", classmethod(lambda cls, dists: None))
+            monkeypatch.setattr(backends._BatchForces, "of", classmethod(lambda cls, dists: None))
         specs = [
             load_scenario(scenario, overrides=["duration=0.3", "metrics.window=[0.1,0.3]", vary.format(v)])[0]
             for v in values
         ]
         builts = [build(sp, batch=len(specs)) for sp in specs]
         made = []
-        real_of = runner._BatchForces.of.__func__
+        real_of = backends._BatchForces.of.__func__
 
         def spy(cls, dists):
             made.append(real_of(cls, dists))
             return made[-1]
 
         if vectorised:
-            monkeypatch.setattr(runner._BatchForces, "of", classmethod(spy))
+            monkeypatch.setattr(backends._BatchForces, "of", classmethod(spy))
         recs = batched_records(builts, specs)
         monkeypatch.undo()
         if vectorised:
@@ -375,7 +375,7 @@ def test_a_batch_takes_the_linear_ground_truth_of_all_its_runs_at_once():
     """LinearTruth.rows (the batch's e = B^+ (x' - A x - B u), every run at once) is the
     single-run call row by row, to rounding (one matrix product against B matrix-vector
     products)."""
-    from smc_mj.runner import LinearTruth
+    from smc_mj.harness.runner import LinearTruth
 
     rng = np.random.default_rng(7)
     A, Bm = rng.standard_normal((3, 3)), rng.standard_normal((3, 1))
@@ -398,7 +398,7 @@ def test_pool_workers_run_one_blas_thread_even_when_forked_from_a_loaded_parent(
     thread (its idle ones spun on the other worker's core: 0.23-0.34 s runs of 0.19 s)."""
     import os
 
-    from smc_mj.sweep import worker_pool
+    from smc_mj.studies.sweep import worker_pool
 
     pool = worker_pool(2)
     try:

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from smc_mj.errors import ConfigError
+from smc_mj.harness.runner import run_closed_loop
 from smc_mj.plants import timers
-from smc_mj.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario
 
 SHORT = ["duration=0.05", "metrics.window=[0.0,0.05]"]

@@ -1,4 +1,4 @@
-"""Robust gain tuning (smc_mj.tune, smc-mj tune)."""
+"""Robust gain tuning (smc_mj.studies.tune, smc-mj tune)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,11 @@ import math
 
 import pytest
 
-from smc_mj import cli, sweep, tune
+from smc_mj import cli
 from smc_mj.cli import main
-from smc_mj.runs import sweep_worker
 from smc_mj.scenario import load_scenario
+from smc_mj.studies import sweep, tune
+from smc_mj.studies.runs import sweep_worker
 
 SHORT = ["duration=1.0", "metrics.window=[0.5,1.0]"]
 PARAMS = ["controller.k=0.2,50", "controller.ude.tau=2e-4,2e-2"]

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from smc_mj import metrics
+from smc_mj.harness import metrics
 from smc_mj.plants.models import plant_classes
 
 SI = {"m", "m/s", "rad", "rad/s", "rad/s^2", "rad/s^3", "N", "V", "N m", "1", "1/s", "PWM"}
@@ -69,7 +69,7 @@ def test_weighted_unit_and_applicable():
 def test_plots_label_every_axis_with_its_unit(tmp_path, monkeypatch):
     import matplotlib.axes
 
-    from smc_mj.plots import plot_run
+    from smc_mj.outputs.plots import plot_run
 
     seen = []
     orig = matplotlib.axes.Axes.set_ylabel

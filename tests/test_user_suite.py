@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from smc_mj import project
 from smc_mj.cli import main
 from smc_mj.errors import ConfigError
+from smc_mj.scenario import project
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,7 +51,7 @@ def test_the_project_table_is_strict_and_this_repository_has_none(tmp_path):
 
 
 def test_the_project_seeds_set_the_noise_floor_runs_of_a_stochastic_scenario():
-    from smc_mj import golden
+    from smc_mj.studies import golden
 
     name = "ch3_pendulum_ude2_dist_encoder"  # encoder noise: its runs depend on the seed (0)
     jobs, labels = golden.plan(name)

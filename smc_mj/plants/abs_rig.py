@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from smc_mj.controllers.saturation import InputLimits
+from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
 from smc_mj.plants.friction import Inteco, kernel_layout
@@ -227,7 +227,7 @@ class ABSRigPlant(ModelPlant):
             mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ the compiled law
-    # :mod:`smc_mj.compiled_loop` runs :meth:`_forces` as ``smc_mj._substeps._abs_law``;
+    # :mod:`smc_mj.harness.compiled_loop` runs :meth:`_forces` as ``smc_mj.harness._substeps._abs_law``;
     # this packs what it reads (layouts ``A_INTS``, ``A_PARAMS`` there), or ``None`` where
     # the kernel has no twin of the friction curve.
     def law_layout(self) -> tuple[np.ndarray, np.ndarray] | None:

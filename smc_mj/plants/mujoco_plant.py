@@ -20,7 +20,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from smc_mj.controllers.saturation import InputLimits
+from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.errors import ConfigError, ModelError, PlantDiverged
 from smc_mj.shipped import models_dir
 
@@ -227,7 +227,7 @@ class MujocoPlant:
     # ------------------------------------------------------------------ actuator limits
     def command_limits(self):
         """The driven actuators' hardware range in command space
-        (:class:`~smc_mj.controllers.saturation.InputLimits`) from the MJCF's
+        (:class:`~smc_mj.control.controllers.saturation.InputLimits`) from the MJCF's
         ``ctrlrange`` (``+-inf`` where an actuator is not ``ctrllimited``), or ``None``
         when none is limited. Plants whose :meth:`ctrl_of` is not the identity override it."""
         m, ids = self.model, self.act_ids
@@ -290,7 +290,7 @@ class MujocoPlant:
         (a sensor of several entries gives each): ``(index (p,), kind (p,))``, kind 0
         ``sensordata[index]``; a plant with derived
         sensors adds its kinds (1 the vehicle's ``a_y - D delta``, 2 its road-wheel angle,
-        3 the ABS slip; ``smc_mj._substeps.run_sample_loop``)."""
+        3 the ABS slip; ``smc_mj.harness._substeps.run_sample_loop``)."""
         names = list(names)
         index = np.asarray(self.sensor_index(names) if names else [], dtype=np.int64)
         return index, np.zeros(index.size, dtype=np.int64)
@@ -307,7 +307,7 @@ class MujocoPlant:
         """Set internal states outside MjData to their quasi-static values (none here)."""
 
     def render_options(self, arrays: dict) -> dict:
-        """Extra keyword arguments of :func:`smc_mj.render.render_run` for this plant."""
+        """Extra keyword arguments of :func:`smc_mj.outputs.render.render_run` for this plant."""
         return {}
 
     def forward(self) -> None:

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from smc_mj.controllers.saturation import InputLimits
+from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
 from smc_mj.plants.models import ModelPlant
@@ -93,7 +93,7 @@ class Manoeuvre:
 class VehicleOptions:
     """Case settings: adhesion ``mu``; ``mass_change`` scales m and J (fraction); the
     speed profile ``speed`` [m/s], a constant or any ``t -> v_x`` (e.g. a sine signal of
-    :mod:`smc_mj.disturbances`); the manoeuvre; ``tyre`` ``"linear"`` or ``"magic_formula"``; the
+    :mod:`smc_mj.harness.disturbances`); the manoeuvre; ``tyre`` ``"linear"`` or ``"magic_formula"``; the
     speed loop gain ``speed_gain`` [1/s]; the design point of the nominal model;
     ``reference_adhesion``, the adhesion of the understeer gradient (5.78) in the reference
     yaw rate (5.77): ``"design"`` (the nominal model's, ``design_mu``) or ``"road"`` (the
@@ -300,7 +300,7 @@ class VehiclePlant(ModelPlant):
         return self._forces
 
     # ------------------------------------------------------------------ the compiled law
-    # :mod:`smc_mj.compiled` runs :meth:`_forces` as ``smc_mj._substeps._vehicle_law``
+    # :mod:`smc_mj.harness.compiled` runs :meth:`_forces` as ``smc_mj.harness._substeps._vehicle_law``
     # between samples; these pack what it reads and writes (layouts ``V_INTS``,
     # ``V_PARAMS``, ``V_STATE`` there) and unpack its state afterwards.
     COMPILED_LAW = "vehicle"

@@ -1,0 +1,147 @@
+"""The compiled path of the closed loop's physics between samples (issue 10, first part).
+
+A run whose disturbances or plant write forces before every physics step (joint torques,
+body wrenches, the vehicle's tyre and speed-loop forces) spends most of its time in that
+Python substep loop. Here the channels' values for a control period are evaluated at once
+(every signal is a numpy function of time; the state a signal reads is the sample's, held
+as in the reference path) and a numba kernel of :mod:`smc_mj.harness._substeps` (cached on disk)
+writes them, runs the plant's force law where it has a compiled twin
+(:data:`COMPILED_LAWS`: the vehicle's steering rate limit, tyre lag, tyre curves and speed
+loop, the same operations in the same order) and calls ``mj_step`` in C, with the input
+held over the period exactly as the reference path
+(:meth:`smc_mj.plants.mujoco_plant.MujocoPlant.step` with the plant's
+:meth:`~smc_mj.plants.mujoco_plant.MujocoPlant.force_callback`), which stays as the
+reference (tests agree to 1e-9; the shipped vehicle and channel runs agree to the bit).
+
+``SMC_MJ_COMPILED``: ``0`` never, ``1`` always where it applies, unset or ``auto``: where
+it applies and pays. Measured here per physics step: a body wrench costs the reference
+path ~45 us of Python (the pose, the cross product) and the vehicle's law ~12 us, which
+the kernel removes (mm_cartpole_eid, 10 steps a period: ~500 us -> ~100 us; the vehicle
+at 10 steps a period: 39-45 -> 26-33 us a step); joint torques cost it ~5 us, less than
+the kernel's fixed cost per call (evaluating the period's values, packing the law's
+state, the dispatch: ~15-25 us), so auto takes the compiled substeps for runs with a body
+wrench or a compiled plant law, at least :data:`AUTO_MIN_PERIOD_STEPS` physics steps a
+period (the first is written by the sample's ground truth) and at least
+:data:`AUTO_MIN_SUBSTEPS` physics steps in all: the first call in a process loads numba
+and the cached kernel, ~0.3 s. Before the kernel is in the on-disk cache (the first run
+after an install compiles it, ~0.9 s; ``smc-mj bench`` measures both) auto asks for
+:data:`AUTO_MIN_SUBSTEPS_COLD` instead, so that a short first run is not made slower. The
+ABS rig's wheel law has no substeps twin: between samples it stays in Python, and the
+whole compiled loop (:mod:`smc_mj.harness.compiled_loop`) runs it.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+ENV = "SMC_MJ_COMPILED"
+AUTO_MIN_SUBSTEPS = 20_000  # ~40 us saved each with a wrench: 0.8 s, over loading's ~0.3 s
+AUTO_MIN_SUBSTEPS_COLD = 60_000  # 2.4 s saved, over the first compilation's ~0.9 s
+AUTO_MIN_PERIOD_STEPS = 3  # physics steps per control period
+
+
+def mode() -> str:
+    """``"0"``, ``"1"`` or ``"auto"`` from :data:`ENV` (anything else is refused)."""
+    from smc_mj.errors import ConfigError
+
+    value = os.environ.get(ENV, "auto").strip().lower() or "auto"
+    if value not in ("0", "1", "auto"):
+        raise ConfigError(f"{ENV}={value!r}: valid values are 0, 1 and auto")
+    return value
+
+
+COMPILED_LAWS = ("vehicle",)  # plant force laws with a compiled twin in smc_mj.harness._substeps
+KERNELS = {False: "run_substeps", True: "run_vehicle_substeps"}  # by whether a plant law runs
+
+
+def available() -> bool:
+    """Whether numba and the kernel load here."""
+    try:
+        import smc_mj.harness._substeps  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def cached(kernel: str = "run_substeps") -> bool:
+    """Whether the ``kernel``'s compiled code is in numba's on-disk cache (beside the
+    module, or under ``NUMBA_CACHE_DIR``), without importing numba."""
+    import glob
+
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "__pycache__")
+    places = [here]
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        places.append(os.environ["NUMBA_CACHE_DIR"])
+    return any(glob.glob(os.path.join(d, "**", f"_substeps.{kernel}-*.nbi"), recursive=True) for d in places)
+
+
+def applies(plant, dist) -> bool:
+    """The compiled substeps reproduce this run's reference path: forces to write every
+    substep, from the disturbance channels and from a plant force law with a compiled
+    twin (:attr:`COMPILED_LAWS`; the ABS rig's is the compiled loop's alone)."""
+    if dist is None:
+        return False
+    if plant.internal_forces is not None:
+        return getattr(plant, "COMPILED_LAW", None) in COMPILED_LAWS
+    return dist.per_step is not None
+
+
+def use_for(plant, dist, n_samples: int) -> bool:
+    """Whether a run of ``n_samples`` control samples takes the compiled substeps."""
+    m = mode()
+    if m == "0" or not applies(plant, dist):
+        return False
+    if m == "auto":
+        law = plant.internal_forces is not None
+        least = AUTO_MIN_SUBSTEPS if cached(KERNELS[law]) else AUTO_MIN_SUBSTEPS_COLD
+        pays = law or dist.wrench  # ~35-45 us of Python a physics step; joint torques ~5
+        # the first step's forces are the sample's own (written by the ground truth): with
+        # fewer than 3 steps a period the kernel's fixed ~15-25 us exceeds what it saves
+        if not pays or plant.substeps < AUTO_MIN_PERIOD_STEPS or n_samples * plant.substeps < least:
+            return False
+    return available()
+
+
+class CompiledSubsteps:
+    """One run's compiled stepping: ``step(t0)`` advances one control period from the
+    sample at ``t0`` whose forces the ground truth already wrote (``written``), then the
+    plant's divergence check."""
+
+    def __init__(self, plant, dist):
+        import smc_mj.harness._substeps as kernels
+
+        self.plant, self.dist = plant, dist
+        d = plant.data
+        self._layout = dist.kernel_layout()  # j_dof, w_bid, w_force, w_torque, w_point
+        self._frc = (d.qfrc_applied, d.xfrc_applied, d.xpos, d.xmat, d.xipos)
+        self._none = (np.zeros((plant.substeps, 0)), np.zeros((plant.substeps, 0)))
+        self._law = getattr(plant, "COMPILED_LAW", None) if plant.internal_forces is not None else None
+        self._head = (plant.model._address, d._address, plant.substeps, True, dist.stale_poses)
+        if self._law == "vehicle":
+            self._run = kernels.run_vehicle_substeps
+            self._mj = (d.qpos, d.qvel, d.ctrl)
+            self._params = plant.law_layout()
+        else:
+            self._run = kernels.run_substeps
+
+    def _values(self, t0: float, n: int):
+        if self.dist.per_step is None:  # no channels (a plant law alone)
+            return self._none
+        return self.dist.substep_values(t0, self.plant.timestep, n)
+
+    def step(self, t0: float) -> None:
+        p = self.plant
+        j_vals, w_vals = self._values(t0, p.substeps)
+        j_dof, w_bid, w_force, w_torque, w_point = self._layout
+        chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
+        p._t_start = t0
+        if self._law is None:
+            self._run(*self._head, self._frc, chan)
+        else:
+            v_ref, v_rate = p.law_profile(t0, p.timestep, p.substeps)
+            st = p.law_state()
+            self._run(*self._head, t0, p.timestep, v_ref, v_rate, self._mj, self._frc, *self._params, st, chan)
+            p.law_restore(st)
+        p.check()

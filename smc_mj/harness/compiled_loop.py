@@ -1,0 +1,426 @@
+"""The whole closed loop compiled (issue 10, second part): every control sample of a run
+in one numba kernel (:func:`smc_mj.harness._substeps.run_sample_loop`, cached on disk) that calls
+``mj_forward`` and ``mj_step`` through MuJoCo's C entry points, for the runs it covers:
+
+* a :class:`~smc_mj.control.controllers.smc.SlidingModeController` on the measured state (no
+  observer, one input, one run): the linear surface (2.6) or the modified one (2.26),
+  the reaching law ``k_l sigma + k_s sat(sigma/eps)``, no layer or the boundary layer
+  (sat or the estimate inside), a UDE of any order in either time base or none, a
+  constant input range applied or demanded to the estimator (the chapter 2 family and
+  its baselines on the mass-spring-damper and the flexible joint);
+* a plant with a linear state view ``x = Sq qpos + Sv qvel`` of hinge and slide joints,
+  the driven actuator's ``ctrl = u``, no force law of its own, plain sensors or none
+  (the state is measured) and no sensor corruption; or the single-track vehicle
+  (chapter 5) with its own law (steering rate limit, tyre lag and curves, speed loop:
+  :func:`smc_mj.harness._substeps._vehicle_law`), its lateral view ``[beta, r]``, its derived
+  sensors (``lateral_acc_state = a_y - D delta``, ``yaw_rate``, ``steer_angle``) and the
+  driver's angle added to ``ctrl`` and taken off the input range; or the ABS rig
+  (chapter 4) with its own law (the tangential force ``mu(lambda) F_n`` of a shipped
+  friction curve, ``F_n`` from the MJCF's ``wheel_normal_force`` contact sensor, which is
+  ``mj_contactForce``'s number; the gradient torque), its slip view and sensor, the
+  command map ``b(u)`` and its end when the wheel stops;
+* disturbance channels (matched, joint, body) whose signals are functions of time alone:
+  their values at every physics step of the run are evaluated at once beforehand (each
+  as it is at that instant, to the bit), and written as the reference path writes them.
+
+Every step is the reference path's (:func:`smc_mj.harness.runner._loop`), which stays: the test
+runs the covered scenarios both ways and the recorded arrays agree to 1e-9 of their scale
+(matrix products summed in another order differ in the last bits). Anything else runs
+on the reference path. ``SMC_MJ_COMPILED`` (:mod:`smc_mj.harness.compiled`) chooses: ``0`` never,
+``1`` wherever it applies, ``auto`` for runs of at least :data:`AUTO_MIN_SAMPLES`
+samples (:data:`AUTO_MIN_SAMPLES_COLD` before the kernel is in the on-disk cache), so
+that loading numba and the kernel (0.3-0.45 s; compiling it, the first run after an
+install, ~6 s) never makes a short run slower. The choice depends on the run and the cache alone,
+not on what the process ran before.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# measured (smc-mj bench, 2026-12-19): a sample saves 50 us (the vehicle) to 140 us (the
+# EID cart-pole); loading numba and the cached kernel takes 0.3-0.45 s, compiling it ~6 s
+AUTO_MIN_SAMPLES = 10_000  # 0.5-1.4 s saved, over the 0.3-0.45 s load
+AUTO_MIN_SAMPLES_COLD = 120_000  # 6-17 s saved, over the first compilation
+KERNEL = "run_sample_loop"
+
+
+def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
+    """Why the compiled loop does not cover this run (``None``: it does)."""
+    from smc_mj.control.controllers.saturation import InputLimits
+    from smc_mj.control.controllers.smc import SlidingModeController
+    from smc_mj.control.controllers.switching import BoundaryLayer
+    from smc_mj.control.estimators.observers import AugmentedObserver
+    from smc_mj.control.surfaces import LinearSurface, ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
+    from smc_mj.harness.backends import _MujocoBackend
+    from smc_mj.harness.truth import LinearTruth
+    from smc_mj.plants.mujoco_plant import MujocoPlant, StateView
+    from smc_mj.plants.vehicle import LateralView
+
+    if type(backend) is not _MujocoBackend or corruptions:
+        return "not a MuJoCo run without sensor corruptions"
+    if truth is not None and type(truth) is not LinearTruth:
+        return "the ground truth is a nonlinear model's"
+    p = backend.plant
+    vehicle = _vehicle(p)
+    rig_why = _rig_refusal(p, v)  # None: not the rig; "": the rig, covered
+    if rig_why:
+        return rig_why
+    rig = rig_why == ""
+    if vehicle and type(v) is not LateralView:
+        return "the vehicle's state view is not its lateral one"
+    own = p.internal_forces is not None or type(p).ctrl_of is not MujocoPlant.ctrl_of
+    if (own and not (vehicle or rig)) or len(p.act_ids) != 1:
+        return "the plant has its own force law or input map"
+    if not rig and (
+        type(p).finished is not MujocoPlant.finished
+        or (type(p).measurement is not MujocoPlant.measurement and not vehicle)
+    ):
+        return "the plant ends runs early or derives its measurements"
+    if not (vehicle or rig) and (type(v).state is not StateView.state or type(v).rate is not StateView.rate):
+        return "the state view is nonlinear"
+    if p.model.nq != p.model.nv or v.B.shape[1] != 1:
+        return "ball or free joints, or more than one input"
+    d = backend.dist
+    sigs = [sig for _, sig, _ in d.matched] + [sig for _, sig, *_ in d.joint] + [sig for _, sig, *_ in d.wrench]
+    if any(getattr(sig, "reads_state", True) or not getattr(sig, "vectorised", False) for sig in sigs):
+        return "a disturbance signal reads the state"
+    c = controller
+    if type(c) is not SlidingModeController or c.batch != 1:
+        return "not a sliding-mode controller of one run"
+    if c.observer is not None and (type(c.observer) is not AugmentedObserver or c.observer.m != 1):
+        return "not the augmented observer"
+    if (backend.sensors is None) != (c.observer is None):
+        return "sensors without an observer"
+    modified = type(c.surface) is ModifiedSurface
+    surface = c.surface.base if modified else c.surface
+    if modified and np.ndim(c.surface.alpha):
+        return "a modified surface's alpha per run"
+    if type(surface) not in (LinearSurface, OutputTrackingSurface, ModelFollowingSurface):
+        return "not the linear, output-tracking or model-following surface"
+    if type(surface) is ModelFollowingSurface and (surface.bA is None or surface.beta is None):
+        return "a model-following surface on a nonlinear nominal f, g"
+    b = c.boundary
+    if b is not None and (type(b) is not BoundaryLayer or np.ndim(b.rho) or np.ndim(b.eps)):
+        return "a boundary layer per run"
+    lim = c.limits
+    if lim is not None and (type(lim) is not InputLimits or (lim.offset is not None and not vehicle)):
+        return "a moving input range"
+    return None
+
+
+def _vehicle(plant) -> bool:
+    """The plant is the single-track vehicle with its law compiled (the loop runs it)."""
+    from smc_mj.plants.vehicle import VehiclePlant
+
+    return type(plant) is VehiclePlant and plant.internal_forces is not None
+
+
+def _rig_refusal(plant, v) -> str | None:
+    """``None`` for any plant but the ABS rig; for the rig, why the loop cannot run it, or
+    ``""`` where it can (its slip view, a friction curve the kernel has, the wheel
+    contact's normal-force sensor in the MJCF)."""
+    import mujoco
+
+    from smc_mj.plants.abs_rig import ABSRigPlant, SlipView
+    from smc_mj.plants.friction import kernel_layout
+
+    if type(plant) is not ABSRigPlant:
+        return None
+    if type(v) is not SlipView:
+        return "the ABS rig's state view is not its slip view"
+    if kernel_layout(plant.friction) is None:
+        return "the ABS rig's friction curve is not one of the shipped models"
+    if mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_SENSOR, "wheel_normal_force") < 0:
+        return "the ABS rig's MJCF has no wheel_normal_force contact sensor"
+    return ""
+
+
+def _rig_arrays(p, rig: bool):
+    """``absl`` of :func:`smc_mj.harness._substeps.run_sample_loop`: the ABS rig's law layout
+    (:meth:`~smc_mj.plants.abs_rig.ABSRigPlant.law_layout`), its state (the last normal
+    force, the two-contacts flag), a scratch array and the activation arrays; empty
+    arrays for any other plant."""
+    if not rig:
+        e = np.zeros(0)
+        return (np.zeros(0, dtype=np.int64), e, e, e, e, e)
+    ints, params = p.law_layout()
+    d = p.data
+    return (ints, params, np.array([p.normal_force, 0.0]), np.zeros(12), d.act, d.act_dot)
+
+
+def _vehicle_arrays(p, controller, times, samples):
+    """``veh`` of :func:`smc_mj.harness._substeps.run_sample_loop`: the vehicle's law layout and
+    state, its speed profile at every physics step, the driver's angle added to ``ctrl``
+    at each sample, the input range there and the feedthrough ``D``;
+    for any other plant, empty arrays."""
+    lim = controller.limits
+    LIM = np.zeros((0, 2))
+    if not _vehicle(p):  # a moving range is the vehicle's alone (why_not refuses the rest)
+        e = np.zeros(0)
+        return (np.zeros(0, dtype=np.int64), e, e, e, e, e, LIM, np.zeros(1))
+    if lim is not None and lim.offset is not None:  # the driver's angle: at every sample at once
+        m = np.asarray(p.options.manoeuvre(samples), dtype=float)
+        LIM = np.ascontiguousarray(np.stack([lim.lo[0] - m, lim.hi[0] - m], axis=1))
+    ip, fp = p.law_layout()
+    total = times.size
+    v_ref, v_rate = p.law_profile(float(times[0]), p.timestep, total) if total else (np.zeros(0), np.zeros(0))
+    OFF = np.zeros(0)
+    if p.options.command != "steer":  # ctrl = u + the driver's angle (VehiclePlant.ctrl_of)
+        OFF = np.ascontiguousarray(p.options.manoeuvre(samples), dtype=float)
+    D = float(p.views["lateral"].D[0])
+    law = (ip, fp, p.law_state(), np.ascontiguousarray(v_ref), np.ascontiguousarray(v_rate))
+    return (*law, OFF, LIM, np.array([D]))
+
+
+def _restore_law(p, veh, absl) -> None:
+    """The plant law's state back on the plant, as the kernel left it (run metrics read
+    it): the vehicle's steering and tyres, the ABS rig's last normal force. Two wheel
+    contacts at once (the sensor reports one) would make the loop's run another
+    experiment: that is an error, never a silent difference."""
+    from smc_mj.errors import ModelError
+
+    if veh[0].size:
+        p.law_restore(veh[2])
+    if absl[0].size:
+        p.normal_force = float(absl[2][0])
+        if absl[2][1]:
+            raise ModelError(
+                f"{p.where}: the wheels touched at more than one contact; the compiled loop reads one "
+                "(wheel_normal_force): rerun with SMC_MJ_COMPILED=0"
+            )
+
+
+def use_for(backend, v, controller, *, corruptions, truth, n_samples: int) -> bool:
+    """Whether a run of ``n_samples`` samples takes the compiled loop."""
+    from smc_mj.harness import compiled
+
+    m = compiled.mode()
+    if m == "0" or why_not(backend, v, controller, corruptions=corruptions, truth=truth) is not None:
+        return False
+    if m == "auto" and n_samples < (AUTO_MIN_SAMPLES if compiled.cached(KERNEL) else AUTO_MIN_SAMPLES_COLD):
+        return False
+    return compiled.available()
+
+
+def path_for(built) -> tuple[str, str | None]:
+    """Which path a run of ``built`` (a :class:`~smc_mj.scenario.Built`) takes under the
+    current ``SMC_MJ_COMPILED``: ``"loop"`` (this module), ``"substeps"`` (the reference
+    loop with the compiled physics steps of :mod:`smc_mj.harness.compiled`), ``"reference"`` or
+    ``"reference (analytic)"``; and why the compiled loop does not cover it (``None``
+    where it does, whatever the run's length)."""
+    from smc_mj.harness import compiled
+    from smc_mj.harness.backends import _MujocoBackend
+    from smc_mj.harness.disturbances import DisturbanceSet
+
+    kw = built.run_kwargs
+    if not hasattr(built.plant, "data"):
+        return "reference (analytic)", "an analytic plant"
+    v = built.plant.view(kw.get("view"))
+    d = DisturbanceSet(built.plant, list(kw.get("disturbances", ())), rng=np.random.default_rng(0))
+    n = int(round(kw["duration"] / built.plant.control_period))
+    be = _MujocoBackend(built.plant, v, kw.get("sensors"), d)
+    cover = {"corruptions": kw.get("corruptions", ()), "truth": kw.get("truth")}
+    if use_for(be, v, built.controller, **cover, n_samples=n):
+        return "loop", None
+    why = why_not(be, v, built.controller, **cover)
+    return ("substeps" if compiled.use_for(built.plant, d, n) else "reference"), why
+
+
+def _controller_arrays(c):
+    """``(floats, ints, s, sA, bAm, z, est_c, est_state, est_stacked)`` of the controller
+    (layouts ``C_FLOATS``/``C_INTS`` of :mod:`smc_mj.harness._substeps`); the states (the
+    model-following surface's ``z``, the UDE's or observer's sampled block) are the
+    objects' own arrays, advanced in place."""
+    from smc_mj.control.surfaces import ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
+
+    modified = type(c.surface) is ModifiedSurface
+    base = c.surface.base if modified else c.surface
+    r, b, lim = c.reaching, c.boundary, c.limits
+    layer = 0 if b is None else (1 if b.inner == "sat" else 2)
+    lo, hi = (-np.inf, np.inf) if lim is None else (float(lim.lo[0]), float(lim.hi[0]))
+    if type(base) is ModelFollowingSurface:
+        kind, s, sA, bAm, z = 2, base.b, base.bA, base.bAm, base.z
+        if z.shape != (1,):
+            base.z = z = np.array(z, dtype=float).reshape(1)
+        period, bbm = base.period, base.bbm
+    else:
+        kind = 1 if type(base) is OutputTrackingSurface else 0
+        s, sA, bAm, z, period, bbm = base.s, base.sA, np.zeros(0), np.zeros(1), 0.0, 0.0
+    floats = [base.beta, r.k_l, r.k_s, r.eps]
+    floats += [c.surface.alpha, float(c.surface.sigma0.reshape(-1)[0]), c.surface.t0] if modified else [0.0, 0.0, 0.0]
+    floats += [0.0, 1.0] if b is None else [float(b.rho), float(b.eps)]
+    floats += [lo, hi, period, bbm]
+    if c.ude is not None:
+        block, est, order = c.ude._block, 1, c.ude.params.order
+        c_est = np.ascontiguousarray(c.ude._c[:, 0])
+    elif c.observer is not None:
+        block, est, order, c_est = c.observer._block, 2, c.observer.order, np.zeros(1)
+    else:
+        block, est, order, c_est = None, 0, 0, np.zeros(1)
+    state, stacked = (np.zeros(0), np.zeros((2, 0))) if block is None else (block.state[0], block._stacked)
+    ints = [est, modified, layer, lim is not None, c.estimator_input == "applied", kind, order]
+    arrays = (np.asarray(s, dtype=float), np.asarray(sA, dtype=float), np.asarray(bAm, dtype=float), z)
+    return (np.array(floats, dtype=float), np.array(ints, dtype=np.int64), *arrays, c_est, state, stacked)
+
+
+def _columns(sigs, t, n: int) -> np.ndarray:
+    """The signals' values at the times ``t`` as columns ``(n, len(sigs))``."""
+    if not sigs:
+        return np.zeros((n, 0))
+    return np.ascontiguousarray(
+        np.stack([np.broadcast_to(np.asarray(sig(t, None), dtype=float), (n,)) for sig in sigs], axis=1)
+    )
+
+
+def run(backend, v, controller, *, duration, control_period, reference, controller_reset, progress, truth=None):
+    """The run of :func:`smc_mj.harness.runner._loop` on the compiled loop: the same
+    :class:`~smc_mj.harness.runner.Record`, and the same :class:`~smc_mj.errors.PlantDiverged`
+    (with ``err.record``, the samples up to it) if the plant diverges."""
+    from smc_mj.control.controllers.smc import ControlTelemetry
+    from smc_mj.errors import PlantDiverged
+    from smc_mj.harness._substeps import run_sample_loop
+    from smc_mj.harness.record import _Recording
+
+    p, dist, d = backend.plant, backend.dist, backend.plant.data
+    n_steps = int(round(duration / control_period))
+    n, n_sub = len(v.names), p.substeps
+    y0 = np.array(backend.measure(), dtype=float)  # the reset's measurement is sample 0's
+    ref_of = reference if reference is not None else (lambda t: None)
+    controller.reset(0.0, y0, ref_of(0.0), **(controller_reset or {}))
+    ref0 = ref_of(0.0)
+    q = 0 if ref0 is None else np.asarray(ref0).size
+    rec = _Recording(n_steps, 1, n, y0.shape[1], 1, q, p.model.nq, [dist.labels])
+    # the physics steps' clock as MuJoCo advances it (time += timestep), the channels and
+    # the reference there
+    total = n_steps * n_sub
+    times = np.cumsum(np.concatenate(([d.time], np.full(total - 1, p.timestep)))) if total else np.zeros(0)
+    samples = times[::n_sub]
+    rec.T[:] = samples
+    refs = np.zeros((n_steps, 2))
+    if q:
+        if hasattr(ref_of, "many"):  # the reference at every sample at once
+            rec.REF[:] = ref_of.many(samples)
+        else:
+            for k, t in enumerate(samples.tolist()):
+                rec.REF[k] = np.asarray(ref_of(t)).reshape(-1)
+        refs[:, : min(q, 2)] = rec.REF[:, :2]
+    if n_steps:
+        rec.Y[0] = y0
+    m_vals = _columns([sig for _, sig, _ in dist.matched], samples, n_steps)
+    j_vals = _columns([sig for _, sig, _ in dist.joint], times, total)
+    w_vals = _columns([sig for _, sig, *_ in dist.wrench], times, total)
+    j_dof, w_bid, w_force, w_torque, w_point = dist.kernel_layout()
+    m_aid = np.array([aid for aid, _, _ in dist.matched], dtype=np.int64)
+    chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
+    veh = _vehicle_arrays(p, controller, times, samples)
+    absl = _rig_arrays(p, _rig_refusal(p, v) == "")
+    sidx, mk = p.loop_sensors(backend.sensors or [])
+    A_t, B_t = (v.A, v.B) if truth is None else (truth.A, truth.B)
+    B_t = np.ascontiguousarray(np.asarray(B_t, dtype=float).reshape(n, 1))
+    view = (
+        np.ascontiguousarray(getattr(v, "Sq", np.zeros((n, 0))), dtype=float),  # none: the vehicle's view
+        np.ascontiguousarray(getattr(v, "Sv", np.zeros((n, 0))), dtype=float),
+        np.ascontiguousarray(A_t, dtype=float),
+        B_t,
+        np.ascontiguousarray(np.linalg.pinv(B_t)),
+    )
+    out = tuple(a[:, 0] for a in (rec.X, rec.XD, rec.XH, rec.Y, rec.U, rec.UD, rec.SIG, rec.EH, rec.E, rec.QP))
+    SIG, EH, U, UD, XH = out[6], out[7], out[4], out[5], out[2]
+    cf, ci, *ctl = _controller_arrays(controller)
+    head = (p.model._address, d._address)
+    fixed = (
+        n_sub,
+        dist.stale_poses,
+        times,
+        (d.qpos, d.qvel, d.qacc, d.ctrl, d.sensordata),
+        (d.qfrc_applied, d.xfrc_applied, d.xpos, d.xmat, d.xipos),
+        (sidx, mk),
+        d.warning.number,
+        p._watch_idx.astype(np.int64),
+        p._warn0.astype(np.int64),
+        _fuse(p.model),
+        view,
+        np.asarray(p.act_ids, dtype=np.int64),
+        cf,
+        ci,
+        tuple(ctl),
+        refs,
+        m_aid,
+        m_vals,
+        chan,
+        veh,
+        absl,
+        out,
+    )
+    # progress as the reference path reports it (after sample 1 and every 1 %); without a
+    # progress callback the whole run is one kernel call (each call unboxes ~40 arrays)
+    every = max(n_steps // 100, 1) if progress is not None else n_steps
+    k, n_done = 0, n_steps
+    while k < n_steps:
+        k1 = min(n_steps, 1 if k == 0 and progress is not None else k + every)
+        done, status = run_sample_loop(*head, k, k1, *fixed)
+        if status == 2:  # the plant ended the run (the ABS wheel stopped) after sample done - 1
+            if progress is not None and done == k1:
+                progress(done, n_steps)  # the reference reports it before it sees the end
+            n_done = done
+            break
+        if status == 1:
+            _restore_law(p, veh, absl)
+            p._t_start = float(samples[done - 1])
+            _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, done)
+            try:
+                p.check()
+            except PlantDiverged as err:
+                err.record = rec.records(done)[0]
+                raise
+            t_fail = p._t_start + control_period
+            raise PlantDiverged(f"{p.where}: plant diverged at t = {t_fail:.6g} s", time=t_fail, joint=None)
+        k = done
+        if progress is not None:
+            progress(k, n_steps)
+    _restore_law(p, veh, absl)
+    _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, n_done)
+    if n_done:
+        last = n_done - 1
+        controller.telemetry = ControlTelemetry(
+            sigma=SIG[last : last + 1].copy(),
+            e_hat=EH[last : last + 1].copy(),
+            u_eq=np.full(1, np.nan),
+            u_n=np.full(1, np.nan),
+            u=U[last].copy(),
+            inside=np.ones(1, dtype=bool),
+            x_hat=XH[last : last + 1].copy(),
+            u_demand=UD[last].copy(),
+        )
+    return rec.records(n_done)[0]
+
+
+def _fuse(model) -> np.ndarray:
+    """``[integrator, mjWARN_BADQPOS, mjWARN_BADQVEL]``: the integrator (1 RK4, 2 Euler, 3
+    implicit or implicitfast) where a period's first ``mj_step`` may reuse the ground
+    truth's ``mj_forward`` of the same state and inputs (no forward-inverse comparison),
+    else 0 (the discrete integrator: plain ``mj_step``); see
+    :func:`smc_mj.harness._substeps._step_after_forward`."""
+    import mujoco
+
+    kinds = mujoco.mjtIntegrator
+    codes = {kinds.mjINT_RK4: 1, kinds.mjINT_EULER: 2, kinds.mjINT_IMPLICIT: 3, kinds.mjINT_IMPLICITFAST: 3}
+    on = codes.get(int(model.opt.integrator), 0)
+    if model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_FWDINV:
+        on = 0
+    w = mujoco.mjtWarning
+    return np.array([on, int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL)], dtype=np.int64)
+
+
+def _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, upto) -> None:
+    """The channels' values at the first ``upto`` samples, as the reference records them."""
+    cols = {}
+    for i, (_, _, label) in enumerate(dist.matched):
+        cols[label] = m_vals[:upto, i]
+    for i, (_, _, label) in enumerate(dist.joint):
+        cols[label] = j_vals[: upto * n_sub : n_sub, i]
+    for i, (*_, label) in enumerate(dist.wrench):
+        cols[label] = w_vals[: upto * n_sub : n_sub, i]
+    for label in dist.labels:
+        rec.DIST[0][label][:upto] = cols[label]

@@ -1,0 +1,95 @@
+"""What a run records: :class:`Record`, one array per quantity with a row per control
+sample, and :class:`_Recording`, the preallocated arrays the loops fill sample by sample
+(the reference loop for a batch, the compiled loop for one run)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Record:
+    """Per-sample arrays of one run (``N`` control samples).
+
+    ``t (N,)``, ``x (N, n)`` true state in the view, ``x_dot (N, n)``, ``x_hat (N, n)``,
+    ``y (N, p)`` corrupted measurement, ``u (N, m)``, ``sigma (N,)``, ``e (N, m)``
+    true lumped uncertainty, ``e_hat (N,)``, ``ref (N, q)``, and
+    ``disturbances[label] (N,)``, and ``qpos (N, nq)`` for replaying the run.
+    ``u`` is the applied input; ``u_demand (N, m)`` what the controller asked for
+    before its actuator limits (equal to ``u`` for an ideal actuator).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    x_dot: np.ndarray
+    x_hat: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    sigma: np.ndarray
+    e: np.ndarray
+    e_hat: np.ndarray
+    ref: np.ndarray
+    qpos: np.ndarray
+    disturbances: dict = field(default_factory=dict)
+    u_demand: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.u_demand is None:
+            self.u_demand = self.u
+
+    def truncated(self, n: int) -> Record:
+        """The first ``n`` samples (a run that ended early, e.g. the ABS wheel stopped)."""
+        cut = {
+            k: getattr(self, k)[:n]
+            for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e", "e_hat", "ref", "qpos", "u_demand")
+        }
+        return Record(**cut, disturbances={k: v[:n] for k, v in self.disturbances.items()})
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Flat ``name -> array`` mapping (disturbances as ``dist_<label>``)."""
+        out = {
+            k: getattr(self, k)
+            for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e", "e_hat", "ref", "qpos", "u_demand")
+        }
+        out.update({f"dist_{k}": v for k, v in self.disturbances.items()})
+        return out
+
+
+class _Recording:
+    """The loop's per-sample arrays for ``B`` runs of ``n_steps`` samples, one vectorised
+    write per sample (``T (N,)``, ``X, XD, XH (N, B, n)``, ``Y (N, B, p)``, ``U, UD, E
+    (N, B, m)``, ``SIG, EH (N, B)``, ``REF (N, q)``, ``QP (N, B, nq)``, ``DIST[i][label]
+    (N,)``), split into one :class:`Record` per run at the end."""
+
+    def __init__(self, n_steps: int, B: int, n: int, p: int, m: int, q: int, nq: int, labels: list):
+        self.T = np.empty(n_steps)
+        self.X, self.XD = np.empty((n_steps, B, n)), np.empty((n_steps, B, n))
+        self.XH = np.full((n_steps, B, n), np.nan)
+        self.Y, self.U, self.E = np.empty((n_steps, B, p)), np.empty((n_steps, B, m)), np.empty((n_steps, B, m))
+        self.UD = np.empty((n_steps, B, m))
+        self.SIG, self.EH = np.full((n_steps, B), np.nan), np.full((n_steps, B), np.nan)
+        self.REF, self.QP = np.empty((n_steps, q)), np.empty((n_steps, B, nq))
+        self.DIST = [{k: np.empty(n_steps) for k in run} for run in labels]
+
+    def records(self, upto: int) -> list[Record]:
+        """One :class:`Record` per run of the first ``upto`` samples (copies)."""
+        return [
+            Record(
+                t=self.T[:upto].copy(),
+                x=self.X[:upto, i].copy(),
+                x_dot=self.XD[:upto, i].copy(),
+                x_hat=self.XH[:upto, i].copy(),
+                y=self.Y[:upto, i].copy(),
+                u=self.U[:upto, i].copy(),
+                sigma=self.SIG[:upto, i].copy(),
+                e=self.E[:upto, i].copy(),
+                e_hat=self.EH[:upto, i].copy(),
+                ref=self.REF[:upto].copy(),
+                qpos=self.QP[:upto, i].copy(),
+                disturbances={k: a[:upto].copy() for k, a in self.DIST[i].items()},
+                u_demand=self.UD[:upto, i].copy(),
+            )
+            for i in range(self.X.shape[1])
+        ]

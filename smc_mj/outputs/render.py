@@ -1,0 +1,328 @@
+"""Off-screen videos that replay a recorded run (the simulation is never perturbed).
+
+The backend is chosen in :mod:`smc_mj.outputs.gl` (EGL, then OSMesa) before mujoco is
+imported; ffmpeg is the binary shipped in the ``imageio-ffmpeg`` wheel, handed
+to mediapy with ``mediapy.set_ffmpeg``. Overlays: time, sigma, u, and an arrow
+for every injected force or torque. When GL or ffmpeg is missing,
+:class:`RenderUnavailable` carries one line naming what was tried and the fix.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from smc_mj.outputs.gl import BACKEND, NOTE
+
+
+class RenderUnavailable(RuntimeError):
+    """Rendering could not run here; the message is one line with the fix."""
+
+
+@dataclass(frozen=True)
+class RenderQuality:
+    """What a frame costs on software GL: ``shadows`` (the shadow map pass, about 2/3 of a
+    frame), the floor ``reflection`` and ``samples`` of multisample anti-aliasing
+    (``vis.quality.offsamples``; each doubles the fill cost here)."""
+
+    shadows: bool
+    reflection: bool
+    samples: int
+
+    def apply(self, model: mujoco.MjModel) -> None:
+        """Set the model's off-screen sample count (before the renderer is made)."""
+        model.vis.quality.offsamples = self.samples
+
+    def flags(self, scene) -> None:
+        """Switch the scene's shadow and reflection passes (after ``update_scene``)."""
+        scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.shadows)
+        scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.reflection)
+
+
+# ``draft`` (the default; measured by smc-mj bench at 640x480 on this 2-core software-GL
+# machine: 125-304 frames/s rendering, 86-136 with encoding, every shipped model) and
+# ``report`` (shadows, the floor reflection and 4x anti-aliasing: 14-40 with encoding).
+QUALITY = {
+    "draft": RenderQuality(shadows=False, reflection=False, samples=0),
+    "report": RenderQuality(shadows=True, reflection=True, samples=4),
+}
+
+
+def quality(name: str) -> RenderQuality:
+    """A render preset by name; unknown names list the valid ones."""
+    if name not in QUALITY:
+        from smc_mj.errors import ConfigError
+
+        raise ConfigError(f"--render-quality: unknown {name!r}; valid: {', '.join(QUALITY)}")
+    return QUALITY[name]
+
+
+def ffmpeg_path() -> str:
+    """The imageio-ffmpeg binary, set as mediapy's ffmpeg."""
+    try:
+        import imageio_ffmpeg
+        import mediapy
+
+        exe = imageio_ffmpeg.get_ffmpeg_exe()
+        mediapy.set_ffmpeg(exe)
+        return exe
+    except Exception as err:  # noqa: BLE001 - any failure means: no ffmpeg
+        raise RenderUnavailable(
+            f"no ffmpeg: imageio-ffmpeg's binary could not be used ({err}); fix: pip install imageio-ffmpeg"
+        ) from None
+
+
+@functools.lru_cache(maxsize=8)
+def _font(height: int):
+    """The overlay font, scaled with the frame (a 480-pixel frame: 17 px); loaded once
+    per size (FreeType loading costs more than drawing a frame's text)."""
+    from PIL import ImageFont
+
+    return ImageFont.load_default(size=max(11, round(height / 28)))
+
+
+def _overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
+    """Text lines in a dark box at the top left, sized with the frame."""
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img)
+    font = _font(frame.shape[0])
+    pad, step = font.size // 3, round(font.size * 1.25)
+    width = max(draw.textlength(line, font=font) for line in lines)
+    draw.rectangle([4, 4, 4 + 2 * pad + width, 4 + 2 * pad + step * len(lines)], fill=(0, 0, 0))
+    for i, line in enumerate(lines):
+        draw.text((4 + pad, 4 + pad + step * i), line, fill=(255, 255, 255), font=font)
+    return np.asarray(img)
+
+
+def _labels(frame: np.ndarray, model, data, camera, labels) -> np.ndarray:
+    """Names written beside bodies: ``labels`` is ``[(text, body_id, offset (3,))]``, each
+    drawn at the image point of the body's position plus ``offset`` [m, world] as seen by
+    ``camera`` (a pinhole projection with the camera's ``fovy``)."""
+    from PIL import Image, ImageDraw
+
+    if not labels or camera in (None, -1):
+        return frame
+    cid = camera if isinstance(camera, int) else mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+    h, w = frame.shape[:2]
+    f = 0.5 * h / np.tan(np.radians(model.cam_fovy[cid]) / 2)
+    R, pos = data.cam_xmat[cid].reshape(3, 3), data.cam_xpos[cid]
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img)
+    font = _font(h)
+    for text, bid, offset in labels:
+        x, y, z = R.T @ (data.xpos[bid] + np.asarray(offset, dtype=float) - pos)
+        if z >= 0:  # behind the camera
+            continue
+        u, v = w / 2 + f * x / -z, h / 2 - f * y / -z
+        tw = draw.textlength(text, font=font)
+        box = [u - tw / 2 - 3, v - font.size / 2 - 2, u + tw / 2 + 3, v + font.size / 2 + 3]
+        draw.rectangle(box, fill=(255, 255, 255))
+        draw.text((u - tw / 2, v - font.size / 2), text, fill=(0, 0, 0), font=font)
+    return np.asarray(img)
+
+
+def _gauge(frame: np.ndarray, label: str, value: float, lo: float, hi: float, target: float | None) -> np.ndarray:
+    """A horizontal bar gauge (bottom left) showing ``value`` on ``[lo, hi]``, sized with
+    the frame."""
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(frame)
+    draw = ImageDraw.Draw(img)
+    font = _font(frame.shape[0])
+    s = frame.shape[0] / 480
+    x0, w, h = round(10 * s), round(240 * s), round(16 * s)
+    y0 = frame.shape[0] - h - round(24 * s)
+    frac = lambda v: float(np.clip((v - lo) / (hi - lo), 0.0, 1.0))  # noqa: E731
+    draw.rectangle([x0 - 2, y0 - font.size - 4, x0 + w + 2, y0 + h + 2], fill=(0, 0, 0))
+    draw.rectangle([x0, y0, x0 + int(w * frac(value)), y0 + h], fill=(230, 160, 30))
+    if target is not None:
+        xt = x0 + int(w * frac(target))
+        draw.line([xt, y0 - 3, xt, y0 + h + 3], fill=(80, 220, 80), width=max(2, round(2 * s)))
+    draw.text((x0, y0 - font.size - 2), f"{label} = {value:.3f}  [{lo:g}, {hi:g}]", fill=(255, 255, 255), font=font)
+    return np.asarray(img)
+
+
+def _add_marker(scene, pos, rgba, size: float) -> None:
+    if scene.ngeom >= scene.maxgeom:
+        return
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(
+        g,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        np.array([size, size, size]),
+        np.asarray(pos, float),
+        np.eye(3).reshape(-1),
+        np.asarray(rgba, np.float32),
+    )
+    scene.ngeom += 1
+
+
+def _add_arrow(scene, start, vec, rgba, scale: float) -> None:
+    n = float(np.linalg.norm(vec))
+    if n < 1e-12 or scene.ngeom >= scene.maxgeom:
+        return
+    end = np.asarray(start) + scale * np.asarray(vec)
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(
+        g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9), np.asarray(rgba, dtype=np.float32)
+    )
+    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.01, np.asarray(start, float), end)
+    scene.ngeom += 1
+
+
+def render_run(
+    plant,
+    arrays: dict,
+    path: Path,
+    *,
+    camera: str | None = None,
+    fps: int = 30,
+    width: int = 640,
+    height: int = 480,
+    forces=(),
+    arrow_length: float = 0.3,
+    gauge=None,
+    trail_body: int | None = None,
+    trail_every: float = 0.1,
+    labels=(),
+    units: dict | None = None,
+    label: str = "render",
+    preset: str = "draft",
+) -> dict:
+    """Replay ``arrays["qpos"]`` into ``path`` (mp4), at the render ``preset``
+    (:data:`QUALITY`: ``"draft"`` or ``"report"``).
+
+    The overlay (time, sigma, u) carries ``units`` (``{"sigma": ..., "u": ...}``) and is
+    sized with the frame; ``labels`` names parts of the plant in the picture
+    (``[(text, body_id, offset)]``, see :func:`_labels`).
+
+    ``gauge`` is ``(label, series (N,), lo, hi, target)`` drawn as a bar (the ABS slip);
+    ``trail_body`` a body whose path so far is drawn as dots every ``trail_every`` s
+    (the vehicle seen from above).
+
+    ``label`` names the progress bar.
+
+    ``forces`` lists ``(label, body_id, point_body, direction, in_body_frame)`` of injected
+    forces (a wrench: world direction; a joint force or torque: the joint axis in the body
+    frame) whose value ``arrays["dist_<label>"]`` is drawn as an arrow. Returns frame count
+    and size. Each arrow is ``arrow_length`` [m] at its run's peak value.
+    """
+    exe = ffmpeg_path()
+    import mediapy
+
+    look = quality(preset)
+    model = plant.model
+    data = mujoco.MjData(model)
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+    fix = "fix: install Mesa EGL (apt-get install libegl1) or OSMesa (libosmesa6)"
+    from smc_mj.outputs.gl import BLOCKED, LATE
+
+    if BLOCKED:
+        raise RenderUnavailable(f"no OpenGL: {BLOCKED}")
+    if LATE:
+        raise RenderUnavailable(f"no OpenGL: {NOTE}")
+    if BACKEND == "disable" or not hasattr(mujoco, "Renderer"):
+        raise RenderUnavailable(f"no OpenGL ({NOTE or 'MUJOCO_GL=' + BACKEND}); {fix}")
+    samples = model.vis.quality.offsamples
+    look.apply(model)
+    try:
+        renderer = mujoco.Renderer(model, height, width)
+    except Exception as err:  # noqa: BLE001 - GL context creation failed
+        model.vis.quality.offsamples = samples
+        raise RenderUnavailable(
+            f"no OpenGL: MUJOCO_GL={BACKEND} could not create a context ({' '.join(str(err).split())}); {fix}"
+        ) from None
+    t = arrays["t"]
+    span = t[-1] - t[0] + (t[1] - t[0] if len(t) > 1 else 0.0)  # the run's length [s]
+    n_frames = max(int(round(span * fps)), 1)
+    idx = np.searchsorted(t, t[0] + np.arange(n_frames) / fps).clip(0, len(t) - 1)
+    cam = (
+        camera
+        if camera is not None
+        else (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) if model.ncam else -1)
+    )
+    frames = []
+    trail = []
+    if trail_body is not None:  # the body's positions along the run, one per trail_every
+        tdata = mujoco.MjData(model)
+        for k in np.searchsorted(t, np.arange(t[0], t[-1], trail_every)).clip(0, len(t) - 1):
+            tdata.qpos[:] = arrays["qpos"][k]
+            mujoco.mj_kinematics(model, tdata)
+            trail.append((t[k], tdata.xpos[trail_body].copy()))
+    from smc_mj.outputs import progress
+
+    try:
+        for k in progress.over(idx, label):
+            data.qpos[:] = arrays["qpos"][k]
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera=cam)
+            look.flags(renderer.scene)
+            for tk, pos in trail:
+                if tk <= t[k]:
+                    _add_marker(renderer.scene, pos, (1.0, 0.9, 0.1, 1.0), 0.25)
+            for label, bid, point, direction, in_body in forces:
+                series = np.asarray(arrays.get(f"dist_{label}", np.zeros(len(t))))
+                peak = float(np.max(np.abs(series))) or 1.0
+                mag = float(series[k]) / peak
+                R = data.xmat[bid].reshape(3, 3)
+                start = data.xpos[bid] + R @ np.asarray(point)
+                vec = (R @ np.asarray(direction)) if in_body else np.asarray(direction)
+                _add_arrow(renderer.scene, start, mag * vec, (0.9, 0.1, 0.1, 1), arrow_length)
+            frame = _labels(renderer.render(), model, data, cam, labels)
+            su, uu = (units or {}).get("sigma", ""), (units or {}).get("u", "")
+            lines = [
+                f"t = {t[k]:6.3f} s",
+                f"sigma = {arrays['sigma'][k]: .4g}{' ' + su if su not in ('', '1') else ''}",
+                f"u = {np.asarray(arrays['u'])[k, 0]: .4g}{' ' + uu if uu not in ('', '1') else ''}",
+            ]
+            frame = _overlay(frame, lines)
+            if gauge is not None:
+                label, series, lo, hi, target = gauge
+                frame = _gauge(frame, label, float(series[k]), lo, hi, target)
+            frames.append(frame)
+    finally:
+        renderer.close()
+        model.vis.quality.offsamples = samples  # the plant's model as it was
+    path = Path(path)
+    os.environ.setdefault("IMAGEIO_FFMPEG_EXE", exe)
+    mediapy.write_video(str(path), frames, fps=fps)
+    return {"frames": len(frames), "width": width, "height": height, "fps": fps, "quality": preset}
+
+
+def read_video_info(path: Path) -> dict:
+    """Decode an mp4 with imageio-ffmpeg's reader: frame count and size."""
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    n = sum(1 for _ in reader)
+    w, h = meta["size"]
+    return {"frames": n, "width": w, "height": h, "fps": meta.get("fps")}
+
+
+def force_arrows(plant, channels) -> list[tuple]:
+    """Arrow specifications for :func:`render_run` from disturbance channels."""
+    out = []
+    for ch in channels:
+        if hasattr(ch, "body"):
+            out.append((ch.label, plant.body_id(ch.body), ch.point, ch.force, False))
+        elif hasattr(ch, "joint"):
+            j = plant.joint_id(ch.joint)
+            out.append(
+                (
+                    ch.label,
+                    int(plant.model.jnt_bodyid[j]),
+                    plant.model.jnt_pos[j].copy(),
+                    plant.model.jnt_axis[j].copy(),
+                    True,
+                )
+            )
+    return out

@@ -1,0 +1,432 @@
+"""``smc-mj compare``: the thesis' design beside the baselines, on the same plant and ruler.
+
+A *group* is a thesis scenario, the thesis' own conventional SMC on the same case where it
+ships one (:data:`CONVENTIONAL`), and the baseline scenarios that ``extends`` it changing
+only the controller (super-twisting, ADRC, LQR: :data:`smc_mj.scenario.BASELINES`). Every row of
+a group runs the same plant, disturbances, perturbations, sampling and actuator range, and
+is measured with the thesis scenario's ruler over its window:
+
+* ``error``: the RMS of the thesis scenario's tracking error (the model-following error
+  ``x_1 - x_m1`` against the same reference model, or its ``metrics.tracking_output``)
+  computed on each row's own run; for a scenario with neither, the first state less its
+  set point ``metrics.x1_reference`` (the regulation cases' position, the ABS slip error);
+* ``rms_e_tilde`` where the controller estimates the disturbance (the UDE/EID/DO, the
+  super-twisting integral, ADRC's extended state; LQR makes no estimate), ``rms_u``,
+  ``peak_u``, ``chattering`` (total variation of ``u`` per second) and ``reaching_time``
+  (sliding-mode rows: the first time after which ``|sigma|`` stays in its 5 % band);
+* the margins the thesis scenario declares (``[[margins]]``) on fields every row has (the
+  plant's perturbations and disturbances, not a controller's gains), with ``--margins``:
+  how far the field may move before the row's own error doubles (the thesis criterion's
+  thresholds set at twice the row's nominal values, :func:`row_criterion`).
+
+Lower wins every column (for a margin, higher). :func:`compare` returns the groups'
+tables; :func:`write` saves ``compare.json``, ``compare.md`` and, per group, the overlaid
+error and input (``<group>.png``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from smc_mj.errors import ConfigError
+
+#: the table's columns: (key, heading, unit key of metric_units, higher is better)
+COLUMNS = (
+    ("error", "RMS error", "rms_tracking", False),
+    ("rms_e_tilde", "RMS e - e_hat", "rms_e_tilde", False),
+    ("rms_u", "RMS u", "rms_u", False),
+    ("peak_u", "peak u", "peak_u", False),
+    ("chattering", "chattering", "chattering", False),
+    ("reaching_time", "reaching time", "reaching_time", False),
+)
+#: the thesis' own conventional SMC on the same case, a row beside the baselines (the sign
+#: law with a boundary layer, sat inside; plain SMC with a Luenberger observer, no estimate)
+CONVENTIONAL = {
+    "ch2_ude1_sin_tau1ms": ["ch2_sat_sin_eps0p02"],
+    "ch6_ecp220_T10ms_order1": ["ch6_ecp220_T10ms_plain_smc"],
+    "mm_cartpole_eid": ["mm_cartpole_smc"],
+    "mm_ecp220_eid": ["mm_ecp220_smc"],
+    "mm_flexible_joint_eid": ["mm_flexible_joint_smc"],
+}
+BASELINE_LABELS = {"super_twisting": "super-twisting SMC", "adrc": "linear ADRC", "lqr": "LQR + integral"}
+
+
+def label_of(spec) -> str:
+    """A row's name: the controller as the table shows it."""
+    c = spec.controller
+    if c.type in BASELINE_LABELS:
+        return BASELINE_LABELS[c.type]
+    obs = getattr(c, "observer", None)
+    ude = getattr(c, "ude", None)
+    if c.type == "boundary_layer":
+        return "SMC, boundary layer (sat)" if c.inner == "sat" else f"SMC + UDE (order {ude.order})"
+    if c.type == "smc_eid":
+        if obs.order == 0:
+            return "SMC + observer (no estimate)"
+        return f"SMC + EID ({'DO' if obs.kind == 'do' else 'low-pass'}, order {obs.order})"
+    prefix = "delta-domain SMC" if c.type == "delta_model_following" else "model-following SMC"
+    if obs is not None:
+        return f"{prefix} + UDE observer (order {obs.order})"
+    return f"{prefix} + UDE (order {ude.order})" if ude is not None else f"{prefix} (no UDE)"
+
+
+POINTS = 1500  # samples kept per trace for the overlay plots
+
+
+def is_baseline(spec) -> bool:
+    from smc_mj.scenario import BASELINES
+
+    return isinstance(spec.controller, BASELINES)
+
+
+def base_of(path: Path) -> str | None:
+    """The scenario a baseline file ``extends`` (its group), by name."""
+    import tomllib
+
+    data = tomllib.loads(Path(path).read_text())
+    ext = data.get("extends")
+    return None if ext is None else Path(str(ext)).stem
+
+
+def shipped_groups() -> dict[str, list[str]]:
+    """Every shipped thesis scenario that has baselines, with them: ``thesis -> [thesis,
+    baseline, ...]`` (sorted)."""
+    from smc_mj.scenario import SCENARIOS_DIR, list_scenarios, load_scenario
+
+    out: dict[str, list[str]] = {}
+    for name, _ in list_scenarios():
+        spec, path = load_scenario(name)
+        if is_baseline(spec):
+            out.setdefault(base_of(path), []).append(name)
+    missing = [g for g in out if not (SCENARIOS_DIR / f"{g}.toml").exists()]
+    if missing:
+        raise ConfigError(f"baselines extend {', '.join(missing)}, which are not shipped scenarios")
+    return {g: [g, *CONVENTIONAL.get(g, []), *sorted(v)] for g, v in sorted(out.items())}
+
+
+def groups_of(names: list[str]) -> dict[str, list[str]]:
+    """The groups of the given scenarios: each baseline joins the scenario it extends, a
+    thesis scenario brings its shipped baselines; order kept, duplicates dropped."""
+    from smc_mj.scenario import load_scenario
+
+    shipped = None
+    out: dict[str, list[str]] = {}
+    for n in names:
+        spec, path = load_scenario(n)
+        if is_baseline(spec):
+            g = base_of(path)
+            if g is None:
+                raise ConfigError(f"{path}: a baseline compares with the scenario it extends; it extends none")
+            out.setdefault(g, [g])
+            if n not in out[g]:
+                out[g].append(n)
+        else:
+            if shipped is None:
+                shipped = shipped_groups()
+            members = shipped.get(n, [n])
+            out.setdefault(n, [n])
+            out[n] += [m for m in members if m not in out[n]]
+    return out
+
+
+def _row(job) -> dict:
+    """One row: ``(scenario, thesis scenario)`` -> metrics, the ruler and its traces."""
+    name, thesis = job
+    from smc_mj.errors import PlantDiverged
+    from smc_mj.harness.runner import run_analytic, run_closed_loop
+    from smc_mj.scenario import build, load_scenario, run_metrics, tracking_error
+
+    spec, _ = load_scenario(name)
+    built = build(spec, where=name)
+    tspec, _ = load_scenario(thesis)
+    tbuilt = build(tspec, where=thesis)
+    run = run_analytic if built.analytic else run_closed_loop
+    row = {"scenario": name, "controller": spec.controller.type, "label": label_of(spec), "thesis": name == thesis}
+    try:
+        rec = run(built.plant, built.controller, **built.run_kwargs)
+    except PlantDiverged as err:
+        return {**row, "status": "diverged", "reason": str(err)}
+    with np.errstate(all="ignore"):
+        m = run_metrics(built, rec)
+    err = _ruler(tbuilt, rec, tracking_error)
+    lo, hi = tspec.metrics.window
+    win = (rec.t >= lo) & (rec.t <= hi)
+    step = max(1, rec.t.size // POINTS)
+    sliding = spec.controller.type not in ("adrc", "lqr")
+    estimates = bool(np.any(np.isfinite(rec.e_hat) & (rec.e_hat != 0)))  # a row with no estimate has no e - e_hat
+    return {
+        **row,
+        "status": "ok",
+        "error": float(np.sqrt(np.mean(err[win] ** 2))),
+        "rms_e_tilde": _finite(m.get("rms_e_tilde")) if estimates else None,
+        "rms_u": _finite(m.get("rms_u")),
+        "peak_u": _finite(m.get("peak_u")),
+        "chattering": _finite(m.get("chattering")),
+        "reaching_time": _finite(m.get("reaching_time")) if sliding else None,
+        "within_limits": bool(m.get("within_limits", True)),
+        "metrics": {k: v for k, v in m.items() if isinstance(v, bool) or _finite(v) is not None},
+        "trace": {"t": rec.t[::step].tolist(), "error": err[::step].tolist(), "u": rec.u[::step, 0].tolist()},
+    }
+
+
+def _ruler(tbuilt, rec, tracking_error) -> np.ndarray:
+    """The thesis scenario's error on a row's run: its declared ``tracking_output`` or its
+    model-following error, else the first state from its set point (``metrics.x1_reference``:
+    the ABS rig's slip error, the regulation cases' position)."""
+    if tbuilt.model is not None and rec.ref.shape[1] == 0:
+        raise ConfigError(
+            f"{tbuilt.spec.description}: the thesis scenario follows a model but the row has no reference"
+        )
+    if tbuilt.model is None and tbuilt.spec.metrics.tracking_output is None:
+        return rec.x[:, 0] - tbuilt.spec.metrics.x1_reference
+    return np.asarray(tracking_error(tbuilt, rec), dtype=float).reshape(-1)
+
+
+def _unit_key(tspec, tbuilt, key: str) -> str:
+    """The metric whose unit a column carries: the ruler's is the first state's when the
+    ruler is the first state's error (:func:`_ruler`)."""
+    if key == "rms_tracking" and tbuilt.model is None and tspec.metrics.tracking_output is None:
+        return "rms_x1_error"
+    return key
+
+
+def _finite(v):
+    return float(v) if isinstance(v, (int, float)) and np.isfinite(v) else None
+
+
+def compare(names: list[str] | None = None, *, workers: int = 0, margins: bool = False, on_done=None) -> dict:
+    """The comparison of ``names`` (default: every shipped group), ``{"groups": [...]}``
+    each with its rows and the winner of each column (:data:`COLUMNS`); ``on_done(k, n)``
+    after each of the ``n`` runs (:func:`smc_mj.outputs.progress.callback`)."""
+    from smc_mj.scenario import build, load_scenario, run_units
+
+    groups = shipped_groups() if not names else groups_of(names)
+    jobs = [(n, g) for g, members in groups.items() for n in members]
+    rows = iter(_run(jobs, workers, on_done))
+    out = []
+    for g, members in groups.items():
+        tspec, _ = load_scenario(g)
+        built_t = build(tspec)
+        units = run_units(built_t)
+        grp = {
+            "group": g,
+            "model": tspec.model,
+            "description": tspec.description,
+            "window": list(tspec.metrics.window),
+            "units": {k: units.get(_unit_key(tspec, built_t, u), "") for k, _, u, _ in COLUMNS},
+            "rows": [next(rows) for _ in members],
+        }
+        if margins:
+            grp["margins"] = _margins(g, grp["rows"], workers)
+        grp["winners"] = winners(grp)
+        out.append(grp)
+    return {"columns": [c[0] for c in COLUMNS], "groups": out}
+
+
+def _run(jobs, workers, on_done):
+    from smc_mj.studies.golden import run_many
+
+    for i, r in enumerate(run_many(jobs, workers=workers, job=_row)):
+        if on_done is not None:
+            on_done(i + 1, len(jobs))
+        yield r
+
+
+MARGIN_FACTOR = 2.0  # a row's margin ends where its criterion metric reaches this many times its own nominal
+
+
+def row_criterion(thesis_criterion: list[str], nominal: dict) -> list[str] | None:
+    """The thesis margin's criterion made relative to one row: each ``metric < value``
+    becomes ``metric < MARGIN_FACTOR x`` the row's own nominal value (its own error may
+    double, whatever it is), truth-valued checks (``within_limits``) stay; ``None`` when
+    the row lacks one of the metrics."""
+    from smc_mj.harness.metrics import CHECK_RE
+
+    out = []
+    for c in thesis_criterion:
+        m = CHECK_RE.match(c)
+        if m is None:  # a truth-valued metric, or "diverged"
+            out.append(c)
+            continue
+        name, op = m.group(1), m.group(2)
+        if name not in nominal or isinstance(nominal[name], bool) or op not in ("<", "<="):
+            return None
+        out.append(f"{name} {op} {MARGIN_FACTOR * float(nominal[name])!r}")
+    return out
+
+
+def _margins(thesis: str, rows: list[dict], workers: int) -> dict:
+    """The thesis scenario's declared margins on plant fields (not a controller's own, nor
+    the control period), measured for every row with the thesis' criterion (declared, else
+    its checks) made relative to the row (:func:`row_criterion`: how far the field may move
+    before the row's own error doubles): ``{key: {scenario: {"margin": float | None,
+    "status": ..., "criterion": [...]}}}``, the status of :func:`smc_mj.studies.margin.measure`
+    or ``not_applicable`` (the row has no such field, e.g. a sensor's delay on a
+    state-feedback row, or lacks the criterion's metric), with the reason."""
+    from smc_mj.scenario import load_scenario
+    from smc_mj.studies.golden import margin_of
+    from smc_mj.studies.sweep import worker_pool
+
+    spec, _ = load_scenario(thesis)
+    shared = [d for d in spec.margins if not (d.field.startswith("controller.") or d.field == "control_period")]
+    out: dict[str, dict] = {}
+    if not shared:
+        return out
+    pool = worker_pool(workers)
+    try:
+        for d in shared:
+            out[d.key] = {}
+            for r in rows:
+                crit = (
+                    None
+                    if r["status"] != "ok"
+                    else row_criterion(d.criterion or list(spec.metrics.checks), r["metrics"])
+                )
+                if crit is None:
+                    out[d.key][r["scenario"]] = {"margin": None, "status": "not_applicable", "reason": "no nominal run"}
+                    continue
+                try:
+                    m = margin_of(r["scenario"], d.model_copy(update={"criterion": crit}), workers=workers, pool=pool)
+                except ConfigError as err:
+                    out[d.key][r["scenario"]] = {"margin": None, "status": "not_applicable", "reason": str(err)}
+                    continue
+                found = m["status"] != "nominal_fails"
+                out[d.key][r["scenario"]] = {
+                    "margin": m["margin"] if found else None,
+                    "status": m["status"],
+                    "criterion": crit,
+                }
+    finally:
+        pool.shutdown(wait=True)
+    return out
+
+
+def margin_text(m: dict) -> str:
+    """A margin cell: the margin, or why there is none."""
+    if m["margin"] is not None:
+        return f"{m['margin']:.3g}" + (" (to the range's end)" if m["status"] == "beyond_range" else "")
+    return "fails at nominal" if m["status"] == "nominal_fails" else "n/a"
+
+
+def winners(group: dict) -> dict[str, str | None]:
+    """The scenario that wins each column of a group: the best value, unless another row
+    ties it (to 1e-9 relative: then no row wins); ``None`` also where fewer than two rows
+    have a value."""
+    out: dict[str, str | None] = {}
+    ok = [r for r in group["rows"] if r["status"] == "ok"]
+    for key, _, _, higher in COLUMNS:
+        out[key] = _best([(r[key], r["scenario"]) for r in ok if r.get(key) is not None], higher)
+    for key, per in group.get("margins", {}).items():
+        out[f"margin {key}"] = _best([(m["margin"], n) for n, m in per.items() if m["margin"] is not None], True)
+    return out
+
+
+def _best(vals: list[tuple[float, str]], higher: bool) -> str | None:
+    if len(vals) < 2:  # nothing to win against
+        return None
+    v, n = max(vals) if higher else min(vals)
+    ties = [x for x, _ in vals if abs(x - v) <= 1e-9 * max(abs(v), 1e-300)]
+    return n if len(ties) == 1 else None
+
+
+def headings(group: dict) -> list[str]:
+    """A group's column headings after ``controller``: the metrics with their units, then
+    its margins."""
+    heads = [f"{h} [{group['units'][k]}]" if group["units"].get(k) else h for k, h, _, _ in COLUMNS]
+    return heads + [f"margin {k}" for k in group.get("margins", {})]
+
+
+def cells(group: dict, row: dict) -> list[tuple[str, bool, str]]:
+    """A finished row's cells under :func:`headings`: ``(text, wins, note)`` each (``-``
+    where the row has no value; a margin's note says why it has none)."""
+    out = []
+    for key, _, _, _ in COLUMNS:
+        v = row.get(key)
+        out.append(("-" if v is None else f"{v:.3g}", group["winners"].get(key) == row["scenario"], ""))
+    for k, per in group.get("margins", {}).items():
+        m = per[row["scenario"]]
+        out.append((margin_text(m), group["winners"].get(f"margin {k}") == row["scenario"], m.get("reason", "")))
+    return out
+
+
+def row_name(row: dict, *, markdown: bool = False) -> str:
+    """A row's name: its label and scenario, marked when it is the thesis' design."""
+    if markdown:
+        return f"{'**thesis:** ' if row.get('thesis') else ''}{row['label']} (`{row['scenario']}`)"
+    return f"{'thesis: ' if row.get('thesis') else ''}{row['label']} ({row['scenario']})"
+
+
+def markdown(result: dict) -> str:
+    """The groups' tables in Markdown (the winner of each column in bold)."""
+    lines = []
+    for grp in result["groups"]:
+        heads = headings(grp)
+        lines += [f"### {grp['group']} ({grp['model']})", "", grp["description"], ""]
+        lines += ["| controller | " + " | ".join(heads) + " |", "|---" * (1 + len(heads)) + "|"]
+        for r in grp["rows"]:
+            name = row_name(r, markdown=True)
+            if r["status"] != "ok":
+                lines.append(f"| {name} | {r['status']}: {r['reason']} |" + " |" * (len(heads) - 1))
+                continue
+            texts = [f"**{text}**" if wins else text for text, wins, _ in cells(grp, r)]
+            lines.append(f"| {name} | " + " | ".join(texts) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def plot(group: dict, path: Path) -> Path:
+    """The rows' error and input over time, overlaid (one figure per group)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    ok = [r for r in group["rows"] if r["status"] == "ok"]
+    for r in sorted(ok, key=lambda r: bool(r.get("thesis"))):  # the thesis' design drawn on top
+        tr, thesis = r["trace"], bool(r.get("thesis"))
+        style = {"lw": 1.6 if thesis else 0.8, "alpha": 1.0 if thesis else 0.75, "zorder": 3 if thesis else 2}
+        label = f"{r['label']} (thesis)" if thesis else r["label"]
+        a1.plot(tr["t"], tr["error"], label=label, **style)
+        a2.plot(tr["t"], tr["u"], label=label, **style)
+    unit = group["units"].get("error", "")
+    a1.set_ylabel(f"error [{unit}]" if unit else "error")
+    a2.set_ylabel(f"u [{group['units'].get('rms_u', '')}]")
+    a2.set_xlabel("t [s]")
+    for a in (a1, a2):
+        a.axvspan(*group["window"], color="0.92", zorder=0)
+        a.grid(alpha=0.3)
+    a1.legend(fontsize=8, loc="best")
+    a1.set_title(f"{group['group']}: the thesis' design and the baselines (window shaded)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write(result: dict, out: Path) -> list[Path]:
+    """``compare.json`` (without the traces), ``compare.md`` and one plot per group."""
+    from smc_mj.atomic import write_json
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [plot(g, out / f"{g['group']}.png") for g in result["groups"]]
+    slim = {
+        **result,
+        "groups": [
+            {**g, "rows": [{k: v for k, v in r.items() if k != "trace"} for r in g["rows"]]} for g in result["groups"]
+        ],
+    }
+    write_json(out / "compare.json", slim)
+    (out / "compare.md").write_text(markdown(result))
+    return [out / "compare.json", out / "compare.md", *paths]
+
+
+def _untraced(row: dict) -> dict:
+    return {k: v for k, v in row.items() if k != "trace"}
+
+
+def read(out: Path) -> dict:
+    return json.loads((Path(out) / "compare.json").read_text())

@@ -1,0 +1,96 @@
+"""The layout (README, "Architecture"): the role folders, their import direction and no
+import circle, checked with import-linter's contracts from pyproject.toml; a planted
+violation shows that the check can fail."""
+
+from __future__ import annotations
+
+import ast
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ROLES = ("control", "plants", "harness", "scenario", "studies", "outputs", "cli")
+
+
+def _lint(root: Path) -> subprocess.CompletedProcess:
+    """import-linter on the package under ``root`` with the project's contracts."""
+    code = "import sys; from importlinter.cli import lint_imports_command; sys.exit(lint_imports_command())"
+    return subprocess.run(
+        [sys.executable, "-c", code, str(ROOT / "pyproject.toml"), "--no-cache"],
+        cwd=root,
+        env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_the_import_contracts_hold():
+    res = _lint(ROOT)
+    assert res.returncode == 0, res.stdout[-3000:]
+    assert "4 kept, 0 broken" in res.stdout
+
+
+@pytest.fixture(scope="module")
+def copy_of_package(tmp_path_factory) -> Path:
+    dst = tmp_path_factory.mktemp("layout")
+    shutil.copytree(ROOT / "smc_mj", dst / "smc_mj", ignore=shutil.ignore_patterns("__pycache__", "*.nb?"))
+    return dst
+
+
+@pytest.mark.parametrize(
+    "module, line, broken",
+    [
+        ("control/sampled.py", "import mujoco", "the control maths imports numpy"),
+        ("control/surfaces.py", "from smc_mj.atomic import write_json", "the control maths imports numpy"),
+        ("plants/friction.py", "from smc_mj.harness import metrics", "the plants never import"),
+        ("harness/metrics.py", "from smc_mj.studies import sweep", "the roles import one way"),
+        ("control/sampled.py", "from smc_mj.control import design", "no import circle"),
+    ],
+)
+def test_a_planted_violation_breaks_its_contract(copy_of_package, module, line, broken):
+    f = copy_of_package / "smc_mj" / module
+    original = f.read_text()
+    try:
+        f.write_text(original + f"\n\ndef _planted():\n    {line}\n")
+        res = _lint(copy_of_package)
+        assert res.returncode != 0
+        assert f"{broken}" in res.stdout and "BROKEN" in res.stdout, res.stdout[-2000:]
+    finally:
+        f.write_text(original)
+
+
+@pytest.mark.parametrize("role", ROLES)
+def test_each_role_folder_says_what_it_is_and_may_import(role):
+    init = ROOT / "smc_mj" / role / "__init__.py"
+    doc = ast.get_docstring(ast.parse(init.read_text())) or ""
+    assert len(doc.splitlines()) >= 2 and "import" in doc, role
+    readme = (ROOT / "README.md").read_text()
+    assert f"**{role}/**" in readme and f"  {role}/" in readme  # the README's tree and its table
+
+
+def test_the_readme_names_only_modules_that_exist():
+    """Every module path the README's architecture tables name is a file, and every module
+    of the package has a row (a row may name a folder's modules by their file names)."""
+    import re
+
+    readme = (ROOT / "README.md").read_text()
+    arch = readme[readme.index("## Architecture") : readme.index("### Conventions")]
+    named = set()
+    for row in (ln for ln in arch.splitlines() if ln.startswith("| `")):
+        cell = row.split(" | ")[0]
+        paths = re.findall(r"`(smc_mj/[\w/]+\.py)`", cell)
+        folders = re.findall(r"`(smc_mj/[\w/]+/)`", cell)  # a folder's row names its modules in the text
+        names = re.findall(r"`(\w+\.py)`", row if folders else cell)
+        folders += [p.rsplit("/", 1)[0] + "/" for p in paths]
+        named |= set(paths) | {f + n for f in folders for n in names}
+    assert len(named) > 40
+    missing = sorted(p for p in named if not (ROOT / p).exists())
+    assert not missing, missing
+    modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "smc_mj").rglob("*.py")}
+    unnamed = sorted(p for p in modules if p not in named and not p.endswith(("__init__.py", "__main__.py")))
+    assert not unnamed, unnamed  # every module has its row
