@@ -9,7 +9,10 @@ MuJoCo enters through the ``smc_mj.plants`` wrappers).
 from importlib.metadata import PackageNotFoundError as _NotInstalled
 from importlib.metadata import version as _version
 
+from smc_mj import _moved
 from smc_mj.outputs import gl as _gl  # noqa: F401  (MUJOCO_GL is chosen before mujoco loads)
+
+_moved.install()  # the import paths from before the role folders keep working (deprecated)
 
 try:
     __version__ = _version("smc_mj")  # one version: pyproject.toml's, through the metadata

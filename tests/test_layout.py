@@ -94,3 +94,39 @@ def test_the_readme_names_only_modules_that_exist():
     modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "smc_mj").rglob("*.py")}
     unnamed = sorted(p for p in modules if p not in named and not p.endswith(("__init__.py", "__main__.py")))
     assert not unnamed, unnamed  # every module has its row
+
+
+def test_the_old_import_paths_give_the_moved_modules_with_a_warning():
+    """``from smc_mj.runner import run_closed_loop`` and the rest of the paths from before the
+    role folders keep working: the same module objects, each with a DeprecationWarning
+    naming the new home; a path that never existed is still an ImportError."""
+    from smc_mj._moved import MOVED
+
+    code = (
+        "import importlib, sys, warnings\n"
+        "from smc_mj._moved import MOVED\n"
+        "bad = []\n"
+        "for old, new in sorted(MOVED.items()):\n"
+        "    with warnings.catch_warnings(record=True) as w:\n"
+        "        warnings.simplefilter('always')\n"
+        "        m = importlib.import_module(old)\n"
+        "    if m is not importlib.import_module(new) or not any(new in str(x.message) for x in w):\n"
+        "        bad.append(old)\n"
+        "from smc_mj.controllers.smc import SlidingModeController\n"
+        "from smc_mj.control.controllers.smc import SlidingModeController as S\n"
+        "assert SlidingModeController is S\n"
+        "from smc_mj.runner import run_closed_loop\n"
+        "try:\n"
+        "    import smc_mj.nothing_here\n"
+        "    bad.append('smc_mj.nothing_here')\n"
+        "except ImportError:\n"
+        "    pass\n"
+        "print(bad)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == "[]"
+    assert len(MOVED) >= 30
+    for new in MOVED.values():  # every new home is a module of the package
+        parts = new.split(".")
+        assert (ROOT.joinpath(*parts).with_suffix(".py")).exists() or (ROOT.joinpath(*parts) / "__init__.py").exists()
