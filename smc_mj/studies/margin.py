@@ -66,7 +66,7 @@ class Criterion:
         return " and ".join(self.checks) if self.checks else "not diverged"
 
     def passes(self, row: dict) -> bool:
-        """Whether a sweep row (:func:`smc_mj.cli.sweep_worker`) is safe."""
+        """Whether a sweep row (:func:`smc_mj.studies.runs.sweep_worker`) is safe."""
         from smc_mj.harness.metrics import evaluate_checks
 
         if row.get("status") != "ok":

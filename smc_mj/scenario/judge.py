@@ -1,0 +1,338 @@
+"""What a run of a scenario is judged by: the reference model's states, the tracking error, the
+units, the theorem's bound and its inputs, the theory's limits, and the run's metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smc_mj.errors import ConfigError
+from smc_mj.scenario.build import Built
+from smc_mj.scenario.controller_schema import BoundaryLayerSpec, DeltaSpec, ModelFollowingSpec, SMCEIDSpec
+
+
+def model_states(built: Built, t, ref) -> np.ndarray | None:
+    """States of the reference model driven by the recorded ``u_m`` (``ref (N, 1)``).
+
+    Continuous models are advanced exactly under ZOH; delta-domain models by their
+    own recursion. ``None`` when the scenario has no reference model.
+    """
+    if built.model is None:
+        return None
+    from smc_mj.control.sampled import SampledLTI
+
+    A_m, b_m, x0, time_base = built.model
+    blk = SampledLTI(A_m, np.asarray(b_m).reshape(-1, 1), period=built.spec.control_period, time_base=time_base)
+    blk.reset(None if x0 is None else np.asarray(x0, dtype=float))
+    ref = np.asarray(ref, dtype=float).reshape(len(t), -1)
+    if ref.shape[1] == 0:  # no reference signal: the model's free response (u_m = 0)
+        ref = np.zeros((len(t), 1))
+    return blk.responses(ref)
+
+
+def tracking_error(built: Built, rec) -> np.ndarray | None:
+    """The tracking error the scenario is judged by: first state minus the reference
+    model's (model following), the true ``S x - r`` (SMC + EID), or ``None``; a
+    scenario's ``metrics.tracking_output`` row ``c`` makes it the regulated output
+    ``c x`` instead."""
+    row = built.spec.metrics.tracking_output
+    if row is not None:
+        if len(row) != rec.x.shape[1]:
+            raise ConfigError(f"metrics.tracking_output: {len(row)} values for {rec.x.shape[1]} states")
+        return rec.x @ np.asarray(row, dtype=float)
+    xm = model_states(built, rec.t, rec.ref)
+    if xm is not None:
+        return rec.x[:, 0] - xm[:, 0]
+    c = built.spec.controller
+    if isinstance(c, SMCEIDSpec):
+        S = np.asarray(c.S if c.S is not None else c.observer.C[0], dtype=float)
+        return rec.x @ S - rec.ref[:, 0]
+    return None
+
+
+def run_units(built: Built, bound=None) -> dict[str, str]:
+    """Each metric's unit for this scenario's run (:func:`smc_mj.harness.metrics.metric_units`):
+    sigma's from the controller's surface, the tracking error's from what
+    :func:`tracking_error` measures."""
+    from smc_mj.harness.metrics import metric_units, surface_weights
+
+    row, c = built.spec.metrics.tracking_output, built.spec.controller
+    if row is None and isinstance(c, SMCEIDSpec) and built.model is None:
+        row = c.S if c.S is not None else c.observer.C[0]
+    return metric_units(
+        built.view,
+        sigma_weights=surface_weights(getattr(built.controller, "surface", None)),
+        tracking_weights=row,
+        bound_order=bound.order if bound is not None else None,
+    )
+
+
+def ude_gain(built: Built, rec=None) -> float:
+    """The input gain ``s b`` the first-order UDE's error equation sees ((2.47)-(2.48)):
+    the surface times the input column in the boundary layer; ``b^T g(x)`` for the
+    state-feedback model following, at its largest over ``rec``'s states (at ``x0``
+    before a run) when the nominal model is nonlinear."""
+    c = built.spec.controller
+    if isinstance(c, BoundaryLayerSpec):
+        return float(np.asarray(c.s) @ built.view.B[:, 0])
+    b = np.asarray(c.b, dtype=float)
+    if built.nominal is None:
+        return abs(float(b @ built.view.B[:, 0]))
+    X = np.atleast_2d(np.asarray(built.spec.x0 if rec is None else rec.x, dtype=float))
+    return float(np.max(np.abs(np.asarray(built.nominal[1](X)) @ b)))
+
+
+def theory_limit(built: Built, field: str, direction: str, *, mu: float | None = None, rec=None) -> dict | None:
+    """Where the thesis' theory bounds a margin, its limit for ``field`` moved in
+    ``direction``: ``{"field", "direction", "limit", "source"}``, or ``None`` where it
+    speaks not.
+
+    * The first-order UDE's ``tau`` up: the Lyapunov argument of (2.47)-(2.48) needs
+      ``tau < 2/|s b|``; in the boundary layer, given ``mu`` (the bound on ``|e'|``,
+      measured in the scenario's run), the loop stays in the layer while the (2.48)
+      bound ``|s b| mu / (k (1/tau - |s b|/2))`` is below ``eps``, i.e. ``tau < 1 /
+      (|s b| mu / (k eps) + |s b|/2)``; the smaller of the two.
+    * The delta-domain design's ``control_period`` up: every designed eigenvalue in the
+      circle of centre ``-1/T``, radius ``1/T`` (section 6.6) and ``k < 2/T`` (6.29).
+
+    These are sufficient conditions of proofs, so a physics margin beyond them is
+    expected; one inside them is a finding."""
+    from smc_mj.control.design import delta_period_limit, ude_tau_limit
+
+    c = built.spec.controller
+    if direction != "up":
+        return None
+    ude = getattr(c, "ude", None)
+    if (
+        field == "controller.ude.tau"
+        and ude is not None
+        and ude.order == 1
+        and getattr(c, "observer", None) is None
+        and isinstance(c, (BoundaryLayerSpec, ModelFollowingSpec))
+    ):
+        sb = abs(ude_gain(built, rec))
+        limit, source = ude_tau_limit(sb), "(2.47)-(2.48): 1/tau > |s b|/2"
+        if isinstance(c, BoundaryLayerSpec) and mu is not None and np.isfinite(mu) and mu > 0:
+            layer = 1.0 / (sb * mu / (c.k * c.eps) + sb / 2)
+            if layer < limit:
+                limit = layer
+                source = (
+                    f"(2.48): the sigma bound inside the layer eps = {c.eps:g} "
+                    f"(mu = {mu:.4g} measured in the scenario's run)"
+                )
+        return {"field": field, "direction": direction, "limit": float(limit), "source": source}
+    if field == "control_period" and isinstance(c, DeltaSpec):
+        poles = list(c.observer.poles) if c.observer is not None else []
+        return {
+            "field": field,
+            "direction": direction,
+            "limit": delta_period_limit(poles, k=c.k),
+            "source": "section 6.6: observer eigenvalues in the circle (-1/T, 1/T); (6.29): k < 2/T",
+        }
+    return None
+
+
+def bound_for(built: Built, rec=None):
+    """:func:`theorem_bound`, or ``None`` where the error system that theorem bounds is
+    not stable at this design (a delta design sampled beyond its stability circle, an
+    observer whose poles were moved into the right half-plane by a sweep): there the
+    theorem gives no bound, and the run is still scored on everything else."""
+    from smc_mj.errors import NotStable
+
+    try:
+        return theorem_bound(built, rec)
+    except NotStable:
+        return None
+
+
+def theorem_bound(built: Built, rec=None):
+    """The run's theoretical bounds (:class:`smc_mj.harness.metrics.Bound`) from the design
+    helpers, or ``None`` when the thesis proves none for the design: (2.47)-(2.48) for the
+    first-order UDE in the layer and (carried over, ``s b -> b^T g(x)`` at its largest over
+    the run's states) for the state-feedback model following with the first-order UDE;
+    for the composite observers, the L1 gains (:func:`smc_mj.control.design.error_system_gains`)
+    of the error systems the theorems bound ((3.58) with (3.70) and (3.78) for the
+    model-following observer-controller, (4.16) with (4.61)/(5.58) for SMC + EID/DO,
+    (6.66) with (6.55) in the delta domain), with the theorems' own Lyapunov chains kept
+    in ``Bound.theorem``. ``rec``: the run (:class:`smc_mj.harness.runner.Record`), whose peaks of
+    the error systems' other inputs (:func:`bound_inputs`: the mismatched residual, the
+    held measurement and input) enter the composite bounds (``Bound.inputs``), and whose
+    states the state-feedback bound reads; ``None``: before a run (``mu``'s part alone)."""
+    from smc_mj.control.design import (
+        eid_layer_bound,
+        eid_sigma_bound,
+        error_system_gains,
+        lyapunov_bound,
+        model_following_bound,
+        observer_sigma_bound,
+        ude_bounds,
+    )
+    from smc_mj.control.estimators.observers import augmented_pair, stack_gains
+    from smc_mj.harness.metrics import Bound
+
+    c = built.spec.controller
+    T = built.spec.control_period
+    mu = built.spec.metrics.mu
+    feedback = isinstance(c, ModelFollowingSpec) and c.observer is None
+    if (feedback or isinstance(c, BoundaryLayerSpec) and c.inner == "ude") and c.ude and c.ude.order == 1:
+        # (2.47)-(2.48): sigma' = -k sigma + s b e~ and e~' = -e~/tau + e'. For the
+        # state-feedback law (3.9)-(3.29) s b -> b^T g(x), taken at its largest over the
+        # run's states (the thesis states no ch. 3 bound for this law)
+        sb = abs(ude_gain(built, rec))
+        if not (1.0 / c.ude.tau > sb / 2 and c.k > sb / 2):
+            return None  # the Lyapunov argument of (2.47)-(2.48) needs both
+        return Bound(
+            1,
+            lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
+            lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[1],
+            allowance=T / c.ude.tau,
+            mu=mu,
+            source="(2.47)-(2.48)" + (" with s b -> b^T g(x)" if feedback else ""),
+        )
+    if built.design is not None:
+        obs = built.controller.observer
+        M = built.design.error_matrix
+        n = obs.A.shape[0]
+        _, G, E = augmented_pair(obs.A, obs.B, obs.C, obs.order)
+        if obs.order == 0:
+            return None  # no chain, no estimate of e: the theorems bound nothing here
+        delta = built.model is not None and built.model[3] == "delta"
+        peaks = {} if rec is None else bound_inputs(built, rec, obs, delta=delta)
+
+        def gain(name, m):
+            return sum(g * (m if ch == "mu" else peaks.get(ch, 0.0)) for ch, g in gains[name].items())
+
+        lam1 = lambda m: lyapunov_bound(M, E, m)  # noqa: E731
+        J = built.design.L
+        K = stack_gains(obs.L, obs.K_chain)
+        tracking = theorem = None
+        if isinstance(c, (ModelFollowingSpec, DeltaSpec)):
+            # (3.70)/(6.55): sigma^' = -k sigma^ + B^T J C x~ (the law's surface is B^T x^:
+            # (3.52)); (3.78) for the continuous law
+            b = Bo = obs.B[:, 0]
+            model = None
+            if not delta:
+                A_m = built.model[0]
+                L_match = np.linalg.pinv(obs.B) @ (obs.A - A_m)  # Assumption 3.3: A - A_m = B L
+                beta = float(b @ Bo)
+                model = (A_m, Bo, L_match, c.k / beta)
+            gains = error_system_gains(
+                M, E, n, drive=b @ J @ G, k=c.k, model=model, period=T if delta else None, K=K, drive_y=b @ J
+            )
+            sigma = lambda m: gain("sigma", m)  # noqa: E731
+            if model is not None:
+                tracking = lambda m: gain("tracking", m)  # noqa: E731
+                src = "(3.58), (3.70), (3.78)"
+
+                def theorem(m):
+                    l3 = observer_sigma_bound(b, J, obs.C, c.k, lam1(m))
+                    return (
+                        lam1(m),
+                        l3,
+                        model_following_bound(A_m, Bo, L_match, k=c.k, beta=beta, lambda1=lam1(m), lambda3=l3),
+                    )
+            else:
+                src = "(6.66), (6.55)"
+
+                def theorem(m):
+                    return lam1(m), observer_sigma_bound(b, J, obs.C, c.k, lam1(m)), None
+        elif isinstance(c, SMCEIDSpec):
+            S = np.asarray(c.S if c.S is not None else c.observer.C[0], dtype=float)
+            gains = error_system_gains(M, E, n, drive=S @ J @ G, K=K, drive_y=S @ J)
+            sigma = lambda m: eid_layer_bound(gain("drive", m), c.k_l, c.k_s, c.eps)  # noqa: E731
+            src = "(4.16), (4.61)/(5.58)"
+
+            def theorem(m):
+                return lam1(m), eid_sigma_bound(S, J, obs.C, c.k_l, c.k_s, c.eps, lam1(m)), None
+        else:
+            return None
+        rate = 0.0 if delta else float(np.max(np.abs(np.linalg.eigvals(M))))
+        return Bound(
+            obs.order,
+            lambda m: gain("e_tilde", m),
+            sigma,
+            allowance=T * rate,
+            mu=mu,
+            source=src + ": the L1 gains of the error system (the theorem's chain in bound_*_theorem)",
+            tracking=tracking,
+            theorem=theorem,
+            inputs=peaks,
+        )
+    return None
+
+
+def bound_inputs(built: Built, rec, obs, *, delta: bool = False) -> dict[str, float]:
+    """The peaks over the judged samples (:func:`smc_mj.harness.metrics.judged_mask`) of the inputs
+    a composite observer's error system has besides ``d^j e/dt^j``
+    (:func:`smc_mj.control.design.error_system_gains`' channels), zero where the theorems' setting
+    holds exactly:
+
+    * ``"residual"``: ``||x' - A x - B (u + e)||``, what the matching conditions leave out
+      (the model ``(A, B)`` with the recorded lumped uncertainty ``e`` explains the rest);
+    * ``"hold_y"``: ``C x(t) - y_k``, the measurement the sampled observer holds over a
+      period: ``||C x_k - y_k||`` (sensor noise, a sensor that is not ``C x``) plus half of
+      ``||C (x_(k+1) - x_k)||``, the ramp's mean (a ramp of slope ``y'`` over ``[0, T)``
+      acts through a filter much slower than ``T`` as its mean ``y' T / 2``; the
+      neglected sawtooth is O(T |eig|), the sampling allowance);
+    * ``"hold_u"``: half of ``|u_(k+1) - u_k|``, the input held against the law run
+      continuously (the same ramp argument).
+
+    ``delta``: a delta-domain observer ``(A, B)`` ((6.55)): ``r = (x_(k+1) - x_k)/T - A x_k
+    - B (u_k + e_k)`` and ``"hold_y"`` the sensor's error alone (nothing is held between
+    samples).
+    """
+    from smc_mj.harness.metrics import judged_mask
+
+    ok = judged_mask(rec.t, rec.ref, rec.e, built.spec.metrics.window, built.spec.metrics.settle)
+    nxt = np.append(ok[1:], False) & ok  # samples whose successor is judged too
+    A, B, C = obs.A, obs.B, obs.C
+    if delta:
+        T = built.spec.control_period
+        r = np.diff(rec.x, axis=0) / T - rec.x[:-1] @ A.T - (rec.u[:-1] + rec.e[:-1]) @ B.T
+    else:
+        r = rec.x_dot - rec.x @ A.T - (rec.u + rec.e) @ B.T
+    sensor = np.linalg.norm(rec.x @ C.T - rec.y, axis=1)
+    ramp_y = np.linalg.norm(np.diff(rec.x, axis=0) @ C.T, axis=1) / 2.0
+    ramp_u = np.abs(np.diff(rec.u[:, 0])) / 2.0
+
+    def peak(v, mask):
+        v = v[mask[: len(v)]]
+        return float(np.max(v)) if v.size and np.isfinite(v).all() else 0.0
+
+    if delta:
+        return {"residual": peak(np.linalg.norm(r, axis=1), nxt), "hold_y": peak(sensor, ok), "hold_u": 0.0}
+    return {
+        "residual": peak(np.linalg.norm(r, axis=1), ok),
+        "hold_y": peak(sensor, ok) + peak(ramp_y, nxt),
+        "hold_u": peak(ramp_u, nxt),
+    }
+
+
+def run_metrics(built: Built, rec, *, bound=...) -> dict:
+    """The metrics of a finished run of ``built`` (:func:`smc_mj.harness.metrics.compute` with the
+    scenario's window, tracking error, bound, set point, output estimation error and
+    the plant's own results). ``bound``: the run's :func:`bound_for`, when the caller already
+    has it (``None`` is "no bound"; omitted, it is computed here)."""
+    from smc_mj.harness import metrics as metrics_mod
+
+    obs = getattr(built.controller, "observer", None)
+    y_tilde = None
+    if obs is not None and rec.y.shape[1] == obs.C.shape[0] and np.isfinite(rec.x_hat).all():
+        y_tilde = rec.y - rec.x_hat @ obs.C.T
+    plant_m = {} if built.analytic else built.plant.run_metrics(rec)
+    lim = getattr(built, "limits", None)
+    limits = None
+    if lim is not None and lim.bounded:
+        lo, hi = zip(*(lim.bounds(t) for t in rec.t), strict=True) if lim.offset is not None else (lim.lo, lim.hi)
+        limits = (np.asarray(lo), np.asarray(hi))
+    return metrics_mod.compute(
+        rec,
+        window=built.spec.metrics.window,
+        limits=limits,
+        tracking=tracking_error(built, rec),
+        bound=bound_for(built, rec) if bound is ... else bound,
+        x1_reference=built.spec.metrics.x1_reference,
+        y_tilde=y_tilde,
+        settle=built.spec.metrics.settle,
+        discrete_gain=(built.spec.controller.k if isinstance(built.spec.controller, DeltaSpec) else None),
+        plant_metrics={k: v for k, v in plant_m.items() if k in metrics_mod.PLANT_METRICS},
+    )
