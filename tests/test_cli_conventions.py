@@ -106,7 +106,7 @@ def test_the_report_is_self_contained_and_can_be_moved(tmp_path, capsys):
 def test_sweep_bands_cover_the_sampled_range_and_bin_in_log_space():
     import numpy as np
 
-    from smc_mj.outputs.report import _bands
+    from smc_mj.outputs.sweep_plots import _bands
 
     rng = np.random.default_rng(0)
     x = np.exp(rng.uniform(np.log(1e-4), np.log(1e-2), 200))
