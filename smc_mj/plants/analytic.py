@@ -41,7 +41,6 @@ here the sampled loop, the linear views and the analytic plants, and every model
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import comb, cos, pi, radians, sin  # noqa: F401  (cos/sin used in docs)
 
 import numpy as np
 

@@ -5,7 +5,6 @@ perturbed variant."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from math import comb, cos, pi, radians, sin  # noqa: F401  (cos/sin used in docs)
 
 import numpy as np
 

@@ -4,7 +4,7 @@ model (5.76) and the ECP 220 (6.76)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import comb, cos, pi, radians, sin  # noqa: F401  (cos/sin used in docs)
+from math import radians
 
 import numpy as np
 

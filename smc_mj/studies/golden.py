@@ -35,157 +35,41 @@ from the record and re-measured (``tests/test_golden.py``).
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from smc_mj.scenario.vary import field_value  # noqa: F401  (importable from here too)
-
-GOLDEN_DIR = Path(__file__).resolve().parents[2] / "tests" / "golden"
-FAST_DIR = GOLDEN_DIR / "fast"
-
-#: metrics that carry bands when they move (run-quality numbers, not design inputs)
-CANDIDATES = (
-    "rms_sigma",
-    "ub_sigma",
-    "rms_tracking",
-    "ub_tracking",
-    "rms_e_tilde",
-    "ub_e_tilde",
-    "rms_x_tilde",
-    "ub_x_tilde",
-    "rms_u",
-    "peak_u",
-    "peak_u_all",
-    "initial_u",
-    "chattering",
-    "reaching_time",
-    "rms_x1_error",
-    "ub_x1_error",
-    "rms_y_tilde",
-    "rms_y_tilde_last",
-    "ub_sigma_smooth",
-    "ub_e_tilde_smooth",
-    "sliding_condition_share",
-    "quasi_sliding_band",
-    "stopping_time",
-    "stopping_distance",
-    "peak_lateral_offset",
+from smc_mj.studies.golden_bands import (  # noqa: F401
+    _finite,
+    band_range,
+    band_table,
+    compare,
+    field_of,
+    is_spread_label,
+    load,
+    record_path,
+    save,
+    unbitten,
 )
-STEP = 0.10  # the perturbation of every tunable field
-PLATFORM_RTOL = 1e-6  # relative floor: rounding across BLAS builds and machines
-NOISE_FACTOR = 3.0  # the floor is this many spreads (seed runs and rounding probes)
-ROUNDING = 1e-12  # the rounding probes' relative move of every tunable field
-SIGNIFICANT = 2.0  # a move counts when it exceeds this many floors
-BAND_FRACTION = 0.5  # the band is this fraction of the smallest significant move
-BAND_RULE = (
-    f"fields +-{STEP:.0%}; floor = max({NOISE_FACTOR:g} x spread of seeds and fields +-{ROUNDING:g}, "
-    f"{PLATFORM_RTOL:g} |golden|, 1e-12); significant move > {SIGNIFICANT:g} floors; "
-    f"band = {BAND_FRACTION:g} x smallest significant move"
+from smc_mj.studies.golden_fields import (  # noqa: F401
+    BAND_FRACTION,
+    BAND_RULE,
+    CANDIDATES,
+    FAST_CASES,
+    FAST_DIR,
+    GOLDEN_DIR,
+    MARGIN_BAND,
+    NOISE_FACTOR,
+    PLATFORM_RTOL,
+    ROUNDING,
+    SIGNIFICANT,
+    STEP,
+    is_stochastic,
+    perturbation,
+    tunable_fields,
 )
-
-MARGIN_BAND = 2.0  # a declared margin's band is this many widths of its final bracket
-
-#: the default test run's golden coverage: one fast case per controller family and plant
-#: (shortened runs; their own bands under tests/golden/fast/)
-FAST_CASES = {
-    "ch2_ude1_sin_tau1ms": ["duration=2.5", "metrics.window=[1.0,2.5]"],
-    "ch2_sat_sin_eps0p2": ["duration=2.5", "metrics.window=[1.0,2.5]"],
-    "ch2_flexible_joint_tau1ms": ["duration=1.5", "metrics.window=[0.5,1.5]"],
-    "ch3_example_observer": ["duration=2.0", "metrics.window=[1.0,2.0]"],
-    "ch3_pendulum_ude1_dist": ["duration=2.0", "metrics.window=[1.0,2.0]"],
-    "ch4_abs_case1_nominal": ["duration=0.8", "metrics.window=[0.0,0.8]"],
-    "ch5_steering_dlc_case1_mu0p5": ["duration=3.0", "metrics.window=[0.0,3.0]"],
-    "ch6_ecp220_T10ms_order1": ["duration=3.0", "metrics.window=[1.0,3.0]"],
-    "mm_cartpole_eid": ["duration=2.0", "metrics.window=[1.0,2.0]"],
-    "dmc_cartpole_eid": ["duration=4.0", "metrics.window=[2.0,4.0]"],
-    "baseline_mm_ecp220_sta": ["duration=5.0", "metrics.window=[2.0,5.0]"],
-    "baseline_mm_ecp220_adrc": ["duration=5.0", "metrics.window=[2.0,5.0]"],
-    "baseline_mm_ecp220_lqr": ["duration=5.0", "metrics.window=[2.0,5.0]"],
-}
-
-
-# ----------------------------------------------------------------------------- fields
-
-
-def tunable_fields(spec) -> list[str]:
-    """The ``--set`` paths of the tunable fields of a scenario's controller family
-    (``controller.observer.poles`` scales every pole; ``controller.s.0`` is the
-    surface weight of the first state)."""
-    c = spec.controller
-    kind = c.type
-    out = []
-    if kind == "boundary_layer":
-        out += ["controller.k", "controller.rho", "controller.eps"]
-        if c.s[0] != 0:
-            out.append("controller.s.0")
-        if c.inner == "ude" and c.ude is not None:
-            out.append("controller.ude.tau")
-        if c.alpha is not None:
-            out.append("controller.alpha")
-    elif kind == "model_following":
-        out.append("controller.k")
-        if c.ude is not None:
-            out.append("controller.ude.tau")
-    elif kind == "smc_eid":
-        out.append("controller.k_l")
-        if c.k_s > 0:
-            out += ["controller.k_s", "controller.eps"]
-        if c.sliding_poles is not None:  # a designed surface: its sliding poles
-            out.append("controller.sliding_poles")
-        elif c.S is not None and c.S[0] != 0:  # the surface weight (a zero entry has none)
-            out.append("controller.S.0")
-    elif kind == "delta_model_following":
-        out += ["controller.k", "control_period"]
-        if c.ude is not None:
-            out.append("controller.ude.tau")
-    elif kind == "super_twisting":
-        out += ["controller.lipschitz"] if c.lipschitz is not None else ["controller.k1", "controller.k2"]
-        if c.s[0] != 0:
-            out.append("controller.s.0")
-    elif kind == "adrc":
-        out += ["controller.omega_c", "controller.omega_o"]
-    elif kind == "lqr":
-        out.append("controller.bandwidth" if c.bandwidth is not None else "controller.r")
-    if kind in ("super_twisting", "lqr") and c.omega_o is not None:  # the state observer's bandwidth
-        out.append("controller.omega_o")
-    model = getattr(c, "model", None)
-    if model is not None and model.wn is not None:
-        out += ["controller.model.wn", "controller.model.zeta"]
-    obs = getattr(c, "observer", None)
-    if obs is not None:
-        out.append("controller.observer.poles")
-        if obs.tau is not None:
-            out.append("controller.observer.tau")
-    return out
-
-
-def perturbation(spec, field: str, factor: float, *, timestep: float | None = None) -> str | None:
-    """The ``--set`` override scaling ``field`` by ``factor`` (``None`` when the scaled
-    value is not admissible, e.g. a control period off the MJCF timestep grid)."""
-    from smc_mj.studies.sweep import toml_value
-
-    v = field_value(spec.model_dump(), field)
-    if field == "control_period":
-        if timestep is None:
-            return None
-        n = round(v * factor / timestep)
-        new = n * timestep
-        if n < 1 or abs(new - v) < 0.5 * timestep:
-            return None
-        return f"control_period={new!r}"
-    if isinstance(v, list):
-        return f"{field}={toml_value([x * factor for x in v])}"
-    return f"{field}={toml_value(float(v) * factor)}"
-
-
-def is_stochastic(spec) -> bool:
-    """True when the scenario's runs depend on its seed (noise signals, sensor noise)."""
-    text = json.dumps(spec.model_dump(mode="json"))
-    return '"type": "noise"' in text or any(m.noise_std > 0 for m in spec.measurement)
-
 
 # ----------------------------------------------------------------------------- running
 
@@ -349,87 +233,6 @@ def make_golden(
         "bites": bites,
         "insensitive": dict(insensitive or {}),
     }
-
-
-def is_spread_label(label: str) -> bool:
-    """True for the runs of :func:`plan` that measure the noise floor (seeds, rounding
-    probes), false for the base run and the field perturbations."""
-    return label.startswith(("seed", "rounding"))
-
-
-def _finite(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def unbitten(record: dict, insensitive: dict | None = None) -> list[str]:
-    """Perturbations that take no metric out of its band, less the fields declared
-    insensitive (``insensitive``, default the record's): empty for bands that bite."""
-    skip = record["insensitive"] if insensitive is None else insensitive
-    return [lab for lab, names in record["bites"].items() if not names and field_of(lab) not in skip]
-
-
-def field_of(label: str) -> str:
-    """The field of a perturbation label ``"controller.k+10%"``."""
-    return label[: -len(f"+{STEP:.0%}")]
-
-
-def band_range(band: dict) -> tuple[float, float]:
-    """``(lowest, highest)`` value inside one metric's band of a record
-    (``value -+ (atol + rtol |value|)``)."""
-    half = band["atol"] + band["rtol"] * abs(band["value"])
-    return band["value"] - half, band["value"] + half
-
-
-def compare(metrics: dict, golden: dict) -> list[tuple[str, float, float, bool]]:
-    """``(metric, value, golden, inside)`` for every banded metric."""
-    rows = []
-    for name, g in golden["metrics"].items():
-        v = metrics.get(name)
-        v = float("nan") if v is None else v
-        lo, hi = band_range(g)
-        rows.append((name, float(v), g["value"], bool(_finite(v) and lo <= v <= hi)))
-    return rows
-
-
-def band_table(rows: list[tuple[str, float, float, bool]], record: dict, *, indent: str = "  ") -> list[str]:
-    """The out-of-band rows of :func:`compare` as a table (metric, value, band, golden),
-    one line each after a header; empty when every metric is inside its band."""
-    out = [r for r in rows if not r[3]]
-    if not out:
-        return []
-    lines = [f"{indent}{'metric':<22} {'value':>14} {'band':>12} {'golden':>14}"]
-    for name, v, g, _ in out:
-        lo, hi = band_range(record["metrics"][name])
-        band = "+-" + format((hi - lo) / 2, ".3g")
-        lines.append(f"{indent}{name:<22} {v:>14.6g} {band:>12} {g:>14.6g}")
-    return lines
-
-
-def record_path(name: str, directory: Path = GOLDEN_DIR) -> Path:
-    """Where the golden record of a scenario lives: ``<directory>/<name>.json``, the name
-    being a shipped scenario's or a scenario file's stem."""
-    stem = Path(name).stem if str(name).endswith(".toml") else str(name)
-    return Path(directory) / f"{stem}.json"
-
-
-def load(name: str, directory: Path = GOLDEN_DIR) -> dict:
-    """A scenario's golden record; a missing one is a one-line error saying how to make it."""
-    path = record_path(name, directory)
-    if not path.exists():
-        from smc_mj.errors import ConfigError
-
-        raise ConfigError(
-            f"{path}: no golden record for {name}; make it with smc-mj golden --update {name}"
-            + ("" if Path(directory) == GOLDEN_DIR else f" --golden-dir {directory}")
-        )
-    return json.loads(path.read_text())
-
-
-def save(name: str, record: dict, directory: Path = GOLDEN_DIR) -> Path:
-    from smc_mj.atomic import write_json
-
-    Path(directory).mkdir(parents=True, exist_ok=True)
-    return write_json(record_path(name, directory), record, sort_keys=True)
 
 
 # ----------------------------------------------------------------------------- margins
