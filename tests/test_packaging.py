@@ -31,8 +31,13 @@ def test_the_wheel_installs_and_runs_outside_the_repository(tmp_path):
         "smc_mj/scenarios/ch3_pendulum_ude2_dist.toml",
         "smc_mj/data/ledger.toml",
         "smc_mj/data/thesis_tables.json",
+        "smc_mj/outputs/templates/report.html.j2",
     ):
         assert f in names, f
+    # every package and module of the role folders, and nothing from before them
+    modules = {p.relative_to(ROOT).as_posix() for p in (ROOT / "smc_mj").rglob("*.py")}
+    assert modules <= set(names), sorted(modules - set(names))
+    assert not [n for n in names if n.startswith(("smc_mj/controllers/", "smc_mj/estimators/", "smc_mj/templates/"))]
     assert len([n for n in names if n.startswith("smc_mj/scenarios/")]) == len(
         list((ROOT / "scenarios").glob("*.toml"))
     )
@@ -75,6 +80,8 @@ def test_the_wheel_installs_and_runs_outside_the_repository(tmp_path):
     assert res.returncode == 0, res.stderr
     res = run("check-models")
     assert res.returncode == 0 and " 0 failed" in res.stdout, res.stdout + res.stderr
+    res = run("report", str(away / "a"), "--out", str(away / "report.html"))  # the template from the wheel
+    assert res.returncode == 0 and "ch2_ude2_sin" in (away / "report.html").read_text(), res.stderr
     # a user's own suite with only the wheel (and pytest) installed: smc-mj init, then
     # pytest inside it passes (the plugin comes with the wheel), and fails after a 20 % gain change
     subprocess.run([str(py), "-m", "pip", "install", "-q", "pytest", "pytest-xdist"], check=True, capture_output=True)
