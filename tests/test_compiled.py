@@ -1,5 +1,7 @@
 """The compiled substeps (smc_mj.harness.compiled) against the reference path: same experiment."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -40,7 +42,7 @@ def test_compiled_substeps_record_the_reference_runs_arrays(monkeypatch, name):
 def _vehicle_both(monkeypatch, name, *over, edit=None, path="substeps"):
     """The reference run and the compiled one (``path``: the substeps kernel between
     samples, the compiled loop kept off; or the whole loop), each plant's law state after."""
-    from smc_mj.harness import compiled_loop
+    from smc_mj.harness import compiled_cover, compiled_loop
 
     out, periods = [], []
     if path == "substeps":
@@ -51,7 +53,7 @@ def _vehicle_both(monkeypatch, name, *over, edit=None, path="substeps"):
             step(self, t0)
 
         monkeypatch.setattr(compiled.CompiledSubsteps, "step", counted)
-        monkeypatch.setattr(compiled_loop, "use_for", lambda *a, **k: False)
+        monkeypatch.setattr(compiled_cover, "use_for", lambda *a, **k: False)
     else:
         run = compiled_loop.run
 
@@ -225,6 +227,58 @@ def test_the_kernel_cache_is_found_beside_the_module_or_under_numba_cache_dir(mo
     (elsewhere / "_substeps.run_substeps-28.py311.nbi").write_bytes(b"")
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
     assert compiled.cached() is True
+
+
+def test_the_kernel_modules_record_the_sources_they_call_into():
+    """numba checks a cached kernel against its own file only: each kernel module's record of
+    the modules it calls into matches them (else: python -m smc_mj.harness._substeps_sources),
+    and every compiled function there is cached only while it does."""
+    import re
+
+    from smc_mj.harness import _substeps_sources as src
+
+    for module in src.CALLS:
+        assert src.recorded(module) == src.digest(module), f"run python -m smc_mj.harness._substeps_sources ({module})"
+        text = (Path(compiled.__file__).parent / f"{module}.py").read_text()
+        decorators = re.findall(r"@numba\.njit\(([^)]*)\)", text)
+        assert decorators and all(d.startswith("cache=CACHE") for d in decorators), module
+        assert f'CACHE = cache_valid("{module}")' in text
+    c_text = (Path(compiled.__file__).parent / "_substeps_c.py").read_text()
+    assert "njit" not in c_text  # a callee only: its code is in the modules that record it
+
+
+def test_a_change_to_a_called_kernel_module_turns_the_cache_off_until_recorded(monkeypatch, tmp_path):
+    """Planted: a helper module edited in a copy of the package. Every module calling into it
+    then has a stale record (no cache, and compiled.cached says so), until rewrite()."""
+    import shutil
+
+    from smc_mj.harness import _substeps_sources as src
+
+    here = Path(src.__file__).parent
+    for f in ("_substeps_c.py", "_substeps_laws.py", "_substeps.py", "_substeps_sources.py"):
+        shutil.copy(here / f, tmp_path / f)
+    (tmp_path / "__pycache__").mkdir()
+    (tmp_path / "__pycache__" / "_substeps.run_substeps-28.py311.nbi").write_bytes(b"")
+    monkeypatch.setattr(src, "__file__", str(tmp_path / "_substeps_sources.py"))
+    monkeypatch.setattr(compiled, "__file__", str(tmp_path / "compiled.py"))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    src.cache_valid.cache_clear()
+    try:
+        assert all(src.cache_valid(m) for m in src.CALLS) and compiled.cached() is True
+        laws = tmp_path / "_substeps_laws.py"
+        laws.write_text(laws.read_text().replace("xfrc[b, 0] += fx", "xfrc[b, 0] -= fx", 1))
+        src.cache_valid.cache_clear()
+        assert src.cache_valid("_substeps_laws") is True  # its own code: numba sees that change itself
+        assert src.cache_valid("_substeps") is False and compiled.cached() is False
+        c = tmp_path / "_substeps_c.py"
+        c.write_text(c.read_text() + "\n# planted\n")
+        src.cache_valid.cache_clear()
+        assert not any(src.cache_valid(m) for m in src.CALLS)
+        assert src.rewrite() == ["_substeps_laws", "_substeps"]
+        assert all(src.cache_valid(m) for m in src.CALLS) and compiled.cached() is True
+        assert src.rewrite() == []
+    finally:
+        src.cache_valid.cache_clear()
 
 
 def test_a_bad_environment_value_is_one_line_naming_the_variable(monkeypatch, capsys):

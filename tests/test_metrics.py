@@ -195,3 +195,16 @@ def test_mu_is_measured_away_from_the_jumps_of_e_and_the_jumps_are_counted():
     rec.ref = np.where(T < 3.0, 1.0, -1.0).reshape(-1, 1)
     m = metrics.compute(rec, bound=metrics.Bound(1, lambda mu: mu))
     assert m["mu_measured"] == pytest.approx(1.0, abs=1e-3)  # max |cos| in the window
+
+
+def test_the_report_and_the_golden_bands_select_registered_metrics_once_each():
+    """The report's run table (SHOWN) and the golden bands' candidates (CANDIDATES) are
+    selections of the metrics registry: a misspelt name would hide a metric silently."""
+    from smc_mj.harness.metric_info import BOOLEAN_METRICS, METRICS
+    from smc_mj.outputs.report_parts import SHOWN
+    from smc_mj.studies.golden_fields import CANDIDATES
+
+    for chosen in (SHOWN, CANDIDATES):
+        assert [k for k in chosen if k not in METRICS] == []
+        assert len(set(chosen)) == len(chosen)
+    assert not set(CANDIDATES) & set(BOOLEAN_METRICS)  # bands are on numbers

@@ -16,7 +16,7 @@ def cmd_bench(args) -> int:
     import numpy as np
 
     from smc_mj.cli import bench
-    from smc_mj.harness import compiled_loop
+    from smc_mj.harness import compiled_cover
     from smc_mj.harness.runner import run_closed_loop
     from smc_mj.scenario import build, load_scenario
     from smc_mj.studies.runs import sweep_batch_worker, sweep_worker
@@ -42,7 +42,7 @@ def cmd_bench(args) -> int:
             t_loop = bench.best_of(loop, 5, prepare=fresh)  # as a run gets it (SMC_MJ_COMPILED=auto)
             with _compiled_mode("1"):  # the compiled paths wherever they apply, whatever the run's length
                 t_fast = bench.best_of(loop, 5, prepare=fresh)
-                path, why = compiled_loop.path_for(built)
+                path, why = compiled_cover.path_for(built)
             t_bare = bench.bare_stepping_time(built.plant.model, nstep, repeat=5)
             # MuJoCo stepping the run's own steps: its states and inputs, taken from the
             # reference path (the ABS rig's run ends when the wheel stops: its steps)
@@ -250,7 +250,7 @@ def cmd_bench(args) -> int:
         + " (target 0.8 once started)"
     )
     result["sweep_throughput"] = {"seconds": throughput, "bare_s_per_run": t_bare_run, "of_bare": of_bare}
-    from smc_mj.harness.compiled_loop import AUTO_MIN_SAMPLES
+    from smc_mj.harness.compiled_cover import AUTO_MIN_SAMPLES
 
     for r in rows:
         best = r["of_run_steps"]

@@ -303,7 +303,7 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-SAMPLER_CHOICES = ("tpe", "cmaes")  # smc_mj.studies.tune.SAMPLERS, without importing it for --help
+SAMPLER_CHOICES = ("tpe", "cmaes")  # smc_mj.studies.tune_plan.SAMPLERS, without importing it for --help
 
 
 def cmd_report(args) -> int:

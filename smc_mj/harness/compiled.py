@@ -4,7 +4,8 @@ A run whose disturbances or plant write forces before every physics step (joint 
 body wrenches, the vehicle's tyre and speed-loop forces) spends most of its time in that
 Python substep loop. Here the channels' values for a control period are evaluated at once
 (every signal is a numpy function of time; the state a signal reads is the sample's, held
-as in the reference path) and a numba kernel of :mod:`smc_mj.harness._substeps` (cached on disk)
+as in the reference path) and a numba kernel of :mod:`smc_mj.harness._substeps` (cached on disk; its helpers in
+:mod:`smc_mj.harness._substeps_laws`)
 writes them, runs the plant's force law where it has a compiled twin
 (:data:`COMPILED_LAWS`: the vehicle's steering rate limit, tyre lag, tyre curves and speed
 loop, the same operations in the same order) and calls ``mj_step`` in C, with the input
@@ -67,9 +68,15 @@ def available() -> bool:
 
 def cached(kernel: str = "run_substeps") -> bool:
     """Whether the ``kernel``'s compiled code is in numba's on-disk cache (beside the
-    module, or under ``NUMBA_CACHE_DIR``), without importing numba."""
+    module, or under ``NUMBA_CACHE_DIR``) and will be used (the kernel modules' records of
+    the sources they call match: :mod:`smc_mj.harness._substeps_sources`), without
+    importing numba."""
     import glob
 
+    from smc_mj.harness._substeps_sources import cache_valid
+
+    if not cache_valid("_substeps"):  # compiled afresh however many index files there are
+        return False
     here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "__pycache__")
     places = [here]
     if os.environ.get("NUMBA_CACHE_DIR"):

@@ -12,7 +12,7 @@ in one numba kernel (:func:`smc_mj.harness._substeps.run_sample_loop`, cached on
   the driven actuator's ``ctrl = u``, no force law of its own, plain sensors or none
   (the state is measured) and no sensor corruption; or the single-track vehicle
   (chapter 5) with its own law (steering rate limit, tyre lag and curves, speed loop:
-  :func:`smc_mj.harness._substeps._vehicle_law`), its lateral view ``[beta, r]``, its derived
+  :func:`smc_mj.harness._substeps_laws.vehicle_law`), its lateral view ``[beta, r]``, its derived
   sensors (``lateral_acc_state = a_y - D delta``, ``yaw_rate``, ``steer_angle``) and the
   driver's angle added to ``ctrl`` and taken off the input range; or the ABS rig
   (chapter 4) with its own law (the tangential force ``mu(lambda) F_n`` of a shipped
@@ -27,8 +27,9 @@ Every step is the reference path's (:func:`smc_mj.harness.runner._loop`), which 
 runs the covered scenarios both ways and the recorded arrays agree to 1e-9 of their scale
 (matrix products summed in another order differ in the last bits). Anything else runs
 on the reference path. ``SMC_MJ_COMPILED`` (:mod:`smc_mj.harness.compiled`) chooses: ``0`` never,
-``1`` wherever it applies, ``auto`` for runs of at least :data:`AUTO_MIN_SAMPLES`
-samples (:data:`AUTO_MIN_SAMPLES_COLD` before the kernel is in the on-disk cache), so
+``1`` wherever it applies, ``auto`` for runs of at least ``AUTO_MIN_SAMPLES``
+samples (``AUTO_MIN_SAMPLES_COLD`` before the kernel is in the on-disk cache; both, and
+which runs this loop covers, in :mod:`smc_mj.harness.compiled_cover`), so
 that loading numba and the kernel (0.3-0.45 s; compiling it, the first run after an
 install, ~6 s) never makes a short run slower. The choice depends on the run and the cache alone,
 not on what the process ran before.
@@ -38,102 +39,16 @@ from __future__ import annotations
 
 import numpy as np
 
-# measured (smc-mj bench, 2026-12-19): a sample saves 50 us (the vehicle) to 140 us (the
-# EID cart-pole); loading numba and the cached kernel takes 0.3-0.45 s, compiling it ~6 s
-AUTO_MIN_SAMPLES = 10_000  # 0.5-1.4 s saved, over the 0.3-0.45 s load
-AUTO_MIN_SAMPLES_COLD = 120_000  # 6-17 s saved, over the first compilation
-KERNEL = "run_sample_loop"
-
-
-def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
-    """Why the compiled loop does not cover this run (``None``: it does)."""
-    from smc_mj.control.controllers.saturation import InputLimits
-    from smc_mj.control.controllers.smc import SlidingModeController
-    from smc_mj.control.controllers.switching import BoundaryLayer
-    from smc_mj.control.estimators.observers import AugmentedObserver
-    from smc_mj.control.surfaces import LinearSurface, ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
-    from smc_mj.harness.backends import _MujocoBackend
-    from smc_mj.harness.truth import LinearTruth
-    from smc_mj.plants.mujoco_plant import MujocoPlant, StateView
-    from smc_mj.plants.vehicle import LateralView
-
-    if type(backend) is not _MujocoBackend or corruptions:
-        return "not a MuJoCo run without sensor corruptions"
-    if truth is not None and type(truth) is not LinearTruth:
-        return "the ground truth is a nonlinear model's"
-    p = backend.plant
-    vehicle = _vehicle(p)
-    rig_why = _rig_refusal(p, v)  # None: not the rig; "": the rig, covered
-    if rig_why:
-        return rig_why
-    rig = rig_why == ""
-    if vehicle and type(v) is not LateralView:
-        return "the vehicle's state view is not its lateral one"
-    own = p.internal_forces is not None or type(p).ctrl_of is not MujocoPlant.ctrl_of
-    if (own and not (vehicle or rig)) or len(p.act_ids) != 1:
-        return "the plant has its own force law or input map"
-    if not rig and (
-        type(p).finished is not MujocoPlant.finished
-        or (type(p).measurement is not MujocoPlant.measurement and not vehicle)
-    ):
-        return "the plant ends runs early or derives its measurements"
-    if not (vehicle or rig) and (type(v).state is not StateView.state or type(v).rate is not StateView.rate):
-        return "the state view is nonlinear"
-    if p.model.nq != p.model.nv or v.B.shape[1] != 1:
-        return "ball or free joints, or more than one input"
-    d = backend.dist
-    sigs = [sig for _, sig, _ in d.matched] + [sig for _, sig, *_ in d.joint] + [sig for _, sig, *_ in d.wrench]
-    if any(getattr(sig, "reads_state", True) or not getattr(sig, "vectorised", False) for sig in sigs):
-        return "a disturbance signal reads the state"
-    c = controller
-    if type(c) is not SlidingModeController or c.batch != 1:
-        return "not a sliding-mode controller of one run"
-    if c.observer is not None and (type(c.observer) is not AugmentedObserver or c.observer.m != 1):
-        return "not the augmented observer"
-    if (backend.sensors is None) != (c.observer is None):
-        return "sensors without an observer"
-    modified = type(c.surface) is ModifiedSurface
-    surface = c.surface.base if modified else c.surface
-    if modified and np.ndim(c.surface.alpha):
-        return "a modified surface's alpha per run"
-    if type(surface) not in (LinearSurface, OutputTrackingSurface, ModelFollowingSurface):
-        return "not the linear, output-tracking or model-following surface"
-    if type(surface) is ModelFollowingSurface and (surface.bA is None or surface.beta is None):
-        return "a model-following surface on a nonlinear nominal f, g"
-    b = c.boundary
-    if b is not None and (type(b) is not BoundaryLayer or np.ndim(b.rho) or np.ndim(b.eps)):
-        return "a boundary layer per run"
-    lim = c.limits
-    if lim is not None and (type(lim) is not InputLimits or (lim.offset is not None and not vehicle)):
-        return "a moving input range"
-    return None
-
-
-def _vehicle(plant) -> bool:
-    """The plant is the single-track vehicle with its law compiled (the loop runs it)."""
-    from smc_mj.plants.vehicle import VehiclePlant
-
-    return type(plant) is VehiclePlant and plant.internal_forces is not None
-
-
-def _rig_refusal(plant, v) -> str | None:
-    """``None`` for any plant but the ABS rig; for the rig, why the loop cannot run it, or
-    ``""`` where it can (its slip view, a friction curve the kernel has, the wheel
-    contact's normal-force sensor in the MJCF)."""
-    import mujoco
-
-    from smc_mj.plants.abs_rig import ABSRigPlant, SlipView
-    from smc_mj.plants.friction import kernel_layout
-
-    if type(plant) is not ABSRigPlant:
-        return None
-    if type(v) is not SlipView:
-        return "the ABS rig's state view is not its slip view"
-    if kernel_layout(plant.friction) is None:
-        return "the ABS rig's friction curve is not one of the shipped models"
-    if mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_SENSOR, "wheel_normal_force") < 0:
-        return "the ABS rig's MJCF has no wheel_normal_force contact sensor"
-    return ""
+from smc_mj.harness.compiled_cover import (  # noqa: F401
+    AUTO_MIN_SAMPLES,
+    AUTO_MIN_SAMPLES_COLD,
+    KERNEL,
+    is_compiled_vehicle,
+    path_for,
+    rig_refusal,
+    use_for,
+    why_not,
+)
 
 
 def _rig_arrays(p, rig: bool):
@@ -156,7 +71,7 @@ def _vehicle_arrays(p, controller, times, samples):
     for any other plant, empty arrays."""
     lim = controller.limits
     LIM = np.zeros((0, 2))
-    if not _vehicle(p):  # a moving range is the vehicle's alone (why_not refuses the rest)
+    if not is_compiled_vehicle(p):  # a moving range is the vehicle's alone (why_not refuses the rest)
         e = np.zeros(0)
         return (np.zeros(0, dtype=np.int64), e, e, e, e, e, LIM, np.zeros(1))
     if lim is not None and lim.offset is not None:  # the driver's angle: at every sample at once
@@ -189,42 +104,6 @@ def _restore_law(p, veh, absl) -> None:
                 f"{p.where}: the wheels touched at more than one contact; the compiled loop reads one "
                 "(wheel_normal_force): rerun with SMC_MJ_COMPILED=0"
             )
-
-
-def use_for(backend, v, controller, *, corruptions, truth, n_samples: int) -> bool:
-    """Whether a run of ``n_samples`` samples takes the compiled loop."""
-    from smc_mj.harness import compiled
-
-    m = compiled.mode()
-    if m == "0" or why_not(backend, v, controller, corruptions=corruptions, truth=truth) is not None:
-        return False
-    if m == "auto" and n_samples < (AUTO_MIN_SAMPLES if compiled.cached(KERNEL) else AUTO_MIN_SAMPLES_COLD):
-        return False
-    return compiled.available()
-
-
-def path_for(built) -> tuple[str, str | None]:
-    """Which path a run of ``built`` (a :class:`~smc_mj.scenario.Built`) takes under the
-    current ``SMC_MJ_COMPILED``: ``"loop"`` (this module), ``"substeps"`` (the reference
-    loop with the compiled physics steps of :mod:`smc_mj.harness.compiled`), ``"reference"`` or
-    ``"reference (analytic)"``; and why the compiled loop does not cover it (``None``
-    where it does, whatever the run's length)."""
-    from smc_mj.harness import compiled
-    from smc_mj.harness.backends import _MujocoBackend
-    from smc_mj.harness.disturbances import DisturbanceSet
-
-    kw = built.run_kwargs
-    if not hasattr(built.plant, "data"):
-        return "reference (analytic)", "an analytic plant"
-    v = built.plant.view(kw.get("view"))
-    d = DisturbanceSet(built.plant, list(kw.get("disturbances", ())), rng=np.random.default_rng(0))
-    n = int(round(kw["duration"] / built.plant.control_period))
-    be = _MujocoBackend(built.plant, v, kw.get("sensors"), d)
-    cover = {"corruptions": kw.get("corruptions", ()), "truth": kw.get("truth")}
-    if use_for(be, v, built.controller, **cover, n_samples=n):
-        return "loop", None
-    why = why_not(be, v, built.controller, **cover)
-    return ("substeps" if compiled.use_for(built.plant, d, n) else "reference"), why
 
 
 def _controller_arrays(c):
@@ -314,7 +193,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     m_aid = np.array([aid for aid, _, _ in dist.matched], dtype=np.int64)
     chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
     veh = _vehicle_arrays(p, controller, times, samples)
-    absl = _rig_arrays(p, _rig_refusal(p, v) == "")
+    absl = _rig_arrays(p, rig_refusal(p, v) == "")
     sidx, mk = p.loop_sensors(backend.sensors or [])
     A_t, B_t = (v.A, v.B) if truth is None else (truth.A, truth.B)
     B_t = np.ascontiguousarray(np.asarray(B_t, dtype=float).reshape(n, 1))
@@ -401,7 +280,7 @@ def _fuse(model) -> np.ndarray:
     implicit or implicitfast) where a period's first ``mj_step`` may reuse the ground
     truth's ``mj_forward`` of the same state and inputs (no forward-inverse comparison),
     else 0 (the discrete integrator: plain ``mj_step``); see
-    :func:`smc_mj.harness._substeps._step_after_forward`."""
+    :func:`smc_mj.harness._substeps_laws.step_after_forward`."""
     import mujoco
 
     kinds = mujoco.mjtIntegrator

@@ -65,7 +65,7 @@ def run_closed_loop(
       truth: ``(x, x_dot, u) -> e`` for a nominal model that is not the view's linear
         ``(A, B)`` (e.g. the nonlinear ``f, g`` of chapter 3); default ``B^+ (x' - A x - B u)``.
     """
-    from smc_mj.harness import compiled, compiled_loop
+    from smc_mj.harness import compiled, compiled_cover
 
     rng = np.random.default_rng(seed)
     v = plant.view(view)
@@ -74,7 +74,9 @@ def run_closed_loop(
     fast = compiled.use_for(plant, dist, n_samples)
     backend = _MujocoBackend(plant, v, sensors, dist, compiled=fast)
     backend.reset(np.asarray(x0, dtype=float), view)
-    if compiled_loop.use_for(backend, v, controller, corruptions=corruptions, truth=truth, n_samples=n_samples):
+    if compiled_cover.use_for(backend, v, controller, corruptions=corruptions, truth=truth, n_samples=n_samples):
+        from smc_mj.harness import compiled_loop
+
         return compiled_loop.run(
             backend,
             v,

@@ -227,7 +227,7 @@ class ABSRigPlant(ModelPlant):
             mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ the compiled law
-    # :mod:`smc_mj.harness.compiled_loop` runs :meth:`_forces` as ``smc_mj.harness._substeps._abs_law``;
+    # :mod:`smc_mj.harness.compiled_loop` runs :meth:`_forces` as ``smc_mj.harness._substeps_laws.abs_law``;
     # this packs what it reads (layouts ``A_INTS``, ``A_PARAMS`` there), or ``None`` where
     # the kernel has no twin of the friction curve.
     def law_layout(self) -> tuple[np.ndarray, np.ndarray] | None:

@@ -80,7 +80,7 @@ FRICTION_MODELS = {"inteco": Inteco, "magic_formula": MagicFormula, "burckhardt"
 
 def kernel_layout(curve) -> tuple[int, list[float]] | None:
     """``(kind, [6 coefficients])`` of a shipped curve for the compiled ABS law
-    (``smc_mj.harness._substeps._friction``: 0 Inteco ``a, p, w1, w2, w3, w4``; 1 magic formula
+    (``smc_mj.harness._substeps_laws.friction``: 0 Inteco ``a, p, w1, w2, w3, w4``; 1 magic formula
     ``D, C, B, E``; 2 Burckhardt ``c1, c2, c3``; zeros after), ``None`` for any other."""
     if type(curve) is Inteco:
         return 0, [curve.a, curve.p, curve.w1, curve.w2, curve.w3, curve.w4]

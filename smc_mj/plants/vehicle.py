@@ -187,7 +187,7 @@ class VehiclePlant(ModelPlant):
         return self._forces
 
     # ------------------------------------------------------------------ the compiled law
-    # :mod:`smc_mj.harness.compiled` runs :meth:`_forces` as ``smc_mj.harness._substeps._vehicle_law``
+    # :mod:`smc_mj.harness.compiled` runs :meth:`_forces` as ``smc_mj.harness._substeps_laws.vehicle_law``
     # between samples; these pack what it reads and writes (layouts ``V_INTS``,
     # ``V_PARAMS``, ``V_STATE`` there) and unpack its state afterwards.
     COMPILED_LAW = "vehicle"

@@ -8,13 +8,24 @@ from __future__ import annotations
 
 def sweep_worker(scenario: str, overrides: list[str], traj_dir: str | None) -> dict:
     """One sweep run: ``{"status", "reason", metrics..., checks_passed}`` (picklable, top level)."""
+
+    def load():
+        from smc_mj.scenario import build, load_scenario
+
+        spec, path = load_scenario(scenario, overrides=overrides)
+        return spec, build(spec, where=str(path))
+
+    return _guarded_row(load, traj_dir)
+
+
+def _guarded_row(load, traj_dir: str | None) -> dict:
+    """The row of the run ``load()`` gives as ``(spec, built)``: its results, or a diverged or
+    failed row with the reason (a failing run is recorded, the sweep goes on)."""
     from smc_mj.errors import PlantDiverged
     from smc_mj.harness.runner import run_analytic, run_closed_loop
-    from smc_mj.scenario import build, load_scenario
 
     try:
-        spec, path = load_scenario(scenario, overrides=overrides)
-        built = build(spec, where=str(path))
+        spec, built = load()
         run = run_analytic if built.analytic else run_closed_loop
         rec = run(built.plant, built.controller, **built.run_kwargs)
         return _sweep_row(built, spec, rec, traj_dir)
@@ -53,7 +64,7 @@ def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs
     compiled loop takes the runs (``--batch`` asked of a scenario it covers), each on it
     in turn, which is faster than ``mujoco.batch``'s numpy loop at every batch size."""
     from smc_mj.errors import ConfigError, PlantDiverged
-    from smc_mj.harness import compiled_loop
+    from smc_mj.harness import compiled_cover
     from smc_mj.scenario import build, load_scenario
 
     specs = [load_scenario(scenario, overrides=o)[0] for o in overrides_list]
@@ -65,8 +76,10 @@ def sweep_batch_worker(scenario: str, overrides_list: list[list[str]], traj_dirs
                     f"--batch: field {k!r} differs between runs; a batch may vary only "
                     f"{', '.join(BATCHABLE[:-1])} (use the process pool otherwise)"
                 )
-    if compiled_loop.path_for(build(specs[0]))[0] == "loop":
-        return [sweep_worker(scenario, o, t) for o, t in zip(overrides_list, traj_dirs, strict=True)]
+    first = build(specs[0])
+    if compiled_cover.path_for(first)[0] == "loop":  # the first run is the one just built
+        rest = zip(overrides_list[1:], traj_dirs[1:], strict=True)
+        return [_guarded_row(lambda: (specs[0], first), traj_dirs[0]), *(sweep_worker(scenario, o, t) for o, t in rest)]
     builts = [build(sp, batch=len(specs)) for sp in specs]
     b0 = builts[0]
     if b0.analytic:
@@ -114,13 +127,13 @@ def default_batch(spec, fields, n_points: int, *, workers: int = 0, backend: str
     against 18.7 s in batches of 16 on ``mujoco.batch``, whose loop is numpy's.)"""
     import os
 
-    from smc_mj.harness import compiled_loop
+    from smc_mj.harness import compiled_cover
     from smc_mj.plants.models import plant_classes
     from smc_mj.scenario import build
 
     plant_cls = plant_classes().get(spec.model)
     batchable = {f.split(".")[0] for f in fields} <= set(BATCHABLE) and plant_cls is not None and plant_cls.BATCHABLE
-    if not batchable or compiled_loop.path_for(build(spec))[0] == "loop":
+    if not batchable or compiled_cover.path_for(build(spec))[0] == "loop":
         return 0
     workers = workers or os.cpu_count() or 1
     return -(-n_points // workers) if backend == "local" else n_points
