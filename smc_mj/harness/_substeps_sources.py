@@ -46,8 +46,12 @@ def recorded(module: str) -> str | None:
 @functools.cache
 def cache_valid(module: str) -> bool:
     """Whether ``module``'s compiled functions may be cached on disk: its record matches the
-    sources it calls into as they are now."""
-    return recorded(module) == digest(module)
+    sources it calls into as they are now (``False`` where a source is not on disk, e.g. an
+    install of compiled bytecode alone)."""
+    try:
+        return recorded(module) == digest(module)
+    except OSError:
+        return False
 
 
 def rewrite() -> list[str]:
