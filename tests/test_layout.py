@@ -68,7 +68,8 @@ def test_a_planted_violation_breaks_its_contract(copy_of_package, module, line, 
 def test_each_role_folder_says_what_it_is_and_may_import(role):
     init = ROOT / "smc_mj" / role / "__init__.py"
     doc = ast.get_docstring(ast.parse(init.read_text())) or ""
-    assert len(doc.splitlines()) >= 2 and "import" in doc, role
+    lines = doc.splitlines()
+    assert len(lines) >= 2 and "may import" in lines[1].lower(), role  # line 1 the role, line 2 its imports
     readme = (ROOT / "README.md").read_text()
     assert f"**{role}/**" in readme and f"  {role}/" in readme  # the README's tree and its table
 
