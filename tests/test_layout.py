@@ -131,3 +131,42 @@ def test_the_old_import_paths_give_the_moved_modules_with_a_warning():
     for new in MOVED.values():  # every new home is a module of the package
         parts = new.split(".")
         assert (ROOT.joinpath(*parts).with_suffix(".py")).exists() or (ROOT.joinpath(*parts) / "__init__.py").exists()
+
+
+#: each module split in parts (issue 15) and the parts carved out of it
+SPLITS = {
+    "smc_mj.harness.metrics": ("metric_info", "measures"),
+    "smc_mj.harness.compiled_loop": ("compiled_cover",),
+    "smc_mj.harness.disturbances": ("signals",),
+    "smc_mj.harness.runner": ("backends", "record", "truth"),
+    "smc_mj.control.design": ("bounds",),
+    "smc_mj.plants.vehicle": ("vehicle_options",),
+    "smc_mj.plants.analytic": ("analytic_ch2_3", "analytic_ch4_6"),
+    "smc_mj.scenario": ("schema", "controller_schema", "files", "build", "labels", "judge"),
+    "smc_mj.studies.sweep": ("smc_mj.scenario.vary",),
+    "smc_mj.studies.compare": ("compare_table",),
+    "smc_mj.studies.tune": ("tune_plan",),
+    "smc_mj.studies.golden": ("golden_fields", "golden_bands"),
+    "smc_mj.studies.fit": ("fit_common", "fit_tables"),
+    "smc_mj.studies.margin": ("margin_search",),
+    "smc_mj.outputs.report": ("report_parts", "report_sections", "sweep_plots"),
+}
+
+
+@pytest.mark.parametrize("original", sorted(SPLITS))
+def test_a_split_module_still_gives_every_name_that_moved_out_of_it(original):
+    """Users reach names where they were: every public name a part defines is the same
+    object from the module it was split from."""
+    import importlib
+
+    orig = importlib.import_module(original)
+    package = original if original == "smc_mj.scenario" else original.rpartition(".")[0]
+    for part in SPLITS[original]:
+        mod = importlib.import_module(part if part.startswith("smc_mj.") else f"{package}.{part}")
+        tree = ast.parse(Path(mod.__file__).read_text())
+        names = [n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))]
+        names += [t.id for n in tree.body if isinstance(n, ast.Assign) for t in n.targets if isinstance(t, ast.Name)]
+        public = [n for n in names if not n.startswith("_")]
+        assert public, part
+        missing = [n for n in public if getattr(orig, n, None) is not getattr(mod, n)]
+        assert missing == [], f"{original} lost {missing} of {part}"

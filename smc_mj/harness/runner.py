@@ -20,7 +20,7 @@ from collections.abc import Callable
 import numpy as np
 
 from smc_mj.errors import ConfigError, PlantDiverged
-from smc_mj.harness.backends import _AnalyticBackend, _BatchBackend, _MujocoBackend
+from smc_mj.harness.backends import BATCH_FIELDS, _AnalyticBackend, _BatchBackend, _MujocoBackend  # noqa: F401
 from smc_mj.harness.disturbances import Corruptor, DisturbanceSet
 from smc_mj.harness.record import Record, _Recording
 from smc_mj.harness.truth import LinearTruth

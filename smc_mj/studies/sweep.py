@@ -23,9 +23,18 @@ from concurrent.futures import ProcessPoolExecutor, as_completed, wait
 from pathlib import Path
 
 from smc_mj.errors import ConfigError
-from smc_mj.scenario.vary import RANDOM, Vary, expand, overrides_of, parse_vary, toml_value
 
-__all__ = ["RANDOM", "Vary", "expand", "overrides_of", "parse_vary", "toml_value"]  # and what is defined here
+# the vary grammar moved to scenario/vary.py (a scenario file's margins use it); its names stay importable here
+from smc_mj.scenario.vary import (  # noqa: F401
+    FUNCTIONS,
+    RANDOM,
+    Vary,
+    expand,
+    field_value,
+    overrides_of,
+    parse_vary,
+    toml_value,
+)
 
 
 def run_id(point: dict) -> str:
