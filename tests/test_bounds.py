@@ -146,7 +146,7 @@ def test_the_l1_gain_is_reached_by_the_sign_of_the_reversed_impulse_response():
 def test_the_observer_controller_bounds_inside_outside_and_below_the_theorems():
     """(3.58), (3.70), (3.78) as L1 gains on the ch. 3 example's observer-controller, with
     mu measured away from the reference's switch and judged 0.05 s after it: e~, sigma^
-    and the model-following error sit at 0.35, 0.12 and 0.14 of their bounds; the
+    and the model-following error sit at 0.36, 0.12 and 0.14 of their bounds; the
     theorem's own chain (Lyapunov with Q = I, then |B^T J C| lambda_1 / k, then the
     model's peak gain) gives bounds 10^3 to 10^10 times larger (kept as
     bound_*_theorem). The held measurement and input (hold_y, hold_u) enter; the plant's
@@ -159,7 +159,7 @@ def test_the_observer_controller_bounds_inside_outside_and_below_the_theorems():
     b = build(spec)
     rec = run_analytic(b.plant, b.controller, **b.run_kwargs)
     m = run_metrics(b, rec)
-    assert m["margin_e_tilde"] == pytest.approx(0.353, rel=0.02)
+    assert m["margin_e_tilde"] == pytest.approx(0.360, rel=0.02)
     assert m["margin_sigma"] == pytest.approx(0.116, rel=0.02)
     assert m["margin_tracking"] == pytest.approx(0.138, rel=0.02)
     assert m["within_bound"] is True
@@ -240,12 +240,12 @@ def test_the_state_feedback_model_following_bound_inside_outside_and_absent():
 
 def test_the_delta_observer_controllers_bounds_inside_and_outside():
     """(6.66) with (6.55) as sums of the delta-domain error system (I + T F)^k on the
-    ECP 220 at T = 10 ms: e~ and sigma^ sit at 0.93 and 0.79 of their bounds, the delta
+    ECP 220 at T = 10 ms: e~ and sigma^ sit at 0.98 and 0.79 of their bounds, the delta
     model's residual (the MuJoCo plant against (A_delta, B_delta) with the recorded e)
     counted; the theorem's (6.71) with Q = I is 10^5 times above. Declared at a tenth of
     the measured delta e, the run leaves both."""
     m = _metrics("ch6_ecp220_T10ms_order1")
-    assert m["margin_e_tilde"] == pytest.approx(0.93, abs=0.03)
+    assert m["margin_e_tilde"] == pytest.approx(0.983, abs=0.01)
     assert m["margin_sigma"] == pytest.approx(0.79, abs=0.03)
     assert m["within_bound"] is True and m["mismatch_residual"] > 0 and m["hold_u"] == 0
     assert 1e4 < m["bound_e_tilde_theorem"] / m["bound_e_tilde"] < 1e7

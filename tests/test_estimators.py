@@ -107,3 +107,33 @@ def test_kth_order_recovers_polynomial_disturbance_and_derivatives(kind, k):
         )
         _, _, est_lo = _observe(obs_lo, poly, 2.5, Tk)
         assert abs(est_lo[-1, 2] - truth[0]) > 20 * abs(est[-1, 2] - truth[0])
+
+
+@pytest.mark.parametrize("name", ["ch3_example_observer", "mm_cartpole_eid"])
+def test_the_record_holds_the_estimate_each_sample_used(monkeypatch, name):
+    """e_hat in the record is the observer's d_hat_1 each sample's input was computed from,
+    not the next sample's (the observer's update advances its state in place), on the
+    reference path and on the compiled loop."""
+    from smc_mj.harness.runner import run_analytic, run_closed_loop
+    from smc_mj.scenario import build, load_scenario
+
+    for mode in ("0", "1"):
+        monkeypatch.setenv("SMC_MJ_COMPILED", mode)
+        b = build(load_scenario(name, overrides=["duration=0.3", "metrics.window=[0.0,0.3]"])[0])
+        c, used = b.controller, []
+        update = c.update
+
+        def spy(t, y, ref=None, update=update, c=c, used=used):
+            used.append(c.observer.d_hat[0, 0, 0])
+            return update(t, y, ref)
+
+        if mode == "0":
+            monkeypatch.setattr(c, "update", spy)
+        run = run_analytic if b.analytic else run_closed_loop
+        rec = run(b.plant, c, **b.run_kwargs)
+        if mode == "0":
+            np.testing.assert_array_equal(rec.e_hat[:, 0] if rec.e_hat.ndim > 1 else rec.e_hat, used)
+            assert np.abs(np.diff(used)).max() > 0  # the estimate moves: a one-sample shift shows
+            reference = rec.e_hat
+        else:
+            np.testing.assert_allclose(rec.e_hat, reference, rtol=0, atol=1e-9 * np.abs(reference).max())

@@ -142,4 +142,4 @@ def test_the_report_shows_the_figure_cases(tmp_path):
     page = _report_of_golden_runs(tmp_path, ["ch6_ecp220_T10ms_order1", "ch6_ecp220_T10ms_order2"])
     part = page.split("Figure cases")[1].split("</table>")[0]
     assert "<td>Fig. 6.5</td>" in part and '<td class="pass">holds</td>' in part
-    assert "0.1743" in part  # ub_e_tilde order 2 / order 1
+    assert "0.1681" in part  # ub_e_tilde order 2 / order 1

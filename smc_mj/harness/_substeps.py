@@ -320,11 +320,7 @@ def run_sample_loop(
                 r = XD[k, i] - ax - B_t[i, 0] * u
                 acc += Bpinv_t[c, i] * r
             E[k, c] = acc
-        U[k, 0], UD[k, 0], SIG[k], EH[k] = u, u_d, sigma, e_hat
-        if kind == 2 and order:
-            # as the reference records it: its telemetry's e_hat is a view of the observer's
-            # state, which the update has moved on to the next sample's d_hat_1
-            EH[k] = est_state[n]
+        U[k, 0], UD[k, 0], SIG[k], EH[k] = u, u_d, sigma, e_hat  # e_hat: the estimate u used
         for j in range(nq):
             QP[k, j] = qpos[j]
         # the control period; its first step starts from the ground truth's forward pass

@@ -138,7 +138,9 @@ class SlidingModeController:
         if self.ude is not None:
             e_hat = self.ude.estimate(sigma.reshape(-1, 1))[:, 0, 0] / beta
         elif self.observer is not None:
-            e_hat = self.observer.d_hat[:, 0, 0] if self.observer.order else np.zeros_like(sigma)
+            # a copy: the observer's update below advances its state in place, and the
+            # telemetry records the estimate this sample's input used
+            e_hat = self.observer.d_hat[:, 0, 0].copy() if self.observer.order else np.zeros_like(sigma)
         else:
             e_hat = np.zeros_like(sigma)
         u_eq = -(phi + self.reaching(sigma)) / beta
