@@ -1,9 +1,12 @@
-"""The compiled substep loop (numba, cached on disk): the force channels written before
-every physics step and ``mj_step`` called through MuJoCo's C entry point, with no Python
-in between. Imported only by :mod:`smc_mj.harness.compiled` (it imports numba and loads the
-MuJoCo library into LLVM's symbol table, so the kernel links ``mj_step`` by name and its
-machine code can be cached).
-"""
+"""The numba kernels (cached on disk): the substep loops (the force channels written before
+every physics step and ``mj_step`` called through MuJoCo's C entry point, with no Python in
+between; the vehicle's law among them) and the whole sample loop of
+:mod:`smc_mj.harness.compiled_loop`. Their per-step helpers are in
+:mod:`smc_mj.harness._substeps_laws`, MuJoCo's C entry points in :mod:`smc_mj.harness._substeps_c`
+(which loads the MuJoCo library into LLVM's symbol table, so the kernels link ``mj_step`` by
+name and their machine code can be cached). Imported only where a compiled path runs
+(:mod:`smc_mj.harness.compiled`, :mod:`smc_mj.harness.compiled_loop`, the bench): it imports
+numba."""
 
 from __future__ import annotations
 
