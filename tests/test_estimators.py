@@ -109,7 +109,7 @@ def test_kth_order_recovers_polynomial_disturbance_and_derivatives(kind, k):
         assert abs(est_lo[-1, 2] - truth[0]) > 20 * abs(est[-1, 2] - truth[0])
 
 
-@pytest.mark.parametrize("name", ["ch3_example_observer", "mm_cartpole_eid"])
+@pytest.mark.parametrize("name", ["ch3_example_observer", "mm_cartpole_eid", "baseline_mm_cartpole_adrc"])
 def test_the_record_holds_the_estimate_each_sample_used(monkeypatch, name):
     """e_hat in the record is the observer's d_hat_1 each sample's input was computed from,
     not the next sample's (the observer's update advances its state in place), on the

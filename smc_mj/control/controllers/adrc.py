@@ -43,5 +43,5 @@ class ADRCController(BaselineController):
         self.omega_c, self.omega_o = float(omega_c), float(omega_o)
 
     def law(self, t, x, e_x, xr, xr_dot, u_ff):
-        d_hat = self.eso.d_hat[:, 0, 0]
+        d_hat = self.eso.d_hat[:, 0, 0].copy()  # the ESO's update advances its state in place
         return u_ff - e_x @ self.K, -d_hat, e_x @ self.c, d_hat
