@@ -398,6 +398,37 @@ def test_missing_ffmpeg_prints_one_line_and_still_writes_the_numbers(tmp_path, m
 
 
 @pytest.mark.slow
+def test_the_bench_times_a_rows_pieces_in_rounds_each_inside_its_context():
+    """best_of_each: every round times each entry once, in turn (the loop and MuJoCo's
+    stepping share the host's quiet moments), prepare untimed but inside the context, and
+    each entry's figure is its fastest repetition."""
+    import contextlib
+    import unittest.mock
+
+    from smc_mj.cli import bench
+
+    calls, inside = [], []
+    ticks = iter([0.0, 3.0, 10.0, 11.0, 20.0, 22.0, 30.0, 30.5])  # a: 3 then 2; b: 1 then 0.5
+
+    @contextlib.contextmanager
+    def ctx():
+        inside.append(True)
+        yield
+        inside.append(False)
+
+    def prepare():
+        calls.append("prepare b")
+        assert inside[-1] is True  # built inside b's context
+        return "fresh"
+
+    with unittest.mock.patch.object(bench.time, "perf_counter", lambda: next(ticks)):
+        best = bench.best_of_each(
+            {"a": (lambda: calls.append("a"), None, None), "b": (lambda x: calls.append(f"b {x}"), prepare, ctx)}, 2
+        )
+    assert calls == ["a", "prepare b", "b fresh", "a", "prepare b", "b fresh"]
+    assert best == {"a": 2.0, "b": 0.5}
+
+
 def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     """The benchmark command runs end to end; its figures are ratios measured in one
     run (no timing is asserted here)."""

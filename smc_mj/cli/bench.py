@@ -6,6 +6,7 @@ load and speed cancel to first order; nothing here is a timed unit test.
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import mujoco
@@ -68,25 +69,44 @@ def best_of(fn, repeat: int = 3, *, prepare=None) -> float:
     """The fastest of ``repeat`` wall-clock timings of ``fn()`` [s]; with ``prepare``, each
     repetition times ``fn(prepare())`` and not ``prepare()`` (e.g. building a fresh
     controller)."""
-    best = float("inf")
+    return best_of_each({"fn": (fn, prepare, None)}, repeat)["fn"]
+
+
+def best_of_each(timed: dict, repeat: int = 5) -> dict[str, float]:
+    """The fastest of ``repeat`` wall-clock timings [s] of each entry of ``timed``, taken in
+    rounds (a round times every entry once, in turn), so that the timings a ratio sets
+    against each other share the machine's quiet moments: on this host the same loop takes
+    3.3 or 4.7 us a step minutes apart, and timings taken one after the other let a row's
+    ratio follow the host instead of the code. ``timed[name] = (fn, prepare, context)``:
+    each repetition times ``fn(prepare())`` (``fn()`` where ``prepare`` is None), not
+    ``prepare()``, both inside ``context()`` where it is not None."""
+    best = dict.fromkeys(timed, float("inf"))
     for _ in range(repeat):
-        arg = () if prepare is None else (prepare(),)
-        t0 = time.perf_counter()
-        fn(*arg)
-        best = min(best, time.perf_counter() - t0)
+        for name, (fn, prepare, context) in timed.items():
+            with context() if context is not None else contextlib.nullcontext():
+                arg = () if prepare is None else (prepare(),)
+                t0 = time.perf_counter()
+                fn(*arg)
+                best[name] = min(best[name], time.perf_counter() - t0)
     return best
+
+
+def bare_stepper(model: mujoco.MjModel, nstep: int):
+    """``nstep`` physics steps with no Python in the loop, as a callable
+    (``mujoco.rollout`` from ``qpos0``, zero control); time it with MuJoCo's profiler timers
+    off, as smc_mj's runs step (:func:`smc_mj.plants.timers.timers_off`)."""
+    data = mujoco.MjData(model)
+    state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    control = np.zeros((1, nstep, model.nu))
+    return lambda: mujoco.rollout.rollout(model, data, state[None], control)
 
 
 @timers_off()  # as smc_mj's runs step (smc_mj.plants.timers): the comparison is like for like
 def bare_stepping_time(model: mujoco.MjModel, nstep: int, *, repeat: int = 3) -> float:
     """Wall time [s] of ``nstep`` physics steps with no Python in the loop
-    (``mujoco.rollout`` from ``qpos0``, zero control), MuJoCo's profiler timers off as in
-    smc_mj's runs."""
-    data = mujoco.MjData(model)
-    state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
-    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    control = np.zeros((1, nstep, model.nu))
-    return best_of(lambda: mujoco.rollout.rollout(model, data, state[None], control), repeat)
+    (:func:`bare_stepper`), MuJoCo's profiler timers off as in smc_mj's runs."""
+    return best_of(bare_stepper(model, nstep), repeat)
 
 
 _INPUTS = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED | mujoco.mjtState.mjSTATE_XFRC_APPLIED
@@ -119,17 +139,22 @@ def run_periods(run) -> tuple[np.ndarray, np.ndarray]:
     return np.array(states), np.array(inputs)
 
 
-@timers_off()
-def replay_stepping_time(model: mujoco.MjModel, states, inputs, every: int, *, repeat: int = 3) -> float:
-    """Wall time [s] of MuJoCo stepping a run's own physics steps with no Python in the
-    loop: ``mujoco.rollout`` of ``every`` steps from each period's state with its inputs
-    held (:func:`run_periods`), all periods in one call. A plant at rest with zero input
-    (:func:`bare_stepping_time`) costs MuJoCo less than the same plant moving under
-    control (measured: the ECP 220 every step 5.0-5.4 us at rest, 6.1-6.3 us along its
-    run), so this is bare stepping of the same steps."""
+def replay_stepper(model: mujoco.MjModel, states, inputs, every: int):
+    """MuJoCo stepping a run's own physics steps with no Python in the loop, as a callable:
+    ``mujoco.rollout`` of ``every`` steps from each period's state with its inputs held
+    (:func:`run_periods`), all periods in one call. A plant at rest with zero input
+    (:func:`bare_stepper`) costs MuJoCo less than the same plant moving under control
+    (measured: the ECP 220 every step 5.0-5.4 us at rest, 6.1-6.3 us along its run), so
+    this is bare stepping of the same steps. Time it with the profiler timers off."""
     data = mujoco.MjData(model)
     control = np.repeat(np.asarray(inputs)[:, None, :], every, axis=1)
-    return best_of(lambda: replay(model, data, states, control), repeat)
+    return lambda: replay(model, data, states, control)
+
+
+@timers_off()
+def replay_stepping_time(model: mujoco.MjModel, states, inputs, every: int, *, repeat: int = 3) -> float:
+    """Wall time [s] of :func:`replay_stepper`, MuJoCo's profiler timers off."""
+    return best_of(replay_stepper(model, states, inputs, every), repeat)
 
 
 def replay(model: mujoco.MjModel, data: mujoco.MjData, states, control) -> np.ndarray:

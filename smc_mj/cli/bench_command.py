@@ -18,6 +18,7 @@ def cmd_bench(args) -> int:
     from smc_mj.cli import bench
     from smc_mj.harness import compiled_cover
     from smc_mj.harness.runner import run_closed_loop
+    from smc_mj.plants.timers import timers_off
     from smc_mj.scenario import build, load_scenario
     from smc_mj.studies.runs import sweep_batch_worker, sweep_worker
 
@@ -38,18 +39,26 @@ def cmd_bench(args) -> int:
             def fresh(spec=spec):
                 return build(spec)  # a fresh plant and controller for every repetition, not timed
 
-            # best of 5 each: on a noisy machine a row's figure is its quietest repetition
-            t_loop = bench.best_of(loop, 5, prepare=fresh)  # as a run gets it (SMC_MJ_COMPILED=auto)
-            with _compiled_mode("1"):  # the compiled paths wherever they apply, whatever the run's length
-                t_fast = bench.best_of(loop, 5, prepare=fresh)
+            with _compiled_mode("1"):
                 path, why = compiled_cover.path_for(built)
-            t_bare = bench.bare_stepping_time(built.plant.model, nstep, repeat=5)
             # MuJoCo stepping the run's own steps: its states and inputs, taken from the
             # reference path (the ABS rig's run ends when the wheel stops: its steps)
             with _compiled_mode("0"):
                 states, inputs = bench.run_periods(lambda: loop(fresh()))
             steps = len(states) * every
-            t_replay = bench.replay_stepping_time(built.plant.model, states, inputs, every, repeat=5)
+            # best of 5 each, in rounds: on a noisy machine a row's figure is its quietest
+            # repetition, and the loop and MuJoCo's stepping share the quiet moments
+            model = built.plant.model
+            t = bench.best_of_each(
+                {
+                    "loop": (loop, fresh, None),  # as a run gets it (SMC_MJ_COMPILED=auto)
+                    "fast": (loop, fresh, lambda: _compiled_mode("1")),  # the compiled paths wherever they apply
+                    "bare": (bench.bare_stepper(model, nstep), None, timers_off),
+                    "replay": (bench.replay_stepper(model, states, inputs, every), None, timers_off),
+                },
+                5,
+            )
+            t_loop, t_fast, t_bare, t_replay = t["loop"], t["fast"], t["bare"], t["replay"]
             sensors = bool(built.run_kwargs.get("sensors"))
             cap = bench.forward_cap(built.plant.model, every, sensors=sensors)
             ratio, ratio_c = t_bare / t_loop * steps / nstep, t_bare / t_fast * steps / nstep
