@@ -396,3 +396,28 @@ def test_compiled_runs_in_threads_side_by_side_record_what_one_run_alone_records
         for k in alone[i]:
             np.testing.assert_array_equal(got[i][k], alone[i][k], err_msg=k)
     assert not np.array_equal(alone[0]["x"], alone[1]["x"])
+
+
+def test_every_run_on_the_compiled_loop_has_its_reference_at_all_samples_at_once(monkeypatch):
+    """The compiled loop evaluates a run's reference at every sample before it starts; a
+    reference without ``.many`` is called per sample in Python (the regulation cases' zero
+    reference was: a third of the EID cart-pole's run at every step). Every shipped scenario
+    the loop takes has it, equal to the reference sample by sample, to the bit."""
+    from pathlib import Path
+
+    from smc_mj.harness import compiled_cover
+
+    monkeypatch.setenv(compiled.ENV, "1")
+    names = sorted(p.stem for p in (Path(__file__).parents[1] / "scenarios").glob("*.toml") if p.stem[0] != "_")
+    t = np.array([0.0, 0.013, 0.5, 1.7])
+    checked = 0
+    for name in names:
+        b = build(load_scenario(name)[0])
+        ref = b.run_kwargs.get("reference")
+        if ref is None or compiled_cover.path_for(b)[0] != "loop":
+            continue
+        assert hasattr(ref, "many"), name
+        one = np.vstack([np.asarray(ref(x)).reshape(1, -1) for x in t])
+        np.testing.assert_array_equal(ref.many(t), one, err_msg=name)
+        checked += 1
+    assert checked > 50

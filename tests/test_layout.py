@@ -143,6 +143,7 @@ SPLITS = {
     "smc_mj.plants.vehicle": ("vehicle_options",),
     "smc_mj.plants.analytic": ("analytic_ch2_3", "analytic_ch4_6"),
     "smc_mj.scenario": ("schema", "controller_schema", "files", "build", "labels", "judge"),
+    "smc_mj.scenario.build": ("reference",),
     "smc_mj.studies.sweep": ("smc_mj.scenario.vary",),
     "smc_mj.studies.compare": ("compare_table",),
     "smc_mj.studies.tune": ("tune_plan",),

@@ -17,6 +17,7 @@ from smc_mj.scenario.controller_schema import (
     SMCEIDSpec,
 )
 from smc_mj.scenario.labels import _check_dimensions, _label, check_assumptions, disturbance_directions
+from smc_mj.scenario.reference import reference_fn
 from smc_mj.scenario.schema import ANALYTIC_FIELDS, ANALYTIC_MODELS, PLANT_OPTIONS, AnalyticSpec, Scenario, mjcf_file
 
 # ----------------------------------------------------------------------------- building
@@ -34,45 +35,6 @@ class Built:
 
     def __init__(self, **kw):
         self.__dict__.update(kw)
-
-
-def _reference_fn(spec: Scenario, kind: str, plant=None):
-    """The controller's reference ``t -> ref``. With no ``reference`` table a plant that
-    defines its own (the vehicle's desired yaw rate (5.77)) supplies it."""
-    plant_ref = getattr(plant, "reference", None)
-    if spec.reference is None and not (kind == "surface" and plant_ref is not None):
-        return (lambda t: np.zeros((1, 2))) if kind == "surface" else None
-    sig = spec.reference.build() if spec.reference is not None else (lambda t, x=None: plant_ref(t))
-    if kind == "model_input":
-
-        def model_input(t):
-            return np.array([float(sig(t))])
-
-        if getattr(sig, "vectorised", False) and not getattr(sig, "reads_state", True):
-            # the reference at a run's sample times at once (N, 1), as surface_ref.many
-            model_input.many = lambda t: np.broadcast_to(np.asarray(sig(t, None), dtype=float), t.shape)[:, None]
-        return model_input
-    h = 1e-6
-
-    def surface_ref(t):
-        return np.array(
-            [[float(sig(t)), (float(sig(t + h)) - float(sig(max(t - h, 0.0)))) / (t + h - max(t - h, 0.0))]]
-        )
-
-    # the same at a run's sample times at once (N, 2), where the signal takes arrays
-    at_once = None
-    if spec.reference is None and hasattr(plant, "references"):
-        at_once = plant.references
-    elif getattr(sig, "vectorised", False) and not getattr(sig, "reads_state", True):
-        at_once = lambda t: np.broadcast_to(np.asarray(sig(t, None), dtype=float), t.shape)  # noqa: E731
-    if at_once is not None:
-
-        def many(t):
-            lo = np.maximum(t - h, 0.0)
-            return np.stack([at_once(t), (at_once(t + h) - at_once(lo)) / (t + h - lo)], axis=1)
-
-        surface_ref.many = many
-    return surface_ref
 
 
 def _baseline(c, A, B, T, batch, sensors, where):
@@ -368,7 +330,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         duration=spec.duration,
         x0=np.array(spec.x0, dtype=float),
         sensors=sensors or None,
-        reference=_reference_fn(spec, ref_kind, plant),
+        reference=reference_fn(spec, ref_kind, plant),
         corruptions=[
             SensorCorruption(tuple(m.sensors), m.noise_std, m.bias, m.quantum, m.delay) for m in spec.measurement
         ],
