@@ -403,12 +403,11 @@ def test_every_run_on_the_compiled_loop_has_its_reference_at_all_samples_at_once
     reference without ``.many`` is called per sample in Python (the regulation cases' zero
     reference was: a third of the EID cart-pole's run at every step). Every shipped scenario
     the loop takes has it, equal to the reference sample by sample, to the bit."""
-    from pathlib import Path
-
     from smc_mj.harness import compiled_cover
+    from smc_mj.scenario.files import list_scenarios
 
     monkeypatch.setenv(compiled.ENV, "1")
-    names = sorted(p.stem for p in (Path(__file__).parents[1] / "scenarios").glob("*.toml") if p.stem[0] != "_")
+    names = [name for name, _ in list_scenarios()]
     t = np.array([0.0, 0.013, 0.5, 1.7])
     checked = 0
     for name in names:

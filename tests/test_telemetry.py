@@ -8,17 +8,15 @@ scenario's controller: no telemetry array shares memory with any array the contr
 """
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from smc_mj.harness.runner import run_analytic, run_closed_loop
 from smc_mj.scenario import build, load_scenario
+from smc_mj.scenario.files import list_scenarios
 
-SCENARIOS = sorted(
-    p.stem for p in (Path(__file__).resolve().parents[1] / "scenarios").glob("*.toml") if not p.stem.startswith("_")
-)
+SCENARIOS = [name for name, _ in list_scenarios()]
 
 
 def _held_arrays(obj, path="controller", depth=0, seen=None):
