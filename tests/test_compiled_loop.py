@@ -420,3 +420,31 @@ def test_every_run_on_the_compiled_loop_has_its_reference_at_all_samples_at_once
         np.testing.assert_array_equal(ref.many(t), one, err_msg=name)
         checked += 1
     assert checked > 50
+
+
+@pytest.mark.parametrize("name", ["ch5_steering_slc_case1_mu0p5", "ch3_pendulum_ude2_dist", "ch4_abs_case1_nominal"])
+def test_the_mjdata_a_run_leaves_is_the_reference_paths(monkeypatch, name):
+    """The compiled loop skips the sensors of the ground truth's forward pass (the
+    measurement was read before it; only the ABS rig's law reads a sensor after it) but at
+    its last sample: what a run leaves in the MjData - the state, its forward quantities,
+    the sensors, the applied forces - is the reference path's, at a control period of one
+    physics step (where the truth's pass is the last forward pass of the run) and of ten.
+    (Fails with the sensors skipped at the last sample too: the vehicle's a_y differs by
+    5e-8 of its scale.)"""
+    for every in (1, 10):
+        left = []
+        for mode in ("0", "1"):
+            monkeypatch.setenv(compiled.ENV, mode)
+            spec = load_scenario(name)[0]
+            dt = build(spec).plant.timestep
+            over = [f"control_period={every * dt!r}", "duration=1.5", "metrics.window=[0.0,1.5]"]  # steering from 1 s
+            b = build(load_scenario(name, overrides=over)[0])
+            if mode == "1":
+                from smc_mj.harness import compiled_cover
+
+                assert compiled_cover.path_for(b)[0] == "loop", name  # the kernel runs it
+            run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+            d = b.plant.data
+            left.append({k: getattr(d, k).copy() for k in ("qpos", "qvel", "qacc", "sensordata", "xfrc_applied")})
+        for k, ref in left[0].items():
+            np.testing.assert_allclose(left[1][k], ref, rtol=0, atol=1e-9 * max(1.0, np.abs(ref).max()), err_msg=k)

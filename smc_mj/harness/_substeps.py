@@ -13,12 +13,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from smc_mj.harness._substeps_c import STAGE_VEL, bare, mj_forward, mj_forwardSkip, mj_step
+from smc_mj.harness._substeps_c import STAGE_NONE, STAGE_VEL, bare, mj_forward, mj_forwardSkip, mj_step
 from smc_mj.harness._substeps_laws import forces_at, rig_speeds, step_after_forward, vehicle_law, write_channels
 from smc_mj.harness._substeps_sources import cache_valid
 
 # the SHA-256 of the kernel modules this one calls into (smc_mj.harness._substeps_sources)
-SOURCES_SHA256 = "5ba92291faa561e19e5b5df995a2595351e30ff61584aeb0ffb453bcc8150c93"
+SOURCES_SHA256 = "9283eb3c4771efd9c40a0174261ed4956f5f72fbfdcd9e555f0dff0a5d8fb5e1"
 CACHE = cache_valid("_substeps")  # False while the record is stale: compiled afresh, correct
 
 
@@ -297,13 +297,18 @@ def run_sample_loop(
         for c in range(m_aid.size):
             ctrl[m_aid[c]] += m_vals[k, c]
         forces_at(m_ptr, d_ptr, t, k * n_sub, kinematics, mj, frc, chan, veh, absl)
+        # the sensors of this pass: read by nobody (the measurement was taken before it, the
+        # next physics step's forward pass computes its own) but the ABS rig's law, which
+        # reads the normal-force sensor; skipped, except at the call's last sample, so that
+        # the MjData a call leaves is the reference path's
+        skip = 0 if rig or k == k1 - 1 else 1
         if sidx.size and k > 0:
             # the sensors' forward pass ran on this very qpos, qvel: what its position and
             # velocity stages computed holds; only what ctrl and the applied forces reach
-            # (actuation, acceleration, constraint forces, acceleration sensors) runs again
-            mj_forwardSkip(m_ptr, d_ptr, STAGE_VEL, 0)
+            # (actuation, acceleration, constraint forces) runs again
+            mj_forwardSkip(m_ptr, d_ptr, STAGE_VEL, skip)
         else:
-            mj_forward(m_ptr, d_ptr)
+            mj_forwardSkip(m_ptr, d_ptr, STAGE_NONE, skip)  # mj_forward, without the sensors when skip
         if vehicle:
             _lateral(qpos, qvel, qacc, vip, x, XD[k], True)
         elif rig:

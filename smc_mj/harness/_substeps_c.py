@@ -18,7 +18,7 @@ mj_forward = types.ExternalFunction("mj_forward", types.void(types.uintp, types.
 # mj_forwardSkip(m, d, skipstage, skipsensor): with mjSTAGE_VEL (2) only the actuation,
 # acceleration and constraint stages (and the acceleration sensors) run again
 mj_forwardSkip = types.ExternalFunction("mj_forwardSkip", types.void(types.uintp, types.uintp, types.intc, types.intc))
-STAGE_VEL = 2  # mujoco.mjtStage.mjSTAGE_VEL
+STAGE_NONE, STAGE_VEL = 0, 2  # mujoco.mjtStage.mjSTAGE_NONE (mj_forward's), mjSTAGE_VEL
 # mj_step's own parts (mujoco/src/engine/engine_forward.c): the checks and the RK4 integrator
 mj_checkPos = types.ExternalFunction("mj_checkPos", types.void(types.uintp, types.uintp))
 mj_checkVel = types.ExternalFunction("mj_checkVel", types.void(types.uintp, types.uintp))

@@ -21,7 +21,7 @@ from smc_mj.harness._substeps_c import (
 from smc_mj.harness._substeps_sources import cache_valid
 
 # the SHA-256 of the kernel modules this one calls into (smc_mj.harness._substeps_sources)
-SOURCES_SHA256 = "d1e765bcf6ef205468dcb2a74cba8705bcb9bfe7fa58f551bc6170ac071eddeb"
+SOURCES_SHA256 = "d4e4514e5a6e6193138b401c727a639853d5f105bf9a0eb471bc2fe63076445e"
 CACHE = cache_valid("_substeps_laws")  # False while the record is stale: compiled afresh, correct
 
 # ---------------------------------------------------------------- the channels' writes
@@ -70,6 +70,7 @@ def write_channels(m_ptr, d_ptr, j, clear, kinematics, frc, chan):
 V_INTS = ("q_yaw", "d_x", "d_y", "d_yaw", "body", "steer_id", "linear")
 V_PARAMS = ("l_f", "l_r", "a_f", "a_r", "C_f", "C_r", "mu", "F_zf", "F_zr", "shape", "mass", "speed_gain", "rate_max")
 V_STATE = ("steer", "steer_prev", "t_steer", "t_prev", "fresh", "limited", "steps", "hits", "F_f", "F_r", "t_tyre")
+V_STATE += ("delta_seen", "cos_delta")  # the kernel's own: cos(delta) while delta holds
 
 
 @numba.njit(cache=CACHE)
@@ -113,19 +114,21 @@ def vehicle_law(t, v_ref, v_rate, qpos, qvel, ctrl, xfrc, ip, fp, st):
         st[5] = 1.0 if limited else 0.0
         st[0] = st[1] + (np.copysign(step, move) if limited else move)
         delta = st[0]
-    vxa = max(abs(vx), 0.5)
-    alpha_f = delta - np.arctan2(vy + l_f * r, vxa)
-    alpha_r = -np.arctan2(vy - l_r * r, vxa)
     h = t - st[10]
-    if h > 0:
-        k = 1.0 - np.exp(-h * vxa / a_f)
-        st[8] += k * (steady_force(alpha_f, C_f, F_zf, ip[6], mu, shape) - st[8])
-        k = 1.0 - np.exp(-h * vxa / a_r)
-        st[9] += k * (steady_force(alpha_r, C_r, F_zr, ip[6], mu, shape) - st[9])
+    if h > 0:  # the tyre lag advances once per physics step (the slips are read only here)
+        vxa = max(abs(vx), 0.5)
+        alpha_f = delta - np.arctan2(vy + l_f * r, vxa)
+        alpha_r = -np.arctan2(vy - l_r * r, vxa)
+        e_f = np.exp(-h * vxa / a_f)
+        e_r = e_f if a_r == a_f else np.exp(-h * vxa / a_r)  # the same number when a_r = a_f
+        st[8] += (1.0 - e_f) * (steady_force(alpha_f, C_f, F_zf, ip[6], mu, shape) - st[8])
+        st[9] += (1.0 - e_r) * (steady_force(alpha_r, C_r, F_zr, ip[6], mu, shape) - st[9])
         st[10] = t
     Ff, Fr = st[8], st[9]
     fbx = mass * (v_rate + gain * (v_ref - vx) - vy * r)
-    cos_delta = np.cos(delta)
+    if delta != st[11]:  # cos(delta), kept while the road-wheel angle holds (NaN at first)
+        st[11], st[12] = delta, np.cos(delta)
+    cos_delta = st[12]
     fby = Ff * cos_delta + Fr
     b = ip[4]
     xfrc[b, 0] += c * fbx - s * fby

@@ -74,15 +74,15 @@ def _vehicle_arrays(p, controller, times, samples):
     if not is_compiled_vehicle(p):  # a moving range is the vehicle's alone (why_not refuses the rest)
         e = np.zeros(0)
         return (np.zeros(0, dtype=np.int64), e, e, e, e, e, LIM, np.zeros(1))
-    if lim is not None and lim.offset is not None:  # the driver's angle: at every sample at once
-        m = np.asarray(p.options.manoeuvre(samples), dtype=float)
-        LIM = np.ascontiguousarray(np.stack([lim.lo[0] - m, lim.hi[0] - m], axis=1))
+    driver = np.ascontiguousarray(p.options.manoeuvre(samples), dtype=float)  # at every sample at once
+    if lim is not None and lim.offset is not None:  # the range less the driver's angle
+        LIM = np.ascontiguousarray(np.stack([lim.lo[0] - driver, lim.hi[0] - driver], axis=1))
     ip, fp = p.law_layout()
     total = times.size
     v_ref, v_rate = p.law_profile(float(times[0]), p.timestep, total) if total else (np.zeros(0), np.zeros(0))
     OFF = np.zeros(0)
     if p.options.command != "steer":  # ctrl = u + the driver's angle (VehiclePlant.ctrl_of)
-        OFF = np.ascontiguousarray(p.options.manoeuvre(samples), dtype=float)
+        OFF = driver
     D = float(p.views["lateral"].D[0])
     law = (ip, fp, p.law_state(), np.ascontiguousarray(v_ref), np.ascontiguousarray(v_rate))
     return (*law, OFF, LIM, np.array([D]))

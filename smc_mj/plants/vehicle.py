@@ -162,9 +162,9 @@ class VehiclePlant(ModelPlant):
         o = self.options
         c, s, vx, vy, r = self.motion(data)
         delta = self.steer_angle(data)
-        vxa, alpha_f, alpha_r = self._slips(vx, vy, r, delta)
         h = data.time - self._t_tyre
         if h > 0:  # the tyre lag advances once per physics step (idempotent within one)
+            vxa, alpha_f, alpha_r = self._slips(vx, vy, r, delta)
             for i, (alpha, a) in enumerate(((alpha_f, self.a_f), (alpha_r, self.a_r))):
                 k = 1.0 - np.exp(-h * vxa / a)
                 self.tyre_forces[i] += k * (self.steady_force(alpha, i) - self.tyre_forces[i])
@@ -201,7 +201,9 @@ class VehiclePlant(ModelPlant):
         return np.array(ints, dtype=np.int64), np.array(params, dtype=float)
 
     def law_state(self) -> np.ndarray:
-        """The law's state ``(11,)``: the steering limiter's, the tyre forces, their clock."""
+        """The law's state ``(13,)``: the steering limiter's, the tyre forces, their clock,
+        and two slots the compiled law keeps for itself (``cos(delta)`` while ``delta``
+        holds; NaN: none yet)."""
         F_f, F_r = self.tyre_forces.tolist()
         return np.array(
             [
@@ -216,12 +218,14 @@ class VehiclePlant(ModelPlant):
                 F_f,
                 F_r,
                 self._t_tyre,
+                np.nan,
+                np.nan,
             ]
         )
 
     def law_restore(self, st: np.ndarray) -> None:
         """Take the state :meth:`law_state` packed, as the compiled law left it."""
-        (steer, prev, t_steer, t_prev, fresh, limited, steps, hits, F_f, F_r, t_tyre) = st.tolist()
+        (steer, prev, t_steer, t_prev, fresh, limited, steps, hits, F_f, F_r, t_tyre) = st[:11].tolist()
         self._steer, self._steer_prev, self._t_steer, self._t_prev = steer, prev, t_steer, t_prev
         self._steer_fresh, self._steer_limited = bool(fresh), bool(limited)
         self.steer_steps, self.steer_rate_hits = int(steps), int(hits)

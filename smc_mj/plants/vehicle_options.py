@@ -36,12 +36,18 @@ class Manoeuvre:
 
     def _sine(self, t, t0):
         s = (t - t0) / self.period
+        if isinstance(s, float):  # a scalar time: the same operations, without the arrays
+            return self.amplitude * self._wave(s) if 0 <= s <= 1 else 0.0
+        out = np.zeros_like(s)
+        inside = (s >= 0) & (s <= 1)  # the wave only where it is on (a run's samples at once)
+        out[inside] = self.amplitude * self._wave(s[inside])
+        return out
+
+    def _wave(self, s):
         wave = np.sin(2 * np.pi * s)
         if self.shape == "smooth":
             wave = wave * np.sin(np.pi * s) ** 2 / SMOOTH_PEAK
-        if isinstance(s, float):  # a scalar time: the same operations, without the arrays
-            return self.amplitude * wave if 0 <= s <= 1 else 0.0
-        return np.where((s >= 0) & (s <= 1), self.amplitude * wave, 0.0)
+        return wave
 
     def __call__(self, t):
         scalar = isinstance(t, float)  # the per-step callers' time: kept a scalar
