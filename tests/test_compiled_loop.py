@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from smc_mj.errors import PlantDiverged
-from smc_mj.harness import compiled, compiled_loop
+from smc_mj.harness import compiled, compiled_cover, compiled_loop
 from smc_mj.harness.disturbances import BodyWrench, Matched, build_signal
 from smc_mj.harness.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario
+from smc_mj.scenario.files import list_scenarios
 
 SHORT = ("duration=0.6", "metrics.window=[0.3,0.6]")
 
@@ -42,7 +43,8 @@ def _agree(ref, fast, tol=1e-9):
     for k in ref:
         assert ref[k].shape == fast[k].shape, k
         np.testing.assert_array_equal(np.isnan(ref[k]), np.isnan(fast[k]), err_msg=k)
-        scale = max(1.0, float(np.nanmax(np.abs(ref[k])))) if ref[k].size else 1.0
+        finite = ref[k][np.isfinite(ref[k])]  # (LQR's e_hat is NaN: it makes no estimate)
+        scale = max(1.0, float(np.abs(finite).max())) if finite.size else 1.0
         np.testing.assert_allclose(fast[k], ref[k], rtol=0, atol=tol * scale, err_msg=k)
 
 
@@ -199,7 +201,7 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     assert case("ch6_ecp220_T10ms_order1", 60000) == (True, None)
     assert case("ch3_pendulum_ude2_dist", 60000) == (True, None)
     assert case("ch3_pendulum_ude2_dist_encoder", 60000) == (False, "not a MuJoCo run without sensor corruptions")
-    assert case("baseline_mm_cartpole_lqr", 60000) == (False, "not a sliding-mode controller of one run")
+    assert case("baseline_mm_cartpole_lqr", 60000) == (True, None)  # the baselines are the kernel's too
     assert case("ch2_flexible_joint_tau1ms", 60000) == (True, None)  # model following on the linear nominal
     truth = "the ground truth is a nonlinear model's"
     assert case("ch3_pendulum_ude1_dist_state_feedback", 60000)[1] == truth
@@ -207,7 +209,7 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     assert case("ch3_pendulum_ude1_dist_state_feedback", 60000, truth=None)[1] == nonlinear
     assert case("ch5_steering_slc_case1_mu0p5", 60000) == (True, None)  # the vehicle's law is the kernel's
     assert case("ch4_abs_case1_nominal", 60000) == (True, None)  # the rig's law, view and end are the kernel's
-    assert case("baseline_ch4_abs_lqr", 60000)[1] == "not a sliding-mode controller of one run"
+    assert case("baseline_ch4_abs_sta", 60000) == (True, None)
     monkeypatch.setattr(compiled, "cached", lambda kernel: False)
     assert case("ch2_ude2_sin", 100000)[0] is False and case("ch2_ude2_sin", 130000)[0] is True
     monkeypatch.setenv(compiled.ENV, "1")
@@ -403,8 +405,6 @@ def test_every_run_on_the_compiled_loop_has_its_reference_at_all_samples_at_once
     reference without ``.many`` is called per sample in Python (the regulation cases' zero
     reference was: a third of the EID cart-pole's run at every step). Every shipped scenario
     the loop takes has it, equal to the reference sample by sample, to the bit."""
-    from smc_mj.harness import compiled_cover
-    from smc_mj.scenario.files import list_scenarios
 
     monkeypatch.setenv(compiled.ENV, "1")
     names = [name for name, _ in list_scenarios()]
@@ -440,11 +440,77 @@ def test_the_mjdata_a_run_leaves_is_the_reference_paths(monkeypatch, name):
             over = [f"control_period={every * dt!r}", "duration=1.5", "metrics.window=[0.0,1.5]"]  # steering from 1 s
             b = build(load_scenario(name, overrides=over)[0])
             if mode == "1":
-                from smc_mj.harness import compiled_cover
-
                 assert compiled_cover.path_for(b)[0] == "loop", name  # the kernel runs it
             run_closed_loop(b.plant, b.controller, **b.run_kwargs)
             d = b.plant.data
             left.append({k: getattr(d, k).copy() for k in ("qpos", "qvel", "qacc", "sensordata", "xfrc_applied")})
         for k, ref in left[0].items():
             np.testing.assert_allclose(left[1][k], ref, rtol=0, atol=1e-9 * max(1.0, np.abs(ref).max()), err_msg=k)
+
+
+BASELINES = sorted(name for name, _ in list_scenarios() if name.startswith("baseline_"))
+
+
+def _baseline_runs(monkeypatch, name, over):
+    """Both paths' records and what each left in the controller (the integral, the
+    reference model's and the observer's states)."""
+    out = []
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        b = build(load_scenario(name, overrides=list(over))[0])
+        assert (compiled_cover.path_for(b)[0] == "loop") == (mode == "1"), name
+        rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs).arrays()
+        c = b.controller
+        state = {"integral": np.array(c.integral)}
+        if c.reference.block is not None:
+            state["x_r"] = c.reference.block.state.copy()
+        if c.observer is not None:
+            state["observer"] = c.observer.state.copy()
+        out.append((rec, state))
+    return out
+
+
+@pytest.mark.parametrize("name", [n for n in BASELINES if not n.endswith("_sta")])
+def test_the_compiled_loop_runs_the_lqr_and_adrc_baselines_as_the_reference(monkeypatch, name):
+    """LQR with integral action and ADRC on every shipped plant (set point or reference
+    model, state feedback or the observer, the input range): every recorded array within
+    1e-9 of its scale of the Python loop's, and the controller's states where it left
+    them (the ABS rig's whole stop; 0.6 s of the others). At the rig's last two samples,
+    where the car wheel locks, the LQR's activation rate parts by 1.7e-9: there, 1e-8."""
+    (ref, st_ref), (fast, st_fast) = _baseline_runs(monkeypatch, name, () if "abs" in name else SHORT)
+    _agree({k: v[:-2] for k, v in ref.items()}, {k: v[:-2] for k, v in fast.items()})
+    _agree(ref, fast, tol=1e-8 if "abs" in name else 1e-9)
+    assert st_ref.keys() == st_fast.keys()
+    for k in st_ref:
+        scale = max(1.0, float(np.abs(st_ref[k]).max()))
+        np.testing.assert_allclose(st_fast[k], st_ref[k], rtol=0, atol=1e-9 * scale, err_msg=k)
+    assert np.abs(ref["u"]).max() > 0
+
+
+@pytest.mark.parametrize("name", [n for n in BASELINES if n.endswith("_sta")])
+def test_the_compiled_loop_runs_the_super_twisting_baselines_as_the_reference(monkeypatch, name):
+    """The super-twisting law's ``|sigma|^(1/2)`` amplifies a last-bit difference near
+    ``sigma = 0`` without bound (``d|sigma|^(1/2) = d sigma / (2 |sigma|^(1/2))``) and
+    ``sgn(sigma)`` then switches at other samples, so two correct paths part in the
+    quasi-sliding mode (measured: the ch. 2 flexible joint's ``u`` leaves 1e-9 at sample
+    235, the cart-pole's at 2360; the other six agree to 1e-9 throughout). As chattering
+    runs are compared: the first 200 samples to 1e-8 (the pendulum's x' parts by 4.5e-9 at
+    its third sample, u by 7e-10), and every RMS and ultimate bound of
+    the whole run within 2 % (measured: 0.83 % at most; a Lipschitz bound 10 % higher moves
+    the flexible joint's ub_sigma 13 %)."""
+    from smc_mj.studies.runs import _sweep_row
+
+    rows, arrays = [], []
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        spec = load_scenario(name)[0]
+        b = build(spec)
+        assert (compiled_cover.path_for(b)[0] == "loop") == (mode == "1"), name
+        rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+        arrays.append({k: v[:200] for k, v in rec.arrays().items()})
+        rows.append(_sweep_row(b, spec, rec, None))  # the metrics a sweep reports
+    _agree(*arrays, tol=1e-8)
+    keys = [k for k, v in rows[0].items() if k.startswith(("rms_", "ub_")) and isinstance(v, float) and np.isfinite(v)]
+    assert len(keys) >= 10
+    for k in keys:
+        assert rows[1][k] == pytest.approx(rows[0][k], rel=2e-2, abs=1e-12), k

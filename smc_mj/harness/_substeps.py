@@ -63,12 +63,16 @@ def run_vehicle_substeps(m_ptr, d_ptr, n, written, kinematics, t0, h, v_ref, v_r
 
 
 # ---------------------------------------------------------------- the whole sample loop
-# Layouts of the sliding-mode controller's numbers for :func:`run_sample_loop`
-# (:mod:`smc_mj.harness.compiled_loop` packs them from a SlidingModeController).
+# Layouts of the controller's numbers for :func:`run_sample_loop`
+# (:mod:`smc_mj.harness.compiled_loop` packs them from a SlidingModeController or a baseline).
 C_FLOATS = ("beta", "k_l", "k_s", "eps_reach", "alpha", "sigma0", "t0", "rho", "eps_layer", "lo", "hi", "period", "bbm")
-C_INTS = ("estimator", "modified", "layer", "limited", "applied", "surface", "order")
+C_INTS = ("estimator", "modified", "layer", "limited", "applied", "surface", "order", "law")
 # estimator: 0 none, 1 UDE on sigma, 2 augmented observer (x_hat, d_hat); layer: 0 none,
-# 1 sat inside, 2 the estimate inside; surface: 0 s x, 1 S x - y_d, 2 b x + z (model following)
+# 1 sat inside, 2 the estimate inside; surface: 0 s x, 1 S x - y_d, 2 b x + z (model following);
+# law: 0 the sliding-mode controller, or a baseline (smc_mj.control.controllers.baseline) on
+# the state or the observer's x_hat less the reference state x_r: 1 LQR with integral
+# action, 2 ADRC, 3 super-twisting; a baseline's numbers (``bl``):
+B_FLOATS = ("K_i", "k1", "k2", "beta", "period", "reference_model")
 
 
 @numba.njit(cache=CACHE)
@@ -100,6 +104,76 @@ def _lateral(qpos, qvel, qacc, ip, x, xd, rate):
     xd[0], xd[1] = (vx * vyd - vy * vxd) / (vx * vx + vy * vy), qacc[ip[3]]
 
 
+@numba.njit(cache=CACHE)
+def _baseline(law, xs, um, xr, xrd, bl, d_hat):
+    """:meth:`~smc_mj.control.controllers.baseline.BaselineController.update`'s law ``law``
+    (:data:`C_INTS`) on the state ``xs (n,)`` with the reference input ``um``: the
+    reference state and its rate into ``xr``, ``xrd`` (the model's state, or the set
+    point and zero), the feedforward ``u_ff = B^+ (x_r' - A x_r)`` and the law's
+    ``(sigma, e_hat, u_demand)``; ``d_hat``: the observer's ``d_hat_1`` (ADRC's)."""
+    bf, gain, row, setpoint, A, Bp, A_m, b_m, rm_state = bl[0], bl[1], bl[2], bl[3], bl[4], bl[5], bl[6], bl[7], bl[8]
+    integral = bl[10]
+    n = xs.size
+    for i in range(n):
+        xr[i] = rm_state[i] if bf[5] else setpoint[i]
+    for i in range(n):
+        acc = 0.0
+        if bf[5]:
+            for j in range(n):
+                acc += xr[j] * A_m[i, j]
+            acc = acc + um * b_m[i]
+        xrd[i] = acc
+    u_ff = 0.0
+    for i in range(n):
+        ax = 0.0
+        for j in range(n):
+            ax += xr[j] * A[i, j]
+        u_ff += (xrd[i] - ax) * Bp[i]
+    on_row = 0.0
+    on_gain = 0.0
+    for i in range(n):
+        e = xs[i] - xr[i]
+        on_row += e * row[i]
+        on_gain += e * gain[i]
+    if law == 1:  # LQR: u = u_ff - K_x e_x - K_i q; sigma = z = c e_x, no estimate
+        return on_row, np.nan, (u_ff - on_gain) + (-bf[0] * integral[0])
+    if law == 2:  # ADRC: u = u_ff - K e_x - d_hat; sigma = c e_x
+        return on_row, d_hat, (u_ff - on_gain) + (-d_hat)
+    # super-twisting: sigma = s e_x, phi = s A x - s x_r' (gain = s A, row = s)
+    phi = 0.0
+    for i in range(n):
+        phi += xs[i] * gain[i]
+    sr = 0.0
+    for i in range(n):
+        sr += xrd[i] * row[i]
+    phi = phi - sr
+    u_eq = -(phi + bf[1] * np.sqrt(np.abs(on_row)) * np.sign(on_row)) / bf[3]
+    e_hat = -integral[0] / bf[3]  # the integral is v
+    return on_row, e_hat, u_eq + (-e_hat)
+
+
+@numba.njit(cache=CACHE)
+def _baseline_after(law, sigma, u, u_d, um, bl, scratch):
+    """What a baseline's update advances after its law: the integral (LQR's ``q' = z``,
+    the super-twisting's ``v' = -k2 sgn(sigma)``; forward Euler over the period, held
+    where the range clipped ``u``) and the reference model's state under ZOH with the
+    input ``um`` (``[x_r, u_m]`` times its stacked block, as ``SampledLTI.update``);
+    ``scratch (n,)``: room for the new state."""
+    bf, rm_state, rm_stacked, integral = bl[0], bl[8], bl[9], bl[10]
+    if law != 2 and u == u_d:
+        rate = sigma if law == 1 else -bf[2] * np.sign(sigma)
+        integral[0] = integral[0] + bf[4] * rate
+    if bf[5]:
+        n = rm_state.size
+        for j in range(n):
+            acc = 0.0
+            for i in range(n):
+                acc += rm_state[i] * rm_stacked[i, j]
+            scratch[j] = acc + um * rm_stacked[n, j]
+        for j in range(n):
+            rm_state[j] = scratch[j]
+
+
 @numba.njit(cache=CACHE, nogil=True)  # no Python inside: threads (Dask's) run side by side
 def run_sample_loop(
     m_ptr,
@@ -121,6 +195,7 @@ def run_sample_loop(
     cf,
     ci,
     ctl,
+    bl,
     REF,
     m_aid,
     m_vals,
@@ -154,7 +229,10 @@ def run_sample_loop(
     the samples done (``k1``, or the diverged sample + 1) and a status (below). Tuples:
     ``mj = (qpos, qvel, qacc, ctrl, sensordata)``; ``frc``, ``chan``: see
     :func:`write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;
-    ``ctl = (s, sA, bAm, z_mf, est_c, est_state, est_stacked)``; ``out = (X, XD, XH, Y, U,
+    ``ctl = (s, sA, bAm, z_mf, est_c, est_state, est_stacked)``; with ``ci[7]`` a baseline
+    (:data:`C_INTS`) instead, :func:`_baseline` on ``bl = (bf, gain, row, setpoint, A, Bp,
+    A_m, b_m, rm_state, rm_stacked, integral)`` (:data:`B_FLOATS`) and the observer as
+    above, fed the applied ``u``; ``out = (X, XD, XH, Y, U,
     UD, SIG, EH, E, QP)``. ``veh = (ip, fp, st, v_ref, v_rate, OFF, LIM, Dv)``: with a
     vehicle (``ip.size``; :data:`V_INTS`, :data:`V_PARAMS`, :data:`V_STATE`, the speed
     profile at every physics step) its law writes forces with the channels (before the
@@ -168,12 +246,14 @@ def run_sample_loop(
     run ends when the car wheel's rim speed is below ``stop_speed``. Returns the samples
     done and 0, 1 (diverged) or 2 (the rig stopped: the run ends there)."""
     # the tuples the per-step helpers take, of uncounted views (see bare)
-    mj, frc, chan, veh, absl = bare(mj), bare(frc), bare(chan), bare(veh), bare(absl)
+    mj, frc, chan, veh, absl, bl = bare(mj), bare(frc), bare(chan), bare(veh), bare(absl), bare(bl)
     qpos, qvel, qacc, ctrl, sensordata = mj
     Sq, Sv, A_t, B_t, Bpinv_t = view
     s, sA, bAm, z_mf, est_c, est_state, est_stacked = ctl
+    law = ci[7]
     X, XD, XH, Y, U, UD, SIG, EH, E, QP = out
     n, nq = Sq.shape[0], qpos.size
+    xr, xrd, rbuf = np.zeros(n), np.zeros(n), np.zeros(n)  # a baseline's x_r, x_r', scratch
     nz = est_state.size
     kind, order = ci[0], ci[6]
     nin = est_stacked.shape[0] - nz
@@ -218,53 +298,63 @@ def run_sample_loop(
         else:
             for i in range(n):
                 Y[k, i] = x[i]
-        # the controller (SlidingModeController.update): the state its surface sees
+        # the controller: the state its law sees (the observer's x_hat, or the state)
         for i in range(n):
             xs[i] = est_state[i] if kind == 2 else x[i]
-        sigma = 0.0
         phi = 0.0
-        for i in range(n):
-            sigma += xs[i] * s[i]
-            phi += xs[i] * sA[i]
-        if ci[5] == 1:
-            sigma = sigma - REF[k, 0]
-            phi = phi - REF[k, 1]
-        elif ci[5] == 2:
-            um = REF[k, 0]
-            xam = 0.0
+        if law:  # a baseline (BaselineController.update)
+            sigma, e_hat, u_d = _baseline(law, xs, REF[k, 0], xr, xrd, bl, est_state[n] if order else 0.0)
+            u = u_d
+            if ci[3]:
+                if u < lo:
+                    u = lo
+                if u > hi:
+                    u = hi
+            _baseline_after(law, sigma, u, u_d, REF[k, 0], bl, rbuf)
+        else:  # SlidingModeController.update
+            sigma = 0.0
             for i in range(n):
-                xam += xs[i] * bAm[i]
-            sigma = sigma + z_mf[0]
-            phi = phi - xam - bbm * um
-        if ci[1]:
-            decay = sigma0 * np.exp(-alpha * (t - t0))
-            sigma = sigma - decay
-            phi = phi + alpha * decay
-        e_hat = 0.0
-        if kind == 1:
-            e_hat = (sigma * est_c[0] + est_state[0]) / beta
-        elif kind == 2 and order:
-            e_hat = est_state[n]
-        reach = k_l * sigma
-        if k_s:
-            r = sigma / eps_r
-            reach = reach + k_s * min(max(r, -1.0), 1.0)
-        u_eq = -(phi + reach) / beta
-        if ci[2] == 0:
-            u_n = -e_hat
-        else:
-            sb = sigma * beta
-            if abs(sb) <= eps_b:
-                u_n = -rho * sb / eps_b if ci[2] == 1 else -e_hat
+                sigma += xs[i] * s[i]
+                phi += xs[i] * sA[i]
+            if ci[5] == 1:
+                sigma = sigma - REF[k, 0]
+                phi = phi - REF[k, 1]
+            elif ci[5] == 2:
+                um = REF[k, 0]
+                xam = 0.0
+                for i in range(n):
+                    xam += xs[i] * bAm[i]
+                sigma = sigma + z_mf[0]
+                phi = phi - xam - bbm * um
+            if ci[1]:
+                decay = sigma0 * np.exp(-alpha * (t - t0))
+                sigma = sigma - decay
+                phi = phi + alpha * decay
+            e_hat = 0.0
+            if kind == 1:
+                e_hat = (sigma * est_c[0] + est_state[0]) / beta
+            elif kind == 2 and order:
+                e_hat = est_state[n]
+            reach = k_l * sigma
+            if k_s:
+                r = sigma / eps_r
+                reach = reach + k_s * min(max(r, -1.0), 1.0)
+            u_eq = -(phi + reach) / beta
+            if ci[2] == 0:
+                u_n = -e_hat
             else:
-                u_n = -rho * np.sign(sb)
-        u_d = u_eq + u_n
-        u = u_d
-        if ci[3]:
-            if u < lo:
-                u = lo
-            if u > hi:
-                u = hi
+                sb = sigma * beta
+                if abs(sb) <= eps_b:
+                    u_n = -rho * sb / eps_b if ci[2] == 1 else -e_hat
+                else:
+                    u_n = -rho * np.sign(sb)
+            u_d = u_eq + u_n
+            u = u_d
+            if ci[3]:
+                if u < lo:
+                    u = lo
+                if u > hi:
+                    u = hi
         seen = u if ci[4] else u_d
         for i in range(n):
             XH[k, i] = xs[i]

@@ -17,8 +17,11 @@ KERNEL = "run_sample_loop"
 
 def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
     """Why the compiled loop does not cover this run (``None``: it does)."""
+    from smc_mj.control.controllers.adrc import ADRCController
+    from smc_mj.control.controllers.lqr import LQRIntegralController
     from smc_mj.control.controllers.saturation import InputLimits
     from smc_mj.control.controllers.smc import SlidingModeController
+    from smc_mj.control.controllers.super_twisting import SuperTwistingController
     from smc_mj.control.controllers.switching import BoundaryLayer
     from smc_mj.control.estimators.observers import AugmentedObserver
     from smc_mj.control.surfaces import LinearSurface, ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
@@ -56,12 +59,18 @@ def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
     if any(getattr(sig, "reads_state", True) or not getattr(sig, "vectorised", False) for sig in sigs):
         return "a disturbance signal reads the state"
     c = controller
-    if type(c) is not SlidingModeController or c.batch != 1:
-        return "not a sliding-mode controller of one run"
+    baseline = type(c) in (ADRCController, LQRIntegralController, SuperTwistingController)
+    if not (type(c) is SlidingModeController or baseline) or c.batch != 1:
+        return "not a sliding-mode controller or a baseline of one run"
     if c.observer is not None and (type(c.observer) is not AugmentedObserver or c.observer.m != 1):
         return "not the augmented observer"
     if (backend.sensors is None) != (c.observer is None):
         return "sensors without an observer"
+    lim = c.limits
+    if lim is not None and (type(lim) is not InputLimits or (lim.offset is not None and not vehicle)):
+        return "a moving input range"
+    if baseline:
+        return None
     modified = type(c.surface) is ModifiedSurface
     surface = c.surface.base if modified else c.surface
     if modified and np.ndim(c.surface.alpha):
@@ -73,9 +82,6 @@ def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
     b = c.boundary
     if b is not None and (type(b) is not BoundaryLayer or np.ndim(b.rho) or np.ndim(b.eps)):
         return "a boundary layer per run"
-    lim = c.limits
-    if lim is not None and (type(lim) is not InputLimits or (lim.offset is not None and not vehicle)):
-        return "a moving input range"
     return None
 
 

@@ -19,13 +19,20 @@ in one numba kernel (:func:`smc_mj.harness._substeps.run_sample_loop`, cached on
   friction curve, ``F_n`` from the MJCF's ``wheel_normal_force`` contact sensor, which is
   ``mj_contactForce``'s number; the gradient torque), its slip view and sensor, the
   command map ``b(u)`` and its end when the wheel stops;
+* the baselines (:mod:`smc_mj.control.controllers.baseline`: LQR with integral action,
+  ADRC, super-twisting; one input, one run) on any plant above: on the state or the
+  augmented observer's ``x_hat``, from a set point or the reference model under ZOH with
+  its feedforward, the integral held while the constant range clips ``u``
+  (:func:`smc_mj.harness._substeps._baseline`);
 * disturbance channels (matched, joint, body) whose signals are functions of time alone:
   their values at every physics step of the run are evaluated at once beforehand (each
   as it is at that instant, to the bit), and written as the reference path writes them.
 
 Every step is the reference path's (:func:`smc_mj.harness.runner._loop`), which stays: the test
 runs the covered scenarios both ways and the recorded arrays agree to 1e-9 of their scale
-(matrix products summed in another order differ in the last bits). Anything else runs
+(matrix products summed in another order differ in the last bits; the super-twisting
+law's ``|sigma|^(1/2)`` amplifies those without bound near ``sigma = 0``: its runs agree
+as chattering runs are compared, in RMS and ultimate bounds). Anything else runs
 on the reference path. ``SMC_MJ_COMPILED`` (:mod:`smc_mj.harness.compiled`) chooses: ``0`` never,
 ``1`` wherever it applies, ``auto`` for runs of at least ``AUTO_MIN_SAMPLES``
 samples (``AUTO_MIN_SAMPLES_COLD`` before the kernel is in the on-disk cache; both, and
@@ -107,17 +114,80 @@ def _restore_law(p, veh, absl) -> None:
 
 
 def _controller_arrays(c):
-    """``(floats, ints, s, sA, bAm, z, est_c, est_state, est_stacked)`` of the controller
-    (layouts ``C_FLOATS``/``C_INTS`` of :mod:`smc_mj.harness._substeps`); the states (the
-    model-following surface's ``z``, the UDE's or observer's sampled block) are the
-    objects' own arrays, advanced in place."""
+    """``(floats, ints, ctl, bl)`` of the controller for the kernel (layouts ``C_FLOATS``,
+    ``C_INTS``, ``B_FLOATS`` of :mod:`smc_mj.harness._substeps`): a sliding-mode
+    controller's (:func:`_smc_arrays`; ``bl`` empty) or a baseline's
+    (:func:`_baseline_arrays`)."""
+    from smc_mj.control.controllers.baseline import BaselineController
+    from smc_mj.harness._substeps import B_FLOATS
+
+    if isinstance(c, BaselineController):
+        return _baseline_arrays(c)
+    e = np.zeros(0)
+    bl = (np.zeros(len(B_FLOATS)), e, e, e, np.zeros((0, 0)), e, np.zeros((0, 0)), e, e, np.zeros((0, 0)), np.zeros(1))
+    cf, ci, *ctl = _smc_arrays(c)
+    return cf, np.append(ci, 0), tuple(ctl), bl
+
+
+def _range(lim) -> tuple[float, float]:
+    """The constant input range ``(lo, hi)`` (none: unbounded)."""
+    return (-np.inf, np.inf) if lim is None else (float(lim.lo[0]), float(lim.hi[0]))
+
+
+def _observer_block(observer):
+    """``(estimator, order, state, stacked)``: the augmented observer's sampled block (its
+    own arrays, advanced in place), or none."""
+    if observer is None:
+        return 0, 0, np.zeros(0), np.zeros((2, 0))
+    return 2, observer.order, observer._block.state[0], observer._block._stacked
+
+
+def _baseline_arrays(c):
+    """A baseline's numbers (:mod:`smc_mj.control.controllers.baseline`): the law
+    (1 LQR with integral action, 2 ADRC, 3 super-twisting), its gain and row, the
+    reference state (a set point, or the reference model's block, advanced in place), the
+    nominal ``A`` and ``B^+`` of the feedforward, and the integral (the controller's own
+    array, advanced in place)."""
+    from smc_mj.control.controllers.adrc import ADRCController
+    from smc_mj.control.controllers.lqr import LQRIntegralController
+
+    law = {LQRIntegralController: 1, ADRCController: 2}.get(type(c), 3)
+    if law == 1:
+        gain, row, K_i, k1, k2, beta = c.K_x, c.c, c.K_i, 0.0, 0.0, 1.0
+    elif law == 2:
+        gain, row, K_i, k1, k2, beta = c.K, c.c, 0.0, 0.0, 0.0, 1.0
+    else:
+        gain, row, K_i, k1, k2, beta = c.sA, c.s, 0.0, c.k1, c.k2, c.beta
+    lim = c.limits
+    lo, hi = _range(lim)
+    cf = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, lo, hi, c.period, 0.0])
+    est, order, state, stacked = _observer_block(c.observer)
+    ci = np.array([est, 0, 0, lim is not None, 1, 0, order, law], dtype=np.int64)
+    e = np.zeros(0)
+    ctl = (e, e, e, np.zeros(1), np.zeros(1), state, stacked)
+    ref = c.reference
+    model = ref.block is not None
+    A_m, b_m = (ref.A_m, ref.b_m) if model else (np.zeros((0, 0)), e)
+    rm_state, rm_stacked = (ref.block.state[0], ref.block._stacked) if model else (e, np.zeros((0, 0)))
+    if c.integral.shape != (1,):
+        c.integral = np.zeros(1) + c.integral
+    bf = np.array([K_i, k1, k2, beta, c.period, float(model)])
+    vec = [np.ascontiguousarray(a, dtype=float) for a in (gain, row, ref.setpoint, c.A, c.Bpinv[0], A_m, b_m)]
+    bl = (bf, *vec, rm_state, rm_stacked, c.integral)
+    return cf, ci, ctl, bl
+
+
+def _smc_arrays(c):
+    """``(floats, ints, s, sA, bAm, z, est_c, est_state, est_stacked)`` of a sliding-mode
+    controller; the states (the model-following surface's ``z``, the UDE's or observer's
+    sampled block) are the objects' own arrays, advanced in place."""
     from smc_mj.control.surfaces import ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
 
     modified = type(c.surface) is ModifiedSurface
     base = c.surface.base if modified else c.surface
     r, b, lim = c.reaching, c.boundary, c.limits
     layer = 0 if b is None else (1 if b.inner == "sat" else 2)
-    lo, hi = (-np.inf, np.inf) if lim is None else (float(lim.lo[0]), float(lim.hi[0]))
+    lo, hi = _range(lim)
     if type(base) is ModelFollowingSurface:
         kind, s, sA, bAm, z = 2, base.b, base.bA, base.bAm, base.z
         if z.shape != (1,):
@@ -131,13 +201,12 @@ def _controller_arrays(c):
     floats += [0.0, 1.0] if b is None else [float(b.rho), float(b.eps)]
     floats += [lo, hi, period, bbm]
     if c.ude is not None:
-        block, est, order = c.ude._block, 1, c.ude.params.order
+        est, order = 1, c.ude.params.order
         c_est = np.ascontiguousarray(c.ude._c[:, 0])
-    elif c.observer is not None:
-        block, est, order, c_est = c.observer._block, 2, c.observer.order, np.zeros(1)
+        state, stacked = c.ude._block.state[0], c.ude._block._stacked
     else:
-        block, est, order, c_est = None, 0, 0, np.zeros(1)
-    state, stacked = (np.zeros(0), np.zeros((2, 0))) if block is None else (block.state[0], block._stacked)
+        c_est = np.zeros(1)
+        est, order, state, stacked = _observer_block(c.observer)
     ints = [est, modified, layer, lim is not None, c.estimator_input == "applied", kind, order]
     arrays = (np.asarray(s, dtype=float), np.asarray(sA, dtype=float), np.asarray(bAm, dtype=float), z)
     return (np.array(floats, dtype=float), np.array(ints, dtype=np.int64), *arrays, c_est, state, stacked)
@@ -206,7 +275,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     )
     out = tuple(a[:, 0] for a in (rec.X, rec.XD, rec.XH, rec.Y, rec.U, rec.UD, rec.SIG, rec.EH, rec.E, rec.QP))
     SIG, EH, U, UD, XH = out[6], out[7], out[4], out[5], out[2]
-    cf, ci, *ctl = _controller_arrays(controller)
+    cf, ci, ctl, bl = _controller_arrays(controller)
     head = (p.model._address, d._address)
     fixed = (
         n_sub,
@@ -223,7 +292,8 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         np.asarray(p.act_ids, dtype=np.int64),
         cf,
         ci,
-        tuple(ctl),
+        ctl,
+        bl,
         refs,
         m_aid,
         m_vals,
