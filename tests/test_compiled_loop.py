@@ -428,9 +428,11 @@ def test_the_mjdata_a_run_leaves_is_the_reference_paths(monkeypatch, name):
     measurement was read before it; only the ABS rig's law reads a sensor after it) but at
     its last sample: what a run leaves in the MjData - the state, its forward quantities,
     the sensors, the applied forces - is the reference path's, at a control period of one
-    physics step (where the truth's pass is the last forward pass of the run) and of ten.
-    (Fails with the sensors skipped at the last sample too: the vehicle's a_y differs by
-    5e-8 of its scale.)"""
+    physics step (where the truth's pass is the last forward pass of the run) and of ten,
+    and the model's flags are as they were (the kernel turns the sensors off over the
+    physics steps, where nobody reads them). Fails with the truth's sensors skipped at
+    the last sample too (the vehicle's a_y differs by 5e-8 of its scale) or the last
+    physics step's (the pendulum's)."""
     for every in (1, 10):
         left = []
         for mode in ("0", "1"):
@@ -441,7 +443,9 @@ def test_the_mjdata_a_run_leaves_is_the_reference_paths(monkeypatch, name):
             b = build(load_scenario(name, overrides=over)[0])
             if mode == "1":
                 assert compiled_cover.path_for(b)[0] == "loop", name  # the kernel runs it
+            flags = b.plant.model.opt.disableflags
             run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+            assert b.plant.model.opt.disableflags == flags  # the kernel turned the sensors back on
             d = b.plant.data
             left.append({k: getattr(d, k).copy() for k in ("qpos", "qvel", "qacc", "sensordata", "xfrc_applied")})
         for k, ref in left[0].items():
@@ -514,3 +518,21 @@ def test_the_compiled_loop_runs_the_super_twisting_baselines_as_the_reference(mo
     assert len(keys) >= 10
     for k in keys:
         assert rows[1][k] == pytest.approx(rows[0][k], rel=2e-2, abs=1e-12), k
+
+
+@pytest.mark.parametrize("model", ["msd", "cartpole", "flexible_joint", "ecp220", "abs_rig", "vehicle"])
+def test_the_kernel_finds_the_models_disable_flags_in_its_memory(model):
+    """``opt.disableflags`` is given by value by the bindings; the array the kernel writes
+    is the field itself: what it writes the model reads, and what the model holds it reads."""
+    import mujoco
+
+    from smc_mj.plants.models import make_plant
+
+    m = make_plant(model, control_period=1e-2).model
+    flags = compiled_loop._disable_flags(m)
+    assert flags.shape == (1,) and flags.dtype == np.int32 and flags[0] == m.opt.disableflags
+    bit = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    flags[0] = m.opt.disableflags | bit
+    assert m.opt.disableflags & bit
+    m.opt.disableflags = 0
+    assert flags[0] == 0

@@ -190,6 +190,7 @@ def run_sample_loop(
     watch,
     warn0,
     fuse,
+    dflags,
     view,
     act,
     cf,
@@ -225,7 +226,10 @@ def run_sample_loop(
     (:func:`write_channels`); the divergence check: a MuJoCo warning count
     (``warn[watch]``) above ``warn0`` or a non-finite ``qpos``/``qvel``/``qacc`` (hinge and
     slide joints: ``nq = nv``). With ``fuse[0]`` (RK4, Euler or implicit) the period's
-    first step reuses the truth's forward pass (:func:`step_after_forward`). Returns
+    first step reuses the truth's forward pass (:func:`step_after_forward`); with
+    ``dflags`` (the model's ``opt.disableflags``, one ``int32``; empty: left alone) the
+    sensors are off (``fuse[3]``, mjDSBL_SENSOR) over the physics steps, where nobody
+    reads them, but the call's last (the ABS rig's law reads one: on there). Returns
     the samples done (``k1``, or the diverged sample + 1) and a status (below). Tuples:
     ``mj = (qpos, qvel, qacc, ctrl, sensordata)``; ``frc``, ``chan``: see
     :func:`write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;
@@ -268,6 +272,8 @@ def run_sample_loop(
     vehicle = vip.size > 0
     aip, afp, act_, act_dot = absl[0], absl[1], absl[4], absl[5]
     rig = aip.size > 0
+    quiet = dflags.size > 0 and not rig  # the steps' sensors off (below)
+    flags0 = dflags[0] if dflags.size else 0
     z1 = z2 = 1.0  # the rig's speeds at the sample (set before use)
     for k in range(k0, k1):
         t = times[k * n_sub]
@@ -304,13 +310,6 @@ def run_sample_loop(
         phi = 0.0
         if law:  # a baseline (BaselineController.update)
             sigma, e_hat, u_d = _baseline(law, xs, REF[k, 0], xr, xrd, bl, est_state[n] if order else 0.0)
-            u = u_d
-            if ci[3]:
-                if u < lo:
-                    u = lo
-                if u > hi:
-                    u = hi
-            _baseline_after(law, sigma, u, u_d, REF[k, 0], bl, rbuf)
         else:  # SlidingModeController.update
             sigma = 0.0
             for i in range(n):
@@ -349,12 +348,14 @@ def run_sample_loop(
                 else:
                     u_n = -rho * np.sign(sb)
             u_d = u_eq + u_n
-            u = u_d
-            if ci[3]:
-                if u < lo:
-                    u = lo
-                if u > hi:
-                    u = hi
+        u = u_d  # the input range
+        if ci[3]:
+            if u < lo:
+                u = lo
+            if u > hi:
+                u = hi
+        if law:
+            _baseline_after(law, sigma, u, u_d, REF[k, 0], bl, rbuf)
         seen = u if ci[4] else u_d
         for i in range(n):
             XH[k, i] = xs[i]
@@ -421,8 +422,15 @@ def run_sample_loop(
         U[k, 0], UD[k, 0], SIG[k], EH[k] = u, u_d, sigma, e_hat  # e_hat: the estimate u used
         for j in range(nq):
             QP[k, j] = qpos[j]
-        # the control period; its first step starts from the ground truth's forward pass
+        # the control period; its first step starts from the ground truth's forward pass.
+        # MuJoCo's sensors at its steps are read by nobody (the next sample's measurement
+        # runs its own forward pass) but the ABS rig's law: off (mjDSBL_SENSOR in
+        # ``dflags``, the model's disableflags), except at the call's last step
+        if quiet:
+            dflags[0] = flags0 | fuse[3]
         for j in range(n_sub):
+            if quiet and k == k1 - 1 and j == n_sub - 1:
+                dflags[0] = flags0
             if j > 0:
                 forces_at(m_ptr, d_ptr, times[k * n_sub + j], k * n_sub + j, kinematics, mj, frc, chan, veh, absl)
                 mj_step(m_ptr, d_ptr)
@@ -430,6 +438,8 @@ def run_sample_loop(
                 step_after_forward(m_ptr, d_ptr, warn, fuse)
             else:
                 mj_step(m_ptr, d_ptr)
+        if quiet:
+            dflags[0] = flags0
         total = 0.0
         for j in range(nq):
             total += qacc[j] + qvel[j] + qpos[j]

@@ -277,6 +277,8 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     SIG, EH, U, UD, XH = out[6], out[7], out[4], out[5], out[2]
     cf, ci, ctl, bl = _controller_arrays(controller)
     head = (p.model._address, d._address)
+    flags = _disable_flags(p.model)
+    flags0 = flags.copy()
     fixed = (
         n_sub,
         dist.stale_poses,
@@ -288,6 +290,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         p._watch_idx.astype(np.int64),
         p._warn0.astype(np.int64),
         _fuse(p.model),
+        flags,
         view,
         np.asarray(p.act_ids, dtype=np.int64),
         cf,
@@ -306,28 +309,31 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     # progress callback the whole run is one kernel call (each call unboxes ~40 arrays)
     every = max(n_steps // 100, 1) if progress is not None else n_steps
     k, n_done = 0, n_steps
-    while k < n_steps:
-        k1 = min(n_steps, 1 if k == 0 and progress is not None else k + every)
-        done, status = run_sample_loop(*head, k, k1, *fixed)
-        if status == 2:  # the plant ended the run (the ABS wheel stopped) after sample done - 1
-            if progress is not None and done == k1:
-                progress(done, n_steps)  # the reference reports it before it sees the end
-            n_done = done
-            break
-        if status == 1:
-            _restore_law(p, veh, absl)
-            p._t_start = float(samples[done - 1])
-            _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, done)
-            try:
-                p.check()
-            except PlantDiverged as err:
-                err.record = rec.records(done)[0]
-                raise
-            t_fail = p._t_start + control_period
-            raise PlantDiverged(f"{p.where}: plant diverged at t = {t_fail:.6g} s", time=t_fail, joint=None)
-        k = done
-        if progress is not None:
-            progress(k, n_steps)
+    try:
+        while k < n_steps:
+            k1 = min(n_steps, 1 if k == 0 and progress is not None else k + every)
+            done, status = run_sample_loop(*head, k, k1, *fixed)
+            if status == 2:  # the plant ended the run (the ABS wheel stopped) after sample done - 1
+                if progress is not None and done == k1:
+                    progress(done, n_steps)  # the reference reports it before it sees the end
+                n_done = done
+                break
+            if status == 1:
+                _restore_law(p, veh, absl)
+                p._t_start = float(samples[done - 1])
+                _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, done)
+                try:
+                    p.check()
+                except PlantDiverged as err:
+                    err.record = rec.records(done)[0]
+                    raise
+                t_fail = p._t_start + control_period
+                raise PlantDiverged(f"{p.where}: plant diverged at t = {t_fail:.6g} s", time=t_fail, joint=None)
+            k = done
+            if progress is not None:
+                progress(k, n_steps)
+    finally:
+        flags[:] = flags0  # the model's flags as they were, whatever happened on the way
     _restore_law(p, veh, absl)
     _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, n_done)
     if n_done:
@@ -346,7 +352,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
 
 
 def _fuse(model) -> np.ndarray:
-    """``[integrator, mjWARN_BADQPOS, mjWARN_BADQVEL]``: the integrator (1 RK4, 2 Euler, 3
+    """``[integrator, mjWARN_BADQPOS, mjWARN_BADQVEL, mjDSBL_SENSOR]``: the integrator (1 RK4, 2 Euler, 3
     implicit or implicitfast) where a period's first ``mj_step`` may reuse the ground
     truth's ``mj_forward`` of the same state and inputs (no forward-inverse comparison),
     else 0 (the discrete integrator: plain ``mj_step``); see
@@ -359,7 +365,31 @@ def _fuse(model) -> np.ndarray:
     if model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_FWDINV:
         on = 0
     w = mujoco.mjtWarning
-    return np.array([on, int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL)], dtype=np.int64)
+    sensor = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    return np.array([on, int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL), sensor], dtype=np.int64)
+
+
+def _disable_flags(model) -> np.ndarray:
+    """``model.opt.disableflags`` as a writable ``int32`` array of one, in the model's
+    memory: the kernel turns MuJoCo's sensors off over the physics steps whose sensors
+    nobody reads (measured: the vehicle's accelerometer, through ``mj_rnePostConstraint``,
+    is 5.6 % of its step). The bindings give the field by value, so it is found next to
+    ``opt.gravity`` (an array into the struct) as the one word that follows two marks
+    written through them; an empty array where none is (the sensors then stay on)."""
+    import ctypes
+
+    opt, start, words = model.opt, model.opt.gravity.ctypes.data, 256  # the mjOption ints follow its floats
+    view = np.ctypeslib.as_array((ctypes.c_int32 * words).from_address(start))
+    was = opt.disableflags
+    seen = []
+    for mark in (0x5A5A5A, 0x1B2B3B):
+        opt.disableflags = mark
+        seen.append(view == mark)
+    opt.disableflags = was
+    (at,) = np.nonzero(seen[0] & seen[1])
+    if at.size != 1 or view[at[0]] != was:
+        return np.zeros(0, dtype=np.int32)
+    return np.ctypeslib.as_array((ctypes.c_int32 * 1).from_address(start + 4 * int(at[0])))
 
 
 def _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, upto) -> None:
