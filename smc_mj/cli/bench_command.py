@@ -46,7 +46,7 @@ def cmd_bench(args) -> int:
             with _compiled_mode("0"):
                 states, inputs = bench.run_periods(lambda: loop(fresh()))
             steps = len(states) * every
-            # best of 5 each, in rounds: on a noisy machine a row's figure is its quietest
+            # best of 9 each, in rounds: on a noisy machine a row's figure is its quietest
             # repetition, and the loop and MuJoCo's stepping share the quiet moments
             model = built.plant.model
             t = bench.best_of_each(
@@ -56,7 +56,7 @@ def cmd_bench(args) -> int:
                     "bare": (bench.bare_stepper(model, nstep), None, timers_off),
                     "replay": (bench.replay_stepper(model, states, inputs, every), None, timers_off),
                 },
-                5,
+                9,  # (5 rounds left a row 0.81 one run in six, its quiet moments unshared)
             )
             t_loop, t_fast, t_bare, t_replay = t["loop"], t["fast"], t["bare"], t["replay"]
             sensors = bool(built.run_kwargs.get("sensors"))
