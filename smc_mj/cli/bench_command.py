@@ -205,13 +205,17 @@ def cmd_bench(args) -> int:
 
     def started_sweep(workers: int) -> float:
         """The same runs on a pool whose workers have started (imports, the kernels loaded:
-        paid once per worker, which weighs a 16-run sweep but not a long one)."""
+        paid once per worker, which weighs a 16-run sweep but not a long one); the best of
+        3 (one 0.6 s timing followed the host: 0.77-0.88 of the target's measure)."""
         pool = sweep_mod.worker_pool(workers)
         try:
             sweep_mod.dispatch(jobs, sweep_worker, None, "ch3_pendulum_ude1_dist", lambda p, r: None, pool=pool)
-            t0 = _time.perf_counter()
-            sweep_mod.dispatch(jobs, sweep_worker, None, "ch3_pendulum_ude1_dist", lambda p, r: None, pool=pool)
-            return _time.perf_counter() - t0
+            return bench.best_of(
+                lambda: sweep_mod.dispatch(
+                    jobs, sweep_worker, None, "ch3_pendulum_ude1_dist", lambda p, r: None, pool=pool
+                ),
+                3,
+            )
         finally:
             pool.shutdown(wait=True)
 
