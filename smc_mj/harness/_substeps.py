@@ -14,11 +14,21 @@ import numba
 import numpy as np
 
 from smc_mj.harness._substeps_c import STAGE_NONE, STAGE_VEL, bare, mj_forward, mj_forwardSkip, mj_step
-from smc_mj.harness._substeps_laws import forces_at, rig_speeds, step_after_forward, vehicle_law, write_channels
+from smc_mj.harness._substeps_laws import (
+    baseline_after,
+    baseline_law,
+    forces_at,
+    lateral_view,
+    rig_speeds,
+    step_after_forward,
+    vehicle_law,
+    view_row,
+    write_channels,
+)
 from smc_mj.harness._substeps_sources import cache_valid
 
 # the SHA-256 of the kernel modules this one calls into (smc_mj.harness._substeps_sources)
-SOURCES_SHA256 = "9283eb3c4771efd9c40a0174261ed4956f5f72fbfdcd9e555f0dff0a5d8fb5e1"
+SOURCES_SHA256 = "08216599fc557459c8f16b775136e5dfa8130186696e3468d1b751c69686a641"
 CACHE = cache_valid("_substeps")  # False while the record is stale: compiled afresh, correct
 
 
@@ -73,105 +83,6 @@ C_INTS = ("estimator", "modified", "layer", "limited", "applied", "surface", "or
 # the state or the observer's x_hat less the reference state x_r: 1 LQR with integral
 # action, 2 ADRC, 3 super-twisting; a baseline's numbers (``bl``):
 B_FLOATS = ("K_i", "k1", "k2", "beta", "period", "reference_model")
-
-
-@numba.njit(cache=CACHE)
-def _view_row(Sq, Sv, a, b, i):
-    """Row ``i`` of a linear state view: ``(Sq a + Sv b)_i`` (``x`` from ``qpos, qvel``,
-    ``x'`` from ``qvel, qacc``), each product summed in order."""
-    acc = 0.0
-    for j in range(a.size):
-        acc += Sq[i, j] * a[j]
-    acc2 = 0.0
-    for j in range(b.size):
-        acc2 += Sv[i, j] * b[j]
-    return acc + acc2
-
-
-@numba.njit(cache=CACHE)
-def _lateral(qpos, qvel, qacc, ip, x, xd, rate):
-    """The vehicle's ``x = [beta, r]`` (:class:`~smc_mj.plants.vehicle.LateralView`) into
-    ``x``, or with ``rate`` its ``x'`` into ``xd``; the same operations in the same order."""
-    c, s = np.cos(qpos[ip[0]]), np.sin(qpos[ip[0]])
-    xdot, ydot = qvel[ip[1]], qvel[ip[2]]
-    vx, vy, r = c * xdot + s * ydot, -s * xdot + c * ydot, qvel[ip[3]]
-    if not rate:
-        x[0], x[1] = np.arctan2(vy, vx), r
-        return
-    ax, ay = qacc[ip[1]], qacc[ip[2]]
-    vxd = c * ax + s * ay + r * vy
-    vyd = -s * ax + c * ay - r * vx
-    xd[0], xd[1] = (vx * vyd - vy * vxd) / (vx * vx + vy * vy), qacc[ip[3]]
-
-
-@numba.njit(cache=CACHE)
-def _baseline(law, xs, um, xr, xrd, bl, d_hat):
-    """:meth:`~smc_mj.control.controllers.baseline.BaselineController.update`'s law ``law``
-    (:data:`C_INTS`) on the state ``xs (n,)`` with the reference input ``um``: the
-    reference state and its rate into ``xr``, ``xrd`` (the model's state, or the set
-    point and zero), the feedforward ``u_ff = B^+ (x_r' - A x_r)`` and the law's
-    ``(sigma, e_hat, u_demand)``; ``d_hat``: the observer's ``d_hat_1`` (ADRC's)."""
-    bf, gain, row, setpoint, A, Bp, A_m, b_m, rm_state = bl[0], bl[1], bl[2], bl[3], bl[4], bl[5], bl[6], bl[7], bl[8]
-    integral = bl[10]
-    n = xs.size
-    for i in range(n):
-        xr[i] = rm_state[i] if bf[5] else setpoint[i]
-    for i in range(n):
-        acc = 0.0
-        if bf[5]:
-            for j in range(n):
-                acc += xr[j] * A_m[i, j]
-            acc = acc + um * b_m[i]
-        xrd[i] = acc
-    u_ff = 0.0
-    for i in range(n):
-        ax = 0.0
-        for j in range(n):
-            ax += xr[j] * A[i, j]
-        u_ff += (xrd[i] - ax) * Bp[i]
-    on_row = 0.0
-    on_gain = 0.0
-    for i in range(n):
-        e = xs[i] - xr[i]
-        on_row += e * row[i]
-        on_gain += e * gain[i]
-    if law == 1:  # LQR: u = u_ff - K_x e_x - K_i q; sigma = z = c e_x, no estimate
-        return on_row, np.nan, (u_ff - on_gain) + (-bf[0] * integral[0])
-    if law == 2:  # ADRC: u = u_ff - K e_x - d_hat; sigma = c e_x
-        return on_row, d_hat, (u_ff - on_gain) + (-d_hat)
-    # super-twisting: sigma = s e_x, phi = s A x - s x_r' (gain = s A, row = s)
-    phi = 0.0
-    for i in range(n):
-        phi += xs[i] * gain[i]
-    sr = 0.0
-    for i in range(n):
-        sr += xrd[i] * row[i]
-    phi = phi - sr
-    u_eq = -(phi + bf[1] * np.sqrt(np.abs(on_row)) * np.sign(on_row)) / bf[3]
-    e_hat = -integral[0] / bf[3]  # the integral is v
-    return on_row, e_hat, u_eq + (-e_hat)
-
-
-@numba.njit(cache=CACHE)
-def _baseline_after(law, sigma, u, u_d, um, bl, scratch):
-    """What a baseline's update advances after its law: the integral (LQR's ``q' = z``,
-    the super-twisting's ``v' = -k2 sgn(sigma)``; forward Euler over the period, held
-    where the range clipped ``u``) and the reference model's state under ZOH with the
-    input ``um`` (``[x_r, u_m]`` times its stacked block, as ``SampledLTI.update``);
-    ``scratch (n,)``: room for the new state."""
-    bf, rm_state, rm_stacked, integral = bl[0], bl[8], bl[9], bl[10]
-    if law != 2 and u == u_d:
-        rate = sigma if law == 1 else -bf[2] * np.sign(sigma)
-        integral[0] = integral[0] + bf[4] * rate
-    if bf[5]:
-        n = rm_state.size
-        for j in range(n):
-            acc = 0.0
-            for i in range(n):
-                acc += rm_state[i] * rm_stacked[i, j]
-            scratch[j] = acc + um * rm_stacked[n, j]
-        for j in range(n):
-            rm_state[j] = scratch[j]
 
 
 @numba.njit(cache=CACHE, nogil=True)  # no Python inside: threads (Dask's) run side by side
@@ -234,7 +145,7 @@ def run_sample_loop(
     ``mj = (qpos, qvel, qacc, ctrl, sensordata)``; ``frc``, ``chan``: see
     :func:`write_channels`; ``view = (Sq, Sv, A_t, B_t, Bpinv_t)``;
     ``ctl = (s, sA, bAm, z_mf, est_c, est_state, est_stacked)``; with ``ci[7]`` a baseline
-    (:data:`C_INTS`) instead, :func:`_baseline` on ``bl = (bf, gain, row, setpoint, A, Bp,
+    (:data:`C_INTS`) instead, :func:`baseline_law` on ``bl = (bf, gain, row, setpoint, A, Bp,
     A_m, b_m, rm_state, rm_stacked, integral)`` (:data:`B_FLOATS`) and the observer as
     above, fed the applied ``u``; ``out = (X, XD, XH, Y, U,
     UD, SIG, EH, E, QP)``. ``veh = (ip, fp, st, v_ref, v_rate, OFF, LIM, Dv)``: with a
@@ -278,13 +189,13 @@ def run_sample_loop(
     for k in range(k0, k1):
         t = times[k * n_sub]
         if vehicle:
-            _lateral(qpos, qvel, qacc, vip, x, x, False)
+            lateral_view(qpos, qvel, qacc, vip, x, x, False)
         elif rig:
             z1, z2 = rig_speeds(qvel, aip)  # SlipView.state; its rate below, on the same state
             x[0], x[1] = 1.0 - afp[0] * z1 / (afp[1] * z2), act_[aip[6]]
         else:
             for i in range(n):
-                x[i] = _view_row(Sq, Sv, qpos, qvel, i)
+                x[i] = view_row(Sq, Sv, qpos, qvel, i)
         if LIM.shape[0]:
             lo, hi = LIM[k, 0], LIM[k, 1]
         if sidx.size:
@@ -309,7 +220,7 @@ def run_sample_loop(
             xs[i] = est_state[i] if kind == 2 else x[i]
         phi = 0.0
         if law:  # a baseline (BaselineController.update)
-            sigma, e_hat, u_d = _baseline(law, xs, REF[k, 0], xr, xrd, bl, est_state[n] if order else 0.0)
+            sigma, e_hat, u_d = baseline_law(law, xs, REF[k, 0], xr, xrd, bl, est_state[n] if order else 0.0)
         else:  # SlidingModeController.update
             sigma = 0.0
             for i in range(n):
@@ -355,7 +266,7 @@ def run_sample_loop(
             if u > hi:
                 u = hi
         if law:
-            _baseline_after(law, sigma, u, u_d, REF[k, 0], bl, rbuf)
+            baseline_after(law, sigma, u, u_d, REF[k, 0], bl, rbuf)
         seen = u if ci[4] else u_d
         for i in range(n):
             XH[k, i] = xs[i]
@@ -401,14 +312,14 @@ def run_sample_loop(
         else:
             mj_forwardSkip(m_ptr, d_ptr, STAGE_NONE, skip)  # mj_forward, without the sensors when skip
         if vehicle:
-            _lateral(qpos, qvel, qacc, vip, x, XD[k], True)
+            lateral_view(qpos, qvel, qacc, vip, x, XD[k], True)
         elif rig:
             a1, a2 = rig_speeds(qacc, aip)
             XD[k, 0] = -afp[0] / afp[1] * (a1 / z2 - z1 * a2 / z2**2.0)
             XD[k, 1] = act_dot[aip[6]]
         for i in range(n):
             if not vehicle and not rig:
-                XD[k, i] = _view_row(Sq, Sv, qvel, qacc, i)
+                XD[k, i] = view_row(Sq, Sv, qvel, qacc, i)
             X[k, i] = x[i]
         for c in range(E.shape[1]):
             acc = 0.0

@@ -1,6 +1,7 @@
 """What the numba kernels do at a physics step besides stepping: the channels' writes, the
 vehicle's force law and the ABS rig's wheel law (the same operations in the same order as
-the plants' Python laws), and ``mj_step`` on a state whose ``mj_forward`` has just run."""
+the plants' Python laws), and ``mj_step`` on a state whose ``mj_forward`` has just run; and
+at a control sample: the linear and the vehicle's state views, and the baselines' laws."""
 
 from __future__ import annotations
 
@@ -236,3 +237,105 @@ def step_after_forward(m_ptr, d_ptr, warn, fuse):
         mj_Euler(m_ptr, d_ptr)
     else:
         mj_implicit(m_ptr, d_ptr)
+
+
+# ---------------------------------------------------------------- at a control sample
+
+
+@numba.njit(cache=CACHE)
+def view_row(Sq, Sv, a, b, i):
+    """Row ``i`` of a linear state view: ``(Sq a + Sv b)_i`` (``x`` from ``qpos, qvel``,
+    ``x'`` from ``qvel, qacc``), each product summed in order."""
+    acc = 0.0
+    for j in range(a.size):
+        acc += Sq[i, j] * a[j]
+    acc2 = 0.0
+    for j in range(b.size):
+        acc2 += Sv[i, j] * b[j]
+    return acc + acc2
+
+
+@numba.njit(cache=CACHE)
+def lateral_view(qpos, qvel, qacc, ip, x, xd, rate):
+    """The vehicle's ``x = [beta, r]`` (:class:`~smc_mj.plants.vehicle.LateralView`) into
+    ``x``, or with ``rate`` its ``x'`` into ``xd``; the same operations in the same order."""
+    c, s = np.cos(qpos[ip[0]]), np.sin(qpos[ip[0]])
+    xdot, ydot = qvel[ip[1]], qvel[ip[2]]
+    vx, vy, r = c * xdot + s * ydot, -s * xdot + c * ydot, qvel[ip[3]]
+    if not rate:
+        x[0], x[1] = np.arctan2(vy, vx), r
+        return
+    ax, ay = qacc[ip[1]], qacc[ip[2]]
+    vxd = c * ax + s * ay + r * vy
+    vyd = -s * ax + c * ay - r * vx
+    xd[0], xd[1] = (vx * vyd - vy * vxd) / (vx * vx + vy * vy), qacc[ip[3]]
+
+
+@numba.njit(cache=CACHE)
+def baseline_law(law, xs, um, xr, xrd, bl, d_hat):
+    """:meth:`~smc_mj.control.controllers.baseline.BaselineController.update`'s law ``law``
+    (:data:`smc_mj.harness._substeps.C_INTS`) on the state ``xs (n,)`` with the reference input ``um``: the
+    reference state and its rate into ``xr``, ``xrd`` (the model's state, or the set
+    point and zero), the feedforward ``u_ff = B^+ (x_r' - A x_r)`` and the law's
+    ``(sigma, e_hat, u_demand)``; ``d_hat``: the observer's ``d_hat_1`` (ADRC's)."""
+    bf, gain, row, setpoint, A, Bp, A_m, b_m, rm_state = bl[0], bl[1], bl[2], bl[3], bl[4], bl[5], bl[6], bl[7], bl[8]
+    integral = bl[10]
+    n = xs.size
+    for i in range(n):
+        xr[i] = rm_state[i] if bf[5] else setpoint[i]
+    for i in range(n):
+        acc = 0.0
+        if bf[5]:
+            for j in range(n):
+                acc += xr[j] * A_m[i, j]
+            acc = acc + um * b_m[i]
+        xrd[i] = acc
+    u_ff = 0.0
+    for i in range(n):
+        ax = 0.0
+        for j in range(n):
+            ax += xr[j] * A[i, j]
+        u_ff += (xrd[i] - ax) * Bp[i]
+    on_row = 0.0
+    on_gain = 0.0
+    for i in range(n):
+        e = xs[i] - xr[i]
+        on_row += e * row[i]
+        on_gain += e * gain[i]
+    if law == 1:  # LQR: u = u_ff - K_x e_x - K_i q; sigma = z = c e_x, no estimate
+        return on_row, np.nan, (u_ff - on_gain) + (-bf[0] * integral[0])
+    if law == 2:  # ADRC: u = u_ff - K e_x - d_hat; sigma = c e_x
+        return on_row, d_hat, (u_ff - on_gain) + (-d_hat)
+    # super-twisting: sigma = s e_x, phi = s A x - s x_r' (gain = s A, row = s)
+    phi = 0.0
+    for i in range(n):
+        phi += xs[i] * gain[i]
+    sr = 0.0
+    for i in range(n):
+        sr += xrd[i] * row[i]
+    phi = phi - sr
+    u_eq = -(phi + bf[1] * np.sqrt(np.abs(on_row)) * np.sign(on_row)) / bf[3]
+    e_hat = -integral[0] / bf[3]  # the integral is v
+    return on_row, e_hat, u_eq + (-e_hat)
+
+
+@numba.njit(cache=CACHE)
+def baseline_after(law, sigma, u, u_d, um, bl, scratch):
+    """What a baseline's update advances after its law: the integral (LQR's ``q' = z``,
+    the super-twisting's ``v' = -k2 sgn(sigma)``; forward Euler over the period, held
+    where the range clipped ``u``) and the reference model's state under ZOH with the
+    input ``um`` (``[x_r, u_m]`` times its stacked block, as ``SampledLTI.update``);
+    ``scratch (n,)``: room for the new state."""
+    bf, rm_state, rm_stacked, integral = bl[0], bl[8], bl[9], bl[10]
+    if law != 2 and u == u_d:
+        rate = sigma if law == 1 else -bf[2] * np.sign(sigma)
+        integral[0] = integral[0] + bf[4] * rate
+    if bf[5]:
+        n = rm_state.size
+        for j in range(n):
+            acc = 0.0
+            for i in range(n):
+                acc += rm_state[i] * rm_stacked[i, j]
+            scratch[j] = acc + um * rm_stacked[n, j]
+        for j in range(n):
+            rm_state[j] = scratch[j]

@@ -23,7 +23,7 @@ in one numba kernel (:func:`smc_mj.harness._substeps.run_sample_loop`, cached on
   ADRC, super-twisting; one input, one run) on any plant above: on the state or the
   augmented observer's ``x_hat``, from a set point or the reference model under ZOH with
   its feedforward, the integral held while the constant range clips ``u``
-  (:func:`smc_mj.harness._substeps._baseline`);
+  (:func:`smc_mj.harness._substeps_laws.baseline_law`);
 * disturbance channels (matched, joint, body) whose signals are functions of time alone:
   their values at every physics step of the run are evaluated at once beforehand (each
   as it is at that instant, to the bit), and written as the reference path writes them.
