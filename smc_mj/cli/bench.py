@@ -102,13 +102,6 @@ def bare_stepper(model: mujoco.MjModel, nstep: int):
     return lambda: mujoco.rollout.rollout(model, data, state[None], control)
 
 
-@timers_off()  # as smc_mj's runs step (smc_mj.plants.timers): the comparison is like for like
-def bare_stepping_time(model: mujoco.MjModel, nstep: int, *, repeat: int = 3) -> float:
-    """Wall time [s] of ``nstep`` physics steps with no Python in the loop
-    (:func:`bare_stepper`), MuJoCo's profiler timers off as in smc_mj's runs."""
-    return best_of(bare_stepper(model, nstep), repeat)
-
-
 _INPUTS = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
 
@@ -190,7 +183,7 @@ def forward_cap(model: mujoco.MjModel, every: int, *, sensors: bool, calls: int 
     step = max(per_call(mujoco.mj_step) - empty, 1e-9)
     mujoco.mj_setState(model, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     mujoco.mj_forward(model, data)
-    skip = max(per_call(lambda m, d: mujoco.mj_forwardSkip(m, d, vel, 0)) - empty, 0.0)
+    skip = max(per_call(lambda m, d: mujoco.mj_forwardSkip(m, d, vel, 1)) - empty, 0.0)  # as the loop's truth
     extra = skip if sensors else 0.0
     return {
         "step_us": 1e6 * step,

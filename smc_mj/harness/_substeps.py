@@ -183,7 +183,8 @@ def run_sample_loop(
     vehicle = vip.size > 0
     aip, afp, act_, act_dot = absl[0], absl[1], absl[4], absl[5]
     rig = aip.size > 0
-    quiet = dflags.size > 0 and not rig  # the steps' sensors off (below)
+    reads_sensors = rig  # a plant law that reads sensordata at every step: the ABS rig's
+    quiet = dflags.size > 0 and not reads_sensors  # the steps' sensors off (below)
     flags0 = dflags[0] if dflags.size else 0
     z1 = z2 = 1.0  # the rig's speeds at the sample (set before use)
     for k in range(k0, k1):
@@ -303,7 +304,7 @@ def run_sample_loop(
         # next physics step's forward pass computes its own) but the ABS rig's law, which
         # reads the normal-force sensor; skipped, except at the call's last sample, so that
         # the MjData a call leaves is the reference path's
-        skip = 0 if rig or k == k1 - 1 else 1
+        skip = 0 if reads_sensors or k == k1 - 1 else 1
         if sidx.size and k > 0:
             # the sensors' forward pass ran on this very qpos, qvel: what its position and
             # velocity stages computed holds; only what ctrl and the applied forces reach

@@ -81,15 +81,17 @@ def _vehicle_arrays(p, controller, times, samples):
     if not is_compiled_vehicle(p):  # a moving range is the vehicle's alone (why_not refuses the rest)
         e = np.zeros(0)
         return (np.zeros(0, dtype=np.int64), e, e, e, e, e, LIM, np.zeros(1))
-    driver = np.ascontiguousarray(p.options.manoeuvre(samples), dtype=float)  # at every sample at once
-    if lim is not None and lim.offset is not None:  # the range less the driver's angle
+    moving = lim is not None and lim.offset is not None
+    OFF = np.zeros(0)
+    if moving or p.options.command != "steer":  # the driver's angle, at every sample at once
+        driver = np.ascontiguousarray(p.options.manoeuvre(samples), dtype=float)
+    if moving:  # the range less the driver's angle
         LIM = np.ascontiguousarray(np.stack([lim.lo[0] - driver, lim.hi[0] - driver], axis=1))
+    if p.options.command != "steer":  # ctrl = u + the driver's angle (VehiclePlant.ctrl_of)
+        OFF = driver
     ip, fp = p.law_layout()
     total = times.size
     v_ref, v_rate = p.law_profile(float(times[0]), p.timestep, total) if total else (np.zeros(0), np.zeros(0))
-    OFF = np.zeros(0)
-    if p.options.command != "steer":  # ctrl = u + the driver's angle (VehiclePlant.ctrl_of)
-        OFF = driver
     D = float(p.views["lateral"].D[0])
     law = (ip, fp, p.law_state(), np.ascontiguousarray(v_ref), np.ascontiguousarray(v_rate))
     return (*law, OFF, LIM, np.array([D]))
@@ -169,8 +171,6 @@ def _baseline_arrays(c):
     model = ref.block is not None
     A_m, b_m = (ref.A_m, ref.b_m) if model else (np.zeros((0, 0)), e)
     rm_state, rm_stacked = (ref.block.state[0], ref.block._stacked) if model else (e, np.zeros((0, 0)))
-    if c.integral.shape != (1,):
-        c.integral = np.zeros(1) + c.integral
     bf = np.array([K_i, k1, k2, beta, c.period, float(model)])
     vec = [np.ascontiguousarray(a, dtype=float) for a in (gain, row, ref.setpoint, c.A, c.Bpinv[0], A_m, b_m)]
     bl = (bf, *vec, rm_state, rm_stacked, c.integral)

@@ -26,14 +26,20 @@ def reference_fn(spec: Scenario, kind: str, plant=None):
         no_reference.many = lambda t: np.zeros((np.shape(t)[0], 2))
         return no_reference
     sig = spec.reference.build() if spec.reference is not None else (lambda t, x=None: plant_ref(t))
+    # the signal at a run's sample times at once (N,), where it takes arrays: the plant's
+    # own reference, or a vectorised signal of time alone
+    at_once = None
+    if spec.reference is None and hasattr(plant, "references"):
+        at_once = plant.references
+    elif getattr(sig, "vectorised", False) and not getattr(sig, "reads_state", True):
+        at_once = lambda t: np.broadcast_to(np.asarray(sig(t, None), dtype=float), t.shape)  # noqa: E731
     if kind == "model_input":
 
         def model_input(t):
             return np.array([float(sig(t))])
 
-        if getattr(sig, "vectorised", False) and not getattr(sig, "reads_state", True):
-            # the reference at a run's sample times at once (N, 1), as surface_ref.many
-            model_input.many = lambda t: np.broadcast_to(np.asarray(sig(t, None), dtype=float), t.shape)[:, None]
+        if at_once is not None:  # (N, 1), as surface_ref.many
+            model_input.many = lambda t: at_once(t)[:, None]
         return model_input
     h = 1e-6
 
@@ -42,13 +48,7 @@ def reference_fn(spec: Scenario, kind: str, plant=None):
             [[float(sig(t)), (float(sig(t + h)) - float(sig(max(t - h, 0.0)))) / (t + h - max(t - h, 0.0))]]
         )
 
-    # the same at a run's sample times at once (N, 2), where the signal takes arrays
-    at_once = None
-    if spec.reference is None and hasattr(plant, "references"):
-        at_once = plant.references
-    elif getattr(sig, "vectorised", False) and not getattr(sig, "reads_state", True):
-        at_once = lambda t: np.broadcast_to(np.asarray(sig(t, None), dtype=float), t.shape)  # noqa: E731
-    if at_once is not None:
+    if at_once is not None:  # (N, 2)
 
         def many(t):
             lo = np.maximum(t - h, 0.0)
