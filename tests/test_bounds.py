@@ -100,16 +100,16 @@ def test_the_l1_gains_are_computed_once_per_design_and_handed_out_as_copies():
 
     from smc_mj.control import design
 
-    design._l1_gains.cache_clear()
+    design.l1_gains.cache_clear()
     A, B, C = np.array([[0.0, 1.0], [-36.0, -12.0]]), np.array([[0.0], [1.0]]), np.eye(2)
     first = design.l1_gains(A, B, C)
     first[0, 0] = -1.0  # the caller's copy
     second = design.l1_gains(A.copy(), B.copy(), C.copy())
-    info = design._l1_gains.cache_info()
+    info = design.l1_gains.cache_info()
     assert (info.hits, info.misses) == (1, 1)
     assert second[0, 0] > 0 and second[0, 0] == design.l1_gains(A, B, C)[0, 0]
     other = design.l1_gains(np.nextafter(A, 0.0), B, C)
-    assert design._l1_gains.cache_info().misses == 2 and other[0, 0] != second[0, 0]
+    assert design.l1_gains.cache_info().misses == 2 and other[0, 0] != second[0, 0]
 
 
 def test_the_l1_gain_is_reached_by_the_sign_of_the_reversed_impulse_response():

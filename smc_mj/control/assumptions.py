@@ -27,6 +27,7 @@ import numpy as np
 import scipy.linalg
 
 from smc_mj.control.estimators.observers import as_input_matrix
+from smc_mj.control.memo import memo
 
 #: relative residual above which a vector is outside a range: rounding of the MJCF-
 #: derived matrices (~1e-12) and the O(T^2) by which the delta-domain models of a matched
@@ -152,6 +153,7 @@ def model_matching_nonlinear(f, g, A_m, b_m, points, *, assumption: str = "3.3")
     return out
 
 
+@memo(maxsize=256)
 def eid_existence(A, B, C, *, assumption: str = "4.1") -> list[Violation]:
     """Assumption 4.1 / 6.4 for ``(A, B, C)``: its three conditions, each violated one
     with the numbers."""

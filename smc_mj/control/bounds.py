@@ -4,7 +4,6 @@ of the composite observers' error systems, the model-following and EID bounds (3
 
 from __future__ import annotations
 
-from functools import lru_cache
 from math import log
 
 import control
@@ -14,6 +13,7 @@ import scipy.linalg
 from smc_mj.control.estimators.observers import (
     as_input_matrix,
 )
+from smc_mj.control.memo import memo
 from smc_mj.errors import DesignError, NotStable
 
 # --------------------------------------------------------------------------- ultimate bounds
@@ -72,6 +72,7 @@ def delta_period_limit(poles, *, k: float | None = None) -> float:
     return float(min(limits, default=float("inf")))
 
 
+@memo(maxsize=256)
 def lyapunov_bound(M, E, mu: float, *, Q=None) -> float:
     """``2 ||P E|| mu / lambda_min(Q)`` with ``P M + M^T P = -Q`` ((3.67), (4.49), (5.46), (6.71)).
 
@@ -110,6 +111,9 @@ def peak_gain(A, B, C=None, *, discrete: bool = False) -> float:
     return float(l1_gains(A, B, C, discrete=discrete, matrix_norm=True)[0, 0])
 
 
+# a sweep's runs ask for the same design's gains again and again: computed once per process
+# (the key is the exact bits of every argument) and handed out as copies
+@memo(maxsize=256)
 def l1_gains(A, B, C, *, groups=None, discrete: bool = False, matrix_norm: bool = False) -> np.ndarray:
     """``int_0^inf ||c_i e^{A t} B_g|| dt`` for every row ``c_i`` of ``C (p, n)`` and every
     column group ``B_g`` of ``B (n, m)`` (``groups``: a list of column-index lists; default
@@ -127,17 +131,6 @@ def l1_gains(A, B, C, *, groups=None, discrete: bool = False, matrix_norm: bool 
     B = np.atleast_2d(np.asarray(B, dtype=float)).reshape(A.shape[0], -1)
     C = np.atleast_2d(np.asarray(C, dtype=float))
     groups = [list(range(B.shape[1]))] if groups is None else [list(g) for g in groups]
-    # a sweep's runs ask for the same design's gains again and again: computed once per
-    # process (the key is the exact bits of every argument)
-    key = tuple((a.shape, a.tobytes()) for a in (A, B, C))
-    return _l1_gains(key, tuple(tuple(g) for g in groups), discrete, matrix_norm).copy()
-
-
-@lru_cache(maxsize=256)
-def _l1_gains(key, groups, discrete: bool, matrix_norm: bool) -> np.ndarray:
-    """:func:`l1_gains` of the arrays ``key`` holds as ``((shape, bytes), ...)``."""
-    A, B, C = (np.frombuffer(raw, dtype=float).reshape(shape) for shape, raw in key)
-    groups = [list(g) for g in groups]
     eig = np.linalg.eigvals(A)
     if discrete:
         radius = float(np.max(np.abs(eig)))

@@ -37,7 +37,6 @@ import numpy as np
 
 from smc_mj.control.assumptions import invariant_zeros  # noqa: F401  (importable from here too)
 from smc_mj.control.bounds import (  # noqa: F401
-    _l1_gains,
     delta_period_limit,
     eid_layer_bound,
     eid_sigma_bound,
@@ -57,10 +56,12 @@ from smc_mj.control.estimators.observers import (
     augmented_pair,
     error_matrix,
 )
+from smc_mj.control.memo import memo
 from smc_mj.control.sampled import TIME_BASES
 from smc_mj.errors import DesignError
 
 
+@memo(maxsize=256)
 def place(A, B, poles) -> np.ndarray:
     """State-feedback ``K`` with ``eig(A - B K) = poles``."""
     A = np.atleast_2d(np.asarray(A, dtype=float))
@@ -135,6 +136,7 @@ def _chain_ratio(BpL, K_i) -> float:
     return c
 
 
+@memo(maxsize=256)
 def design_observer(
     A, B, C, poles, *, order: int = 1, kind: str = "lowpass", period: float | None = None, time_base: str = "continuous"
 ) -> ObserverDesign:

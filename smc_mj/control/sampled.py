@@ -22,11 +22,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.signal
 
+from smc_mj.control.memo import memo
 from smc_mj.errors import ConfigError, check_shape
 
 TIME_BASES = ("continuous", "delta")
 
 
+@memo(maxsize=256)
 def discretize(F, G, period: float, time_base: str) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(Phi, Gamma)`` advancing ``(F, G)`` by one period.
 
@@ -118,15 +120,7 @@ class SampledLTI:
         v = check_shape("v", np.asarray(v, dtype=float).reshape(len(v), -1), (None, self.nv))
         n, nz, nv = len(v), self.nz, self.nv
         length = max(1, min(int(chunk), n))
-        powers = np.empty((length + 1, nz, nz))  # Phi^0 .. Phi^length
-        powers[0] = np.eye(nz)
-        for i in range(length):
-            powers[i + 1] = self.phi @ powers[i]
-        taps = powers[:length] @ self.gamma  # Phi^i Gamma, (length, nz, nv)
-        lag = np.arange(length)[:, None] - 1 - np.arange(length)[None, :]  # i - 1 - j
-        toeplitz = np.where((lag >= 0)[..., None, None], taps[np.maximum(lag, 0)], 0.0)  # (i, j, nz, nv)
-        forced_of = toeplitz.transpose(0, 2, 1, 3).reshape(length * nz, length * nv)
-        end_of = taps[::-1].transpose(1, 0, 2).reshape(nz, length * nv)  # a chunk's end state
+        powers, forced_of, end_of = _chunk_operators(self.phi, self.gamma, length)
         chunks = -(-n // length)
         vs = np.zeros((chunks * length, nv))
         vs[:n] = v
@@ -140,3 +134,22 @@ class SampledLTI:
             z = powers[length] @ z + ends[c]
         free = np.matmul(powers[:length], starts.T).transpose(2, 0, 1)  # Phi^i z[c], (chunks, length, nz)
         return (free + forced).reshape(chunks * length, nz)[:n]
+
+
+@memo(maxsize=64)
+def _chunk_operators(phi, gamma, length: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`SampledLTI.responses`' products for chunks of ``length`` samples of ``(phi,
+    gamma)``: the powers ``Phi^0 .. Phi^length`` ``(length + 1, nz, nz)``, the forced
+    response's block Toeplitz matrix ``(length nz, length nv)`` and a chunk's end state
+    from its inputs ``(nz, length nv)`` (a sweep's runs share one model: built once)."""
+    nz, nv = gamma.shape
+    powers = np.empty((length + 1, nz, nz))  # Phi^0 .. Phi^length
+    powers[0] = np.eye(nz)
+    for i in range(length):
+        powers[i + 1] = phi @ powers[i]
+    taps = powers[:length] @ gamma  # Phi^i Gamma, (length, nz, nv)
+    lag = np.arange(length)[:, None] - 1 - np.arange(length)[None, :]  # i - 1 - j
+    toeplitz = np.where((lag >= 0)[..., None, None], taps[np.maximum(lag, 0)], 0.0)  # (i, j, nz, nv)
+    forced_of = toeplitz.transpose(0, 2, 1, 3).reshape(length * nz, length * nv)
+    end_of = taps[::-1].transpose(1, 0, 2).reshape(nz, length * nv)  # a chunk's end state
+    return powers, forced_of, end_of

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from smc_mj.control.memo import memo
+
 
 def peak_margin(peak: float, bound: float) -> float:
     """``peak / bound``; a zero bound (mu = 0) is left by any nonzero peak."""
@@ -85,6 +87,7 @@ JUMP_FACTOR = 10.0
 JUMP_WINDOW = 5  # steps on each side
 
 
+@memo(maxsize=16)  # a run's metrics and its bound's inputs ask for the same masks
 def away_from_jumps(t, ref, settle: float) -> np.ndarray:
     """Mask of the samples not within ``settle`` [s] after a jump of ``ref (N, q)``'s
     first column: a step larger than :data:`JUMP_FACTOR` times the median of the

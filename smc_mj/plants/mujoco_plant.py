@@ -12,7 +12,10 @@ time and the joint instead of letting a reset pass unnoticed.
 
 from __future__ import annotations
 
+import copy
 import math
+import os
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,16 +72,43 @@ def model_path(name: str | Path) -> Path:
     raise ModelError(f"{name}: no such model file; valid models: {', '.join(valid)}")
 
 
+#: compiled models by their source (:func:`_source_key`), least recently used first out
+_COMPILED: OrderedDict[tuple, mujoco.MjModel] = OrderedDict()
+_COMPILED_MAX = 8
+
+
+def _source_key(path: Path) -> tuple:
+    """What a compiled MJCF file depends on, as far as a stat tells: the file and every
+    file beside it (its includes, e.g. ``common.xml``), each by name, modification time
+    [ns] and size; an edit of any of them is another key."""
+    with os.scandir(path.parent) as entries:
+        files = sorted((e.name, e.stat().st_mtime_ns, e.stat().st_size) for e in entries if e.is_file())
+    return (str(path.resolve()), tuple(files))
+
+
 def load_model(source: str | Path | mujoco.MjModel) -> mujoco.MjModel:
-    """Compile an MJCF file (or pass a compiled model through) with one-line errors."""
+    """Compile an MJCF file (or pass a compiled model through) with one-line errors.
+
+    A file compiled before in this process (and unchanged since: :func:`_source_key`) is
+    not compiled again: the caller gets its own copy of that model (``mj_copyModel``,
+    the same bits; a third of the compile's time: a sweep's runs load one file again
+    and again)."""
     if isinstance(source, mujoco.MjModel):
         return source
     path = model_path(source)
+    key = _source_key(path)
+    if key in _COMPILED:
+        _COMPILED.move_to_end(key)
+        return copy.copy(_COMPILED[key])
     try:
-        return mujoco.MjModel.from_xml_path(str(path))
+        model = mujoco.MjModel.from_xml_path(str(path))
     except ValueError as err:
         msg = " ".join(str(err).split())
         raise ModelError(f"{path}: malformed MJCF: {msg}") from None
+    _COMPILED[key] = copy.copy(model)
+    while len(_COMPILED) > _COMPILED_MAX:
+        _COMPILED.popitem(last=False)
+    return model
 
 
 def names_of(model: mujoco.MjModel, kind: str) -> list[str]:
