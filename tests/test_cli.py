@@ -483,6 +483,12 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
             assert f"MuJoCo's own work allows {cap['cap']:.2g}" in printed
     assert paths[("abs_rig", 10)] == "loop" and all(r["ratio_compiled"] > 0 for r in rows)
     assert "ratio_compiled" in printed
+    # the render target judges the default preset's video end to end (overlay, encoding)
+    for r in data.get("render", []):
+        assert r["frames_per_s"] > 0 and r["encode_s_per_frame"] > 0
+        if r["preset"] == "draft":
+            v = r["video_frames_per_s"]
+            assert v > 0 and (f"MISSES 60 frames/s by {60 / v:.2f}x" in printed) == (v < 60)
 
 
 @pytest.mark.parametrize("scenario", ["ch2_ude2_sin", "mm_cartpole_eid"])

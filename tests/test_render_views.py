@@ -123,3 +123,34 @@ def test_render_presets_draft_is_the_default_and_report_adds_shadows(tmp_path):
     assert plant.model.vis.quality.offsamples == before
     changed = (np.abs(frames["draft"] - frames["report"]).max(axis=2) > 20).mean()
     assert changed > 0.01, changed  # shadows and reflection move over 1 % of the pixels
+
+
+def test_a_video_is_encoded_as_it_is_rendered_and_a_failure_leaves_none(tmp_path):
+    """The frames stream into ffmpeg (a file beside the target, renamed once complete):
+    a render that fails midway leaves neither the video nor its part, and the model's
+    off-screen samples and tessellation are as they were (draft tessellates at 16
+    slices while it renders)."""
+    from smc_mj.outputs.render import QUALITY, read_video_info, render_run
+    from smc_mj.plants.models import CartPole
+
+    assert QUALITY["draft"].slices == 16 and QUALITY["report"].slices is None
+    plant = CartPole(control_period=0.01)
+    q = plant.model.vis.quality
+    before = (int(q.offsamples), int(q.numslices), int(q.numstacks))
+    n = 40
+    arrays = {
+        "t": np.arange(n) * 0.05,
+        "qpos": np.tile(plant.data.qpos, (n, 1)),
+        "sigma": np.zeros(n),
+        "u": np.zeros((n, 1)),
+    }
+    broken = {**arrays, "u": np.zeros((n // 2, 1))}  # runs out halfway through the frames
+    path = tmp_path / "v.mp4"
+    with pytest.raises(IndexError):
+        render_run(plant, broken, path)
+    assert list(tmp_path.iterdir()) == []  # no video, no part file
+    assert (int(q.offsamples), int(q.numslices), int(q.numstacks)) == before
+    info = render_run(plant, arrays, path)
+    assert read_video_info(path)["frames"] == info["frames"] == 60  # 2 s at 30 frames/s
+    assert [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
+    assert (int(q.offsamples), int(q.numslices), int(q.numstacks)) == before

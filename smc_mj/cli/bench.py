@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from pathlib import Path
 
 import mujoco
 import mujoco.rollout
@@ -207,29 +208,61 @@ def render_throughput(
     mujoco.mj_forward(model, data)
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-    look.apply(model)
+    was = look.apply(model)
     out = []
     cam = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) if model.ncam else -1
-    with mujoco.Renderer(model, height, width) as r:
+    try:
+        with mujoco.Renderer(model, height, width) as r:
 
-        def go():
-            out.clear()
-            for _ in range(frames):
-                r.update_scene(data, camera=cam)
-                look.flags(r.scene)
-                out.append(r.render())
+            def go():
+                out.clear()
+                for _ in range(frames):
+                    r.update_scene(data, camera=cam)
+                    look.flags(r.scene)
+                    out.append(r.render())
 
-        t_render = best_of(go, 2)
+            t_render = best_of(go, 2)
+    finally:
+        look.restore(model, was)
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
-        t_encode = best_of(lambda: mediapy.write_video(f"{tmp}/b.mp4", out, fps=30), 2)
+        t_encode = best_of(lambda: mediapy.write_video(f"{tmp}/b.mp4", out, fps=30, ffmpeg_args=list(look.encoder)), 2)
     return {
         "preset": preset,
         "frames_per_s": frames / t_render,
         "encode_s_per_frame": t_encode / frames,
         "total_frames_per_s": frames / (t_render + t_encode),
     }
+
+
+def video_throughput(
+    model: mujoco.MjModel, *, frames: int = 120, width: int = 640, height: int = 480, preset: str = "draft"
+) -> float:
+    """Frames per second of a video as ``--render`` makes it, end to end: the replay,
+    the overlay (time, sigma, u) and ffmpeg encoding the frames as they come
+    (:func:`smc_mj.outputs.render.render_run`, best of 2), ``frames`` frames at 30 per
+    second of the model swinging about ``qpos0``."""
+    import tempfile
+    from types import SimpleNamespace
+
+    from smc_mj.outputs import progress
+    from smc_mj.outputs.render import render_run
+
+    t = np.arange(frames) / 30.0
+    qpos = np.tile(model.qpos0, (frames, 1)) + 0.2 * np.sin(2 * np.pi * t)[:, None]
+    arrays = {"t": t, "qpos": qpos, "sigma": np.sin(t), "u": np.cos(t)[:, None]}
+    quiet = progress.QUIET["on"]
+    progress.QUIET["on"] = True  # no bar in the bench's table
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            video = Path(tmp) / "v.mp4"
+            plant = SimpleNamespace(model=model)  # render_run reads the plant's model only
+            size = {"width": width, "height": height}
+            best = best_of(lambda: render_run(plant, arrays, video, fps=30, **size, label="bench", preset=preset), 2)
+    finally:
+        progress.QUIET["on"] = quiet
+    return frames / best
 
 
 def table(rows: list[dict], keys: list[str]) -> str:

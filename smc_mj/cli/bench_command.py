@@ -118,17 +118,18 @@ def cmd_bench(args) -> int:
         result["render"] = []
         for model in plant_classes():  # every shipped model, both presets; target: 60 fps
             for preset in ("draft", "report"):
-                r = bench.render_throughput(make_plant(model, control_period=1e-2).model, frames=30, preset=preset)
+                mjm = make_plant(model, control_period=1e-2).model
+                r = bench.render_throughput(mjm, frames=30, preset=preset)
+                video = ""
+                if preset == "draft":  # the default: the target judges the video as --render makes it
+                    r["video_frames_per_s"] = v = bench.video_throughput(mjm, preset=preset)
+                    miss = f"  MISSES 60 frames/s by {60 / v:.2f}x" if v < 60 else ""
+                    video = f"; a video end to end (overlay, encoded as rendered) {v:6.1f} frames/s{miss}"
                 result["render"].append({"model": model, **r})
-                miss = (
-                    f"  MISSES 60 frames/s by {60 / r['total_frames_per_s']:.2f}x"
-                    if preset == "draft" and r["total_frames_per_s"] < 60
-                    else ""
-                )
                 print(
                     f"render 640x480 {model:<15} {preset:<6}: {r['frames_per_s']:6.1f} frames/s, "
-                    f"encode {1e3 * r['encode_s_per_frame']:.2f} ms/frame, with encoding "
-                    f"{r['total_frames_per_s']:6.1f} frames/s{miss}"
+                    f"encode {1e3 * r['encode_s_per_frame']:.2f} ms/frame, one after the other "
+                    f"{r['total_frames_per_s']:6.1f} frames/s{video}"
                 )
     except Exception as err:  # noqa: BLE001 - reported, the numbers above stand
         print(f"smc-mj: render benchmark skipped: {' '.join(str(err).split())}", file=sys.stderr)

@@ -112,8 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--render-quality",
         choices=("draft", "report"),
         default="draft",
-        help="draft (default: no shadows, reflection or anti-aliasing; 86-136 "
-        "frames/s with encoding here) or report (all three; 14-40 frames/s)",
+        help="draft (default: no shadows, reflection or anti-aliasing, coarser round geoms, a faster "
+        "encoder; 75-125 frames/s for a video end to end here) or report (all of them; 13-42 frames/s)",
     )
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.set_defaults(func=cmd_run)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,16 +28,36 @@ class RenderUnavailable(RuntimeError):
 @dataclass(frozen=True)
 class RenderQuality:
     """What a frame costs on software GL: ``shadows`` (the shadow map pass, about 2/3 of a
-    frame), the floor ``reflection`` and ``samples`` of multisample anti-aliasing
-    (``vis.quality.offsamples``; each doubles the fill cost here)."""
+    frame), the floor ``reflection``, ``samples`` of multisample anti-aliasing
+    (``vis.quality.offsamples``; each doubles the fill cost here) and ``slices``, the
+    tessellation of round geoms (``vis.quality.numslices``, with ``numstacks`` half of
+    it; ``None``: the model's own, 28 and 16 in MuJoCo's default; the ECP 220's 16
+    cylinders: 122 frames/s at 28 slices, 164 at 16) and ``encoder``, ffmpeg's
+    arguments for the H.264 encoder (``-preset veryfast``: 2.2 ms a frame against 4.2 at
+    x264's default, PSNR 38.1 dB against 40.5 on the ECP 220; measured 2026-12-23)."""
 
     shadows: bool
     reflection: bool
     samples: int
+    slices: int | None = None
+    encoder: tuple[str, ...] = ()
 
-    def apply(self, model: mujoco.MjModel) -> None:
-        """Set the model's off-screen sample count (before the renderer is made)."""
-        model.vis.quality.offsamples = self.samples
+    def apply(self, model: mujoco.MjModel) -> tuple[int, int, int]:
+        """Set the model's off-screen samples and tessellation (before the renderer is
+        made, which builds its meshes from them); return what they were, for
+        :meth:`restore`."""
+        q = model.vis.quality
+        was = (int(q.offsamples), int(q.numslices), int(q.numstacks))
+        q.offsamples = self.samples
+        if self.slices is not None:
+            q.numslices, q.numstacks = self.slices, max(self.slices // 2, 4)
+        return was
+
+    @staticmethod
+    def restore(model: mujoco.MjModel, was: tuple[int, int, int]) -> None:
+        """The model's settings as :meth:`apply` found them."""
+        q = model.vis.quality
+        q.offsamples, q.numslices, q.numstacks = was
 
     def flags(self, scene) -> None:
         """Switch the scene's shadow and reflection passes (after ``update_scene``)."""
@@ -44,11 +65,12 @@ class RenderQuality:
         scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.reflection)
 
 
-# ``draft`` (the default; measured by smc-mj bench at 640x480 on this 2-core software-GL
-# machine: 125-304 frames/s rendering, 86-136 with encoding, every shipped model) and
-# ``report`` (shadows, the floor reflection and 4x anti-aliasing: 14-40 with encoding).
+# ``draft`` (the default; measured at 640x480 on this 2-core software-GL machine, every
+# shipped model, 2026-12-23: 144-282 frames/s rendering, 75-125 for a video end to end,
+# overlay and encoding included) and ``report`` (shadows, the floor reflection, 4x
+# anti-aliasing, the model's own tessellation and x264's default: 13-42 with encoding).
 QUALITY = {
-    "draft": RenderQuality(shadows=False, reflection=False, samples=0),
+    "draft": RenderQuality(shadows=False, reflection=False, samples=0, slices=16, encoder=("-preset", "veryfast")),
     "report": RenderQuality(shadows=True, reflection=True, samples=4),
 }
 
@@ -231,12 +253,11 @@ def render_run(
         raise RenderUnavailable(f"no OpenGL: {NOTE}")
     if BACKEND == "disable" or not hasattr(mujoco, "Renderer"):
         raise RenderUnavailable(f"no OpenGL ({NOTE or 'MUJOCO_GL=' + BACKEND}); {fix}")
-    samples = model.vis.quality.offsamples
-    look.apply(model)
+    was = look.apply(model)
     try:
         renderer = mujoco.Renderer(model, height, width)
     except Exception as err:  # noqa: BLE001 - GL context creation failed
-        model.vis.quality.offsamples = samples
+        look.restore(model, was)
         raise RenderUnavailable(
             f"no OpenGL: MUJOCO_GL={BACKEND} could not create a context ({' '.join(str(err).split())}); {fix}"
         ) from None
@@ -249,7 +270,6 @@ def render_run(
         if camera is not None
         else (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, 0) if model.ncam else -1)
     )
-    frames = []
     trail = []
     if trail_body is not None:  # the body's positions along the run, one per trail_every
         tdata = mujoco.MjData(model)
@@ -259,7 +279,12 @@ def render_run(
             trail.append((t[k], tdata.xpos[trail_body].copy()))
     from smc_mj.outputs import progress
 
-    try:
+    peaks = {name: float(np.max(np.abs(arrays.get(f"dist_{name}", 0.0)))) or 1.0 for name, *_ in forces}
+    su, uu = (units or {}).get("sigma", ""), (units or {}).get("u", "")
+
+    def frames():
+        """The frames one by one: ffmpeg (a process of its own) encodes each while the
+        next is rendered, instead of after the last."""
         for k in progress.over(idx, label):
             data.qpos[:] = arrays["qpos"][k]
             mujoco.mj_forward(model, data)
@@ -268,16 +293,13 @@ def render_run(
             for tk, pos in trail:
                 if tk <= t[k]:
                     _add_marker(renderer.scene, pos, (1.0, 0.9, 0.1, 1.0), 0.25)
-            for label, bid, point, direction, in_body in forces:
-                series = np.asarray(arrays.get(f"dist_{label}", np.zeros(len(t))))
-                peak = float(np.max(np.abs(series))) or 1.0
-                mag = float(series[k]) / peak
+            for name, bid, point, direction, in_body in forces:
+                mag = float(np.asarray(arrays.get(f"dist_{name}", np.zeros(len(t))))[k]) / peaks[name]
                 R = data.xmat[bid].reshape(3, 3)
                 start = data.xpos[bid] + R @ np.asarray(point)
                 vec = (R @ np.asarray(direction)) if in_body else np.asarray(direction)
                 _add_arrow(renderer.scene, start, mag * vec, (0.9, 0.1, 0.1, 1), arrow_length)
             frame = _labels(renderer.render(), model, data, cam, labels)
-            su, uu = (units or {}).get("sigma", ""), (units or {}).get("u", "")
             lines = [
                 f"t = {t[k]:6.3f} s",
                 f"sigma = {arrays['sigma'][k]: .4g}{' ' + su if su not in ('', '1') else ''}",
@@ -285,16 +307,24 @@ def render_run(
             ]
             frame = _overlay(frame, lines)
             if gauge is not None:
-                label, series, lo, hi, target = gauge
-                frame = _gauge(frame, label, float(series[k]), lo, hi, target)
-            frames.append(frame)
-    finally:
-        renderer.close()
-        model.vis.quality.offsamples = samples  # the plant's model as it was
+                glabel, series, lo, hi, target = gauge
+                frame = _gauge(frame, glabel, float(series[k]), lo, hi, target)
+            yield frame
+
     path = Path(path)
     os.environ.setdefault("IMAGEIO_FFMPEG_EXE", exe)
-    mediapy.write_video(str(path), frames, fps=fps)
-    return {"frames": len(frames), "width": width, "height": height, "fps": fps, "quality": preset}
+    # streamed into a file beside the target, which replaces it once complete: a failure
+    # midway leaves no half video
+    fd, part = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        mediapy.write_video(part, frames(), fps=fps, ffmpeg_args=list(look.encoder))
+        os.replace(part, path)
+    finally:
+        renderer.close()
+        look.restore(model, was)  # the plant's model as it was
+        Path(part).unlink(missing_ok=True)
+    return {"frames": len(idx), "width": width, "height": height, "fps": fps, "quality": preset}
 
 
 def read_video_info(path: Path) -> dict:
