@@ -288,3 +288,32 @@ def test_a_bad_environment_value_is_one_line_naming_the_variable(monkeypatch, ca
     assert main(["run", "ch2_ude2_sin"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == "smc-mj: SMC_MJ_COMPILED='fast': valid values are 0, 1 and auto"
+
+
+def test_a_compiled_run_pays_only_for_what_it_uses():
+    """Whether the compiled loop covers a run asks whether its controller is one of the
+    baselines without importing them: a sliding-mode run whose design needs no
+    python-control (ch. 2's UDE) runs on the loop in a fresh process without importing
+    python-control or matplotlib (0.8 s of its first run); a baseline's run, whose module
+    is loaded, is still recognised (the loop takes it)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, sys\n"
+        "os.environ['SMC_MJ_COMPILED'] = '1'\n"
+        "from smc_mj.harness import compiled_cover\n"
+        "from smc_mj.harness.runner import run_closed_loop\n"
+        "from smc_mj.scenario import build, load_scenario\n"
+        "short = ['duration=1e-2', 'metrics.window=[0.0,1e-2]']\n"
+        "b = build(load_scenario('ch2_ude2_sin', overrides=short)[0])\n"
+        "assert compiled_cover.path_for(b)[0] == 'loop'\n"
+        "rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)\n"
+        "assert len(rec.t) >= 5 and rec.t[-1] > 0\n"
+        "print(sorted(m for m in ('control', 'matplotlib', 'smc_mj.control.controllers.adrc') if m in sys.modules))\n"
+        "b = build(load_scenario('baseline_mm_cartpole_lqr', overrides=short)[0])\n"
+        "print(compiled_cover.path_for(b))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    lines = out.stdout.strip().splitlines()
+    assert lines[-2] == "[]" and lines[-1] == "('loop', None)", out.stdout

@@ -207,7 +207,8 @@ def cmd_bench(args) -> int:
     def started_sweep(workers: int) -> float:
         """The same runs on a pool whose workers have started (imports, the kernels loaded:
         paid once per worker, which weighs a 16-run sweep but not a long one); the best of
-        3 (one 0.6 s timing followed the host: 0.77-0.88 of the target's measure)."""
+        5 (one 0.6 s timing followed the host: 0.77-0.88 of the target's measure, and with
+        3 one run in four of unchanged code gave 0.66 where the others gave 0.83-0.90)."""
         pool = sweep_mod.worker_pool(workers)
         try:
             sweep_mod.dispatch(jobs, sweep_worker, None, "ch3_pendulum_ude1_dist", lambda p, r: None, pool=pool)
@@ -215,7 +216,7 @@ def cmd_bench(args) -> int:
                 lambda: sweep_mod.dispatch(
                     jobs, sweep_worker, None, "ch3_pendulum_ude1_dist", lambda p, r: None, pool=pool
                 ),
-                3,
+                5,
             )
         finally:
             pool.shutdown(wait=True)

@@ -6,6 +6,8 @@ a built scenario."""
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 # measured (smc-mj bench, 2026-12-19): a sample saves 50 us (the vehicle) to 140 us (the
@@ -15,13 +17,25 @@ AUTO_MIN_SAMPLES_COLD = 120_000  # 6-17 s saved, over the first compilation
 KERNEL = "run_sample_loop"
 
 
+BASELINES = (
+    ("smc_mj.control.controllers.adrc", "ADRCController"),
+    ("smc_mj.control.controllers.lqr", "LQRIntegralController"),
+    ("smc_mj.control.controllers.super_twisting", "SuperTwistingController"),
+)
+
+
+def _loaded_baselines() -> tuple[type, ...]:
+    """The baseline classes the compiled loop covers, of those already imported: a
+    controller of one of them has its module loaded, and a run of another controller does
+    not pay for importing them (their design imports python-control and, through it,
+    matplotlib: 0.8 s of a first run here)."""
+    return tuple(getattr(sys.modules[mod], name) for mod, name in BASELINES if mod in sys.modules)
+
+
 def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
     """Why the compiled loop does not cover this run (``None``: it does)."""
-    from smc_mj.control.controllers.adrc import ADRCController
-    from smc_mj.control.controllers.lqr import LQRIntegralController
     from smc_mj.control.controllers.saturation import InputLimits
     from smc_mj.control.controllers.smc import SlidingModeController
-    from smc_mj.control.controllers.super_twisting import SuperTwistingController
     from smc_mj.control.controllers.switching import BoundaryLayer
     from smc_mj.control.estimators.observers import AugmentedObserver
     from smc_mj.control.surfaces import LinearSurface, ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
@@ -59,7 +73,7 @@ def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
     if any(getattr(sig, "reads_state", True) or not getattr(sig, "vectorised", False) for sig in sigs):
         return "a disturbance signal reads the state"
     c = controller
-    baseline = type(c) in (ADRCController, LQRIntegralController, SuperTwistingController)
+    baseline = type(c) in _loaded_baselines()
     if not (type(c) is SlidingModeController or baseline) or c.batch != 1:
         return "not a sliding-mode controller or a baseline of one run"
     if c.observer is not None and (type(c.observer) is not AugmentedObserver or c.observer.m != 1):
