@@ -17,7 +17,7 @@ AUTO_MIN_SAMPLES_COLD = 120_000  # 6-17 s saved, over the first compilation
 KERNEL = "run_sample_loop"
 
 
-BASELINES = (
+_BASELINES = (
     ("smc_mj.control.controllers.adrc", "ADRCController"),
     ("smc_mj.control.controllers.lqr", "LQRIntegralController"),
     ("smc_mj.control.controllers.super_twisting", "SuperTwistingController"),
@@ -29,7 +29,7 @@ def _loaded_baselines() -> tuple[type, ...]:
     controller of one of them has its module loaded, and a run of another controller does
     not pay for importing them (their design imports python-control and, through it,
     matplotlib: 0.8 s of a first run here)."""
-    return tuple(getattr(sys.modules[mod], name) for mod, name in BASELINES if mod in sys.modules)
+    return tuple(getattr(sys.modules[mod], name) for mod, name in _BASELINES if mod in sys.modules)
 
 
 def why_not(backend, v, controller, *, corruptions, truth) -> str | None:
