@@ -90,6 +90,16 @@ def test_the_overlay_scales_with_the_frame():
     assert 3.0 < ink(big) / ink(small) < 5.0  # text area ~ scale^2 = 4
 
 
+def _still(plant, n: int, dt: float) -> dict:
+    """A recorded run's arrays for ``render_run``: ``n`` samples ``dt`` [s] apart, the plant at rest."""
+    return {
+        "t": np.arange(n) * dt,
+        "qpos": np.tile(plant.data.qpos, (n, 1)),
+        "sigma": np.zeros(n),
+        "u": np.zeros((n, 1)),
+    }
+
+
 def test_render_presets_draft_is_the_default_and_report_adds_shadows(tmp_path):
     """``--render-quality``: draft (no shadows, reflection or anti-aliasing) by default,
     report with all three; the plant's model is left as it was."""
@@ -103,13 +113,7 @@ def test_render_presets_draft_is_the_default_and_report_adds_shadows(tmp_path):
         quality("best")
     plant = CartPole(control_period=0.01)
     before = int(plant.model.vis.quality.offsamples)
-    n = 10
-    arrays = {
-        "t": np.arange(n) * 0.01,
-        "qpos": np.tile(plant.data.qpos, (n, 1)),
-        "sigma": np.zeros(n),
-        "u": np.zeros((n, 1)),
-    }
+    arrays = _still(plant, 10, 0.01)
     frames = {}
     for preset in ("draft", "report"):
         path = tmp_path / f"{preset}.mp4"
@@ -138,12 +142,7 @@ def test_a_video_is_encoded_as_it_is_rendered_and_a_failure_leaves_none(tmp_path
     q = plant.model.vis.quality
     before = (int(q.offsamples), int(q.numslices), int(q.numstacks))
     n = 40
-    arrays = {
-        "t": np.arange(n) * 0.05,
-        "qpos": np.tile(plant.data.qpos, (n, 1)),
-        "sigma": np.zeros(n),
-        "u": np.zeros((n, 1)),
-    }
+    arrays = _still(plant, n, 0.05)
     broken = {**arrays, "u": np.zeros((n // 2, 1))}  # runs out halfway through the frames
     path = tmp_path / "v.mp4"
     with pytest.raises(IndexError):
