@@ -74,7 +74,11 @@ def test_an_error_is_raised_again_and_an_unkeyable_argument_is_simply_called():
     assert len(calls) == 2 and g.cache_info().size == 0  # errors are not stored
     thing = object()
     assert g(thing) is thing and g(thing) is thing
-    assert len(calls) == 4 and g.cache_info().size == 0
+    boxed = np.array([[1.0]], dtype=object)  # its bytes are pointers: not a key
+    g(boxed)
+    boxed[0, 0] = 2.0
+    assert g(boxed)[0, 0] == 2.0
+    assert len(calls) == 6 and g.cache_info().size == 0
 
 
 def test_the_observer_design_from_the_memo_is_the_computed_one():

@@ -72,7 +72,6 @@ def delta_period_limit(poles, *, k: float | None = None) -> float:
     return float(min(limits, default=float("inf")))
 
 
-@memo(maxsize=256)
 def lyapunov_bound(M, E, mu: float, *, Q=None) -> float:
     """``2 ||P E|| mu / lambda_min(Q)`` with ``P M + M^T P = -Q`` ((3.67), (4.49), (5.46), (6.71)).
 
@@ -81,13 +80,20 @@ def lyapunov_bound(M, E, mu: float, *, Q=None) -> float:
     thesis uses the same continuous-type Lyapunov equation, neglecting the
     ``T (delta w)^T P (delta w)`` term.
     """
+    norm, lam = _lyapunov_parts(M, E, Q)
+    return 2.0 * norm * mu / lam
+
+
+@memo(maxsize=256)  # one design's, asked for by every run of a sweep (each with its own mu)
+def _lyapunov_parts(M, E, Q) -> tuple[float, float]:
+    """``(||P E||, lambda_min(Q))`` of :func:`lyapunov_bound` (``Q=None``: the identity)."""
     M = np.atleast_2d(np.asarray(M, dtype=float))
     if np.max(np.linalg.eigvals(M).real) >= 0:
         raise NotStable("poles: the error matrix is not Hurwitz, no ultimate bound exists")
     Q = np.eye(M.shape[0]) if Q is None else np.asarray(Q, dtype=float)
     P = control.lyap(M.T, Q)
     lam = float(np.min(np.linalg.eigvalsh(Q)))
-    return 2.0 * float(np.linalg.norm(P @ np.asarray(E, dtype=float), 2)) * mu / lam
+    return float(np.linalg.norm(P @ np.asarray(E, dtype=float), 2)), lam
 
 
 def observer_sigma_bound(B, J, C, k: float, lambda1: float) -> float:

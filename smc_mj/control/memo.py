@@ -38,6 +38,8 @@ def exact_key(value: Any):
     """A hashable key equal for two values exactly when their bits are (see the module)."""
     kind = type(value)
     if kind is np.ndarray:
+        if value.dtype.hasobject:  # its bytes are pointers, not values
+            raise _Unkeyable("an object array")
         raw = np.ascontiguousarray(value).tobytes()
         if len(raw) > DIGEST_ABOVE:
             raw = hashlib.blake2b(raw, digest_size=16).digest()
