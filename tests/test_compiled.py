@@ -317,3 +317,44 @@ def test_a_compiled_run_pays_only_for_what_it_uses():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     lines = out.stdout.strip().splitlines()
     assert lines[-2] == "[]" and lines[-1] == "('loop', None)", out.stdout
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # ctypes' "Exception ignored"
+def test_a_ctrl_c_while_a_kernel_loads_is_raised_once_it_has_loaded(monkeypatch):
+    """numba loads a cached kernel at its first call through llvmlite's ctypes callbacks,
+    and ctypes swallows an exception raised in a callback: a Ctrl-C landing there was
+    lost and the run went on. ``first_call`` holds SIGINT over that first call and raises
+    it afterwards; later calls are not held."""
+    import ctypes
+    import os
+    import signal
+    import threading
+
+    from smc_mj.harness import compiled
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signals reach the main thread only")
+    reached = []
+
+    @ctypes.CFUNCTYPE(None)
+    def callback():  # as llvmlite's object-cache notification while a kernel loads
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(10_000):  # the Python-level handler runs in here
+            pass
+        reached.append(1)
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        monkeypatch.setattr(compiled, "_LOADED", set())
+        callback()  # unheld: the KeyboardInterrupt is raised inside and swallowed by ctypes
+        assert reached == []
+        with pytest.raises(KeyboardInterrupt):
+            with compiled.first_call("kernel"):
+                callback()
+                assert reached == [1]  # the body ran to its end
+        assert "kernel" in compiled._LOADED
+        with compiled.first_call("kernel"):  # loaded: not held, lost again inside ctypes
+            callback()
+        assert reached == [1]
+    finally:
+        signal.signal(signal.SIGINT, previous)

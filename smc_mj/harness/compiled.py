@@ -33,7 +33,10 @@ whole compiled loop (:mod:`smc_mj.harness.compiled_loop`) runs it.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
+import threading
 
 import numpy as np
 
@@ -64,6 +67,37 @@ def available() -> bool:
     except ImportError:
         return False
     return True
+
+
+_LOADED: set[str] = set()  # the kernels whose first call in this process has returned
+
+
+@contextlib.contextmanager
+def first_call(kernel: str):
+    """Hold Ctrl-C over a compiled ``kernel``'s first call in this process, then raise it.
+
+    That call loads the kernel from numba's cache (or compiles it), and llvmlite runs
+    Python callbacks through ctypes meanwhile, which swallows an exception raised in one:
+    a ``KeyboardInterrupt`` landing there was printed as "Exception ignored" and the run
+    went on (measured: once in twelve interrupts 0.2 s into a compiled run). Here SIGINT
+    only marks itself during the call and ``KeyboardInterrupt`` is raised once it returns.
+    Later calls, other threads and a SIGINT handler of the caller's own are left alone."""
+    if (
+        kernel in _LOADED
+        or threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield
+        return
+    got: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    try:
+        yield
+        _LOADED.add(kernel)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if got:
+        raise KeyboardInterrupt
 
 
 def cached(kernel: str = "run_substeps") -> bool:
@@ -132,6 +166,7 @@ class CompiledSubsteps:
             self._params = plant.law_layout()
         else:
             self._run = kernels.run_substeps
+        self._first = True
 
     def _values(self, t0: float, n: int):
         if self.dist.per_step is None:  # no channels (a plant law alone)
@@ -139,6 +174,10 @@ class CompiledSubsteps:
         return self.dist.substep_values(t0, self.plant.timestep, n)
 
     def step(self, t0: float) -> None:
+        if self._first:  # the kernel loads: Ctrl-C held over it (first_call)
+            self._first = False
+            with first_call(self._run.__name__):
+                return self.step(t0)
         p = self.plant
         j_vals, w_vals = self._values(t0, p.substeps)
         j_dof, w_bid, w_force, w_torque, w_point = self._layout

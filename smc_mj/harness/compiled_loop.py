@@ -228,6 +228,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     from smc_mj.control.controllers.smc import ControlTelemetry
     from smc_mj.errors import PlantDiverged
     from smc_mj.harness._substeps import run_sample_loop
+    from smc_mj.harness.compiled import first_call
     from smc_mj.harness.record import _Recording
 
     p, dist, d = backend.plant, backend.dist, backend.plant.data
@@ -312,7 +313,8 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     try:
         while k < n_steps:
             k1 = min(n_steps, 1 if k == 0 and progress is not None else k + every)
-            done, status = run_sample_loop(*head, k, k1, *fixed)
+            with first_call("run_sample_loop"):  # Ctrl-C held while the kernel loads
+                done, status = run_sample_loop(*head, k, k1, *fixed)
             if status == 2:  # the plant ended the run (the ABS wheel stopped) after sample done - 1
                 if progress is not None and done == k1:
                     progress(done, n_steps)  # the reference reports it before it sees the end
