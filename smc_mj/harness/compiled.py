@@ -177,7 +177,11 @@ class CompiledSubsteps:
         if self._first:  # the kernel loads: Ctrl-C held over it (first_call)
             self._first = False
             with first_call(self._run.__name__):
-                return self.step(t0)
+                self._step(t0)
+        else:
+            self._step(t0)
+
+    def _step(self, t0: float) -> None:
         p = self.plant
         j_vals, w_vals = self._values(t0, p.substeps)
         j_dof, w_bid, w_force, w_torque, w_point = self._layout
