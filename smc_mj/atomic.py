@@ -63,13 +63,30 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def temp_beside(path: Path, *, suffix: str = ".tmp") -> tuple[int, str]:
+    """``(fd, name)`` of a new hidden file in ``path``'s directory, to be renamed onto
+    ``path``, with the permissions a plain ``open`` would give it (``0o666`` less the
+    umask; ``mkstemp``'s own ``0o600`` would leave a run's outputs unreadable to the
+    others who share them)."""
+    path = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
+    except OSError as err:
+        raise OutputError(f"{path}: cannot write ({err.strerror or err}); choose a writable location") from None
+    os.fchmod(fd, 0o666 & ~_umask())
+    return fd, tmp
+
+
 def write_bytes(path: Path, data: bytes) -> Path:
     """Replace ``path`` by ``data`` atomically (temporary file, fsync, rename)."""
     path = Path(path)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as err:
-        raise OutputError(f"{path}: cannot write ({err.strerror or err}); choose a writable location") from None
+    fd, tmp = temp_beside(path)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -171,6 +188,7 @@ class RunDir:
             for stale in (*parent.glob(f".{self.out.name}.tmp-*"), *parent.glob(f".{self.out.name}.old-*")):
                 shutil.rmtree(stale, ignore_errors=True)  # left by a crashed run; we hold the lock
             self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.tmp-", dir=parent))
+            self.tmp.chmod(0o777 & ~_umask())  # as mkdir makes it (mkdtemp: 0o700)
         except BaseException:
             self._lock.release()
             raise

@@ -532,3 +532,28 @@ def test_ctrl_c_during_a_run_keeps_the_previous_run_dir_whole(tmp_path):
     assert lines == ["smc-mj: interrupted; nothing was written to the run's output"], err
     assert strict_load(out / "metrics.json") == before  # the old run, whole
     assert not list(tmp_path.glob(".r.tmp-*"))
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o077])
+def test_outputs_get_the_permissions_of_the_users_umask_not_mkstemps(tmp_path, mask):
+    """A run directory, its files and a video are renamed into place from temporary files
+    (mkdtemp 0o700, mkstemp 0o600): they must be readable as a plain mkdir/open would make
+    them, by the group and others under umask 022, by the user alone under 077."""
+    from smc_mj.atomic import RunDir, temp_beside, write_json
+
+    old = os.umask(mask)
+    try:
+        rd = RunDir(tmp_path / "r")
+        with rd as tmp:
+            write_json(tmp / "metrics.json", {"a": 1})
+            fd, part = temp_beside(tmp / "video.mp4", suffix=".mp4")
+            os.close(fd)
+            os.replace(part, tmp / "video.mp4")
+            rd.commit()
+        out = tmp_path / "r"
+        assert out.is_dir()
+        assert out.stat().st_mode & 0o777 == 0o777 & ~mask
+        assert (out / "metrics.json").stat().st_mode & 0o777 == 0o666 & ~mask
+        assert (out / "video.mp4").stat().st_mode & 0o777 == 0o666 & ~mask
+    finally:
+        os.umask(old)

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import functools
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
+from smc_mj.atomic import temp_beside
 from smc_mj.outputs.gl import BACKEND, NOTE
 
 
@@ -315,7 +315,7 @@ def render_run(
     os.environ.setdefault("IMAGEIO_FFMPEG_EXE", exe)
     # streamed into a file beside the target, which replaces it once complete: a failure
     # midway leaves no half video
-    fd, part = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    fd, part = temp_beside(path, suffix=path.suffix)
     os.close(fd)
     try:
         mediapy.write_video(part, frames(), fps=fps, ffmpeg_args=list(look.encoder))
