@@ -328,12 +328,9 @@ def test_a_ctrl_c_while_a_kernel_loads_is_raised_once_it_has_loaded(monkeypatch)
     import ctypes
     import os
     import signal
-    import threading
 
     from smc_mj.harness import compiled
 
-    if threading.current_thread() is not threading.main_thread():
-        pytest.skip("signals reach the main thread only")
     reached = []
 
     @ctypes.CFUNCTYPE(None)
