@@ -319,6 +319,10 @@ def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, body, match):
             r"unknown joint 'y'; valid joints: x",
         ),
         (["frobnicate"], "invalid choice: 'frobnicate'"),
+        (
+            ["bench", "--models", "msd,cartpol"],
+            r"bench --models: unknown model 'cartpol' \(did you mean 'cartpole'\?\); choose from msd, cartpole, ",
+        ),
     ],
 )
 def test_bad_command_lines_give_one_line_and_exit_2(tmp_path, args, match):
@@ -429,13 +433,28 @@ def test_the_bench_times_a_rows_pieces_in_rounds_each_inside_its_context():
     assert best == {"a": 2.0, "b": 0.5}
 
 
-def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
+@pytest.mark.parametrize(
+    "models",
+    [
+        # the default run: a row of each compiled-loop family's law (a sampled SMC, the body
+        # force of the EID row, the ABS rig's wheel forces) and one render
+        pytest.param("msd,cartpole,abs_rig", id="three-models"),
+        pytest.param("", id="every-model", marks=pytest.mark.slow),
+    ],
+)
+def test_bench_reports_ratios_and_writes_json(models, tmp_path, capsys):
     """The benchmark command runs end to end; its figures are ratios measured in one
     run (no timing is asserted here)."""
+    from smc_mj.cli.bench_sections import BENCH_CASES
+    from smc_mj.plants.models import plant_classes
+
     out = tmp_path / "bench.json"
-    assert main(["bench", "--steps", "300", "--sweep-duration", "0.2", "--out", str(out)]) == 0
+    assert main(["bench", "--steps", "300", "--sweep-duration", "0.2", "--models", models, "--out", str(out)]) == 0
+    asked = set(models.split(",")) if models else set(plant_classes())
     data = json.loads(out.read_text())
     rows = data["closed_loop"]
+    assert {r["model"] for r in rows} == {label for label, scen in BENCH_CASES if load_scenario(scen)[0].model in asked}
+    assert {r["model"] for r in data.get("render", [])} in (asked, set())  # none: GL missing here
     assert {r["control_every"] for r in rows} == {1, 10}
     assert all(r["ratio"] > 0 and r["bare_us_per_step"] > 0 for r in rows)
     tools = {t["tool"]: t for t in data["other_tools"]}
@@ -448,7 +467,6 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     assert set(thr["of_bare"]) == {"auto", "compiled", "compiled, started"}
     assert all(v > 0 for v in thr["of_bare"].values())
     assert thr["bare_s_per_run"] > 0
-    assert {r["model"] for r in rows} >= {"abs_rig", "vehicle", "cartpole (EID)"}
     br = data["breakdown"]["reference"]  # measured, every section of the loop accounted for
     names = {r["section"] for r in br["sections"]}
     assert {"physics (C, mj_step)", "controller", "channels", "rest"} <= names
@@ -463,11 +481,8 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
     for key in ("first_call_s", "loop_first_call_s"):  # measured in fresh processes, not asserted on
         first = data["breakdown"][key]
         assert first["cached"] > 0 and first["compiling"] > 0
-    paths = {(r["model"], r["control_every"]): r["compiled_path"] for r in rows}
-    assert paths[("msd", 10)] == "loop" and paths[("vehicle", 10)] == "loop"
-    why = {(r["model"], r["control_every"]): r["not_in_compiled_loop"] for r in rows}
-    assert why[("msd", 10)] is None and why[("vehicle", 10)] is None and why[("flexible_joint", 10)] is None
-    assert why[("abs_rig", 10)] is None and why[("abs_rig", 1)] is None
+    # every shipped model's rows take the compiled loop, nothing left out of it
+    assert all(r["compiled_path"] == "loop" and r["not_in_compiled_loop"] is None for r in rows)
     # a miss is flagged against MuJoCo stepping the run's own steps, with why the compiled
     # loop does not cover the row
     printed = capsys.readouterr().out
@@ -481,7 +496,7 @@ def test_bench_reports_ratios_and_writes_json(tmp_path, capsys):
         assert 0 < cap["cap"] <= 1 and cap["step_us"] > 0 and (cap["cap"] == 1) == (not r["sensors"])
         if flagged and r["sensors"] and r["compiled_path"] == "loop":
             assert f"MuJoCo's own work allows {cap['cap']:.2g}" in printed
-    assert paths[("abs_rig", 10)] == "loop" and all(r["ratio_compiled"] > 0 for r in rows)
+    assert all(r["ratio_compiled"] > 0 for r in rows)
     assert "ratio_compiled" in printed
     # the render target judges the default preset's video end to end (overlay, encoding)
     for r in data.get("render", []):

@@ -9,6 +9,21 @@ from smc_mj.cli.bench_sections import BENCH_CASES, _bench_breakdown
 from smc_mj.cli.common import _compiled_mode
 
 
+def _bench_models(names: str) -> set[str]:
+    """The models ``--models`` names (comma-separated; empty: every shipped model)."""
+    from smc_mj.errors import ConfigError, did_you_mean
+    from smc_mj.plants.models import plant_classes
+
+    valid = list(plant_classes())
+    asked = [n.strip() for n in names.split(",") if n.strip()]
+    for n in asked:
+        if n not in valid:
+            raise ConfigError(
+                f"bench --models: unknown model {n!r}{did_you_mean(n, valid)}; choose from {', '.join(valid)}"
+            )
+    return set(asked or valid)
+
+
 def cmd_bench(args) -> int:
     """Closed-loop throughput against bare C stepping, and render throughput, in one run."""
     from pathlib import Path
@@ -22,9 +37,12 @@ def cmd_bench(args) -> int:
     from smc_mj.scenario import build, load_scenario
     from smc_mj.studies.runs import sweep_batch_worker, sweep_worker
 
+    models = _bench_models(args.models)
     rows = []
     for label, scen in BENCH_CASES:
         spec, path = load_scenario(scen)
+        if spec.model not in models:
+            continue
         dt = build(spec).plant.timestep
         for every, key in ((10, "every_10"), (1, "every_1")):
             spec, _ = load_scenario(scen, overrides=[f"control_period={every * dt!r}"])
@@ -116,7 +134,7 @@ def cmd_bench(args) -> int:
         from smc_mj.plants.models import make_plant, plant_classes
 
         result["render"] = []
-        for model in plant_classes():  # every shipped model, both presets; target: 60 fps
+        for model in [m for m in plant_classes() if m in models]:  # both presets; target: 60 fps
             for preset in ("draft", "report"):
                 mjm = make_plant(model, control_period=1e-2).model
                 r = bench.render_throughput(mjm, frames=30, preset=preset)
@@ -134,7 +152,9 @@ def cmd_bench(args) -> int:
     except Exception as err:  # noqa: BLE001 - reported, the numbers above stand
         print(f"smc-mj: render benchmark skipped: {' '.join(str(err).split())}", file=sys.stderr)
     # the same sampled loop on the analytic plant with other tools, at matched accuracy
-    ref = bench.sampled_loop("rk4", 1e-6)
+    # RK4 at 10 us (100 steps a sample): within 7e-14 of 1 us at every sample (round-off;
+    # measured 2026-12-24), at a tenth of its 29 s
+    ref = bench.sampled_loop("rk4", 1e-5)
     spec, _ = load_scenario(
         "ch2_ude1_sin_tau1ms",
         overrides=[

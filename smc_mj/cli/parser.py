@@ -315,6 +315,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--sweep-duration", type=float, default=2.0, help="simulated seconds of each run in the batch and sweep timings"
     )
+    p.add_argument(
+        "--models",
+        default="",
+        help="comma-separated models whose closed-loop rows and renders to time (default: every shipped model; "
+        "the breakdown, the other tools, batches and sweeps are timed whatever this names)",
+    )
     p.add_argument("--out", default="renders/bench.json", help="the JSON file to write")
     p.set_defaults(func=cmd_bench)
     p = sub.add_parser(
