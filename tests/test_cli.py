@@ -461,7 +461,7 @@ def test_bench_reports_ratios_and_writes_json(models, tmp_path, capsys):
     assert {"solve_ivp", "python-control", "smc_mj (MuJoCo RK4, compiled loop)"} <= set(tools)
     assert min(t["ratio_to_smc_mj"] for t in tools.values()) == 1.0  # over the faster of ours
     assert all(t["final_error"] <= 1e-3 and t["ratio_to_smc_mj"] > 0 for t in tools.values())
-    assert [b["batch"] for b in data["batch"]] == [1, 4, 16, 64]
+    assert [b["batch"] for b in data["batch"]] == [1, 4, 16, 64] and data["sweep_run_s"] == 0.2
     assert data["sweep_scaling"]["ratio"] > 0 and data["sweep_scaling"]["started_ratio"] > 0
     thr = data["sweep_throughput"]  # runs/s against cores x bare, as auto gives them and compiled
     assert set(thr["of_bare"]) == {"auto", "compiled", "compiled, started"}
@@ -504,6 +504,20 @@ def test_bench_reports_ratios_and_writes_json(models, tmp_path, capsys):
         if r["preset"] == "draft":
             v = r["video_frames_per_s"]
             assert v > 0 and (f"MISSES 60 frames/s by {60 / v:.2f}x" in printed) == (v < 60)
+
+
+def test_the_bench_sweeps_the_scenario_as_shipped_unless_told_otherwise():
+    """The sweep timings' runs are the scenario's own (6 s, judged over its window) by
+    default; ``--sweep-duration`` gives runs of that length judged whole."""
+    from smc_mj.cli.bench_command import SWEEP_CASE, sweep_runs
+    from smc_mj.cli.parser import build_parser
+
+    assert build_parser().parse_args(["bench"]).sweep_duration is None
+    spec, _ = load_scenario(SWEEP_CASE)
+    assert sweep_runs(None) == ([], 6.0) == ([], spec.duration)
+    base, seconds = sweep_runs(0.5)
+    short, _ = load_scenario(SWEEP_CASE, overrides=base)
+    assert seconds == 0.5 and short.duration == 0.5 and short.metrics.window[0] == 0.0
 
 
 @pytest.mark.parametrize("scenario", ["ch2_ude2_sin", "mm_cartpole_eid"])

@@ -24,6 +24,21 @@ def _bench_models(names: str) -> set[str]:
     return set(asked or valid)
 
 
+SWEEP_CASE = "ch3_pendulum_ude1_dist"
+
+
+def sweep_runs(duration: float | None) -> tuple[list[str], float]:
+    """The overrides of the batch and sweep timings' runs of :data:`SWEEP_CASE` and their
+    length [s]: the scenario as shipped, the runs a user sweeps (``duration`` None), or
+    runs of ``duration`` judged over the whole run (a run's build and metrics weigh a
+    short run more)."""
+    from smc_mj.scenario import load_scenario
+
+    if duration is None:
+        return [], float(load_scenario(SWEEP_CASE)[0].duration)
+    return [f"duration={duration!r}", "metrics.window=[0.0,1e9]"], float(duration)
+
+
 def cmd_bench(args) -> int:
     """Closed-loop throughput against bare C stepping, and render throughput, in one run."""
     from pathlib import Path
@@ -199,15 +214,16 @@ def cmd_bench(args) -> int:
 
     from smc_mj.studies import sweep as sweep_mod
 
-    base = [f"duration={args.sweep_duration!r}", "metrics.window=[0.0,1e9]"]
+    base, sweep_s = sweep_runs(args.sweep_duration)
     per_run = []
     for size in (1, 4, 16, 64):  # the cost per run should fall up to 64 (issue 10)
         overrides = [[*base, f"perturbations.0.scale={1.0 + 0.01 * i!r}"] for i in range(size)]
-        t = bench.best_of(lambda o=overrides: sweep_batch_worker("ch3_pendulum_ude1_dist", o, [None] * len(o)), 1)
+        with _compiled_mode("0"):  # mujoco.batch, the batched path (the compiled loop runs each run alone)
+            t = bench.best_of(lambda o=overrides: sweep_batch_worker(SWEEP_CASE, o, [None] * len(o)), 1)
         per_run.append({"batch": size, "s_per_run": t / size})
     for r in per_run:
         r["relative_to_batch_1"] = r["s_per_run"] / per_run[0]["s_per_run"]
-    print("per-run cost against batch size (mujoco.batch):")
+    print(f"per-run cost against batch size ({SWEEP_CASE}, runs of {sweep_s:g} s, on mujoco.batch, the batched path):")
     print(bench.table(per_run, ["batch", "s_per_run", "relative_to_batch_1"]))
     scaling = {}
     # 16 runs: each worker pays its start-up (imports, the kernels loaded) once, as a real sweep
@@ -217,12 +233,10 @@ def cmd_bench(args) -> int:
     def timed_sweep(workers: int) -> float:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = _time.perf_counter()
-            sweep_mod.run_sweep(
-                sweep_worker, "ch3_pendulum_ude1_dist", points, out=Path(tmp), workers=workers, base_overrides=base
-            )
+            sweep_mod.run_sweep(sweep_worker, SWEEP_CASE, points, out=Path(tmp), workers=workers, base_overrides=base)
             return _time.perf_counter() - t0
 
-    jobs = [("ch3_pendulum_ude1_dist", [*base, *sweep_mod.overrides_of(p)], None, p) for p in points]
+    jobs = [(SWEEP_CASE, [*base, *sweep_mod.overrides_of(p)], None, p) for p in points]
 
     def started_sweep(workers: int) -> float:
         """The same runs on a pool whose workers have started (imports, the kernels loaded:
@@ -231,11 +245,9 @@ def cmd_bench(args) -> int:
         3 one run in four of unchanged code gave 0.66 where the others gave 0.83-0.90)."""
         pool = sweep_mod.worker_pool(workers)
         try:
-            sweep_mod.dispatch(jobs, sweep_worker, None, "ch3_pendulum_ude1_dist", lambda p, r: None, pool=pool)
+            sweep_mod.dispatch(jobs, sweep_worker, None, SWEEP_CASE, lambda p, r: None, pool=pool)
             return bench.best_of(
-                lambda: sweep_mod.dispatch(
-                    jobs, sweep_worker, None, "ch3_pendulum_ude1_dist", lambda p, r: None, pool=pool
-                ),
+                lambda: sweep_mod.dispatch(jobs, sweep_worker, None, SWEEP_CASE, lambda p, r: None, pool=pool),
                 5,
             )
         finally:
@@ -250,11 +262,12 @@ def cmd_bench(args) -> int:
     ratio_started = started[ws[0]] / started[ws[-1]]
     scale_target = 0.9 * ws[-1]
     print(
-        f"sweep of {len(points)} runs: {scaling[ws[0]]:.2f} s on 1 worker, {scaling[ws[-1]]:.2f} s on "
+        f"sweep of {len(points)} runs of {sweep_s:g} s: {scaling[ws[0]]:.2f} s on 1 worker, {scaling[ws[-1]]:.2f} s on "
         f"{ws[-1]}: scaling {ratio_w:.2f}x with the workers' start-up; once started {started[ws[0]]:.2f} s, "
         f"{started[ws[-1]]:.2f} s: {ratio_started:.2f}x (target {scale_target:.2g}x on {ws[-1]} cores once started)"
     )
     result["batch"] = per_run
+    result["sweep_run_s"] = sweep_s
     result["sweep_scaling"] = {
         "seconds": scaling,
         "ratio": ratio_w,
@@ -264,7 +277,7 @@ def cmd_bench(args) -> int:
     }
     # runs/s against cores x bare stepping (issue 10: >= 0.8): the same 16 runs on every
     # core, as auto gives them and with the compiled loop (each run one per process)
-    spec_s, _ = load_scenario("ch3_pendulum_ude1_dist", overrides=base)
+    spec_s, _ = load_scenario(SWEEP_CASE, overrides=base)
     built_s = build(spec_s)
     with _compiled_mode("0"):  # MuJoCo stepping a run's own steps, as the rows above
         states, inputs = bench.run_periods(

@@ -313,7 +313,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--steps", type=int, default=20000, help="physics steps per timing")
     p.add_argument(
-        "--sweep-duration", type=float, default=2.0, help="simulated seconds of each run in the batch and sweep timings"
+        "--sweep-duration",
+        type=float,
+        default=None,
+        help="simulated seconds of each run in the batch and sweep timings (default: the scenario's own, 6 s)",
     )
     p.add_argument(
         "--models",
