@@ -450,6 +450,7 @@ def test_bench_reports_ratios_and_writes_json(models, tmp_path, capsys):
 
     out = tmp_path / "bench.json"
     assert main(["bench", "--steps", "300", "--sweep-duration", "0.2", "--models", models, "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
     asked = set(models.split(",")) if models else set(plant_classes())
     data = json.loads(out.read_text())
     rows = data["closed_loop"]
@@ -462,7 +463,13 @@ def test_bench_reports_ratios_and_writes_json(models, tmp_path, capsys):
     assert min(t["ratio_to_smc_mj"] for t in tools.values()) == 1.0  # over the faster of ours
     assert all(t["final_error"] <= 1e-3 and t["ratio_to_smc_mj"] > 0 for t in tools.values())
     assert [b["batch"] for b in data["batch"]] == [1, 4, 16, 64] and data["sweep_run_s"] == 0.2
-    assert data["sweep_scaling"]["ratio"] > 0 and data["sweep_scaling"]["started_ratio"] > 0
+    costs = [b["s_per_run"] for b in data["batch"]]
+    rises = any(b > a for a, b in zip(costs, costs[1:], strict=False))
+    assert rises == ("target missed: the cost per run rises from batch" in printed)
+    sc = data["sweep_scaling"]  # judged against what the host gives MuJoCo stepping on every core
+    assert sc["ratio"] > 0 and sc["started_ratio"] > 0 and sc["host_scaling"] > 0
+    assert sc["target"] == pytest.approx(0.9 * sc["host_scaling"])
+    assert ("target missed: sweep scaling once started" in printed) == (sc["started_ratio"] < sc["target"])
     thr = data["sweep_throughput"]  # runs/s against cores x bare, as auto gives them and compiled
     assert set(thr["of_bare"]) == {"auto", "compiled", "compiled, started"}
     assert all(v > 0 for v in thr["of_bare"].values())
@@ -485,7 +492,6 @@ def test_bench_reports_ratios_and_writes_json(models, tmp_path, capsys):
     assert all(r["compiled_path"] == "loop" and r["not_in_compiled_loop"] is None for r in rows)
     # a miss is flagged against MuJoCo stepping the run's own steps, with why the compiled
     # loop does not cover the row
-    printed = capsys.readouterr().out
     for r in rows:
         assert r["steps"] > 0 and r["run_steps_us_per_step"] > 0 and r["of_run_steps"] > 0
         flagged = f"target missed: {r['model']} control every {r['control_every']} step(s):" in printed

@@ -73,7 +73,7 @@ def best_of(fn, repeat: int = 3, *, prepare=None) -> float:
     return best_of_each({"fn": (fn, prepare, None)}, repeat)["fn"]
 
 
-def best_of_each(timed: dict, repeat: int = 5) -> dict[str, float]:
+def best_of_each(timed: dict, repeat: int = 5) -> dict:
     """The fastest of ``repeat`` wall-clock timings [s] of each entry of ``timed``, taken in
     rounds (a round times every entry once, in turn), so that the timings a ratio sets
     against each other share the machine's quiet moments: on this host the same loop takes
@@ -143,6 +143,29 @@ def replay_stepper(model: mujoco.MjModel, states, inputs, every: int):
     data = mujoco.MjData(model)
     control = np.repeat(np.asarray(inputs)[:, None, :], every, axis=1)
     return lambda: replay(model, data, states, control)
+
+
+@timers_off()
+def host_scaling(model: mujoco.MjModel, states, inputs, every: int, threads: int, *, repeat: int = 3) -> float:
+    """How MuJoCo stepping itself scales on this host, the ceiling of a sweep's scaling:
+    ``threads`` copies of a run's own steps (:func:`replay_stepper`, each with its own
+    MjData) side by side on as many threads (``mujoco.rollout`` releases the GIL) against
+    one alone, ``threads x t_alone / t_together``, best of ``repeat`` in rounds. Shared
+    caches, memory bandwidth and clocks make it less than ``threads`` (measured here:
+    1.90-1.97 on 2 threads)."""
+    import threading
+
+    steppers = [replay_stepper(model, states, inputs, every) for _ in range(threads)]
+
+    def together():
+        running = [threading.Thread(target=f) for f in steppers]
+        for th in running:
+            th.start()
+        for th in running:
+            th.join()
+
+    t = best_of_each({"alone": (steppers[0], None, None), "together": (together, None, None)}, repeat)
+    return threads * t["alone"] / t["together"]
 
 
 @timers_off()

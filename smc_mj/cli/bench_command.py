@@ -215,12 +215,23 @@ def cmd_bench(args) -> int:
     from smc_mj.studies import sweep as sweep_mod
 
     base, sweep_s = sweep_runs(args.sweep_duration)
-    per_run = []
-    for size in (1, 4, 16, 64):  # the cost per run should fall up to 64 (issue 10)
-        overrides = [[*base, f"perturbations.0.scale={1.0 + 0.01 * i!r}"] for i in range(size)]
-        with _compiled_mode("0"):  # mujoco.batch, the batched path (the compiled loop runs each run alone)
-            t = bench.best_of(lambda o=overrides: sweep_batch_worker(SWEEP_CASE, o, [None] * len(o)), 1)
-        per_run.append({"batch": size, "s_per_run": t / size})
+    sizes = (1, 4, 16, 64)  # the cost per run should fall up to 64 (issue 10)
+    # on mujoco.batch, the batched path (the compiled loop runs each run alone); best of 2
+    # in rounds (one timing of each let the host's noise put 64 above 16 one run in two)
+    t_batch = bench.best_of_each(
+        {
+            size: (
+                lambda o=[[*base, f"perturbations.0.scale={1.0 + 0.01 * i!r}"] for i in range(size)]: (
+                    sweep_batch_worker(SWEEP_CASE, o, [None] * len(o))
+                ),
+                None,
+                lambda: _compiled_mode("0"),
+            )
+            for size in sizes
+        },
+        2,
+    )
+    per_run = [{"batch": size, "s_per_run": t_batch[size] / size} for size in sizes]
     for r in per_run:
         r["relative_to_batch_1"] = r["s_per_run"] / per_run[0]["s_per_run"]
     print(f"per-run cost against batch size ({SWEEP_CASE}, runs of {sweep_s:g} s, on mujoco.batch, the batched path):")
@@ -260,11 +271,22 @@ def cmd_bench(args) -> int:
     ws = sorted(scaling)
     ratio_w = scaling[ws[0]] / scaling[ws[-1]]
     ratio_started = started[ws[0]] / started[ws[-1]]
-    scale_target = 0.9 * ws[-1]
+    cores = ws[-1]
+    # what the host gives: MuJoCo stepping a run's own steps on every core at once
+    spec_s, _ = load_scenario(SWEEP_CASE, overrides=base)
+    built_s = build(spec_s)
+    with _compiled_mode("0"):  # MuJoCo stepping a run's own steps, as the rows above
+        states, inputs = bench.run_periods(
+            lambda: run_closed_loop(built_s.plant, built_s.controller, **built_s.run_kwargs)
+        )
+    every_s = built_s.plant.substeps
+    host = bench.host_scaling(built_s.plant.model, states, inputs, every_s, cores)
+    scale_target = 0.9 * host
     print(
-        f"sweep of {len(points)} runs of {sweep_s:g} s: {scaling[ws[0]]:.2f} s on 1 worker, {scaling[ws[-1]]:.2f} s on "
-        f"{ws[-1]}: scaling {ratio_w:.2f}x with the workers' start-up; once started {started[ws[0]]:.2f} s, "
-        f"{started[ws[-1]]:.2f} s: {ratio_started:.2f}x (target {scale_target:.2g}x on {ws[-1]} cores once started)"
+        f"sweep of {len(points)} runs of {sweep_s:g} s: {scaling[ws[0]]:.2f} s on 1 worker, {scaling[cores]:.2f} s on "
+        f"{cores}: scaling {ratio_w:.2f}x with the workers' start-up; once started {started[ws[0]]:.2f} s, "
+        f"{started[cores]:.2f} s: {ratio_started:.2f}x (target 0.9 of the host's own {host:.2f}x, MuJoCo stepping "
+        f"a run's steps on {cores} threads at once against one: {scale_target:.2f}x once started)"
     )
     result["batch"] = per_run
     result["sweep_run_s"] = sweep_s
@@ -273,19 +295,12 @@ def cmd_bench(args) -> int:
         "ratio": ratio_w,
         "started_seconds": started,
         "started_ratio": ratio_started,
+        "host_scaling": host,
         "target": scale_target,
     }
     # runs/s against cores x bare stepping (issue 10: >= 0.8): the same 16 runs on every
     # core, as auto gives them and with the compiled loop (each run one per process)
-    spec_s, _ = load_scenario(SWEEP_CASE, overrides=base)
-    built_s = build(spec_s)
-    with _compiled_mode("0"):  # MuJoCo stepping a run's own steps, as the rows above
-        states, inputs = bench.run_periods(
-            lambda: run_closed_loop(built_s.plant, built_s.controller, **built_s.run_kwargs)
-        )
-    every_s = built_s.plant.substeps
     t_bare_run = bench.replay_stepping_time(built_s.plant.model, states, inputs, every_s)
-    cores = ws[-1]
     throughput = {"auto": scaling[cores]}
     with _compiled_mode("1"):
         throughput["compiled"] = timed_sweep(cores)
@@ -330,10 +345,16 @@ def cmd_bench(args) -> int:
             f"target missed: sweep runs/s {max(of_bare.values()):.2f} of {cores} x MuJoCo stepping a run's steps < 0.8 "
             f"(x{0.8 / max(of_bare.values()):.2f} short)"
         )
+    for prev, r in zip(per_run, per_run[1:], strict=False):
+        if r["s_per_run"] > prev["s_per_run"]:
+            print(
+                f"target missed: the cost per run rises from batch {prev['batch']} to {r['batch']} "
+                f"(x{r['s_per_run'] / prev['s_per_run']:.2f})"
+            )
     if ratio_started < scale_target:
         print(
-            f"target missed: sweep scaling once started {ratio_started:.2f}x < {scale_target:.2g}x on {ws[-1]} "
-            f"cores (x{scale_target / ratio_started:.2f} short)"
+            f"target missed: sweep scaling once started {ratio_started:.2f}x < {scale_target:.2f}x, 0.9 of the "
+            f"host's own {host:.2f}x on {cores} cores (x{scale_target / ratio_started:.2f} short)"
         )
     from smc_mj.atomic import prepare_parent, write_json
 
