@@ -153,3 +153,86 @@ def test_a_video_is_encoded_as_it_is_rendered_and_a_failure_leaves_none(tmp_path
     assert read_video_info(path)["frames"] == info["frames"] == 60  # 2 s at 30 frames/s
     assert [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
     assert (int(q.offsamples), int(q.numslices), int(q.numstacks)) == before
+
+
+def test_an_overlay_that_fails_on_the_writers_thread_is_raised_and_leaves_no_video(tmp_path):
+    """The overlay and the gauge are drawn on the writer's thread: an error there reaches
+    the caller as it is, and no video or part file is left."""
+    from smc_mj.outputs.render import render_run
+    from smc_mj.plants.models import CartPole
+
+    plant = CartPole(control_period=0.01)
+    n = 40
+    arrays = _still(plant, n, 0.05)
+    short = ("slip", np.zeros(n // 2), 0.0, 1.0, 0.2)  # the gauge's series runs out halfway
+    with pytest.raises(IndexError):
+        render_run(plant, arrays, tmp_path / "v.mp4", gauge=short)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("taken", [1, None], ids=["fails-at-the-first-frame", "fails-after-the-last"])
+def test_the_writer_failing_early_or_late_never_blocks_the_renderer(taken, monkeypatch):
+    """ffmpeg failing at the first frame (the renderer still has frames to hand over) or
+    after the last (a non-zero exit on close) is raised in the caller's thread, and
+    neither side waits for the other forever; every frame the renderer made was taken."""
+    import itertools
+    import threading
+
+    import mediapy
+
+    from smc_mj.outputs.render import _write_beside
+
+    made = []
+
+    def frames():
+        for k in range(50):  # more than the queue holds
+            made.append(k)
+            yield k
+
+    def ffmpeg(path, items, **kw):
+        list(itertools.islice(items, taken))  # None: all of them
+        raise RuntimeError("ffmpeg exited with 1")
+
+    monkeypatch.setattr(mediapy, "write_video", ffmpeg)
+    raised = []
+
+    def call():
+        try:
+            _write_beside("v.mp4", frames(), lambda k: k, fps=30, ffmpeg_args=[])
+        except RuntimeError as err:
+            raised.append(err)
+
+    th = threading.Thread(target=call, daemon=True)
+    th.start()
+    th.join(timeout=20)
+    assert not th.is_alive(), "blocked"
+    assert [str(e) for e in raised] == ["ffmpeg exited with 1"]
+    assert len(made) <= (50 if taken is None else 1 + 4 + 1)  # the producer stops once it sees the failure
+
+
+@pytest.mark.parametrize("corner", [(4.0, 4.0), (300.3, 200.7), (600.5, 460.2), (-3.0, -2.5)])
+def test_painting_a_region_gives_the_pixels_of_painting_the_whole_frame(corner):
+    """``_painted`` draws through PIL on the box's region alone: the pixels are those of
+    the same drawing on the whole frame (fractional positions, text, a box reaching past
+    the frame's edge), and the caller's frame is left as it was."""
+    from PIL import Image, ImageDraw
+
+    from smc_mj.outputs.render import _font, _painted
+
+    rng = np.random.default_rng(7)
+    frame = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    before = frame.copy()
+    font = _font(480)
+    x, y = corner
+    text = "sigma = -0.0765 rad/s"
+    box = [x, y, x + font.getlength(text) + 8, y + font.size + 8]
+
+    def paint(draw, dx, dy):
+        draw.rectangle([box[0] + dx, box[1] + dy, box[2] + dx, box[3] + dy], fill=(0, 0, 0))
+        draw.text((x + 4 + dx, y + 4 + dy), text, fill=(255, 255, 255), font=font)
+
+    whole = Image.fromarray(frame)
+    paint(ImageDraw.Draw(whole), 0, 0)
+    got = _painted(frame, box, paint)
+    assert np.array_equal(got, np.asarray(whole))
+    assert not np.array_equal(got, frame) and np.array_equal(frame, before)
