@@ -180,7 +180,7 @@ def test_the_writer_failing_early_or_late_never_blocks_the_renderer(taken, monke
 
     import mediapy
 
-    from smc_mj.outputs.render import _write_beside
+    from smc_mj.outputs.render import _stream_video
 
     made = []
 
@@ -198,7 +198,7 @@ def test_the_writer_failing_early_or_late_never_blocks_the_renderer(taken, monke
 
     def call():
         try:
-            _write_beside("v.mp4", frames(), lambda k: k, fps=30, ffmpeg_args=[])
+            _stream_video("v.mp4", frames(), lambda k: k, fps=30, ffmpeg_args=[])
         except RuntimeError as err:
             raised.append(err)
 
@@ -207,7 +207,8 @@ def test_the_writer_failing_early_or_late_never_blocks_the_renderer(taken, monke
     th.join(timeout=20)
     assert not th.is_alive(), "blocked"
     assert [str(e) for e in raised] == ["ffmpeg exited with 1"]
-    assert len(made) <= (50 if taken is None else 1 + 4 + 1)  # the producer stops once it sees the failure
+    # the producer stops once it sees the failure: the frame taken, the queue's 4, the one it held
+    assert len(made) <= (50 if taken is None else 1 + 4 + 1)
 
 
 @pytest.mark.parametrize("corner", [(4.0, 4.0), (300.3, 200.7), (600.5, 460.2), (-3.0, -2.5)])
@@ -227,12 +228,13 @@ def test_painting_a_region_gives_the_pixels_of_painting_the_whole_frame(corner):
     text = "sigma = -0.0765 rad/s"
     box = [x, y, x + font.getlength(text) + 8, y + font.size + 8]
 
-    def paint(draw, dx, dy):
-        draw.rectangle([box[0] + dx, box[1] + dy, box[2] + dx, box[3] + dy], fill=(0, 0, 0))
-        draw.text((x + 4 + dx, y + 4 + dy), text, fill=(255, 255, 255), font=font)
+    def paint(draw):  # in the frame's coordinates, on the region or on the whole frame
+        draw.rectangle(box, fill=(0, 0, 0))
+        draw.line([x + 2, y + 2, x + 2, box[3] - 2], fill=(80, 220, 80), width=2)
+        draw.text((x + 4, y + 4), text, fill=(255, 255, 255), font=font)
 
     whole = Image.fromarray(frame)
-    paint(ImageDraw.Draw(whole), 0, 0)
+    paint(ImageDraw.Draw(whole))
     got = _painted(frame, box, paint)
     assert np.array_equal(got, np.asarray(whole))
     assert not np.array_equal(got, frame) and np.array_equal(frame, before)

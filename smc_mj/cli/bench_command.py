@@ -216,21 +216,14 @@ def cmd_bench(args) -> int:
 
     base, sweep_s = sweep_runs(args.sweep_duration)
     sizes = (1, 4, 16, 64)  # the cost per run should fall up to 64 (issue 10)
+
     # on mujoco.batch, the batched path (the compiled loop runs each run alone); best of 2
     # in rounds (one timing of each let the host's noise put 64 above 16 one run in two)
-    t_batch = bench.best_of_each(
-        {
-            size: (
-                lambda o=[[*base, f"perturbations.0.scale={1.0 + 0.01 * i!r}"] for i in range(size)]: (
-                    sweep_batch_worker(SWEEP_CASE, o, [None] * len(o))
-                ),
-                None,
-                lambda: _compiled_mode("0"),
-            )
-            for size in sizes
-        },
-        2,
-    )
+    def batch_of(size: int):
+        overrides = [[*base, f"perturbations.0.scale={1.0 + 0.01 * i!r}"] for i in range(size)]
+        return lambda: sweep_batch_worker(SWEEP_CASE, overrides, [None] * size)
+
+    t_batch = bench.best_of_each({size: (batch_of(size), None, lambda: _compiled_mode("0")) for size in sizes}, 2)
     per_run = [{"batch": size, "s_per_run": t_batch[size] / size} for size in sizes]
     for r in per_run:
         r["relative_to_batch_1"] = r["s_per_run"] / per_run[0]["s_per_run"]

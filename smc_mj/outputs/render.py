@@ -108,12 +108,32 @@ def _font(height: int):
     return ImageFont.load_default(size=max(11, round(height / 28)))
 
 
+class _Shifted:
+    """An ``ImageDraw`` on a region of the frame that takes the frame's coordinates
+    (shifted by ``(dx, dy)`` into the region's image)."""
+
+    def __init__(self, draw, dx: int, dy: int):
+        self._draw, self._dx, self._dy = draw, dx, dy
+
+    def _xy(self, xy) -> list[float]:
+        return [c + (self._dx if i % 2 == 0 else self._dy) for i, c in enumerate(xy)]
+
+    def rectangle(self, xy, **kw) -> None:
+        self._draw.rectangle(self._xy(xy), **kw)
+
+    def line(self, xy, **kw) -> None:
+        self._draw.line(self._xy(xy), **kw)
+
+    def text(self, xy, text: str, **kw) -> None:
+        self._draw.text(tuple(self._xy(xy)), text, **kw)
+
+
 def _painted(frame: np.ndarray, box, paint, *, margin: int = 4, inplace: bool = False) -> np.ndarray:
-    """A copy of ``frame`` (``frame`` itself with ``inplace``) with ``paint(draw, dx, dy)``
-    applied to the region ``box`` ``(x0, y0, x1, y1)`` [px] widened by ``margin`` alone
-    (PIL draws on a copy of that region, which is put back; ``dx, dy`` shift frame
-    coordinates into it): the same pixels as drawing on the whole frame through PIL,
-    without converting the whole frame to an image and back."""
+    """A copy of ``frame`` (``frame`` itself with ``inplace``) with ``paint(draw)`` drawn,
+    in the frame's coordinates, on the region ``box`` ``(x0, y0, x1, y1)`` [px] widened by
+    ``margin`` alone (PIL draws on a copy of that region, which is put back): the same
+    pixels as drawing on the whole frame through PIL, without converting the whole frame
+    to an image and back."""
     from PIL import Image, ImageDraw
 
     h, w = frame.shape[:2]
@@ -122,7 +142,7 @@ def _painted(frame: np.ndarray, box, paint, *, margin: int = 4, inplace: bool = 
     if x1 <= x0 or y1 <= y0:
         return frame
     img = Image.fromarray(np.ascontiguousarray(frame[y0:y1, x0:x1]))
-    paint(ImageDraw.Draw(img), -x0, -y0)
+    paint(_Shifted(ImageDraw.Draw(img), -x0, -y0))
     out = frame if inplace else frame.copy()
     out[y0:y1, x0:x1] = np.asarray(img)
     return out
@@ -135,10 +155,10 @@ def _overlay(frame: np.ndarray, lines: list[str]) -> np.ndarray:
     width = max(font.getlength(line) for line in lines)
     box = [4, 4, 4 + 2 * pad + width, 4 + 2 * pad + step * len(lines)]
 
-    def paint(draw, dx, dy):
-        draw.rectangle([box[0] + dx, box[1] + dy, box[2] + dx, box[3] + dy], fill=(0, 0, 0))
+    def paint(draw):
+        draw.rectangle(box, fill=(0, 0, 0))
         for i, line in enumerate(lines):
-            draw.text((4 + pad + dx, 4 + pad + step * i + dy), line, fill=(255, 255, 255), font=font)
+            draw.text((4 + pad, 4 + pad + step * i), line, fill=(255, 255, 255), font=font)
 
     return _painted(frame, box, paint)
 
@@ -154,7 +174,7 @@ def _labels(frame: np.ndarray, model, data, camera, labels) -> np.ndarray:
     f = 0.5 * h / np.tan(np.radians(model.cam_fovy[cid]) / 2)
     R, pos = data.cam_xmat[cid].reshape(3, 3), data.cam_xpos[cid]
     font = _font(h)
-    original = frame
+    frame = frame.copy()  # the caller's frame is left as it was; the labels go on this one
     for text, bid, offset in labels:
         x, y, z = R.T @ (data.xpos[bid] + np.asarray(offset, dtype=float) - pos)
         if z >= 0:  # behind the camera
@@ -163,11 +183,11 @@ def _labels(frame: np.ndarray, model, data, camera, labels) -> np.ndarray:
         tw = font.getlength(text)
         box = [u - tw / 2 - 3, v - font.size / 2 - 2, u + tw / 2 + 3, v + font.size / 2 + 3]
 
-        def paint(draw, dx, dy, box=box, u=u, v=v, tw=tw, text=text):
-            draw.rectangle([box[0] + dx, box[1] + dy, box[2] + dx, box[3] + dy], fill=(255, 255, 255))
-            draw.text((u - tw / 2 + dx, v - font.size / 2 + dy), text, fill=(0, 0, 0), font=font)
+        def paint(draw, box=box, at=(u - tw / 2, v - font.size / 2), text=text):
+            draw.rectangle(box, fill=(255, 255, 255))
+            draw.text(at, text, fill=(0, 0, 0), font=font)
 
-        frame = _painted(frame, box, paint, inplace=frame is not original)
+        _painted(frame, box, paint, inplace=True)
     return frame
 
 
@@ -180,16 +200,16 @@ def _gauge(frame: np.ndarray, label: str, value: float, lo: float, hi: float, ta
     y0 = frame.shape[0] - h - round(24 * s)
     frac = lambda v: float(np.clip((v - lo) / (hi - lo), 0.0, 1.0))  # noqa: E731
     text = f"{label} = {value:.3f}  [{lo:g}, {hi:g}]"
-    box = [x0 - 2, y0 - font.size - 4, max(x0 + w + 2, x0 + font.getlength(text)), y0 + h + 3]
 
-    def paint(draw, dx, dy):
-        draw.rectangle([x0 - 2 + dx, y0 - font.size - 4 + dy, x0 + w + 2 + dx, y0 + h + 2 + dy], fill=(0, 0, 0))
-        draw.rectangle([x0 + dx, y0 + dy, x0 + int(w * frac(value)) + dx, y0 + h + dy], fill=(230, 160, 30))
+    def paint(draw):
+        draw.rectangle([x0 - 2, y0 - font.size - 4, x0 + w + 2, y0 + h + 2], fill=(0, 0, 0))
+        draw.rectangle([x0, y0, x0 + int(w * frac(value)), y0 + h], fill=(230, 160, 30))
         if target is not None:
             xt = x0 + int(w * frac(target))
-            draw.line([xt + dx, y0 - 3 + dy, xt + dx, y0 + h + 3 + dy], fill=(80, 220, 80), width=max(2, round(2 * s)))
-        draw.text((x0 + dx, y0 - font.size - 2 + dy), text, fill=(255, 255, 255), font=font)
+            draw.line([xt, y0 - 3, xt, y0 + h + 3], fill=(80, 220, 80), width=max(2, round(2 * s)))
+        draw.text((x0, y0 - font.size - 2), text, fill=(255, 255, 255), font=font)
 
+    box = [x0 - 2, y0 - font.size - 4, max(x0 + w + 2, x0 + font.getlength(text)), y0 + h + 3]
     return _painted(frame, box, paint)
 
 
@@ -345,7 +365,7 @@ def render_run(
     fd, part = temp_beside(path, suffix=path.suffix)
     os.close(fd)
     try:
-        _write_beside(part, frames(), finish, fps=fps, ffmpeg_args=list(look.encoder))
+        _stream_video(part, frames(), finish, fps=fps, ffmpeg_args=list(look.encoder))
         os.replace(part, path)
     finally:
         renderer.close()
@@ -354,7 +374,7 @@ def render_run(
     return {"frames": len(idx), "width": width, "height": height, "fps": fps, "quality": preset}
 
 
-def _write_beside(path, frames, finish, *, fps: int, ffmpeg_args: list[str]) -> None:
+def _stream_video(path, frames, finish, *, fps: int, ffmpeg_args: list[str]) -> None:
     """``mediapy.write_video`` of ``finish(item)`` for each of ``frames`` on a thread of its
     own: the overlay is drawn and the pipe to ffmpeg written while the caller's thread
     renders the next frame (its GL context is that thread's; measured on the ECP 220 at
@@ -385,9 +405,11 @@ def _write_beside(path, frames, finish, *, fps: int, ffmpeg_args: list[str]) -> 
 
     th = threading.Thread(target=write, daemon=True)
     th.start()
+    frames = iter(frames)
     try:
-        for f in frames:
-            if failed:
+        while not failed:  # checked before the next frame is made: none made for nothing
+            f = next(frames, done)
+            if f is done:
                 break
             q.put(f)
     finally:
