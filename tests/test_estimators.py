@@ -137,3 +137,47 @@ def test_the_record_holds_the_estimate_each_sample_used(monkeypatch, name):
             reference = rec.e_hat
         else:
             np.testing.assert_allclose(rec.e_hat, reference, rtol=0, atol=1e-9 * np.abs(reference).max())
+
+
+@pytest.mark.parametrize("time_base", ["continuous", "delta"])
+@pytest.mark.parametrize("k", [1, 2])
+def test_lowpass_eid_observer_is_the_hand_written_sampled_system(k, time_base):
+    """The observer (4.6)/(4.12)/(4.21)-(4.23) written out here for n = 2, p = 1:
+    state [x_hat, d_hat_1, .., d_hat_k], inputs [u, y],
+    x_hat' = (A - L C) x_hat + B d_hat_1 + B u + L y, d_hat_i' = -K_i C x_hat + d_hat_(i+1) + K_i y,
+    K_i = C(k, i) r^i B^+ L with r = 1/tau (alpha = (1 - e^(-T/tau))/T in the delta domain),
+    advanced by scipy's ZOH (or I + T F, T G); the object's samples follow it to 1e-12."""
+    from math import comb
+
+    import scipy.signal
+
+    tau, period = 0.02, 1e-3
+    L = np.array([[30.0], [200.0]])
+    rate = 1.0 / tau if time_base == "continuous" else (1.0 - np.exp(-period / tau)) / period
+    Bc = B.reshape(2, 1)
+    BpL = float((Bc.T @ L)[0, 0] / (Bc.T @ Bc)[0, 0])  # B^+ L for a column B
+    Ks = [comb(k, i) * rate**i * BpL for i in range(1, k + 1)]
+    F = np.zeros((2 + k, 2 + k))
+    F[:2, :2] = A - L @ C
+    F[:2, 2] = B
+    for i in range(k):
+        F[2 + i, :2] = -Ks[i] * C[0]
+        if i + 1 < k:
+            F[2 + i, 3 + i] = 1.0
+    G = np.zeros((2 + k, 2))
+    G[:2, 0], G[:2, 1] = B, L[:, 0]
+    G[2:, 1] = Ks
+    if time_base == "continuous":
+        Phi, Gam, *_ = scipy.signal.cont2discrete((F, G, np.eye(2 + k), np.zeros((2 + k, 2))), period, method="zoh")
+    else:
+        Phi, Gam = np.eye(2 + k) + period * F, period * G
+    obs = lowpass_eid(A, B, C, L, tau=tau, order=k, period=period, time_base=time_base)
+    obs.reset(np.zeros(2))
+    z = np.zeros(2 + k)
+    rng = np.random.default_rng(k)
+    for _ in range(200):
+        u, y = rng.standard_normal(2)
+        obs.update([u], [y])
+        z = Phi @ z + Gam @ np.array([u, y])
+        got = np.concatenate([obs.x_hat[0], obs.d_hat[0, :, 0]])
+        assert np.abs(got - z).max() <= 1e-12 * max(1.0, np.abs(z).max())

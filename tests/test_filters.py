@@ -56,21 +56,71 @@ def test_ude_realisation_transfer_functions(k):
     assert np.isfinite(D).all()
 
 
-@pytest.mark.parametrize("k", [1, 2, 3])
-def test_sampled_ude_matches_scipy_zoh_discretisation(k):
-    T = 1e-4
-    ude = UDE(UDEParams(TAU, k), period=T)
-    F, G, C, D = ude_realisation(ude.gains)
-    dsys = control.c2d(control.ss(F, G, C[:1], D[:1]), T, method="zoh")
-    rng = np.random.default_rng(1)
-    w, v = rng.standard_normal(200), rng.standard_normal(200)
-    ude.reset(0.0, literal=True)  # filter state eta = 0, as the z-domain response assumes
-    ours = []
+def _gf_from_formula(k: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """G_f(s) = 1 - (tau s)^k / (tau s + 1)^k of (2.22)/(2.32)/(4.26), from tau and k
+    alone: the denominator's k roots at -1/tau (numpy's poly), the numerator that
+    denominator less its leading s^k term."""
+    den = np.poly(np.full(k, -1.0 / tau))  # (s + 1/tau)^k, monic
+    num = den.copy()
+    num[0] = 0.0  # q(s) - s^k
+    return num, den
+
+
+def _run_ude(ude, w, v):
+    ude.reset(0.0, literal=True)  # filter state zero, as the transfer functions assume
+    out = []
     for wk, vk in zip(w, v, strict=True):
-        ours.append(ude.estimate([[wk]])[0, 0, 0])
+        out.append(ude.estimate([[wk]])[0, 0, 0])
         ude.update([wk], [vk])
-    ref = np.asarray(control.forced_response(dsys, U=np.vstack([w, v])).outputs).ravel()
-    np.testing.assert_allclose(ours, ref, rtol=1e-9, atol=1e-9)
+    return np.array(out)
+
+
+def _lsim_z(num, den, u):
+    import scipy.signal
+
+    return scipy.signal.lfilter(num, den, u)
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
+def test_sampled_ude_is_the_zoh_of_its_transfer_functions_written_from_tau(k):
+    """q_hat = G_f(s) (w' - v): w -> q_hat is s G_f(s), v -> q_hat is -G_f(s), both
+    built from tau and k alone and discretised by scipy (ZOH of w and v); the UDE's
+    samples follow them. A 1.1x filter rate moves q_hat by ~10 %: far outside 1e-9."""
+    import scipy.signal
+
+    T = 1e-4
+    num, den = _gf_from_formula(k, TAU)
+    sgf = np.convolve([1.0, 0.0], num)[1:]  # s (q - s^k): degree k, the s^(k+1) term is 0
+    bw, aw = scipy.signal.cont2discrete((sgf, den), T, method="zoh")[:2]
+    bv, av = scipy.signal.cont2discrete((-num[1:], den), T, method="zoh")[:2]
+    rng = np.random.default_rng(k)
+    w, v = rng.standard_normal(400), rng.standard_normal(400)
+    ours = _run_ude(UDE(UDEParams(TAU, k), period=T), w, v)
+    ref = _lsim_z(np.ravel(bw), aw, w) + _lsim_z(np.ravel(bv), av, v)
+    scale = np.abs(ref).max()
+    assert np.abs(ours - ref).max() <= 1e-9 * scale
+
+
+@pytest.mark.parametrize("T", [1e-3, 1e-2])
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_delta_ude_is_its_delta_transfer_function_written_from_tau(k, T):
+    """Chapter 6's delta-domain UDE: G(gamma) = 1 - gamma^k / (gamma + alpha)^k with
+    alpha = (1 - e^(-T/tau)) / T ((6.32); k = 2 the filter of (6.47)-(6.52)) and the
+    forward difference gamma = (z - 1)/T of (6.8): w -> q_hat is gamma G, v -> q_hat is
+    -G, as z-domain polynomials built here from tau, T and k alone."""
+    tau = 5 * T  # a filter the period resolves
+    alpha = (1.0 - np.exp(-T / tau)) / T
+    zm1 = np.array([1.0, -1.0])  # z - 1
+    den = np.polynomial.polynomial.polypow([alpha * T - 1.0, 1.0], k)[::-1]  # (z - 1 + alpha T)^k
+    gnum = den - np.polynomial.polynomial.polypow([-1.0, 1.0], k)[::-1]  # ... - (z - 1)^k
+    bw = np.convolve(zm1, gnum)[1:] / T  # degree k: the leading coefficient of gnum is 0
+    rng = np.random.default_rng(10 * k)
+    w, v = rng.standard_normal(300), rng.standard_normal(300)
+    ours = _run_ude(UDE(UDEParams(tau, k), period=T, time_base="delta"), w, v)
+    ref = _lsim_z(bw, den, w) + _lsim_z(-gnum, den, v)
+    assert np.abs(ours - ref).max() <= 1e-9 * np.abs(ref).max()
+    # and the delta rate itself, against (6.32) as printed
+    assert delta_rate(tau, T) == pytest.approx(alpha, rel=1e-15)
 
 
 @pytest.mark.parametrize("k", [1, 2])
@@ -150,3 +200,31 @@ def test_block_responses_are_the_sample_by_sample_recursion(time_base, nz, nv, n
     assert np.abs(got - want).max() <= 1e-13 * scale
     _, _, xs = scipy.signal.dlsim((blk.phi, blk.gamma, np.eye(nz), np.zeros((nz, nv)), 0.01), v, x0=z0)
     assert np.abs(got - xs).max() <= 1e-13 * scale
+
+
+@pytest.mark.parametrize("T", [1e-3, 1e-2, 1e-1])
+def test_delta_model_64_is_the_series_and_scipys_zoh(T):
+    """(6.4): A_d = (e^{AT} - I)/T = sum_k A^(k+1) T^k/(k+1)!, B_d = sum_k A^k T^k/(k+1)! B
+    (the series written here), and scipy's cont2discrete(method="zoh") mapped to the delta
+    domain; on a 3-state plant with a complex pair and a zero eigenvalue."""
+    import math
+
+    import scipy.signal
+
+    A = np.array([[0.0, 1.0, 0.0], [-4.0, -0.4, 2.0], [0.0, 0.0, 0.0]])
+    B = np.array([[0.0], [1.0], [0.5]])
+    Ad, Bd = delta_model(A, B, T)
+    sA, sB = np.zeros_like(A), np.zeros_like(B)
+    term = np.eye(3)  # A^k T^k
+    for k in range(40):
+        sA += term @ A / math.factorial(k + 1)
+        sB += term @ B / math.factorial(k + 1)
+        term = term @ A * T
+    np.testing.assert_allclose(Ad, sA, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(Bd, sB, rtol=1e-12, atol=1e-12)
+    phi, gam, *_ = scipy.signal.cont2discrete((A, B, np.eye(3), np.zeros((3, 1))), T, method="zoh")
+    np.testing.assert_allclose(Ad, (phi - np.eye(3)) / T, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(Bd, gam / T, rtol=1e-12, atol=1e-12)
+    # and not the bilinear (Tustin) map: the method matters at these periods
+    tus, *_ = scipy.signal.cont2discrete((A, B, np.eye(3), np.zeros((3, 1))), T, method="bilinear")
+    assert np.abs(Ad - (tus - np.eye(3)) / T).max() > 1e-6

@@ -208,3 +208,99 @@ def test_the_report_and_the_golden_bands_select_registered_metrics_once_each():
         assert [k for k in chosen if k not in METRICS] == []
         assert len(set(chosen)) == len(chosen)
     assert not set(CANDIDATES) & set(BOOLEAN_METRICS)  # bands are on numbers
+
+
+def test_sliding_gain_margin_is_K_T_over_2():
+    """(6.29)'s K < 2/T as a margin below 1: K T / 2 with T the sample spacing; NaN for a
+    run with no discrete gain (not a delta-domain law)."""
+    t = np.arange(0.0, 1.0, 0.01)
+    m = metrics.compute(record(t, sigma=0.3 * 0.5 ** np.arange(t.size)), discrete_gain=40.0)
+    assert m["sliding_gain_margin"] == pytest.approx(40.0 * 0.01 / 2.0, rel=1e-12)
+    assert m["sliding_condition_share"] == 1.0 and m["quasi_sliding_band"] == 0.0
+    m = metrics.compute(record(t, sigma=0.3 * 0.5 ** np.arange(t.size)))
+    assert np.isnan(m["sliding_gain_margin"]) and np.isnan(m["sliding_condition_share"])
+
+
+def test_limit_metrics_of_a_sine_past_an_asymmetric_range():
+    """u_d = 30 sin(2 pi t) against [-5, 20]: the peak demand is 30, the excess the larger
+    of 30 - 20 (above) and 30 - 5 (below) = 25, the share of time outside is where
+    sin > 2/3 or sin < -1/6, 1 - (arcsin(2/3) + arcsin(1/6)) / pi over whole periods."""
+    t = np.arange(0.0, 4.0, 1e-4)
+    ud = (30.0 * np.sin(2 * np.pi * t)).reshape(-1, 1)
+    lo, hi = np.full_like(ud, -5.0), np.full_like(ud, 20.0)
+    m = metrics.limit_metrics(ud, lo, hi)
+    assert m["peak_u_demand"] == pytest.approx(30.0, rel=1e-9)
+    assert m["limit_excess"] == pytest.approx(25.0, rel=1e-6)
+    share = 1.0 - (np.arcsin(2 / 3) + np.arcsin(1 / 6)) / np.pi
+    assert m["limit_fraction"] == pytest.approx(share, abs=2e-4) and m["within_limits"] is False
+    # only above the range: the excess is the upper side's
+    m = metrics.limit_metrics(ud, np.full_like(ud, -np.inf), hi)
+    assert m["limit_excess"] == pytest.approx(10.0, rel=1e-6)
+    inside = metrics.limit_metrics(0.5 * ud, np.full_like(ud, -20.0), hi)
+    assert inside["limit_excess"] == 0.0 and inside["limit_fraction"] == 0.0 and inside["within_limits"] is True
+    rec = record(t, u=np.clip(ud[:, 0], -5, 20))
+    rec.u_demand = ud
+    m = metrics.compute(rec, limits=(lo, hi))
+    assert m["limit_excess"] == pytest.approx(25.0, rel=1e-6) and m["peak_u_all"] == pytest.approx(20.0)
+
+
+def test_tracking_output_error_and_the_plants_own_metrics():
+    """The tracking error, y - C x_hat (all outputs as a norm, and the last alone) and a
+    plant's own results pass through as given."""
+    w = 2 * np.pi
+    track = 0.2 * np.sin(w * T)
+    y_tilde = np.c_[0.3 * np.ones_like(T), 0.4 * np.ones_like(T)]
+    m = metrics.compute(
+        record(T), window=(1.0, 3.0), tracking=track, y_tilde=y_tilde, plant_metrics={"stopping_distance": 12.5}
+    )
+    assert m["rms_tracking"] == pytest.approx(0.2 / np.sqrt(2) * np.sqrt(2000 / 2001), rel=1e-9)
+    assert m["ub_tracking"] == pytest.approx(0.2, rel=1e-6)
+    assert m["rms_y_tilde"] == pytest.approx(0.5) and m["rms_y_tilde_last"] == pytest.approx(0.4)
+    assert m["stopping_distance"] == 12.5 and np.isnan(m["stopping_time"])
+    m = metrics.compute(record(T))
+    assert np.isnan(m["rms_tracking"]) and np.isnan(m["rms_y_tilde"])
+
+
+def test_every_bound_metric_of_a_run_with_all_three_bounds():
+    """e = sin t (mu = 1 measured), a tracking bound and a theorem chain: each bound is
+    its callable at mu, each margin the judged peak over it, the theorem's chain and the
+    error system's other inputs recorded as given."""
+    e = np.sin(T)
+    sigma = 0.02 * np.cos(T)
+    track = 0.01 * np.cos(T)
+    b = metrics.Bound(
+        1,
+        lambda mu: 0.2 * mu,
+        sigma=lambda mu: 0.04 * mu,
+        tracking=lambda mu: 0.05 * mu,
+        theorem=lambda mu: (1.0 * mu, 2.0 * mu, 3.0 * mu),
+        inputs={"residual": 0.7, "hold_y": 0.8, "hold_u": 0.9},
+    )
+    m = metrics.compute(record(T, e=e, e_hat=e - 0.05, sigma=sigma), tracking=track, bound=b)
+    assert m["mu"] == pytest.approx(1.0, rel=1e-5)
+    assert m["bound_e_tilde"] == pytest.approx(0.2, rel=1e-5) and m["margin_e_tilde"] == pytest.approx(0.25, rel=1e-5)
+    peak_sigma = 0.02 * np.max(np.abs(np.cos(T[T >= 2.0])))
+    assert m["bound_sigma"] == pytest.approx(0.04, rel=1e-5)
+    assert m["margin_sigma"] == pytest.approx(peak_sigma / 0.04, rel=1e-5)
+    assert m["bound_tracking"] == pytest.approx(0.05, rel=1e-5)
+    assert m["margin_tracking"] == pytest.approx(peak_sigma / 2 / 0.05, rel=1e-5)
+    assert (m["bound_e_tilde_theorem"], m["bound_sigma_theorem"], m["bound_tracking_theorem"]) == pytest.approx(
+        (1.0, 2.0, 3.0), rel=1e-5
+    )
+    assert (m["mismatch_residual"], m["hold_y"], m["hold_u"]) == (0.7, 0.8, 0.9)
+    assert m["within_bound"] is True and m["e_jumps"] == 0
+    assert m["ub_e_tilde_smooth"] == pytest.approx(0.05)
+    m = metrics.compute(record(T, e=e, e_hat=e - 0.05, sigma=sigma), tracking=10 * track, bound=b)
+    assert m["margin_tracking"] == pytest.approx(10 * peak_sigma / 2 / 0.05, rel=1e-5) and m["within_bound"] is False
+
+
+def test_every_registered_metric_is_asserted_by_a_closed_form_test_here():
+    """A metric added to the registry without a closed-form check here fails this test."""
+    from pathlib import Path
+
+    from smc_mj.harness.metric_info import METRICS
+
+    text = Path(__file__).read_text()
+    shared = ("steer_rate_limited", "peak_lateral_offset")  # the vehicle's own: tests/test_abs_and_steering.py
+    missing = [k for k in METRICS if f'"{k}"' not in text and k not in shared]
+    assert missing == []
