@@ -80,22 +80,49 @@ def test_rounding_probes_set_the_floor_of_a_metric_rounding_moves():
     assert "quasi_sliding_band" in rec["metrics"] and golden.unbitten(rec) == []
 
 
-@pytest.mark.parametrize("name", list(golden.FAST_CASES))
-def test_fast_cases_are_inside_their_bands(name):
-    """One shortened case per controller family and plant in the default run."""
+#: the path each fast case takes with SMC_MJ_COMPILED=1: the compiled loop, except the
+#: analytic ch. 3 example (no MuJoCo) and the dm_control cart-pole (its plant ends runs
+#: early: the reference loop with compiled physics substeps)
+FORCED_PATH = {n: "loop" for n in golden.FAST_CASES} | {
+    "ch3_example_observer": "reference (analytic)",
+    "dmc_cartpole_eid": "substeps",
+}
+PATH_CASES = [(n, "0") for n in golden.FAST_CASES] + [
+    (n, "1") for n in golden.FAST_CASES if FORCED_PATH[n] != "reference (analytic)"
+]
+
+
+def _expected_path(name: str, mode: str) -> str:
+    if mode == "1" or FORCED_PATH[name] == "reference (analytic)":
+        return FORCED_PATH[name]
+    return "reference"
+
+
+@pytest.mark.parametrize("name, mode", PATH_CASES)
+def test_fast_cases_are_inside_their_bands_on_either_path(name, mode, monkeypatch):
+    """One shortened case per controller family and plant in the default run, once on the
+    Python reference path (SMC_MJ_COMPILED=0) and once on the compiled loop (=1), whatever
+    the numba cache holds; a case that silently takes the other path fails."""
+    monkeypatch.setenv("SMC_MJ_COMPILED", mode)
     m = golden.metrics_of(name, golden.FAST_CASES[name])
+    assert m["status"] == "ok" and m["path"] == _expected_path(name, mode), m.get("path")
     rec = golden.load(name, golden.FAST_DIR)
     rows = golden.compare(m, rec)
     assert rows and all(ok for *_, ok in rows), [r for r in rows if not r[3]]
 
 
-def test_fast_case_bands_bite_on_a_ten_percent_gain_change():
-    """Re-measured, not taken from the record: k + 10 % and tau + 10 % leave the band."""
+@pytest.mark.parametrize("mode", ["0", "1"])
+def test_fast_case_bands_bite_on_a_ten_percent_gain_change(mode, monkeypatch):
+    """Re-measured, not taken from the record, on either path: k + 10 % and tau + 10 %
+    leave the band."""
+    monkeypatch.setenv("SMC_MJ_COMPILED", mode)
     name = "ch2_ude1_sin_tau1ms"
     rec = golden.load(name, golden.FAST_DIR)
     base = golden.FAST_CASES[name]
     for over in ("controller.k=5.5", "controller.ude.tau=0.0011"):
-        rows = golden.compare(golden.metrics_of(name, [*base, over]), rec)
+        m = golden.metrics_of(name, [*base, over])
+        assert m["path"] == _expected_path(name, mode)
+        rows = golden.compare(m, rec)
         assert not all(ok for *_, ok in rows), over
 
 

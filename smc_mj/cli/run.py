@@ -105,6 +105,8 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         raise type(err)(f"{path}: {err}") from None
     _close_bar()
     lines = []
+    if rec is not None:
+        manifest["loop_path"] = rec.path  # which implementation ran it (Record.path)
     from smc_mj.scenario import bound_for
 
     bnd = bound_for(built, rec)  # once: metrics and report

@@ -165,7 +165,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
                 try:
                     p.check()
                 except PlantDiverged as err:
-                    err.record = rec.records(done)[0]
+                    err.record = rec.records(done, path="loop")[0]
                     raise
                 t_fail = p._t_start + control_period
                 raise PlantDiverged(f"{p.where}: plant diverged at t = {t_fail:.6g} s", time=t_fail, joint=None)
@@ -188,7 +188,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
             x_hat=XH[last : last + 1].copy(),
             u_demand=UD[last].copy(),
         )
-    return rec.records(n_done)[0]
+    return rec.records(n_done, path="loop")[0]
 
 
 def _fuse(model) -> np.ndarray:

@@ -8,6 +8,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+#: the implementations a run may take (:attr:`Record.path`)
+PATHS = ("loop", "substeps", "reference", "batch", "reference (analytic)")
+
 
 @dataclass
 class Record:
@@ -18,7 +21,9 @@ class Record:
     true lumped uncertainty, ``e_hat (N,)``, ``ref (N, q)``, and
     ``disturbances[label] (N,)``, and ``qpos (N, nq)`` for replaying the run.
     ``u`` is the applied input; ``u_demand (N, m)`` what the controller asked for
-    before its actuator limits (equal to ``u`` for an ideal actuator).
+    before its actuator limits (equal to ``u`` for an ideal actuator). ``path`` names the
+    implementation that ran it (:data:`PATHS`): the compiled loop, the reference loop with
+    compiled physics substeps, the reference loop, on ``mujoco.batch``, or on an analytic plant.
     """
 
     t: np.ndarray
@@ -34,6 +39,7 @@ class Record:
     qpos: np.ndarray
     disturbances: dict = field(default_factory=dict)
     u_demand: np.ndarray | None = None
+    path: str = "reference"
 
     def __post_init__(self):
         if self.u_demand is None:
@@ -45,7 +51,7 @@ class Record:
             k: getattr(self, k)[:n]
             for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e", "e_hat", "ref", "qpos", "u_demand")
         }
-        return Record(**cut, disturbances={k: v[:n] for k, v in self.disturbances.items()})
+        return Record(**cut, disturbances={k: v[:n] for k, v in self.disturbances.items()}, path=self.path)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Flat ``name -> array`` mapping (disturbances as ``dist_<label>``)."""
@@ -73,7 +79,7 @@ class _Recording:
         self.REF, self.QP = np.empty((n_steps, q)), np.empty((n_steps, B, nq))
         self.DIST = [{k: np.empty(n_steps) for k in run} for run in labels]
 
-    def records(self, upto: int) -> list[Record]:
+    def records(self, upto: int, *, path: str = "reference") -> list[Record]:
         """One :class:`Record` per run of the first ``upto`` samples: copies (each run's
         rows contiguous), or for a single run the arrays themselves (a run's recording is
         its own; measured: the copies were 3 % of a 20 000-sample vehicle run)."""
@@ -93,6 +99,7 @@ class _Recording:
                 qpos=take(self.QP[:upto, i]),
                 disturbances={k: take(a[:upto]) for k, a in self.DIST[i].items()},
                 u_demand=take(self.UD[:upto, i]),
+                path=path,
             )
             for i in range(self.X.shape[1])
         ]

@@ -100,6 +100,7 @@ def run_closed_loop(
         controller_reset=controller_reset,
         progress=progress,
         truth=truth,
+        path="substeps" if fast else "reference",
     )[0]
 
 
@@ -136,6 +137,7 @@ def run_analytic(
         controller_reset=controller_reset,
         progress=progress,
         truth=truth,
+        path="reference (analytic)",
     )[0]
 
 
@@ -195,18 +197,31 @@ def run_batched(
         controller_reset=controller_reset,
         progress=progress,
         truth=truth,
+        path="batch",
     )
 
 
 def _loop(
-    backend, v, controller, *, duration, control_period, reference, corruptions, rngs, controller_reset, progress, truth
+    backend,
+    v,
+    controller,
+    *,
+    duration,
+    control_period,
+    reference,
+    corruptions,
+    rngs,
+    controller_reset,
+    progress,
+    truth,
+    path: str,
 ) -> list[Record]:
     """The closed loop's sample sequence for the ``backend.B`` runs together (every step
     on whole-batch arrays; a single run is a batch of one): measure -> corrupt ->
     controller -> inputs and disturbances -> ground truth -> record -> physics. Returns
     one :class:`Record` per run; a run that ends early (:meth:`finished`) ends them all
     (only single runs do). A :class:`PlantDiverged` of a single run carries the samples
-    up to it (``err.record``)."""
+    up to it (``err.record``). ``path`` is what the records say ran them (:data:`PATHS`)."""
     B = backend.B
     corrupt = [Corruptor(backend.index_of, list(corruptions), rng=r) for r in rngs]
 
@@ -241,7 +256,9 @@ def _loop(
         rec.QP,
         rec.DIST,
     )
-    records = rec.records
+
+    def records(upto: int) -> list[Record]:
+        return rec.records(upto, path=path)
 
     for k in range(n_steps):
         t = backend.time

@@ -75,7 +75,8 @@ from smc_mj.studies.golden_fields import (  # noqa: F401
 
 
 def metrics_of(scenario: str, overrides: list[str]) -> dict:
-    """The metrics of one run (no files written); ``{"status": "diverged", ...}`` when
+    """The metrics of one run (no files written) and the ``path`` that ran it
+    (:attr:`~smc_mj.harness.record.Record.path`); ``{"status": "diverged", ...}`` when
     the plant diverges."""
     import numpy as np
 
@@ -95,7 +96,7 @@ def metrics_of(scenario: str, overrides: list[str]) -> dict:
         return {"status": "diverged", "reason": str(err)}
     with np.errstate(all="ignore"):
         m = run_metrics(built, rec)
-    return {"status": "ok", **{k: m[k] for k in CANDIDATES if k in m}}
+    return {"status": "ok", "path": rec.path, **{k: m[k] for k in CANDIDATES if k in m}}
 
 
 def _job(args):
