@@ -123,6 +123,29 @@ def prepare_parent(path: Path, *, what: str) -> Path:
     return parent
 
 
+def remove_stale_temporaries(out: Path) -> None:
+    """Delete the temporaries (:func:`temp_beside`) a killed writer left in ``out`` and its
+    subdirectories; only the holder of ``out``'s :class:`DirLock` may call this."""
+    for p in Path(out).rglob(".*.tmp"):
+        p.unlink(missing_ok=True)
+
+
+#: the descriptors of the locks this process holds (:func:`close_inherited_locks`)
+_HELD: set[int] = set()
+
+
+def close_inherited_locks() -> None:
+    """Close, in a forked worker, the lock descriptors it inherited: an ``flock`` lasts
+    while any descriptor of it is open, so a worker that outlived its parent would hold
+    the parent's output directory. Closing the child's copies leaves the parent's lock."""
+    for fd in list(_HELD):
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _HELD.clear()
+
+
 class DirLock:
     """An exclusive, non-blocking lock on directory ``path`` (a ``.NAME.lock`` file
     beside it, kept so that no two processes can hold locks on different inodes)."""
@@ -151,12 +174,14 @@ class DirLock:
                 f"(lock {lock}); wait for it or choose another --out"
             ) from None
         self._fd = fd
+        _HELD.add(fd)
         return self
 
     def release(self) -> None:
         if self._fd is not None:
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
+            _HELD.discard(self._fd)
             self._fd = None
 
     def __enter__(self):

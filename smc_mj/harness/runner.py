@@ -22,7 +22,7 @@ import numpy as np
 from smc_mj.errors import ConfigError, PlantDiverged
 from smc_mj.harness.backends import BATCH_FIELDS, _AnalyticBackend, _BatchBackend, _MujocoBackend  # noqa: F401
 from smc_mj.harness.disturbances import Corruptor, DisturbanceSet
-from smc_mj.harness.record import Record, _Recording
+from smc_mj.harness.record import PATHS, Record, _Recording  # noqa: F401  (PATHS: importable here too)
 from smc_mj.harness.truth import LinearTruth
 from smc_mj.plants.timers import timers_off
 

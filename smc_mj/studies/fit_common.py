@@ -185,10 +185,10 @@ def _pooled(work, workers: int):
         return work
 
     def run(items):
-        from concurrent.futures import ProcessPoolExecutor
+        from smc_mj.studies.sweep import worker_pool
 
         chunks = [c for c in np.array_split(np.arange(len(items)), workers) if c.size]
-        with ProcessPoolExecutor(max_workers=len(chunks)) as pool:
+        with worker_pool(len(chunks)) as pool:
             parts = list(pool.map(work, [[items[i] for i in c] for c in chunks]))
         return [x for part in parts for x in part]
 

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import math
 import os
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from smc_mj.scenario.vary import field_value  # noqa: F401  (importable from here too)
@@ -111,9 +110,9 @@ def run_many(jobs: list, *, workers: int = 0, job=_job):
     if workers == 1 or len(jobs) == 1:
         yield from (job(j) for j in jobs)
         return
-    from smc_mj.studies.sweep import _worker_init
+    from smc_mj.studies.sweep import worker_pool
 
-    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+    with worker_pool(workers) as pool:
         yield from pool.map(job, jobs, chunksize=1)
 
 

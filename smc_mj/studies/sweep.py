@@ -41,21 +41,57 @@ def run_id(point: dict) -> str:
     return hashlib.sha256(json.dumps(point, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _worker_init():
-    """Worker processes: one BLAS thread each (the pool is the parallelism) and Ctrl-C
-    left to the parent, which stops them (no traceback from every worker). A forked
+def _worker_init(parent: int) -> None:
+    """Worker processes: they die with their parent, one BLAS thread each (the pool is the
+    parallelism), and Ctrl-C left to the parent, which stops them (no traceback from every
+    worker).
+
+    Dying with the parent: the kernel sends SIGKILL when the forking thread ends
+    (``PR_SET_PDEATHSIG``; the pool forks from the thread that first submits, the command's
+    main thread), and a parent already gone before that call ends the worker at once; the
+    output directory's lock, inherited through ``fork``, is closed here, so it is the
+    parent's alone and ends with it (:func:`smc_mj.atomic.close_inherited_locks`). A forked
     worker inherits BLAS pools the parent already loaded, for which the environment
-    variables come too late: ``threadpoolctl`` limits them (measured 2026-12-19: with
-    the parent's two OpenBLAS threads left in each of 2 workers, a 0.19 s run took
-    0.23-0.34 s, its idle BLAS threads spinning on the other worker's core)."""
+    variables come too late: ``threadpoolctl`` limits them."""
     import signal
 
     from threadpoolctl import threadpool_limits
 
+    from smc_mj.atomic import close_inherited_locks
+
+    _die_with(parent)
+    close_inherited_locks()
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     threadpool_limits(limits=1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+#: ``prctl(2)`` option: the signal this process gets when its parent thread ends
+PR_SET_PDEATHSIG = 1
+
+
+def _die_with(parent: int) -> None:
+    """SIGKILL this process when ``parent`` ends (Linux ``prctl``; elsewhere a daemon
+    thread that polls ``getppid`` every 0.2 s), and end now if it already has."""
+    import ctypes
+    import signal
+    import sys
+    import threading
+
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    else:
+
+        def watch() -> None:
+            while os.getppid() == parent:
+                time.sleep(0.2)
+            os._exit(1)
+
+        threading.Thread(target=watch, name="smc-mj parent watch", daemon=True).start()
+    if os.getppid() != parent:  # the parent died between the fork and prctl
+        os._exit(1)
 
 
 def definition_of(scenario: str, points: list[dict], *, base_overrides=(), extra: dict | None = None) -> dict:
@@ -84,7 +120,7 @@ class SweepDir:
         """Check or write the definition; return the run ids already finished."""
         import shutil
 
-        from smc_mj.atomic import write_json
+        from smc_mj.atomic import remove_stale_temporaries, write_json
         from smc_mj.errors import OutputError
 
         meta = self.out / "sweep.json"
@@ -110,6 +146,7 @@ class SweepDir:
             for p in (self.table, self.out / "results.parquet"):
                 p.unlink(missing_ok=True)
         self.rows_dir.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(self.out)
         write_json(
             meta, {"scenario": definition["scenario"], "points": len(definition["run_ids"]), "definition": definition}
         )
@@ -338,8 +375,12 @@ def _one_blas_thread(fn, *args):
 
 
 def worker_pool(workers: int = 0) -> ProcessPoolExecutor:
-    """A process pool of ``workers`` (default: every core), one BLAS thread each."""
-    return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, initializer=_worker_init)
+    """A process pool of ``workers`` (default: every core), one BLAS thread each, whose
+    workers end with this process however it ends (:func:`_worker_init`). Every command
+    that runs processes makes its pool here."""
+    return ProcessPoolExecutor(
+        max_workers=workers or os.cpu_count() or 1, initializer=_worker_init, initargs=(os.getpid(),)
+    )
 
 
 def kill_pool(pool: ProcessPoolExecutor) -> None:

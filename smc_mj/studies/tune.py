@@ -74,20 +74,40 @@ def run_study(
 ) -> dict:
     """Run (or resume) ``p`` to ``trials`` complete trials in ``out`` and write its
     results; returns the ``tune.json`` record. Ctrl-C fails the trial in flight and
-    raises :class:`~smc_mj.errors.Interrupted` saying what was kept."""
+    raises :class:`~smc_mj.errors.Interrupted` saying what was kept. ``out`` is locked
+    while the study runs (:class:`~smc_mj.atomic.DirLock`); the trials a killed process
+    left running are failed on resume, an enqueued start among them enqueued again."""
+    from smc_mj.atomic import DirLock
+    from smc_mj.errors import OutputError
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out {out}: is a file, not a directory; choose another path")
+    with DirLock(out):
+        return _run_locked(
+            p,
+            trials=trials,
+            out=out,
+            workers=workers,
+            backend=backend,
+            scheduler=scheduler,
+            force=force,
+            on_trial=on_trial,
+        )
+
+
+def _run_locked(p: Plan, *, trials, out: Path, workers, backend, scheduler, force, on_trial) -> dict:
     import optuna
 
-    from smc_mj.atomic import write_json
+    from smc_mj.atomic import remove_stale_temporaries, write_json
     from smc_mj.errors import Interrupted, OutputError
     from smc_mj.studies.runs import point_runner
     from smc_mj.studies.sweep import worker_pool
 
     if trials < 1:
         raise ConfigError(f"--trials: must be >= 1, got {trials}")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"--out {out}: is a file, not a directory; choose another path")
     out.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(out)
     meta, db = out / "tune.json", out / "study.db"
     if meta.exists() or db.exists():
         old = json.loads(meta.read_text()).get("definition") if meta.exists() else None
@@ -104,6 +124,7 @@ def run_study(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = f"sqlite:///{db}"
     study = optuna.create_study(study_name=STUDY, storage=storage, direction="minimize", load_if_exists=True)
+    _fail_abandoned(study)
     if not study.trials:
         start = {prm.field: prm.start() for prm in p.params}
         if all(v is not None for v in start.values()):
@@ -143,6 +164,17 @@ def run_study(
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
     return write_results(p, study, out)
+
+
+def _fail_abandoned(study) -> None:
+    """Fail the trials a killed process left RUNNING (this process holds the lock, so no
+    other runs them) and enqueue an abandoned enqueued one (the start) again."""
+    import optuna
+
+    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+        if "fixed_params" in t.system_attrs:
+            study.enqueue_trial(t.system_attrs["fixed_params"])
 
 
 def _complete(study) -> int:
@@ -187,8 +219,13 @@ def write_results(p: Plan, study, out: Path) -> dict:
         )
     write_bytes(out / "trials.csv", buf.getvalue().encode())
     best_gains = {prm.field: prm.value(best.params[prm.field]) for prm in p.params}
-    start = next(
-        (t for t in done if t.number == 0 and all(t.params[prm.field] == prm.start() for prm in p.params)), None
+    start = next(  # the enqueued start (trial 0, or re-enqueued after a kill)
+        (
+            t
+            for t in done
+            if "fixed_params" in t.system_attrs and all(t.params[prm.field] == prm.start() for prm in p.params)
+        ),
+        None,
     )
     toml_path = write_best(p, best_gains, best.value, start.value if start else None, out / "best.toml")
     plot_convergence(done, p, out / "convergence.png")
