@@ -140,3 +140,26 @@ def test_the_assumptions_field_lists_its_choices(capsys):
     assert main(["run", "ch2_sat_sin_eps0p2", "--set", 'assumptions="maybe"']) == 2
     err = capsys.readouterr().err
     assert "assumptions" in err and "'enforce'" in err and "'warn'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_cart_position_eid_is_refused_as_assumption_4_1_before_its_design():
+    """The cart's position alone has the pendulum's zeros at +-sqrt(g / l_eff): refused as
+    Assumption 4.1.3 with those zeros (python-control's zeros of the same (A, B, C) as
+    the reference), not as the negative filter rate the design then derives; under
+    ``assumptions = "warn"`` the design's own error names the assumption too."""
+    import control
+
+    cart = ["controller.observer.C=[[1.0, 0.0, 0.0, 0.0]]", 'sensors=["cart_x"]']
+    spec, _ = load_scenario("mm_cartpole_eid", overrides=cart)
+    plant_zeros = np.sort(control.zeros(control.ss(*_view_matrices("mm_cartpole_eid"), [[1.0, 0, 0, 0]], 0)).real)
+    assert plant_zeros.size == 2 and plant_zeros[0] == pytest.approx(-plant_zeros[1], rel=1e-9)
+    z = f"{plant_zeros[0]:.4g}, {plant_zeros[1]:.4g}"
+    with pytest.raises(ConfigError, match=rf"Assumption 4\.1\.3 does not hold: \(A, C, B\) has invariant zeros at {z}"):
+        _build("mm_cartpole_eid", *cart)
+    with pytest.raises(ConfigError, match=r"derived filter rate .*\(Assumption 4\.1\.3 does not hold"):
+        _build("mm_cartpole_eid", *cart, 'assumptions="warn"')
+
+
+def _view_matrices(name):
+    b = _build(name)
+    return b.view.A, b.view.B

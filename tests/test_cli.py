@@ -281,7 +281,7 @@ def _cli(*args):
         ('extends = "nope"\n', r"extends: 'nope' is neither a file beside it nor a shipped scenario"),
         ("extends = 3\n", r"extends: write a scenario file's path or a shipped scenario's name"),
         ("", r"description: Field required"),
-        ("duration = = 3\n", r"not valid TOML: Invalid value \(at line 1, column 12\)"),
+        ("duration = = 3\n", r"not valid TOML \(Invalid value \(at line 1, column 12\)\)"),
     ],
 )
 def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, body, match):

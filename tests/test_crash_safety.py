@@ -48,6 +48,8 @@ def _tune_argv(out: Path, trials: int) -> list[str]:
         *[a for s in SHORT for a in ("--set", s)],
         "--param",
         "controller.k=2,8",
+        "--objective",
+        "rms_sigma",
         "--robust",
         "perturbations.0.value=uniform(1,5)",
         "--samples",

@@ -3,7 +3,8 @@ The commands: may import every other part of smc_mj; nothing in the package impo
 
 Exit codes: 0 ok; 1 a check failed or a plant diverged (a sweep: any run failed a
 check, diverged or failed, unless ``--allow-failures``); 2 bad input or environment
-(one line, no traceback); 130 interrupted.
+(one line, no traceback); 3 a bug in smc_mj (one line saying so, then its traceback); 130
+interrupted.
 """
 
 from __future__ import annotations
@@ -14,6 +15,11 @@ from smc_mj.cli.common import _close_bar
 from smc_mj.cli.parser import DESCRIPTION, EXIT_CODES, build_parser  # noqa: F401
 from smc_mj.cli.study import SAMPLER_CHOICES  # noqa: F401  (importable from here too)
 from smc_mj.errors import SmcMjError
+
+#: the exit code of an unexpected exception (a bug)
+INTERNAL_ERROR = 3
+#: where a bug is reported
+BUG_REPORT = "the smc_mj issue tracker, or its maintainers"
 
 
 def _quiet_libraries() -> None:
@@ -64,3 +70,14 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception:  # not the input's fault: a bug, shown as one
+        import traceback
+
+        _close_bar()
+        print(
+            f"smc-mj: internal error, a bug in smc_mj rather than in your input; please report it "
+            f"({BUG_REPORT}) with the command line and the traceback below",
+            file=sys.stderr,
+        )
+        traceback.print_exc()
+        return INTERNAL_ERROR

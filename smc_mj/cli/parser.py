@@ -375,4 +375,5 @@ EXIT_CODES = """exit codes:
        failed, with the counts; --allow-failures makes them data; margin: the scenario
        itself fails the criterion; golden: a metric out of its band or a margin shrank)
   2    bad input or environment (one line naming the file, the field and the fix)
+  3    a bug in smc_mj: one line saying so, then the traceback to report
   130  interrupted (Ctrl-C); what was kept is printed"""

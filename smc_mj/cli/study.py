@@ -88,15 +88,20 @@ def cmd_golden(args) -> int:
                     }[m["status"]]
                 )
         return 1 if bad else 0
+    from smc_mj.inputs import interpreting
+
+    records = {n: golden.load(n, directory) for n in names}  # a missing or bad record: before any run
     results = list(golden.run_many([(n, base_of(n)) for n in names], workers=args.workers))
     failed = 0
     for n, m in zip(names, results, strict=True):
-        record = golden.load(n, directory)
-        rows = golden.compare(m, record)
+        record = records[n]
+        with interpreting(golden.record_path(n, directory), what="golden record", fix=golden.record_fix(n)):
+            rows = golden.compare(m, record)
+            lines = golden.band_table(rows, record, indent="    ")
         out = [r for r in rows if not r[3]]
         failed += bool(out)
         print(f"{label(n):<34} {'ok' if not out else 'OUT OF BAND'} ({len(rows)} banded)")
-        for line in golden.band_table(rows, record, indent="    "):
+        for line in lines:
             print(line)
         recorded = record.get("margins", {})
         if recorded and not args.fast and not args.no_margins:

@@ -16,10 +16,10 @@ their names stay importable from here.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from smc_mj.errors import ConfigError, OutputError
+from smc_mj.inputs import interpreting, read_json
 from smc_mj.outputs.report_parts import DASH, PLOTS, SHOWN, Cell, Section, Table, _data_uri, _finite, _fmt  # noqa: F401
 from smc_mj.outputs.report_sections import (  # noqa: F401
     LIMIT_CLAIMS,
@@ -37,6 +37,10 @@ from smc_mj.outputs.report_sections import (  # noqa: F401
 )
 from smc_mj.outputs.sweep_plots import sweep_plots  # noqa: F401
 from smc_mj.studies.reproduce import thesis_tables
+from smc_mj.studies.sweep import SWEEP_FIX
+
+#: what to do about a run directory's record that cannot be read
+RUN_FIX = "run the scenario again with smc-mj run, or leave the directory out"
 
 
 def write_report(dirs: list[Path], out: Path) -> Path:
@@ -67,7 +71,11 @@ def write_report(dirs: list[Path], out: Path) -> Path:
                 f"{d}: no metrics.json, results.csv, margin.json, tune.json or compare.json (not "
                 "a directory written by smc-mj run, sweep, margin, tune or compare)"
             )
-        runs.append((d, json.loads(mfile.read_text())))
+        runs.append((d, read_json(mfile, what="run record", fix=RUN_FIX)))
+    for d, r in runs:  # each record read alone first, so that a malformed one is named
+        with interpreting(d / "metrics.json", what="run record", fix=RUN_FIX):
+            one = [(d, r)]
+            thesis_sections(one, tables), ledger_sections(one, tables), limits_sections(one), twins_sections(one)
     from smc_mj.outputs import progress
 
     assets = out.parent / f"{out.stem}_assets"
@@ -78,11 +86,13 @@ def write_report(dirs: list[Path], out: Path) -> Path:
         *limits_sections(runs),
     ]
     work = (
-        [(sweep_section, (d,)) for d in sweeps]
-        + [(_search_section(d), (d,)) for d in searches]
-        + [(run_section, (d, r, assets)) for d, r in runs]
+        [(sweep_section, (d,), (d, "sweep directory", SWEEP_FIX)) for d in sweeps]
+        + [(_search_section(d), (d,), (d, "search directory", "run its smc-mj command again")) for d in searches]
+        + [(run_section, (d, r, assets), (d / "metrics.json", "run record", RUN_FIX)) for d, r in runs]
     )
-    sections += [make(*a) for make, a in progress.over(work, "report")]  # plots, videos
+    for make, a, (path, what, fix) in progress.over(work, "report"):  # plots, videos
+        with interpreting(path, what=what, fix=fix):
+            sections.append(make(*a))
     for i, s in enumerate(sections):
         s.id = f"s{i}"
     status = [r.get("status", "ok") for _, r in runs]

@@ -3,13 +3,14 @@ MuJoCo-analytic twins, the theory's limits, sweeps, margins, comparisons and tun
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from smc_mj.harness.metrics import label
+from smc_mj.inputs import read_json
 from smc_mj.outputs.report_parts import DASH, Cell, Section, Table, _data_uri, _finite, _fmt, _verdict
 from smc_mj.outputs.sweep_plots import sweep_plots
 from smc_mj.studies.ledger import thesis_value
+from smc_mj.studies.sweep import SWEEP_FIX
 
 
 def thesis_sections(runs, tables) -> list[Section]:
@@ -223,7 +224,7 @@ def sweep_section(d: Path) -> Section:
     wrote to ``units.json``)."""
     from smc_mj.studies.sweep import read_table
 
-    meta = json.loads((d / "sweep.json").read_text()) if (d / "sweep.json").exists() else {}
+    meta = read_json(d / "sweep.json", what="sweep definition", fix=SWEEP_FIX) if (d / "sweep.json").exists() else {}
     rows = read_table(d / "results.csv")
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "failed")}
     npass = sum(r.get("checks_passed") == "True" for r in rows)
@@ -237,7 +238,7 @@ def sweep_section(d: Path) -> Section:
             )
         ],
     )
-    units = json.loads((d / "units.json").read_text()) if (d / "units.json").exists() else {}
+    units = read_json(d / "units.json", what="sweep's units", fix=SWEEP_FIX) if (d / "units.json").exists() else {}
     s.images = [{"src": _data_uri(p), "alt": p.name} for p in sweep_plots(d, units=units)]
     return s
 
@@ -247,7 +248,7 @@ def margin_section(d: Path) -> Section:
     the theory's limit where it speaks, and the plot (1-D bars, or the 2-D safe region)."""
     from smc_mj.studies import margin
 
-    rec = json.loads((d / "margin.json").read_text())
+    rec = read_json(d / "margin.json", what="margin record", fix="run smc-mj margin again")
     s = Section(
         "", f"margins: {rec['scenario']}", paras=[Cell(f"criterion: {rec['criterion']}; {len(rec['runs'])} runs")]
     )
@@ -310,7 +311,7 @@ def compare_sections(d: Path) -> Section:
 
 def tune_section(d: Path) -> Section:
     """A tuning study (``smc-mj tune``): the best gains beside the start, the convergence plot."""
-    rec = json.loads((d / "tune.json").read_text())
+    rec = read_json(d / "tune.json", what="tuning record", fix="run smc-mj tune again")
     df = rec["definition"]
     s = Section(
         "",

@@ -22,6 +22,7 @@ from smc_mj.errors import did_you_mean  # noqa: F401  (importable from here too)
 from smc_mj.scenario.build import (  # noqa: F401
     Built,
     build,
+    refuse,
 )
 from smc_mj.scenario.controller_schema import (  # noqa: F401
     BASELINES,
@@ -47,6 +48,7 @@ from smc_mj.scenario.controller_schema import (  # noqa: F401
     valid_checks,
 )
 from smc_mj.scenario.files import (  # noqa: F401
+    SCENARIO_FIX,
     SCENARIOS_DIR,
     _read_toml,
     list_scenarios,

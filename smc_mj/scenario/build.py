@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smc_mj.errors import ConfigError, ModelError
+from smc_mj.errors import ConfigError, DesignError, ModelError
 from smc_mj.scenario.controller_schema import (
     BASELINES,
     ADRCSpec,
@@ -97,7 +97,18 @@ def _baseline(c, A, B, T, batch, sensors, where):
     return ctl, model
 
 
-def _observer(spec: ObserverSpec, A, B, T, time_base, batch=1):
+def refuse(where: str, violations: list) -> None:
+    """Raise the first violated assumption as the scenario's one-line error."""
+    if violations:
+        raise ConfigError(f'{where}: {violations[0].line()} (or set assumptions = "warn" to run outside it)')
+
+
+def _observer(spec: ObserverSpec, A, B, T, time_base, batch=1, *, enforce: bool = False, where: str = "scenario"):
+    """The state/EID/DO observer of ``spec`` on the model ``(A, B)`` and its design.
+    Assumption 4.1 (6.4 in the delta domain), the existence of an EID, is checked on
+    ``(A, B, C)`` before the design it makes possible, so that a violation is refused
+    as the assumption (``enforce``), not as the design step it breaks."""
+    from smc_mj.control.assumptions import eid_existence
     from smc_mj.control.design import design_observer
     from smc_mj.control.estimators.dob import disturbance_observer
     from smc_mj.control.estimators.eid import lowpass_eid
@@ -113,7 +124,15 @@ def _observer(spec: ObserverSpec, A, B, T, time_base, batch=1):
         return AugmentedObserver(
             A, B, C, L, np.empty((0, 1, C.shape[0])), period=T, time_base=time_base, batch=batch
         ), None
-    d = design_observer(A, B, C, spec.poles, order=spec.order, kind=spec.kind, period=T, time_base=time_base)
+    violated = eid_existence(A, B, C, assumption="6.4" if time_base == "delta" else "4.1")
+    if enforce:
+        refuse(where, violated)
+    try:
+        d = design_observer(A, B, C, spec.poles, order=spec.order, kind=spec.kind, period=T, time_base=time_base)
+    except DesignError as err:
+        if not violated:
+            raise
+        raise DesignError(f"{err} ({violated[0].line()}: the design it makes possible cannot run)") from None
     if spec.kind == "do":
         return disturbance_observer(A, B, C, d.L, d.J, period=T, time_base=time_base, batch=batch), d
     tau = spec.tau or d.tau
@@ -228,6 +247,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
     nominal = None  # the nonlinear nominal (f, g) of (3.5), when the law uses one
     control_model = (A, view.B)
     reset_kw = {}
+    pre = {"enforce": spec.assumptions == "enforce", "where": where}  # assumptions before design
     if isinstance(c, BoundaryLayerSpec):
         ctl = laws.boundary_layer_smc(
             c.s, A, B, k=c.k, rho=c.rho, eps=c.eps, period=T, inner=c.inner, ude=ude(c.ude), alpha=c.alpha, batch=batch
@@ -242,7 +262,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
                 f"{where}: controller: give ude (state feedback) or observer (estimated states), not both"
             )
         if c.observer is not None:
-            obs, design = _observer(c.observer, A, B, T, "continuous", batch)
+            obs, design = _observer(c.observer, A, B, T, "continuous", batch, **pre)
             ctl = laws.observer_model_following(obs, A_m, b_m, k=c.k, period=T, batch=batch)
             control_model = (obs.A, obs.B)  # the law is designed on the observer's model
         else:
@@ -265,7 +285,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
             ctl = laws.model_following_ude(c.b, A_m, b_m, **nom_kw, k=c.k, ude=ude(c.ude), period=T, batch=batch)
         ref_kind = "model_input"
     elif isinstance(c, SMCEIDSpec):
-        obs, design = _observer(c.observer, A, B, T, "continuous", batch)
+        obs, design = _observer(c.observer, A, B, T, "continuous", batch, **pre)
         if c.sliding_poles is not None:  # the surface designed on the observer's (A, B)
             from smc_mj.control.design import sliding_surface
 
@@ -285,7 +305,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         control_model = (Ad, Bd)
         obs = None
         if c.observer is not None:
-            obs, design = _observer(c.observer, Ad, Bd[:, 0], T, "delta", batch)
+            obs, design = _observer(c.observer, Ad, Bd[:, 0], T, "delta", batch, **pre)
         ctl = laws.delta_model_following(
             Ad, Bd[:, 0], Amd, bmd[:, 0], k=c.k, period=T, ude=ude(c.ude), observer=obs, batch=batch
         )
@@ -345,8 +365,8 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
     violations = check_assumptions(
         spec, view, ctl, chan, directions, labels, model=model, control_model=control_model, nominal=nominal
     )
-    if violations and spec.assumptions == "enforce":
-        raise ConfigError(f'{where}: {violations[0].line()} (or set assumptions = "warn" to run outside it)')
+    if spec.assumptions == "enforce":
+        refuse(where, violations)
     return Built(
         plant=plant,
         view=view,

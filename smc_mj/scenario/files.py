@@ -44,6 +44,8 @@ def _extended(path: Path, name: str) -> Path:
     )
 
 
+#: what to do about a scenario file that cannot be read
+SCENARIO_FIX = "fix the scenario file, or give another (smc-mj list names the shipped ones)"
 _PARSED: dict = {}  # (path, mtime_ns, size) -> the file's TOML tables, for the runs of a sweep
 
 
@@ -57,7 +59,9 @@ def _parsed(path: Path) -> dict:
     if key not in _PARSED:
         if len(_PARSED) > 256:
             _PARSED.clear()
-        _PARSED[key] = tomllib.loads(path.read_text())
+        from smc_mj.inputs import read_toml
+
+        _PARSED[key] = read_toml(path, what="scenario file", fix=SCENARIO_FIX)
     return copy.deepcopy(_PARSED[key])
 
 
@@ -68,8 +72,6 @@ def _read_toml(path: Path, seen=()) -> dict:
         data = _parsed(path)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from None
     model = data.get("model")
     if isinstance(model, str) and model.endswith(".xml") and not model.startswith(DM_CONTROL):
         data["model"] = str((path.parent / model).resolve())  # beside the file that names it

@@ -16,7 +16,6 @@ starting with ``_`` are bases for ``extends``, not scenarios.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,13 +53,15 @@ def find(start: Path | None = None) -> Project | None:
 def load(path: Path) -> Project | None:
     """The ``[tool.smc-mj]`` table of ``path`` (``None`` without one); unknown keys and
     wrong types are one-line errors naming the file and the key."""
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from None
-    table = data.get("tool", {}).get("smc-mj")
+    from smc_mj.inputs import read_toml
+
+    data = read_toml(path, what="project file", fix="fix its [tool.smc-mj] table, or run from another directory")
+    tool = data.get("tool", {})
+    table = tool.get("smc-mj") if isinstance(tool, dict) else None
     if table is None:
         return None
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: [tool.smc-mj]: a table of {', '.join(KEYS)}")
     for k in table:
         if k not in KEYS:
             raise ConfigError(f"{path}: [tool.smc-mj] {k}: unknown key; valid: {', '.join(KEYS)}")

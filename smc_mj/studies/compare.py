@@ -86,9 +86,9 @@ def is_baseline(spec) -> bool:
 
 def base_of(path: Path) -> str | None:
     """The scenario a baseline file ``extends`` (its group), by name."""
-    import tomllib
+    from smc_mj.inputs import read_toml
 
-    data = tomllib.loads(Path(path).read_text())
+    data = read_toml(path, what="baseline scenario file", fix="fix it or remove it from the comparison")
     ext = data.get("extends")
     return None if ext is None else Path(str(ext)).stem
 

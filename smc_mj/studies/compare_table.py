@@ -4,7 +4,6 @@ and read."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 #: the table's columns: (key, heading, unit key of metric_units, higher is better)
@@ -139,4 +138,6 @@ def _untraced(row: dict) -> dict:
 
 
 def read(out: Path) -> dict:
-    return json.loads((Path(out) / "compare.json").read_text())
+    from smc_mj.inputs import read_json
+
+    return read_json(Path(out) / "compare.json", what="comparison record", fix="run smc-mj compare again")

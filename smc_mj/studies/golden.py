@@ -48,6 +48,7 @@ from smc_mj.studies.golden_bands import (  # noqa: F401
     field_of,
     is_spread_label,
     load,
+    record_fix,
     record_path,
     save,
     unbitten,

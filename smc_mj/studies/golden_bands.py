@@ -3,7 +3,6 @@ band, the table of a comparison, and the records on disk."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -71,8 +70,16 @@ def record_path(name: str, directory: Path = GOLDEN_DIR) -> Path:
     return Path(directory) / f"{stem}.json"
 
 
+def record_fix(name: str) -> str:
+    """What to do about a golden record that cannot be read."""
+    return f"restore it from git, or make it again with smc-mj golden --update {name}"
+
+
 def load(name: str, directory: Path = GOLDEN_DIR) -> dict:
-    """A scenario's golden record; a missing one is a one-line error saying how to make it."""
+    """A scenario's golden record; a missing or unreadable one is a one-line error saying
+    how to make it."""
+    from smc_mj.inputs import read_json
+
     path = record_path(name, directory)
     if not path.exists():
         from smc_mj.errors import ConfigError
@@ -81,7 +88,14 @@ def load(name: str, directory: Path = GOLDEN_DIR) -> dict:
             f"{path}: no golden record for {name}; make it with smc-mj golden --update {name}"
             + ("" if Path(directory) == GOLDEN_DIR else f" --golden-dir {directory}")
         )
-    return json.loads(path.read_text())
+    rec = read_json(path, what="golden record", fix=record_fix(name))
+    if not isinstance(rec.get("metrics"), dict):
+        from smc_mj.errors import ConfigError
+
+        raise ConfigError(
+            f"{path}: the golden record has no metrics table, not as smc-mj writes it; {record_fix(name)}"
+        )
+    return rec
 
 
 def save(name: str, record: dict, directory: Path = GOLDEN_DIR) -> Path:

@@ -18,7 +18,6 @@ text says a figure shows, as a ratio between two runs, with whether ours holds i
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 
@@ -108,9 +107,17 @@ def claim_holds(claim: Claim, ratio: float | None) -> bool:
 
 
 def _load(text: str | None):
+    from smc_mj.inputs import interpreting, parse_toml
+
+    where = "the thesis ledger" if text is None else "ledger"
     if text is None:
         text = resources.files("smc_mj").joinpath("data", "ledger.toml").read_text()
-    data = tomllib.loads(text)
+    data = parse_toml(text, where=where, what="ledger", fix="fix the TOML")
+    with interpreting(where, what="ledger", fix="fix its cells, trends and claims"):
+        return _tables(data)
+
+
+def _tables(data: dict):
     unknown = sorted(set(data) - {"cell", "trend", "claim"})
     if unknown:
         raise ConfigError(f"ledger: unknown table {unknown[0]!r}; valid: cell, trend, claim")

@@ -127,8 +127,8 @@ class SweepDir:
         if meta.exists():
             try:
                 old = json.loads(meta.read_text()).get("definition")
-            except (json.JSONDecodeError, OSError):
-                old = None
+            except (json.JSONDecodeError, OSError, UnicodeDecodeError, RecursionError, ValueError, AttributeError):
+                old = None  # not a definition: a different sweep (refused without --force)
             if old != definition and not force:
                 raise OutputError(
                     f"--out {self.out}: holds another sweep (a different scenario, "
@@ -158,9 +158,10 @@ class SweepDir:
         for f in sorted(self.rows_dir.glob("*.json")):
             try:
                 row = json.loads(f.read_text())
-            except (json.JSONDecodeError, OSError):
-                continue  # cannot happen with atomic writes; a foreign file is ignored
-            out[row["run_id"]] = row
+            except (json.JSONDecodeError, OSError, UnicodeDecodeError, RecursionError, ValueError):
+                continue  # cannot happen with atomic writes; a foreign file is ignored (its run redone)
+            if isinstance(row, dict) and isinstance(row.get("run_id"), str):
+                out[row["run_id"]] = row
         return out
 
     def add(self, row: dict) -> None:
@@ -418,7 +419,15 @@ def _local_pool(calls, workers: int, record, *, batched: bool, pool: ProcessPool
         pool.shutdown(wait=True)
 
 
+#: what to do about a sweep directory's file that cannot be read
+SWEEP_FIX = "run the same smc-mj sweep again to rebuild it (--force to start over)"
+
+
 def read_table(path: Path) -> list[dict]:
-    """The rows of ``results.csv``."""
-    with Path(path).open(newline="") as f:
-        return list(csv.DictReader(f))
+    """The rows of ``results.csv`` (each with a ``status``)."""
+    from smc_mj.inputs import read_csv
+
+    rows = read_csv(path, what="sweep table", fix=SWEEP_FIX)
+    if rows and "status" not in rows[0]:
+        raise ConfigError(f"{path}: the sweep table has no status column, not as smc-mj writes it; {SWEEP_FIX}")
+    return rows

@@ -101,6 +101,7 @@ def _run_locked(p: Plan, *, trials, out: Path, workers, backend, scheduler, forc
 
     from smc_mj.atomic import remove_stale_temporaries, write_json
     from smc_mj.errors import Interrupted, OutputError
+    from smc_mj.inputs import read_json
     from smc_mj.studies.runs import point_runner
     from smc_mj.studies.sweep import worker_pool
 
@@ -110,7 +111,11 @@ def _run_locked(p: Plan, *, trials, out: Path, workers, backend, scheduler, forc
     remove_stale_temporaries(out)
     meta, db = out / "tune.json", out / "study.db"
     if meta.exists() or db.exists():
-        old = json.loads(meta.read_text()).get("definition") if meta.exists() else None
+        old = (
+            read_json(meta, what="tuning record", fix="give a new --out, or --force").get("definition")
+            if meta.exists()
+            else None
+        )
         if old != p.definition:
             if not force:
                 raise OutputError(
@@ -123,7 +128,7 @@ def _run_locked(p: Plan, *, trials, out: Path, workers, backend, scheduler, forc
     write_json(meta, {"definition": p.definition, "status": "running"})
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = f"sqlite:///{db}"
-    study = optuna.create_study(study_name=STUDY, storage=storage, direction="minimize", load_if_exists=True)
+    study = _open_study(storage, db)
     _fail_abandoned(study)
     if not study.trials:
         start = {prm.field: prm.start() for prm in p.params}
@@ -164,6 +169,22 @@ def _run_locked(p: Plan, *, trials, out: Path, workers, backend, scheduler, forc
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
     return write_results(p, study, out)
+
+
+def _open_study(storage: str, db: Path):
+    """The study in ``db`` (created when empty); a file that is no study is one line."""
+    import optuna
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        study = optuna.create_study(study_name=STUDY, storage=storage, direction="minimize", load_if_exists=True)
+        study.trials  # noqa: B018  (read once here: a table of another shape fails now)
+        return study
+    except (SQLAlchemyError, optuna.exceptions.OptunaError, RuntimeError, ValueError, KeyError) as err:
+        reason = " ".join(str(getattr(err, "orig", None) or err).split())[:160]
+        raise ConfigError(
+            f"{db}: not a tuning study smc-mj writes ({reason}); delete it, or give a new --out"
+        ) from None
 
 
 def _fail_abandoned(study) -> None:
