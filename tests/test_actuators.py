@@ -21,6 +21,17 @@ def test_every_mjcf_actuator_has_a_range(model):
     assert (np.isfinite(lo) & np.isfinite(hi) & (lo < hi)).all()
 
 
+@pytest.mark.parametrize("model", [m for m in plant_classes() if m != "abs_rig"])
+def test_every_two_way_actuator_saturates_symmetrically(model):
+    """A motor's amplifier (a voltage or current limit) saturates at +-the same value, and so
+    does a steering actuator; only the ABS rig's brake acts one way (its duty 0..1)."""
+    p = make_plant(model, control_period=1e-3 if model != "vehicle" else 2e-3)
+    lo, hi = p.model.actuator_ctrlrange.T
+    np.testing.assert_allclose(lo, -hi, rtol=0, atol=1e-12, err_msg=model)
+    lim = p.command_limits()
+    np.testing.assert_allclose(np.asarray(lim.lo), -np.asarray(lim.hi), rtol=0, atol=1e-12, err_msg=model)
+
+
 def test_abs_command_range_is_the_pwm_duty_and_maps_onto_the_ctrlrange():
     rig = make_plant("abs_rig", control_period=1e-3)
     lim = rig.command_limits()

@@ -1,5 +1,6 @@
 """Theoretical bounds per run: margins that mean something, inside and outside."""
 
+import numpy as np
 import pytest
 
 from smc_mj.harness.runner import run_closed_loop
@@ -252,3 +253,32 @@ def test_the_delta_observer_controllers_bounds_inside_and_outside():
     low = _metrics("ch6_ecp220_T10ms_order1", f"metrics.mu={m['mu_measured'] / 10!r}")
     assert low["margin_e_tilde"] > 1.0 and low["margin_sigma"] > 1.0
     assert low["within_bound"] is False
+
+
+def test_ude_bounds_are_the_thesis_2_47_and_2_48_written_out():
+    """(2.47) ``|e~| <= mu / (1/tau - |sb|/2)``, (2.48) ``|sigma| <= |sb| mu / (k (1/tau -
+    |sb|/2))``, evaluated by hand: sb = -2, k = 5, tau = 10 ms, mu = 3 gives a gap of 99."""
+    from smc_mj.control.bounds import ude_bounds
+    from smc_mj.errors import NotStable
+
+    e_b, s_b = ude_bounds(-2.0, 5.0, 0.01, 3.0)
+    assert e_b == pytest.approx(3.0 / 99.0, rel=1e-12)
+    assert s_b == pytest.approx(6.0 / 495.0, rel=1e-12)
+    with pytest.raises(NotStable):  # 1/tau = 1 = |sb|/2: no bound
+        ude_bounds(2.0, 5.0, 1.0, 3.0)
+
+
+def test_the_sliding_surface_places_the_sliding_poles_and_has_sb_one():
+    """Ackermann's surface for a chain of integrators x''' = u: on S x = 0 with S B = 1 the
+    equivalent control leaves ``(I - B S) A``, whose eigenvalues are 0 and the poles; for
+    the triple integrator ``S`` is the monic polynomial of the poles ``[p1 p2, -(p1 + p2),
+    1]`` (written by hand for -2, -3: ``[6, 5, 1]``), and a scaled B keeps S B = 1."""
+    from smc_mj.control.bounds import sliding_surface
+
+    A = np.diag([1.0, 1.0], k=1)
+    B = np.array([0.0, 0.0, 2.0])
+    S = sliding_surface(A, B, [-2.0, -3.0])
+    np.testing.assert_allclose(S, np.array([6.0, 5.0, 1.0]) / 2.0, rtol=1e-12)
+    assert float(S @ B) == pytest.approx(1.0, rel=1e-12)
+    eq = (np.eye(3) - np.outer(B, S)) @ A
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(eq).real), [-3.0, -2.0, 0.0], atol=1e-9)

@@ -11,7 +11,10 @@ the lumped uncertainty e (any e, recorded in the run):
 
 The steady-state amplitude and phase of sigma and e_tilde relative to e at the
 disturbance's frequency are compared with these transfer functions evaluated by
-python-control (2 %). Outside the layer ``sigma' = -k sigma - rho + e`` (sigma > 0),
+python-control (2 %); the reaching transient's own mode ``e^(-k t)`` is fitted beside
+the sinusoid. Each tolerance is shown to
+bite by running the code again with rho or tau 10 % off and seeing the comparison fail.
+Outside the layer ``sigma' = -k sigma - rho + e`` (sigma > 0),
 which brackets the reaching time between the closed forms for the smallest and
 largest e seen while reaching, and below ``|sigma(0)| / eta``, eta = rho - max e.
 """
@@ -22,10 +25,8 @@ import pytest
 
 from smc_mj.studies import reproduce as ex
 
-# long sampled runs (up to 60 000 samples each): in the slow job
-pytestmark = pytest.mark.slow
-
 W = np.pi  # the test's disturbance: sin(pi t), two-second period
+START = 2.0  # [s] where the fitted stretch of each run begins
 
 
 @pytest.fixture
@@ -34,9 +35,10 @@ def sine(monkeypatch):
 
 
 def phasor(t, y, w=W):
-    """Complex amplitude of the w component of ``y`` (least squares with an offset)."""
-    M = np.c_[np.sin(w * t), np.cos(w * t), np.ones_like(t)]
-    a, b, _ = np.linalg.lstsq(M, y, rcond=None)[0]
+    """Complex amplitude of the w component of ``y`` (least squares with an offset, the
+    reaching mode ``e^(-K t)`` and the modified surface's ``e^(-alpha t)``)."""
+    M = np.c_[np.sin(w * t), np.cos(w * t), np.ones_like(t), np.exp(-ex.K * t), np.exp(-ex.ALPHA * t)]
+    a, b, *_ = np.linalg.lstsq(M, y, rcond=None)[0]
     return complex(a, b)  # y = Im(z e^{jwt}) with z = a + j b
 
 
@@ -47,7 +49,7 @@ def one_minus_gf(order: int, tau: float):
     return control.tf(np.r_[tau**order, np.zeros(order)], den)
 
 
-def _steady(rec, lo=2.0):
+def _steady(rec, lo=START):
     m = rec["t"] >= lo
     return rec["t"][m], rec["sigma"][m, 0], rec["e"][m, 0], rec["e"][m, 0] - rec["e_hat"][m, 0]
 
@@ -58,6 +60,12 @@ def _compare(z, H, what):
     assert abs(np.angle(z / h)) < 0.02, what
 
 
+def _bites(z, H, what):
+    """The comparison fails for a run 10 % off (the tolerance is tight enough to matter)."""
+    with pytest.raises(AssertionError):
+        _compare(z, H, what)
+
+
 @pytest.mark.parametrize("eps", [0.02, 0.2])
 def test_sat_inside_the_layer_filters_e_by_the_layer_gain(sine, eps):
     rec = ex.run("sat", eps=eps, modified=False, duration=4.0)
@@ -66,16 +74,17 @@ def test_sat_inside_the_layer_filters_e_by_the_layer_gain(sine, eps):
     sb = float(ex.S @ ex.PLANT.b)
     H = control.tf([sb], [1.0, ex.K + ex.RHO * sb**2 / eps])
     _compare(phasor(t, sigma) / phasor(t, e), H, f"sat eps={eps}")
-    # the ratio a regression of the layer gain would change: 10 % on rho moves it 9 %
-    H10 = control.tf([sb], [1.0, ex.K + 1.1 * ex.RHO * sb**2 / eps])
-    assert abs(abs(H10(1j * W)) / abs(H(1j * W)) - 1) > 0.05
+    if eps == 0.2:  # the code run with rho + 10 %: the same comparison fails
+        off = ex.run("sat", eps=eps, modified=False, duration=4.0, settings=ex.Ch2Settings(rho=1.1 * ex.RHO))
+        t, sigma, e, _ = _steady(off)
+        _bites(phasor(t, sigma) / phasor(t, e), H, "rho + 10 %")
 
 
 @pytest.mark.parametrize("order, tau", [(1, 1e-3), (2, 5e-2)])
 def test_ude_inside_the_layer_filters_e_by_one_minus_gf(sine, monkeypatch, order, tau):
     """At T = 50 us the sampled realisation is within 1 % of the continuous-time law
     where (omega tau)^k is well above omega T; at tau = 1 ms the second-order e_tilde,
-    (omega tau)^2 = 1e-5 of e, is below the sampling error omega T (the reason Table
+    (omega tau)^2 = 1e-5 of e, is near the sampling error omega T (the reason Table
     2.3's UDE2 cell scales with the period), hence tau = 50 ms for order 2 here."""
     monkeypatch.setattr(ex, "PERIOD", 5e-5)
     rec = ex.run("ude", order=order, tau=tau, duration=3.0)
@@ -84,8 +93,9 @@ def test_ude_inside_the_layer_filters_e_by_one_minus_gf(sine, monkeypatch, order
     one_minus = one_minus_gf(order, tau)
     _compare(phasor(t, et) / phasor(t, e), one_minus, f"e_tilde, order {order}")
     _compare(phasor(t, sigma) / phasor(t, e), control.tf([sb], [1.0, ex.K]) * one_minus, f"sigma, order {order}")
-    # a 10 % change of tau moves the e_tilde ratio by about 10 % per order
-    assert abs(abs(one_minus_gf(order, 1.1 * tau)(1j * W)) / abs(one_minus(1j * W)) - 1) > 0.09
+    if order == 1:  # the code run with tau + 10 %: the same comparison fails
+        t, _, e, et = _steady(ex.run("ude", order=order, tau=1.1 * tau, duration=3.0))
+        _bites(phasor(t, et) / phasor(t, e), one_minus, "tau + 10 %")
 
 
 def test_reaching_time_against_the_closed_forms(sine):
