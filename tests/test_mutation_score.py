@@ -2,6 +2,7 @@
 every curated mutation must make the default suite fail."""
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
@@ -12,6 +13,7 @@ SCORE = Path(__file__).with_name("mutation") / "score.py"
 def _score_module():
     spec = importlib.util.spec_from_file_location("mutation_score", SCORE)
     mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # its dataclasses look their module up there
     spec.loader.exec_module(mod)
     return mod
 
