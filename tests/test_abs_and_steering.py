@@ -478,14 +478,13 @@ def test_the_steering_output_error_is_the_lateral_acceleration_channel():
 def test_the_thesis_steering_u_column_is_not_one_quantity():
     """The ledger's reason for the u cells: in the thesis a +20 % mass raises u 10.8x and
     the second-order DO lowers it 25x; ours moves 1.05x and 1.00x."""
-    from smc_mj.studies import golden
     from smc_mj.studies.reproduce import thesis_tables
 
     rows = {r[1]: r[-1] for r in thesis_tables()["table_5_2"]["rows"]}
     assert rows["dm,dJ=+20%"] / rows["mu=0.5"] == pytest.approx(10.79, rel=1e-3)
     assert rows["varying vx"] / rows["2nd order filter"] == pytest.approx(25.14, rel=1e-3)
     u = {
-        n: golden.load(f"ch5_steering_dlc_{n}")["metrics"]["rms_u"]["value"]
+        n: golden_values(f"ch5_steering_dlc_{n}")["rms_u"]
         for n in ("case1_mu0p5", "case2_mass_p20", "case3_varying_speed", "case4_do2")
     }
     assert u["case2_mass_p20"] / u["case1_mu0p5"] == pytest.approx(1.055, abs=0.02)
@@ -519,9 +518,10 @@ def test_the_mu_orderings_follow_the_distance_from_the_design_adhesion():
 
 
 def golden_values(name):
-    from smc_mj.studies import golden
+    """The metrics of a fresh run of the shipped ``name`` (tests/resim.py)."""
+    from resim import metrics
 
-    return {k: v["value"] for k, v in golden.load(name)["metrics"].items()}
+    return metrics(name)
 
 
 def test_the_whole_front_wheel_angle_as_the_command_moves_the_output_and_yaw_errors_down():

@@ -1,10 +1,13 @@
 """The thesis ledger (smc_mj/data/ledger.toml): every reproduced cell has a verdict,
-its ratio lies where the ledger says, and the thesis' orderings hold or fail in ours as
-recorded. Ours are the golden values (the golden tests hold the runs to them)."""
+its ratio lies where the ledger says, and the thesis' orderings and figure cases hold or
+fail in ours as recorded, on runs re-simulated here (tests/resim.py: every cell's and
+claim's scenario, full length). The ``test_data_*`` checks read the ledger, the thesis'
+tables and the golden records only (the golden suite holds the runs to those)."""
 
 import dataclasses
 
 import pytest
+from resim import metrics as _resimulated
 
 from smc_mj.errors import ConfigError
 from smc_mj.harness.metrics import METRIC_NAMES
@@ -38,7 +41,7 @@ def _report_of_golden_runs(tmp_path, names) -> str:
     return write_report(dirs, tmp_path / "r.html").read_text()
 
 
-def test_every_cell_names_a_shipped_scenario_a_metric_and_a_thesis_number():
+def test_data_every_cell_names_a_shipped_scenario_a_metric_and_a_thesis_number():
     assert len(CELLS) == 115
     for c in CELLS:
         assert c.scenario in NAMES and c.metric in METRIC_NAMES, c
@@ -47,7 +50,7 @@ def test_every_cell_names_a_shipped_scenario_a_metric_and_a_thesis_number():
         assert c.reason or not c.explained, c
 
 
-def test_every_table_cell_a_scenario_claims_is_in_the_ledger():
+def test_data_every_table_cell_a_scenario_claims_is_in_the_ledger():
     covered = {(c.table, c.row, c.column) for c in CELLS}
     for name in NAMES:
         mt = load_scenario(name)[0].metrics
@@ -57,7 +60,7 @@ def test_every_table_cell_a_scenario_claims_is_in_the_ledger():
 
 
 def test_every_cell_is_where_the_ledger_says():
-    rows = ledger.evaluate(CELLS, _golden_metrics, TABLES)
+    rows = ledger.evaluate(CELLS, _resimulated, TABLES)
     off = [(r.cell.table, r.cell.row, r.cell.column, r.ratio) for r in rows if not r.expected]
     assert not off, off
     counts = {v: sum(r.verdict == v for r in rows) for v in ledger.VERDICTS}
@@ -69,6 +72,16 @@ def test_every_cell_is_where_the_ledger_says():
     assert counts == {"within factor": 54, "explained deviation": 61, "unexplained": 0}, counts
     # an explanation that no longer applies (ours came inside the factor) is stale
     assert all(not (1 / r.cell.factor <= r.ratio <= r.cell.factor) for r in rows if r.cell.explained)
+
+
+def test_every_cell_scenario_re_simulated_is_inside_its_golden_bands():
+    """The runs the ledger is checked against are the golden suite's: each re-simulated
+    cell scenario lies inside every band of its golden record."""
+    off = {}
+    for name in sorted({c.scenario for c in CELLS}):
+        rows = golden.compare({**_resimulated(name), "status": "ok"}, golden.load(name))
+        off.update({(name, r[0]): r[1:] for r in rows if not r[3]})
+    assert not off, off
 
 
 def test_a_cell_that_moves_leaves_its_place():
@@ -86,12 +99,12 @@ def test_a_cell_that_moves_leaves_its_place():
 
 @pytest.mark.parametrize("trend", TRENDS, ids=lambda t: f"{t.table}-{t.column}")
 def test_the_thesis_orderings_hold_or_fail_as_recorded(trend):
-    value = ledger.trend_value_of(CELLS, _golden_metrics, trend)
+    value = ledger.trend_value_of(CELLS, _resimulated, trend)
     assert ledger.trend_holds(trend, value) == trend.holds, [value(r) for r in trend.rows]
     assert trend.holds or trend.reason
 
 
-def test_report_shows_the_ledger_for_the_runs_given(tmp_path):
+def test_data_report_shows_the_ledger_for_the_runs_given(tmp_path):
     page = _report_of_golden_runs(tmp_path, [f"ch4_abs_case3_grade_{g}deg" for g in (10, 20, 30, 40, 50)])
     part = page.split("Thesis ledger</h2>")[1].split("<h2")[0]
     assert "15 within factor, 5 explained deviation, 0 unexplained" in part
@@ -103,7 +116,7 @@ def test_report_shows_the_ledger_for_the_runs_given(tmp_path):
 CLAIMS = ledger.claims()
 
 
-def test_the_figure_cases_of_chapters_2_3_and_6_are_in_the_ledger():
+def test_data_the_figure_cases_of_chapters_2_3_and_6_are_in_the_ledger():
     assert {c.figure for c in CLAIMS} == {
         "Fig. 2.7",
         "Sec. 2.7",
@@ -121,7 +134,7 @@ def test_the_figure_cases_of_chapters_2_3_and_6_are_in_the_ledger():
 
 @pytest.mark.parametrize("claim", CLAIMS, ids=lambda c: f"{c.figure}-{c.metric}-{c.scenario}")
 def test_the_figure_cases_hold_or_fail_as_recorded(claim):
-    ratio = ledger.claim_ratio(claim, _golden_metrics)
+    ratio = ledger.claim_ratio(claim, _resimulated)
     assert ledger.claim_holds(claim, ratio) == claim.holds, ratio
 
 
@@ -138,7 +151,7 @@ def test_a_figure_case_bites():
         ledger.claims('[[claim]]\nrelation = "about"')
 
 
-def test_the_report_shows_the_figure_cases(tmp_path):
+def test_data_the_report_shows_the_figure_cases(tmp_path):
     page = _report_of_golden_runs(tmp_path, ["ch6_ecp220_T10ms_order1", "ch6_ecp220_T10ms_order2"])
     part = page.split("Figure cases")[1].split("</table>")[0]
     assert "<td>Fig. 6.5</td>" in part and '<td class="pass">holds</td>' in part
