@@ -94,6 +94,8 @@ class ScenarioItem(pytest.Item):
         for check, ok, value in evaluate_checks(row, spec.metrics.checks):
             if not ok:
                 lines.append(f"check {check!r} failed: {value:.6g}")
+        if row.get("bound_verdict") == "violated" and spec.metrics.bounds == "enforce":
+            lines.append('the theorem bound is VIOLATED (margins in the row; [metrics] bounds = "report" to report it)')
         rec = golden.load(scenario, proj.golden_dir)
         rows = golden.compare(row, rec)
         out = [r for r in rows if not r[3]]

@@ -55,12 +55,13 @@ def test_cli_reports_the_bound_and_its_margin(tmp_path, capsys):
                 str(out),
             ]
         )
-        == 0
+        == 1  # a disturbance faster than the declared mu: the bound is violated, the run fails
     )
-    line = [ln for ln in capsys.readouterr().out.splitlines() if "bound (2.47)-(2.48)" in ln]
-    assert len(line) == 1 and "OUTSIDE" in line[0] and "declared" in line[0]
+    line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("  bound (2.47)-(2.48)")]
+    assert len(line) == 1 and "VIOLATED" in line[0] and "declared" in line[0]
     res = json.loads((out / "metrics.json").read_text())
     assert res["bound"]["source"] == "(2.47)-(2.48)" and res["bound"]["within_bound"] is False
+    assert res["bound"]["verdict"] == "violated" and res["status"] == "check failed"
     assert res["bound"]["allowance"] == pytest.approx(0.1)
 
 
@@ -179,7 +180,12 @@ def test_the_observer_controller_bounds_inside_outside_and_below_the_theorems():
     assert m2["bound_sigma"] < 0.1 * m["bound_sigma"] and m2["margin_sigma"] > 1.0
     assert m2["bound_tracking"] < 0.1 * m["bound_tracking"] and m2["margin_tracking"] > 1.0
     assert m2["bound_e_tilde"] == pytest.approx(22.6, rel=0.02)
-    assert m2["within_bound"] is False
+    # judged from 2 s, the initial model mismatch (x(0) - x_m(0) = 1) decays at the model's
+    # rate 6/s to e^-12, still above so small a bound: the ultimate bound cannot speak yet
+    from smc_mj.scenario import bound_verdict
+
+    v = bound_verdict(b, rec, m2, bound_for(b, rec))
+    assert m2["within_bound"] is None and v.verdict == "not applicable" and "the tracking error" in v.reasons[0]
 
 
 def test_the_mismatched_residual_is_zero_when_matched_and_counted_when_not():

@@ -76,7 +76,7 @@ def test_a_damaged_scenario_file_is_one_line(tmp_path, data):
     out = tmp_path / "out"
     shutil.rmtree(out, ignore_errors=True)
     rc, err = _cli("run", f, "--out", out, *SHORT)
-    if rc != 0:
+    if rc not in (0, 1):  # a valid scenario ran (1: a check or its bound failed)
         _refused(rc, err, f)
         assert not out.exists()  # nothing written
 

@@ -173,6 +173,8 @@ def test_dask_backend_honours_batch_with_one_blas_thread(tmp_path):
         "metrics.window=[0.1,0.3]",
         "--set",
         "metrics.checks=[]",
+        "--set",
+        'metrics.bounds="report"',
     ]
     with LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
@@ -220,6 +222,8 @@ def test_batched_sweep_on_mujoco_batch_matches_the_process_pool(tmp_path):
         "metrics.window=[0.2,0.6]",
         "--set",
         "metrics.checks=[]",
+        "--set",
+        'metrics.bounds="report"',
     ]  # the scenario's 6 s checks do not apply to 0.6 s
     assert main(["sweep", "ch3_pendulum_ude1_dist", "--batch", "6", "--out", str(tmp_path / "b"), *common]) == 0
     assert main(["sweep", "ch3_pendulum_ude1_dist", "--workers", "2", "--out", str(tmp_path / "p"), *common]) == 0

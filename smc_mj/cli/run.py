@@ -147,7 +147,10 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         return 1, lines
     with np.errstate(all="ignore"):
         m = run_metrics(built, rec, bound=bnd)
-    checks = metrics_mod.evaluate_checks(m, spec.metrics.checks)
+    from smc_mj.scenario import bound_verdict, checks_of
+
+    verdict = bound_verdict(built, rec, m, bnd)
+    checks = checks_of(built, m, verdict)
     result["metrics"] = metrics_mod.applicable(m)  # NaN: the metric does not apply to the run
     result["units"] = {k: units[k] for k in result["metrics"] if k in units}
     result["checks"] = [{"check": c, "passed": ok, "value": v} for c, ok, v in checks]
@@ -162,6 +165,7 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
             "margin_tracking": m["margin_tracking"],
             "inputs": dict(bnd.inputs),
             "within_bound": m["within_bound"],
+            **({} if verdict is None else verdict.as_dict()),
         }
     if not all(ok for _, ok, _ in checks):
         result["status"] = "check failed"
@@ -204,15 +208,12 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         sig = f", |sigma| {m['margin_sigma']:.3g}" if np.isfinite(m["margin_sigma"]) else ""
         if np.isfinite(m["margin_tracking"]):
             sig += f", tracking {m['margin_tracking']:.3g}"
+        said = verdict.line() if verdict is not None else ""
+        if verdict is not None and verdict.verdict == "violated":
+            said = _red(said + ("" if spec.metrics.bounds == "enforce" else ' (bounds = "report": fails nothing)'))
         lines.append(
             f"  bound {bnd.source}: |e~| at {m['margin_e_tilde']:.3g}{sig} of the bound "
-            f"(mu {m['mu']:.3g}, {'declared' if bnd.mu is not None else 'measured'}): "
-            f"{'inside' if m['within_bound'] else 'OUTSIDE'}"
-            + (
-                f" (e jumps {m['e_jumps']} times in the window: the theorem assumes e continuous)"
-                if m.get("e_jumps")
-                else ""
-            )
+            f"(mu {m['mu']:.3g}, {'declared' if bnd.mu is not None else 'measured'}): {said}"
         )
     if m.get("within_limits") is not None:
         act = result["actuators"]
@@ -249,3 +250,8 @@ def actuator_summary(built) -> dict:
         "range": rng,
         "moves_with_driver": bool(lim is not None and lim.offset is not None),
     }
+
+
+def _red(text: str) -> str:
+    """``text`` in red on a terminal (ANSI), as it is elsewhere."""
+    return f"\033[31m{text}\033[0m" if sys.stdout.isatty() else text

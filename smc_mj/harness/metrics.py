@@ -115,6 +115,14 @@ class Bound:
       inputs: the peaks of the error system's other inputs that the bounds above include
         (:func:`smc_mj.scenario.bound_inputs`: ``"residual"``, ``"hold_y"``, ``"hold_u"``;
         empty: the theorem's setting, none counted).
+      decay: [1/s] per bounded error (``"e_tilde"``, ``"sigma"``, ``"tracking"``) the
+        slowest decay rate of the part of the error system it depends on (``1/tau -
+        |sb|/2`` for (2.47)'s e~, with ``k - |sb|/2`` for (2.48)'s sigma; a composite
+        error matrix's ``-max Re eig``, with ``-k`` for sigma^ and ``A_m``'s for the
+        tracking error), for the transient before an ultimate bound applies
+        (:mod:`smc_mj.harness.verdicts`); a missing entry: not known.
+      assumptions: the theorem's assumptions the scenario does not meet, one line each
+        (the bound is then *not applicable*).
     """
 
     order: int
@@ -126,6 +134,8 @@ class Bound:
     source: str = ""
     theorem: Callable[[float], tuple[float, float | None, float | None]] | None = None
     inputs: dict = field(default_factory=dict)
+    decay: dict = field(default_factory=dict)
+    assumptions: tuple[str, ...] = ()
 
 
 def compute(
@@ -226,7 +236,12 @@ def compute(
         # left out, since a jump has no bounded derivative and no filter order lowers it
         e_smooth = away_from_jumps(t, e.reshape(-1, 1), (JUMP_WINDOW - 0.5) * dt)  # e's own
         out["e_jumps"] = int(np.count_nonzero(np.diff((m & ~e_smooth).astype(int)) == 1))
-        ok = smooth & e_smooth
+        # ... over the window and the error system's memory before it (five time constants
+        # of its slowest mode): what e did just before the window still acts inside it
+        rate = bound.decay.get("e_tilde", np.inf)
+        lead = 5.0 / rate if np.isfinite(rate) and rate > 0 else 0.0
+        w0, w1 = (float(t[0]), float(t[-1])) if window is None else (float(window[0]), float(window[1]))
+        ok = window_mask(t, (w0 - lead, w1)) & away_from_jumps(t, record.ref, settle) & e_smooth
         span = np.lib.stride_tricks.sliding_window_view(ok, j + 1).all(axis=1) if e.size > j else np.zeros(0, bool)
         deriv = np.diff(e, n=j)[span] / dt**j if span.any() else np.array([np.nan])
         measured = float(np.nanmax(np.abs(deriv)))

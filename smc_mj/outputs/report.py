@@ -137,6 +137,11 @@ def run_section(d: Path, r: dict, assets: Path) -> Section:
         s.paras.append(Cell("disturbances: " + ", ".join(f"{k} ({v})" for k, v in r["disturbances"].items())))
     for v in (r.get("assumptions") or {}).get("violations", []):
         s.paras.append(Cell(f"built outside Assumption {v['assumption']} (assumptions = warn): {v['what']}", "fail"))
+    bd = r.get("bound") or {}
+    if bd.get("verdict"):  # holds in green, violated in red, not applicable with its reasons
+        why = f": {'; '.join(bd['reasons'])}" if bd.get("reasons") else ""
+        cls = {"holds": "pass", "violated": "fail"}.get(bd["verdict"], "")
+        s.paras.append(Cell(f"theorem bound {bd.get('source', '')}: {bd['verdict'].upper()}{why}", cls))
     m, units = r.get("metrics") or {}, r.get("units") or {}
     shown = [k for k in SHOWN if k in m and (isinstance(m[k], bool) or _finite(m[k]))]
     if shown:

@@ -187,6 +187,9 @@ def theorem_bound(built: Built, rec=None):
             allowance=T / c.ude.tau,
             mu=mu,
             source="(2.47)-(2.48)" + (" with s b -> b^T g(x)" if feedback else ""),
+            # the gaps of (2.47)'s and (2.48)'s Lyapunov steps
+            decay={"e_tilde": 1.0 / c.ude.tau - sb / 2, "sigma": min(1.0 / c.ude.tau, c.k) - sb / 2},
+            assumptions=_unmet(built, ("2.1", "3.1")),
         )
     if built.design is not None:
         obs = built.controller.observer
@@ -256,8 +259,58 @@ def theorem_bound(built: Built, rec=None):
             tracking=tracking,
             theorem=theorem,
             inputs=peaks,
+            decay=_rates(M, c.k if isinstance(c, (ModelFollowingSpec, DeltaSpec)) else None, built, delta, T),
         )
     return None
+
+
+def _rates(M, k, built: Built, delta: bool, T: float) -> dict[str, float]:
+    """[1/s] per bounded error the slowest decay rate of what it depends on: e~ the
+    observer's error matrix ``M`` (in the delta domain its eigenvalues are rates too:
+    ``x_(k+1) = (I + T M) x_k``), sigma^ also ``-k`` (``ln|1 - k T| / T`` in the delta
+    domain), the tracking error also the reference model's ``A_m``."""
+    e = float(-np.max(np.linalg.eigvals(M).real))
+    out = {"e_tilde": e}
+    if k is not None:
+        kk = float(k) if not delta else (-np.log(abs(1.0 - k * T)) / T if abs(1.0 - k * T) > 0 else np.inf)
+        out["sigma"] = min(e, kk)
+        if built.model is not None and not delta:
+            out["tracking"] = min(out["sigma"], float(-np.max(np.linalg.eigvals(np.asarray(built.model[0])).real)))
+    return out
+
+
+def _unmet(built: Built, needed: tuple[str, ...]) -> tuple[str, ...]:
+    """The assumptions among ``needed`` (those the bound's derivation uses) that the
+    scenario does not meet (it runs with ``assumptions = "warn"``). (2.47)-(2.48) need the
+    uncertainty matched (2.1/3.1: ``sigma' = -k sigma + s b e~`` has no other input); the
+    composite bounds count the mismatched residual as an input of their own and hold for
+    any stable error system, so the EID's existence (4.1/6.4) is not among theirs."""
+    return tuple(
+        f"Assumption {v.assumption} does not hold: {v.what}"
+        for v in getattr(built, "violations", [])
+        if v.assumption in needed
+    )
+
+
+def bound_verdict(built: Built, rec, metrics: dict, bound):
+    """The run's theorem-bound verdict (:func:`smc_mj.harness.verdicts.judge`) or ``None``."""
+    from smc_mj.harness.verdicts import judge
+
+    return judge(metrics, bound, rec, window=built.spec.metrics.window, tracking=tracking_error(built, rec))
+
+
+def checks_of(built: Built, metrics: dict, verdict) -> list[tuple[str, bool, float]]:
+    """The scenario's ``[metrics] checks`` on ``metrics``, then, under ``bounds =
+    "enforce"``, the theorem bound as a check that a violation fails (its value: the
+    largest margin)."""
+    from smc_mj.harness.metrics import evaluate_checks
+
+    out = list(evaluate_checks(metrics, built.spec.metrics.checks))
+    if verdict is not None and verdict.verdict != "not applicable" and built.spec.metrics.bounds == "enforce":
+        margins = [float(metrics[k]) for k in ("margin_e_tilde", "margin_sigma", "margin_tracking")]
+        worst = max((v for v in margins if np.isfinite(v)), default=float("nan"))
+        out.append((f"theorem bound {verdict.source.split(':')[0]}", verdict.verdict == "holds", worst))
+    return out
 
 
 def bound_inputs(built: Built, rec, obs, *, delta: bool = False) -> dict[str, float]:
@@ -324,15 +377,20 @@ def run_metrics(built: Built, rec, *, bound=...) -> dict:
     if lim is not None and lim.bounded:
         lo, hi = zip(*(lim.bounds(t) for t in rec.t), strict=True) if lim.offset is not None else (lim.lo, lim.hi)
         limits = (np.asarray(lo), np.asarray(hi))
-    return metrics_mod.compute(
+    bound = bound_for(built, rec) if bound is ... else bound
+    m = metrics_mod.compute(
         rec,
         window=built.spec.metrics.window,
         limits=limits,
         tracking=tracking_error(built, rec),
-        bound=bound_for(built, rec) if bound is ... else bound,
+        bound=bound,
         x1_reference=built.spec.metrics.x1_reference,
         y_tilde=y_tilde,
         settle=built.spec.metrics.settle,
         discrete_gain=(built.spec.controller.k if isinstance(built.spec.controller, DeltaSpec) else None),
         plant_metrics={k: v for k, v in plant_m.items() if k in metrics_mod.PLANT_METRICS},
     )
+    verdict = bound_verdict(built, rec, m, bound)
+    if verdict is not None and verdict.verdict == "not applicable":
+        m["within_bound"] = None  # neither inside nor outside: the theorem does not speak
+    return m

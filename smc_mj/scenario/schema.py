@@ -138,7 +138,8 @@ class MetricsSpec(Strict):
     uncertainty's j-th derivative that the design assumes (default: measured in the run),
     from which the theoretical bounds and their margins are computed; ``settle`` [s] is
     left out after each jump of the reference for the ``*_smooth`` bounds (50 tau at the
-    thesis' tau = 1 ms)."""
+    thesis' tau = 1 ms); ``bounds``: ``"enforce"`` (a violated theorem bound fails the
+    run's checks) or ``"report"`` (it is shown, in red, and fails nothing)."""
 
     window: Annotated[list[float], Field(min_length=2, max_length=2)] | None = None
     checks: list[str] = []
@@ -152,6 +153,7 @@ class MetricsSpec(Strict):
     insensitive: dict[str, str] = {}
     mu: PositiveFloat | None = None
     settle: NonNegFloat = 0.05
+    bounds: Literal["enforce", "report"] = "enforce"
 
     @field_validator("thesis_columns")
     @classmethod

@@ -42,13 +42,15 @@ def _sweep_row(built, spec, rec, traj_dir) -> dict:
 
     import numpy as np
 
-    from smc_mj.harness import metrics as metrics_mod
-    from smc_mj.scenario import run_metrics
+    from smc_mj.scenario import bound_for, bound_verdict, checks_of, run_metrics
 
-    m = run_metrics(built, rec)
+    bound = bound_for(built, rec)
+    m = run_metrics(built, rec, bound=bound)
+    verdict = bound_verdict(built, rec, m, bound)
     row = {"status": "ok", "reason": "", **{k: v for k, v in m.items() if k != "within_bound"}}
     row["within_bound"] = "" if m["within_bound"] is None else m["within_bound"]
-    row["checks_passed"] = all(ok for _, ok, _ in metrics_mod.evaluate_checks(m, spec.metrics.checks))
+    row["bound_verdict"] = "" if verdict is None else verdict.verdict
+    row["checks_passed"] = all(ok for _, ok, _ in checks_of(built, m, verdict))
     if traj_dir:
         Path(traj_dir).mkdir(parents=True, exist_ok=True)
         np.savez(Path(traj_dir) / "trajectory.npz", **rec.arrays())

@@ -1,0 +1,125 @@
+"""Theorem-bound verdicts with three values (smc_mj/harness/verdicts.py): a run inside the
+theorem's assumptions *holds*, one built outside them is *not applicable* naming the
+assumption, and a bound computation broken on purpose turns a holding run into
+*violated*, which fails the run (exit 1) unless ``[metrics] bounds = "report"``."""
+
+import contextlib
+import io
+import json
+
+import pytest
+
+from smc_mj.cli import main
+from smc_mj.harness.runner import run_analytic, run_closed_loop
+from smc_mj.scenario import bound_for, bound_verdict, build, load_scenario, run_metrics
+
+CH2 = ["duration=3.0", "metrics.window=[2.0,3.0]"]
+
+
+def _verdict(name, *overrides):
+    spec, path = load_scenario(name, overrides=list(overrides))
+    b = build(spec, where=str(path))
+    rec = (run_analytic if b.analytic else run_closed_loop)(b.plant, b.controller, **b.run_kwargs)
+    bound = bound_for(b, rec)
+    return bound_verdict(b, rec, run_metrics(b, rec, bound=bound), bound)
+
+
+def _run(tmp_path, name, *overrides):
+    err, out = io.StringIO(), io.StringIO()
+    argv = ["-q", "run", name, "--out", str(tmp_path / "r"), *[a for o in overrides for a in ("--set", o)]]
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(argv)
+    return rc, out.getvalue(), json.loads((tmp_path / "r" / "metrics.json").read_text())
+
+
+def test_the_ude_bound_holds_inside_its_assumptions_and_a_halved_bound_is_violated(tmp_path, monkeypatch):
+    """(2.47)-(2.48) on the ch. 2 example: holds; the same run judged against half the
+    bound (a factor broken on purpose) is violated and fails the run with exit 1."""
+    assert _verdict("ch2_ude1_sin_tau1ms", *CH2).verdict == "holds"
+    from smc_mj.control import design
+
+    real = design.ude_bounds
+    monkeypatch.setattr(design, "ude_bounds", lambda *a: tuple(0.5 * v for v in real(*a)))
+    rc, out, rec = _run(tmp_path, "ch2_ude1_sin_tau1ms", *CH2)
+    assert rc == 1 and rec["bound"]["verdict"] == "violated" and rec["status"] == "check failed"
+    assert "VIOLATED" in out and "theorem bound (2.47)-(2.48)  FAIL" in out
+    failed = [c for c in rec["checks"] if not c["passed"]]
+    assert [c["check"] for c in failed] == ["theorem bound (2.47)-(2.48)"] and failed[0]["value"] > 1.9
+    # reported, not enforced: shown, and the run passes
+    rc, out, rec = _run(tmp_path, "ch2_ude1_sin_tau1ms", *CH2, 'metrics.bounds="report"')
+    assert rc == 0 and rec["bound"]["verdict"] == "violated" and 'bounds = "report"' in out
+
+
+def test_a_mismatched_disturbance_makes_the_ude_bound_not_applicable_naming_assumption_2_1():
+    v = _verdict("mm_cartpole_ude")
+    assert v.verdict == "not applicable"
+    assert v.reasons == (
+        "Assumption 2.1 does not hold: disturbance tip_force enters outside the input's range (mismatched)",
+    )
+
+
+def test_a_window_inside_the_initial_transient_is_not_applicable_with_its_decay_time():
+    """Fig. 2.3's literal start: e~(0) = e(0) is 2.5x the bound, and the window starts at
+    t = 0, before ln(2.5) / (1/tau - |sb|/2) = 0.9 ms have passed."""
+    v = _verdict("ch2_fig2_3_plain_surface")
+    assert v.verdict == "not applicable" and len(v.reasons) == 1
+    assert "the window starts at t = 0 s, before the initial |e~|" in v.reasons[0]
+    assert "0.000915 s" in v.reasons[0]
+    # the same start judged after the transient: the bound speaks (and holds)
+    assert _verdict("ch2_fig2_3_plain_surface", "metrics.window=[0.01,1.0]").verdict == "holds"
+
+
+def test_an_e_with_jumps_is_judged_away_from_them_and_the_bound_speaks_there():
+    """The sawtooth's returns are jumps of e (no derivative: Assumption 2.3); the bound is
+    judged ``settle`` after each, where it holds."""
+    spec, path = load_scenario("ch2_ude1_saw_tau10ms", overrides=["duration=3.0", "metrics.window=[2.0,3.0]"])
+    b = build(spec, where=str(path))
+    rec = (run_analytic if b.analytic else run_closed_loop)(b.plant, b.controller, **b.run_kwargs)
+    bound = bound_for(b, rec)
+    m = run_metrics(b, rec, bound=bound)
+    assert m["e_jumps"] >= 1 and bound_verdict(b, rec, m, bound).verdict == "holds"
+
+
+def test_the_eid_bound_holds_and_a_broken_gain_is_violated(monkeypatch):
+    """(4.61) for the SMC + EID on the mismatched cart-pole: holds (|e~| at 0.016 of its
+    bound); the error system's L1 gains taken a hundred times too small (a unit slip) turn
+    the same run violated."""
+    short = ["duration=5.0", "metrics.window=[3.0,5.0]"]
+    assert _verdict("mm_cartpole_eid", *short).verdict == "holds"
+    from smc_mj.control import design
+
+    real = design.error_system_gains
+
+    def shrunk(*a, **kw):
+        return {out: {ch: 0.01 * g for ch, g in gains.items()} for out, gains in real(*a, **kw).items()}
+
+    monkeypatch.setattr(design, "error_system_gains", shrunk)
+    assert _verdict("mm_cartpole_eid", *short).verdict == "violated"
+
+
+def test_the_model_following_bound_holds_and_the_main_jobs_violation_is_shown(tmp_path):
+    """(3.78) on the pendulum with the first-order UDE observer: holds. The main job's
+    second-order case is violated (an open finding, reported): shown in the console and
+    metrics.json, and it fails the run once enforced."""
+    assert _verdict("ch3_pendulum_ude1_dist").verdict == "holds"
+    rc, out, rec = _run(tmp_path, "ch3_pendulum_ude2_dist")
+    assert rc == 0 and rec["bound"]["verdict"] == "violated" and "VIOLATED" in out
+    rc, _, rec = _run(tmp_path, "ch3_pendulum_ude2_dist", 'metrics.bounds="enforce"')
+    assert rc == 1 and rec["status"] == "check failed"
+
+
+def test_the_composite_bound_does_not_rest_on_the_eids_existence():
+    """The ECP 220 delta design runs outside Assumption 6.4.3 (an invariant zero): the EID
+    estimate is then not the equivalent input, but (6.66)'s error-system bound needs only
+    a stable error system, and it holds."""
+    spec, path = load_scenario("ch6_ecp220_T10ms_order1")
+    b = build(spec, where=str(path))
+    assert [v.assumption for v in b.violations] == ["6.4.3"]
+    assert _verdict("ch6_ecp220_T10ms_order1").verdict == "holds"
+
+
+@pytest.mark.parametrize("name", ["ch2_ude1_sin_tau1ms", "ch3_pendulum_ude1_dist"])
+def test_a_holding_verdict_passes_the_run_and_is_in_the_record(tmp_path, name):
+    rc, out, rec = _run(tmp_path, name)
+    assert rc == 0 and rec["bound"]["verdict"] == "holds" and rec["bound"]["reasons"] == []
+    assert any(c["check"].startswith("theorem bound") and c["passed"] for c in rec["checks"])
