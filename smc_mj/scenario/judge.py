@@ -199,7 +199,8 @@ def theorem_bound(built: Built, rec=None):
         if obs.order == 0:
             return None  # no chain, no estimate of e: the theorems bound nothing here
         delta = built.model is not None and built.model[3] == "delta"
-        peaks = {} if rec is None else bound_inputs(built, rec, obs, delta=delta)
+        memory = 5.0 / max(float(-np.max(np.linalg.eigvals(M).real)), 1e-12)  # five time constants
+        peaks = {} if rec is None else bound_inputs(built, rec, obs, delta=delta, lead=memory)
 
         def gain(name, m):
             return sum(g * (m if ch == "mu" else peaks.get(ch, 0.0)) for ch, g in gains[name].items())
@@ -313,8 +314,10 @@ def checks_of(built: Built, metrics: dict, verdict) -> list[tuple[str, bool, flo
     return out
 
 
-def bound_inputs(built: Built, rec, obs, *, delta: bool = False) -> dict[str, float]:
-    """The peaks over the judged samples (:func:`smc_mj.harness.metrics.judged_mask`) of the inputs
+def bound_inputs(built: Built, rec, obs, *, delta: bool = False, lead: float = 0.0) -> dict[str, float]:
+    """The peaks over the judged samples (:func:`smc_mj.harness.metrics.judged_mask`; the window
+    extended ``lead`` [s] back, the error system's memory: what entered just before the window
+    still acts inside it) of the inputs
     a composite observer's error system has besides ``d^j e/dt^j``
     (:func:`smc_mj.control.design.error_system_gains`' channels), zero where the theorems' setting
     holds exactly:
@@ -335,7 +338,9 @@ def bound_inputs(built: Built, rec, obs, *, delta: bool = False) -> dict[str, fl
     """
     from smc_mj.harness.metrics import judged_mask
 
-    ok = judged_mask(rec.t, rec.ref, rec.e, built.spec.metrics.window, built.spec.metrics.settle)
+    w = built.spec.metrics.window
+    w = (float(rec.t[0]), float(rec.t[-1])) if w is None else (float(w[0]) - lead, float(w[1]))
+    ok = judged_mask(rec.t, rec.ref, rec.e, w, built.spec.metrics.settle)
     nxt = np.append(ok[1:], False) & ok  # samples whose successor is judged too
     A, B, C = obs.A, obs.B, obs.C
     if delta:
