@@ -417,6 +417,9 @@ def test_sigkill_at_random_moments_then_resume_keeps_every_run_exactly_once(tmp_
     import numpy as np
 
     rng = np.random.default_rng(13)
+    # enough runs that on a fast host (a run 0.1 s, start-up 3 s) the sweep outlasts the
+    # kills: the test needs kills landing mid-sweep, not a sweep done before the next kill
+    POINTS = 120
     out = tmp_path / "s"
     args = [
         "sweep",
@@ -428,7 +431,7 @@ def test_sigkill_at_random_moments_then_resume_keeps_every_run_exactly_once(tmp_
         "--set",
         "metrics.checks=[]",
         "--vary",
-        "controller.k=linspace(4.0,6.0,30)",
+        f"controller.k=linspace(4.0,6.0,{POINTS})",
         "--workers",
         "2",
         "--out",
@@ -451,8 +454,8 @@ def test_sigkill_at_random_moments_then_resume_keeps_every_run_exactly_once(tmp_
     from smc_mj.studies.sweep import read_table
 
     rows = read_table(out / "results.csv")
-    assert len(rows) == 30 and len({r["run_id"] for r in rows}) == 30
-    assert sorted(json.loads(r["in:controller.k"]) for r in rows) == sorted(np.linspace(4, 6, 30).tolist())
+    assert len(rows) == POINTS and len({r["run_id"] for r in rows}) == POINTS
+    assert sorted(json.loads(r["in:controller.k"]) for r in rows) == sorted(np.linspace(4, 6, POINTS).tolist())
 
 
 @pytest.mark.slow
