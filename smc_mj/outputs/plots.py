@@ -79,7 +79,9 @@ def plot_run(
         paths.append(_save(fig, out / name))
 
     fig, axes = plt.subplots(2, 1, figsize=(7, 4.2), sharex=True, layout="constrained")
-    axes[0].plot(t, arrays["e"][:, 0], label="e (MuJoCo)", lw=1.2)
+    # e is the projection onto the input's range: the lumped uncertainty a UDE estimates
+    # for a matched disturbance; for a mismatched one not the EID's d_e
+    axes[0].plot(t, arrays["e"][:, 0], label="e = B+(x' - A x - B u) (MuJoCo)", lw=1.2)
     axes[0].plot(t, arrays["e_hat"], "--", label="e_hat", lw=1.0)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[0].set_ylabel(label("e", input_unit))
