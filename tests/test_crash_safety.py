@@ -41,26 +41,10 @@ def _sweep_argv(out: Path) -> list[str]:
 
 
 def _tune_argv(out: Path, trials: int) -> list[str]:
-    return [
-        "-q",
-        "tune",
-        "ch2_ude1_sin_tau1ms",
-        *[a for s in SHORT for a in ("--set", s)],
-        "--param",
-        "controller.k=2,8",
-        "--objective",
-        "rms_sigma",
-        "--robust",
-        "perturbations.0.value=uniform(1,5)",
-        "--samples",
-        "2",
-        "--trials",
-        str(trials),
-        "--workers",
-        "2",
-        "--out",
-        str(out),
-    ]
+    """The tuning of tests/test_tune.py (two gains, a robust sample of two runs)."""
+    from test_tune import _argv
+
+    return _argv(out, trials)
 
 
 def _tagged(tag: str) -> list[int]:
