@@ -16,7 +16,7 @@ import numpy as np
 
 from smc_mj.plants.timers import timers_off
 
-# the closed loop against bare stepping (issue 10's targets): control every 10 physics
+# the closed loop's targets against bare stepping: control every 10 physics
 # steps, and every step (with sensors, a forward pass more per sample caps it: see forward_cap)
 TARGETS = {"every_10": 0.85, "every_1": 0.6}
 

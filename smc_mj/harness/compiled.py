@@ -1,4 +1,4 @@
-"""The compiled path of the closed loop's physics between samples (issue 10, first part).
+"""The compiled path of the closed loop's physics between samples.
 
 A run whose disturbances or plant write forces before every physics step (joint torques,
 body wrenches, the vehicle's tyre and speed-loop forces) spends most of its time in that

@@ -1,4 +1,4 @@
-"""The whole closed loop compiled (issue 10, second part): every control sample of a run
+"""The whole closed loop compiled: every control sample of a run
 in one numba kernel (:func:`smc_mj.harness._substeps.run_sample_loop`, cached on disk) that calls
 ``mj_forward`` and ``mj_step`` through MuJoCo's C entry points, for the runs it covers:
 

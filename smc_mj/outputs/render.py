@@ -33,8 +33,8 @@ class RenderQuality:
     tessellation of round geoms (``vis.quality.numslices``, with ``numstacks`` half of
     it; ``None``: the model's own, 28 and 16 in MuJoCo's default; the ECP 220's 16
     cylinders: 122 frames/s at 28 slices, 164 at 16) and ``encoder``, ffmpeg's
-    arguments for the H.264 encoder (``-preset veryfast``: 2.2 ms a frame against 4.2 at
-    x264's default, PSNR 38.1 dB against 40.5 on the ECP 220; measured 2026-12-23)."""
+    arguments for the H.264 encoder (``-preset veryfast``: about half x264's default
+    encoding time a frame, at a slightly lower PSNR)."""
 
     shadows: bool
     reflection: bool

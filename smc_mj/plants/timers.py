@@ -2,10 +2,9 @@
 
 The ``mujoco`` Python bindings install a timer callback (``mjcb_time``, a
 ``clock_gettime(CLOCK_MONOTONIC)`` call) that MuJoCo's engine calls at the start and end
-of each of its stages to fill ``MjData.timer``. On this project's machines that clock
-is slow: measured 2026-12-19 with ``mujoco.rollout`` (2 cores, no TSC clock source), a
-step of the vehicle costs 1.96 us with it and 1.04 us without, the cart-pole 6.78 and
-3.45 us, the ECP 220 11.1 and 7.7 us. The timers feed no physics: a trajectory is the
+of each of its stages to fill ``MjData.timer``. Where that clock is slow (no TSC clock
+source) the timers can double the cost of a physics step (the bench's breakdown
+measures it). The timers feed no physics: a trajectory is the
 same to the bit either way; only ``MjData.timer`` stays empty.
 
 :func:`timers_off` clears the callback for a block and puts back what was there, counted
