@@ -182,9 +182,9 @@ def test_the_observer_controller_bounds_inside_outside_and_below_the_theorems():
     assert m2["bound_e_tilde"] == pytest.approx(22.6, rel=0.02)
     # judged from 2 s, the initial model mismatch (x(0) - x_m(0) = 1) decays at the model's
     # rate 6/s to e^-12, still above so small a bound: the ultimate bound cannot speak yet
-    from smc_mj.scenario import bound_verdict
+    from smc_mj.scenario import judged
 
-    v = bound_verdict(b, rec, m2, bound_for(b, rec))
+    _, v = judged(b, rec)
     assert m2["within_bound"] is None and v.verdict == "not applicable" and "the tracking error" in v.reasons[0]
 
 

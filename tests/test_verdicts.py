@@ -11,7 +11,7 @@ import pytest
 
 from smc_mj.cli import main
 from smc_mj.harness.runner import run_analytic, run_closed_loop
-from smc_mj.scenario import bound_for, bound_verdict, build, load_scenario, run_metrics
+from smc_mj.scenario import build, judged, load_scenario
 
 CH2 = ["duration=3.0", "metrics.window=[2.0,3.0]"]
 
@@ -20,8 +20,7 @@ def _verdict(name, *overrides):
     spec, path = load_scenario(name, overrides=list(overrides))
     b = build(spec, where=str(path))
     rec = (run_analytic if b.analytic else run_closed_loop)(b.plant, b.controller, **b.run_kwargs)
-    bound = bound_for(b, rec)
-    return bound_verdict(b, rec, run_metrics(b, rec, bound=bound), bound)
+    return judged(b, rec)[1]
 
 
 def _run(tmp_path, name, *overrides):
@@ -75,9 +74,8 @@ def test_an_e_with_jumps_is_judged_away_from_them_and_the_bound_speaks_there():
     spec, path = load_scenario("ch2_ude1_saw_tau10ms", overrides=["duration=3.0", "metrics.window=[2.0,3.0]"])
     b = build(spec, where=str(path))
     rec = (run_analytic if b.analytic else run_closed_loop)(b.plant, b.controller, **b.run_kwargs)
-    bound = bound_for(b, rec)
-    m = run_metrics(b, rec, bound=bound)
-    assert m["e_jumps"] >= 1 and bound_verdict(b, rec, m, bound).verdict == "holds"
+    m, verdict = judged(b, rec)
+    assert m["e_jumps"] >= 1 and verdict.verdict == "holds"
 
 
 def test_the_eid_bound_holds_and_a_broken_gain_is_violated(monkeypatch):

@@ -64,7 +64,7 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
     from smc_mj.harness import metrics as metrics_mod
     from smc_mj.harness.runner import run_analytic, run_closed_loop
     from smc_mj.outputs.plots import plot_run
-    from smc_mj.scenario import model_states, run_metrics, run_units
+    from smc_mj.scenario import model_states, run_units
 
     manifest = {
         "scenario": str(path),
@@ -145,11 +145,10 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         write_json(out / "metrics.json", result)
         write_json(out / "manifest.json", manifest)
         return 1, lines
-    with np.errstate(all="ignore"):
-        m = run_metrics(built, rec, bound=bnd)
-    from smc_mj.scenario import bound_verdict, checks_of
+    from smc_mj.scenario import checks_of, judged
 
-    verdict = bound_verdict(built, rec, m, bnd)
+    with np.errstate(all="ignore"):
+        m, verdict = judged(built, rec, bound=bnd)
     checks = checks_of(built, m, verdict)
     result["metrics"] = metrics_mod.applicable(m)  # NaN: the metric does not apply to the run
     result["units"] = {k: units[k] for k in result["metrics"] if k in units}

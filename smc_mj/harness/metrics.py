@@ -138,6 +138,16 @@ class Bound:
     assumptions: tuple[str, ...] = ()
 
 
+#: time constants of an error system's slowest mode before the window over which a
+#: bound's inputs are measured: what entered then still acts inside the window (e^-5)
+MEMORY = 5.0
+
+
+def memory_of(rate: float) -> float:
+    """[s] the stretch before the window that still acts inside it, at decay ``rate`` [1/s]."""
+    return MEMORY / rate if np.isfinite(rate) and rate > 0 else 0.0
+
+
 def compute(
     record,
     *,
@@ -236,10 +246,8 @@ def compute(
         # left out, since a jump has no bounded derivative and no filter order lowers it
         e_smooth = away_from_jumps(t, e.reshape(-1, 1), (JUMP_WINDOW - 0.5) * dt)  # e's own
         out["e_jumps"] = int(np.count_nonzero(np.diff((m & ~e_smooth).astype(int)) == 1))
-        # ... over the window and the error system's memory before it (five time constants
-        # of its slowest mode): what e did just before the window still acts inside it
-        rate = bound.decay.get("e_tilde", np.inf)
-        lead = 5.0 / rate if np.isfinite(rate) and rate > 0 else 0.0
+        # ... over the window and the error system's memory before it (:func:`memory_of`)
+        lead = memory_of(bound.decay.get("e_tilde", np.inf))
         w0, w1 = (float(t[0]), float(t[-1])) if window is None else (float(window[0]), float(window[1]))
         ok = window_mask(t, (w0 - lead, w1)) & away_from_jumps(t, record.ref, settle) & e_smooth
         span = np.lib.stride_tricks.sliding_window_view(ok, j + 1).all(axis=1) if e.size > j else np.zeros(0, bool)

@@ -58,8 +58,8 @@ from smc_mj.scenario.files import (  # noqa: F401
 from smc_mj.scenario.judge import (  # noqa: F401
     bound_for,
     bound_inputs,
-    bound_verdict,
     checks_of,
+    judged,
     model_states,
     run_metrics,
     run_units,

@@ -167,7 +167,7 @@ def theorem_bound(built: Built, rec=None):
         ude_bounds,
     )
     from smc_mj.control.estimators.observers import augmented_pair, stack_gains
-    from smc_mj.harness.metrics import Bound
+    from smc_mj.harness.metrics import Bound, memory_of
 
     c = built.spec.controller
     T = built.spec.control_period
@@ -199,8 +199,9 @@ def theorem_bound(built: Built, rec=None):
         if obs.order == 0:
             return None  # no chain, no estimate of e: the theorems bound nothing here
         delta = built.model is not None and built.model[3] == "delta"
-        memory = 5.0 / max(float(-np.max(np.linalg.eigvals(M).real)), 1e-12)  # five time constants
-        peaks = {} if rec is None else bound_inputs(built, rec, obs, delta=delta, lead=memory)
+        rates = _rates(M, c.k if isinstance(c, (ModelFollowingSpec, DeltaSpec)) else None, built, delta, T)
+        lead = memory_of(rates["e_tilde"])
+        peaks = {} if rec is None else bound_inputs(built, rec, obs, delta=delta, lead=lead)
 
         def gain(name, m):
             return sum(g * (m if ch == "mu" else peaks.get(ch, 0.0)) for ch, g in gains[name].items())
@@ -260,7 +261,7 @@ def theorem_bound(built: Built, rec=None):
             tracking=tracking,
             theorem=theorem,
             inputs=peaks,
-            decay=_rates(M, c.k if isinstance(c, (ModelFollowingSpec, DeltaSpec)) else None, built, delta, T),
+            decay=rates,
         )
     return None
 
@@ -291,13 +292,6 @@ def _unmet(built: Built, needed: tuple[str, ...]) -> tuple[str, ...]:
         for v in getattr(built, "violations", [])
         if v.assumption in needed
     )
-
-
-def bound_verdict(built: Built, rec, metrics: dict, bound):
-    """The run's theorem-bound verdict (:func:`smc_mj.harness.verdicts.judge`) or ``None``."""
-    from smc_mj.harness.verdicts import judge
-
-    return judge(metrics, bound, rec, window=built.spec.metrics.window, tracking=tracking_error(built, rec))
 
 
 def checks_of(built: Built, metrics: dict, verdict) -> list[tuple[str, bool, float]]:
@@ -370,7 +364,15 @@ def run_metrics(built: Built, rec, *, bound=...) -> dict:
     scenario's window, tracking error, bound, set point, output estimation error and
     the plant's own results). ``bound``: the run's :func:`bound_for`, when the caller already
     has it (``None`` is "no bound"; omitted, it is computed here)."""
+    return judged(built, rec, bound=bound)[0]
+
+
+def judged(built: Built, rec, *, bound=...):
+    """``(metrics, verdict)`` of a finished run: :func:`run_metrics` and the theorem bound's
+    :class:`~smc_mj.harness.verdicts.BoundVerdict` (or ``None``), from one pass over the
+    record (a *not applicable* bound leaves ``within_bound`` ``None``)."""
     from smc_mj.harness import metrics as metrics_mod
+    from smc_mj.harness.verdicts import judge
 
     obs = getattr(built.controller, "observer", None)
     y_tilde = None
@@ -383,11 +385,12 @@ def run_metrics(built: Built, rec, *, bound=...) -> dict:
         lo, hi = zip(*(lim.bounds(t) for t in rec.t), strict=True) if lim.offset is not None else (lim.lo, lim.hi)
         limits = (np.asarray(lo), np.asarray(hi))
     bound = bound_for(built, rec) if bound is ... else bound
+    tracking = tracking_error(built, rec)
     m = metrics_mod.compute(
         rec,
         window=built.spec.metrics.window,
         limits=limits,
-        tracking=tracking_error(built, rec),
+        tracking=tracking,
         bound=bound,
         x1_reference=built.spec.metrics.x1_reference,
         y_tilde=y_tilde,
@@ -395,7 +398,7 @@ def run_metrics(built: Built, rec, *, bound=...) -> dict:
         discrete_gain=(built.spec.controller.k if isinstance(built.spec.controller, DeltaSpec) else None),
         plant_metrics={k: v for k, v in plant_m.items() if k in metrics_mod.PLANT_METRICS},
     )
-    verdict = bound_verdict(built, rec, m, bound)
+    verdict = judge(m, bound, rec, window=built.spec.metrics.window, tracking=tracking)
     if verdict is not None and verdict.verdict == "not applicable":
         m["within_bound"] = None  # neither inside nor outside: the theorem does not speak
-    return m
+    return m, verdict

@@ -42,11 +42,9 @@ def _sweep_row(built, spec, rec, traj_dir) -> dict:
 
     import numpy as np
 
-    from smc_mj.scenario import bound_for, bound_verdict, checks_of, run_metrics
+    from smc_mj.scenario import checks_of, judged
 
-    bound = bound_for(built, rec)
-    m = run_metrics(built, rec, bound=bound)
-    verdict = bound_verdict(built, rec, m, bound)
+    m, verdict = judged(built, rec)
     row = {"status": "ok", "reason": "", **{k: v for k, v in m.items() if k != "within_bound"}}
     row["within_bound"] = "" if m["within_bound"] is None else m["within_bound"]
     row["bound_verdict"] = "" if verdict is None else verdict.verdict
