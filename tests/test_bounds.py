@@ -201,9 +201,11 @@ def test_the_mismatched_residual_is_zero_when_matched_and_counted_when_not():
     rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
     peaks = bound_inputs(b, rec, b.controller.observer)
     assert peaks["residual"] == pytest.approx(4.33, rel=0.01)
+    # ... against the matched projection; the EID's bound is judged against its own truth
+    # (:func:`smc_mj.scenario.estimator_truth`), where the nominal plant under u + d_e
+    # leaves nothing over: the theorem's setting
     m = run_metrics(b, rec)
-    with_r, alone = bound_for(b, rec), bound_for(b)
-    assert with_r.e_tilde(m["mu"]) > 1.1 * alone.e_tilde(m["mu"])
+    assert bound_for(b, rec).inputs["residual"] < 1e-9 and m["mismatch_residual"] < 1e-9
     assert m["margin_e_tilde"] < 1.0 and m["within_bound"] is True
 
 
@@ -247,12 +249,12 @@ def test_the_state_feedback_model_following_bound_inside_outside_and_absent():
 
 def test_the_delta_observer_controllers_bounds_inside_and_outside():
     """(6.66) with (6.55) as sums of the delta-domain error system (I + T F)^k on the
-    ECP 220 at T = 10 ms: e~ and sigma^ sit at 0.98 and 0.79 of their bounds, the delta
+    ECP 220 at T = 10 ms: e~ and sigma^ sit at 0.97 and 0.79 of their bounds, the delta
     model's residual (the MuJoCo plant against (A_delta, B_delta) with the recorded e)
     counted; the theorem's (6.71) with Q = I is 10^5 times above. Declared at a tenth of
     the measured delta e, the run leaves both."""
     m = _metrics("ch6_ecp220_T10ms_order1")
-    assert m["margin_e_tilde"] == pytest.approx(0.983, abs=0.01)
+    assert m["margin_e_tilde"] == pytest.approx(0.969, abs=0.01)
     assert m["margin_sigma"] == pytest.approx(0.79, abs=0.03)
     assert m["within_bound"] is True and m["mismatch_residual"] > 0 and m["hold_u"] == 0
     assert 1e4 < m["bound_e_tilde_theorem"] / m["bound_e_tilde"] < 1e7

@@ -304,3 +304,61 @@ def test_every_registered_metric_is_asserted_by_a_closed_form_test_here():
     shared = ("steer_rate_limited", "peak_lateral_offset")  # the vehicle's own: tests/test_abs_and_steering.py
     missing = [k for k in METRICS if f'"{k}"' not in text and k not in shared]
     assert missing == []
+
+
+def test_the_sigma_bound_takes_mu_over_its_own_longer_memory():
+    """e' = 3 before t = 1.5 s and 1 after (e continuous): over the window [2, 4] and e~'s
+    memory (5 / 1000 s) "mu" is 1; sigma decays at 2/s, its memory (2.5 s) reaches back to
+    the steeper stretch, so "mu_long" (the sigma bound's) is 3."""
+    e = np.where(T < 1.5, 3.0 * T, 4.5 + (T - 1.5))
+    bound = metrics.Bound(1, lambda mu: mu, lambda mu: 10.0 * mu, decay={"e_tilde": 1000.0, "sigma": 2.0})
+    m = metrics.compute(record(T, e=e, e_hat=e - 0.5, sigma=np.full_like(T, 5.0)), bound=bound, window=(2.0, 4.0))
+    assert m["mu"] == pytest.approx(1.0, rel=1e-9) and m["mu_long"] == pytest.approx(3.0, rel=1e-9)
+    assert m["bound_e_tilde"] == pytest.approx(1.0) and m["bound_sigma"] == pytest.approx(30.0)
+    assert bound.memory() == pytest.approx(metrics.MEMORY / 2.0)
+
+
+def test_the_eid_metrics_of_a_run_with_a_known_equivalent_input():
+    """The ECP 220's nominal model x1' = x2, x2' = -a x2 + b u, y = x1, with a constant
+    d on x1' (off range(B)): y matches the nominal plant driven by u + d_e with
+    d_e = a d / b (from G_yd / G_yu = (s + a) / b), its state x_e = [x1, x2 + d]. With
+    e_hat = 0 and x_hat = x: "rms_e_tilde_eid" = "ub_e_tilde_eid" = |a d / b|,
+    "rms_x_tilde_eid" = "ub_x_tilde_eid" = |d|, "eid_residual" ~ 0."""
+    import scipy.signal
+
+    from smc_mj.scenario import build, judged, load_scenario
+
+    built = build(load_scenario("mm_ecp220_eid")[0])
+    obs = built.controller.observer
+    a, b = -obs.A[1, 1], obs.B[1, 0]
+    period, d = built.spec.control_period, 0.3
+    t = np.arange(0.0, built.spec.duration, period)
+    u = 1e-4 * np.sin(2.0 * t)
+    x0 = np.array([0.5, 0.0])
+    fine = 20
+    tf = np.arange(len(t) * fine) * (period / fine)
+    A, Bt = obs.A, np.array([[0.0, 1.0], [b, 0.0]])  # inputs u, d
+    _, _, xf = scipy.signal.lsim(
+        (A, Bt, np.eye(2), np.zeros((2, 2))), np.column_stack([np.repeat(u, fine), np.full_like(tf, d)]), tf, X0=x0
+    )
+    x = xf[::fine]
+    n = len(t)
+    rec = Record(
+        t=t,
+        x=x,
+        x_dot=x @ A.T + np.outer(u, obs.B[:, 0]) + np.array([d, 0.0]),
+        x_hat=x.copy(),
+        y=x[:, :1],
+        u=u.reshape(n, 1),
+        sigma=np.zeros(n),
+        e=np.zeros((n, 1)),
+        e_hat=np.zeros(n),
+        ref=np.zeros((n, 2)),
+        qpos=np.zeros((n, 1)),
+    )
+    m, _ = judged(built, rec)
+    assert m["rms_e_tilde_eid"] == pytest.approx(a * d / b, rel=1e-3)
+    assert m["ub_e_tilde_eid"] == pytest.approx(a * d / b, rel=1e-3)
+    assert m["rms_x_tilde_eid"] == pytest.approx(d, rel=1e-3)
+    assert m["ub_x_tilde_eid"] == pytest.approx(d, rel=1e-3)
+    assert m["eid_residual"] < 1e-6

@@ -200,9 +200,12 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
     write_json(out / "metrics.json", result)
     manifest["status"] = result["status"]
     write_json(out / "manifest.json", manifest)
-    for k in ("rms_sigma", "ub_sigma", "rms_tracking", "rms_e_tilde", "ub_e_tilde", "rms_u", "initial_u", "chattering"):
+    eid = "rms_e_tilde_eid" in result["metrics"]  # the EID's own truth first, the projection named
+    shown = ("rms_sigma", "ub_sigma", "rms_tracking", "rms_e_tilde_eid", "ub_e_tilde_eid", "eid_residual")
+    for k in shown + ("rms_e_tilde", "ub_e_tilde", "rms_u", "initial_u", "chattering"):
         if k in result["metrics"]:
-            lines.append(f"  {k:<14} {metrics_mod.with_unit(m[k], units[k])}")
+            note = "  (matched projection B+(x' - A x - B u))" if eid and k in ("rms_e_tilde", "ub_e_tilde") else ""
+            lines.append(f"  {k:<15} {metrics_mod.with_unit(m[k], units[k])}{note}")
     if bnd is not None:
         sig = f", |sigma| {m['margin_sigma']:.3g}" if np.isfinite(m["margin_sigma"]) else ""
         if np.isfinite(m["margin_tracking"]):
@@ -211,7 +214,8 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         if verdict is not None and verdict.verdict == "violated":
             said = _red(said + ("" if spec.metrics.bounds == "enforce" else ' (bounds = "report": fails nothing)'))
         lines.append(
-            f"  bound {bnd.source}: |e~| at {m['margin_e_tilde']:.3g}{sig} of the bound "
+            f"  bound {bnd.source}: |{'d_e - d_e_hat' if eid else 'e~'}| at {m['margin_e_tilde']:.3g}{sig} "
+            "of the bound "
             f"(mu {m['mu']:.3g}, {'declared' if bnd.mu is not None else 'measured'}): {said}"
         )
     if m.get("within_limits") is not None:

@@ -27,6 +27,7 @@ METRIC_NAMES = (
     "bound_e_tilde",
     "mu",
     "mu_measured",
+    "mu_long",
     "bound_sigma",
     "margin_e_tilde",
     "margin_sigma",
@@ -55,7 +56,36 @@ METRIC_NAMES = (
     "peak_u_demand",
     "limit_fraction",
     "limit_excess",
+    "rms_e_tilde_eid",
+    "ub_e_tilde_eid",
+    "rms_x_tilde_eid",
+    "ub_x_tilde_eid",
+    "eid_residual",
 )
+#: the metrics of a run's theorem bound (:class:`smc_mj.harness.metrics.Bound`): for an EID/DO
+#: run measured against the estimator's own truth (:func:`smc_mj.scenario.judge.estimator_truth`)
+BOUND_METRICS = (
+    "bound_e_tilde",
+    "mu",
+    "mu_measured",
+    "mu_long",
+    "bound_sigma",
+    "margin_e_tilde",
+    "margin_sigma",
+    "bound_tracking",
+    "margin_tracking",
+    "e_jumps",
+    "bound_e_tilde_theorem",
+    "bound_sigma_theorem",
+    "bound_tracking_theorem",
+    "mismatch_residual",
+    "hold_y",
+    "hold_u",
+    "within_bound",
+)
+#: the metrics against the equivalent input disturbance ``d_e`` and the nominal plant's
+#: state ``x_e`` under it (EID/DO runs; NaN for the others)
+EID_METRICS = ("rms_e_tilde_eid", "ub_e_tilde_eid", "rms_x_tilde_eid", "ub_x_tilde_eid", "eid_residual")
 # Checks that are a metric's truth value alone ("within_limits"), not "metric < value".
 BOOLEAN_METRICS = ("within_bound", "within_limits")
 PLANT_METRICS = ("stopping_time", "stopping_distance", "peak_lateral_offset", "steer_rate_limited")
@@ -82,8 +112,23 @@ METRICS: dict[str, MetricInfo] = {
     "ub_sigma": MetricInfo("{sigma}", "ultimate bound (max |sigma|) over the window"),
     "rms_tracking": MetricInfo("{x1}", "RMS of the tracking / model-following error"),
     "ub_tracking": MetricInfo("{x1}", "max |tracking error| over the window"),
-    "rms_e_tilde": MetricInfo("{u}", "RMS of e - e_hat (true lumped uncertainty less its estimate)"),
-    "ub_e_tilde": MetricInfo("{u}", "max |e - e_hat| over the window"),
+    "rms_e_tilde": MetricInfo(
+        "{u}", "RMS of e - e_hat, e = B+(x' - A x - B u) from MuJoCo (for an EID/DO run: the matched projection)"
+    ),
+    "ub_e_tilde": MetricInfo("{u}", "max |e - e_hat| over the window (for an EID/DO run: the matched projection)"),
+    "rms_e_tilde_eid": MetricInfo(
+        "{u}", "RMS of d_e - d_e_hat: the equivalent input disturbance from physics less the EID/DO's estimate"
+    ),
+    "ub_e_tilde_eid": MetricInfo("{u}", "max |d_e - d_e_hat| over the window (EID/DO runs)"),
+    "rms_x_tilde_eid": MetricInfo(
+        "{x}", "RMS of ||x_e - x_hat||: the nominal plant's state under u + d_e less the observer's (EID/DO runs)"
+    ),
+    "ub_x_tilde_eid": MetricInfo("{x}", "max ||x_e - x_hat|| over the window (EID/DO runs)"),
+    "eid_residual": MetricInfo(
+        "1",
+        "the nominal plant driven by u + d_e replayed against the real plant's output: "
+        "largest RMS error / RMS output over the window (0: d_e is exact)",
+    ),
     "rms_x_tilde": MetricInfo("{x}", "RMS of ||x - x_hat|| (state observer error)"),
     "ub_x_tilde": MetricInfo("{x}", "max ||x - x_hat|| over the window"),
     "rms_u": MetricInfo("{u}", "RMS of the applied input over the window"),
@@ -92,11 +137,16 @@ METRICS: dict[str, MetricInfo] = {
     "initial_u": MetricInfo("{u}", "|u(0)|, the input at the first sample"),
     "chattering": MetricInfo("{u}/s", "total variation of u per second over the window"),
     "reaching_time": MetricInfo("s", "first time after which |sigma| stays in the 5 % band"),
-    "bound_e_tilde": MetricInfo("{u}", "the theorem's ultimate bound on |e - e_hat|"),
+    "bound_e_tilde": MetricInfo("{u}", "the theorem's ultimate bound on |e - e_hat| (EID/DO runs: on |d_e - d_e_hat|)"),
     "mu": MetricInfo("{mu}", "bound on the j-th derivative of e that the theorem assumes"),
-    "mu_measured": MetricInfo("{mu}", "largest |d^j e/dt^j| measured in the window"),
+    "mu_measured": MetricInfo("{mu}", "largest |d^j e/dt^j| measured in the window and e~'s memory before it"),
+    "mu_long": MetricInfo(
+        "{mu}",
+        "the mu of the sigma and tracking bounds: measured over the window and the slowest bounded "
+        "error's memory before it (its transient outlasts e~'s), or the declared mu",
+    ),
     "bound_sigma": MetricInfo("{sigma}", "the theorem's ultimate bound on |sigma|"),
-    "margin_e_tilde": MetricInfo("1", "ub_e_tilde / bound_e_tilde (below 1: inside)"),
+    "margin_e_tilde": MetricInfo("1", "ub_e_tilde / bound_e_tilde (EID/DO runs: ub_e_tilde_eid; below 1: inside)"),
     "margin_sigma": MetricInfo("1", "ub_sigma / bound_sigma (below 1: inside)"),
     "bound_tracking": MetricInfo(
         "{x1}", "the theorem's ultimate bound on the model-following error ((3.78); bounds |x1 - x_m1|)"

@@ -77,7 +77,9 @@ from smc_mj.harness.measures import (  # noqa: F401
 )
 from smc_mj.harness.metric_info import (  # noqa: F401
     BOOLEAN_METRICS,
+    BOUND_METRICS,
     CHECK_RE,
+    EID_METRICS,
     METRIC_NAMES,
     METRICS,
     PLANT_METRICS,
@@ -136,6 +138,14 @@ class Bound:
     inputs: dict = field(default_factory=dict)
     decay: dict = field(default_factory=dict)
     assumptions: tuple[str, ...] = ()
+
+    def memory(self) -> float:
+        """[s] the stretch before the window whose inputs still act inside it on the slowest
+        of the bounded errors (:func:`memory_of` of the smallest :attr:`decay` rate): a
+        sigma decaying at 4.5/s still carries, 1 s into the window, the e~ that ``mu``
+        bounded before it. ``0`` when no rate is known."""
+        rates = [r for r in self.decay.values() if np.isfinite(r) and r > 0]
+        return memory_of(min(rates)) if rates else 0.0
 
 
 #: time constants of an error system's slowest mode before the window over which a
@@ -225,6 +235,7 @@ def compute(
     out.update(plant_metrics or {})
     out.update(
         mu_measured=float("nan"),
+        mu_long=float("nan"),
         bound_sigma=float("nan"),
         margin_e_tilde=float("nan"),
         margin_sigma=float("nan"),
@@ -246,14 +257,22 @@ def compute(
         # left out, since a jump has no bounded derivative and no filter order lowers it
         e_smooth = away_from_jumps(t, e.reshape(-1, 1), (JUMP_WINDOW - 0.5) * dt)  # e's own
         out["e_jumps"] = int(np.count_nonzero(np.diff((m & ~e_smooth).astype(int)) == 1))
-        # ... over the window and the error system's memory before it (:func:`memory_of`)
-        lead = memory_of(bound.decay.get("e_tilde", np.inf))
+        # ... over the window and the memory before it (:func:`memory_of`) of the error
+        # it bounds: e~'s for e~'s bound, the slowest (sigma's, the tracking error's,
+        # whose transients outlast e~'s) for theirs
         w0, w1 = (float(t[0]), float(t[-1])) if window is None else (float(window[0]), float(window[1]))
-        ok = window_mask(t, (w0 - lead, w1)) & away_from_jumps(t, record.ref, settle) & e_smooth
-        span = np.lib.stride_tricks.sliding_window_view(ok, j + 1).all(axis=1) if e.size > j else np.zeros(0, bool)
-        deriv = np.diff(e, n=j)[span] / dt**j if span.any() else np.array([np.nan])
-        measured = float(np.nanmax(np.abs(deriv)))
+        smooth_e = away_from_jumps(t, record.ref, settle) & e_smooth
+
+        def measured_over(lead: float) -> float:
+            ok = window_mask(t, (w0 - lead, w1)) & smooth_e
+            span = np.lib.stride_tricks.sliding_window_view(ok, j + 1).all(axis=1) if e.size > j else ok[:0]
+            deriv = np.diff(e, n=j)[span] / dt**j if span.any() else np.array([np.nan])
+            return float(np.nanmax(np.abs(deriv)))
+
+        measured = measured_over(memory_of(bound.decay.get("e_tilde", np.inf)))
+        measured_long = max(measured_over(bound.memory()), measured)
         mu = measured if bound.mu is None else float(bound.mu)
+        mu_long = measured_long if bound.mu is None else float(bound.mu)
         b = float(bound.e_tilde(mu))
         judged = judged_mask(t, record.ref, e, window, settle)
         peaks = {
@@ -264,6 +283,7 @@ def compute(
         out.update(
             mu=mu,
             mu_measured=measured,
+            mu_long=mu_long,
             bound_e_tilde=b,
             mismatch_residual=bound.inputs.get("residual", float("nan")),
             hold_y=bound.inputs.get("hold_y", float("nan")),
@@ -272,15 +292,19 @@ def compute(
         )
         inside = out["margin_e_tilde"] <= 1.0 + bound.allowance
         if bound.sigma is not None:
-            bs = float(bound.sigma(mu))
+            bs = float(bound.sigma(mu_long))
             out.update(bound_sigma=bs, margin_sigma=peak_margin(peaks["sigma"], bs))
             inside = inside and out["margin_sigma"] <= 1.0 + bound.allowance
         if bound.tracking is not None and np.isfinite(peaks["tracking"]):
-            bt = float(bound.tracking(mu))
+            bt = float(bound.tracking(mu_long))
             out.update(bound_tracking=bt, margin_tracking=peak_margin(peaks["tracking"], bt))
             inside = inside and out["margin_tracking"] <= 1.0 + bound.allowance
         out["within_bound"] = bool(inside)
-        own = bound.theorem(mu) if bound.theorem is not None else (b, out["bound_sigma"], out["bound_tracking"])
+        own = (
+            (bound.theorem(mu)[0], *bound.theorem(mu_long)[1:])
+            if bound.theorem is not None
+            else (b, out["bound_sigma"], out["bound_tracking"])
+        )
         for key, v in zip(("e_tilde", "sigma", "tracking"), own, strict=True):
             if v is not None and np.isfinite(out[f"bound_{key}"]):
                 out[f"bound_{key}_theorem"] = float(v)

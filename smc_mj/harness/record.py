@@ -24,6 +24,9 @@ class Record:
     before its actuator limits (equal to ``u`` for an ideal actuator). ``path`` names the
     implementation that ran it (:data:`PATHS`): the compiled loop, the reference loop with
     compiled physics substeps, the reference loop, on ``mujoco.batch``, or on an analytic plant.
+    ``e_eid (N, m)`` and ``x_eid (N, n)``: the equivalent input disturbance of an EID/DO run
+    and the nominal plant's state under it (NaN where undefined), computed from the finished
+    record (:func:`smc_mj.scenario.judge.estimator_truth`); ``None`` for other runs.
     """
 
     t: np.ndarray
@@ -40,6 +43,8 @@ class Record:
     disturbances: dict = field(default_factory=dict)
     u_demand: np.ndarray | None = None
     path: str = "reference"
+    e_eid: np.ndarray | None = None
+    x_eid: np.ndarray | None = None
 
     def __post_init__(self):
         if self.u_demand is None:
@@ -51,7 +56,8 @@ class Record:
             k: getattr(self, k)[:n]
             for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e", "e_hat", "ref", "qpos", "u_demand")
         }
-        return Record(**cut, disturbances={k: v[:n] for k, v in self.disturbances.items()}, path=self.path)
+        eid = {k: getattr(self, k)[:n] for k in ("e_eid", "x_eid") if getattr(self, k) is not None}
+        return Record(**cut, **eid, disturbances={k: v[:n] for k, v in self.disturbances.items()}, path=self.path)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Flat ``name -> array`` mapping (disturbances as ``dist_<label>``)."""
@@ -59,6 +65,7 @@ class Record:
             k: getattr(self, k)
             for k in ("t", "x", "x_dot", "x_hat", "y", "u", "sigma", "e", "e_hat", "ref", "qpos", "u_demand")
         }
+        out.update({k: getattr(self, k) for k in ("e_eid", "x_eid") if getattr(self, k) is not None})
         out.update({f"dist_{k}": v for k, v in self.disturbances.items()})
         return out
 

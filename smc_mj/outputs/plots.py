@@ -1,7 +1,8 @@
 """PNG plots of one run in the style of the thesis figures (matplotlib, Agg).
 
 ``states.png`` (states against the reference model or reference), ``control.png``,
-``sigma.png``, ``estimation.png`` (e against e_hat) and, for observer runs,
+``sigma.png``, ``estimation.png`` (e against e_hat; for an EID/DO run the equivalent input
+disturbance d_e against its estimate, beside the matched projection) and, for observer runs,
 ``state_error.png`` (x - x_hat).
 """
 
@@ -79,14 +80,19 @@ def plot_run(
         paths.append(_save(fig, out / name))
 
     fig, axes = plt.subplots(2, 1, figsize=(7, 4.2), sharex=True, layout="constrained")
-    # e is the projection onto the input's range: the lumped uncertainty a UDE estimates
-    # for a matched disturbance; for a mismatched one not the EID's d_e
-    axes[0].plot(t, arrays["e"][:, 0], label="e = B+(x' - A x - B u) (MuJoCo)", lw=1.2)
-    axes[0].plot(t, arrays["e_hat"], "--", label="e_hat", lw=1.0)
+    e_matched = arrays["e"][:, 0]
+    if "e_eid" in arrays:  # an EID/DO run: its estimate is of d_e, the matched projection is not its truth
+        truth, name, hat = arrays["e_eid"][:, 0], "d_e", "d_e_hat"
+        axes[0].plot(t, e_matched, color="0.65", lw=0.8, label="e = B+(x' - A x - B u) (matched projection)")
+        axes[0].plot(t, truth, label="d_e (physics: the EID of the run)", lw=1.2)
+    else:  # e: the lumped uncertainty the UDE / ch. 3 observers estimate
+        truth, name, hat = e_matched, "e", "e_hat"
+        axes[0].plot(t, truth, label="e = B+(x' - A x - B u) (MuJoCo)", lw=1.2)
+    axes[0].plot(t, arrays["e_hat"], "--", label=hat, lw=1.0)
     axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_ylabel(label("e", input_unit))
-    axes[1].plot(t, arrays["e"][:, 0] - arrays["e_hat"], lw=1.0)
-    axes[1].set_ylabel(label("e - e_hat", input_unit))
+    axes[0].set_ylabel(label(name, input_unit))
+    axes[1].plot(t, truth - arrays["e_hat"], lw=1.0)
+    axes[1].set_ylabel(label(f"{name} - {hat}", input_unit))
     axes[1].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(alpha=0.3)

@@ -59,6 +59,8 @@ from smc_mj.scenario.judge import (  # noqa: F401
     bound_for,
     bound_inputs,
     checks_of,
+    eid_residual,
+    estimator_truth,
     judged,
     model_states,
     run_metrics,

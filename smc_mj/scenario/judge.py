@@ -131,6 +131,76 @@ def theory_limit(built: Built, field: str, direction: str, *, mu: float | None =
     return None
 
 
+def estimator_truth(built: Built, rec):
+    """The record as the run's estimator's own ground truth sees it.
+
+    The UDE and the ch. 3 observers estimate the lumped uncertainty ``e = B^+(x' - A x -
+    B u)`` the record holds. Chapter 4's EID and chapter 5's DO estimate the *equivalent
+    input disturbance* ``d_e`` instead ((4.3)/(5.1)): the input-channel signal that gives
+    the nominal plant ``(A, B, C)`` (the observer's model) the real plant's output ``C x``
+    under the same ``u``, and its state ``x_e`` (:func:`smc_mj.control.equivalent_input.
+    equivalent_input`, regularised least squares over the run). For those runs this is the
+    record with ``e -> d_e``, ``x -> x_e``, ``x' -> A x_e + B (u + d_e)`` (the error
+    system (4.16) in the theorem's setting: nothing mismatched is left over), cut to the
+    samples where ``d_e`` is defined; ``rec.e_eid``/``rec.x_eid`` keep the full arrays. For
+    any other run, ``rec`` itself. Computed from the record once, whichever loop ran it."""
+    obs = getattr(built.controller, "observer", None)
+    if not isinstance(built.spec.controller, SMCEIDSpec) or obs is None or obs.order == 0:
+        return rec
+    if rec.e_eid is None:
+        from smc_mj.control.equivalent_input import equivalent_input
+
+        eid = equivalent_input(
+            obs.A, obs.B, obs.C, period=built.spec.control_period, u=rec.u, y=rec.x @ obs.C.T, x0=rec.x[0]
+        )
+        rec.e_eid, rec.x_eid = eid.d_e, eid.x_e
+    ok = np.isfinite(rec.e_eid).all(axis=1)
+    if not ok.any():
+        raise ConfigError(
+            f"duration: {rec.t[-1] - rec.t[0]:.3g} s is too short for the equivalent input disturbance, which "
+            "is undefined over its ends; run longer"
+        )
+    from dataclasses import replace
+
+    same = ("t", "y", "u", "sigma", "e_hat", "ref", "qpos", "u_demand")
+    cut = {k: v[ok] for k, v in rec.arrays().items() if k in same}
+    x, d = rec.x_eid[ok], rec.e_eid[ok]
+    return replace(
+        rec,
+        **cut,
+        x=x,
+        x_dot=x @ obs.A.T + (cut["u"] + d) @ obs.B.T,
+        e=d,
+        x_hat=rec.x_hat[ok],
+        disturbances={k: v[ok] for k, v in rec.disturbances.items()},
+        e_eid=d,
+        x_eid=x,
+    )
+
+
+def eid_residual(built: Built, rec) -> float:
+    """:func:`smc_mj.control.equivalent_input.replay_residual` of an EID/DO run over its
+    metric window (NaN for other runs): the nominal plant driven by ``u + d_e`` against the
+    real plant's output, relative to that output's RMS."""
+    if rec.e_eid is None:
+        return float("nan")
+    from smc_mj.control.equivalent_input import replay_residual
+    from smc_mj.harness.metrics import window_mask
+
+    obs = built.controller.observer
+    return replay_residual(
+        obs.A,
+        obs.B,
+        obs.C,
+        period=built.spec.control_period,
+        u=rec.u,
+        y=rec.x @ obs.C.T,
+        d_e=rec.e_eid,
+        x_e=rec.x_eid,
+        mask=window_mask(rec.t, built.spec.metrics.window),
+    )
+
+
 def bound_for(built: Built, rec=None):
     """:func:`theorem_bound`, or ``None`` where the error system that theorem bounds is
     not stable at this design (a delta design sampled beyond its stability circle, an
@@ -167,11 +237,12 @@ def theorem_bound(built: Built, rec=None):
         ude_bounds,
     )
     from smc_mj.control.estimators.observers import augmented_pair, stack_gains
-    from smc_mj.harness.metrics import Bound, memory_of
+    from smc_mj.harness.metrics import Bound
 
     c = built.spec.controller
     T = built.spec.control_period
     mu = built.spec.metrics.mu
+    rec = None if rec is None else estimator_truth(built, rec)
     feedback = isinstance(c, ModelFollowingSpec) and c.observer is None
     if (feedback or isinstance(c, BoundaryLayerSpec) and c.inner == "ude") and c.ude and c.ude.order == 1:
         # (2.47)-(2.48): sigma' = -k sigma + s b e~ and e~' = -e~/tau + e'. For the
@@ -200,7 +271,7 @@ def theorem_bound(built: Built, rec=None):
             return None  # no chain, no estimate of e: the theorems bound nothing here
         delta = built.model is not None and built.model[3] == "delta"
         rates = _rates(M, c.k if isinstance(c, (ModelFollowingSpec, DeltaSpec)) else None, built, delta, T)
-        lead = memory_of(rates["e_tilde"])
+        lead = Bound(obs.order, float, decay=rates).memory()  # the slowest bounded error's
         peaks = {} if rec is None else bound_inputs(built, rec, obs, delta=delta, lead=lead)
 
         def gain(name, m):
@@ -386,19 +457,31 @@ def judged(built: Built, rec, *, bound=...):
         limits = (np.asarray(lo), np.asarray(hi))
     bound = bound_for(built, rec) if bound is ... else bound
     tracking = tracking_error(built, rec)
-    m = metrics_mod.compute(
-        rec,
+    truth = estimator_truth(built, rec)
+    options = dict(
         window=built.spec.metrics.window,
-        limits=limits,
-        tracking=tracking,
-        bound=bound,
         x1_reference=built.spec.metrics.x1_reference,
-        y_tilde=y_tilde,
         settle=built.spec.metrics.settle,
         discrete_gain=(built.spec.controller.k if isinstance(built.spec.controller, DeltaSpec) else None),
-        plant_metrics={k: v for k, v in plant_m.items() if k in metrics_mod.PLANT_METRICS},
     )
-    verdict = judge(m, bound, rec, window=built.spec.metrics.window, tracking=tracking)
+    m = metrics_mod.compute(
+        rec,
+        limits=limits,
+        tracking=tracking,
+        bound=bound if truth is rec else None,
+        y_tilde=y_tilde,
+        plant_metrics={k: v for k, v in plant_m.items() if k in metrics_mod.PLANT_METRICS},
+        **options,
+    )
+    m.update({k: float("nan") for k in metrics_mod.EID_METRICS})
+    if truth is not rec:  # the estimator's own truth: its error and the bound on it
+        ok = np.isfinite(rec.e_eid).all(axis=1)
+        tracking = None if tracking is None else tracking[ok]
+        me = metrics_mod.compute(truth, tracking=tracking, bound=bound, **options)
+        m.update({k: me[k] for k in metrics_mod.BOUND_METRICS})
+        m.update({f"{k}_eid": me[k] for k in ("rms_e_tilde", "ub_e_tilde", "rms_x_tilde", "ub_x_tilde")})
+        m["eid_residual"] = eid_residual(built, rec)
+    verdict = judge(m, bound, truth, window=built.spec.metrics.window, tracking=tracking)
     if verdict is not None and verdict.verdict == "not applicable":
         m["within_bound"] = None  # neither inside nor outside: the theorem does not speak
     return m, verdict
