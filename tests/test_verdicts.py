@@ -121,3 +121,27 @@ def test_a_holding_verdict_passes_the_run_and_is_in_the_record(tmp_path, name):
     rc, out, rec = _run(tmp_path, name)
     assert rc == 0 and rec["bound"]["verdict"] == "holds" and rec["bound"]["reasons"] == []
     assert any(c["check"].startswith("theorem bound") and c["passed"] for c in rec["checks"])
+
+
+def _shipped_verdict(name):
+    spec, _ = load_scenario(name)
+    v = _verdict(name)
+    return name, (None if v is None else v.verdict), spec.metrics.bounds
+
+
+@pytest.mark.slow  # every shipped scenario once (about 4 min on 2 cores)
+def test_every_shipped_violation_opts_out_and_every_opt_out_is_still_violated():
+    """No shipped scenario hides a violated bound under [ok]: the violated ones are exactly
+    those that say bounds = "report" (each with its cause in its file and in
+    docs/concepts.md), and none of those has come to hold (a stale opt-out)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from smc_mj.shipped import scenarios_dir
+
+    names = sorted(p.stem for p in scenarios_dir().glob("*.toml") if not p.stem.startswith("_"))
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        rows = list(pool.map(_shipped_verdict, names))
+    violated = {n for n, v, _ in rows if v == "violated"}
+    opted = {n for n, v, mode in rows if mode == "report" and v is not None}  # a bound to opt out of
+    assert violated == opted, (sorted(violated), sorted(opted))
+    assert violated == {"ch2_ude1_const_tau1ms", "ch3_pendulum_ude2_dist", "ch3_pendulum_ude2_dist_analytic"}

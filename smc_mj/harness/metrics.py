@@ -106,8 +106,9 @@ class Bound:
         model-following error) or ``None``.
       allowance: relative excess allowed over a bound proved for the continuous-time
         loop, because the loop is sampled: ``T / tau`` for the UDE (ẽ' = -ẽ/tau + e'
-        realised under ZOH lags by a fraction of a sample; measured: 1.7 % at
-        T/tau = 0.1, 0.27 % at 0.02), ``T max|eig(M)|`` for the composite observers.
+        realised under ZOH lags by a fraction of a sample; measured on a sine: 1.7 % at
+        T/tau = 0.1, 0.27 % at 0.02; a ramp of e, lagged by about tau + 2 T, leaves it:
+        docs/concepts.md), ``T max|eig(M)|`` for the composite observers.
       mu: the scenario's declared bound on ``|d^j e/dt^j|`` (``None``: measured).
       source: the thesis' equations.
       theorem: ``mu -> (e_tilde, sigma, tracking)`` the theorem's own chain gives where
