@@ -145,8 +145,7 @@ class Bound:
         of the bounded errors (:func:`memory_of` of the smallest :attr:`decay` rate): a
         sigma decaying at 4.5/s still carries, 1 s into the window, the e~ that ``mu``
         bounded before it. ``0`` when no rate is known."""
-        rates = [r for r in self.decay.values() if np.isfinite(r) and r > 0]
-        return memory_of(min(rates)) if rates else 0.0
+        return slowest_memory(self.decay)
 
 
 #: time constants of an error system's slowest mode before the window over which a
@@ -157,6 +156,13 @@ MEMORY = 5.0
 def memory_of(rate: float) -> float:
     """[s] the stretch before the window that still acts inside it, at decay ``rate`` [1/s]."""
     return MEMORY / rate if np.isfinite(rate) and rate > 0 else 0.0
+
+
+def slowest_memory(decay: dict) -> float:
+    """[s] :func:`memory_of` the slowest of the decay rates ``decay`` (name -> [1/s]); ``0``
+    when none is known."""
+    rates = [r for r in decay.values() if np.isfinite(r) and r > 0]
+    return memory_of(min(rates)) if rates else 0.0
 
 
 def compute(

@@ -237,7 +237,7 @@ def theorem_bound(built: Built, rec=None):
         ude_bounds,
     )
     from smc_mj.control.estimators.observers import augmented_pair, stack_gains
-    from smc_mj.harness.metrics import Bound
+    from smc_mj.harness.metrics import Bound, slowest_memory
 
     c = built.spec.controller
     T = built.spec.control_period
@@ -271,7 +271,7 @@ def theorem_bound(built: Built, rec=None):
             return None  # no chain, no estimate of e: the theorems bound nothing here
         delta = built.model is not None and built.model[3] == "delta"
         rates = _rates(M, c.k if isinstance(c, (ModelFollowingSpec, DeltaSpec)) else None, built, delta, T)
-        lead = Bound(obs.order, float, decay=rates).memory()  # the slowest bounded error's
+        lead = slowest_memory(rates)  # what entered before the window still acts in it
         peaks = {} if rec is None else bound_inputs(built, rec, obs, delta=delta, lead=lead)
 
         def gain(name, m):
