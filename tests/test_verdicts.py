@@ -79,9 +79,9 @@ def test_an_e_with_jumps_is_judged_away_from_them_and_the_bound_speaks_there():
 
 
 def test_the_eid_bound_holds_and_a_broken_gain_is_violated(monkeypatch):
-    """(4.61) for the SMC + EID on the mismatched cart-pole: holds (|e~| at 0.016 of its
-    bound); the error system's L1 gains taken a hundred times too small (a unit slip) turn
-    the same run violated."""
+    """(4.61) for the SMC + EID on the mismatched cart-pole, judged against d_e: holds
+    (|d_e - d_e_hat| at 0.89 of its bound); the error system's L1 gains taken a hundred
+    times too small (a unit slip) turn the same run violated."""
     short = ["duration=5.0", "metrics.window=[3.0,5.0]"]
     assert _verdict("mm_cartpole_eid", *short).verdict == "holds"
     from smc_mj.control import design
@@ -97,7 +97,8 @@ def test_the_eid_bound_holds_and_a_broken_gain_is_violated(monkeypatch):
 
 def test_the_model_following_bound_holds_and_the_main_jobs_violation_is_shown(tmp_path):
     """(3.78) on the pendulum with the first-order UDE observer: holds. The main job's
-    second-order case is violated (an open finding, reported): shown in the console and
+    second-order case is violated (its sampled loop lags the model as T^2, beyond the
+    continuous-time bound: docs/concepts.md; reported): shown in the console and
     metrics.json, and it fails the run once enforced."""
     assert _verdict("ch3_pendulum_ude1_dist").verdict == "holds"
     rc, out, rec = _run(tmp_path, "ch3_pendulum_ude2_dist")
@@ -114,6 +115,20 @@ def test_the_composite_bound_does_not_rest_on_the_eids_existence():
     b = build(spec, where=str(path))
     assert [v.assumption for v in b.violations] == ["6.4.3"]
     assert _verdict("ch6_ecp220_T10ms_order1").verdict == "holds"
+
+
+def test_the_delta_bound_broken_on_purpose_is_violated(monkeypatch):
+    """(6.66) with (6.55) summed over the delta-domain error system: the gains halved (a
+    dropped factor 2) turn the holding ECP 220 run violated."""
+    from smc_mj.control import design
+
+    real = design.error_system_gains
+
+    def halved(*a, **kw):
+        return {out: {ch: 0.5 * g for ch, g in gains.items()} for out, gains in real(*a, **kw).items()}
+
+    monkeypatch.setattr(design, "error_system_gains", halved)
+    assert _verdict("ch6_ecp220_T10ms_order1").verdict == "violated"
 
 
 @pytest.mark.parametrize("name", ["ch2_ude1_sin_tau1ms", "ch3_pendulum_ude1_dist"])
