@@ -160,3 +160,14 @@ def test_every_shipped_violation_opts_out_and_every_opt_out_is_still_violated():
     opted = {n for n, v, mode in rows if mode == "report" and v is not None}  # a bound to opt out of
     assert violated == opted, (sorted(violated), sorted(opted))
     assert violated == {"ch2_ude1_const_tau1ms", "ch3_pendulum_ude2_dist", "ch3_pendulum_ude2_dist_analytic"}
+
+
+def test_a_period_beyond_the_continuous_time_result_is_not_applicable():
+    """The pendulum's first-order observer-controller (poles to -250/s) at T = 5 ms:
+    T max|eig(M)| = 1.25, a first-order sampling excess as large as the bound itself, so
+    (3.78) does not speak for this loop; the UDE at T / tau = 1 likewise for (2.47)."""
+    v = _verdict("ch3_pendulum_ude1_dist", "control_period=0.005")
+    assert v.verdict == "not applicable"
+    assert any("beyond what the continuous-time result allows" in r and "1.25" in r for r in v.reasons)
+    v = _verdict("ch2_ude1_sin_tau1ms", *CH2, "control_period=0.001")
+    assert v.verdict == "not applicable" and "T / tau = 1" in " ".join(v.reasons)

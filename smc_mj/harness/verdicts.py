@@ -5,6 +5,8 @@ scenario and the run's inputs, never from the bounded quantities themselves:
 
 * an assumption the bound's derivation rests on does not hold (the scenario runs with
   ``assumptions = "warn"``: a mismatched disturbance against (2.47)-(2.48));
+* the control period is beyond what the continuous-time result allows: the sampling
+  allowance (``T / tau``, ``T max|eig(M)|``) is 1 or more, an excess as large as the bound;
 * the window starts before the run's initial errors can have decayed to their bounds:
   an *ultimate* bound speaks once the transient from ``|q(0)|`` (``q``: e~, sigma, the
   tracking error) has died out, which at the slowest rate ``gamma`` of the part of the

@@ -260,7 +260,7 @@ def theorem_bound(built: Built, rec=None):
             source="(2.47)-(2.48)" + (" with s b -> b^T g(x)" if feedback else ""),
             # the gaps of (2.47)'s and (2.48)'s Lyapunov steps
             decay={"e_tilde": 1.0 / c.ude.tau - sb / 2, "sigma": min(1.0 / c.ude.tau, c.k) - sb / 2},
-            assumptions=_unmet(built, ("2.1", "3.1")),
+            assumptions=_unmet(built, ("2.1", "3.1")) + _beyond_sampling(T / c.ude.tau, "T / tau"),
         )
     if built.design is not None:
         obs = built.controller.observer
@@ -333,8 +333,23 @@ def theorem_bound(built: Built, rec=None):
             theorem=theorem,
             inputs=peaks,
             decay=rates,
+            assumptions=_beyond_sampling(T * rate, "T max|eig(M)|"),
         )
     return None
+
+
+def _beyond_sampling(allowance: float, what: str) -> tuple[str, ...]:
+    """Why a continuous-time bound does not speak for a loop sampled this coarsely: its
+    sampled realisation is within ``1 + allowance`` of it only while the first-order
+    excess ``allowance`` (:attr:`~smc_mj.harness.metrics.Bound.allowance`) is small; at
+    1 or more that excess is the bound itself, and the continuous-time result says
+    nothing about the sampled loop. Empty below 1."""
+    if not allowance >= 1.0:
+        return ()
+    return (
+        f"the control period is beyond what the continuous-time result allows: {what} = {allowance:.3g} >= 1, "
+        "the sampled loop is not close to the continuous one (shorten control_period)",
+    )
 
 
 def _rates(M, k, built: Built, delta: bool, T: float) -> dict[str, float]:
