@@ -18,20 +18,21 @@ def _metrics(name, *over):
 def test_ch2_ude_run_inside_its_bound_with_the_stated_margin():
     """(2.47)-(2.48) on msd.xml with the design's mu = 1.7 >= |e'| (measured 1.667): the
     sampled loop sits 2.8 % above the continuous-time (2.47) for e_tilde (the ZOH lag,
-    allowance T/tau = 10 %) and 1 % above (2.48) for sigma."""
+    allowance T/tau = 10 %) and at 0.92 of (2.48) for sigma, whose bound counts the
+    UDE's held sigma and drift over sigma's memory (before them: 1.008)."""
     m = _metrics("ch2_ude1_sin_tau1ms", "metrics.mu=1.7")
     assert m["mu"] == 1.7 and m["mu_measured"] == pytest.approx(1.667, rel=2e-3)
     assert m["margin_e_tilde"] == pytest.approx(1.028, abs=0.01)
-    assert m["margin_sigma"] == pytest.approx(1.008, abs=0.01)
+    assert m["margin_sigma"] == pytest.approx(0.920, abs=0.01)
     assert m["within_bound"] is True
 
 
 def test_a_disturbance_that_violates_the_bounds_assumption_is_flagged():
     """The same design (mu = 1.7) under sin(3t): |e'| reaches 5.0 > mu, Assumption 2.3
-    with the design's mu fails, and the run leaves both bounds about threefold."""
+    with the design's mu fails, and the run leaves both bounds, e~'s 2.8-fold."""
     m = _metrics("ch2_ude1_sin_tau1ms", "metrics.mu=1.7", "disturbances.0.signal.frequency=3.0")
     assert m["mu_measured"] == pytest.approx(5.0, rel=0.01)
-    assert m["margin_e_tilde"] == pytest.approx(3.05, rel=0.02) and m["margin_sigma"] > 2.0
+    assert m["margin_e_tilde"] == pytest.approx(2.83, rel=0.02) and m["margin_sigma"] > 2.0
     assert m["within_bound"] is False
 
 
@@ -231,8 +232,9 @@ def test_the_pendulums_model_following_bound_is_left_by_sampling_and_regained_as
 
 def test_the_state_feedback_model_following_bound_inside_outside_and_absent():
     """(2.47)-(2.48) with s b -> b^T g(x) for the pendulum's state-feedback UDE law: the
-    run sits inside both (e~ at 0.97, sigma at 0.63 of them, mu measured); declared at a
-    tenth of its measured |e'| the bounds shrink tenfold and the run leaves them. On the
+    run sits inside both (mu measured); declared at a tenth of its measured |e'| the
+    bounds' mu part shrinks tenfold (the held signals' part stays) and the run leaves
+    them. On the
     flexible joint b^T B = 17622 exceeds 2 k and 2 / tau, where the Lyapunov argument
     gives no bound, and none is reported."""
     from smc_mj.scenario import bound_for
@@ -241,8 +243,11 @@ def test_the_state_feedback_model_following_bound_inside_outside_and_absent():
     assert m["margin_e_tilde"] < 1.0 + 0.1 and m["margin_sigma"] < 1.0
     assert m["within_bound"] is True
     low = _metrics("ch3_pendulum_ude1_dist_state_feedback", f"metrics.mu={m['mu_measured'] / 10!r}")
-    assert low["margin_e_tilde"] == pytest.approx(10 * m["margin_e_tilde"], rel=1e-6)
-    assert low["within_bound"] is False
+    b = build(load_scenario("ch3_pendulum_ude1_dist_state_feedback")[0])
+    bound = bound_for(b, run_closed_loop(b.plant, b.controller, **b.run_kwargs))
+    held = bound.e_tilde(0.0)
+    assert held > 0 and low["bound_e_tilde"] - held == pytest.approx((m["bound_e_tilde"] - held) / 10, rel=1e-4)
+    assert low["margin_e_tilde"] > 5.0 and low["within_bound"] is False
     spec, _ = load_scenario("ch2_flexible_joint_tau1ms")
     assert bound_for(build(spec)) is None
 

@@ -274,7 +274,7 @@ def test_every_bound_metric_of_a_run_with_all_three_bounds():
         sigma=lambda mu: 0.04 * mu,
         tracking=lambda mu: 0.05 * mu,
         theorem=lambda mu: (1.0 * mu, 2.0 * mu, 3.0 * mu),
-        inputs={"residual": 0.7, "hold_y": 0.8, "hold_u": 0.9},
+        inputs={"residual": 0.7, "hold_y": 0.8, "hold_u": 0.9, "hold_sigma": 0.6, "hold_drift": 0.5},
     )
     m = metrics.compute(record(T, e=e, e_hat=e - 0.05, sigma=sigma), tracking=track, bound=b)
     assert m["mu"] == pytest.approx(1.0, rel=1e-5)
@@ -288,6 +288,7 @@ def test_every_bound_metric_of_a_run_with_all_three_bounds():
         (1.0, 2.0, 3.0), rel=1e-5
     )
     assert (m["mismatch_residual"], m["hold_y"], m["hold_u"]) == (0.7, 0.8, 0.9)
+    assert (m["hold_sigma"], m["hold_drift"]) == (0.6, 0.5)
     assert m["within_bound"] is True and m["e_jumps"] == 0
     assert m["ub_e_tilde_smooth"] == pytest.approx(0.05)
     m = metrics.compute(record(T, e=e, e_hat=e - 0.05, sigma=sigma), tracking=10 * track, bound=b)

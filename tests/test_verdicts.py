@@ -58,12 +58,12 @@ def test_a_mismatched_disturbance_makes_the_ude_bound_not_applicable_naming_assu
 
 
 def test_a_window_inside_the_initial_transient_is_not_applicable_with_its_decay_time():
-    """Fig. 2.3's literal start: e~(0) = e(0) is 2.5x the bound, and the window starts at
-    t = 0, before ln(2.5) / (1/tau - |sb|/2) = 0.9 ms have passed."""
+    """Fig. 2.3's literal start: e~(0) = e(0) is 2.2x the bound, and the window starts at
+    t = 0, before ln(2.22) / (1/tau - |sb|/2) = 0.8 ms have passed."""
     v = _verdict("ch2_fig2_3_plain_surface")
     assert v.verdict == "not applicable" and len(v.reasons) == 1
     assert "the window starts at t = 0 s, before the initial |e~|" in v.reasons[0]
-    assert "0.000915 s" in v.reasons[0]
+    assert "ln(2.22) / 999.5/s = 0.000796 s" in v.reasons[0]
     # the same start judged after the transient: the bound speaks (and holds)
     assert _verdict("ch2_fig2_3_plain_surface", "metrics.window=[0.01,1.0]").verdict == "holds"
 
@@ -159,7 +159,7 @@ def test_every_shipped_violation_opts_out_and_every_opt_out_is_still_violated():
     violated = {n for n, v, _ in rows if v == "violated"}
     opted = {n for n, v, mode in rows if mode == "report" and v is not None}  # a bound to opt out of
     assert violated == opted, (sorted(violated), sorted(opted))
-    assert violated == {"ch2_ude1_const_tau1ms", "ch3_pendulum_ude2_dist", "ch3_pendulum_ude2_dist_analytic"}
+    assert violated == {"ch3_pendulum_ude2_dist", "ch3_pendulum_ude2_dist_analytic"}
 
 
 def test_a_period_beyond_the_continuous_time_result_is_not_applicable():
@@ -171,3 +171,59 @@ def test_a_period_beyond_the_continuous_time_result_is_not_applicable():
     assert any("beyond what the continuous-time result allows" in r and "1.25" in r for r in v.reasons)
     v = _verdict("ch2_ude1_sin_tau1ms", *CH2, "control_period=0.001")
     assert v.verdict == "not applicable" and "T / tau = 1" in " ".join(v.reasons)
+
+
+def test_the_held_sigma_and_drift_of_the_sampled_ude_in_closed_form():
+    """ude_hold_inputs on a record whose sigma ramps at 0.01/s and whose position ramps at
+    0.3 m/s: half a period's change of each, sigma's and the drift s A x's; the (2.47)
+    bound is mu / (1/tau - |sb|/2) plus (hold_sigma / tau + hold_drift) / |sb|."""
+    import numpy as np
+
+    from smc_mj.control.bounds import ude_bounds
+    from smc_mj.harness.runner import Record
+    from smc_mj.scenario import theorem_bound
+    from smc_mj.scenario.judge import ude_hold_inputs
+
+    spec, path = load_scenario("ch2_ude1_const_tau1ms", overrides=CH2)
+    b = build(spec, where=str(path))
+    T = spec.control_period
+    t = np.arange(0.0, 3.0, T)
+    n = len(t)
+    x = np.column_stack([0.3 * t, np.full(n, 0.3)])
+    e = 0.5 * t  # e' = 0.5: mu
+    rec = Record(
+        t=t,
+        x=x,
+        x_dot=np.zeros_like(x),
+        x_hat=x,
+        y=x,
+        u=np.zeros((n, 1)),
+        sigma=0.01 * t,
+        e=e.reshape(n, 1),
+        e_hat=e,
+        ref=np.zeros((n, 0)),
+        qpos=np.zeros((n, 1)),
+    )
+    held = ude_hold_inputs(b, rec)
+    s = np.asarray(spec.controller.s)
+    sA, sb = s @ b.view.A, float(s @ b.view.B[:, 0])
+    assert held["hold_sigma"] == pytest.approx(0.01 * T / 2, rel=1e-6)
+    assert held["hold_drift"] == pytest.approx(abs(sA[0]) * 0.3 * T / 2, rel=1e-6)
+    assert held["beta"] == pytest.approx(abs(sb), rel=1e-12)
+    bound = theorem_bound(b, rec)
+    tau = spec.controller.ude.tau
+    expected = ude_bounds(sb, spec.controller.k, tau, 0.5)[0] + (held["hold_sigma"] / tau + held["hold_drift"]) / abs(
+        sb
+    )
+    assert bound.e_tilde(0.5) == pytest.approx(expected, rel=1e-9)
+
+
+def test_the_constant_disturbance_ude_bound_holds_with_its_held_signals_and_not_without(monkeypatch):
+    """Section 2.7's constant disturbance at T / tau = 0.1: |e~| at 0.99 of (2.47) once the
+    sampled UDE's held drift is counted; without that channel (a dropped term) 1.21 of the
+    bound, past the allowance: violated."""
+    assert _verdict("ch2_ude1_const_tau1ms").verdict == "holds"
+    from smc_mj.scenario import judge
+
+    monkeypatch.setattr(judge, "ude_hold_inputs", lambda *a, **kw: {})
+    assert _verdict("ch2_ude1_const_tau1ms").verdict == "violated"

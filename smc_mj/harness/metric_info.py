@@ -40,6 +40,8 @@ METRIC_NAMES = (
     "mismatch_residual",
     "hold_y",
     "hold_u",
+    "hold_sigma",
+    "hold_drift",
     "rms_x1_error",
     "ub_x1_error",
     "rms_y_tilde",
@@ -81,6 +83,8 @@ BOUND_METRICS = (
     "mismatch_residual",
     "hold_y",
     "hold_u",
+    "hold_sigma",
+    "hold_drift",
     "within_bound",
 )
 #: the metrics against the equivalent input disturbance ``d_e`` and the nominal plant's
@@ -172,6 +176,16 @@ METRICS: dict[str, MetricInfo] = {
     ),
     "hold_u": MetricInfo(
         "{u}", "half the largest |u_(k+1) - u_k| in the judged window: the held input, inside the model-following bound"
+    ),
+    "hold_sigma": MetricInfo(
+        "{sigma}",
+        "half the largest |sigma_(k+1) - sigma_k| in the judged window: the sliding variable the sampled "
+        "UDE holds over a period, inside (2.47)-(2.48)",
+    ),
+    "hold_drift": MetricInfo(
+        "{sigma}/s",
+        "half the largest change over a period of the surface's drift phi (sigma' = phi + beta u + q): "
+        "what the sampled UDE holds besides sigma, inside (2.47)-(2.48)",
     ),
     "bound_sigma_theorem": MetricInfo("{sigma}", "the theorem's own chain's bound on |sigma|"),
     "bound_tracking_theorem": MetricInfo("{x1}", "the theorem's own chain's bound on the model-following error"),

@@ -255,6 +255,8 @@ def compute(
         mismatch_residual=float("nan"),
         hold_y=float("nan"),
         hold_u=float("nan"),
+        hold_sigma=float("nan"),
+        hold_drift=float("nan"),
     )
     if bound is not None:
         j = bound.order
@@ -295,6 +297,8 @@ def compute(
             mismatch_residual=bound.inputs.get("residual", float("nan")),
             hold_y=bound.inputs.get("hold_y", float("nan")),
             hold_u=bound.inputs.get("hold_u", float("nan")),
+            hold_sigma=bound.inputs.get("hold_sigma", float("nan")),
+            hold_drift=bound.inputs.get("hold_drift", float("nan")),
             margin_e_tilde=peak_margin(peaks["e_tilde"], b),
         )
         inside = out["margin_e_tilde"] <= 1.0 + bound.allowance

@@ -45,6 +45,8 @@ SHOWN = (
     "mismatch_residual",
     "hold_y",
     "hold_u",
+    "hold_sigma",
+    "hold_drift",
     "rms_x1_error",
     "rms_y_tilde",
     "stopping_time",

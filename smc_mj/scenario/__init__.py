@@ -69,6 +69,7 @@ from smc_mj.scenario.judge import (  # noqa: F401
     theory_limit,
     tracking_error,
     ude_gain,
+    ude_hold_inputs,
 )
 from smc_mj.scenario.labels import (  # noqa: F401
     check_assumptions,

@@ -237,7 +237,7 @@ def theorem_bound(built: Built, rec=None):
         ude_bounds,
     )
     from smc_mj.control.estimators.observers import augmented_pair, stack_gains
-    from smc_mj.harness.metrics import Bound, slowest_memory
+    from smc_mj.harness.metrics import Bound, memory_of, slowest_memory
 
     c = built.spec.controller
     T = built.spec.control_period
@@ -251,15 +251,26 @@ def theorem_bound(built: Built, rec=None):
         sb = abs(ude_gain(built, rec))
         if not (1.0 / c.ude.tau > sb / 2 and c.k > sb / 2):
             return None  # the Lyapunov argument of (2.47)-(2.48) needs both
+        tau = c.ude.tau
+        decay = {"e_tilde": 1.0 / tau - sb / 2, "sigma": min(1.0 / tau, c.k) - sb / 2}
+        # the realisation's offset from the held sigma and drift (ude_hold_inputs), in e,
+        # over the memory of e~ for its bound and of sigma for sigma's
+        held = {
+            q: {} if rec is None else ude_hold_inputs(built, rec, lead=lead)
+            for q, lead in (("e_tilde", memory_of(decay["e_tilde"])), ("sigma", slowest_memory(decay)))
+        }
+        hold = {
+            q: (h.get("hold_sigma", 0.0) / tau + h.get("hold_drift", 0.0)) / h.get("beta", 1.0) for q, h in held.items()
+        }
         return Bound(
             1,
-            lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[0],
-            lambda m: ude_bounds(sb, c.k, c.ude.tau, m)[1],
+            lambda m: ude_bounds(sb, c.k, tau, m)[0] + hold["e_tilde"],
+            lambda m: ude_bounds(sb, c.k, tau, m)[1] + sb * hold["sigma"] / c.k,
             allowance=T / c.ude.tau,
+            inputs={k: v for k, v in held["e_tilde"].items() if k != "beta"},
             mu=mu,
             source="(2.47)-(2.48)" + (" with s b -> b^T g(x)" if feedback else ""),
-            # the gaps of (2.47)'s and (2.48)'s Lyapunov steps
-            decay={"e_tilde": 1.0 / c.ude.tau - sb / 2, "sigma": min(1.0 / c.ude.tau, c.k) - sb / 2},
+            decay=decay,  # the gaps of (2.47)'s and (2.48)'s Lyapunov steps
             assumptions=_unmet(built, ("2.1", "3.1")) + _beyond_sampling(T / c.ude.tau, "T / tau"),
         )
     if built.design is not None:
@@ -442,6 +453,42 @@ def bound_inputs(built: Built, rec, obs, *, delta: bool = False, lead: float = 0
         "residual": peak(np.linalg.norm(r, axis=1), ok),
         "hold_y": peak(sensor, ok) + peak(ramp_y, nxt),
         "hold_u": peak(ramp_u, nxt),
+    }
+
+
+def ude_hold_inputs(built: Built, rec, *, lead: float = 0.0) -> dict[str, float]:
+    """The held signals of the sampled first-order UDE, over the judged samples and the
+    ``lead`` [s] before the window (:func:`bound_inputs`' rule).
+
+    The UDE's filter ``eta' = -eta/tau - w/tau^2 - v/tau``, ``q_hat = eta + w/tau``
+    (:mod:`smc_mj.control.estimators.ude`; ``w = sigma``, ``v = phi + beta u``) is
+    advanced exactly with ``w`` and ``v`` held over each period, while in the loop they
+    ramp: the realised ``eta`` is off the continuous one by the ramps' means through the
+    filter, ``|Delta sigma| / (2 tau) + |Delta phi| / 2`` at most (a first-order filter of
+    unit DC gain passes no more than the peak), so ``e_hat = q_hat / beta`` by that over
+    ``|beta|``. ``beta u`` is held in the plant too and has no ramp. Returns
+    ``"hold_sigma"`` (half the largest ``|sigma_(k+1) - sigma_k|``), ``"hold_drift"`` (half
+    the largest change of the surface's drift ``phi`` over a period) and ``"beta"``, the
+    smallest ``|beta|`` over the run's states (the input gain ``e_hat`` is divided by)."""
+    from smc_mj.harness.metrics import judged_mask
+
+    w = built.spec.metrics.window
+    w = (float(rec.t[0]), float(rec.t[-1])) if w is None else (float(w[0]) - lead, float(w[1]))
+    ok = judged_mask(rec.t, rec.ref, rec.e, w, built.spec.metrics.settle)
+    nxt = np.append(ok[1:], False) & ok
+    ref = rec.ref if rec.ref.shape[1] else np.zeros((len(rec.t), 1))  # no reference: u_m = 0
+    _, phi, beta = built.controller.surface.evaluate(rec.t, rec.x, ref)
+    beta = np.broadcast_to(np.abs(np.asarray(beta, dtype=float)), rec.t.shape)
+    phi = np.broadcast_to(np.asarray(phi, dtype=float).reshape(-1), rec.t.shape)
+
+    def half_step(v):
+        d = np.abs(np.diff(v))[nxt[:-1]]
+        return float(np.max(d)) / 2.0 if d.size and np.isfinite(d).all() else 0.0
+
+    return {
+        "hold_sigma": half_step(np.asarray(rec.sigma, dtype=float).reshape(-1)),
+        "hold_drift": half_step(phi),
+        "beta": float(np.min(beta)),
     }
 
 
