@@ -9,6 +9,37 @@ from dataclasses import dataclass
 import numpy as np
 
 CHECK_RE = re.compile(r"^\s*([a-z_0-9]+)\s*(<=|>=|<|>)\s*([-+0-9.eE]+)\s*$")
+#: a theorem bound's own chain and the error system's other inputs it counts
+#: (:class:`smc_mj.harness.metrics.Bound`: ``theorem``, ``inputs``)
+BOUND_CHAIN_METRICS = (
+    "bound_e_tilde_theorem",
+    "bound_sigma_theorem",
+    "bound_tracking_theorem",
+    "mismatch_residual",
+    "hold_y",
+    "hold_u",
+    "hold_sigma",
+    "hold_drift",
+)
+#: the metrics of a run's theorem bound (:class:`smc_mj.harness.metrics.Bound`): for an EID/DO
+#: run measured against the estimator's own truth (:func:`smc_mj.scenario.judge.estimator_truth`)
+BOUND_NUMBERS = (
+    "bound_e_tilde",
+    "mu",
+    "mu_measured",
+    "mu_long",
+    "bound_sigma",
+    "margin_e_tilde",
+    "margin_sigma",
+    "bound_tracking",
+    "margin_tracking",
+    "e_jumps",
+    *BOUND_CHAIN_METRICS,
+)
+BOUND_METRICS = (*BOUND_NUMBERS, "within_bound")
+#: the metrics against the equivalent input disturbance ``d_e`` and the nominal plant's
+#: state ``x_e`` under it (EID/DO runs; NaN for the others)
+EID_METRICS = ("rms_e_tilde_eid", "ub_e_tilde_eid", "rms_x_tilde_eid", "ub_x_tilde_eid", "eid_residual")
 METRIC_NAMES = (
     "rms_sigma",
     "ub_sigma",
@@ -24,24 +55,7 @@ METRIC_NAMES = (
     "initial_u",
     "chattering",
     "reaching_time",
-    "bound_e_tilde",
-    "mu",
-    "mu_measured",
-    "mu_long",
-    "bound_sigma",
-    "margin_e_tilde",
-    "margin_sigma",
-    "bound_tracking",
-    "margin_tracking",
-    "e_jumps",
-    "bound_e_tilde_theorem",
-    "bound_sigma_theorem",
-    "bound_tracking_theorem",
-    "mismatch_residual",
-    "hold_y",
-    "hold_u",
-    "hold_sigma",
-    "hold_drift",
+    *BOUND_NUMBERS,
     "rms_x1_error",
     "ub_x1_error",
     "rms_y_tilde",
@@ -58,38 +72,8 @@ METRIC_NAMES = (
     "peak_u_demand",
     "limit_fraction",
     "limit_excess",
-    "rms_e_tilde_eid",
-    "ub_e_tilde_eid",
-    "rms_x_tilde_eid",
-    "ub_x_tilde_eid",
-    "eid_residual",
+    *EID_METRICS,
 )
-#: the metrics of a run's theorem bound (:class:`smc_mj.harness.metrics.Bound`): for an EID/DO
-#: run measured against the estimator's own truth (:func:`smc_mj.scenario.judge.estimator_truth`)
-BOUND_METRICS = (
-    "bound_e_tilde",
-    "mu",
-    "mu_measured",
-    "mu_long",
-    "bound_sigma",
-    "margin_e_tilde",
-    "margin_sigma",
-    "bound_tracking",
-    "margin_tracking",
-    "e_jumps",
-    "bound_e_tilde_theorem",
-    "bound_sigma_theorem",
-    "bound_tracking_theorem",
-    "mismatch_residual",
-    "hold_y",
-    "hold_u",
-    "hold_sigma",
-    "hold_drift",
-    "within_bound",
-)
-#: the metrics against the equivalent input disturbance ``d_e`` and the nominal plant's
-#: state ``x_e`` under it (EID/DO runs; NaN for the others)
-EID_METRICS = ("rms_e_tilde_eid", "ub_e_tilde_eid", "rms_x_tilde_eid", "ub_x_tilde_eid", "eid_residual")
 # Checks that are a metric's truth value alone ("within_limits"), not "metric < value".
 BOOLEAN_METRICS = ("within_bound", "within_limits")
 PLANT_METRICS = ("stopping_time", "stopping_distance", "peak_lateral_offset", "steer_rate_limited")

@@ -77,7 +77,9 @@ from smc_mj.harness.measures import (  # noqa: F401
 )
 from smc_mj.harness.metric_info import (  # noqa: F401
     BOOLEAN_METRICS,
+    BOUND_CHAIN_METRICS,
     BOUND_METRICS,
+    BOUND_NUMBERS,
     CHECK_RE,
     EID_METRICS,
     METRIC_NAMES,

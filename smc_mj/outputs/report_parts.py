@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from smc_mj.harness.metric_info import BOUND_CHAIN_METRICS
+
 PLOTS = ("states.png", "control.png", "sigma.png", "estimation.png", "state_error.png")
 # The run table's metrics in this order, each shown only where the run has it (a metric
 # that does not apply to a run is not in its metrics.json).
@@ -39,14 +41,7 @@ SHOWN = (
     "margin_tracking",
     "e_jumps",
     "within_bound",
-    "bound_e_tilde_theorem",
-    "bound_sigma_theorem",
-    "bound_tracking_theorem",
-    "mismatch_residual",
-    "hold_y",
-    "hold_u",
-    "hold_sigma",
-    "hold_drift",
+    *BOUND_CHAIN_METRICS,
     "rms_x1_error",
     "rms_y_tilde",
     "stopping_time",
