@@ -204,7 +204,7 @@ def test_the_held_sigma_and_drift_of_the_sampled_ude_in_closed_form():
         ref=np.zeros((n, 0)),
         qpos=np.zeros((n, 1)),
     )
-    held = ude_hold_inputs(b, rec)
+    held = ude_hold_inputs(b, rec, leads={"e_tilde": 0.0})["e_tilde"]
     s = np.asarray(spec.controller.s)
     sA, sb = s @ b.view.A, float(s @ b.view.B[:, 0])
     assert held["hold_sigma"] == pytest.approx(0.01 * T / 2, rel=1e-6)

@@ -255,10 +255,9 @@ def theorem_bound(built: Built, rec=None):
         decay = {"e_tilde": 1.0 / tau - sb / 2, "sigma": min(1.0 / tau, c.k) - sb / 2}
         # the realisation's offset from the held sigma and drift (ude_hold_inputs), in e,
         # over the memory of e~ for its bound and of sigma for sigma's
-        held = {
-            q: {} if rec is None else ude_hold_inputs(built, rec, lead=lead)
-            for q, lead in (("e_tilde", memory_of(decay["e_tilde"])), ("sigma", slowest_memory(decay)))
-        }
+        leads = {"e_tilde": memory_of(decay["e_tilde"]), "sigma": slowest_memory(decay)}
+        found = {} if rec is None else ude_hold_inputs(built, rec, leads=leads)
+        held = {q: found.get(q, {}) for q in leads}
         hold = {
             q: (h.get("hold_sigma", 0.0) / tau + h.get("hold_drift", 0.0)) / h.get("beta", 1.0) for q, h in held.items()
         }
@@ -427,12 +426,7 @@ def bound_inputs(built: Built, rec, obs, *, delta: bool = False, lead: float = 0
     - B (u_k + e_k)`` and ``"hold_y"`` the sensor's error alone (nothing is held between
     samples).
     """
-    from smc_mj.harness.metrics import judged_mask
-
-    w = built.spec.metrics.window
-    w = (float(rec.t[0]), float(rec.t[-1])) if w is None else (float(w[0]) - lead, float(w[1]))
-    ok = judged_mask(rec.t, rec.ref, rec.e, w, built.spec.metrics.settle)
-    nxt = np.append(ok[1:], False) & ok  # samples whose successor is judged too
+    ok, nxt = _judged_steps(built, rec, lead)
     A, B, C = obs.A, obs.B, obs.C
     if delta:
         T = built.spec.control_period
@@ -443,22 +437,18 @@ def bound_inputs(built: Built, rec, obs, *, delta: bool = False, lead: float = 0
     ramp_y = np.linalg.norm(np.diff(rec.x, axis=0) @ C.T, axis=1) / 2.0
     ramp_u = np.abs(np.diff(rec.u[:, 0])) / 2.0
 
-    def peak(v, mask):
-        v = v[mask[: len(v)]]
-        return float(np.max(v)) if v.size and np.isfinite(v).all() else 0.0
-
     if delta:
-        return {"residual": peak(np.linalg.norm(r, axis=1), nxt), "hold_y": peak(sensor, ok), "hold_u": 0.0}
+        return {"residual": _peak(np.linalg.norm(r, axis=1), nxt), "hold_y": _peak(sensor, ok), "hold_u": 0.0}
     return {
-        "residual": peak(np.linalg.norm(r, axis=1), ok),
-        "hold_y": peak(sensor, ok) + peak(ramp_y, nxt),
-        "hold_u": peak(ramp_u, nxt),
+        "residual": _peak(np.linalg.norm(r, axis=1), ok),
+        "hold_y": _peak(sensor, ok) + _peak(ramp_y, nxt),
+        "hold_u": _peak(ramp_u, nxt),
     }
 
 
-def ude_hold_inputs(built: Built, rec, *, lead: float = 0.0) -> dict[str, float]:
-    """The held signals of the sampled first-order UDE, over the judged samples and the
-    ``lead`` [s] before the window (:func:`bound_inputs`' rule).
+def ude_hold_inputs(built: Built, rec, *, leads: dict[str, float]) -> dict[str, dict[str, float]]:
+    """The held signals of the sampled first-order UDE, for each name in ``leads`` over the
+    judged samples and that lead [s] before the window (:func:`bound_inputs`' rule).
 
     The UDE's filter ``eta' = -eta/tau - w/tau^2 - v/tau``, ``q_hat = eta + w/tau``
     (:mod:`smc_mj.control.estimators.ude`; ``w = sigma``, ``v = phi + beta u``) is
@@ -470,26 +460,36 @@ def ude_hold_inputs(built: Built, rec, *, lead: float = 0.0) -> dict[str, float]
     ``"hold_sigma"`` (half the largest ``|sigma_(k+1) - sigma_k|``), ``"hold_drift"`` (half
     the largest change of the surface's drift ``phi`` over a period) and ``"beta"``, the
     smallest ``|beta|`` over the run's states (the input gain ``e_hat`` is divided by)."""
+    ref = rec.ref if rec.ref.shape[1] else np.zeros((len(rec.t), 1))  # no reference: u_m = 0
+    _, phi, beta = built.controller.surface.evaluate(rec.t, rec.x, ref)
+    beta = float(np.min(np.abs(np.asarray(beta, dtype=float))))
+    steps = {
+        "hold_sigma": np.abs(np.diff(np.asarray(rec.sigma, dtype=float).reshape(-1))),
+        "hold_drift": np.abs(np.diff(np.broadcast_to(np.asarray(phi, dtype=float).reshape(-1), rec.t.shape))),
+    }
+    out = {}
+    for name, lead in leads.items():
+        _, nxt = _judged_steps(built, rec, lead)
+        out[name] = {k: _peak(d, nxt) / 2.0 for k, d in steps.items()} | {"beta": beta}
+    return out
+
+
+def _judged_steps(built: Built, rec, lead: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(judged, stepped)`` sample masks: the judged samples (:func:`smc_mj.harness.metrics.
+    judged_mask`) of the window extended ``lead`` [s] back, and those whose successor is
+    judged too (a step ``k -> k+1`` inside)."""
     from smc_mj.harness.metrics import judged_mask
 
     w = built.spec.metrics.window
     w = (float(rec.t[0]), float(rec.t[-1])) if w is None else (float(w[0]) - lead, float(w[1]))
     ok = judged_mask(rec.t, rec.ref, rec.e, w, built.spec.metrics.settle)
-    nxt = np.append(ok[1:], False) & ok
-    ref = rec.ref if rec.ref.shape[1] else np.zeros((len(rec.t), 1))  # no reference: u_m = 0
-    _, phi, beta = built.controller.surface.evaluate(rec.t, rec.x, ref)
-    beta = np.broadcast_to(np.abs(np.asarray(beta, dtype=float)), rec.t.shape)
-    phi = np.broadcast_to(np.asarray(phi, dtype=float).reshape(-1), rec.t.shape)
+    return ok, np.append(ok[1:], False) & ok
 
-    def half_step(v):
-        d = np.abs(np.diff(v))[nxt[:-1]]
-        return float(np.max(d)) / 2.0 if d.size and np.isfinite(d).all() else 0.0
 
-    return {
-        "hold_sigma": half_step(np.asarray(rec.sigma, dtype=float).reshape(-1)),
-        "hold_drift": half_step(phi),
-        "beta": float(np.min(beta)),
-    }
+def _peak(v, mask) -> float:
+    """The largest of ``v`` at ``mask``'s samples (``0`` for none or a non-finite one)."""
+    v = v[mask[: len(v)]]
+    return float(np.max(v)) if v.size and np.isfinite(v).all() else 0.0
 
 
 def run_metrics(built: Built, rec, *, bound=...) -> dict:
