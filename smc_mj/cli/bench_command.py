@@ -167,8 +167,8 @@ def cmd_bench(args) -> int:
     except Exception as err:  # noqa: BLE001 - reported, the numbers above stand
         print(f"smc-mj: render benchmark skipped: {' '.join(str(err).split())}", file=sys.stderr)
     # the same sampled loop on the analytic plant with other tools, at matched accuracy
-    # RK4 at 10 us (100 steps a sample): within 7e-14 of 1 us at every sample (round-off;
-    # measured 2026-12-24), at a tenth of its 29 s
+    # RK4 at 10 us (100 steps a sample): within round-off of 1 us at every sample, at a
+    # tenth of its cost
     ref = bench.sampled_loop("rk4", 1e-5)
     spec, _ = load_scenario(
         "ch2_ude1_sin_tau1ms",
@@ -215,7 +215,7 @@ def cmd_bench(args) -> int:
     from smc_mj.studies import sweep as sweep_mod
 
     base, sweep_s = sweep_runs(args.sweep_duration)
-    sizes = (1, 4, 16, 64)  # the cost per run should fall up to 64 (issue 10)
+    sizes = (1, 4, 16, 64)  # the cost per run should fall up to 64
 
     # on mujoco.batch, the batched path (the compiled loop runs each run alone); best of 2
     # in rounds (one timing of each let the host's noise put 64 above 16 one run in two)
@@ -291,7 +291,7 @@ def cmd_bench(args) -> int:
         "host_scaling": host,
         "target": scale_target,
     }
-    # runs/s against cores x bare stepping (issue 10: >= 0.8): the same 16 runs on every
+    # runs/s against cores x bare stepping (target >= 0.8): the same 16 runs on every
     # core, as auto gives them and with the compiled loop (each run one per process)
     t_bare_run = bench.replay_stepping_time(built_s.plant.model, states, inputs, every_s)
     throughput = {"auto": scaling[cores]}

@@ -10,10 +10,11 @@ import sys
 
 import numpy as np
 
-# measured (smc-mj bench, 2026-12-19): a sample saves 50 us (the vehicle) to 140 us (the
-# EID cart-pole); loading numba and the cached kernel takes 0.3-0.45 s, compiling it ~6 s
-AUTO_MIN_SAMPLES = 10_000  # 0.5-1.4 s saved, over the 0.3-0.45 s load
-AUTO_MIN_SAMPLES_COLD = 120_000  # 6-17 s saved, over the first compilation
+# where the compiled loop pays for loading numba and its cached kernel (a fraction of a
+# second), and, before the kernel is on disk, for compiling it (seconds); what a sample
+# saves on either path is in `smc-mj bench`'s output
+AUTO_MIN_SAMPLES = 10_000  # cached kernel: the saving outweighs the load
+AUTO_MIN_SAMPLES_COLD = 120_000  # no kernel on disk yet: it outweighs the compilation
 KERNEL = "run_sample_loop"
 
 

@@ -65,10 +65,9 @@ class RenderQuality:
         scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = int(self.reflection)
 
 
-# ``draft`` (the default; measured at 640x480 on this 2-core software-GL machine, every
-# shipped model, 2026-12-23: 144-282 frames/s rendering, 75-125 for a video end to end,
-# overlay and encoding included) and ``report`` (shadows, the floor reflection, 4x
-# anti-aliasing, the model's own tessellation and x264's default: 13-42 with encoding).
+# ``draft`` (the default: no shadows or reflection, fast encoding; about ten times the
+# frame rate of ``report`` in `smc-mj bench`'s render rows) and ``report`` (shadows, the
+# floor reflection, 4x anti-aliasing, the model's own tessellation and x264's default).
 QUALITY = {
     "draft": RenderQuality(shadows=False, reflection=False, samples=0, slices=16, encoder=("-preset", "veryfast")),
     "report": RenderQuality(shadows=True, reflection=True, samples=4),

@@ -122,9 +122,8 @@ def default_batch(spec, fields, n_points: int, *, workers: int = 0, backend: str
     batched (local: a chunk per worker; dask: all of them, shared out over the cluster's
     threads), unless a run of ``spec`` takes the compiled loop; runs the compiled loop
     takes, analytic models, plants with their own Python force law and structural changes
-    run one per process (0). (Measured 2026-12-19, 32 six-second runs of
-    ``ch3_pendulum_ude1_dist`` on 2 workers: 13.4 s one per process on the compiled loop
-    against 18.7 s in batches of 16 on ``mujoco.batch``, whose loop is numpy's.)"""
+    run one per process (0): the compiled loop, one run per process, is faster than
+    ``mujoco.batch``, whose loop is numpy's (`smc-mj bench`'s batch and sweep rows)."""
     import os
 
     from smc_mj.harness import compiled_cover
