@@ -256,5 +256,5 @@ def actuator_summary(built) -> dict:
 
 
 def _red(text: str) -> str:
-    """``text`` in red on a terminal (ANSI), as it is elsewhere."""
+    """``text`` in red on a terminal (ANSI), plain when the output is piped."""
     return f"\033[31m{text}\033[0m" if sys.stdout.isatty() else text
