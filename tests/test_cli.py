@@ -241,16 +241,16 @@ def _cli(*args):
         ),
         (
             'extends = "ch2_ude2_sin.toml"\n[controller]\ntype = "pid"\n',
-            r"controller: unknown type 'pid'; valid: 'boundary_layer', 'model_following', 'smc_eid', "
-            r"'delta_model_following'",
+            r"controller\.type: unknown type 'pid'; valid: adrc, boundary_layer, delta_model_following, lqr, "
+            r"model_following, smc_eid, super_twisting, or 'package.module:Family'",
         ),
         (
             'extends = "ch2_ude2_sin.toml"\n[controller]\nk = -5.0\n',
-            r"controller\.boundary_layer\.k: Input should be greater than 0",
+            r"controller\.k: Input should be greater than 0",
         ),
         (
             'extends = "ch2_ude2_sin.toml"\n[controller.ude]\norder = 20\n',
-            r"controller\.boundary_layer\.ude\.order: Input should be less than or equal to 8",
+            r"controller\.ude\.order: Input should be less than or equal to 8",
         ),
         (
             'extends = "ch2_ude2_sin.toml"\n[[disturbances]]\nchannel = "joint"\ntarget = "x"\nsignal = { type = '
@@ -264,19 +264,19 @@ def _cli(*args):
         # a baseline's controller table, a shipped base named without .toml
         (
             'extends = "baseline_mm_ecp220_lqr"\n[controller]\ntype = "lqr"\nbandwidth = "x"\n',
-            r"controller\.lqr\.bandwidth: Input should be a valid number",
+            r"controller\.bandwidth: Input should be a valid number",
         ),
         (
             'extends = "baseline_mm_ecp220_lqr"\n[controller]\ntype = "lqr"\nbandwith = 4.0\n',
-            r"controller\.lqr\.bandwith: unknown field \(did you mean 'bandwidth'\?\); valid: bandwidth,",
+            r"controller\.bandwith: unknown field \(did you mean 'bandwidth'\?\); valid: bandwidth,",
         ),
         (
             'extends = "baseline_mm_ecp220_adrc"\n[controller]\ntype = "adrc"\nomega_o = nan\n',
-            r"controller\.adrc\.omega_o: Input should be a finite number",
+            r"controller\.omega_o: Input should be a finite number",
         ),
         (
             'extends = "baseline_mm_ecp220_sta"\n[controller]\ntype = "super_twisting"\nlipschitz = -1.0\n',
-            r"controller\.super_twisting\.lipschitz: Input should be greater than 0",
+            r"controller\.lipschitz: Input should be greater than 0",
         ),
         ('extends = "nope"\n', r"extends: 'nope' is neither a file beside it nor a shipped scenario"),
         ("extends = 3\n", r"extends: write a scenario file's path or a shipped scenario's name"),
@@ -306,11 +306,11 @@ def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, body, match):
         ),
         (
             ["run", "ch2_ude2_sin", "--set", "controller.eps=-1"],
-            r"controller\.boundary_layer\.eps: Input should be greater than 0",
+            r"controller\.eps: Input should be greater than 0",
         ),
         (
             ["run", "ch2_ude2_sin", "--set", "controller.kk=1"],
-            r"controller\.boundary_layer\.kk: unknown field \(did you mean 'k'\?\); valid: alpha, eps, inner, k, ",
+            r"controller\.kk: unknown field \(did you mean 'k'\?\); valid: alpha, eps, inner, k, ",
         ),
         (["run", "ch2_ude2_sn"], r"no such scenario \(did you mean 'ch2_ude2_sin'\?\)"),
         (["run", "ch2_ude2_sin", "--set", "x0=[1.0]"], r"x0: 1 values for the 2 states x1, x2 of view 'ch2'"),

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-ROLES = ("control", "plants", "harness", "scenario", "studies", "outputs", "cli")
+ROLES = ("control", "plants", "harness", "families", "scenario", "studies", "outputs", "cli")
 
 
 def _lint(root: Path) -> subprocess.CompletedProcess:
@@ -32,7 +32,7 @@ def _lint(root: Path) -> subprocess.CompletedProcess:
 def test_the_import_contracts_hold():
     res = _lint(ROOT)
     assert res.returncode == 0, res.stdout[-3000:]
-    assert "4 kept, 0 broken" in res.stdout
+    assert "5 kept, 0 broken" in res.stdout
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +50,8 @@ def copy_of_package(tmp_path_factory) -> Path:
         ("plants/friction.py", "from smc_mj.harness import metrics", "the plants never import"),
         ("harness/metrics.py", "from smc_mj.studies import sweep", "the roles import one way"),
         ("control/sampled.py", "from smc_mj.control import design", "no import circle"),
+        ("studies/compare.py", "from smc_mj.families import lqr", "name no\nfamily"),
+        ("scenario/judge.py", "from smc_mj.families.smc_eid import surface_row", "name no\nfamily"),
     ],
 )
 def test_a_planted_violation_breaks_its_contract(copy_of_package, module, line, broken):
@@ -142,7 +144,7 @@ SPLITS = {
     "smc_mj.control.design": ("bounds",),
     "smc_mj.plants.vehicle": ("vehicle_options",),
     "smc_mj.plants.analytic": ("analytic_ch2_3", "analytic_ch4_6"),
-    "smc_mj.scenario": ("schema", "controller_schema", "files", "build", "labels", "judge"),
+    "smc_mj.scenario": ("schema", "fields", "files", "build", "labels", "judge"),
     "smc_mj.scenario.build": ("reference",),
     "smc_mj.studies.sweep": ("smc_mj.scenario.vary",),
     "smc_mj.studies.compare": ("compare_table",),

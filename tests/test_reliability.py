@@ -101,11 +101,11 @@ def test_a_window_that_an_early_ending_run_never_reaches_is_an_error_not_nan():
     [
         (
             "controller.kk=1,2",
-            r"controller\.boundary_layer\.kk: unknown field \(did you mean 'k'\?\); valid: alpha, eps, inner, k,",
+            r"controller\.kk: unknown field \(did you mean 'k'\?\); valid: alpha, eps, inner, k,",
         ),
         (
             "controller.k=-1,2",
-            r"--vary controller\.k=-1: .*controller\.boundary_layer\.k: Input should be greater than 0",
+            r"--vary controller\.k=-1: .*controller\.k: Input should be greater than 0",
         ),
         ("controller.k=loguniform(-1,0.01)", r"loguniform\(a, b\) needs 0 < a < b, got \(-1, 0\.01\)"),
         ("controller.k=loguniform(0.02,0.01)", r"loguniform\(a, b\) needs 0 < a < b"),

@@ -223,7 +223,7 @@ def test_the_constant_disturbance_ude_bound_holds_with_its_held_signals_and_not_
     sampled UDE's held drift is counted; without that channel (a dropped term) 1.21 of the
     bound, past the allowance: violated."""
     assert _verdict("ch2_ude1_const_tau1ms").verdict == "holds"
-    from smc_mj.scenario import judge
+    from smc_mj.families import _judging
 
-    monkeypatch.setattr(judge, "ude_hold_inputs", lambda *a, **kw: {})
+    monkeypatch.setattr(_judging, "ude_hold_inputs", lambda *a, **kw: {})
     assert _verdict("ch2_ude1_const_tau1ms").verdict == "violated"

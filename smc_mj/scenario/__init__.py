@@ -1,9 +1,9 @@
 """Scenario files: the schema, loading (``extends``, ``--set``), the build of a run, the labels.
-May import harness/, plants/, control/ and the top-level helpers; never studies/, outputs/ or cli/.
+May import families/, harness/, plants/, control/ and the top-level helpers; never studies/, outputs/ or cli/.
 
-A scenario (TOML data, validated with pydantic, ``extra="forbid"``: :mod:`.schema`,
-:mod:`.controller_schema`) names a model and state view, the initial state, the control
-period, the reference, the controller and its estimator, the disturbances per
+A scenario (TOML data, validated with pydantic, ``extra="forbid"``: :mod:`.schema`;
+the controller's table is its family's, :mod:`smc_mj.families`) names a model and state view,
+the initial state, the control period, the reference, the controller and its estimator, the disturbances per
 channel, measurement corruption, parameter perturbations, the duration, the
 seed and the metric checks. ``extends = "base.toml"`` merges a base file
 (tables merge recursively, lists and values are replaced; a ``[controller]`` of another
@@ -19,34 +19,24 @@ it. Every name stays importable from ``smc_mj.scenario``.
 """
 
 from smc_mj.errors import did_you_mean  # noqa: F401  (importable from here too)
+from smc_mj.families import (  # noqa: F401
+    MAX_DIM,
+    BaselineCommon,
+    ModelSpec,
+    NonNegFloat,
+    ObserverSpec,
+    PositiveFloat,
+    Strict,
+    UDESpec,
+    Vec3,
+    check_vector,
+)
 from smc_mj.scenario.build import (  # noqa: F401
     Built,
     build,
     refuse,
 )
-from smc_mj.scenario.controller_schema import (  # noqa: F401
-    BASELINES,
-    MAX_DIM,
-    ADRCSpec,
-    BaselineCommon,
-    BoundaryLayerSpec,
-    ControllerSpec,
-    DeltaSpec,
-    LQRSpec,
-    ModelFollowingSpec,
-    ModelSpec,
-    NonNegFloat,
-    ObserverSpec,
-    PositiveFloat,
-    SignalSpec,
-    SMCEIDSpec,
-    Strict,
-    SuperTwistingSpec,
-    UDESpec,
-    Vec3,
-    check_vector,
-    valid_checks,
-)
+from smc_mj.scenario.fields import SignalSpec, valid_checks  # noqa: F401
 from smc_mj.scenario.files import (  # noqa: F401
     SCENARIO_FIX,
     SCENARIOS_DIR,
@@ -68,7 +58,6 @@ from smc_mj.scenario.judge import (  # noqa: F401
     theorem_bound,
     theory_limit,
     tracking_error,
-    ude_gain,
     ude_hold_inputs,
 )
 from smc_mj.scenario.labels import (  # noqa: F401
@@ -86,6 +75,7 @@ from smc_mj.scenario.schema import (  # noqa: F401
     SHIPPED_MODELS,
     ABSSpec,
     AnalyticSpec,
+    ControllerSpec,
     CorruptionSpec,
     DisturbanceSpec,
     ManoeuvreSpec,

@@ -142,7 +142,8 @@ def scenario_path(name: str | Path) -> Path:
 
 def _fields_at(loc: tuple, data) -> list[str] | None:
     """The valid field names of the model at ``loc`` (a pydantic error location, whose
-    discriminated unions carry the tag), or ``None`` when it cannot be resolved."""
+    discriminated unions carry the tag; under ``controller`` the table of the family that
+    ``data``'s ``controller.type`` names), or ``None`` when it cannot be resolved."""
     import typing
 
     def models_of(ann):
@@ -158,6 +159,14 @@ def _fields_at(loc: tuple, data) -> list[str] | None:
         return []
 
     cands: list = [Scenario]
+    ctl = data.get("controller") if isinstance(data, dict) else None
+    if loc[:1] == ("controller",) and isinstance(ctl, dict):  # the table of the family its type names
+        from smc_mj.families import family_of
+
+        try:
+            cands, loc = [family_of(ctl.get("type")).Spec], loc[1:]
+        except SmcMjError:
+            return None
     for part in loc:
         models = [c for c in cands if isinstance(c, type)]
         lists = [c[1] for c in cands if isinstance(c, tuple)]
@@ -183,12 +192,12 @@ def _fields_at(loc: tuple, data) -> list[str] | None:
     return sorted(models[0].model_fields) if len(models) == 1 else None
 
 
-def _one_line(err: ValidationError, where: str) -> str:
+def _one_line(err: ValidationError, where: str, data=None) -> str:
     e = err.errors()[0]
     loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p.endswith("Spec")))
     msg = e["msg"]
     if e["type"] == "extra_forbidden":
-        valid = _fields_at(tuple(e["loc"][:-1]), None)
+        valid = _fields_at(tuple(e["loc"][:-1]), data)
         msg = "unknown field"
         if valid:
             msg += f"{did_you_mean(e['loc'][-1], valid)}; valid: {', '.join(valid)}"
@@ -213,7 +222,7 @@ def load_scenario(name: str | Path, *, overrides=()) -> tuple[Scenario, Path]:
     try:
         return Scenario.model_validate(data), path
     except ValidationError as err:
-        raise ConfigError(_one_line(err, str(path))) from None
+        raise ConfigError(_one_line(err, str(path), data)) from None
 
 
 def list_scenarios() -> list[tuple[str, str]]:

@@ -8,41 +8,33 @@ import copy
 import numpy as np
 
 from smc_mj.errors import ConfigError
-from smc_mj.scenario.controller_schema import MAX_DIM, BoundaryLayerSpec, DeltaSpec, ModelFollowingSpec, check_vector
+from smc_mj.families import MAX_DIM, AssumptionInputs, check_vector
 from smc_mj.scenario.schema import Scenario
 
 
 def check_assumptions(
-    spec: Scenario, view, ctl, channels, directions, labels, *, model, control_model, nominal=None
+    spec: Scenario, family, view, ctl, channels, directions, labels, *, model, control_model, nominal=None
 ) -> list:
     """The thesis' checkable assumptions that apply to the scenario's controller
-    (:mod:`smc_mj.control.assumptions`): 2.1 and 2.2 for the boundary-layer SMC of ch. 2, 3.1 and
-    3.3 for model following, 4.1 for every EID observer (chs. 3-5), 6.3 and 6.4 for the
-    delta-operator design. ``control_model``: the ``(A, B)`` the law is designed on
+    (:mod:`smc_mj.control.assumptions`): the family's own (:meth:`smc_mj.families.Family.
+    assumptions`: 2.1 and 2.2 for the boundary-layer SMC of ch. 2, 3.1 and 3.3 for model
+    following, 6.1 and 6.3 for the delta-operator design), then 4.1 (6.4 in the delta domain)
+    for every EID observer. ``control_model``: the ``(A, B)`` the law is designed on
     (delta-domain for ch. 6); ``nominal``: the nonlinear ``(f, g)`` of (3.5) if used."""
     from smc_mj.control import assumptions as asm
 
-    c = spec.controller
-    out = []
-    if isinstance(c, BoundaryLayerSpec):
-        out += asm.matching(labels, assumption="2.1")
-        out += asm.switching_gain(c.rho, matched_peak(spec, view, channels, directions, labels))
-    elif isinstance(c, (ModelFollowingSpec, DeltaSpec)):
-        A_m, b_m = model[0], model[1]
-        delta = isinstance(c, DeltaSpec)
-        out += asm.matching(labels, assumption="3.1" if not delta else "6.1")
-        if nominal is not None:
-            f, g = nominal
-            x0 = np.asarray(spec.x0, dtype=float)
-            r = np.random.default_rng(0).uniform(-1.0, 1.0, (16, x0.size))
-            pts = np.vstack([x0, x0 + r * (np.abs(x0) + 1.0)])
-            out += asm.model_matching_nonlinear(f, g, A_m, np.asarray(b_m).reshape(-1), pts)
-        else:
-            A, Bm = control_model
-            out += asm.model_matching(Bm, A - A_m, np.asarray(b_m).reshape(-1, 1), assumption="6.3" if delta else "3.3")
+    checks = AssumptionInputs(
+        labels=labels,
+        model=model,
+        control_model=control_model,
+        nominal=nominal,
+        x0=spec.x0,
+        matched_peak=lambda: matched_peak(spec, view, channels, directions, labels),
+    )
+    out = list(family.assumptions(spec.controller, checks))
     obs = getattr(ctl, "observer", None)
     if obs is not None and obs.order >= 1:
-        out += asm.eid_existence(obs.A, obs.B, obs.C, assumption="6.4" if isinstance(c, DeltaSpec) else "4.1")
+        out += asm.eid_existence(obs.A, obs.B, obs.C, assumption="6.4" if family.time_base == "delta" else "4.1")
     return out
 
 

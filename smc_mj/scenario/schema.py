@@ -7,18 +7,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import BeforeValidator, Field, SerializeAsAny, field_validator, model_validator
 
 from smc_mj.errors import ConfigError, did_you_mean
-from smc_mj.scenario.controller_schema import (
-    ControllerSpec,
-    NonNegFloat,
-    PositiveFloat,
-    SignalSpec,
-    Strict,
-    Vec3,
-    valid_checks,
-)
+from smc_mj.families import FamilySpec, NonNegFloat, PositiveFloat, Strict, Vec3, validate_spec
+from smc_mj.scenario.fields import SignalSpec, valid_checks
+
+#: a controller table, validated by the ``Spec`` of the family its ``type`` names
+ControllerSpec = Annotated[SerializeAsAny[FamilySpec], BeforeValidator(validate_spec)]
 
 
 class DisturbanceSpec(Strict):

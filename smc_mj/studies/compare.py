@@ -2,7 +2,8 @@
 
 A *group* is a thesis scenario, the thesis' own conventional SMC on the same case where it
 ships one (:data:`CONVENTIONAL`), and the baseline scenarios that ``extends`` it changing
-only the controller (super-twisting, ADRC, LQR: :data:`smc_mj.scenario.BASELINES`). Every row of
+only the controller (the baseline families: super-twisting, ADRC, LQR, any family with
+:attr:`~smc_mj.families.Family.baseline`). Every row of
 a group runs the same plant, disturbances, perturbations, sampling and actuator range, and
 is measured with the thesis scenario's ruler over its window:
 
@@ -53,35 +54,23 @@ CONVENTIONAL = {
     "mm_ecp220_eid": ["mm_ecp220_smc"],
     "mm_flexible_joint_eid": ["mm_flexible_joint_smc"],
 }
-BASELINE_LABELS = {"super_twisting": "super-twisting SMC", "adrc": "linear ADRC", "lqr": "LQR + integral"}
 
 
 def label_of(spec) -> str:
-    """A row's name: the controller as the table shows it."""
-    c = spec.controller
-    if c.type in BASELINE_LABELS:
-        return BASELINE_LABELS[c.type]
-    obs = getattr(c, "observer", None)
-    ude = getattr(c, "ude", None)
-    if c.type == "boundary_layer":
-        return "SMC, boundary layer (sat)" if c.inner == "sat" else f"SMC + UDE (order {ude.order})"
-    if c.type == "smc_eid":
-        if obs.order == 0:
-            return "SMC + observer (no estimate)"
-        return f"SMC + EID ({'DO' if obs.kind == 'do' else 'low-pass'}, order {obs.order})"
-    prefix = "delta-domain SMC" if c.type == "delta_model_following" else "model-following SMC"
-    if obs is not None:
-        return f"{prefix} + UDE observer (order {obs.order})"
-    return f"{prefix} + UDE (order {ude.order})" if ude is not None else f"{prefix} (no UDE)"
+    """A row's name: the controller as the table shows it (its family's label)."""
+    from smc_mj.families import family_of
+
+    return family_of(spec.controller.type).label(spec.controller)
 
 
 POINTS = 1500  # samples kept per trace for the overlay plots
 
 
 def is_baseline(spec) -> bool:
-    from smc_mj.scenario import BASELINES
+    """Whether the scenario's controller is compared as a baseline row."""
+    from smc_mj.families import family_of
 
-    return isinstance(spec.controller, BASELINES)
+    return family_of(spec.controller.type).baseline
 
 
 def base_of(path: Path) -> str | None:
@@ -157,7 +146,7 @@ def _row(job) -> dict:
     lo, hi = tspec.metrics.window
     win = (rec.t >= lo) & (rec.t <= hi)
     step = max(1, rec.t.size // POINTS)
-    sliding = spec.controller.type not in ("adrc", "lqr")
+    sliding = built.family.sliding
     estimates = bool(np.any(np.isfinite(rec.e_hat) & (rec.e_hat != 0)))  # a row with no estimate has no e - e_hat
     return {
         **row,

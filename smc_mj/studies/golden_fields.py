@@ -79,53 +79,21 @@ FAST_CASES = {
 
 
 def tunable_fields(spec) -> list[str]:
-    """The ``--set`` paths of the tunable fields of a scenario's controller family
-    (``controller.observer.poles`` scales every pole; ``controller.s.0`` is the
-    surface weight of the first state)."""
+    """The ``--set`` paths of the tunable fields of a scenario's controller: its family's own
+    (:meth:`smc_mj.families.Family.tunable_fields`; ``controller.s.0`` is the surface weight
+    of the first state), then a reference model's ``wn``/``zeta`` and an observer's poles
+    (``controller.observer.poles`` scales every pole) and ``tau`` where the table has them."""
+    from smc_mj.families import family_of
+
     c = spec.controller
-    kind = c.type
-    out = []
-    if kind == "boundary_layer":
-        out += ["controller.k", "controller.rho", "controller.eps"]
-        if c.s[0] != 0:
-            out.append("controller.s.0")
-        if c.inner == "ude" and c.ude is not None:
-            out.append("controller.ude.tau")
-        if c.alpha is not None:
-            out.append("controller.alpha")
-    elif kind == "model_following":
-        out.append("controller.k")
-        if c.ude is not None:
-            out.append("controller.ude.tau")
-    elif kind == "smc_eid":
-        out.append("controller.k_l")
-        if c.k_s > 0:
-            out += ["controller.k_s", "controller.eps"]
-        if c.sliding_poles is not None:  # a designed surface: its sliding poles
-            out.append("controller.sliding_poles")
-        elif c.S is not None and c.S[0] != 0:  # the surface weight (a zero entry has none)
-            out.append("controller.S.0")
-    elif kind == "delta_model_following":
-        out += ["controller.k", "control_period"]
-        if c.ude is not None:
-            out.append("controller.ude.tau")
-    elif kind == "super_twisting":
-        out += ["controller.lipschitz"] if c.lipschitz is not None else ["controller.k1", "controller.k2"]
-        if c.s[0] != 0:
-            out.append("controller.s.0")
-    elif kind == "adrc":
-        out += ["controller.omega_c", "controller.omega_o"]
-    elif kind == "lqr":
-        out.append("controller.bandwidth" if c.bandwidth is not None else "controller.r")
-    if kind in ("super_twisting", "lqr") and c.omega_o is not None:  # the state observer's bandwidth
-        out.append("controller.omega_o")
+    out = list(family_of(c.type).tunable_fields(c))
     model = getattr(c, "model", None)
-    if model is not None and model.wn is not None:
+    if model is not None and getattr(model, "wn", None) is not None:
         out += ["controller.model.wn", "controller.model.zeta"]
     obs = getattr(c, "observer", None)
     if obs is not None:
         out.append("controller.observer.poles")
-        if obs.tau is not None:
+        if getattr(obs, "tau", None) is not None:
             out.append("controller.observer.tau")
     return out
 
