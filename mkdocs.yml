@@ -62,6 +62,7 @@ nav:
       - "Beyond the thesis: mismatched disturbances": chapters/mismatched.md
   - Robustness margins and tuning: margins.md
   - Use it on your own model: own_model.md
+  - Validate your own controller: own_controller.md
   - CLI reference: cli.md
   - Architecture: architecture.md
   - API reference: reference/

@@ -242,7 +242,7 @@ def _cli(*args):
         (
             'extends = "ch2_ude2_sin.toml"\n[controller]\ntype = "pid"\n',
             r"controller\.type: unknown type 'pid'; valid: adrc, boundary_layer, delta_model_following, lqr, "
-            r"model_following, smc_eid, super_twisting, or 'package.module:Family'",
+            r"model_following, smc_eid, super_twisting, terminal_smc, or 'package.module:Family'",
         ),
         (
             'extends = "ch2_ude2_sin.toml"\n[controller]\nk = -5.0\n',

@@ -9,17 +9,22 @@ from smc_mj.cli.common import _close_bar, _progress
 from smc_mj.errors import ConfigError
 
 
-def golden_targets(items) -> list[str]:
-    """``smc-mj golden``'s scenarios: shipped names as given, scenario files, and the
-    scenario files of directories (:func:`smc_mj.scenario.project.scenario_files`)."""
+def golden_targets(items, proj=None) -> list[str]:
+    """``smc-mj golden``'s scenarios: scenario files, the scenario files of directories
+    (:func:`smc_mj.scenario.project.scenario_files`), and names: the project's scenario of
+    that name (``proj``, a :class:`~smc_mj.scenario.project.Project`) or a shipped one."""
     from pathlib import Path
 
     from smc_mj.scenario.project import scenario_files
 
+    own = {f.stem: f for f in proj.scenario_files()} if proj is not None else {}
     out: list[str] = []
     for it in items:
         p = Path(it)
-        out += [str(f) for f in scenario_files([p])] if (p.is_dir() or p.suffix == ".toml") else [it]
+        if p.is_dir() or p.suffix == ".toml":
+            out += [str(f) for f in scenario_files([p])]
+        else:
+            out.append(str(own[it]) if it in own else it)
     return out
 
 
@@ -37,7 +42,7 @@ def cmd_golden(args) -> int:
         directory = golden.FAST_DIR
     else:
         if args.scenarios:
-            names = golden_targets(args.scenarios)
+            names = golden_targets(args.scenarios, proj)
         elif proj is not None:
             names = [str(f) for f in proj.scenario_files()]
         else:
@@ -95,6 +100,10 @@ def cmd_golden(args) -> int:
     failed = 0
     for n, m in zip(names, results, strict=True):
         record = records[n]
+        if m.get("status") in ("failed", "diverged"):  # no metrics to compare: say why
+            failed += 1
+            print(f"{label(n):<34} RUN {m['status'].upper()}: {m.get('reason', '')}")
+            continue
         with interpreting(golden.record_path(n, directory), what="golden record", fix=golden.record_fix(n)):
             rows = golden.compare(m, record)
             lines = golden.band_table(rows, record, indent="    ")

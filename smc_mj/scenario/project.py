@@ -36,6 +36,14 @@ class Project:
     seeds: tuple[int, ...] | None = None
 
     def scenario_files(self) -> list[Path]:
+        """The scenario files under the project's paths; a path that does not exist is a
+        one-line error naming the ``pyproject.toml`` that lists it."""
+        for p in self.scenarios:
+            if not p.exists():
+                raise ConfigError(
+                    f"{self.root / 'pyproject.toml'}: [tool.smc-mj] scenarios: {p} does not exist; "
+                    "fix the path or create it"
+                )
         return scenario_files(self.scenarios)
 
 

@@ -1,11 +1,12 @@
 """``smc-mj compare``: the thesis' design beside the baselines, on the same plant and ruler.
 
 A *group* is a thesis scenario, the thesis' own conventional SMC on the same case where it
-ships one (:data:`CONVENTIONAL`), and the baseline scenarios that ``extends`` it changing
+ships one (:data:`CONVENTIONAL`), the baseline scenarios that ``extends`` it changing
 only the controller (the baseline families: super-twisting, ADRC, LQR, any family with
-:attr:`~smc_mj.families.Family.baseline`). Every row of
-a group runs the same plant, disturbances, perturbations, sampling and actuator range, and
-is measured with the thesis scenario's ruler over its window:
+:attr:`~smc_mj.families.Family.baseline`), and the designs beyond the thesis shipped on the
+same case (:data:`BEYOND`: the terminal SMC). Every row of a group runs the same plant,
+disturbances, perturbations, sampling and actuator range, and is measured with the thesis
+scenario's ruler over its window:
 
 * ``error``: the RMS of the thesis scenario's tracking error (the model-following error
   ``x_1 - x_m1`` against the same reference model, or its ``metrics.tracking_output``)
@@ -54,6 +55,11 @@ CONVENTIONAL = {
     "mm_ecp220_eid": ["mm_ecp220_smc"],
     "mm_flexible_joint_eid": ["mm_flexible_joint_smc"],
 }
+#: the designs beyond the thesis on the same case, rows after the baselines
+BEYOND = {
+    "ch2_ude1_sin_tau1ms": ["tsmc_ch2_sin_tau1ms"],
+    "ch3_pendulum_ude2_dist": ["tsmc_ch3_pendulum_dist"],
+}
 
 
 def label_of(spec) -> str:
@@ -95,12 +101,14 @@ def shipped_groups() -> dict[str, list[str]]:
     missing = [g for g in out if not (SCENARIOS_DIR / f"{g}.toml").exists()]
     if missing:
         raise ConfigError(f"baselines extend {', '.join(missing)}, which are not shipped scenarios")
-    return {g: [g, *CONVENTIONAL.get(g, []), *sorted(v)] for g, v in sorted(out.items())}
+    return {g: [g, *CONVENTIONAL.get(g, []), *sorted(v), *BEYOND.get(g, [])] for g, v in sorted(out.items())}
 
 
 def groups_of(names: list[str]) -> dict[str, list[str]]:
     """The groups of the given scenarios: each baseline joins the scenario it extends, a
-    thesis scenario brings its shipped baselines; order kept, duplicates dropped."""
+    thesis scenario brings its shipped baselines, and any other scenario that extends a
+    shipped group's thesis scenario (a user's own family on the thesis' case) joins that
+    group, after its shipped rows; order kept, duplicates dropped."""
     from smc_mj.scenario import load_scenario
 
     shipped = None
@@ -117,7 +125,12 @@ def groups_of(names: list[str]) -> dict[str, list[str]]:
         else:
             if shipped is None:
                 shipped = shipped_groups()
-            members = shipped.get(n, [n])
+            base = base_of(path)
+            if n not in shipped and base in shipped:  # a design of one's own on a shipped case: joins its group
+                members = [*shipped[base], n]
+                n = base
+            else:
+                members = shipped.get(n, [n])
             out.setdefault(n, [n])
             out[n] += [m for m in members if m not in out[n]]
     return out

@@ -125,7 +125,7 @@ def write(result: dict, out: Path) -> list[Path]:
     from smc_mj.atomic import write_json
 
     out.mkdir(parents=True, exist_ok=True)
-    paths = [plot(g, out / f"{g['group']}.png") for g in result["groups"]]
+    paths = [plot(g, out / f"{Path(g['group']).stem}.png") for g in result["groups"]]
     slim = {**result, "groups": [{**g, "rows": [_untraced(r) for r in g["rows"]]} for g in result["groups"]]}
     write_json(out / "compare.json", slim)
     (out / "compare.md").write_text(markdown(result))

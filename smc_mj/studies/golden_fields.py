@@ -72,6 +72,7 @@ FAST_CASES = {
     "baseline_mm_ecp220_sta": ["duration=5.0", "metrics.window=[2.0,5.0]"],
     "baseline_mm_ecp220_adrc": ["duration=5.0", "metrics.window=[2.0,5.0]"],
     "baseline_mm_ecp220_lqr": ["duration=5.0", "metrics.window=[2.0,5.0]"],
+    "tsmc_ch2_sin_tau1ms": ["duration=2.5", "metrics.window=[1.0,2.5]"],
 }
 
 
