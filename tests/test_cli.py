@@ -236,7 +236,7 @@ def _cli(*args):
         ('extends = "ch2_ude2_sin.toml"\nduration = "long"\n', r"duration: Input should be a valid number"),
         (
             'extends = "ch2_ude2_sin.toml"\nmodel = "segway"\n',
-            r"model: unknown 'segway'; valid: msd, cartpole, flexible_joint, ecp220, abs_rig, vehicle, "
+            r"model: unknown 'segway'; valid: abs_rig, cartpole, ecp220, flexible_joint, msd, vehicle, "
             r"ch3_example, pendulum, or an MJCF file",
         ),
         (
@@ -321,7 +321,7 @@ def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, body, match):
         (["frobnicate"], "invalid choice: 'frobnicate'"),
         (
             ["bench", "--models", "msd,cartpol"],
-            r"bench --models: unknown model 'cartpol' \(did you mean 'cartpole'\?\); choose from msd, cartpole, ",
+            r"bench --models: unknown model 'cartpol' \(did you mean 'cartpole'\?\); choose from abs_rig, cartpole, ",
         ),
     ],
 )

@@ -219,3 +219,41 @@ def test_the_example_package_validates_its_family_from_its_own_folder(tmp_path):
         text=True,
     )
     assert res.returncode == 0 and "1 passed" in res.stdout, res.stdout[-2000:]
+
+
+def test_a_shipped_plant_is_its_mjcf_and_one_module():
+    """The registry is the plant modules' ``MODEL`` classes, one per MJCF under models/ (but
+    the shared ``common.xml``), and the scenario schema's model names are those and the
+    analytic ones: no second list to keep."""
+    from smc_mj.plants.registry import PLANTS
+    from smc_mj.scenario import ANALYTIC_MODELS, SHIPPED_MODELS
+
+    assert set(PLANTS) == {p.stem for p in (ROOT / "models").glob("*.xml")} - {"common"}
+    assert SHIPPED_MODELS == (*PLANTS, *ANALYTIC_MODELS)
+    assert {module.rpartition(".")[2] for module, _ in PLANTS.values()} == set(PLANTS)  # one module each
+
+
+def test_a_new_plant_module_is_registered_without_editing_any_list(tmp_path):
+    """In a copy of the package, one new module with a ``MODEL`` class (here a second name for
+    the mass-spring-damper's MJCF) is a model scenarios may name, and builds."""
+    pkg = tmp_path / "smc_mj"
+    shutil.copytree(ROOT / "smc_mj", pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    for data in ("models", "scenarios"):  # beside the package, as in a checkout
+        (tmp_path / data).symlink_to(ROOT / data)
+    (pkg / "plants" / "msd_twin.py").write_text(
+        "from smc_mj.plants.msd import MSD\n\n\nclass MSDTwin(MSD):\n"
+        '    """The msd again, under another name."""\n\n    MODEL = "msd_twin"\n\n'
+        "    def __init__(self, *, control_period, source=None, actuators=None):\n"
+        '        super().__init__(control_period=control_period, source=source or "msd", actuators=actuators)\n'
+    )
+    code = (
+        "from smc_mj.scenario import SHIPPED_MODELS\n"
+        "from smc_mj.plants.models import make_plant\n"
+        "assert 'msd_twin' in SHIPPED_MODELS, SHIPPED_MODELS\n"
+        "p = make_plant('msd_twin', control_period=1e-3)\n"
+        "print(type(p).__name__, p.view().names)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.strip() == "MSDTwin ('x1', 'x2')"

@@ -50,7 +50,7 @@ from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
 from smc_mj.plants.friction import Inteco, kernel_layout
-from smc_mj.plants.models import ModelPlant
+from smc_mj.plants.model_plant import ModelPlant
 from smc_mj.plants.mujoco_plant import NonlinearView
 
 

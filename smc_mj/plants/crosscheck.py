@@ -12,8 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from smc_mj.plants import analytic
+from smc_mj.plants.cartpole import CartPole
+from smc_mj.plants.ecp220 import ECP220
+from smc_mj.plants.flexible_joint import FlexibleJoint
 from smc_mj.plants.linearize import linearize
-from smc_mj.plants.models import ECP220, MSD, CartPole, FlexibleJoint
+from smc_mj.plants.msd import MSD
 from smc_mj.plants.perturb import Perturbation, apply_perturbations
 
 CH2_PERTURBED = (

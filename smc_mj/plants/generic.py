@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from smc_mj.errors import ModelError
-from smc_mj.plants.models import ModelPlant, _view
+from smc_mj.plants.model_plant import ModelPlant, _view
 
 _UNITS = {mujoco.mjtJoint.mjJNT_SLIDE: ("m", "m/s", "N"), mujoco.mjtJoint.mjJNT_HINGE: ("rad", "rad/s", "N m")}
 

@@ -41,7 +41,7 @@ import numpy as np
 from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.errors import ConfigError
 from smc_mj.plants import analytic
-from smc_mj.plants.models import ModelPlant
+from smc_mj.plants.model_plant import ModelPlant
 from smc_mj.plants.vehicle_options import SMOOTH_PEAK, SPEED_RATE_STEP, LateralView, Manoeuvre, VehicleOptions  # noqa: F401
 
 

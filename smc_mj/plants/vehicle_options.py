@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from smc_mj.errors import ConfigError
-from smc_mj.plants.models import ModelPlant
+from smc_mj.plants.model_plant import ModelPlant
 from smc_mj.plants.mujoco_plant import NonlinearView
 
 SPEED_RATE_STEP = 1e-6  # [s] the central difference of the speed profile's rate

@@ -11,6 +11,7 @@ from pydantic import BeforeValidator, Field, SerializeAsAny, field_validator, mo
 
 from smc_mj.errors import ConfigError, did_you_mean
 from smc_mj.families import FamilySpec, NonNegFloat, PositiveFloat, Strict, Vec3, validate_spec
+from smc_mj.plants.registry import PLANTS
 from smc_mj.scenario.fields import SignalSpec, valid_checks
 
 #: a controller table, validated by the ``Spec`` of the family its ``type`` names
@@ -232,7 +233,9 @@ class MJCFSpec(Strict):
     operating_point: list[float] | None = None
 
 
-SHIPPED_MODELS = ("msd", "cartpole", "flexible_joint", "ecp220", "abs_rig", "vehicle", "ch3_example", "pendulum")
+#: every ``model`` a scenario may name besides an MJCF file: the shipped MuJoCo plants (the
+#: registry's, one module each) and the analytic models
+SHIPPED_MODELS = (*PLANTS, *ANALYTIC_MODELS)
 DM_CONTROL = "dm_control:"
 
 
