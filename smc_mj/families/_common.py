@@ -67,9 +67,11 @@ def build_observer(spec: ObserverSpec, A, B, ctx, *, time_base: str = "continuou
 
 
 def baseline_parts(c: BaselineCommon, ctx, *, own_observer: bool = False):
-    """``(ref_model, observer)`` of a baseline: its reference model ``(A_m, b_m, x0)`` (or
-    ``None``: a set point), and, when only one output is measured, its state observer (every
-    pole at ``-omega_o``: a Luenberger observer, or the ESO with ``state_observer = "eso"``).
+    """``(ref_model, common)`` of a baseline: its reference model ``(A_m, b_m, x0)`` (or
+    ``None``: a set point), and the keyword arguments every baseline law takes
+    (:class:`~smc_mj.control.controllers.baseline.BaselineController`: ``period``, ``model``,
+    ``batch``, ``setpoint`` and, when only one output is measured, ``observer``: every pole at
+    ``-omega_o``, a Luenberger observer or the ESO with ``state_observer = "eso"``).
     ``own_observer``: the law brings its own (ADRC's ESO), so none is built here."""
     n = ctx.A.shape[0]
     ref_model = None
@@ -86,7 +88,8 @@ def baseline_parts(c: BaselineCommon, ctx, *, own_observer: bool = False):
         eso = c.state_observer == "eso"
         ospec = ObserverSpec(poles=[-c.omega_o] * (n + eso), order=int(eso), kind="do", C=[list(map(float, c.output))])
         observer, _ = build_observer(ospec, ctx.A, ctx.B, ctx, check=False)
-    return ref_model, observer
+    common = {"period": ctx.period, "model": ref_model, "batch": ctx.batch, "setpoint": c.setpoint}
+    return ref_model, common if own_observer else {**common, "observer": observer}
 
 
 def baseline_design(ctl, ref_model, c: BaselineCommon):

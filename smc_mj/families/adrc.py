@@ -29,23 +29,13 @@ class ADRC(Family):
         from smc_mj.control.controllers.adrc import ADRCController
         from smc_mj.errors import ConfigError
 
-        ref_model, _ = baseline_parts(c, ctx, own_observer=True)
+        ref_model, common = baseline_parts(c, ctx, own_observer=True)
         if len(ctx.sensors) != 1:
             raise ConfigError(
                 f"{ctx.where}: sensors: ADRC's extended-state observer measures one output; "
                 f"give its sensor (sensors = [NAME]), got {len(ctx.sensors)}"
             )
-        ctl = ADRCController(
-            ctx.A,
-            ctx.B,
-            c.output,
-            omega_c=c.omega_c,
-            omega_o=c.omega_o,
-            period=ctx.period,
-            model=ref_model,
-            batch=ctx.batch,
-            setpoint=c.setpoint,
-        )
+        ctl = ADRCController(ctx.A, ctx.B, c.output, omega_c=c.omega_c, omega_o=c.omega_o, **common)
         return baseline_design(ctl, ref_model, c)
 
     def label(self, c) -> str:

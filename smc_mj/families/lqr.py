@@ -42,7 +42,7 @@ class LQR(Family):
         from smc_mj.control.controllers.lqr import LQRIntegralController
         from smc_mj.errors import ConfigError
 
-        ref_model, observer = baseline_parts(c, ctx)
+        ref_model, common = baseline_parts(c, ctx)
         n = ctx.A.shape[0]
         if c.q is not None:
             Q = np.asarray(c.q, dtype=float)
@@ -50,18 +50,7 @@ class LQR(Family):
                 raise ConfigError(f"{ctx.where}: controller.q: {Q.size} weights for the {n} states and the integral")
         else:
             Q = bd.lqr_bandwidth_weights(ctx.A, ctx.B, c.output, c.bandwidth, R=c.r)
-        ctl = LQRIntegralController(
-            ctx.A,
-            ctx.B,
-            c.output,
-            Q=Q,
-            R=c.r,
-            period=ctx.period,
-            model=ref_model,
-            observer=observer,
-            batch=ctx.batch,
-            setpoint=c.setpoint,
-        )
+        ctl = LQRIntegralController(ctx.A, ctx.B, c.output, Q=Q, R=c.r, **common)
         return baseline_design(ctl, ref_model, c)
 
     def label(self, c) -> str:

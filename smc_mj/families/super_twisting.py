@@ -39,20 +39,9 @@ class SuperTwisting(Family):
         from smc_mj.control import baseline_design as bd
         from smc_mj.control.controllers.super_twisting import SuperTwistingController
 
-        ref_model, observer = baseline_parts(c, ctx)
+        ref_model, common = baseline_parts(c, ctx)
         k1, k2 = (c.k1, c.k2) if c.lipschitz is None else bd.super_twisting_gains(c.lipschitz)
-        ctl = SuperTwistingController(
-            c.s,
-            ctx.A,
-            ctx.B,
-            k1=k1,
-            k2=k2,
-            period=ctx.period,
-            model=ref_model,
-            observer=observer,
-            batch=ctx.batch,
-            setpoint=c.setpoint,
-        )
+        ctl = SuperTwistingController(c.s, ctx.A, ctx.B, k1=k1, k2=k2, **common)
         return baseline_design(ctl, ref_model, c)
 
     def label(self, c) -> str:
