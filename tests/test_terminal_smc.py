@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smc_mj.control.controllers.terminal import reaching_time
 from smc_mj.errors import ConfigError
+from smc_mj.families.terminal_smc import reaching_time
 from smc_mj.harness.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario
 

@@ -1,16 +1,94 @@
-"""Nonsingular terminal SMC with the UDE (:mod:`smc_mj.control.controllers.terminal`): the
-finite-time surface ``sigma = e1 + |e2|^(p/q) sgn(e2) / beta`` on a second-order chain, the
-k-th order UDE in place of the switching term; regulation to a set point or tracking of a
-reference model."""
+"""Nonsingular terminal sliding-mode control (Feng, Yu and Man, Automatica 38 (2002) 2159) with
+the UDE in place of its switching term: the higher-order, finite-time surface the thesis'
+future work names, on a second-order chain ``x1' = x2``, ``x2' = a x + b (u + e)``. The family
+in one module: its table (:class:`TerminalSMCSpec`), its law
+(:class:`TerminalSlidingModeController`) and its build (:class:`TerminalSMC`).
+
+With the error ``e_x = x - x_r`` from a set point or a reference model
+(:class:`~smc_mj.control.controllers.baseline.ReferenceState`) and ``gamma = p/q`` (``p > q``
+odd, ``1 < gamma < 2``), the surface and the law are
+
+    sigma = e1 + |e2|^gamma sgn(e2) / beta
+    u     = u_ff - B^+ A e_x - (1/b) [ (beta/gamma) |e2|^(2 - gamma) sgn(e2) + r(sigma) ] - e_hat
+
+(``u_ff = B^+ (x_r' - A x_r)``, ``r(sigma) = k sigma + k_s sat(sigma/eps)`` the reaching law of
+:class:`~smc_mj.control.controllers.switching.ReachingLaw`), so that ``sigma' = (gamma/beta)
+|e2|^(gamma - 1) (-r(sigma) + b (e - e_hat))``: no negative power of ``e2`` anywhere
+(nonsingular). The surface's gain vanishes at ``e2 = 0``: under the linear ``k sigma`` alone
+the loop creeps to the surface (``e2`` settles where the terminal term balances ``k sigma``,
+and sigma decays at a rate ``~ k^3 sigma^2``); the constant ``k_s`` outside the layer ``eps``
+is the paper's ``eta sgn(sigma)``, which reaches it in finite time. On ``sigma = 0``,
+``e1' = -(beta |e1|)^(1/gamma) sgn(e1)`` reaches 0 in the finite time ``t_s = gamma |e1|^(1 -
+1/gamma) / (beta^(1/gamma) (gamma - 1))``. ``e_hat`` is the k-th order UDE
+(:mod:`smc_mj.control.estimators.ude`) on the velocity channel ``w = B^+ x``, ``w' = B^+ A x +
+u + e``: it does not see the surface, whose gain vanishes at ``e2 = 0``.
+"""
 
 from __future__ import annotations
 
 from typing import Annotated
 
+import numpy as np
 from pydantic import Field, model_validator
 
+from smc_mj.control.controllers.baseline import BaselineController
+from smc_mj.control.controllers.switching import ReachingLaw
+from smc_mj.control.estimators.ude import UDE, UDEParams
+from smc_mj.errors import ConfigError
 from smc_mj.families._base import Design, Family, register
 from smc_mj.families._spec import FamilySpec, ModelSpec, NonNegFloat, PositiveFloat, UDESpec
+
+
+def reaching_time(e1: float, *, beta: float, gamma: float) -> float:
+    """[s] the finite time from ``e1`` to 0 on ``sigma = 0`` (Feng et al. 2002, (9))."""
+    return gamma * abs(e1) ** (1.0 - 1.0 / gamma) / (beta ** (1.0 / gamma) * (gamma - 1.0))
+
+
+class TerminalSlidingModeController(BaselineController):
+    """The law of the module docstring.
+
+    Args:
+      A, B: ``(2, 2)``, ``(2,)`` nominal model, a chain (``A[0] = [0, 1]``, ``B[0] = 0``).
+      beta: surface weight (> 0); gamma: the exponent ``p/q`` in (1, 2).
+      reaching: the reaching law ``r(sigma)``; ude: the UDE's parameters; period [s]; model,
+      setpoint, batch: as :class:`~smc_mj.control.controllers.baseline.BaselineController`.
+    """
+
+    def __init__(
+        self, A, B, *, beta, gamma, reaching: ReachingLaw, ude: UDEParams, period, model=None, setpoint=None, batch=1
+    ):
+        super().__init__(A, B, period=period, model=model, batch=batch, setpoint=setpoint)
+        if self.n != 2 or not np.allclose(self.A[0], [0.0, 1.0]) or self.B[0, 0] != 0.0:
+            raise ConfigError(
+                "controller: the terminal surface needs a second-order chain x1' = x2, x2' = a x + b u "
+                f"(A[0] = [0, 1], B[0] = 0); the view has A[0] = {self.A[0].tolist()}, B = {self.B[:, 0].tolist()}"
+            )
+        if not 1.0 < gamma < 2.0:
+            raise ConfigError(f"controller: p/q = {gamma:g} must lie in (1, 2) for a nonsingular terminal surface")
+        self.beta, self.gamma, self.reaching = float(beta), float(gamma), reaching
+        self.binv = float(self.Bpinv[0, 1])  # 1/b
+        self.drift = self.A.T @ self.Bpinv[0]  # B^+ A as a row on x
+        self.ude = UDE(ude, period=period, batch=batch)
+
+    def reset(self, t0, measurement0, ref0=None, **kw) -> None:
+        super().reset(t0, measurement0, ref0, **kw)
+        self.ude.reset(self.state_of(measurement0) @ self.Bpinv.T)
+
+    def law(self, t, x, e_x, xr, xr_dot, u_ff):
+        e1, e2 = e_x[:, 0], e_x[:, 1]
+        sigma = e1 + np.abs(e2) ** self.gamma * np.sign(e2) / self.beta
+        terminal = (self.beta / self.gamma) * np.abs(e2) ** (2.0 - self.gamma) * np.sign(e2)
+        u_eq = u_ff - e_x @ self.drift - self.binv * (terminal + self.reaching(sigma))
+        e_hat = self.ude.estimate(x @ self.Bpinv.T)[:, 0, 0].copy()  # not a view of the UDE's state
+        return u_eq, -e_hat, sigma, e_hat
+
+    def update(self, t, measurement, ref=None) -> np.ndarray:
+        """``u`` ``(batch,)``; the UDE advanced with the applied (clipped) input held."""
+        x = self.state_of(measurement)
+        u = super().update(t, measurement, ref)
+        self.ude.update(x @ self.Bpinv.T, (x @ self.drift + u).reshape(-1, 1))
+        return u
+
 
 OddInt = Annotated[int, Field(ge=1, le=99)]
 
@@ -46,11 +124,6 @@ class TerminalSMC(Family):
     Spec = TerminalSMCSpec
 
     def build(self, c: TerminalSMCSpec, ctx) -> Design:
-        from smc_mj.control.controllers.switching import ReachingLaw
-        from smc_mj.control.controllers.terminal import TerminalSlidingModeController
-        from smc_mj.control.estimators.ude import UDEParams
-        from smc_mj.errors import ConfigError
-
         if ctx.sensors:
             raise ConfigError(f"{ctx.where}: sensors: the terminal SMC feeds back the whole state; remove sensors")
         ref_model = None
