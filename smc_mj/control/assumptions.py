@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from smc_mj.control.estimators.observers import as_input_matrix
 from smc_mj.control.memo import memo
@@ -153,7 +152,7 @@ def model_matching_nonlinear(f, g, A_m, b_m, points, *, assumption: str = "3.3")
     return out
 
 
-@memo(maxsize=256)
+@memo(maxsize=256, disk=True)
 def eid_existence(A, B, C, *, assumption: str = "4.1") -> list[Violation]:
     """Assumption 4.1 / 6.4 for ``(A, B, C)``: its three conditions, each violated one
     with the numbers."""
@@ -206,6 +205,8 @@ def invariant_zeros(A, B, C, D=None, *, tol: float = 1e-8) -> np.ndarray:
     Non-square: candidates from a random square projection, kept only where the
     full Rosenbrock matrix is rank deficient.
     """
+    import scipy.linalg
+
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = as_input_matrix(B)
     C = np.atleast_2d(np.asarray(C, dtype=float))

@@ -27,13 +27,11 @@
 
 from __future__ import annotations
 
-import control
 import numpy as np
-import scipy.linalg
-import scipy.optimize
 
 from smc_mj.control.design import design_observer, place
 from smc_mj.control.estimators.observers import as_input_matrix
+from smc_mj.control.memo import memo
 from smc_mj.errors import DesignError
 
 # ----------------------------------------------------------------------------- super-twisting
@@ -66,6 +64,8 @@ def super_twisting_gains(L: float, *, ratio: float = 2.0) -> tuple[float, float]
 def _sta_lyapunov(k1: float, k2: float, L: float, eps: float) -> np.ndarray | None:
     """``P > 0`` of the Riccati equation of the module docstring, or ``None`` when it has
     no positive definite stabilising solution at this ``eps``."""
+    import scipy.linalg
+
     A = np.array([[-k1 / 2.0, 0.5], [-k2, 0.0]]) + 0.5 * eps * np.eye(2)
     B, C = np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
     Q = L * L * C.T @ C
@@ -86,6 +86,8 @@ def super_twisting_time_bound(k1: float, k2: float, L: float, sigma0: float, z0:
     """An upper bound [s] on the time the super-twisting loop takes to reach ``sigma = 0``
     (and ``v = -d``) from ``sigma(0) = sigma0``, ``z(0) = v(0) + d(0) = z0`` when ``|d'| <=
     L`` (module docstring). ``inf`` where no ``eps`` gives a certificate."""
+    import scipy.optimize
+
     zeta = np.array([np.sign(sigma0) * abs(sigma0) ** 0.5, z0])
 
     def bound(eps: float) -> float:
@@ -111,6 +113,7 @@ def super_twisting_time_bound(k1: float, k2: float, L: float, sigma0: float, z0:
 # ----------------------------------------------------------------------------- ADRC
 
 
+@memo(maxsize=256, disk=True)
 def eso_gains(A, B, C, omega_o: float) -> tuple[np.ndarray, np.ndarray]:
     """Gains ``(L (n, 1), K (1, 1, 1))`` of the linear extended-state observer of
     ``x' = A x + B (u + d)``, ``y = C x`` (one output) with ``d`` as an extra state
@@ -128,6 +131,7 @@ def eso_gains(A, B, C, omega_o: float) -> tuple[np.ndarray, np.ndarray]:
     return d.L, d.K_chain
 
 
+@memo(maxsize=256, disk=True)
 def bandwidth_gain(A, B, omega_c: float) -> np.ndarray:
     """State feedback ``K (1, n)`` with every eigenvalue of ``A - B K`` at ``-omega_c``."""
     if not omega_c > 0:
@@ -151,9 +155,12 @@ def integral_pair(A, B, c) -> tuple[np.ndarray, np.ndarray]:
     return Aa, np.vstack([B, np.zeros((1, B.shape[1]))])
 
 
+@memo(maxsize=256, disk=True)
 def lqr_integral(A, B, c, Q, R) -> np.ndarray:
     """``K = [K_x, K_i]`` ``(1, n + 1)`` minimising ``int x_a^T Q x_a + R u^2`` on the
     integral pair (:func:`integral_pair`); ``Q`` ``(n+1, n+1)`` or its diagonal."""
+    import control
+
     Aa, Ba = integral_pair(A, B, c)
     Q = np.asarray(Q, dtype=float)
     Q = np.diag(Q) if Q.ndim == 1 else Q
@@ -183,10 +190,13 @@ def lqr_output_weights(A, c, weight: float, *, integral_rate: float) -> np.ndarr
 INTEGRAL_RATIO = 2.0  # the rule's integral_rate is this many bandwidths
 
 
+@memo(maxsize=256, disk=True)
 def lqr_bandwidth_weights(A, B, c, omega_c: float, *, R: float = 1.0) -> np.ndarray:
     """The ``Q`` of :func:`lqr_output_weights` (``integral_rate = INTEGRAL_RATIO omega_c``)
     whose LQR puts the slowest closed-loop pole at ``-omega_c`` (matched bandwidth); a
     DesignError when no weight in ``[1e-9, 1e15]`` reaches it."""
+    import scipy.optimize
+
     Aa, Ba = integral_pair(A, B, c)
     rate = INTEGRAL_RATIO * float(omega_c)
 

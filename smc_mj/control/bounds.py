@@ -6,9 +6,7 @@ from __future__ import annotations
 
 from math import log
 
-import control
 import numpy as np
-import scipy.linalg
 
 from smc_mj.control.estimators.observers import (
     as_input_matrix,
@@ -34,6 +32,8 @@ def sliding_surface(A, B, poles) -> np.ndarray:
     1``. ``S x`` is then the flat output's ``(n-1)``-th derivative combination, so the
     surface has relative degree 1 whatever the plant's outputs (the mismatched cart-pole's
     ``S = C_f (A + 4 I)^3``)."""
+    import control
+
     A = np.asarray(A, dtype=float)
     b = np.asarray(B, dtype=float).reshape(-1, 1)
     n = A.shape[0]
@@ -84,9 +84,11 @@ def lyapunov_bound(M, E, mu: float, *, Q=None) -> float:
     return 2.0 * norm * mu / lam
 
 
-@memo(maxsize=256)  # one design's, asked for by every run of a sweep (each with its own mu)
+@memo(maxsize=256, disk=True)  # one design's, asked for by every run of a sweep (each with its own mu)
 def _lyapunov_parts(M, E, Q) -> tuple[float, float]:
     """``(||P E||, lambda_min(Q))`` of :func:`lyapunov_bound` (``Q=None``: the identity)."""
+    import control
+
     M = np.atleast_2d(np.asarray(M, dtype=float))
     if np.max(np.linalg.eigvals(M).real) >= 0:
         raise NotStable("poles: the error matrix is not Hurwitz, no ultimate bound exists")
@@ -119,7 +121,7 @@ def peak_gain(A, B, C=None, *, discrete: bool = False) -> float:
 
 # a sweep's runs ask for the same design's gains again and again: computed once per process
 # (the key is the exact bits of every argument) and handed out as copies
-@memo(maxsize=256)
+@memo(maxsize=256, disk=True)
 def l1_gains(A, B, C, *, groups=None, discrete: bool = False, matrix_norm: bool = False) -> np.ndarray:
     """``int_0^inf ||c_i e^{A t} B_g|| dt`` for every row ``c_i`` of ``C (p, n)`` and every
     column group ``B_g`` of ``B (n, m)`` (``groups``: a list of column-index lists; default
@@ -133,6 +135,8 @@ def l1_gains(A, B, C, *, groups=None, discrete: bool = False, matrix_norm: bool 
     at once), so a stiff composite observer (poles -2 ... -600) costs a fraction of a
     second.
     """
+    import scipy.linalg
+
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.atleast_2d(np.asarray(B, dtype=float)).reshape(A.shape[0], -1)
     C = np.atleast_2d(np.asarray(C, dtype=float))

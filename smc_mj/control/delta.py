@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 
 from smc_mj.control.estimators.observers import as_input_matrix
 from smc_mj.errors import ConfigError
@@ -27,6 +26,8 @@ from smc_mj.errors import ConfigError
 
 def delta_model(A, B, period: float) -> tuple[np.ndarray, np.ndarray]:
     """``(A_d, B_d)`` of (6.4) for ``A (n, n)``, ``B (n, m)`` and period ``T`` [s]."""
+    import scipy.signal
+
     if not period > 0:
         raise ConfigError(f"period: must be > 0 s, got {period!r}")
     A = np.atleast_2d(np.asarray(A, dtype=float))

@@ -32,7 +32,6 @@ from collections import Counter
 from dataclasses import dataclass
 from math import log
 
-import control
 import numpy as np
 
 from smc_mj.control.assumptions import invariant_zeros  # noqa: F401  (importable from here too)
@@ -61,9 +60,11 @@ from smc_mj.control.sampled import TIME_BASES
 from smc_mj.errors import DesignError
 
 
-@memo(maxsize=256)
+@memo(maxsize=256, disk=True)
 def place(A, B, poles) -> np.ndarray:
     """State-feedback ``K`` with ``eig(A - B K) = poles``."""
+    import control
+
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = as_input_matrix(B)
     poles = np.asarray(poles, dtype=complex if np.iscomplexobj(poles) else float)
@@ -136,7 +137,7 @@ def _chain_ratio(BpL, K_i) -> float:
     return c
 
 
-@memo(maxsize=256)
+@memo(maxsize=256, disk=True)
 def design_observer(
     A, B, C, poles, *, order: int = 1, kind: str = "lowpass", period: float | None = None, time_base: str = "continuous"
 ) -> ObserverDesign:

@@ -90,16 +90,34 @@ class CacheInfo(NamedTuple):
     maxsize: int
 
 
-def memo(maxsize: int = 128) -> Callable:
+def memo(maxsize: int = 128, *, disk: bool = False) -> Callable:
     """Decorator: memoise a pure function of arrays and scalars per process, least
     recently used first out beyond ``maxsize`` entries; every call returns a copy of the
-    stored result (:func:`fresh`). ``fn.cache_info()`` and ``fn.cache_clear()`` as
-    :func:`functools.lru_cache` gives them."""
+    stored result (:func:`fresh`). ``disk``: a process's miss looks in, and then writes
+    to, the on-disk design store (:mod:`smc_mj.control.design_store`), so the next
+    process does not compute it either. ``fn.cache_info()`` and ``fn.cache_clear()`` as
+    :func:`functools.lru_cache` gives them (the disk is not cleared)."""
 
     def wrap(fn: Callable) -> Callable:
         store: OrderedDict = OrderedDict()
         lock = threading.Lock()
         counts = {"hits": 0, "misses": 0}
+        name = f"{fn.__module__}.{fn.__qualname__}"
+
+        def compute(key, args, kwargs):
+            if not disk:
+                return fn(*args, **kwargs)
+            from smc_mj.control import design_store
+
+            if not design_store.enabled():
+                return fn(*args, **kwargs)
+            path = design_store.path_for(name, key)
+            found = design_store.load(path)
+            if found is not design_store.MISSING:
+                return found
+            result = fn(*args, **kwargs)
+            design_store.save(path, result)
+            return result
 
         @functools.wraps(fn)
         def call(*args, **kwargs):
@@ -112,7 +130,7 @@ def memo(maxsize: int = 128) -> Callable:
                     store.move_to_end(key)
                     counts["hits"] += 1
                     return fresh(store[key])
-            result = fn(*args, **kwargs)
+            result = compute(key, args, kwargs)
             with lock:
                 counts["misses"] += 1
                 store[key] = fresh(result)

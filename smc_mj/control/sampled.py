@@ -20,7 +20,6 @@ and inputs ``(batch, nv)``, so many runs advance in one numpy call.
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 
 from smc_mj.control.memo import memo
 from smc_mj.errors import ConfigError, check_shape
@@ -28,7 +27,7 @@ from smc_mj.errors import ConfigError, check_shape
 TIME_BASES = ("continuous", "delta")
 
 
-@memo(maxsize=256)
+@memo(maxsize=256, disk=True)
 def discretize(F, G, period: float, time_base: str) -> tuple[np.ndarray, np.ndarray]:
     """Return ``(Phi, Gamma)`` advancing ``(F, G)`` by one period.
 
@@ -38,6 +37,8 @@ def discretize(F, G, period: float, time_base: str) -> tuple[np.ndarray, np.ndar
       period: control period ``T`` [s], > 0.
       time_base: ``"continuous"`` (exact ZOH) or ``"delta"``.
     """
+    import scipy.signal
+
     F = np.atleast_2d(np.asarray(F, dtype=float))
     nz = F.shape[0]
     G = check_shape("G", np.asarray(G, dtype=float).reshape(nz, -1), (nz, None))

@@ -31,11 +31,10 @@ _UNITS = {mujoco.mjtJoint.mjJNT_SLIDE: ("m", "m/s", "N"), mujoco.mjtJoint.mjJNT_
 
 
 def cache_dir() -> Path:
-    """Where linearisations are kept (``$SMC_MJ_CACHE``, else ``$XDG_CACHE_HOME/smc_mj``,
-    else ``~/.cache/smc_mj``)."""
-    if os.environ.get("SMC_MJ_CACHE"):
-        return Path(os.environ["SMC_MJ_CACHE"])
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "smc_mj"
+    """Where linearisations are kept: smc_mj's cache (:func:`smc_mj.control.design_store.cache_dir`)."""
+    from smc_mj.control.design_store import cache_dir as root
+
+    return root()
 
 
 class MJCFPlant(ModelPlant):
