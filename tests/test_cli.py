@@ -485,6 +485,10 @@ def test_bench_reports_ratios_and_writes_json(models, tmp_path, capsys):
     assert fast["compiled loop (kernel: all of a sample, and C)"]["us_per_sample"] > 0
     assert "controller" not in fast and "compiled substeps (kernel and C)" not in fast
     assert data["breakdown"]["speedup"] > 0
+    user = data["user_run"]  # whole processes as a user runs them, against the physics floor
+    assert user["scenario"] == "ch3_pendulum_ude2_dist" and user["physics_steps"] == 60000
+    assert set(user["of_floor"]) == {"first", "later"} and all(v > 0 for v in user["of_floor"].values())
+    assert "a run as a user runs it" in printed
     for key in ("first_call_s", "loop_first_call_s"):  # measured in fresh processes, not asserted on
         first = data["breakdown"][key]
         assert first["cached"] > 0 and first["compiling"] > 0

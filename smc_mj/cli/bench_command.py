@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from smc_mj.cli.bench_sections import BENCH_CASES, _bench_breakdown
+from smc_mj.cli.bench_sections import BENCH_CASES, _bench_breakdown, _bench_user_run
 from smc_mj.cli.common import _compiled_mode
 
 
@@ -144,7 +144,7 @@ def cmd_bench(args) -> int:
             ],
         )
     )
-    result = {"closed_loop": rows, "breakdown": _bench_breakdown(int(args.steps))}
+    result = {"closed_loop": rows, "breakdown": _bench_breakdown(int(args.steps)), "user_run": _bench_user_run()}
     try:
         from smc_mj.plants.models import make_plant, plant_classes
 

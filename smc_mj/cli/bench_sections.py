@@ -149,3 +149,64 @@ def _bench_sections(nstep: int, label: str) -> dict:
         "us_per_sample": 1e6 * total / samples,
         "sections": rows,
     }
+
+
+USER_RUN_CASE = "ch3_pendulum_ude2_dist"  # the README's main job
+
+_FLOOR = (
+    "import sys, mujoco\n"
+    "m = mujoco.MjModel.from_xml_path(sys.argv[1])\n"
+    "d = mujoco.MjData(m)\n"
+    "mujoco.mj_step(m, d, nstep=int(sys.argv[2]))\n"
+)
+
+
+def _bench_user_run(scenario: str = USER_RUN_CASE, *, repeats: int = 3) -> dict:
+    """A run as a user runs it: ``smc-mj --quiet run SCENARIO`` as a whole process (start-up,
+    imports, design, the loop, the five plots; no video), with the design store empty (a
+    first run) and filled (every later one), against the run's *physics floor*: a process
+    that starts Python, imports mujoco, loads the MJCF and steps the run's physics steps in
+    C. Medians of ``repeats``, taken in turns; ``of_floor`` is the floor over the run."""
+    import os
+    import statistics
+    import subprocess
+    import sys
+    import tempfile
+    import time
+
+    from smc_mj.scenario import load_scenario
+    from smc_mj.scenario.schema import mjcf_file
+    from smc_mj.shipped import models_dir
+
+    spec, path = load_scenario(scenario)
+    xml = str(models_dir() / f"{spec.model}.xml") if not spec.mjcf else str(mjcf_file(spec.model))
+    import mujoco
+
+    steps = int(round(spec.duration / mujoco.MjModel.from_xml_path(xml).opt.timestep))
+
+    def timed(cmd, env) -> float:
+        t0 = time.perf_counter()
+        subprocess.run(cmd, env=env, check=True, capture_output=True)
+        return time.perf_counter() - t0
+
+    times: dict[str, list[float]] = {"first": [], "later": [], "floor": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        run = [sys.executable, "-m", "smc_mj.cli", "--quiet", "run", str(path), "--out", f"{tmp}/out"]
+        for i in range(repeats):
+            cold = {**os.environ, "SMC_MJ_CACHE": f"{tmp}/cache{i}"}  # an empty store
+            times["first"].append(timed(run, cold))
+            times["later"].append(timed(run, cold))  # the same store, filled by the first
+            times["floor"].append(timed([sys.executable, "-c", _FLOOR, xml, str(steps)], os.environ))
+    med = {k: statistics.median(v) for k, v in times.items()}
+    out = {
+        "scenario": scenario,
+        "physics_steps": steps,
+        "seconds": med,
+        "of_floor": {k: med["floor"] / med[k] for k in ("first", "later")},
+    }
+    print(
+        f"a run as a user runs it (smc-mj --quiet run {scenario}, {steps} physics steps, medians of {repeats}): "
+        f"first run {med['first']:.2f} s, later runs {med['later']:.2f} s (the designs stored), physics floor "
+        f"{med['floor']:.2f} s: {out['of_floor']['first']:.2f} and {out['of_floor']['later']:.2f} of the floor"
+    )
+    return out
