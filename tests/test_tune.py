@@ -167,3 +167,29 @@ def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_resumes(tmp_path)
     assert f"interrupted: {kept} of 500 trials kept" in err and "run the same command again" in err
     assert main(_argv(out, kept + 1)) == 0
     assert len((out / "trials.csv").read_text().splitlines()) == kept + 2  # header + trials
+
+
+def test_a_ctrl_c_dropped_inside_a_finaliser_still_stops_the_study_at_the_next_trial():
+    """Python drops a KeyboardInterrupt raised inside a weakref callback or ``__del__``; the
+    study's SIGINT handler also sets a flag its loop checks, and puts the handler back."""
+    import signal
+
+    from smc_mj.studies.tune import _CtrlC
+
+    before = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        c = _CtrlC()
+        assert c.check(3) == 3
+        try:
+            signal.getsignal(signal.SIGINT)(signal.SIGINT, None)  # where it lands, it is swallowed
+        except KeyboardInterrupt:
+            pass
+        with pytest.raises(KeyboardInterrupt):
+            c.check(3)
+        c.restore()
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a caller that ignores SIGINT keeps it ignored
+        assert _CtrlC().previous is None and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)

@@ -137,9 +137,10 @@ def _run_locked(p: Plan, *, trials, out: Path, workers, backend, scheduler, forc
     dists = {prm.field: prm.distribution() for prm in p.params}
     workers = workers or os.cpu_count() or 1
     pool = worker_pool(workers) if backend == "local" else None
+    ctrl_c = _CtrlC()
     try:
         run = point_runner(p.scenario, p.base, workers=workers, backend=backend, scheduler=scheduler, pool=pool)
-        while (done := _complete(study)) < trials:
+        while (done := ctrl_c.check(_complete(study))) < trials:
             study = optuna.load_study(
                 study_name=STUDY,
                 storage=storage,
@@ -158,6 +159,7 @@ def _run_locked(p: Plan, *, trials, out: Path, workers, backend, scheduler, forc
             if on_trial is not None:
                 on_trial(done + 1, trials, value, _best_value(study))
     except KeyboardInterrupt:
+        ctrl_c.restore()
         if pool is not None:  # wherever Ctrl-C landed (asking, telling, running), the workers stop now
             from smc_mj.studies.sweep import kill_pool
 
@@ -166,9 +168,45 @@ def _run_locked(p: Plan, *, trials, out: Path, workers, backend, scheduler, forc
             f"interrupted: {_complete(study)} of {trials} trials kept in {db}; run the same command again to resume"
         ) from None
     finally:
+        ctrl_c.restore()
         if pool is not None:
             pool.shutdown(wait=False, cancel_futures=True)
     return write_results(p, study, out)
+
+
+class _CtrlC:
+    """Ctrl-C that is not lost: Python raises KeyboardInterrupt wherever the main thread is,
+    and where that is a weakref callback or a ``__del__`` (the optuna and SQLAlchemy objects
+    a trial lets go of) the exception is printed and dropped. While the study runs, SIGINT
+    also sets a flag, and :meth:`check` raises at the next trial's boundary. Installed only
+    over Python's default handler (a SIGINT the caller ignores stays ignored)."""
+
+    def __init__(self):
+        import signal
+        import threading
+
+        self.hit = False
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():
+            if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+                self.previous = signal.signal(signal.SIGINT, self._on_sigint)
+
+    def _on_sigint(self, signum, frame):
+        self.hit = True
+        raise KeyboardInterrupt
+
+    def check(self, value):
+        """``value``, unless a Ctrl-C was dropped on its way: then KeyboardInterrupt."""
+        if self.hit:
+            raise KeyboardInterrupt
+        return value
+
+    def restore(self) -> None:
+        if self.previous is not None:
+            import signal
+
+            signal.signal(signal.SIGINT, self.previous)
+            self.previous = None
 
 
 def _open_study(storage: str, db: Path):
