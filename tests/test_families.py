@@ -257,3 +257,48 @@ def test_a_new_plant_module_is_registered_without_editing_any_list(tmp_path):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.strip() == "MSDTwin ('x1', 'x2')"
+
+
+def test_a_family_whose_build_breaks_the_contract_is_one_line_naming_it(tmp_path, monkeypatch):
+    """A build that returns no ``Design``, a ``Design`` whose reference the harness cannot
+    drive, or a controller without ``reset``/``update``: each refused at build, naming the
+    family."""
+    from smc_mj.scenario import build, load_scenario
+
+    (tmp_path / "broken_families.py").write_text(
+        textwrap.dedent(
+            """
+            from smc_mj.families import Design, Family, FamilySpec
+
+            class Base(Family):
+                Spec = FamilySpec
+                def label(self, spec):
+                    return "broken"
+
+            class NoDesign(Base):
+                name = "broken_no_design"
+                def build(self, spec, ctx):
+                    return object()
+
+            class BadReference(Base):
+                name = "broken_reference"
+                def build(self, spec, ctx):
+                    return Design(controller=None, reference="u_m")
+
+            class NoUpdate(Base):
+                name = "broken_update"
+                def build(self, spec, ctx):
+                    return Design(controller=object())
+            """
+        )
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for cls, match in (
+        ("NoDesign", r"broken_families:NoDesign\.build returned object, not a Design"),
+        ("BadReference", r"broken_families:BadReference\.build's Design\.reference is 'u_m'; valid: "),
+        ("NoUpdate", r"broken_families:NoUpdate's controller has no reset or update method"),
+    ):
+        spec, _ = load_scenario(_scenario(tmp_path, f'type = "broken_families:{cls}"\n'))
+        with pytest.raises(ConfigError, match=match) as err:
+            build(spec, where="s.toml")
+        assert str(err.value).startswith("s.toml: controller.type: ")

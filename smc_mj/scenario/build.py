@@ -30,6 +30,24 @@ class Built:
         self.__dict__.update(kw)
 
 
+def _check_design(d, family, where: str) -> None:
+    """A family's build result, checked before the harness relies on it (a family from
+    outside the package names itself in the error)."""
+    from smc_mj.families import Design
+
+    who = f"{type(family).__module__}:{type(family).__qualname__}"
+    if not isinstance(d, Design):
+        raise ConfigError(f"{where}: controller.type: {who}.build returned {type(d).__name__}, not a Design")
+    if d.reference not in (None, "model_input", "surface"):
+        raise ConfigError(
+            f"{where}: controller.type: {who}.build's Design.reference is {d.reference!r}; "
+            "valid: 'model_input', 'surface' or None"
+        )
+    missing = [a for a in ("reset", "update") if not callable(getattr(d.controller, a, None))]
+    if missing:
+        raise ConfigError(f"{where}: controller.type: {who}'s controller has no {' or '.join(missing)} method")
+
+
 def build(spec: Scenario, *, where: str = "scenario", batch: int = 1) -> Built:
     """Plant, controller and run arguments of a validated scenario.
 
@@ -127,6 +145,7 @@ def _build(spec: Scenario, where: str, batch: int = 1) -> Built:
         enforce=spec.assumptions == "enforce",
     )
     d = family.build(c, ctx)
+    _check_design(d, family, where)
     if d.spec is not None:  # the table as the design completed it
         spec = spec.model_copy(update={"controller": d.spec})
     ctl, model, truth = d.controller, d.model, d.truth
