@@ -4,6 +4,7 @@ whole harness, its law checked against its own closed-form bound."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -203,6 +204,10 @@ def test_the_example_package_validates_its_family_from_its_own_folder(tmp_path):
     scen = "scenarios/ch2_state_feedback_ude.toml"
     res = smc("run", scen, "--out", str(tmp_path / "run"))
     assert res.returncode == 0 and "check rms_x1_error < 0.01          pass" in res.stdout, res.stderr[-2000:]
+    ran = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert ran["controller"] == {"type": "state_feedback_ude", "label": "state feedback + UDE"}
+    res = smc("report", str(tmp_path / "run"), "--out", str(tmp_path / "report.html"))
+    assert res.returncode == 0 and "controller: state feedback + UDE" in (tmp_path / "report.html").read_text()
     res = smc("sweep", scen, "--vary", "controller.tau=0.001,0.002", "--out", str(tmp_path / "sweep"))
     assert res.returncode == 0 and "2 runs: 2 ok" in res.stdout + res.stderr, res.stderr[-2000:]
     res = smc("golden", "--update")

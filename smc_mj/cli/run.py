@@ -79,9 +79,12 @@ def _run_into(out, args, spec, path, built, overrides) -> tuple[int, list[str]]:
         "disturbance_labels": built.labels,
         "plant": "analytic" if built.analytic else "mujoco",
     }
+    controller = {"type": built.spec.controller.type, "label": built.family.label(built.spec.controller)}
+    manifest["controller"] = controller
     result = {
         "scenario": path.stem,
         "description": spec.description,
+        "controller": controller,
         "status": "ok",
         "disturbances": built.labels,
         "thesis": {

@@ -123,6 +123,9 @@ def run_section(d: Path, r: dict, assets: Path) -> Section:
 
     status = r.get("status", "ok")
     s = Section("", r["scenario"], status=status, paras=[Cell(r["description"])])
+    ctl = r.get("controller")  # the family's label (runs written before it was recorded have none)
+    if ctl:
+        s.paras.append(Cell(f"controller: {ctl['label']} (controller.type = {ctl['type']!r})"))
     if status == "diverged":
         dv = r.get("diverged") or {}
         joint = f" in joint {dv['joint']}" if dv.get("joint") else ""
