@@ -39,16 +39,16 @@ def _cli(*args, cwd=None, pythonpath=()):
 
 
 def test_every_shipped_family_is_one_module_registered_under_its_name():
-    """Each module of smc_mj/families/ (not starting with ``_``) registers the family its file
+    """Each module of smc_mj/families/shipped/ (not starting with ``_``) registers the family its file
     is named after, and the registry holds those eight (entry points may add more)."""
     from smc_mj.families import family_of, registered
 
-    modules = {p.stem for p in (ROOT / "smc_mj" / "families").glob("*.py") if not p.stem.startswith("_")}
+    modules = {p.stem for p in (ROOT / "smc_mj" / "families" / "shipped").glob("*.py") if not p.stem.startswith("_")}
     assert modules == SHIPPED
     assert SHIPPED <= set(registered())
     for name in SHIPPED:
         fam = family_of(name)
-        assert fam.name == name and type(fam).__module__ == f"smc_mj.families.{name}"
+        assert fam.name == name and type(fam).__module__ == f"smc_mj.families.shipped.{name}"
 
 
 def _scenario(tmp_path, controller: str) -> Path:
@@ -104,7 +104,8 @@ def test_a_family_registered_twice_under_one_name_is_an_error_naming_both():
         name = "lqr"
         Spec = FamilySpec
 
-    with pytest.raises(ConfigError, match=r"'lqr' is registered twice \(smc_mj\.families\.lqr:LQR and .*Twice\)"):
+    twice = r"'lqr' is registered twice \(smc_mj\.families\.shipped\.lqr:LQR and .*Twice\)"
+    with pytest.raises(ConfigError, match=twice):
         register(Twice)
     with pytest.raises(ConfigError, match=r"needs a name \(str\) and a Spec"):
         register(type("NoSpec", (Family,), {"name": "nospec"}))

@@ -50,8 +50,8 @@ def copy_of_package(tmp_path_factory) -> Path:
         ("plants/friction.py", "from smc_mj.harness import metrics", "the plants never import"),
         ("harness/metrics.py", "from smc_mj.studies import sweep", "the roles import one way"),
         ("control/sampled.py", "from smc_mj.control import design", "no import circle"),
-        ("studies/compare.py", "from smc_mj.families import lqr", "name no\nfamily"),
-        ("scenario/judge.py", "from smc_mj.families.smc_eid import surface_row", "name no\nfamily"),
+        ("studies/compare.py", "from smc_mj.families.shipped import lqr", "name no\nfamily"),
+        ("scenario/judge.py", "from smc_mj.families.shipped.smc_eid import surface_row", "name no\nfamily"),
     ],
 )
 def test_a_planted_violation_breaks_its_contract(copy_of_package, module, line, broken):

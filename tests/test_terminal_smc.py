@@ -1,4 +1,4 @@
-"""The nonsingular terminal SMC with the UDE (:mod:`smc_mj.families.terminal_smc`) against the
+"""The nonsingular terminal SMC with the UDE (:mod:`smc_mj.families.shipped.terminal_smc`) against the
 paper's own statements (Feng, Yu and Man, Automatica 38 (2002)): on the surface the position
 follows the closed-form finite-time trajectory, the surface is reached only with the
 ``eta sgn(sigma)`` part of the reaching law, and its golden bands bite."""
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from smc_mj.errors import ConfigError
-from smc_mj.families.terminal_smc import reaching_time
+from smc_mj.families.shipped.terminal_smc import reaching_time
 from smc_mj.harness.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario
 

@@ -6,8 +6,8 @@ model (:meth:`Family.build` -> :class:`Design`), its label, its tunable fields, 
 assumptions its design rests on and its theorem's bound. The harness asks the registry
 (:func:`family_of`) and never names a family.
 
-Families are found three ways, in this order: the modules of :mod:`smc_mj.families` (each
-module whose name does not start with ``_``), the entry point group ``smc_mj.controllers`` of
+Families are found three ways, in this order: the modules of :mod:`smc_mj.families.shipped`
+(each module whose name does not start with ``_``), the entry point group ``smc_mj.controllers`` of
 the installed packages, and a ``"module:Class"`` reference in the scenario itself (imported on
 purpose: a scenario that names code runs that code, as a ``conftest.py`` does).
 """
@@ -92,7 +92,7 @@ class AssumptionInputs:
 class Family:
     """A controller family. Subclass it in one module, set :attr:`name` and :attr:`Spec`,
     implement :meth:`build` and :meth:`label`, and either place the module in
-    :mod:`smc_mj.families` or declare it in the entry point group ``smc_mj.controllers``.
+    :mod:`smc_mj.families.shipped` or declare it in the entry point group ``smc_mj.controllers``.
 
     The other hooks have defaults that claim nothing: no tunable field of its own, no
     assumption checked, no theorem bound."""
@@ -156,8 +156,10 @@ _LOADED = {"shipped": False, "entry_points": False}
 
 def register(cls: type[Family]) -> type[Family]:
     """Class decorator: add ``cls`` to the registry under ``cls.name``. A second family of
-    the same name is an error (two packages claiming one ``controller.type``)."""
+    the same name is an error (two packages claiming one ``controller.type``); the shipped
+    families are registered first, so a clash with one is found whatever the order."""
     _check_family(cls, where=f"{cls.__module__}.{cls.__qualname__}")
+    _load_shipped()
     old = _REGISTRY.get(cls.name)
     if old is not None and type(old) is not cls:
         raise ConfigError(
@@ -185,7 +187,7 @@ def _load_shipped() -> None:
     if _LOADED["shipped"]:
         return
     _LOADED["shipped"] = True
-    import smc_mj.families as pkg
+    pkg = importlib.import_module("smc_mj.families.shipped")  # by name: found, not depended on
 
     for mod in pkgutil.iter_modules(pkg.__path__):
         if not mod.name.startswith("_"):

@@ -82,7 +82,7 @@ def estimator_truth(built: Built, rec):
     """The record as the run's estimator's own ground truth sees it: the UDE and the ch. 3
     observers estimate the lumped uncertainty ``e = B^+(x' - A x - B u)`` the record holds
     (``rec`` itself); chapter 4's EID and chapter 5's DO the equivalent input disturbance
-    (:meth:`smc_mj.families.smc_eid.SMCWithEID.estimator_truth`)."""
+    (:meth:`smc_mj.families.shipped.smc_eid.SMCWithEID.estimator_truth`)."""
     return built.family.estimator_truth(built, rec)
 
 

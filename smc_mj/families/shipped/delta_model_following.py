@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from smc_mj.families._base import Design, Family, register
 from smc_mj.families._spec import FamilySpec, ModelSpec, ObserverSpec, PositiveFloat, UDESpec
-from smc_mj.families.model_following import following_label, model_matching, observer_law_bound
+from smc_mj.families.shipped.model_following import following_label, model_matching, observer_law_bound
 
 
 class DeltaSpec(FamilySpec):
