@@ -90,6 +90,16 @@ def test_a_controller_table_without_a_type_lists_the_families(tmp_path):
         load_scenario(f)
 
 
+def test_a_family_module_that_fails_as_it_runs_is_one_line(tmp_path, monkeypatch):
+    from smc_mj.scenario import load_scenario
+
+    (tmp_path / "fails_here.py").write_text("raise RuntimeError('no\\nlicence')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ConfigError, match=r"importing module 'fails_here' fails \(RuntimeError: no licence\)") as err:
+        load_scenario(_scenario(tmp_path, 'type = "fails_here:Mine"\n'))
+    assert "\n" not in str(err.value)
+
+
 def test_the_console_script_refuses_an_unknown_family_with_exit_2_and_one_line(tmp_path):
     res = _cli("run", str(_scenario(tmp_path, 'type = "my.pkg:Mine"\n')), "--out", str(tmp_path / "o"))
     assert res.returncode == 2

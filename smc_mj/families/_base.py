@@ -214,10 +214,7 @@ def _load_entry_points() -> None:
                 f"entry point {ep.name} = {ep.value!r} ({ENTRY_POINTS}): the family's name is {obj.name!r}; "
                 "name the entry point after it"
             )
-        if ep.name not in _REGISTRY:
-            register(obj)
-        elif type(_REGISTRY[ep.name]) is not obj:
-            register(obj)  # the error naming both
+        register(obj)  # another family of that name: the error naming both
 
 
 def registered() -> list[str]:
@@ -259,10 +256,16 @@ def _by_reference(ref: str) -> Family:
         raise ConfigError(
             f"controller.type: cannot import module {mod_name!r} ({err}); install its package or put it on PYTHONPATH"
         ) from None
+    except Exception as err:  # the user's module fails as it runs: name it, not a traceback
+        raise ConfigError(
+            f"controller.type: importing module {mod_name!r} fails ({type(err).__name__}: {' '.join(str(err).split())})"
+        ) from None
     obj = mod
     for part in attr.split("."):
         if not hasattr(obj, part):
-            valid = sorted(k for k, v in vars(mod).items() if isinstance(v, type) and issubclass(v, Family))
+            valid = sorted(
+                k for k, v in vars(mod).items() if isinstance(v, type) and issubclass(v, Family) and v is not Family
+            )
             raise ConfigError(
                 f"controller.type: module {mod_name!r} has no attribute {attr!r}"
                 + (f"; its families: {', '.join(valid)}" if valid else "")
