@@ -204,14 +204,22 @@ def test_the_example_package_validates_its_family_from_its_own_folder(tmp_path):
         )
 
     where = subprocess.run(
-        [str(py), "-c", "import smc_mj; print(smc_mj.__file__)"],
-        cwd=proj,
+        [
+            str(py),
+            "-c",
+            "import importlib\n"
+            "for m in ('smc_mj', 'smc_mj.families', 'smc_mj.families.shipped.lqr', 'smc_mj.plants.msd',\n"
+            "          'smc_state_feedback_ude'):\n"
+            "    print(importlib.import_module(m).__file__)",
+        ],
+        cwd=tmp_path,  # not the project folder: the installed package
         env=env,
         capture_output=True,
         text=True,
         check=True,
     ).stdout
-    assert str(tmp_path / "venv") in where  # the wheel, not this checkout
+    # the wheel, not this checkout: every smc_mj module the family needs is the venv's own
+    assert where.strip() and all(str(tmp_path / "venv") in line for line in where.split()), where
     scen = "scenarios/ch2_state_feedback_ude.toml"
     res = smc("run", scen, "--out", str(tmp_path / "run"))
     assert res.returncode == 0 and "check rms_x1_error < 0.01          pass" in res.stdout, res.stderr[-2000:]
