@@ -530,7 +530,7 @@ def test_ctrl_c_during_a_run_keeps_the_previous_run_dir_whole(tmp_path):
     time.sleep(0.5)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130
+    assert proc.returncode == 130, err[-3000:]
     lines = [ln for ln in err.splitlines() if ln.strip() and not BAR.search(ln)]
     assert lines == ["smc-mj: interrupted; nothing was written to the run's output"], err
     assert strict_load(out / "metrics.json") == before  # the old run, whole
@@ -560,3 +560,32 @@ def test_outputs_get_the_permissions_of_the_users_umask_not_mkstemps(tmp_path, m
         assert (out / "video.mp4").stat().st_mode & 0o777 == 0o666 & ~mask
     finally:
         os.umask(old)
+
+
+def test_a_ctrl_c_a_library_turned_into_its_own_error_is_still_an_interrupt(monkeypatch, capsys):
+    """An error raised while handling a KeyboardInterrupt (a library's cleanup that fails, or
+    one that wraps it) exits as the interrupt, 130 with its line, not as an internal error."""
+    from smc_mj import cli
+
+    def wrapped(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise RuntimeError("a library's own error") from None
+
+    def plain_bug(args):
+        raise RuntimeError("a bug")
+
+    class Parser:
+        def __init__(self, func):
+            self.args = cli.build_parser().parse_args(["list"])
+            self.args.func = func
+
+        def parse_args(self, argv):
+            return self.args
+
+    for func, rc in ((wrapped, 130), (plain_bug, cli.INTERNAL_ERROR)):
+        monkeypatch.setattr(cli, "build_parser", lambda func=func: Parser(func))
+        assert cli.main(["list"]) == rc
+        err = capsys.readouterr().err
+        assert ("interrupted" in err) == (rc == 130)

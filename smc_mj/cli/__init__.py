@@ -41,6 +41,19 @@ def _exit_interrupted() -> None:
     os._exit(130)
 
 
+def _from_ctrl_c(err: BaseException) -> bool:
+    """Whether ``err`` was raised while a KeyboardInterrupt was being handled, or because of
+    one (its ``__context__``/``__cause__`` chain holds one)."""
+    seen: set[int] = set()
+    e: BaseException | None = err
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -70,10 +83,15 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except Exception:  # not the input's fault: a bug, shown as one
+    except Exception as err:  # not the input's fault: a bug, shown as one
         import traceback
 
         _close_bar()
+        if _from_ctrl_c(err):  # a library turned the Ctrl-C into an error of its own
+            print("smc-mj: interrupted; nothing was written to the run's output", file=sys.stderr)
+            if argv is None:
+                _exit_interrupted()
+            return 130
         print(
             f"smc-mj: internal error, a bug in smc_mj rather than in your input; please report it "
             f"({BUG_REPORT}) with the command line and the traceback below",
