@@ -576,9 +576,11 @@ def test_a_ctrl_c_a_library_turned_into_its_own_error_is_still_an_interrupt(monk
     def plain_bug(args):
         raise RuntimeError("a bug")
 
+    real = cli.build_parser
+
     class Parser:
         def __init__(self, func):
-            self.args = cli.build_parser().parse_args(["list"])
+            self.args = real().parse_args(["list"])
             self.args.func = func
 
         def parse_args(self, argv):
