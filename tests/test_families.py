@@ -114,11 +114,21 @@ def test_a_family_registered_twice_under_one_name_is_an_error_naming_both():
         name = "lqr"
         Spec = FamilySpec
 
+        def build(self, spec, ctx):
+            raise AssertionError("never built")
+
+        def label(self, spec):
+            return "twice"
+
     twice = r"'lqr' is registered twice \(smc_mj\.families\.shipped\.lqr:LQR and .*Twice\)"
     with pytest.raises(ConfigError, match=twice):
         register(Twice)
     with pytest.raises(ConfigError, match=r"needs a name \(str\) and a Spec"):
         register(type("NoSpec", (Family,), {"name": "nospec"}))
+    with pytest.raises(ConfigError, match=r"NoLaw does not define build, label; a family needs both"):
+        register(type("NoLaw", (Family,), {"name": "nolaw", "Spec": FamilySpec}))
+    with pytest.raises(TypeError):  # nor can one be made by hand
+        type("NoLabel", (Family,), {"name": "nolabel", "Spec": FamilySpec, "build": lambda self, s, c: None})()
 
 
 def test_the_example_family_gets_the_harness_by_reference_with_its_table_checked(tmp_path, monkeypatch):

@@ -14,6 +14,7 @@ purpose: a scenario that names code runs that code, as a ``conftest.py`` does).
 
 from __future__ import annotations
 
+import abc
 import importlib
 import pkgutil
 from collections.abc import Callable
@@ -89,7 +90,7 @@ class AssumptionInputs:
     matched_peak: Callable[[], float]
 
 
-class Family:
+class Family(abc.ABC):
     """A controller family. Subclass it in one module, set :attr:`name` and :attr:`Spec`,
     implement :meth:`build` and :meth:`label`, and either place the module in
     :mod:`smc_mj.families.shipped` or declare it in the entry point group ``smc_mj.controllers``.
@@ -108,11 +109,14 @@ class Family:
     #: the time base of its observer's model: ``"delta"`` for the delta-operator design
     time_base: ClassVar[Literal["continuous", "delta"]] = "continuous"
 
+    @abc.abstractmethod
     def build(self, spec: FamilySpec, ctx: BuildContext) -> Design:
-        raise NotImplementedError
+        """The family's law and what the harness needs of it, from its table ``spec`` and
+        the plant's nominal model (``ctx``)."""
 
+    @abc.abstractmethod
     def label(self, spec: FamilySpec) -> str:
-        raise NotImplementedError
+        """Its name in ``compare``'s table, the report and the run's metrics."""
 
     def tunable_fields(self, spec: FamilySpec) -> list[str]:
         """The ``--set`` paths of the family's own tunable fields (golden bands, margins,
@@ -181,6 +185,9 @@ def _check_family(obj, *, where: str) -> None:
         raise ConfigError(
             f"controller.type: {where} needs a name (str) and a Spec (a subclass of smc_mj.families.FamilySpec)"
         )
+    missing = sorted(getattr(obj, "__abstractmethods__", ()))
+    if missing:
+        raise ConfigError(f"controller.type: {where} does not define {', '.join(missing)}; a family needs both")
 
 
 def _load_shipped() -> None:

@@ -74,10 +74,7 @@ def baseline_parts(c: BaselineCommon, ctx, *, own_observer: bool = False):
     ``-omega_o``, a Luenberger observer or the ESO with ``state_observer = "eso"``).
     ``own_observer``: the law brings its own (ADRC's ESO), so none is built here."""
     n = ctx.A.shape[0]
-    ref_model = None
-    if c.model is not None:
-        A_m, b_m = c.model.matrices()
-        ref_model = (A_m, b_m, c.model.x0)
+    ref_model = reference_model(c.model)
     observer = None
     if ctx.sensors and not own_observer:
         if len(ctx.sensors) != 1 or c.output is None or c.omega_o is None:
@@ -98,5 +95,19 @@ def baseline_design(ctl, ref_model, c: BaselineCommon):
     start."""
     from smc_mj.families._base import Design
 
-    model = None if ref_model is None else (*ref_model[:2], c.model.x0, "continuous")
+    model = harness_model(ref_model)
     return Design(controller=ctl, reference="model_input" if model is not None else None, model=model, observer_start=c)
+
+
+def reference_model(spec) -> tuple | None:
+    """``(A_m, b_m, x0)`` of a reference-model table (:class:`~smc_mj.families._spec.ModelSpec`)
+    for :class:`~smc_mj.control.controllers.baseline.ReferenceState`, or ``None``."""
+    if spec is None:
+        return None
+    A_m, b_m = spec.matrices()
+    return A_m, b_m, spec.x0
+
+
+def harness_model(ref_model) -> tuple | None:
+    """The same model as the harness judges it: ``(A_m, b_m, x0, "continuous")``, or ``None``."""
+    return None if ref_model is None else (*ref_model, "continuous")

@@ -33,6 +33,12 @@ class UDESpec(Strict):
     tau: PositiveFloat
     order: Annotated[int, Field(ge=1, le=8)] = 1
 
+    def params(self):
+        """The estimator's parameters (:class:`smc_mj.control.estimators.ude.UDEParams`)."""
+        from smc_mj.control.estimators.ude import UDEParams
+
+        return UDEParams(self.tau, self.order)
+
 
 class ObserverSpec(Strict):
     """Composite observer: ``poles`` (n + 1, tau derived; or n + k m), ``order`` k,

@@ -30,9 +30,8 @@ class BoundaryLayer(Family):
 
     def build(self, c: BoundaryLayerSpec, ctx) -> Design:
         from smc_mj.control.controllers import laws
-        from smc_mj.control.estimators.ude import UDEParams
 
-        ude = None if c.ude is None else UDEParams(c.ude.tau, c.ude.order)
+        ude = None if c.ude is None else c.ude.params()
         ctl = laws.boundary_layer_smc(
             c.s,
             ctx.A,

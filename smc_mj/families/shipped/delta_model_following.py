@@ -28,7 +28,6 @@ class DeltaModelFollowing(Family):
     def build(self, c: DeltaSpec, ctx) -> Design:
         from smc_mj.control.controllers import laws
         from smc_mj.control.delta import delta_model
-        from smc_mj.control.estimators.ude import UDEParams
         from smc_mj.families._common import build_observer
 
         T = ctx.period
@@ -38,7 +37,7 @@ class DeltaModelFollowing(Family):
         obs = design = None
         if c.observer is not None:
             obs, design = build_observer(c.observer, Ad, Bd[:, 0], ctx, time_base="delta")
-        ude = None if c.ude is None else UDEParams(c.ude.tau, c.ude.order)
+        ude = None if c.ude is None else c.ude.params()
         ctl = laws.delta_model_following(
             Ad, Bd[:, 0], Amd, bmd[:, 0], k=c.k, period=T, ude=ude, observer=obs, batch=ctx.batch
         )

@@ -96,7 +96,6 @@ class ModelFollowing(Family):
 
     def build(self, c: ModelFollowingSpec, ctx) -> Design:
         from smc_mj.control.controllers import laws
-        from smc_mj.control.estimators.ude import UDEParams
         from smc_mj.families._common import build_observer
 
         A_m, b_m = c.model.matrices()
@@ -130,7 +129,7 @@ class ModelFollowing(Family):
             nominal = (f, g)
             nom_kw = {"f": f, "g": g}
             truth = _NominalTruth(f, g, np.asarray(c.b, dtype=float))
-        ude = UDEParams(c.ude.tau, c.ude.order)
+        ude = c.ude.params()
         ctl = laws.model_following_ude(c.b, A_m, b_m, **nom_kw, k=c.k, ude=ude, period=ctx.period, batch=ctx.batch)
         return Design(controller=ctl, reference="model_input", model=model, nominal=nominal, truth=truth)
 

@@ -36,6 +36,7 @@ from smc_mj.control.controllers.switching import ReachingLaw
 from smc_mj.control.estimators.ude import UDE, UDEParams
 from smc_mj.errors import ConfigError
 from smc_mj.families._base import Design, Family, register
+from smc_mj.families._common import harness_model, reference_model
 from smc_mj.families._spec import FamilySpec, ModelSpec, NonNegFloat, PositiveFloat, UDESpec
 
 
@@ -126,10 +127,7 @@ class TerminalSMC(Family):
     def build(self, c: TerminalSMCSpec, ctx) -> Design:
         if ctx.sensors:
             raise ConfigError(f"{ctx.where}: sensors: the terminal SMC feeds back the whole state; remove sensors")
-        ref_model = None
-        if c.model is not None:
-            A_m, b_m = c.model.matrices()
-            ref_model = (A_m, b_m, c.model.x0)
+        ref_model = reference_model(c.model)
         try:
             ctl = TerminalSlidingModeController(
                 ctx.A,
@@ -137,7 +135,7 @@ class TerminalSMC(Family):
                 beta=c.beta,
                 gamma=c.p / c.q,
                 reaching=ReachingLaw(c.k, c.k_s, c.eps),
-                ude=UDEParams(c.ude.tau, c.ude.order),
+                ude=c.ude.params(),
                 period=ctx.period,
                 model=ref_model,
                 setpoint=c.setpoint,
@@ -145,7 +143,7 @@ class TerminalSMC(Family):
             )
         except ConfigError as err:
             raise ConfigError(f"{ctx.where}: {err}") from None
-        model = None if ref_model is None else (*ref_model[:2], c.model.x0, "continuous")
+        model = harness_model(ref_model)
         return Design(controller=ctl, reference="model_input" if model is not None else None, model=model)
 
     def label(self, c: TerminalSMCSpec) -> str:
