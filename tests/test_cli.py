@@ -481,9 +481,11 @@ def test_bench_reports_ratios_and_writes_json(models, tmp_path, capsys):
     assert all(r["us_per_sample"] > 0 for r in br["sections"] if r["section"] != "rest")
     fast = {r["section"]: r for r in data["breakdown"]["compiled"]["sections"]}
     # the breakdown case (a body wrench, an EID observer) is one the compiled loop covers:
-    # the kernel is a section and no per-sample Python section is (shares are timings: not asserted)
-    assert fast["compiled loop (kernel: all of a sample, and C)"]["us_per_sample"] > 0
-    assert "controller" not in fast and "compiled substeps (kernel and C)" not in fast
+    # the kernel is a section and no per-sample Python section is: the controller's Python law
+    # runs only on the first samples, checked against the compiled law (far below the kernel)
+    kernel = fast["compiled loop (kernel: all of a sample, and C)"]
+    assert kernel["us_per_sample"] > 0 and "compiled substeps (kernel and C)" not in fast
+    assert fast.get("controller", {"share": 0.0})["share"] < kernel["share"]
     assert data["breakdown"]["speedup"] > 0
     user = data["user_run"]  # whole processes as a user runs them, against the physics floor
     assert user["scenario"] == "ch3_pendulum_ude2_dist" and user["physics_steps"] == 60000

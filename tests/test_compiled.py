@@ -1,11 +1,9 @@
 """The compiled substeps (smc_mj.harness.compiled) against the reference path: same experiment."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from smc_mj.harness import compiled
+from smc_mj.harness import compiled, kernel_entry
 from smc_mj.harness.runner import run_closed_loop
 from smc_mj.scenario import build, load_scenario
 
@@ -191,7 +189,7 @@ def test_when_the_compiled_substeps_are_taken(monkeypatch):
         return compiled.use_for(b.plant, d, samples)
 
     monkeypatch.delenv(compiled.ENV, raising=False)
-    monkeypatch.setattr(compiled, "cached", lambda kernel: True)
+    monkeypatch.setattr(kernel_entry, "substeps_cached", lambda plant: True)
     assert case("mm_cartpole_eid", 6000) is True
     assert case("mm_cartpole_eid", 100) is False
     assert case("ch3_pendulum_ude1_dist", 100000) is False
@@ -202,7 +200,7 @@ def test_when_the_compiled_substeps_are_taken(monkeypatch):
     assert case("ch5_steering_slc_case1_mu0p5", 100000) is True  # the law alone, no channels
     assert case("ch5_steering_slc_case1_mu0p5", 100000, "control_period=1e-3") is False  # 2 steps a period
     assert case("ch6_ecp220_T10ms_order1", 100000) is False
-    monkeypatch.setattr(compiled, "cached", lambda kernel: False)  # a first run compiles: only long ones
+    monkeypatch.setattr(kernel_entry, "substeps_cached", lambda plant: False)  # a first run compiles: only long ones
     assert case("mm_cartpole_eid", 4000) is False and case("mm_cartpole_eid", 6000) is True
     monkeypatch.setenv(compiled.ENV, "1")
     assert case("ch3_pendulum_ude1_dist", 10) is True
@@ -213,72 +211,72 @@ def test_when_the_compiled_substeps_are_taken(monkeypatch):
         compiled.mode()
 
 
-def test_the_kernel_cache_is_found_beside_the_module_or_under_numba_cache_dir(monkeypatch, tmp_path):
-    monkeypatch.setattr(compiled, "__file__", str(tmp_path / "pkg" / "compiled.py"))
+def _toy_law(tmp_path, monkeypatch, factor="2.0"):
+    """A controller law in two user modules (the law calls a helper of the other)."""
+    (tmp_path / "toy_helper.py").write_text(
+        f"from smc_mj.kernels import kernel\n\n\n@kernel\ndef gain(x):\n    return {factor} * x\n"
+    )
+    (tmp_path / "toy_law.py").write_text(
+        "from smc_mj.kernels import kernel\nfrom toy_helper import gain\n\n\n"
+        "@kernel\ndef law(c, k, t, x, y, ref, xs):\n    return gain(1.0), 0.0, 0.0\n\n\n"
+        "@kernel\ndef after(c, k, sigma, u, u_d, xs, y, ref):\n    pass\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import importlib
+    import sys
+
+    for mod in ("toy_helper", "toy_law"):
+        sys.modules.pop(mod, None)
+    law = importlib.import_module("toy_law")
+    from smc_mj.kernels import CompiledLaw
+
+    return CompiledLaw(law.law, law.after, ())
+
+
+def test_an_entry_point_is_keyed_by_every_source_its_kernels_reach(monkeypatch, tmp_path):
+    """numba checks a cached function against its own file only: the compiled loop's entry
+    module is named by the SHA-256 of every file its kernels reach, so an edit to a helper
+    that a user's law calls (planted, in a module of its own) names another entry; the same
+    sources name the same one; the generated text binds the hooks by name."""
+    from smc_mj.plants.models import make_plant
+
+    e = np.zeros(0)
+    p = make_plant("cartpole", control_period=1e-2)
+    pk = p.loop_kernel(p.view(None), None, times=e, samples=e, limits=None)
+    law = _toy_law(tmp_path, monkeypatch)
+    key, text = kernel_entry._loop_module(law, pk)
+    assert key == kernel_entry._loop_module(law, pk)[0]
+    assert (
+        "from toy_law import law as LAW" in text
+        and "from smc_mj.plants.mujoco_plant import never_ends as ENDED" in text
+    )
+    law2 = _toy_law(tmp_path, monkeypatch, factor="3.0")  # the helper edited, the law's file not
+    assert kernel_entry._loop_module(law2, pk)[0] != key
+    law3 = _toy_law(tmp_path, monkeypatch)  # back as it was: the first entry again
+    assert kernel_entry._loop_module(law3, pk)[0] == key
+
+
+def test_the_entry_cache_is_found_under_smc_mj_cache_or_numba_cache_dir(monkeypatch, tmp_path):
+    from smc_mj.plants.models import make_plant
+
+    monkeypatch.setenv("SMC_MJ_CACHE", str(tmp_path / "smc"))
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    assert compiled.cached() is False
-    (tmp_path / "pkg" / "__pycache__").mkdir(parents=True)
-    (tmp_path / "pkg" / "__pycache__" / "_substeps.run_substeps-28.py311.nbi").write_bytes(b"")
-    assert compiled.cached() is True
-    assert compiled.cached("run_vehicle_substeps") is False  # each kernel its own entry
-    (tmp_path / "pkg" / "__pycache__" / "_substeps.run_substeps-28.py311.nbi").unlink()
-    elsewhere = tmp_path / "cache" / "smc_mj"
+    monkeypatch.setattr(kernel_entry, "_loaded", {})  # none loaded in this process
+    p = make_plant("vehicle", control_period=1e-2)
+    pk = p.step_kernel(np.zeros(0))
+    key = kernel_entry._substeps_module(pk)[0]
+    assert kernel_entry.substeps_cached(pk) is False
+    here = tmp_path / "smc" / "kernels" / "__pycache__"
+    here.mkdir(parents=True)
+    (here / f"{key}.substeps-30.py311.nbi").write_bytes(b"")
+    assert kernel_entry.substeps_cached(pk) is True
+    (here / f"{key}.substeps-30.py311.nbi").unlink()
+    elsewhere = tmp_path / "numba" / "kernels"
     elsewhere.mkdir(parents=True)
-    (elsewhere / "_substeps.run_substeps-28.py311.nbi").write_bytes(b"")
-    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
-    assert compiled.cached() is True
-
-
-def test_the_kernel_modules_record_the_sources_they_call_into():
-    """numba checks a cached kernel against its own file only: each kernel module's record of
-    the modules it calls into matches them (else: python -m smc_mj.harness._substeps_sources),
-    and every compiled function there is cached only while it does."""
-    import re
-
-    from smc_mj.harness import _substeps_sources as src
-
-    for module in src.CALLS:
-        assert src.recorded(module) == src.digest(module), f"run python -m smc_mj.harness._substeps_sources ({module})"
-        text = (Path(compiled.__file__).parent / f"{module}.py").read_text()
-        decorators = re.findall(r"@numba\.njit\(([^)]*)\)", text)
-        assert decorators and all(d.startswith("cache=CACHE") for d in decorators), module
-        assert f'CACHE = cache_valid("{module}")' in text
-    c_text = (Path(compiled.__file__).parent / "_substeps_c.py").read_text()
-    assert "njit" not in c_text  # a callee only: its code is in the modules that record it
-
-
-def test_a_change_to_a_called_kernel_module_turns_the_cache_off_until_recorded(monkeypatch, tmp_path):
-    """Planted: a helper module edited in a copy of the package. Every module calling into it
-    then has a stale record (no cache, and compiled.cached says so), until rewrite()."""
-    import shutil
-
-    from smc_mj.harness import _substeps_sources as src
-
-    here = Path(src.__file__).parent
-    for f in ("_substeps_c.py", "_substeps_laws.py", "_substeps.py", "_substeps_sources.py"):
-        shutil.copy(here / f, tmp_path / f)
-    (tmp_path / "__pycache__").mkdir()
-    (tmp_path / "__pycache__" / "_substeps.run_substeps-28.py311.nbi").write_bytes(b"")
-    monkeypatch.setattr(src, "__file__", str(tmp_path / "_substeps_sources.py"))
-    monkeypatch.setattr(compiled, "__file__", str(tmp_path / "compiled.py"))
-    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    src.cache_valid.cache_clear()
-    try:
-        assert all(src.cache_valid(m) for m in src.CALLS) and compiled.cached() is True
-        laws = tmp_path / "_substeps_laws.py"
-        laws.write_text(laws.read_text().replace("xfrc[b, 0] += fx", "xfrc[b, 0] -= fx", 1))
-        src.cache_valid.cache_clear()
-        assert src.cache_valid("_substeps_laws") is True  # its own code: numba sees that change itself
-        assert src.cache_valid("_substeps") is False and compiled.cached() is False
-        c = tmp_path / "_substeps_c.py"
-        c.write_text(c.read_text() + "\n# planted\n")
-        src.cache_valid.cache_clear()
-        assert not any(src.cache_valid(m) for m in src.CALLS)
-        assert src.rewrite() == ["_substeps_laws", "_substeps"]
-        assert all(src.cache_valid(m) for m in src.CALLS) and compiled.cached() is True
-        assert src.rewrite() == []
-    finally:
-        src.cache_valid.cache_clear()
+    (elsewhere / f"{key}.substeps-30.py311.nbi").write_bytes(b"")
+    assert kernel_entry.substeps_cached(pk) is False
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "numba"))
+    assert kernel_entry.substeps_cached(pk) is True
 
 
 def test_a_bad_environment_value_is_one_line_naming_the_variable(monkeypatch, capsys):

@@ -5,10 +5,13 @@ import mujoco
 import numpy as np
 import pytest
 
+from smc_mj.control.controllers.baseline import baseline_after
+from smc_mj.control.controllers.lqr import lqr_law
 from smc_mj.errors import PlantDiverged
-from smc_mj.harness import compiled, compiled_cover, compiled_loop
+from smc_mj.harness import compiled, compiled_cover, compiled_loop, kernel_entry
 from smc_mj.harness.disturbances import BodyWrench, Matched, build_signal
 from smc_mj.harness.runner import run_closed_loop
+from smc_mj.kernels import kernel
 from smc_mj.scenario import build, load_scenario
 from smc_mj.scenario.files import list_scenarios
 
@@ -194,7 +197,7 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
         )
 
     monkeypatch.delenv(compiled.ENV, raising=False)
-    monkeypatch.setattr(compiled, "cached", lambda kernel: True)
+    monkeypatch.setattr(kernel_entry, "loop_cached", lambda law, plant: True)
     assert case("ch2_ude2_sin", 60000) == (True, None)
     assert case("ch2_ude2_sin", 9000) == (False, None) and case("ch2_ude2_sin", 10000)[0] is True
     assert case("ch2_ude2_sin", 60000, "controller.ude.tau=0.01")[0] is True
@@ -210,7 +213,7 @@ def test_which_runs_the_compiled_loop_takes(monkeypatch):
     assert case("ch5_steering_slc_case1_mu0p5", 60000) == (True, None)  # the vehicle's law is the kernel's
     assert case("ch4_abs_case1_nominal", 60000) == (True, None)  # the rig's law, view and end are the kernel's
     assert case("baseline_ch4_abs_sta", 60000) == (True, None)
-    monkeypatch.setattr(compiled, "cached", lambda kernel: False)
+    monkeypatch.setattr(kernel_entry, "loop_cached", lambda law, plant: False)
     assert case("ch2_ude2_sin", 100000)[0] is False and case("ch2_ude2_sin", 130000)[0] is True
     monkeypatch.setenv(compiled.ENV, "1")
     assert case("ch2_ude2_sin", 10)[0] is True
@@ -295,10 +298,11 @@ def test_the_wheel_contact_sensor_reads_what_mj_contact_force_gives(monkeypatch)
     ],
 )
 def test_what_the_loop_reads_for_each_sensor_is_what_the_measurement_reads(model, names):
-    """MujocoPlant.loop_sensors against the plant's own measurement on one moving state:
-    each entry's index and kind (0 sensordata, 1 a_y - D delta, 2 the road-wheel angle,
-    3 the ABS slip) give the measured value."""
+    """The plant's compiled measure hook (run as Python) against the plant's own measurement
+    on one moving state: the ABS slip, the vehicle's a_y - D delta and road-wheel angle, and
+    plain sensors of several entries give the measured values."""
     from smc_mj.plants.models import make_plant
+    from smc_mj.plants.mujoco_c import mj_arrays
 
     p = make_plant(model, control_period=1e-2)
     if names is None:
@@ -311,19 +315,10 @@ def test_what_the_loop_reads_for_each_sensor_is_what_the_measurement_reads(model
     mujoco.mj_forward(p.model, d)
     read, _ = p.measurement(names)
     want = read(d)
-    index, kind = p.loop_sensors(names)
-    s = d.sensordata
-    got = np.empty(index.size)
-    for i, (j, k) in enumerate(zip(index, kind, strict=True)):
-        if k == 0:
-            got[i] = s[j]
-        elif k == 1:
-            got[i] = s[j] - float(p.views["lateral"].D[0]) * p.steer_angle(d)
-        elif k == 2:
-            got[i] = p.steer_angle(d)
-        else:
-            i1, i2, il = (p.sensor_index([n])[0] for n in ("car_speed", "road_speed", "lever_rate"))
-            got[i] = 1.0 - p.r1 / p.r2 * (s[i1] - s[il]) / s[i2]
+    e = np.zeros(0)
+    pk = p.loop_kernel(p.view(None), names, times=e, samples=e, limits=None)
+    got = np.full(want.size, np.nan)
+    pk.measure(mj_arrays(d), pk.record, got)
     np.testing.assert_array_equal(got, want)
     assert np.abs(want).max() > 0
 
@@ -536,3 +531,76 @@ def test_the_kernel_finds_the_models_disable_flags_in_its_memory(model):
     assert m.opt.disableflags & bit
     m.opt.disableflags = 0
     assert flags[0] == 0
+
+
+def test_the_terminal_smc_family_runs_its_own_compiled_law_as_its_python_law(monkeypatch):
+    """The terminal SMC family's compiled law (in its own module) on the compiled loop: the
+    surface's fractional powers, the reaching law, the UDE on B^+ x and the reference model
+    agree with its Python law to 1e-9 of each array's scale on the chapter 2 plant."""
+    ref, fast = _runs(monkeypatch, "tsmc_ch2_sin_tau1ms")
+    _agree(ref, fast)
+    assert np.abs(ref["u"]).max() > 0 and np.abs(ref["e_hat"]).max() > 0
+
+
+def test_the_terminal_smc_on_the_pendulum_agrees_as_a_chattering_run(monkeypatch):
+    """On the pendulum the terminal term ``|e2|^(2 - gamma)`` (here ``|e2|^(1/3)``) has an
+    unbounded slope at ``e2 = 0``, as the super-twisting's ``|sigma|^(1/2)``: a last-bit
+    difference there grows, and two correct paths part (measured: u leaves 1e-9 of its
+    scale at sample 140 of 12 000). Compared as chattering runs are: the first 120 samples
+    to 1e-9, every RMS and ultimate bound of the whole run within 1 % (measured 2.7e-4)."""
+    from smc_mj.studies.runs import _sweep_row
+
+    rows, arrays = [], []
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        spec = load_scenario("tsmc_ch3_pendulum_dist")[0]
+        b = build(spec)
+        assert (compiled_cover.path_for(b)[0] == "loop") == (mode == "1")
+        rec = run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+        arrays.append({k: v[:120] for k, v in rec.arrays().items()})
+        rows.append(_sweep_row(b, spec, rec, None))
+    _agree(*arrays)
+    keys = [k for k, v in rows[0].items() if k.startswith(("rms_", "ub_")) and isinstance(v, float) and v > 0]
+    assert len(keys) >= 8
+    for k in keys:
+        assert rows[1][k] == pytest.approx(rows[0][k], rel=1e-2), k
+
+
+@kernel
+def _law_off_by_a_micro(c, k, t, x, y, ref, xs):
+    sigma, e_hat, u = lqr_law(c, k, t, x, y, ref, xs)
+    return sigma, e_hat, u + 1e-6
+
+
+@kernel
+def _after_twice(c, k, sigma, u, u_d, xs, y, ref):
+    baseline_after(c, k, sigma, u, u_d, xs, y, ref)
+    baseline_after(c, k, sigma, u, u_d, xs, y, ref)  # the integral and the model advanced twice
+
+
+@pytest.mark.parametrize(("law", "after", "sample"), [("off", "right", 0), ("right", "twice", 1)])
+def test_a_compiled_law_that_disagrees_with_its_python_law_is_a_clear_error(monkeypatch, law, after, sample):
+    """Planted: an LQR whose compiled law adds 1e-6 to u (caught at sample 0), or advances
+    its states twice (caught at sample 1, where the first update shows): one line naming the
+    controller, the sample and both numbers; the run does not go on as another experiment."""
+    from smc_mj.control.controllers.lqr import LQRIntegralController
+    from smc_mj.errors import ConfigError
+    from smc_mj.kernels import CompiledLaw
+
+    class Planted(LQRIntegralController):
+        def compiled_law(self):
+            rec = self.baseline_record(gain=self.K_x, row=self.c, K_i=self.K_i, integrates=True)
+            return CompiledLaw(
+                _law_off_by_a_micro if law == "off" else lqr_law,
+                _after_twice if after == "twice" else baseline_after,
+                rec,
+            )
+
+    monkeypatch.setenv(compiled.ENV, "1")
+    b = build(load_scenario("baseline_mm_cartpole_lqr", overrides=list(SHORT))[0])
+    b.controller.__class__ = Planted
+    with pytest.raises(ConfigError) as err:
+        run_closed_loop(b.plant, b.controller, **b.run_kwargs)
+    msg = str(err.value)
+    assert f"Planted's compiled law disagrees with its Python law at sample {sample} (t = " in msg
+    assert "\n" not in msg and "compiled," in msg and "Python" in msg

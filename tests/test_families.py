@@ -336,3 +336,25 @@ def test_a_family_whose_build_breaks_the_contract_is_one_line_naming_it(tmp_path
         with pytest.raises(ConfigError, match=match) as err:
             build(spec, where="s.toml")
         assert str(err.value).startswith("s.toml: controller.type: ")
+
+
+def test_the_example_family_brings_its_own_compiled_law(tmp_path, monkeypatch):
+    """The out-of-tree family's optional compiled law (in its own package) runs on the
+    compiled loop and records what its Python law records, to 1e-9 of each array's scale."""
+    from smc_mj.harness import compiled, compiled_cover
+    from smc_mj.harness.runner import run_closed_loop
+    from smc_mj.scenario import build, load_scenario
+
+    monkeypatch.syspath_prepend(str(EXAMPLE))
+    ref = 'type = "smc_state_feedback_ude:StateFeedbackUDE"\npoles = [-4.0, -6.0]\ntau = 0.01\n'
+    f = _scenario(tmp_path, ref)
+    out = []
+    for mode in ("0", "1"):
+        monkeypatch.setenv(compiled.ENV, mode)
+        b = build(load_scenario(f, overrides=["duration=1.0", "metrics.window=[0.5,1.0]"])[0])
+        assert compiled_cover.path_for(b)[0] == ("loop" if mode == "1" else "reference")
+        out.append(run_closed_loop(b.plant, b.controller, **b.run_kwargs).arrays())
+    for k in out[0]:
+        scale = max(1.0, float(np.abs(out[0][k]).max())) if out[0][k].size else 1.0
+        np.testing.assert_allclose(out[1][k], out[0][k], rtol=0, atol=1e-9 * scale, err_msg=k)
+    assert np.abs(out[0]["e_hat"]).max() > 0

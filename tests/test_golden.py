@@ -81,13 +81,11 @@ def test_rounding_probes_set_the_floor_of_a_metric_rounding_moves():
 
 
 #: the path each fast case takes with SMC_MJ_COMPILED=1: the compiled loop, except the
-#: analytic ch. 3 example (no MuJoCo), the dm_control cart-pole (its plant ends runs
-#: early) and the terminal SMC (a family with no compiled law): the reference loop with
-#: compiled physics substeps
+#: analytic ch. 3 example (no MuJoCo) and the dm_control cart-pole (its plant ends runs
+#: early): the reference loop with compiled physics substeps
 FORCED_PATH = {n: "loop" for n in golden.FAST_CASES} | {
     "ch3_example_observer": "reference (analytic)",
     "dmc_cartpole_eid": "substeps",
-    "tsmc_ch2_sin_tau1ms": "substeps",
 }
 PATH_CASES = [(n, "0") for n in golden.FAST_CASES] + [
     (n, "1") for n in golden.FAST_CASES if FORCED_PATH[n] != "reference (analytic)"

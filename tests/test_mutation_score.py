@@ -25,7 +25,8 @@ def test_the_mutation_list_is_curated_as_the_issue_asks():
     assert len(muts) >= 25
     places = {m.file.split("/")[1] if m.file.startswith("smc_mj/") else m.file.split("/")[0] for m in muts}
     assert {"control", "plants", "harness", "models"} <= places, places
-    assert any("_substeps_laws" in m.file for m in muts) and any(m.file.endswith(".xml") for m in muts)
+    compiled = ("super_twisting.py", "friction.py")  # the compiled twins of a law and a plant's law
+    assert all(any(m.file.endswith(f) for m in muts) for f in compiled) and any(m.file.endswith(".xml") for m in muts)
 
 
 @pytest.mark.slow

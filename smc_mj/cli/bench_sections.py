@@ -122,9 +122,9 @@ def _bench_sections(nstep: int, label: str) -> dict:
         (CompiledSubsteps, "step", "compiled substeps (kernel and C)"),
     ]
     if compiled.available():
-        import smc_mj.harness._substeps as kernels
+        from smc_mj.harness import compiled_loop
 
-        sections.append((kernels, "run_sample_loop", "compiled loop (kernel: all of a sample, and C)"))
+        sections.append((compiled_loop, "kernel_call", "compiled loop (kernel: all of a sample, and C)"))
     run_closed_loop(built.plant, built.controller, **{**built.run_kwargs, "duration": 10 * dt})
     spent = bench.section_breakdown(
         lambda: run_closed_loop(built.plant, built.controller, **{**built.run_kwargs, "duration": samples * 10 * dt}),

@@ -23,6 +23,7 @@ import numpy as np
 
 from smc_mj.control.memo import memo
 from smc_mj.errors import ConfigError, check_shape
+from smc_mj.kernels import kernel
 
 TIME_BASES = ("continuous", "delta")
 
@@ -97,6 +98,11 @@ class SampledLTI:
                 raise ConfigError(f"z0: expected shape ({self.nz},) or ({self.batch}, {self.nz}), got {z0.shape}")
             self.state[...] = z0
 
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(state (nz,), stacked (nz + nv, nz))`` of a one-run block for
+        :func:`block_advance`: its own state row (advanced in place) and ``[Phi; Gamma]^T``."""
+        return self.state[0], self._stacked
+
     def update(self, v) -> np.ndarray:
         """Advance one period with input ``v`` ``(batch, nv)`` held; return the new state."""
         self._buf[:, : self.nz] = self.state
@@ -154,3 +160,18 @@ def _chunk_operators(phi, gamma, length: int) -> tuple[np.ndarray, np.ndarray, n
     forced_of = toeplitz.transpose(0, 2, 1, 3).reshape(length * nz, length * nv)
     end_of = taps[::-1].transpose(1, 0, 2).reshape(nz, length * nv)  # a chunk's end state
     return powers, forced_of, end_of
+
+
+@kernel
+def block_advance(state, stacked, buf):
+    """:meth:`SampledLTI.update` of one run in numba's subset: ``state (nz,)`` advanced in
+    place to ``[state, v] @ stacked``, with the input ``v`` already in ``buf[nz:]`` (``buf``
+    ``(nz + nv,)`` scratch; the product summed in order)."""
+    nz = state.size
+    for i in range(nz):
+        buf[i] = state[i]
+    for j in range(nz):
+        acc = 0.0
+        for i in range(buf.size):
+            acc += buf[i] * stacked[i, j]
+        state[j] = acc

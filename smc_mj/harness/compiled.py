@@ -4,11 +4,11 @@ A run whose disturbances or plant write forces before every physics step (joint 
 body wrenches, the vehicle's tyre and speed-loop forces) spends most of its time in that
 Python substep loop. Here the channels' values for a control period are evaluated at once
 (every signal is a numpy function of time; the state a signal reads is the sample's, held
-as in the reference path) and a numba kernel of :mod:`smc_mj.harness._substeps` (cached on disk; its helpers in
-:mod:`smc_mj.harness._substeps_laws`)
-writes them, runs the plant's force law where it has a compiled twin
-(:data:`COMPILED_LAWS`: the vehicle's steering rate limit, tyre lag, tyre curves and speed
-loop, the same operations in the same order) and calls ``mj_step`` in C, with the input
+as in the reference path) and a numba kernel (:func:`smc_mj.harness._loop.substeps`, cached
+on disk by :mod:`smc_mj.harness.kernel_entry`) writes them, runs the plant's force law where
+its ``step_kernel()`` has a compiled twin (the vehicle's steering rate limit, tyre lag,
+tyre curves and speed loop, in :mod:`smc_mj.plants.vehicle`) and calls ``mj_step`` in C,
+with the input
 held over the period exactly as the reference path
 (:meth:`smc_mj.plants.mujoco_plant.MujocoPlant.step` with the plant's
 :meth:`~smc_mj.plants.mujoco_plant.MujocoPlant.force_callback`), which stays as the
@@ -56,14 +56,12 @@ def mode() -> str:
     return value
 
 
-COMPILED_LAWS = ("vehicle",)  # plant force laws with a compiled twin in smc_mj.harness._substeps
-KERNELS = {False: "run_substeps", True: "run_vehicle_substeps"}  # by whether a plant law runs
-
-
 def available() -> bool:
-    """Whether numba and the kernel load here."""
+    """Whether numba and MuJoCo's library load here."""
     try:
-        import smc_mj.harness._substeps  # noqa: F401
+        from smc_mj.kernels import enable
+
+        enable()
     except ImportError:
         return False
     return True
@@ -100,32 +98,14 @@ def first_call(kernel: str):
         raise KeyboardInterrupt
 
 
-def cached(kernel: str = "run_substeps") -> bool:
-    """Whether the ``kernel``'s compiled code is in numba's on-disk cache (beside the
-    module, or under ``NUMBA_CACHE_DIR``) and will be used (the kernel modules' records of
-    the sources they call match: :mod:`smc_mj.harness._substeps_sources`), without
-    importing numba."""
-    import glob
-
-    from smc_mj.harness._substeps_sources import cache_valid
-
-    if not cache_valid("_substeps"):  # compiled afresh however many index files there are
-        return False
-    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "__pycache__")
-    places = [here]
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        places.append(os.environ["NUMBA_CACHE_DIR"])
-    return any(glob.glob(os.path.join(d, "**", f"_substeps.{kernel}-*.nbi"), recursive=True) for d in places)
-
-
 def applies(plant, dist) -> bool:
     """The compiled substeps reproduce this run's reference path: forces to write every
     substep, from the disturbance channels and from a plant force law with a compiled
-    twin (:attr:`COMPILED_LAWS`; the ABS rig's is the compiled loop's alone)."""
-    if dist is None:
+    twin (the plant's ``step_kernel``; the ABS rig's is the compiled loop's alone)."""
+    if dist is None or not hasattr(plant, "step_kernel"):
         return False
     if plant.internal_forces is not None:
-        return getattr(plant, "COMPILED_LAW", None) in COMPILED_LAWS
+        return bool(plant.step_kernel(np.zeros(0)))
     return dist.per_step is not None
 
 
@@ -135,8 +115,11 @@ def use_for(plant, dist, n_samples: int) -> bool:
     if m == "0" or not applies(plant, dist):
         return False
     if m == "auto":
+        from smc_mj.harness import kernel_entry
+
         law = plant.internal_forces is not None
-        least = AUTO_MIN_SUBSTEPS if cached(KERNELS[law]) else AUTO_MIN_SUBSTEPS_COLD
+        warm = kernel_entry.substeps_cached(plant.step_kernel(np.zeros(0)))
+        least = AUTO_MIN_SUBSTEPS if warm else AUTO_MIN_SUBSTEPS_COLD
         pays = law or dist.wrench  # ~35-45 us of Python a physics step; joint torques ~5
         # the first step's forces are the sample's own (written by the ground truth): with
         # fewer than 3 steps a period the kernel's fixed ~15-25 us exceeds what it saves
@@ -151,21 +134,35 @@ class CompiledSubsteps:
     plant's divergence check."""
 
     def __init__(self, plant, dist):
-        import smc_mj.harness._substeps as kernels
+        from smc_mj.harness import kernel_entry
+        from smc_mj.harness._loop import LoopRun
+        from smc_mj.plants.mujoco_c import mj_arrays
 
         self.plant, self.dist = plant, dist
         d = plant.data
         self._layout = dist.kernel_layout()  # j_dof, w_bid, w_force, w_torque, w_point
-        self._frc = (d.qfrc_applied, d.xfrc_applied, d.xpos, d.xmat, d.xipos)
+        self._mj = mj_arrays(d)
         self._none = (np.zeros((plant.substeps, 0)), np.zeros((plant.substeps, 0)))
-        self._law = getattr(plant, "COMPILED_LAW", None) if plant.internal_forces is not None else None
-        self._head = (plant.model._address, d._address, plant.substeps, True, dist.stale_poses)
-        if self._law == "vehicle":
-            self._run = kernels.run_vehicle_substeps
-            self._mj = (d.qpos, d.qvel, d.ctrl)
-            self._params = plant.law_layout()
-        else:
-            self._run = kernels.run_substeps
+        e, ei = np.zeros(0), np.zeros(0, dtype=np.int64)
+        self._run_rec = LoopRun(
+            plant.model._address,
+            d._address,
+            plant.substeps,
+            dist.stale_poses,
+            e,
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            0,
+            ei,
+            np.zeros(0, dtype=np.int32),
+            ei,
+            ei,
+            False,
+            False,
+        )
+        self._law = plant.internal_forces is not None
+        self._fixed = None if self._law else plant.step_kernel(np.zeros(0))
+        self._run = kernel_entry.substeps_for(self._fixed or plant.step_kernel(np.zeros(0)))
         self._first = True
 
     def _values(self, t0: float, n: int):
@@ -176,22 +173,25 @@ class CompiledSubsteps:
     def step(self, t0: float) -> None:
         if self._first:  # the kernel loads: Ctrl-C held over it (first_call)
             self._first = False
-            with first_call(self._run.__name__):
+            with first_call("compiled substeps"):
                 self._step(t0)
         else:
             self._step(t0)
 
     def _step(self, t0: float) -> None:
+        from smc_mj.harness._loop import Channels
+
         p = self.plant
         j_vals, w_vals = self._values(t0, p.substeps)
         j_dof, w_bid, w_force, w_torque, w_point = self._layout
-        chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
-        p._t_start = t0
-        if self._law is None:
-            self._run(*self._head, self._frc, chan)
+        e, ei = np.zeros((0, 0)), np.zeros(0, dtype=np.int64)
+        chan = Channels(j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals, ei, e)
+        if self._law:  # the law's state and the speed profile of this period, put back after it
+            times = np.cumsum(np.concatenate(([t0], np.full(p.substeps - 1, p.timestep))))
+            pk = p.step_kernel(times)
         else:
-            v_ref, v_rate = p.law_profile(t0, p.timestep, p.substeps)
-            st = p.law_state()
-            self._run(*self._head, t0, p.timestep, v_ref, v_rate, self._mj, self._frc, *self._params, st, chan)
-            p.law_restore(st)
-        p.check()
+            pk = self._fixed
+        self._run(self._run_rec, t0, p.timestep, True, self._mj, chan, pk.record)
+        if pk.restore is not None:
+            pk.restore()
+        p.check(period_start=t0)

@@ -1,62 +1,51 @@
-"""The whole closed loop compiled: every control sample of a run
-in one numba kernel (:func:`smc_mj.harness._substeps.run_sample_loop`, cached on disk) that calls
-``mj_forward`` and ``mj_step`` through MuJoCo's C entry points, for the runs it covers:
+"""The whole closed loop compiled: every control sample of a run in one numba kernel (the
+body :func:`smc_mj.harness._loop.sample_loop`, compiled and cached per controller law and
+plant by :mod:`smc_mj.harness.kernel_entry`) that calls ``mj_forward`` and ``mj_step`` through
+MuJoCo's C entry points, for the runs it covers (:func:`smc_mj.harness.compiled_cover.parts`):
 
-* a :class:`~smc_mj.control.controllers.smc.SlidingModeController` on the measured state (no
-  observer, one input, one run): the linear surface (2.6) or the modified one (2.26),
-  the reaching law ``k_l sigma + k_s sat(sigma/eps)``, no layer or the boundary layer
-  (sat or the estimate inside), a UDE of any order in either time base or none, a
-  constant input range applied or demanded to the estimator (the chapter 2 family and
-  its baselines on the mass-spring-damper and the flexible joint);
-* a plant with a linear state view ``x = Sq qpos + Sv qvel`` of hinge and slide joints,
-  the driven actuator's ``ctrl = u``, no force law of its own, plain sensors or none
-  (the state is measured) and no sensor corruption; or the single-track vehicle
-  (chapter 5) with its own law (steering rate limit, tyre lag and curves, speed loop:
-  :func:`smc_mj.harness._substeps_laws.vehicle_law`), its lateral view ``[beta, r]``, its derived
-  sensors (``lateral_acc_state = a_y - D delta``, ``yaw_rate``, ``steer_angle``) and the
-  driver's angle added to ``ctrl`` and taken off the input range; or the ABS rig
-  (chapter 4) with its own law (the tangential force ``mu(lambda) F_n`` of a shipped
-  friction curve, ``F_n`` from the MJCF's ``wheel_normal_force`` contact sensor, which is
-  ``mj_contactForce``'s number; the gradient torque), its slip view and sensor, the
-  command map ``b(u)`` and its end when the wheel stops;
-* the baselines (:mod:`smc_mj.control.controllers.baseline`: LQR with integral action,
-  ADRC, super-twisting; one input, one run) on any plant above: on the state or the
-  augmented observer's ``x_hat``, from a set point or the reference model under ZOH with
-  its feedforward, the integral held while the constant range clips ``u``
-  (:func:`smc_mj.harness._substeps_laws.baseline_law`);
+* a controller whose ``compiled_law()`` gives a :class:`~smc_mj.kernels.CompiledLaw` (one
+  run, one input): the sliding-mode controller of :mod:`smc_mj.control.controllers.smc`
+  (the linear, output-tracking, model-following and modified surfaces, the reaching law,
+  the boundary layer, the UDE of any order or the augmented observer), the baselines (LQR
+  with integral action, ADRC, super-twisting), the terminal SMC family, and any family
+  that writes one;
+* a plant whose ``loop_kernel()`` gives a :class:`~smc_mj.kernels.PlantKernel`: a linear
+  state view of hinge and slide joints with plain sensors, the single-track vehicle
+  (chapter 5, its force law in :mod:`smc_mj.plants.vehicle`), the ABS rig (chapter 4, in
+  :mod:`smc_mj.plants.abs_rig`);
 * disturbance channels (matched, joint, body) whose signals are functions of time alone:
-  their values at every physics step of the run are evaluated at once beforehand (each
-  as it is at that instant, to the bit), and written as the reference path writes them.
+  their values at every physics step of the run are evaluated at once beforehand (each as
+  it is at that instant, to the bit), and written as the reference path writes them.
 
-Every step is the reference path's (:func:`smc_mj.harness.runner._loop`), which stays: the test
-runs the covered scenarios both ways and the recorded arrays agree to 1e-9 of their scale
-(matrix products summed in another order differ in the last bits; the super-twisting
-law's ``|sigma|^(1/2)`` amplifies those without bound near ``sigma = 0``: its runs agree
-as chattering runs are compared, in RMS and ultimate bounds). Anything else runs
-on the reference path. ``SMC_MJ_COMPILED`` (:mod:`smc_mj.harness.compiled`) chooses: ``0`` never,
-``1`` wherever it applies, ``auto`` for runs of at least ``AUTO_MIN_SAMPLES``
-samples (``AUTO_MIN_SAMPLES_COLD`` before the kernel is in the on-disk cache; both, and
-which runs this loop covers, in :mod:`smc_mj.harness.compiled_cover`), so
-that loading numba and the kernel (0.3-0.45 s; compiling it, the first run after an
-install, ~6 s) never makes a short run slower. The choice depends on the run and the cache alone,
-not on what the process ran before.
+Every step is the reference path's (:func:`smc_mj.harness.runner._loop`), which stays: the
+tests run the covered scenarios both ways and the recorded arrays agree to 1e-9 of their
+scale (matrix products summed in another order differ in the last bits; the super-twisting
+law's ``|sigma|^(1/2)`` amplifies those without bound near ``sigma = 0``: its runs agree as
+chattering runs are compared, in RMS and ultimate bounds). Each run also checks the compiled
+law against the controller's own Python law on its first samples (:func:`check_twin`): a
+compiled law that disagrees is an error, never another experiment. ``SMC_MJ_COMPILED``
+(:mod:`smc_mj.harness.compiled`) chooses: ``0`` never, ``1`` wherever it applies, ``auto``
+for runs of at least ``AUTO_MIN_SAMPLES`` samples (``AUTO_MIN_SAMPLES_COLD`` before the
+entry is in the on-disk cache; both in :mod:`smc_mj.harness.compiled_cover`), so that
+loading numba and the kernel never makes a short run slower.
 """
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
-from smc_mj.harness import compiled_arrays
 from smc_mj.harness.compiled_cover import (  # noqa: F401
     AUTO_MIN_SAMPLES,
     AUTO_MIN_SAMPLES_COLD,
-    KERNEL,
-    is_compiled_vehicle,
+    parts,
     path_for,
-    rig_refusal,
     use_for,
     why_not,
 )
+
+CHECKED = 2  # the first samples on which the compiled law is checked against the Python law
 
 
 def run(backend, v, controller, *, duration, control_period, reference, controller_reset, progress, truth=None):
@@ -65,9 +54,11 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     (with ``err.record``, the samples up to it) if the plant diverges."""
     from smc_mj.control.controllers.smc import ControlTelemetry
     from smc_mj.errors import PlantDiverged
-    from smc_mj.harness._substeps import run_sample_loop
+    from smc_mj.harness import kernel_entry
+    from smc_mj.harness._loop import DIVERGED, STOPPED, Channels, LoopOut, LoopRun, Truth
     from smc_mj.harness.compiled import first_call
     from smc_mj.harness.record import _Recording
+    from smc_mj.plants.mujoco_c import mj_arrays
 
     p, dist, d = backend.plant, backend.dist, backend.plant.data
     n_steps = int(round(duration / control_period))
@@ -75,6 +66,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     y0 = np.array(backend.measure(), dtype=float)  # the reset's measurement is sample 0's
     ref_of = reference if reference is not None else (lambda t: None)
     controller.reset(0.0, y0, ref_of(0.0), **(controller_reset or {}))
+    twin = copy.deepcopy(controller)  # the Python law, checked against the compiled one
     ref0 = ref_of(0.0)
     q = 0 if ref0 is None else np.asarray(ref0).size
     rec = _Recording(n_steps, 1, n, y0.shape[1], 1, q, p.model.nq, [dist.labels])
@@ -94,90 +86,85 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         refs[:, : min(q, 2)] = rec.REF[:, :2]
     if n_steps:
         rec.Y[0] = y0
-    m_vals = compiled_arrays.columns([sig for _, sig, _ in dist.matched], samples, n_steps)
-    j_vals = compiled_arrays.columns([sig for _, sig, _ in dist.joint], times, total)
-    w_vals = compiled_arrays.columns([sig for _, sig, *_ in dist.wrench], times, total)
+    got = parts(backend, v, controller, corruptions=(), truth=truth, times=times, samples=samples)
+    if isinstance(got, str):
+        raise RuntimeError(f"the compiled loop does not cover this run: {got}")
+    law, pk = got
+    m_vals = columns([sig for _, sig, _ in dist.matched], samples, n_steps)
+    j_vals = columns([sig for _, sig, _ in dist.joint], times, total)
+    w_vals = columns([sig for _, sig, *_ in dist.wrench], times, total)
     j_dof, w_bid, w_force, w_torque, w_point = dist.kernel_layout()
     m_aid = np.array([aid for aid, _, _ in dist.matched], dtype=np.int64)
-    chan = (j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals)
-    veh = compiled_arrays.vehicle_arrays(p, controller, times, samples)
-    absl = compiled_arrays.rig_arrays(p, rig_refusal(p, v) == "")
-    sidx, mk = p.loop_sensors(backend.sensors or [])
+    chan = Channels(j_dof, j_vals, w_bid, w_force, w_torque, w_point, w_vals, m_aid, m_vals)
     A_t, B_t = (v.A, v.B) if truth is None else (truth.A, truth.B)
     B_t = np.ascontiguousarray(np.asarray(B_t, dtype=float).reshape(n, 1))
-    view = (
-        np.ascontiguousarray(getattr(v, "Sq", np.zeros((n, 0))), dtype=float),  # none: the vehicle's view
-        np.ascontiguousarray(getattr(v, "Sv", np.zeros((n, 0))), dtype=float),
-        np.ascontiguousarray(A_t, dtype=float),
-        B_t,
-        np.ascontiguousarray(np.linalg.pinv(B_t)),
-    )
-    out = tuple(a[:, 0] for a in (rec.X, rec.XD, rec.XH, rec.Y, rec.U, rec.UD, rec.SIG, rec.EH, rec.E, rec.QP))
-    SIG, EH, U, UD, XH = out[6], out[7], out[4], out[5], out[2]
-    cf, ci, ctl, bl = compiled_arrays.controller_arrays(controller)
-    head = (p.model._address, d._address)
+    truth_rec = Truth(np.ascontiguousarray(A_t, dtype=float), B_t, np.ascontiguousarray(np.linalg.pinv(B_t)))
+    out = LoopOut(*(a[:, 0] for a in (rec.X, rec.XD, rec.XH, rec.Y, rec.U, rec.UD, rec.SIG, rec.EH, rec.E, rec.QP)))
     flags = _disable_flags(p.model)
     flags0 = flags.copy()
-    fixed = (
-        n_sub,
-        dist.stale_poses,
-        times,
-        (d.qpos, d.qvel, d.qacc, d.ctrl, d.sensordata),
-        (d.qfrc_applied, d.xfrc_applied, d.xpos, d.xmat, d.xipos),
-        (sidx, mk),
-        d.warning.number,
-        p._watch_idx.astype(np.int64),
-        p._warn0.astype(np.int64),
-        _fuse(p.model),
-        flags,
-        view,
-        np.asarray(p.act_ids, dtype=np.int64),
-        cf,
-        ci,
-        ctl,
-        bl,
-        refs,
-        m_aid,
-        m_vals,
-        chan,
-        veh,
-        absl,
-        out,
+    watch, warn0 = p.watched_warnings()
+    lim = controller.limits
+    if pk.limits is not None:
+        LIM = pk.limits
+    else:
+        LIM = np.empty((n_steps, 2))
+        LIM[:, 0], LIM[:, 1] = (-np.inf, np.inf) if lim is None else (float(lim.lo[0]), float(lim.hi[0]))
+    run_rec = LoopRun(
+        m_ptr=p.model._address,
+        d_ptr=d._address,
+        n_sub=n_sub,
+        kinematics=dist.stale_poses,
+        times=times,
+        refs=refs,
+        lim=LIM,
+        act=int(p.act_ids[0]),
+        fuse=_fuse(p.model),
+        dflags=flags,
+        watch=watch,
+        warn0=warn0,
+        reads_sensors=pk.reads_sensors,
+        measured=backend.sensors is not None,
     )
-    # progress as the reference path reports it (after sample 1 and every 1 %); without a
-    # progress callback the whole run is one kernel call (each call unboxes ~40 arrays)
+    mj = mj_arrays(d)
+    entry = kernel_entry.loop_for(law, pk)
+    # progress as the reference path reports it (after sample 1, every 1 % and the last);
+    # the first CHECKED samples in calls of their own, then checked against the Python law
     every = max(n_steps // 100, 1) if progress is not None else n_steps
-    k, n_done = 0, n_steps
+    ends = sorted({min(e, n_steps) for e in (1, CHECKED, *range(1, n_steps + 1, every), n_steps)})
+    k, n_done, checked = 0, n_steps, n_steps == 0
     try:
-        while k < n_steps:
-            k1 = min(n_steps, 1 if k == 0 and progress is not None else k + every)
-            with first_call("run_sample_loop"):  # Ctrl-C held while the kernel loads
-                done, status = run_sample_loop(*head, k, k1, *fixed)
-            if status == 2:  # the plant ended the run (the ABS wheel stopped) after sample done - 1
-                if progress is not None and done == k1:
+        for k1 in ends:
+            with first_call("compiled loop"):  # Ctrl-C held while the kernel loads
+                done, status = kernel_call(entry, run_rec, k, k1, mj, chan, truth_rec, law.record, pk.record, out)
+            if not checked and (done >= min(CHECKED, n_steps) or status):
+                check_twin(twin, rec, samples, ref_of, min(done, CHECKED))
+                checked = True
+            if status == STOPPED:  # the plant ended the run after sample done - 1
+                if progress is not None and _reports(done, n_steps, every):
                     progress(done, n_steps)  # the reference reports it before it sees the end
                 n_done = done
                 break
-            if status == 1:
-                compiled_arrays.restore_law(p, veh, absl)
-                p._t_start = float(samples[done - 1])
+            if status == DIVERGED:
+                _restore(pk)
                 _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, done)
+                t_start = float(samples[done - 1])
                 try:
-                    p.check()
+                    p.check(period_start=t_start)
                 except PlantDiverged as err:
                     err.record = rec.records(done, path="loop")[0]
                     raise
-                t_fail = p._t_start + control_period
+                t_fail = t_start + control_period
                 raise PlantDiverged(f"{p.where}: plant diverged at t = {t_fail:.6g} s", time=t_fail, joint=None)
             k = done
-            if progress is not None:
+            if progress is not None and _reports(k, n_steps, every):
                 progress(k, n_steps)
     finally:
         flags[:] = flags0  # the model's flags as they were, whatever happened on the way
-    compiled_arrays.restore_law(p, veh, absl)
+    _restore(pk)
     _channel_records(rec, dist, m_vals, j_vals, w_vals, n_sub, n_done)
     if n_done:
         last = n_done - 1
+        SIG, EH, U, UD, XH = out.SIG, out.EH, out.U, out.UD, out.XH
         controller.telemetry = ControlTelemetry(
             sigma=SIG[last : last + 1].copy(),
             e_hat=EH[last : last + 1].copy(),
@@ -191,12 +178,61 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     return rec.records(n_done, path="loop")[0]
 
 
+def kernel_call(entry, *args):
+    """``entry(*args)``: one call of the compiled loop (a function of its own, so that the
+    bench's breakdown can time the kernel apart from the packing around it)."""
+    return entry(*args)
+
+
+def _reports(k: int, n_steps: int, every: int) -> bool:
+    """Whether the reference path reports progress after ``k`` samples (after sample 1, every
+    ``every`` samples from there, and the last)."""
+    return (k - 1) % every == 0 or k == n_steps
+
+
+def _restore(pk) -> None:
+    if pk.restore is not None:
+        pk.restore()
+
+
+def check_twin(twin, rec, samples, ref_of, upto: int) -> None:
+    """The controller's Python law (``twin``, a copy taken at the reset) on the measurements
+    the compiled loop recorded at its first ``upto`` samples: its ``u`` and ``sigma`` must be
+    the compiled law's (to 1e-9 of their scale), else a :class:`~smc_mj.errors.ConfigError`
+    naming the sample and both numbers."""
+    from smc_mj.errors import ConfigError
+
+    for k in range(upto):
+        t = float(samples[k])
+        u = float(np.asarray(twin.update(t, rec.Y[k], ref_of(t)), dtype=float).reshape(-1)[0])
+        tel = getattr(twin, "telemetry", None)
+        pairs = [("u", u, float(rec.U[k, 0, 0]))]
+        if tel is not None:
+            pairs.append(("sigma", float(np.asarray(tel.sigma).reshape(-1)[0]), float(rec.SIG[k, 0])))
+        for name, py, fast in pairs:
+            if not (abs(py - fast) <= 1e-9 * max(1.0, abs(py)) or (np.isnan(py) and np.isnan(fast))):
+                raise ConfigError(
+                    f"controller: {type(twin).__name__}'s compiled law disagrees with its Python law at sample {k} "
+                    f"(t = {t:.6g} s): {name} = {fast!r} compiled, {py!r} Python; fix compiled_law() or return "
+                    "NotCompiled from it"
+                )
+
+
+def columns(sigs, t, n: int) -> np.ndarray:
+    """The signals' values at the times ``t`` as columns ``(n, len(sigs))``."""
+    if not sigs:
+        return np.zeros((n, 0))
+    return np.ascontiguousarray(
+        np.stack([np.broadcast_to(np.asarray(sig(t, None), dtype=float), (n,)) for sig in sigs], axis=1)
+    )
+
+
 def _fuse(model) -> np.ndarray:
     """``[integrator, mjWARN_BADQPOS, mjWARN_BADQVEL, mjDSBL_SENSOR]``: the integrator (1 RK4, 2 Euler, 3
     implicit or implicitfast) where a period's first ``mj_step`` may reuse the ground
     truth's ``mj_forward`` of the same state and inputs (no forward-inverse comparison),
     else 0 (the discrete integrator: plain ``mj_step``); see
-    :func:`smc_mj.harness._substeps_laws.step_after_forward`."""
+    :func:`smc_mj.harness._loop.step_after_forward`."""
     import mujoco
 
     kinds = mujoco.mjtIntegrator

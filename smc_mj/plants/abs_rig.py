@@ -41,16 +41,19 @@ actuator's activation.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from smc_mj.control.controllers.saturation import InputLimits
-from smc_mj.errors import ConfigError
+from smc_mj.errors import ConfigError, ModelError
+from smc_mj.kernels import NotCompiled, PlantKernel, kernel
 from smc_mj.plants import analytic
-from smc_mj.plants.friction import Inteco, kernel_layout
+from smc_mj.plants.friction import Inteco, friction_law, kernel_layout
 from smc_mj.plants.model_plant import ModelPlant
+from smc_mj.plants.mujoco_c import mj_applyFT
 from smc_mj.plants.mujoco_plant import NonlinearView
 
 
@@ -227,29 +230,62 @@ class ABSRigPlant(ModelPlant):
             mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ the compiled law
-    # :mod:`smc_mj.harness.compiled_loop` runs :meth:`_forces` as ``smc_mj.harness._substeps_laws.abs_law``;
-    # this packs what it reads (layouts ``A_INTS``, ``A_PARAMS`` there), or ``None`` where
-    # the kernel has no twin of the friction curve.
-    def law_layout(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """``(ints (11,), params (15,))`` of the law, the slip sensor and the stop."""
+    # The compiled loop runs :meth:`_forces` as :func:`abs_law` (below) with the arrays
+    # :meth:`loop_kernel` packs (layouts :data:`A_INTS`, :data:`A_PARAMS`, :data:`A_STATE`).
+    def loop_kernel(self, view, sensors, *, times, samples, limits) -> PlantKernel | NotCompiled:
+        """The rig in the compiled loop: its slip view and sensor, the command map ``b(u)``,
+        its law (the tangential force ``mu(lambda) F_n`` of a shipped friction curve, ``F_n``
+        from the MJCF's ``wheel_normal_force`` contact sensor, which is
+        ``mj_contactForce``'s number; the gradient torque) and its end when the wheel stops."""
+        if type(view) is not SlipView:
+            return NotCompiled("the ABS rig's state view is not its slip view")
+        if type(self)._forces is not ABSRigPlant._forces or type(self).ctrl_of is not ABSRigPlant.ctrl_of:
+            return NotCompiled("a subclass changes the ABS rig's force law or input map")
         curve = kernel_layout(self.friction)
         if curve is None:
-            return None
+            return NotCompiled("the ABS rig's friction curve is not one of the shipped models")
+        if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, "wheel_normal_force") < 0:
+            return NotCompiled("the ABS rig's MJCF has no wheel_normal_force contact sensor")
         kind, coeffs = curve
         i1, i2, il = (self.sensor_index([n])[0] for n in ("car_speed", "road_speed", "lever_rate"))
         fn_adr = self.sensor_slice("wheel_normal_force").start
         ints = [self.dof_road, self.dof_lever, self.dof_wheel, self.b_road, self.b_wheel, fn_adr, self.act_adr]
         params = [self.r1, self.r2, self.grade_torque, self.b1, self.b2, self.u0, self.options.stop_speed]
         params += [self.r1 / self.r2, self.friction.scale, *coeffs]
-        return np.array([*ints, kind, i1, i2, il], dtype=np.int64), np.array(params, dtype=float)
-
-    def loop_sensors(self, names) -> tuple[np.ndarray, np.ndarray]:
-        """``"slip"`` (kind 3, from the wheel-speed sensors) or any MJCF sensor (kind 0)."""
         pairs = []
-        for n in names:
-            pairs += [(0, 3)] if n == "slip" else [(int(i), 0) for i in self.sensor_index([n])]
-        index, kind = zip(*pairs, strict=True) if pairs else ((), ())
-        return np.array(index, dtype=np.int64), np.array(kind, dtype=np.int64)
+        for n in sensors or []:
+            pairs += [(0, SLIP)] if n == "slip" else [(int(i), SENSOR) for i in self.sensor_index([n])]
+        sidx, kinds = zip(*pairs, strict=True) if pairs else ((), ())
+        st = np.array([self.normal_force, 0.0])
+        record = RigLoop(
+            ip=np.array([*ints, kind, i1, i2, il], dtype=np.int64),
+            fp=np.array(params, dtype=float),
+            st=st,
+            buf=np.zeros(12),
+            z=np.ones(2),
+            sidx=np.array(sidx, dtype=np.int64),
+            kinds=np.array(kinds, dtype=np.int64),
+        )
+
+        def restore() -> None:
+            self.normal_force = float(st[0])
+            if st[1]:  # two contacts at once would make the loop's run another experiment
+                raise ModelError(
+                    f"{self.where}: the wheels touched at more than one contact; the compiled loop reads one "
+                    "(wheel_normal_force): rerun with SMC_MJ_COMPILED=0"
+                )
+
+        return PlantKernel(
+            record,
+            slip_state,
+            slip_rate,
+            rig_sensors,
+            rig_forces,
+            brake_input,
+            wheel_stopped,
+            reads_sensors=True,
+            restore=restore,
+        )
 
     # ------------------------------------------------------------------ runs
     def measurement(self, names):
@@ -291,3 +327,97 @@ class ABSRigPlant(ModelPlant):
     def render_options(self, arrays: dict) -> dict:
         """The front camera and a slip gauge (target lambda_d = 0.2)."""
         return {"camera": "front", "gauge": ("slip", np.asarray(arrays["x"])[:, 0], 0.0, 1.0, 0.2)}
+
+
+# ---------------------------------------------------------------- the compiled law and hooks
+# (smc_mj.kernels.PlantKernel): :meth:`ABSRigPlant._forces`, :class:`SlipView` and the slip
+# sensor in numba's subset, the same operations in the same order. Layouts of the arrays:
+A_INTS = ("dof_road", "dof_lever", "dof_wheel", "b_road", "b_wheel", "fn_adr", "act_adr", "friction")
+A_INTS += ("car_speed", "road_speed", "lever_rate")  # sensordata indices of the slip sensor
+A_PARAMS = ("r1", "r2", "grade_torque", "b1", "b2", "u0", "stop_speed", "r12", "scale", "c0", "c1", "c2", "c3")
+A_PARAMS += ("c4", "c5")  # the friction curve's coefficients (smc_mj.plants.friction.friction_law)
+A_STATE = ("normal_force", "contacts_over_one")
+SENSOR, SLIP = 0, 1  # what a loop sensor reads: sensordata[sidx], or the slip (4.69)
+
+#: ``ip``, ``fp``, ``st``: :data:`A_INTS`, :data:`A_PARAMS`, :data:`A_STATE`; ``buf (12,)``
+#: scratch; ``z (2,)`` the wheel speeds at the sample; ``sidx``, ``kinds`` ``(p,)`` the sensors
+RigLoop = namedtuple("RigLoop", "ip fp st buf z sidx kinds")
+
+
+@kernel
+def rig_speeds(qvel, ip):
+    """:meth:`ABSRigPlant.speeds`: the car wheel's angular speed relative to the lever ``z1``
+    and the road wheel's ``z2`` [rad/s]."""
+    return qvel[ip[2]] - qvel[ip[1]], qvel[ip[0]]
+
+
+@kernel
+def abs_law(m_ptr, d_ptr, qvel, sensordata, xpos, qfrc, ip, fp, st, buf):
+    """:meth:`ABSRigPlant._forces`: the tangential force ``mu(lambda) F_n`` at the contact
+    point (+x on the car wheel, -x on the road wheel, by ``mj_applyFT``) and the
+    road-gradient torque, added to ``qfrc``; ``F_n`` from the ``wheel_normal_force`` contact
+    sensor of the last forward pass (what ``mj_contactForce`` gives there; more than one
+    contact is flagged in ``st[1]``)."""
+    z1, z2 = rig_speeds(qvel, ip)
+    found = sensordata[ip[5]]
+    fn = sensordata[ip[5] + 1] if found > 0 else 0.0
+    if found > 1:
+        st[1] = 1.0
+    st[0] = fn
+    lam = 1.0 - fp[0] * z1 / (fp[1] * z2) if z2 > 1e-9 else 0.0
+    ft = friction_law(lam, ip[7], fp[8], fp[9:]) * fn
+    b = ip[3]
+    buf[0], buf[1], buf[2] = ft, 0.0, 0.0  # the force on the car wheel
+    buf[3], buf[4], buf[5] = 0.0, 0.0, 0.0  # no torque
+    buf[6], buf[7], buf[8] = xpos[b, 0] + 0.0, xpos[b, 1] + 0.0, xpos[b, 2] + fp[1]  # the contact point
+    buf[9], buf[10], buf[11] = -ft, -0.0, -0.0  # the reaction on the road wheel
+    a = buf.ctypes.data
+    q = qfrc.ctypes.data
+    mj_applyFT(m_ptr, d_ptr, a, a + 24, a + 48, ip[4], q)
+    mj_applyFT(m_ptr, d_ptr, a + 72, a + 24, a + 48, ip[3], q)
+    qfrc[ip[0]] -= fp[2]
+
+
+@kernel
+def rig_forces(m_ptr, d_ptr, t, j, mj, pk):
+    mj.qfrc[:] = 0.0
+    mj.xfrc[:, :] = 0.0
+    abs_law(m_ptr, d_ptr, mj.qvel, mj.sensordata, mj.xpos, mj.qfrc, pk.ip, pk.fp, pk.st, pk.buf)
+    return True
+
+
+@kernel
+def slip_state(mj, pk, x):
+    z1, z2 = rig_speeds(mj.qvel, pk.ip)  # SlipView.state; its rate below, on the same state
+    pk.z[0], pk.z[1] = z1, z2
+    x[0], x[1] = 1.0 - pk.fp[0] * z1 / (pk.fp[1] * z2), mj.act[pk.ip[6]]
+
+
+@kernel
+def slip_rate(mj, pk, x, xd):
+    a1, a2 = rig_speeds(mj.qacc, pk.ip)
+    z1, z2 = pk.z[0], pk.z[1]
+    xd[0] = -pk.fp[0] / pk.fp[1] * (a1 / z2 - z1 * a2 / z2**2.0)
+    xd[1] = mj.act_dot[pk.ip[6]]
+
+
+@kernel
+def rig_sensors(mj, pk, y):
+    sv, ip = mj.sensordata, pk.ip
+    for i in range(pk.sidx.size):
+        if pk.kinds[i] == SENSOR:
+            y[i] = sv[pk.sidx[i]]
+        else:  # the slip from the wheel-speed sensors
+            y[i] = 1.0 - pk.fp[7] * (sv[ip[8]] - sv[ip[10]]) / sv[ip[9]]
+
+
+@kernel
+def brake_input(pk, k, u, ctrl, act):
+    """``b(u)`` of (4.74): ``b1 u + b2`` above the dead zone ``u0``."""
+    ctrl[act] = pk.fp[3] * u + pk.fp[4] if u >= pk.fp[5] else 0.0
+
+
+@kernel
+def wheel_stopped(mj, pk):
+    """The car wheel's rim speed is below ``stop_speed``."""
+    return pk.fp[0] * rig_speeds(mj.qvel, pk.ip)[0] < pk.fp[6]

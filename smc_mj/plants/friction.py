@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from smc_mj.errors import ConfigError
+from smc_mj.kernels import kernel
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,7 @@ FRICTION_MODELS = {"inteco": Inteco, "magic_formula": MagicFormula, "burckhardt"
 
 def kernel_layout(curve) -> tuple[int, list[float]] | None:
     """``(kind, [6 coefficients])`` of a shipped curve for the compiled ABS law
-    (``smc_mj.harness._substeps_laws.friction``: 0 Inteco ``a, p, w1, w2, w3, w4``; 1 magic formula
+    (:func:`friction_law`: 0 Inteco ``a, p, w1, w2, w3, w4``; 1 magic formula
     ``D, C, B, E``; 2 Burckhardt ``c1, c2, c3``; zeros after), ``None`` for any other."""
     if type(curve) is Inteco:
         return 0, [curve.a, curve.p, curve.w1, curve.w2, curve.w3, curve.w4]
@@ -98,3 +99,19 @@ def make_friction(name: str, *, scale: float = 1.0):
     if not scale > 0:
         raise ConfigError(f"friction.scale: {scale!r} must be > 0")
     return FRICTION_MODELS[name](scale=scale)
+
+
+@kernel
+def friction_law(lam, kind, scale, c):
+    """``mu(lambda)`` of the shipped curves (the classes above), the same operations in the
+    same order, for the compiled ABS law: ``kind`` and the coefficients ``c (6,)`` of
+    :func:`kernel_layout`, ``scale`` the curve's."""
+    if kind == 1:  # magic formula: scale D sin(C atan(B l - E (B l - atan(B l))))
+        bl = c[2] * lam
+        return scale * c[0] * np.sin(c[1] * np.arctan(bl - c[3] * (bl - np.arctan(bl))))
+    x = abs(lam)
+    if kind == 0:  # Inteco: w4 x^p / (a + x^p) + w3 x^3 + w2 x^2 + w1 x; c = a, p, w1, w2, w3, w4
+        curve = c[5] * x ** c[1] / (c[0] + x ** c[1]) + c[4] * x**3.0 + c[3] * x**2 + c[2] * x
+    else:  # Burckhardt: c1 (1 - exp(-c2 x)) - c3 x
+        curve = c[0] * (1.0 - np.exp(-c[1] * x)) - c[2] * x
+    return scale * (np.sign(lam) * curve)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import copy
 import math
 import os
-from collections import OrderedDict
+from collections import OrderedDict, namedtuple
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +25,7 @@ import numpy as np
 
 from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.errors import ConfigError, ModelError, PlantDiverged
+from smc_mj.kernels import NotCompiled, PlantKernel, kernel
 from smc_mj.shipped import models_dir
 
 MODELS_DIR = models_dir()
@@ -177,6 +178,60 @@ class NonlinearView:
         raise ConfigError(f"view {self.name!r}: the plant sets this state itself (reset_view)")
 
 
+# ---------------------------------------------------------------- the compiled loop's hooks
+# (smc_mj.kernels.PlantKernel) of a plant with a linear view x = Sq qpos + Sv qvel and plain
+# sensors: the record and the hooks, the same operations in the same order as StateView's
+
+#: ``Sq``, ``Sv`` ``(n, nq)``, ``(n, nv)`` the view; ``sidx`` ``(p,)`` the sensors' indices
+LinearLoop = namedtuple("LinearLoop", "Sq Sv sidx")
+
+
+@kernel
+def view_row(Sq, Sv, a, b, i):
+    """Row ``i`` of ``Sq a + Sv b`` (``x`` from ``qpos, qvel``; ``x'`` from ``qvel, qacc``),
+    each product summed in order."""
+    acc = 0.0
+    for j in range(a.size):
+        acc += Sq[i, j] * a[j]
+    acc2 = 0.0
+    for j in range(b.size):
+        acc2 += Sv[i, j] * b[j]
+    return acc + acc2
+
+
+@kernel
+def linear_state(mj, pk, x):
+    for i in range(x.size):
+        x[i] = view_row(pk.Sq, pk.Sv, mj.qpos, mj.qvel, i)
+
+
+@kernel
+def linear_rate(mj, pk, x, xd):
+    for i in range(x.size):
+        xd[i] = view_row(pk.Sq, pk.Sv, mj.qvel, mj.qacc, i)
+
+
+@kernel
+def sensor_row(mj, pk, y):
+    for i in range(pk.sidx.size):
+        y[i] = mj.sensordata[pk.sidx[i]]
+
+
+@kernel
+def no_forces(m_ptr, d_ptr, t, j, mj, pk):
+    return False
+
+
+@kernel
+def direct_input(pk, k, u, ctrl, act):
+    ctrl[act] = u
+
+
+@kernel
+def never_ends(mj, pk):
+    return False
+
+
 class MujocoPlant:
     """One MuJoCo model stepped at a control period with zero-order-hold input.
 
@@ -315,15 +370,53 @@ class MujocoPlant:
         sizes = [(s, self.sensor_slice(s).stop - self.sensor_slice(s).start) for s in names]
         return (lambda data: data.sensordata[idx].copy()), sizes
 
-    def loop_sensors(self, names) -> tuple[np.ndarray, np.ndarray]:
-        """What the compiled loop reads for each entry of :meth:`measurement`'s ``names``
-        (a sensor of several entries gives each): ``(index (p,), kind (p,))``, kind 0
-        ``sensordata[index]``; a plant with derived
-        sensors adds its kinds (1 the vehicle's ``a_y - D delta``, 2 its road-wheel angle,
-        3 the ABS slip; ``smc_mj.harness._substeps.run_sample_loop``)."""
+    def watched_warnings(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(index, count)`` ``int64``: the MuJoCo warnings a divergence check watches and
+        their counts at the reset (a count above it is a divergence)."""
+        return self._watch_idx.astype(np.int64), self._warn0.astype(np.int64)
+
+    def loop_sensors(self, names) -> np.ndarray:
+        """The ``sensordata`` index the compiled loop reads for each entry of
+        :meth:`measurement`'s ``names`` (a sensor of several entries gives each) ``(p,)``."""
         names = list(names)
-        index = np.asarray(self.sensor_index(names) if names else [], dtype=np.int64)
-        return index, np.zeros(index.size, dtype=np.int64)
+        return np.asarray(self.sensor_index(names) if names else [], dtype=np.int64)
+
+    def step_kernel(self, times: np.ndarray, *, sensors=None) -> PlantKernel | NotCompiled:
+        """The plant's force law for the compiled substeps at the physics steps ``times``
+        [s]: none (the disturbance channels alone), or why it has no compiled twin."""
+        if self.internal_forces is not None:
+            return NotCompiled("the plant has its own force law")
+        e = np.zeros((0, 0))
+        record = LinearLoop(Sq=e, Sv=e, sidx=np.zeros(0, dtype=np.int64))
+        return PlantKernel(record, linear_state, linear_rate, sensor_row, no_forces, direct_input, never_ends)
+
+    def loop_kernel(
+        self, view, sensors, *, times: np.ndarray, samples: np.ndarray, limits
+    ) -> PlantKernel | NotCompiled:
+        """This plant's part of the compiled loop (:class:`~smc_mj.kernels.PlantKernel`) for a
+        run in ``view`` reading ``sensors`` (names or ``None``), with the physics steps at
+        ``times`` and the samples at ``samples`` [s] and the controller's input range
+        ``limits``; or why it has none: a linear view of hinge and slide joints, the driven
+        actuator's ``ctrl = u``, no force law of its own, plain sensors."""
+        cls = type(self)
+        if self.internal_forces is not None or cls.ctrl_of is not MujocoPlant.ctrl_of:
+            return NotCompiled("the plant has its own force law or input map")
+        if cls.finished is not MujocoPlant.finished or cls.measurement is not MujocoPlant.measurement:
+            return NotCompiled("the plant ends runs early or derives its measurements")
+        if (
+            not isinstance(view, StateView)
+            or type(view).state is not StateView.state
+            or type(view).rate is not StateView.rate
+        ):
+            return NotCompiled("the state view is nonlinear")
+        if self.model.nq != self.model.nv:
+            return NotCompiled("ball or free joints")
+        record = LinearLoop(
+            Sq=np.ascontiguousarray(view.Sq, dtype=float),
+            Sv=np.ascontiguousarray(view.Sv, dtype=float),
+            sidx=self.loop_sensors(sensors or []),
+        )
+        return PlantKernel(record, linear_state, linear_rate, sensor_row, no_forces, direct_input, never_ends)
 
     def finished(self) -> bool:
         """True when the run should end early (e.g. the ABS wheel has stopped)."""
@@ -362,12 +455,15 @@ class MujocoPlant:
                 mujoco.mj_step(self.model, self.data)
         self.check()
 
-    def check(self) -> None:
+    def check(self, *, period_start: float | None = None) -> None:
         """Raise :class:`PlantDiverged` on NaN/Inf or a new MuJoCo warning.
 
         MuJoCo resets the data (and its clock) on a bad ``qacc``, so the time reported
-        is the end of the control period in which it happened.
+        is the end of the control period in which it happened (the period that started
+        at ``period_start`` [s] where a compiled path stepped it).
         """
+        if period_start is not None:
+            self._t_start = float(period_start)
         d = self.data
         # fast path: no new warning and every sum finite (a NaN or Inf makes the sum so);
         # lists and math.isfinite cost a third of np.array_equal and np.isfinite here

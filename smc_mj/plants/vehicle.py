@@ -36,12 +36,16 @@ stay bounded, which is what a higher-order DO needs).
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 
 from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.errors import ConfigError
+from smc_mj.kernels import NotCompiled, PlantKernel, kernel
 from smc_mj.plants import analytic
 from smc_mj.plants.model_plant import ModelPlant
+from smc_mj.plants.mujoco_plant import never_ends
 from smc_mj.plants.vehicle_options import SMOOTH_PEAK, SPEED_RATE_STEP, LateralView, Manoeuvre, VehicleOptions  # noqa: F401
 
 
@@ -88,7 +92,7 @@ class VehiclePlant(ModelPlant):
         # the road-wheel actuator's rate limit [rad/s] (MJCF numeric steer_rate_max)
         self.steer_rate_max = self.numeric("steer_rate_max")
         self._reset_steer()
-        self._profile = None  # a constant speed profile's arrays (law_profile)
+        self._profile = None  # a constant speed profile's arrays (_law_profile)
 
     def _build_views(self):
         return {}  # built after the names are resolved (see __init__)
@@ -187,23 +191,22 @@ class VehiclePlant(ModelPlant):
         return self._forces
 
     # ------------------------------------------------------------------ the compiled law
-    # :mod:`smc_mj.harness.compiled` runs :meth:`_forces` as ``smc_mj.harness._substeps_laws.vehicle_law``
-    # between samples; these pack what it reads and writes (layouts ``V_INTS``,
-    # ``V_PARAMS``, ``V_STATE`` there) and unpack its state afterwards.
-    COMPILED_LAW = "vehicle"
-
-    def law_layout(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(ints (7,), params (13,))``: the addresses and parameters of the law."""
+    # The compiled loop runs :meth:`_forces` as :func:`vehicle_law` (below, the same
+    # operations in the same order) with the arrays these pack; the law's state is put
+    # back on the plant after it ran.
+    def _law_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(ints (7,), params (13,))``: the addresses and parameters of the law
+        (:data:`V_INTS`, :data:`V_PARAMS`)."""
         o = self.options
         ints = [self.q_yaw, self.d_x, self.d_y, self.d_yaw, self.body, self.steer_id, o.tyre == "linear"]
         params = [self.l_f, self.l_r, self.a_f, self.a_r, self.C_f, self.C_r, o.mu, *self.F_z, self.shape]
         params += [self.mass, o.speed_gain, self.steer_rate_max]
         return np.array(ints, dtype=np.int64), np.array(params, dtype=float)
 
-    def law_state(self) -> np.ndarray:
-        """The law's state ``(13,)``: the steering limiter's, the tyre forces, their clock,
-        and two slots the compiled law keeps for itself (``cos(delta)`` while ``delta``
-        holds; NaN: none yet)."""
+    def _law_state(self) -> np.ndarray:
+        """The law's state ``(13,)`` (:data:`V_STATE`): the steering limiter's, the tyre
+        forces, their clock, and two slots the compiled law keeps for itself (``cos(delta)``
+        while ``delta`` holds; NaN: none yet)."""
         F_f, F_r = self.tyre_forces.tolist()
         return np.array(
             [
@@ -223,8 +226,8 @@ class VehiclePlant(ModelPlant):
             ]
         )
 
-    def law_restore(self, st: np.ndarray) -> None:
-        """Take the state :meth:`law_state` packed, as the compiled law left it."""
+    def _law_restore(self, st: np.ndarray) -> None:
+        """Take the state :meth:`_law_state` packed, as the compiled law left it."""
         (steer, prev, t_steer, t_prev, fresh, limited, steps, hits, F_f, F_r, t_tyre) = st[:11].tolist()
         self._steer, self._steer_prev, self._t_steer, self._t_prev = steer, prev, t_steer, t_prev
         self._steer_fresh, self._steer_limited = bool(fresh), bool(limited)
@@ -232,18 +235,66 @@ class VehiclePlant(ModelPlant):
         self.tyre_forces[0], self.tyre_forces[1] = F_f, F_r
         self._t_tyre = t_tyre
 
-    def law_profile(self, t0: float, h: float, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """The speed profile and its rate ``(n,)`` at the physics steps ``h`` [s] apart from
-        ``t0`` [s] (the clock as MuJoCo advances it), as :meth:`speed` and
-        :meth:`speed_rate` give them one time at a time."""
-        s = self.options.speed
+    def _law_profile(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The speed profile and its rate at the physics steps' ``times (n,)`` [s], as
+        :meth:`speed` and :meth:`speed_rate` give them one time at a time."""
+        s, n = self.options.speed, times.size
         if not callable(s):
             if self._profile is None or self._profile[0].shape != (n,):
                 self._profile = np.full(n, float(s)), np.zeros(n)
             return self._profile
-        times = np.cumsum(np.concatenate(([t0], np.full(n - 1, h))))  # t0, t0 + h, (t0 + h) + h, ...
         dt = SPEED_RATE_STEP
         return self.speeds(times), (self.speeds(times + dt) - self.speeds(times - dt)) / (2.0 * dt)
+
+    def step_kernel(self, times: np.ndarray, *, sensors=None, off=None) -> PlantKernel | NotCompiled:
+        """The vehicle's force law for the compiled paths at the physics steps ``times`` [s]
+        (see :meth:`MujocoPlant.step_kernel`); ``off`` ``(N,)``: the driver's angle added to
+        ``ctrl`` at each sample (none: ``ctrl = u``)."""
+        if self.internal_forces is None:
+            return NotCompiled("the vehicle runs without its force law")
+        ints, params = self._law_arrays()
+        v_ref, v_rate = self._law_profile(times) if times.size else (np.zeros(0), np.zeros(0))
+        sidx, kinds = self._loop_sensor_kinds(sensors or [])
+        st = self._law_state()
+        record = VehicleLoop(
+            ip=ints,
+            fp=params,
+            st=st,
+            v_ref=np.ascontiguousarray(v_ref),
+            v_rate=np.ascontiguousarray(v_rate),
+            off=np.zeros(0) if off is None else off,
+            D=float(self.views["lateral"].D[0]),
+            sidx=sidx,
+            kinds=kinds,
+        )
+        return PlantKernel(
+            record,
+            lateral_state,
+            lateral_rate,
+            vehicle_sensors,
+            vehicle_forces,
+            steer_input,
+            never_ends,
+            restore=lambda: self._law_restore(st),
+        )
+
+    def loop_kernel(self, view, sensors, *, times, samples, limits) -> PlantKernel | NotCompiled:
+        """The vehicle in the compiled loop: its lateral view ``[beta, r]``, its derived
+        sensors (``lateral_acc_state = a_y - D delta``, ``yaw_rate``, ``steer_angle``) or
+        plain ones, the driver's angle added to ``ctrl`` and taken off the input range."""
+        if type(view) is not LateralView:
+            return NotCompiled("the vehicle's state view is not its lateral one")
+        if type(self)._forces is not VehiclePlant._forces or type(self).ctrl_of is not VehiclePlant.ctrl_of:
+            return NotCompiled("a subclass changes the vehicle's force law or input map")
+        moving = limits is not None and limits.offset is not None
+        driver = None
+        if moving or self.options.command != "steer":  # the driver's angle, at every sample at once
+            driver = np.ascontiguousarray(self.options.manoeuvre(samples), dtype=float)
+        pk = self.step_kernel(times, sensors=sensors, off=driver if self.options.command != "steer" else None)
+        if not pk or not moving:
+            return pk
+        lim = np.ascontiguousarray(np.stack([limits.lo[0] - driver, limits.hi[0] - driver], axis=1))
+        return pk._replace(limits=lim)
 
     def speeds(self, t: np.ndarray) -> np.ndarray:
         """:meth:`speed` at the times ``t (N,)``: a profile that takes arrays in one call, a
@@ -349,14 +400,21 @@ class VehiclePlant(ModelPlant):
         """``sensordata`` indices of the IMU's lateral acceleration (y) and yaw rate (z)."""
         return self.sensor_slice("imu_acc").start + 1, self.sensor_slice("imu_gyro").start + 2
 
-    def loop_sensors(self, names) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`measurement`'s derived sensors for the compiled loop: ``a_y`` (kind 0),
-        ``a_y - D delta`` (1), the yaw rate (0), the road-wheel angle (2)."""
+    def _loop_sensor_kinds(self, names) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`measurement`'s sensors for the compiled loop: ``(sidx, kinds)``, each
+        ``sensordata[sidx]`` (:data:`SENSOR`), less ``D`` times the road-wheel angle
+        (:data:`ACC_STATE`), or that angle (:data:`STEER`)."""
         names = list(names)
         if not self._derived(names):
-            return super().loop_sensors(names)
+            sidx = self.loop_sensors(names)
+            return sidx, np.full(sidx.size, SENSOR, dtype=np.int64)
         iy, ir = self._imu_index()
-        where = {"lateral_acc": (iy, 0), "lateral_acc_state": (iy, 1), "yaw_rate": (ir, 0), "steer_angle": (0, 2)}
+        where = {
+            "lateral_acc": (iy, SENSOR),
+            "lateral_acc_state": (iy, ACC_STATE),
+            "yaw_rate": (ir, SENSOR),
+            "steer_angle": (0, STEER),
+        }
         index, kind = zip(*(where[n] for n in names), strict=True)
         return np.array(index, dtype=np.int64), np.array(kind, dtype=np.int64)
 
@@ -372,3 +430,131 @@ class VehiclePlant(ModelPlant):
     def render_options(self, arrays: dict) -> dict:
         """The top camera following the car, and its path so far."""
         return {"camera": "top", "trail_body": self.body}
+
+
+# ---------------------------------------------------------------- the compiled law and hooks
+# (smc_mj.kernels.PlantKernel): :meth:`VehiclePlant._forces` and :class:`LateralView` in
+# numba's subset, the same operations in the same order. Layouts of the record's arrays:
+V_INTS = ("q_yaw", "d_x", "d_y", "d_yaw", "body", "steer_id", "linear")
+V_PARAMS = ("l_f", "l_r", "a_f", "a_r", "C_f", "C_r", "mu", "F_zf", "F_zr", "shape", "mass", "speed_gain", "rate_max")
+V_STATE = ("steer", "steer_prev", "t_steer", "t_prev", "fresh", "limited", "steps", "hits", "F_f", "F_r", "t_tyre")
+V_STATE += ("delta_seen", "cos_delta")  # the compiled law's own: cos(delta) while delta holds
+SENSOR, ACC_STATE, STEER = 0, 1, 2  # what a loop sensor reads (VehiclePlant._loop_sensor_kinds)
+
+#: ``ip``, ``fp``, ``st``: :data:`V_INTS`, :data:`V_PARAMS`, :data:`V_STATE` (the state updated
+#: in place); ``v_ref``, ``v_rate`` ``(N n_sub,)`` the speed profile at every physics step;
+#: ``off`` ``(N,)`` the driver's angle added to ``ctrl`` (empty: none); ``D`` the lateral
+#: acceleration's feedthrough; ``sidx``, ``kinds`` ``(p,)`` the sensors
+VehicleLoop = namedtuple("VehicleLoop", "ip fp st v_ref v_rate off D sidx kinds")
+
+
+@kernel
+def steady_force(alpha, C, F_z, linear, mu, shape):
+    if linear:
+        return mu * C * alpha
+    B = C / (shape * F_z)
+    return mu * F_z * np.sin(shape * np.arctan(B * alpha))
+
+
+@kernel
+def vehicle_law(t, v_ref, v_rate, qpos, qvel, ctrl, xfrc, ip, fp, st):
+    """:meth:`VehiclePlant._forces` at time ``t`` with the speed profile's ``v_ref``/``v_rate``
+    there: the steering rate limit, the tyre lag, the lateral tyre forces and the speed
+    loop, added to ``xfrc``."""
+    l_f, l_r, a_f, a_r, C_f, C_r = fp[0], fp[1], fp[2], fp[3], fp[4], fp[5]
+    mu, F_zf, F_zr, shape, mass, gain, rate_max = fp[6], fp[7], fp[8], fp[9], fp[10], fp[11], fp[12]
+    yaw = qpos[ip[0]]
+    c, s = np.cos(yaw), np.sin(yaw)
+    xd, yd = qvel[ip[1]], qvel[ip[2]]
+    vx, vy, r = c * xd + s * yd, -s * xd + c * yd, qvel[ip[3]]
+    # the road-wheel angle (VehiclePlant.steer_angle)
+    demand = ctrl[ip[5]]
+    if t < st[2]:  # the clock went back
+        st[0] = st[1] = st[2] = st[3] = 0.0
+        st[4], st[5], st[6], st[7] = 1.0, 0.0, 0.0, 0.0
+    if t > st[2]:
+        if st[4] == 0.0:
+            st[6] += 1.0
+            st[7] += st[5]
+        st[1], st[3] = st[0], st[2]
+        st[2], st[4] = t, 0.0
+    if st[4] != 0.0:
+        st[0], st[5] = demand, 0.0
+        delta = demand
+    else:
+        step = rate_max * (t - st[3])
+        move = demand - st[1]
+        limited = abs(move) > step * (1 + 1e-9)
+        st[5] = 1.0 if limited else 0.0
+        st[0] = st[1] + (np.copysign(step, move) if limited else move)
+        delta = st[0]
+    h = t - st[10]
+    if h > 0:  # the tyre lag advances once per physics step (the slips are read only here)
+        vxa = max(abs(vx), 0.5)
+        alpha_f = delta - np.arctan2(vy + l_f * r, vxa)
+        alpha_r = -np.arctan2(vy - l_r * r, vxa)
+        e_f = np.exp(-h * vxa / a_f)
+        e_r = e_f if a_r == a_f else np.exp(-h * vxa / a_r)  # the same number when a_r = a_f
+        st[8] += (1.0 - e_f) * (steady_force(alpha_f, C_f, F_zf, ip[6], mu, shape) - st[8])
+        st[9] += (1.0 - e_r) * (steady_force(alpha_r, C_r, F_zr, ip[6], mu, shape) - st[9])
+        st[10] = t
+    Ff, Fr = st[8], st[9]
+    fbx = mass * (v_rate + gain * (v_ref - vx) - vy * r)
+    if delta != st[11]:  # cos(delta), kept while the road-wheel angle holds (NaN at first)
+        st[11], st[12] = delta, np.cos(delta)
+    cos_delta = st[12]
+    fby = Ff * cos_delta + Fr
+    b = ip[4]
+    xfrc[b, 0] += c * fbx - s * fby
+    xfrc[b, 1] += s * fbx + c * fby
+    xfrc[b, 5] += l_f * Ff * cos_delta - l_r * Fr
+
+
+@kernel
+def vehicle_forces(m_ptr, d_ptr, t, j, mj, pk):
+    mj.qfrc[:] = 0.0
+    mj.xfrc[:, :] = 0.0
+    vehicle_law(t, pk.v_ref[j], pk.v_rate[j], mj.qpos, mj.qvel, mj.ctrl, mj.xfrc, pk.ip, pk.fp, pk.st)
+    return True
+
+
+@kernel
+def lateral_view(qpos, qvel, qacc, ip, x, xd, rate):
+    """:class:`LateralView`'s ``x = [beta, r]`` into ``x``, or with ``rate`` its ``x'`` into
+    ``xd``."""
+    c, s = np.cos(qpos[ip[0]]), np.sin(qpos[ip[0]])
+    xdot, ydot = qvel[ip[1]], qvel[ip[2]]
+    vx, vy, r = c * xdot + s * ydot, -s * xdot + c * ydot, qvel[ip[3]]
+    if not rate:
+        x[0], x[1] = np.arctan2(vy, vx), r
+        return
+    ax, ay = qacc[ip[1]], qacc[ip[2]]
+    vxd = c * ax + s * ay + r * vy
+    vyd = -s * ax + c * ay - r * vx
+    xd[0], xd[1] = (vx * vyd - vy * vxd) / (vx * vx + vy * vy), qacc[ip[3]]
+
+
+@kernel
+def lateral_state(mj, pk, x):
+    lateral_view(mj.qpos, mj.qvel, mj.qacc, pk.ip, x, x, False)
+
+
+@kernel
+def lateral_rate(mj, pk, x, xd):
+    lateral_view(mj.qpos, mj.qvel, mj.qacc, pk.ip, x, xd, True)
+
+
+@kernel
+def vehicle_sensors(mj, pk, y):
+    for i in range(pk.sidx.size):
+        if pk.kinds[i] == SENSOR:
+            y[i] = mj.sensordata[pk.sidx[i]]
+        elif pk.kinds[i] == ACC_STATE:
+            y[i] = mj.sensordata[pk.sidx[i]] - pk.D * pk.st[0]
+        else:
+            y[i] = pk.st[0]
+
+
+@kernel
+def steer_input(pk, k, u, ctrl, act):
+    ctrl[act] = u + pk.off[k] if pk.off.size else u

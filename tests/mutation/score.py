@@ -132,18 +132,12 @@ def run(muts: list[Mutation], *, keep: Path | None = None) -> int:
                 survivors.append((m, "no test of its pool executes the mutated line"))
                 print(f"  SURVIVED {m.id}: no test of its pool executes {m.file}:{m.line(original)}")
                 continue
-            kernels = {k: k.read_text() for k in (copy / "smc_mj" / "harness").glob("_substeps*.py")}
             target.write_text(original.replace(m.find, m.replace))
             t1 = time.monotonic()
             try:
-                if target in kernels:  # as its author would: the kernel records rewritten
-                    cmd = [sys.executable, "-m", "smc_mj.harness._substeps_sources"]
-                    subprocess.run(cmd, cwd=copy, env=env, check=True, capture_output=True)
                 res = _pytest(copy, env, "-n0", "-x", *tests)
             finally:
                 target.write_text(original)
-                for k, text in kernels.items():
-                    k.write_text(text)
             took = time.monotonic() - t1
             if res.returncode == 1:
                 failed = next((ln for ln in res.stdout.splitlines() if ln.startswith("FAILED")), "a test failed")

@@ -18,12 +18,15 @@ max|e'|`` once the start has decayed.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from pydantic import Field
 
-from smc_mj.control.controllers.baseline import BaselineController
+from smc_mj.control.controllers.baseline import BaselineController, baseline_after, baseline_errors
 from smc_mj.errors import ConfigError
 from smc_mj.families import BaselineCommon, Design, Family
+from smc_mj.kernels import CompiledLaw, kernel
 
 
 class StateFeedbackUDESpec(BaselineCommon):
@@ -61,6 +64,46 @@ class StateFeedbackUDEController(BaselineController):
         drive = x @ self.Bpinv[0] / self.tau + x @ self.A.T @ self.Bpinv[0] + u
         self.q = self.decay * self.q + (1.0 - self.decay) * drive
         return u
+
+    def compiled_law(self):
+        """Optional: the same law for the compiled loop (:func:`compiled_law_of`, below);
+        without it the family runs on the reference path. The record holds this object's
+        own ``q``, advanced in place."""
+        base = self.baseline_record(gain=self.K, row=self.Bpinv[0])
+        if not base:  # e.g. a batch of runs: the reference path, and why
+            return base
+        self.q = np.ascontiguousarray(self.q, dtype=float).reshape(1)
+        return CompiledLaw(compiled_law_of, compiled_after, StateFeedbackUDELaw(base, self.tau, self.decay, self.q))
+
+
+# The compiled law: update() above in numba's subset, on the baseline's record (the reference
+# state, the feedforward, the range; ``gain`` = K, ``row`` = B^+) and q.
+StateFeedbackUDELaw = namedtuple("StateFeedbackUDELaw", "base tau decay q")
+
+
+@kernel
+def compiled_law_of(c, k, t, x, y, ref, xs):
+    u_ff, _, sigma = baseline_errors(c.base, k, x, xs, ref[0])  # sigma = K (x - x_r)
+    w = 0.0
+    for i in range(xs.size):
+        w += xs[i] * c.base.row[i]
+    e_hat = w / c.tau - c.q[0]
+    return sigma, e_hat, (u_ff - sigma) + (-e_hat)
+
+
+@kernel
+def compiled_after(c, k, sigma, u, u_d, xs, y, ref):
+    baseline_after(c.base, k, sigma, u, u_d, xs, y, ref)
+    b = c.base
+    w = 0.0
+    drift = 0.0
+    for i in range(xs.size):
+        w += xs[i] * b.row[i]
+        ax = 0.0
+        for j in range(xs.size):
+            ax += xs[j] * b.A[i, j]  # (x A^T)_i
+        drift += ax * b.row[i]
+    c.q[0] = c.decay * c.q[0] + (1.0 - c.decay) * (w / c.tau + drift + u)
 
 
 class StateFeedbackUDE(Family):

@@ -18,8 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 from smc_mj.control.baseline_design import bandwidth_gain, eso_gains
-from smc_mj.control.controllers.baseline import BaselineController
+from smc_mj.control.controllers.baseline import BaselineController, baseline_after, baseline_errors
 from smc_mj.control.estimators.observers import AugmentedObserver
+from smc_mj.kernels import CompiledLaw, kernel
 
 
 class ADRCController(BaselineController):
@@ -45,3 +46,15 @@ class ADRCController(BaselineController):
     def law(self, t, x, e_x, xr, xr_dot, u_ff):
         d_hat = self.eso.d_hat[:, 0, 0].copy()  # the ESO's update advances its state in place
         return u_ff - e_x @ self.K, -d_hat, e_x @ self.c, d_hat
+
+    def compiled_law(self):
+        rec = self.baseline_record(gain=self.K, row=self.c)
+        return CompiledLaw(adrc_law, baseline_after, rec) if rec else rec
+
+
+@kernel
+def adrc_law(c, k, t, x, y, ref, xs):
+    """:meth:`ADRCController.law`: ``u = u_ff - K e_x - d_hat``, sigma = c e_x."""
+    u_ff, sigma, ke = baseline_errors(c, k, x, xs, ref[0])
+    d_hat = c.est_state[xs.size] if c.order else 0.0
+    return sigma, d_hat, (u_ff - ke) + (-d_hat)

@@ -28,14 +28,16 @@ All arrays carry a leading batch dimension; telemetry is a
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections import namedtuple
 
 import numpy as np
 
 from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.control.controllers.smc import ControlTelemetry
 from smc_mj.control.estimators.observers import AugmentedObserver, as_input_matrix
-from smc_mj.control.sampled import SampledLTI
+from smc_mj.control.sampled import SampledLTI, block_advance
 from smc_mj.errors import ConfigError, check_shape
+from smc_mj.kernels import CompiledLaw, NotCompiled, kernel
 
 
 class ReferenceState:
@@ -178,3 +180,122 @@ class BaselineController(ABC):
         if self.observer is not None:
             self.observer.update(u, measurement)
         return u
+
+    def compiled_law(self) -> CompiledLaw | NotCompiled:
+        """This law for the compiled loop (:class:`~smc_mj.kernels.CompiledLaw`), or why it
+        has none; a subclass with a compiled twin of :meth:`law` overrides this and builds
+        its record with :meth:`baseline_record`."""
+        return NotCompiled(f"{type(self).__name__} has no compiled law")
+
+    def baseline_record(self, *, gain, row, K_i=0.0, k1=0.0, k2=0.0, beta=1.0, integrates=False):
+        """:data:`BaselineLaw` of this controller (after :meth:`reset`: the states are its own
+        arrays, advanced in place), or why there is none: one run, the augmented observer."""
+        if self.batch != 1:
+            return NotCompiled("not a controller of one run")
+        if self.observer is not None and type(self.observer) is not AugmentedObserver:
+            return NotCompiled("not the augmented observer")
+        ref, e = self.reference, np.zeros(0)
+        block = ref.block
+        A_m, b_m = (ref.A_m, ref.b_m) if block is not None else (np.zeros((0, 0)), e)
+        rm_state, rm_stacked = block.kernel_arrays() if block is not None else (e, np.zeros((0, 0)))
+        obs = self.observer
+        state, stacked = obs.kernel_arrays() if obs is not None else (e, np.zeros((2, 0)))
+
+        def vec(a):
+            return np.ascontiguousarray(a, dtype=float)
+
+        return BaselineLaw(
+            gain=vec(gain),
+            row=vec(row),
+            setpoint=vec(ref.setpoint),
+            A=vec(self.A),
+            Bp=vec(self.Bpinv[0]),
+            A_m=vec(A_m),
+            b_m=vec(b_m),
+            follows=block is not None,
+            rm_state=rm_state,
+            rm_stacked=rm_stacked,
+            integral=self.integral,
+            K_i=float(K_i),
+            k1=float(k1),
+            k2=float(k2),
+            beta=float(beta),
+            period=self.period,
+            integrates=bool(integrates),
+            xr=np.zeros(self.n),
+            xrd=np.zeros(self.n),
+            rbuf=np.zeros(self.n),
+            rate=np.zeros(1),
+            observer=obs is not None,
+            order=0 if obs is None else int(obs.order),
+            est_state=state,
+            est_stacked=stacked,
+            buf=np.zeros(stacked.shape[0]),
+        )
+
+
+# ---------------------------------------------------------------- the compiled laws' shared part
+# BaselineController.update of one run in numba's subset (smc_mj.kernels.CompiledLaw), the
+# same operations in the same order: the state acted on (the observer's x_hat or x), the
+# reference state and its rate (``follows``: the model ``A_m``, ``b_m`` under ZOH in
+# ``rm_state``/``rm_stacked``; else the set point), the feedforward ``u_ff = B^+ (x_r' - A x_r)``
+# (``Bp`` = B^+), the error's products with the law's ``row`` and ``gain``; after the law the
+# integral (``integrates``; its rate the law put in ``rate``) held where the range clipped u,
+# the model advanced with ``u_m = ref[0]``, the observer with the applied u and y.
+BaselineLaw = namedtuple(
+    "BaselineLaw",
+    "gain row setpoint A Bp A_m b_m follows rm_state rm_stacked integral K_i k1 k2 beta period integrates "
+    "xr xrd rbuf rate observer order est_state est_stacked buf",
+)
+
+
+@kernel
+def baseline_errors(c, k, x, xs, um):
+    """The state acted on into ``xs``, ``x_r``/``x_r'`` into ``c.xr``/``c.xrd``; returns
+    ``(u_ff, row e_x, gain e_x)``."""
+    n = xs.size
+    for i in range(n):
+        xs[i] = c.est_state[i] if c.observer else x[i]
+    for i in range(n):
+        c.xr[i] = c.rm_state[i] if c.follows else c.setpoint[i]
+    for i in range(n):
+        acc = 0.0
+        if c.follows:
+            for j in range(n):
+                acc += c.xr[j] * c.A_m[i, j]
+            acc = acc + um * c.b_m[i]
+        c.xrd[i] = acc
+    u_ff = 0.0
+    for i in range(n):
+        ax = 0.0
+        for j in range(n):
+            ax += c.xr[j] * c.A[i, j]
+        u_ff += (c.xrd[i] - ax) * c.Bp[i]
+    on_row = 0.0
+    on_gain = 0.0
+    for i in range(n):
+        e = xs[i] - c.xr[i]
+        on_row += e * c.row[i]
+        on_gain += e * c.gain[i]
+    return u_ff, on_row, on_gain
+
+
+@kernel
+def baseline_after(c, k, sigma, u, u_d, xs, y, ref):
+    if c.integrates and u == u_d:
+        c.integral[0] = c.integral[0] + c.period * c.rate[0]
+    if c.follows:
+        n = c.rm_state.size
+        for j in range(n):
+            acc = 0.0
+            for i in range(n):
+                acc += c.rm_state[i] * c.rm_stacked[i, j]
+            c.rbuf[j] = acc + ref[0] * c.rm_stacked[n, j]
+        for j in range(n):
+            c.rm_state[j] = c.rbuf[j]
+    if c.observer:
+        nz = c.est_state.size
+        c.buf[nz] = u
+        for i in range(y.size):
+            c.buf[nz + 1 + i] = y[i]
+        block_advance(c.est_state, c.est_stacked, c.buf)

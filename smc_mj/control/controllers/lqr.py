@@ -17,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 
 from smc_mj.control.baseline_design import lqr_integral
-from smc_mj.control.controllers.baseline import BaselineController
+from smc_mj.control.controllers.baseline import BaselineController, baseline_after, baseline_errors
+from smc_mj.kernels import CompiledLaw, kernel
 
 
 class LQRIntegralController(BaselineController):
@@ -45,3 +46,15 @@ class LQRIntegralController(BaselineController):
 
     def integrand(self, sigma) -> np.ndarray:
         return sigma  # q' = z
+
+    def compiled_law(self):
+        rec = self.baseline_record(gain=self.K_x, row=self.c, K_i=self.K_i, integrates=True)
+        return CompiledLaw(lqr_law, baseline_after, rec) if rec else rec
+
+
+@kernel
+def lqr_law(c, k, t, x, y, ref, xs):
+    """:meth:`LQRIntegralController.law`: ``u = u_ff - K_x e_x - K_i q``, sigma = z = c e_x."""
+    u_ff, z, kx = baseline_errors(c, k, x, xs, ref[0])
+    c.rate[0] = z  # q' = z
+    return z, np.nan, (u_ff - kx) + (-c.K_i * c.integral[0])

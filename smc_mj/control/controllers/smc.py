@@ -22,6 +22,7 @@ The controller is single-input; all arrays carry a leading batch dimension.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +31,9 @@ from smc_mj.control.controllers.saturation import InputLimits
 from smc_mj.control.controllers.switching import BoundaryLayer, ReachingLaw
 from smc_mj.control.estimators.observers import AugmentedObserver
 from smc_mj.control.estimators.ude import UDE, UDEParams
+from smc_mj.control.sampled import block_advance
 from smc_mj.errors import ConfigError
+from smc_mj.kernels import CompiledLaw, NotCompiled, kernel
 
 
 @dataclass
@@ -160,3 +163,156 @@ class SlidingModeController:
         if self.observer is not None:
             self.observer.update(seen, measurement)
         return u
+
+    def compiled_law(self) -> CompiledLaw | NotCompiled:
+        """This controller's law for the compiled loop (after :meth:`reset`; its states are
+        this object's own arrays, advanced in place): one run, the linear, output-tracking
+        or model-following surface (2.6), (3.15), (6.23), modified or not (2.26), the
+        reaching law, no layer or the boundary layer (sat or the estimate inside), the UDE
+        on sigma or the augmented observer, or no estimate."""
+        from smc_mj.control.surfaces import LinearSurface, ModelFollowingSurface, ModifiedSurface, OutputTrackingSurface
+
+        if self.batch != 1:
+            return NotCompiled("not a controller of one run")
+        if self.observer is not None and type(self.observer) is not AugmentedObserver:
+            return NotCompiled("not the augmented observer")
+        modified = type(self.surface) is ModifiedSurface
+        base = self.surface.base if modified else self.surface
+        if modified and np.ndim(self.surface.alpha):
+            return NotCompiled("a modified surface's alpha per run")
+        if type(base) not in (LinearSurface, OutputTrackingSurface, ModelFollowingSurface):
+            return NotCompiled("not the linear, output-tracking or model-following surface")
+        following = type(base) is ModelFollowingSurface
+        if following and (base.bA is None or base.beta is None):
+            return NotCompiled("a model-following surface on a nonlinear nominal f, g")
+        b, r = self.boundary, self.reaching
+        if b is not None and (type(b) is not BoundaryLayer or np.ndim(b.rho) or np.ndim(b.eps)):
+            return NotCompiled("a boundary layer per run")
+        if following:
+            s, sA, bAm, z = base.b, base.bA, base.bAm, base.z
+            if z.shape != (1,):
+                base.z = z = np.array(z, dtype=float).reshape(1)
+            period, bbm = base.period, base.bbm
+        else:
+            s, sA, bAm, z, period, bbm = base.s, base.sA, np.zeros(0), np.zeros(1), 0.0, 0.0
+        if self.ude is not None:
+            order = self.ude.params.order
+            est_c, state, stacked = self.ude.kernel_arrays()
+        elif self.observer is not None:
+            order, est_c = self.observer.order, np.zeros(1)
+            state, stacked = self.observer.kernel_arrays()
+        else:
+            order, est_c, state, stacked = 0, np.zeros(1), np.zeros(0), np.zeros((2, 0))
+        record = SMCLaw(
+            beta=float(base.beta),
+            k_l=float(r.k_l),
+            k_s=float(r.k_s),
+            eps_r=float(r.eps),
+            modified=modified,
+            alpha=float(self.surface.alpha) if modified else 0.0,
+            sigma0=float(self.surface.sigma0.reshape(-1)[0]) if modified else 0.0,
+            t0=float(self.surface.t0) if modified else 0.0,
+            layer=b is not None,
+            layer_sat=b is not None and b.inner == "sat",
+            rho=0.0 if b is None else float(b.rho),
+            eps_b=1.0 if b is None else float(b.eps),
+            tracking=type(base) is OutputTrackingSurface,
+            following=following,
+            s=np.asarray(s, dtype=float),
+            sA=np.asarray(sA, dtype=float),
+            bAm=np.asarray(bAm, dtype=float),
+            z=z,
+            bbm=float(bbm),
+            period=float(period),
+            applied=self.estimator_input == "applied",
+            ude=self.ude is not None,
+            observer=self.observer is not None,
+            order=int(order),
+            est_c=est_c,
+            est_state=state,
+            est_stacked=stacked,
+            buf=np.zeros(stacked.shape[0]),
+            phi=np.zeros(1),
+        )
+        return CompiledLaw(smc_law, smc_after, record)
+
+
+# ---------------------------------------------------------------- the compiled law
+# SlidingModeController.update of one run in numba's subset (smc_mj.kernels.CompiledLaw), the
+# same operations in the same order. The record: the surface (``s``, ``sA``; ``tracking``
+# ``S x - y_d`` with ``ref = [y_d, y_d']``; ``following`` ``b x + z`` with ``z`` advanced by
+# ``-T (bAm x + bbm u_m)``, ``u_m = ref[0]``), modified by ``sigma0 e^(-alpha (t - t0))``; the
+# reaching law ``k_l sigma + k_s sat(sigma/eps_r)``; the layer ``rho``, ``eps_b`` (``layer_sat``:
+# sat inside, else the estimate); the estimate: the UDE on sigma (``est_c`` its first chain
+# row, ``est_state``, ``est_stacked`` its sampled block) or the observer's ``d_hat_1`` (its
+# block, ``order`` > 0); ``applied``: the estimators see the applied input, not the demand.
+SMCLaw = namedtuple(
+    "SMCLaw",
+    "beta k_l k_s eps_r modified alpha sigma0 t0 layer layer_sat rho eps_b tracking following s sA bAm z bbm "
+    "period applied ude observer order est_c est_state est_stacked buf phi",
+)
+
+
+@kernel
+def smc_law(c, k, t, x, y, ref, xs):
+    n = xs.size
+    for i in range(n):
+        xs[i] = c.est_state[i] if c.observer else x[i]
+    sigma = 0.0
+    phi = 0.0
+    for i in range(n):
+        sigma += xs[i] * c.s[i]
+        phi += xs[i] * c.sA[i]
+    if c.tracking:
+        sigma = sigma - ref[0]
+        phi = phi - ref[1]
+    elif c.following:
+        xam = 0.0
+        for i in range(n):
+            xam += xs[i] * c.bAm[i]
+        sigma = sigma + c.z[0]
+        phi = phi - xam - c.bbm * ref[0]
+    if c.modified:
+        decay = c.sigma0 * np.exp(-c.alpha * (t - c.t0))
+        sigma = sigma - decay
+        phi = phi + c.alpha * decay
+    e_hat = 0.0
+    if c.ude:
+        e_hat = (sigma * c.est_c[0] + c.est_state[0]) / c.beta
+    elif c.observer and c.order:
+        e_hat = c.est_state[n]
+    reach = c.k_l * sigma
+    if c.k_s:
+        r = sigma / c.eps_r
+        reach = reach + c.k_s * min(max(r, -1.0), 1.0)
+    u_eq = -(phi + reach) / c.beta
+    if not c.layer:
+        u_n = -e_hat
+    else:
+        sb = sigma * c.beta
+        if abs(sb) <= c.eps_b:
+            u_n = -c.rho * sb / c.eps_b if c.layer_sat else -e_hat
+        else:
+            u_n = -c.rho * np.sign(sb)
+    c.phi[0] = phi
+    return sigma, e_hat, u_eq + u_n
+
+
+@kernel
+def smc_after(c, k, sigma, u, u_d, xs, y, ref):
+    seen = u if c.applied else u_d
+    if c.following:  # the surface's own state, before the observer moves x_hat
+        xam = 0.0
+        for i in range(xs.size):
+            xam += xs[i] * c.bAm[i]
+        c.z[0] = c.z[0] - c.period * (xam + c.bbm * ref[0])
+    nz = c.est_state.size
+    if c.ude:
+        c.buf[nz] = sigma
+        c.buf[nz + 1] = c.phi[0] + c.beta * seen
+        block_advance(c.est_state, c.est_stacked, c.buf)
+    elif c.observer:
+        c.buf[nz] = seen
+        for i in range(y.size):
+            c.buf[nz + 1 + i] = y[i]
+        block_advance(c.est_state, c.est_stacked, c.buf)

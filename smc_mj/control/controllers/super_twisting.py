@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from smc_mj.control.controllers.baseline import BaselineController
+from smc_mj.control.controllers.baseline import BaselineController, baseline_after, baseline_errors
 from smc_mj.errors import ConfigError
+from smc_mj.kernels import CompiledLaw, kernel
 
 
 class SuperTwistingController(BaselineController):
@@ -72,3 +73,24 @@ class SuperTwistingController(BaselineController):
 
     def integrand(self, sigma) -> np.ndarray:
         return -self.k2 * np.sign(sigma)  # v' = -k2 sgn(sigma)
+
+    def compiled_law(self):
+        rec = self.baseline_record(gain=self.sA, row=self.s, k1=self.k1, k2=self.k2, beta=self.beta, integrates=True)
+        return CompiledLaw(super_twisting_law, baseline_after, rec) if rec else rec
+
+
+@kernel
+def super_twisting_law(c, k, t, x, y, ref, xs):
+    """:meth:`SuperTwistingController.law`: sigma = s e_x, phi = s A x - s x_r'."""
+    u_ff, sigma, _ = baseline_errors(c, k, x, xs, ref[0])
+    phi = 0.0
+    for i in range(xs.size):
+        phi += xs[i] * c.gain[i]
+    sr = 0.0
+    for i in range(xs.size):
+        sr += c.xrd[i] * c.row[i]
+    phi = phi - sr
+    u_eq = -(phi + c.k1 * np.sqrt(np.abs(sigma)) * np.sign(sigma)) / c.beta
+    e_hat = -c.integral[0] / c.beta  # the integral is v
+    c.rate[0] = -c.k2 * np.sign(sigma)  # v' = -k2 sgn(sigma)
+    return sigma, e_hat, u_eq + (-e_hat)

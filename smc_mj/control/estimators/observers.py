@@ -153,6 +153,12 @@ class AugmentedObserver:
         """Innovation ``y - C x_hat``, ``(batch, p)``."""
         return np.asarray(y, dtype=float).reshape(-1, self.p) - self.x_hat @ self.C.T
 
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(state, stacked)`` of a one-run observer's sampled block for a compiled law:
+        ``x_hat`` then ``d_hat`` in ``state``, advanced by
+        :func:`~smc_mj.control.sampled.block_advance` with ``[u, y]``."""
+        return self._block.kernel_arrays()
+
     def update(self, u, y) -> None:
         """Advance one period with input ``u`` ``(batch, m)`` and output ``y`` ``(batch, p)`` held."""
         self._in[:, : self.m] = np.asarray(u, dtype=float).reshape(-1, self.m)

@@ -123,6 +123,12 @@ class UDE:
         self._xi += self._block.state
         return self._xi.reshape(-1, self.params.order, self.m)
 
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(c (k,), state (nz,), stacked)`` of a one-run, one-channel UDE for a compiled law:
+        the estimates are ``w c + state`` (:meth:`estimate`), the block advanced by
+        :func:`~smc_mj.control.sampled.block_advance` with ``[w, v]``."""
+        return (np.ascontiguousarray(self._c[:, 0]), *self._block.kernel_arrays())
+
     def update(self, w, v) -> None:
         """Advance one period with ``w`` and ``v`` (each ``(batch, m)``) held."""
         self._v[:, : self.m] = np.asarray(w).reshape(-1, self.m)

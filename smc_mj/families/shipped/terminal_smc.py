@@ -26,18 +26,21 @@ u + e``: it does not see the surface, whose gain vanishes at ``e2 = 0``.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from typing import Annotated
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from smc_mj.control.controllers.baseline import BaselineController
+from smc_mj.control.controllers.baseline import BaselineController, baseline_after, baseline_errors
 from smc_mj.control.controllers.switching import ReachingLaw
 from smc_mj.control.estimators.ude import UDE, UDEParams
+from smc_mj.control.sampled import block_advance
 from smc_mj.errors import ConfigError
 from smc_mj.families._base import Design, Family, register
 from smc_mj.families._common import harness_model, reference_model
 from smc_mj.families._spec import FamilySpec, ModelSpec, NonNegFloat, PositiveFloat, UDESpec
+from smc_mj.kernels import CompiledLaw, kernel
 
 
 def reaching_time(e1: float, *, beta: float, gamma: float) -> float:
@@ -89,6 +92,66 @@ class TerminalSlidingModeController(BaselineController):
         u = super().update(t, measurement, ref)
         self.ude.update(x @ self.Bpinv.T, (x @ self.drift + u).reshape(-1, 1))
         return u
+
+    def compiled_law(self):
+        """:func:`terminal_law` and :func:`terminal_after` on the baseline record and the UDE's."""
+        base = self.baseline_record(gain=self.drift, row=self.Bpinv[0])
+        if not base:
+            return base
+        ude_c, ude_state, ude_stacked = self.ude.kernel_arrays()
+        record = TerminalLaw(
+            base=base,
+            beta=self.beta,
+            gamma=self.gamma,
+            binv=self.binv,
+            k_l=float(self.reaching.k_l),
+            k_s=float(self.reaching.k_s),
+            eps=float(self.reaching.eps),
+            ude_c=ude_c,
+            ude_state=ude_state,
+            ude_stacked=ude_stacked,
+            ude_buf=np.zeros(ude_stacked.shape[0]),
+        )
+        return CompiledLaw(terminal_law, terminal_after, record)
+
+
+# ---------------------------------------------------------------- the compiled law
+# TerminalSlidingModeController.update of one run in numba's subset, the same operations in
+# the same order: the baseline record (``gain`` = B^+ A as a row on x, ``row`` = B^+) and the
+# UDE on w = B^+ x (``ude_c`` its first chain row, its sampled block).
+TerminalLaw = namedtuple("TerminalLaw", "base beta gamma binv k_l k_s eps ude_c ude_state ude_stacked ude_buf")
+
+
+@kernel
+def terminal_law(c, k, t, x, y, ref, xs):
+    b = c.base
+    u_ff, w_err, drift_err = baseline_errors(b, k, x, xs, ref[0])
+    e1, e2 = xs[0] - b.xr[0], xs[1] - b.xr[1]
+    sigma = e1 + np.abs(e2) ** c.gamma * np.sign(e2) / c.beta
+    terminal = (c.beta / c.gamma) * np.abs(e2) ** (2.0 - c.gamma) * np.sign(e2)
+    reach = c.k_l * sigma
+    if c.k_s:
+        reach = reach + c.k_s * min(max(sigma / c.eps, -1.0), 1.0)
+    u_eq = u_ff - drift_err - c.binv * (terminal + reach)
+    w = 0.0
+    for i in range(xs.size):
+        w += xs[i] * b.row[i]
+    e_hat = w * c.ude_c[0] + c.ude_state[0]
+    return sigma, e_hat, u_eq + (-e_hat)
+
+
+@kernel
+def terminal_after(c, k, sigma, u, u_d, xs, y, ref):
+    baseline_after(c.base, k, sigma, u, u_d, xs, y, ref)
+    w = 0.0
+    v = 0.0
+    for i in range(xs.size):
+        w += xs[i] * c.base.row[i]
+        v += xs[i] * c.base.gain[i]
+    nz = c.ude_state.size
+    c.ude_buf[nz] = w
+    c.ude_buf[nz + 1] = v + u
+    block_advance(c.ude_state, c.ude_stacked, c.ude_buf)
 
 
 OddInt = Annotated[int, Field(ge=1, le=99)]
