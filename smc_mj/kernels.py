@@ -19,7 +19,7 @@ import functools
 import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, NamedTuple, cast
+from typing import Any, Literal, NamedTuple, cast
 
 
 class kernel:  # noqa: N801 - used as a decorator, like numba.njit
@@ -28,10 +28,18 @@ class kernel:  # noqa: N801 - used as a decorator, like numba.njit
     Called from Python it runs as plain Python (a test can step it against the Python
     law); :meth:`dispatcher` is its ``numba.njit`` form (after :func:`enable`)."""
 
-    def __init__(self, fn: Callable):
+    def __init__(self, fn: Callable, *, inline: Literal["never", "always"] = "never"):
         self.py_func = fn
         functools.update_wrapper(self, fn)
         self._dispatcher: Any = None
+        self._inline = inline
+
+    @classmethod
+    def inline(cls, fn: Callable) -> kernel:
+        """A kernel numba inlines into its callers' own code (``inline="always"``): for the
+        small functions of every physics step, where passing the records as arguments (and
+        their reference counts) would cost more than the work."""
+        return cls(fn, inline="always")
 
     def __call__(self, *args):
         return self.py_func(*args)
@@ -43,7 +51,7 @@ class kernel:  # noqa: N801 - used as a decorator, like numba.njit
             import numba
 
             enable()
-            self._dispatcher = numba.njit(self.py_func)
+            self._dispatcher = numba.njit(self.py_func, inline=self._inline)
         return self._dispatcher
 
     @property
@@ -156,7 +164,7 @@ class CompiledLaw(NamedTuple):
     ``law(c, k, t, x, y, ref, xs) -> (sigma, e_hat, u_demand)`` at sample ``k``, time ``t``
     [s]: ``x (n,)`` the plant's state view, ``y (p,)`` the measurement, ``ref (2,)`` the
     reference and its rate; it writes into ``xs (n,)`` the state it acted on (x or the
-    observer's ``x_hat``). ``after(c, k, sigma, u, u_demand, y, ref)`` then advances the
+    observer's ``x_hat``). ``after(c, k, sigma, u, u_demand, xs, y, ref)`` then advances the
     controller's states with the applied ``u``. ``record``: the named tuple ``c`` (the
     controller's own arrays, advanced in place). Both are :class:`kernel` functions."""
 
@@ -167,13 +175,13 @@ class CompiledLaw(NamedTuple):
 
 class PlantKernel(NamedTuple):
     """A plant's part of the compiled loop: the named tuple ``record`` its hooks read, and the
-    hooks (:class:`kernel` functions of ``(mj, pk, ...)``; ``mj`` the MjData's arrays of
-    :mod:`smc_mj.harness.kernel_entry`):
+    hooks (:class:`kernel` functions of ``(mj, pk, ...)``; ``mj`` the MjData's arrays,
+    :data:`smc_mj.plants.mujoco_c.MjArrays`):
 
     * ``state(mj, pk, x)``: the view's state into ``x`` at a sample;
     * ``rate(mj, pk, x, xd)``: its rate into ``xd`` after the sample's forward pass;
-    * ``measure(mj, pk, sidx, y)``: the measurement row into ``y`` (``sidx``: sensordata
-      indices);
+    * ``measure(mj, pk, y)``: the measurement row into ``y`` (the sensors' indices are the
+      record's);
     * ``forces(m_ptr, d_ptr, t, j, mj, pk) -> bool``: the plant's own forces of physics step
       ``j`` at ``t`` (applied arrays cleared first; ``True``), or nothing (``False``);
     * ``actuate(pk, k, u, ctrl, act)``: the command ``u`` into ``ctrl`` at sample ``k``;

@@ -55,7 +55,7 @@ LoopOut = namedtuple("LoopOut", "X XD XH Y U UD SIG EH E QP")
 RAN, DIVERGED, STOPPED = 0, 1, 2  # what sample_loop returns beside the samples done
 
 
-@kernel
+@kernel.inline
 def write_channels(m_ptr, d_ptr, j, clear, kinematics, mj, chan):
     """Physics step ``j``'s channel values written as
     :meth:`smc_mj.harness.disturbances.DisturbanceSet.apply_forces` does: joint torques into

@@ -162,8 +162,8 @@ class CompiledSubsteps:
         )
         self._law = plant.internal_forces is not None
         self._fixed = None if self._law else plant.step_kernel(np.zeros(0))
-        self._run = kernel_entry.substeps_for(self._fixed or plant.step_kernel(np.zeros(0)))
-        self._first = True
+        self._entry = kernel_entry.substeps_for
+        self._run = None  # the entry, found at the first step (a run the compiled loop takes never steps here)
 
     def _values(self, t0: float, n: int):
         if self.dist.per_step is None:  # no channels (a plant law alone)
@@ -171,9 +171,9 @@ class CompiledSubsteps:
         return self.dist.substep_values(t0, self.plant.timestep, n)
 
     def step(self, t0: float) -> None:
-        if self._first:  # the kernel loads: Ctrl-C held over it (first_call)
-            self._first = False
-            with first_call("compiled substeps"):
+        if self._run is None:  # the kernel loads: Ctrl-C held over it (first_call)
+            self._run = self._entry(self._fixed or self.plant.step_kernel(np.zeros(0)))
+            with first_call(f"compiled substeps {id(self._run)}"):
                 self._step(t0)
         else:
             self._step(t0)

@@ -53,7 +53,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     :class:`~smc_mj.harness.runner.Record`, and the same :class:`~smc_mj.errors.PlantDiverged`
     (with ``err.record``, the samples up to it) if the plant diverges."""
     from smc_mj.control.controllers.smc import ControlTelemetry
-    from smc_mj.errors import PlantDiverged
+    from smc_mj.errors import ConfigError, PlantDiverged
     from smc_mj.harness import kernel_entry
     from smc_mj.harness._loop import DIVERGED, STOPPED, Channels, LoopOut, LoopRun, Truth
     from smc_mj.harness.compiled import first_call
@@ -88,7 +88,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
         rec.Y[0] = y0
     got = parts(backend, v, controller, corruptions=(), truth=truth, times=times, samples=samples)
     if isinstance(got, str):
-        raise RuntimeError(f"the compiled loop does not cover this run: {got}")
+        raise ConfigError(f"the compiled loop does not cover this run ({got}): run it with SMC_MJ_COMPILED=0")
     law, pk = got
     m_vals = columns([sig for _, sig, _ in dist.matched], samples, n_steps)
     j_vals = columns([sig for _, sig, _ in dist.joint], times, total)
@@ -134,7 +134,7 @@ def run(backend, v, controller, *, duration, control_period, reference, controll
     k, n_done, checked = 0, n_steps, n_steps == 0
     try:
         for k1 in ends:
-            with first_call("compiled loop"):  # Ctrl-C held while the kernel loads
+            with first_call(f"compiled loop {id(entry)}"):  # Ctrl-C held while this entry loads
                 done, status = kernel_call(entry, run_rec, k, k1, mj, chan, truth_rec, law.record, pk.record, out)
             if not checked and (done >= min(CHECKED, n_steps) or status):
                 check_twin(twin, rec, samples, ref_of, min(done, CHECKED))

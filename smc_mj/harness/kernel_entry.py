@@ -41,12 +41,13 @@ from smc_mj.harness._loop import *  # noqa: F403 - the bodies' helpers, then the
 '''
 
 
+@functools.cache
 def _bodies(entry: str) -> str:
     """The source of ``forces_at`` and the entry body ``entry`` of :mod:`~smc_mj.harness._loop`,
     compiled in the generated module (the entry cached on disk)."""
     out = []
     for name in ("forces_at", entry):
-        deco = "@numba.njit(cache=True, nogil=True)" if name == entry else "@numba.njit(nogil=True)"
+        deco = "@numba.njit(cache=True, nogil=True)" if name == entry else '@numba.njit(nogil=True, inline="always")'
         out.append(deco + "\n" + inspect.getsource(getattr(_loop, name)))
     return "\n\n".join(out)
 
@@ -60,6 +61,11 @@ def directory() -> Path:
     from smc_mj.control.design_store import cache_dir
 
     return cache_dir() / "kernels"
+
+
+@functools.cache
+def _versions() -> str:
+    return importlib.metadata.version("numba") + sys.version
 
 
 @functools.cache
@@ -82,7 +88,7 @@ def _module(kind: str, entry: str, hooks: dict[str, kernel], **labels) -> tuple[
         for g in getattr(_loop, name).__code__.co_names:
             if isinstance(getattr(_loop, g, None), kernel):
                 files |= getattr(_loop, g).source_files()
-    h = hashlib.sha256(text.encode() + importlib.metadata.version("numba").encode() + sys.version.encode())
+    h = hashlib.sha256(text.encode() + _versions().encode())
     for f in sorted(files):
         h.update(f.encode() + b"\0" + _file_digest(f, os.stat(f).st_mtime_ns))
     return f"{kind}-{h.hexdigest()[:20]}", text

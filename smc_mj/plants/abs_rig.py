@@ -378,7 +378,7 @@ def abs_law(m_ptr, d_ptr, qvel, sensordata, xpos, qfrc, ip, fp, st, buf):
     qfrc[ip[0]] -= fp[2]
 
 
-@kernel
+@kernel.inline
 def rig_forces(m_ptr, d_ptr, t, j, mj, pk):
     mj.qfrc[:] = 0.0
     mj.xfrc[:, :] = 0.0

@@ -186,7 +186,7 @@ class NonlinearView:
 LinearLoop = namedtuple("LinearLoop", "Sq Sv sidx")
 
 
-@kernel
+@kernel.inline
 def view_row(Sq, Sv, a, b, i):
     """Row ``i`` of ``Sq a + Sv b`` (``x`` from ``qpos, qvel``; ``x'`` from ``qvel, qacc``),
     each product summed in order."""
@@ -199,13 +199,13 @@ def view_row(Sq, Sv, a, b, i):
     return acc + acc2
 
 
-@kernel
+@kernel.inline
 def linear_state(mj, pk, x):
     for i in range(x.size):
         x[i] = view_row(pk.Sq, pk.Sv, mj.qpos, mj.qvel, i)
 
 
-@kernel
+@kernel.inline
 def linear_rate(mj, pk, x, xd):
     for i in range(x.size):
         xd[i] = view_row(pk.Sq, pk.Sv, mj.qvel, mj.qacc, i)
@@ -217,17 +217,17 @@ def sensor_row(mj, pk, y):
         y[i] = mj.sensordata[pk.sidx[i]]
 
 
-@kernel
+@kernel.inline
 def no_forces(m_ptr, d_ptr, t, j, mj, pk):
     return False
 
 
-@kernel
+@kernel.inline
 def direct_input(pk, k, u, ctrl, act):
     ctrl[act] = u
 
 
-@kernel
+@kernel.inline
 def never_ends(mj, pk):
     return False
 

@@ -510,7 +510,7 @@ def vehicle_law(t, v_ref, v_rate, qpos, qvel, ctrl, xfrc, ip, fp, st):
     xfrc[b, 5] += l_f * Ff * cos_delta - l_r * Fr
 
 
-@kernel
+@kernel.inline
 def vehicle_forces(m_ptr, d_ptr, t, j, mj, pk):
     mj.qfrc[:] = 0.0
     mj.xfrc[:, :] = 0.0
