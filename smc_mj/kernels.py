@@ -48,10 +48,18 @@ class kernel:  # noqa: N801 - used as a decorator, like numba.njit
         """``numba.njit(py_func)``, built once (no disk cache of its own: the compiled loop's
         entry points are cached whole, :mod:`smc_mj.harness.kernel_entry`)."""
         if self._dispatcher is None:
+            import types
+
             import numba
 
             enable()
-            self._dispatcher = numba.njit(self.py_func, inline=self._inline)
+            f = self.py_func
+            # its own function object over its module's globals with the kernels and lazy
+            # objects it names resolved: numba then sees dispatchers, which it can inline
+            g = resolved(dict(f.__globals__), f.__code__.co_names)
+            fn = types.FunctionType(f.__code__, g, f.__name__, f.__defaults__, f.__closure__)
+            fn.__qualname__, fn.__module__, fn.__doc__ = f.__qualname__, f.__module__, f.__doc__
+            self._dispatcher = numba.njit(fn, inline=self._inline)
         return self._dispatcher
 
     @property
@@ -109,6 +117,18 @@ def c_function(name: str, restype: str, *argtypes: str) -> _Lazy:
 def intrinsic(build: Callable[[], Any]) -> _Lazy:
     """A ``numba.extending.intrinsic`` that ``build()`` (which may import numba) returns."""
     return _Lazy(build, inspect.getsourcefile(build) or "")
+
+
+def resolved(namespace: dict, names=None) -> dict:
+    """``namespace`` with its :class:`kernel` objects (of ``names``, default all) replaced by
+    their dispatchers and its lazy objects by what they stand for (in place; returned)."""
+    for name in list(namespace) if names is None else names:
+        v = namespace.get(name)
+        if isinstance(v, kernel):
+            namespace[name] = v.dispatcher()
+        elif isinstance(v, _Lazy):
+            namespace[name] = v.resolve()
+    return namespace
 
 
 _LIBRARIES: list[Callable[[], str]] = []

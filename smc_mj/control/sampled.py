@@ -162,7 +162,7 @@ def _chunk_operators(phi, gamma, length: int) -> tuple[np.ndarray, np.ndarray, n
     return powers, forced_of, end_of
 
 
-@kernel
+@kernel.inline
 def block_advance(state, stacked, buf):
     """:meth:`SampledLTI.update` of one run in numba's subset: ``state (nz,)`` advanced in
     place to ``[state, v] @ stacked``, with the input ``v`` already in ``buf[nz:]`` (``buf``

@@ -106,7 +106,7 @@ def forces_at(m_ptr, d_ptr, t, j, kinematics, mj, chan, pk):
     write_channels(m_ptr, d_ptr, j, not own, kinematics, mj, chan)
 
 
-@kernel
+@kernel.inline
 def step_after_forward(m_ptr, d_ptr, warn, fuse):
     """``mj_step`` of a model whose ``mj_forward`` has just run on this very state, ``ctrl``
     and applied forces: mj_step's own sequence (``mj_checkPos``, ``mj_checkVel``,
@@ -158,7 +158,7 @@ def sample_loop(run, k0, k1, mj, chan, truth, c, pk, out):
     MuJoCo's sensors off over them where nobody reads them) and the divergence check (a
     watched warning count up, or a non-finite ``qpos``/``qvel``/``qacc``). Returns the
     samples done and :data:`RAN`, :data:`DIVERGED` or :data:`STOPPED` (the plant ended it)."""
-    mj, chan, pk, c, out = bare(mj), bare(chan), bare(pk), bare(c), bare(out)
+    mj, chan, pk, c, out, truth, run = bare(mj), bare(chan), bare(pk), bare(c), bare(out), bare(truth), bare(run)
     m_ptr, d_ptr, n_sub, kinematics, times = run.m_ptr, run.d_ptr, run.n_sub, run.kinematics, run.times
     fuse, dflags, act, REF, LIM = run.fuse, run.dflags, run.act, run.refs, run.lim
     X, XD, XH, Y, U, UD, SIG, EH, E, QP = out

@@ -38,6 +38,9 @@ from smc_mj.kernels import enable
 enable()
 from smc_mj.harness._loop import *  # noqa: F403 - the bodies' helpers, then the hooks bound
 {imports}
+from smc_mj.kernels import resolved
+
+resolved(globals())  # dispatchers, not kernel objects: numba inlines what is marked inline
 '''
 
 

@@ -344,7 +344,7 @@ SENSOR, SLIP = 0, 1  # what a loop sensor reads: sensordata[sidx], or the slip (
 RigLoop = namedtuple("RigLoop", "ip fp st buf z sidx kinds")
 
 
-@kernel
+@kernel.inline
 def rig_speeds(qvel, ip):
     """:meth:`ABSRigPlant.speeds`: the car wheel's angular speed relative to the lever ``z1``
     and the road wheel's ``z2`` [rad/s]."""
@@ -386,14 +386,14 @@ def rig_forces(m_ptr, d_ptr, t, j, mj, pk):
     return True
 
 
-@kernel
+@kernel.inline
 def slip_state(mj, pk, x):
     z1, z2 = rig_speeds(mj.qvel, pk.ip)  # SlipView.state; its rate below, on the same state
     pk.z[0], pk.z[1] = z1, z2
     x[0], x[1] = 1.0 - pk.fp[0] * z1 / (pk.fp[1] * z2), mj.act[pk.ip[6]]
 
 
-@kernel
+@kernel.inline
 def slip_rate(mj, pk, x, xd):
     a1, a2 = rig_speeds(mj.qacc, pk.ip)
     z1, z2 = pk.z[0], pk.z[1]
@@ -401,7 +401,7 @@ def slip_rate(mj, pk, x, xd):
     xd[1] = mj.act_dot[pk.ip[6]]
 
 
-@kernel
+@kernel.inline
 def rig_sensors(mj, pk, y):
     sv, ip = mj.sensordata, pk.ip
     for i in range(pk.sidx.size):
@@ -411,13 +411,13 @@ def rig_sensors(mj, pk, y):
             y[i] = 1.0 - pk.fp[7] * (sv[ip[8]] - sv[ip[10]]) / sv[ip[9]]
 
 
-@kernel
+@kernel.inline
 def brake_input(pk, k, u, ctrl, act):
     """``b(u)`` of (4.74): ``b1 u + b2`` above the dead zone ``u0``."""
     ctrl[act] = pk.fp[3] * u + pk.fp[4] if u >= pk.fp[5] else 0.0
 
 
-@kernel
+@kernel.inline
 def wheel_stopped(mj, pk):
     """The car wheel's rim speed is below ``stop_speed``."""
     return pk.fp[0] * rig_speeds(mj.qvel, pk.ip)[0] < pk.fp[6]

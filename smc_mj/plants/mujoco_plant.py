@@ -211,7 +211,7 @@ def linear_rate(mj, pk, x, xd):
         xd[i] = view_row(pk.Sq, pk.Sv, mj.qvel, mj.qacc, i)
 
 
-@kernel
+@kernel.inline
 def sensor_row(mj, pk, y):
     for i in range(pk.sidx.size):
         y[i] = mj.sensordata[pk.sidx[i]]

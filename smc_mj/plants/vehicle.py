@@ -518,7 +518,7 @@ def vehicle_forces(m_ptr, d_ptr, t, j, mj, pk):
     return True
 
 
-@kernel
+@kernel.inline
 def lateral_view(qpos, qvel, qacc, ip, x, xd, rate):
     """:class:`LateralView`'s ``x = [beta, r]`` into ``x``, or with ``rate`` its ``x'`` into
     ``xd``."""
@@ -534,17 +534,17 @@ def lateral_view(qpos, qvel, qacc, ip, x, xd, rate):
     xd[0], xd[1] = (vx * vyd - vy * vxd) / (vx * vx + vy * vy), qacc[ip[3]]
 
 
-@kernel
+@kernel.inline
 def lateral_state(mj, pk, x):
     lateral_view(mj.qpos, mj.qvel, mj.qacc, pk.ip, x, x, False)
 
 
-@kernel
+@kernel.inline
 def lateral_rate(mj, pk, x, xd):
     lateral_view(mj.qpos, mj.qvel, mj.qacc, pk.ip, x, xd, True)
 
 
-@kernel
+@kernel.inline
 def vehicle_sensors(mj, pk, y):
     for i in range(pk.sidx.size):
         if pk.kinds[i] == SENSOR:
@@ -555,6 +555,6 @@ def vehicle_sensors(mj, pk, y):
             y[i] = pk.st[0]
 
 
-@kernel
+@kernel.inline
 def steer_input(pk, k, u, ctrl, act):
     ctrl[act] = u + pk.off[k] if pk.off.size else u

@@ -52,7 +52,7 @@ class ADRCController(BaselineController):
         return CompiledLaw(adrc_law, baseline_after, rec) if rec else rec
 
 
-@kernel
+@kernel.inline
 def adrc_law(c, k, t, x, y, ref, xs):
     """:meth:`ADRCController.law`: ``u = u_ff - K e_x - d_hat``, sigma = c e_x."""
     u_ff, sigma, ke = baseline_errors(c, k, x, xs, ref[0])

@@ -249,7 +249,7 @@ BaselineLaw = namedtuple(
 )
 
 
-@kernel
+@kernel.inline
 def baseline_errors(c, k, x, xs, um):
     """The state acted on into ``xs``, ``x_r``/``x_r'`` into ``c.xr``/``c.xrd``; returns
     ``(u_ff, row e_x, gain e_x)``."""
@@ -280,7 +280,7 @@ def baseline_errors(c, k, x, xs, um):
     return u_ff, on_row, on_gain
 
 
-@kernel
+@kernel.inline
 def baseline_after(c, k, sigma, u, u_d, xs, y, ref):
     if c.integrates and u == u_d:
         c.integral[0] = c.integral[0] + c.period * c.rate[0]

@@ -52,7 +52,7 @@ class LQRIntegralController(BaselineController):
         return CompiledLaw(lqr_law, baseline_after, rec) if rec else rec
 
 
-@kernel
+@kernel.inline
 def lqr_law(c, k, t, x, y, ref, xs):
     """:meth:`LQRIntegralController.law`: ``u = u_ff - K_x e_x - K_i q``, sigma = z = c e_x."""
     u_ff, z, kx = baseline_errors(c, k, x, xs, ref[0])

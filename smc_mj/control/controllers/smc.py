@@ -253,7 +253,7 @@ SMCLaw = namedtuple(
 )
 
 
-@kernel
+@kernel.inline
 def smc_law(c, k, t, x, y, ref, xs):
     n = xs.size
     for i in range(n):
@@ -298,7 +298,7 @@ def smc_law(c, k, t, x, y, ref, xs):
     return sigma, e_hat, u_eq + u_n
 
 
-@kernel
+@kernel.inline
 def smc_after(c, k, sigma, u, u_d, xs, y, ref):
     seen = u if c.applied else u_d
     if c.following:  # the surface's own state, before the observer moves x_hat

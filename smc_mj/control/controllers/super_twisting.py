@@ -79,7 +79,7 @@ class SuperTwistingController(BaselineController):
         return CompiledLaw(super_twisting_law, baseline_after, rec) if rec else rec
 
 
-@kernel
+@kernel.inline
 def super_twisting_law(c, k, t, x, y, ref, xs):
     """:meth:`SuperTwistingController.law`: sigma = s e_x, phi = s A x - s x_r'."""
     u_ff, sigma, _ = baseline_errors(c, k, x, xs, ref[0])

@@ -122,7 +122,7 @@ class TerminalSlidingModeController(BaselineController):
 TerminalLaw = namedtuple("TerminalLaw", "base beta gamma binv k_l k_s eps ude_c ude_state ude_stacked ude_buf")
 
 
-@kernel
+@kernel.inline
 def terminal_law(c, k, t, x, y, ref, xs):
     b = c.base
     u_ff, w_err, drift_err = baseline_errors(b, k, x, xs, ref[0])
@@ -140,7 +140,7 @@ def terminal_law(c, k, t, x, y, ref, xs):
     return sigma, e_hat, u_eq + (-e_hat)
 
 
-@kernel
+@kernel.inline
 def terminal_after(c, k, sigma, u, u_d, xs, y, ref):
     baseline_after(c.base, k, sigma, u, u_d, xs, y, ref)
     w = 0.0
