@@ -85,3 +85,34 @@ def test_the_key_changes_with_the_arguments_bits_and_the_function_and_the_code_d
         assert design_store.code_digest() == digest  # the sources' digest, stable
     finally:
         design_store.code_digest.cache_clear()
+
+
+CLI_RUN = """
+import sys, json
+from smc_mj.cli import main
+rc = main(["--quiet", "run", {name!r}, "--out", {out!r}, "--set", "duration=1.0", "--set", "metrics.window=[0.5,1.0]"])
+print(json.dumps([rc, sorted(m for m in ("control", "scipy.signal") if m in sys.modules)]))
+"""
+
+
+def test_a_second_eid_run_as_a_user_runs_it_imports_no_scipy_signal(tmp_path):
+    """``smc-mj run`` of an EID scenario judges it by the equivalent input disturbance of the
+    run (its sampled estimator and its replay, both discretised by the stored
+    ``discretize``): the second run computes no discretisation, so neither it nor the
+    design imports ``scipy.signal``; the replay's residual is the first run's to the bit."""
+    seen = []
+    for i in range(2):
+        res = subprocess.run(
+            [sys.executable, "-c", CLI_RUN.format(name="mm_cartpole_eid", out=str(tmp_path / f"r{i}"))],
+            env={**os.environ, "SMC_MJ_CACHE": str(tmp_path / "cache"), "SMC_MJ_COMPILED": "0"},
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert res.returncode == 0, res.stderr[-2000:]
+        seen.append(res.stdout.strip().splitlines()[-1])
+    assert seen == ['[0, ["control", "scipy.signal"]]', "[0, []]"]
+    import json
+
+    m = [json.loads((tmp_path / f"r{i}" / "metrics.json").read_text())["metrics"] for i in range(2)]
+    assert m[0]["eid_residual"] == m[1]["eid_residual"] and 0 < m[0]["eid_residual"] < 1e-6

@@ -110,7 +110,8 @@ def equivalent_input(A, B, C, *, period: float, u, y, x0=None, bandwidth: float 
     prior mean of ``x_e(0)`` (zero if ``None``; the data decide it), ``bandwidth`` [rad/s]
     ``omega_b`` (default ``BANDWIDTH_PER_PERIOD / period``)."""
     import scipy.linalg
-    import scipy.signal
+
+    from smc_mj.control.sampled import discretize
 
     A, B, C = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C))
     n, m = B.shape
@@ -142,7 +143,7 @@ def equivalent_input(A, B, C, *, period: float, u, y, x0=None, bandwidth: float 
     Gu[:n] = Bs
     H = np.hstack([Hs, np.zeros((p, r * m))])
     Ts = period * wb
-    Phi, Gam, *_ = scipy.signal.cont2discrete((F, Gu, H, np.zeros((p, m))), Ts, method="zoh")
+    Phi, Gam = discretize(F, Gu, Ts, "continuous")  # exact ZOH (kept on disk: a rerun computes none)
     # the prior: the last derivative's increments of variance q Ts per sample (q = 1: the
     # output's fit and the prior's smoothness balance at omega_b); the fit's tolerance s = 1
     Q = np.zeros((nz, nz))
@@ -202,17 +203,21 @@ def replay_residual(A, B, C, *, period: float, u, y, d_e, x_e, mask=None) -> flo
     largest over the outputs of ``rms(C x_replay - y) / rms(y)`` over ``mask``'s samples
     (``d_e (N, m)``, ``x_e (N, n)``: an :class:`EquivalentInput`'s, NaN where undefined).
 
-    ``x_replay`` is scipy's simulation of ``(A, B, C)`` (``u`` held, ``d_e`` linear between
-    samples) restarted from ``x_e`` at the start of each stretch of ``1 / max Re eig(A)``
-    [s] (the whole run for a stable model), so an unstable model's growth cannot amplify
-    the comparison by more than ``e``; a model or input error shows in every stretch."""
-    import scipy.signal
+    ``x_replay`` is the exact solution of ``(A, B, C)`` with ``u`` held and ``d_e`` linear
+    between samples (what ``scipy.signal.lsim`` gives with ``interp=False`` and ``True``:
+    the ZOH of ``x' = A x + B (u + d) , d' = s, s' = 0``, with ``s`` the sample's slope of
+    ``d_e``, by :func:`~smc_mj.control.sampled.discretize`, kept on disk), restarted from
+    ``x_e`` at the start of each stretch of ``1 / max Re eig(A)`` [s] (the whole run for a
+    stable model), so an unstable model's growth cannot amplify the comparison by more than
+    ``e``; a model or input error shows in every stretch."""
+    from smc_mj.control.sampled import discretize
 
     A, B, C = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, C))
     d_e, x_e = np.asarray(d_e, dtype=float), np.asarray(x_e, dtype=float)
     u = np.asarray(u, dtype=float).reshape(len(y), -1)
     y = np.asarray(y, dtype=float).reshape(len(u), -1)
     N = len(y)
+    n, m = B.shape
     defined = np.isfinite(d_e).all(axis=1)
     mask = defined & (np.ones(N, bool) if mask is None else np.asarray(mask, bool))
     if not mask.any():
@@ -220,14 +225,20 @@ def replay_residual(A, B, C, *, period: float, u, y, d_e, x_e, mask=None) -> flo
     lo, hi = int(np.argmax(defined)), N - int(np.argmax(defined[::-1]))
     growth = float(np.max(np.linalg.eigvals(A).real))
     span = N if growth <= 0 else max(int(1.0 / (growth * period)), 2)
-    sys = scipy.signal.StateSpace(A, B, C, np.zeros((C.shape[0], B.shape[1])))
+    # [x; d; s]' = [[A, B, 0], [0, 0, I], [0, 0, 0]] [x; d; s] + [B; 0; 0] u
+    F = np.zeros((n + 2 * m, n + 2 * m))
+    F[:n, :n], F[:n, n : n + m], F[n : n + m, n + m :] = A, B, np.eye(m)
+    G = np.vstack([B, np.zeros((2 * m, m))])
+    Phi, Gam = discretize(F, G, period, "continuous")
+    Pxx, Pxd, Pxs, Gx = Phi[:n, :n], Phi[:n, n : n + m], Phi[:n, n + m :], Gam[:n]
     out = np.full_like(y, np.nan)
     for s in range(lo, hi - 1, span):
         e = min(s + span + 1, hi)
-        t = np.arange(e - s) * period
-        _, y_u, _ = scipy.signal.lsim(sys, u[s:e], t, X0=x_e[s], interp=False)
-        _, y_d, _ = scipy.signal.lsim(sys, d_e[s:e], t, X0=None, interp=True)
-        out[s:e] = (y_u + y_d).reshape(e - s, -1)
+        x = x_e[s].copy()
+        for k in range(s, e):
+            out[k] = C @ x
+            if k + 1 < e:
+                x = Pxx @ x + Pxd @ d_e[k] + Pxs @ ((d_e[k + 1] - d_e[k]) / period) + Gx @ u[k]
     mask &= np.isfinite(out).all(axis=1)
     err = np.sqrt(np.mean((out[mask] - y[mask]) ** 2, axis=0))
     ref = np.sqrt(np.mean(y[mask] ** 2, axis=0))
