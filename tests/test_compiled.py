@@ -353,3 +353,16 @@ def test_a_ctrl_c_while_a_kernel_loads_is_raised_once_it_has_loaded(monkeypatch)
         assert reached == [1]
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def test_a_cache_that_cannot_be_written_compiles_in_memory_with_the_same_numbers(monkeypatch, tmp_path):
+    """Where smc_mj's cache cannot hold the entry modules (here its place is under a file),
+    the entry is compiled in memory each process, nothing is written, and the compiled run
+    still records the reference run's arrays."""
+    blocker = tmp_path / "not_a_dir"
+    blocker.write_text("")
+    monkeypatch.setattr(kernel_entry, "directory", lambda: blocker / "kernels")
+    monkeypatch.setattr(kernel_entry, "_loaded", {})
+    ref, fast = _both(monkeypatch, "ch3_pendulum_ude1_dist_state_feedback", "duration=0.3", "metrics.window=[0.1,0.3]")
+    _agree(ref, fast)
+    assert kernel_entry._loaded and blocker.read_text() == ""  # compiled, and nothing written
