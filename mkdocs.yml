@@ -48,6 +48,7 @@ plugins:
             heading_level: 2
 nav:
   - Getting started: index.md
+  - Using it: usage.md
   - Concepts:
       - concepts.md
       - Verdicts, bands and bounds: verdicts.md
@@ -61,9 +62,12 @@ nav:
       - "Chapter 6: the delta-operator design": chapters/ch6.md
       - "Beyond the thesis: mismatched disturbances": chapters/mismatched.md
   - Robustness margins and tuning: margins.md
+  - Baselines beside the thesis: baselines.md
+  - ABS rig and active steering: abs_steering.md
   - Use it on your own model: own_model.md
   - Validate your own controller: own_controller.md
   - CLI reference: cli.md
+  - Documentation, examples and checks: checks.md
   - Architecture: architecture.md
   - API reference: reference/
 exclude_docs: |

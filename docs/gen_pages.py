@@ -1,6 +1,7 @@
 """Pages generated at build time (mkdocs-gen-files), so the site cannot drift from the code:
 
-* ``index.md`` and ``margins.md``, ``ledger.md``... from the README's sections (one text);
+* ``index.md``, the start page, from the README's introduction and quick start (one text)
+  and the manual's ``usage.md``;
 * ``cli.md`` from the argparse parsers (``smc-mj COMMAND --help`` of every command);
 * ``chapters/*.md``: what the chapter proposes, its scenarios (``smc-mj list``), our
   numbers beside the thesis' with the ledger's verdicts (the golden values, as the
@@ -54,6 +55,8 @@ def write(path: str, text: str) -> None:
 # ----------------------------------------------------------------------------- README pages
 
 intro = README.split("\n## ", 1)[0].split("\n", 1)[1]  # the text above the first section
+# the start page is the README's (one text); the manual's pages (usage.md, margins.md, ...)
+# are written by hand in docs/
 write(
     "index.md",
     "# smc_mj\n"
@@ -61,23 +64,8 @@ write(
     + "\n## Getting started\n"
     + readme_section("Quick start")
     + "\n## Using it\n"
-    + readme_section("Using it").split("\n### ", 1)[0],
+    + (ROOT / "docs" / "usage.md").read_text().split("\n", 1)[1],
 )
-write("margins.md", "# Robustness margins and robust tuning\n" + readme_section("Robustness margins and robust tuning"))
-write(
-    "ledger.md",
-    "# The thesis ledger\n"
-    + readme_section("The thesis ledger")
-    + "\n## Recovering the unstated settings\n"
-    + readme_section("Recovering the unstated settings: `smc-mj fit`"),
-)
-write("actuators.md", "# Actuators as built\n" + readme_section("Actuators as built"))
-write(
-    "verdicts.md", "# Verdicts: bands, bounds and the ruler\n" + readme_section("Verdicts: bands, bounds and the ruler")
-)
-write("architecture.md", "# Architecture\n" + readme_section("Architecture"))
-write("baselines.md", "# Baselines beside the thesis\n" + readme_section("Baselines beside the thesis"))
-write("own_model.md", "# Use it on your own model\n" + readme_section("Use it on your own model"))
 
 # ----------------------------------------------------------------------------- CLI reference
 

@@ -1,6 +1,6 @@
 """smc_mj: a validation harness for robust sliding-mode control on MuJoCo plants.
 
-The folders are the roles, importing one way (README, "Architecture"): ``cli`` over
+The folders are the roles, importing one way (README and docs/architecture.md): ``cli`` over
 ``outputs`` over ``studies`` over ``scenario`` over ``harness`` (the loop core) over
 ``plants`` over ``control`` (the control maths: numpy, scipy and python-control only;
 MuJoCo enters through the ``smc_mj.plants`` wrappers).

@@ -11,7 +11,7 @@ import importlib.util
 import sys
 import warnings
 
-#: old module (or package) -> its home in the role folders (README, "Architecture")
+#: old module (or package) -> its home in the role folders (docs/architecture.md)
 MOVED = {
     **{f"smc_mj.{m}": f"smc_mj.control.{m}" for m in ("surfaces", "delta", "design", "sampled", "assumptions")},
     "smc_mj.baseline_design": "smc_mj.control.baseline_design",

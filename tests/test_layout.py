@@ -73,16 +73,18 @@ def test_each_role_folder_says_what_it_is_and_may_import(role):
     lines = doc.splitlines()
     assert len(lines) >= 2 and "may import" in lines[1].lower(), role  # line 1 the role, line 2 its imports
     readme = (ROOT / "README.md").read_text()
-    assert f"**{role}/**" in readme and f"  {role}/" in readme  # the README's tree and its table
+    arch = (ROOT / "docs" / "architecture.md").read_text()
+    assert f"  {role}/" in readme and f"  {role}/" in arch  # the README's tree, the manual's
+    assert f"**{role}/**" in arch  # and the manual's table of its modules
 
 
 def test_the_readme_names_only_modules_that_exist():
-    """Every module path the README's architecture tables name is a file, and every module
+    """Every module path the architecture page's tables name is a file, and every module
     of the package has a row (a row may name a folder's modules by their file names)."""
     import re
 
-    readme = (ROOT / "README.md").read_text()
-    arch = readme[readme.index("## Architecture") : readme.index("### Conventions")]
+    page = (ROOT / "docs" / "architecture.md").read_text()
+    arch = page[: page.index("## Conventions")]
     named = set()
     for row in (ln for ln in arch.splitlines() if ln.startswith("| `")):
         cell = row.split(" | ")[0]
