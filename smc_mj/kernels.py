@@ -3,10 +3,10 @@
 A controller, an estimator or a plant writes the compiled twin of its law in its own module,
 as plain Python in numba's subset, under :func:`kernel`. Nothing here imports numba: a run on
 the reference path pays nothing for the twins it does not use. When the compiled loop
-(:mod:`smc_mj.harness.kernel_entry`) needs them, :func:`enable` imports numba and teaches
-it the three lazy objects of this module, so that a kernel may call another kernel, a
-MuJoCo C function (:func:`c_function`) or an intrinsic (:func:`intrinsic`) by its module
-global, as numba code calls ``numba.njit`` functions.
+(:mod:`smc_mj.harness.kernel_entry`) needs them, a kernel's :meth:`kernel.dispatcher` is
+compiled over its module's globals with the kernels, MuJoCo C functions
+(:func:`c_function`) and intrinsics (:func:`intrinsic`) it names resolved
+(:func:`resolved`), so that numba sees dispatchers it can inline.
 
 The records a compiled law reads and writes are named tuples (``collections.namedtuple``;
 numba types them field by field): :class:`CompiledLaw` is what a controller offers the loop
@@ -149,32 +149,14 @@ _enabled = False
 
 
 def enable() -> None:
-    """Import numba, load the libraries and type the lazy objects (idempotent)."""
+    """Import numba and load the libraries :func:`c_function` names (idempotent)."""
     global _enabled
     if _enabled:
         return
     import llvmlite.binding as llvm
-    from numba.core import types
-    from numba.extending import typeof_impl
 
     for path in _LIBRARIES:
         llvm.load_library_permanently(path())
-
-    @typeof_impl.register(kernel)
-    def _typeof_kernel(val, c):
-        return types.Dispatcher(val.dispatcher())
-
-    @typeof_impl.register(_Lazy)
-    def _typeof_lazy(val, c):
-        from numba.core.registry import cpu_target
-
-        v = val.resolve()  # a C function's type, or an intrinsic (typed by numba's registry)
-        if isinstance(v, types.Type):
-            return v
-        ctx = cpu_target.typing_context
-        ctx.refresh()  # the registry's new entries (the intrinsic registered when built)
-        return ctx.resolve_value_type(v)
-
     _enabled = True
 
 
